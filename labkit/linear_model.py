@@ -1,0 +1,492 @@
+r"""The linear single-track car–trailer model, built from four equations :math:`0 = f_i(\dot x, x, u)`.
+
+:meth:`LinearModel.from_equations` checks the equations (four of them, linear in the states,
+their derivatives and the inputs, no unknown symbols, a non-singular mass matrix) and extracts
+
+.. math:: M = -\partial f/\partial \dot x, \quad D = \partial f/\partial x, \quad
+          C = \partial f/\partial u ,
+
+so that :math:`M \dot x = D(v_x) x + C u` with :math:`u = [\delta_f, \delta_t, \Delta M]`.  The
+symbolic entries are compiled to numpy code once; :meth:`LinearModel.state_space` then gives
+:math:`A = M^{-1} D` and :math:`B = M^{-1} C` for one speed or thousands at once, with no sympy
+work per call.  Models are saved to and loaded from JSON that holds expression trees only, so a
+model file can never run code.
+"""
+
+from __future__ import annotations
+
+import difflib
+import functools
+import hashlib
+import json
+import random
+import re
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import sympy as sp
+
+from . import symbols as S
+from .params import PARAMETER_INFO, Params
+
+__all__ = ["LinearModel", "ModelError", "ModelFileError"]
+
+_PARAM_SYMBOLS = tuple(S.PARAMETERS.values())
+_ARGS = (*_PARAM_SYMBOLS, S.vx)
+_ALLOWED = set(S.STATES) | set(S.STATE_DERIVATIVES) | set(S.INPUTS) | set(_ARGS)
+_VARIABLES = (*S.STATE_DERIVATIVES, *S.STATES, *S.INPUTS)
+_CODE_NAME = {sym: name for name, (sym, _, _) in S.NOTATION.items()}
+_FORMAT = "labkit-linear-model"
+_MAX_NODES = 200_000
+_MAX_DEPTH = 200
+
+
+class ModelError(ValueError):
+    """The equations do not make a valid linear model; the message names the equation and term."""
+
+
+class ModelFileError(ValueError):
+    """A model file is missing, corrupted or not a labkit model file."""
+
+
+class LinearModel:
+    r"""A linear model :math:`M \dot x = D(v_x) x + C u` of the car–trailer system.
+
+    Build it with :meth:`from_equations` (or :meth:`load`); do not call the constructor directly.
+
+    Attributes
+    ----------
+    equations : tuple of sympy.Expr
+        The four expressions :math:`f_i` with :math:`0 = f_i`.
+    M, D, C : sympy.Matrix
+        Symbolic 4x4, 4x4 and 4x3 matrices (columns of ``C``: δf, δt, ΔM).
+    """
+
+    def __init__(self, equations: tuple[sp.Expr, ...], M: sp.Matrix, D: sp.Matrix, C: sp.Matrix):
+        self.equations = equations
+        self.M, self.D, self.C = M, D, C
+        entries = [*M, *D, *C]
+        self._numeric = sp.lambdify(_ARGS, entries, modules="numpy", cse=True)
+        self._M_has_vx = any(S.vx in e.free_symbols for e in M)
+
+    # -- construction -----------------------------------------------------------------------
+    @classmethod
+    def from_equations(cls, f: Iterable[Any]) -> LinearModel:
+        r"""Build the model from four equations :math:`0 = f_i(\dot x, x, u)`.
+
+        Parameters
+        ----------
+        f : sequence of four sympy expressions or ``sympy.Eq``
+            Written with the symbols of :mod:`labkit.symbols`; an ``Eq(lhs, rhs)`` means
+            ``lhs - rhs = 0``.
+
+        Raises
+        ------
+        ModelError
+            Not four equations; an equation that is not a sympy expression; unknown symbols (all
+            listed, with the nearest labkit name); a term that is not linear in the states, their
+            derivatives and the inputs, or has none of them; a singular mass matrix M.
+        """
+        equations = _as_equations(f)
+        rows = [_linear_coefficients(expr, i) for i, expr in enumerate(equations, start=1)]
+        nx = len(S.STATES)
+        M = sp.Matrix([[-row[v] for v in S.STATE_DERIVATIVES] for row in rows])
+        D = sp.Matrix([[row[v] for v in S.STATES] for row in rows])
+        C = sp.Matrix([[row[v] for v in S.INPUTS] for row in rows])
+        assert M.shape == (nx, nx)
+        _check_mass_matrix(M)
+        return cls(tuple(equations), M, D, C)
+
+    # -- numbers ------------------------------------------------------------------------------
+    def matrices(self, params: Params | Mapping[str, Any], vx: Any) -> tuple[np.ndarray, ...]:
+        """Evaluate M, D and C numerically.
+
+        Parameters
+        ----------
+        params : Params or mapping
+            Parameter values; a mapping may hold arrays, which broadcast with ``vx``.
+        vx : float or array_like
+            Forward speed [m/s], positive and finite.
+
+        Returns
+        -------
+        M, D, C : ndarray
+            Shapes ``(..., 4, 4)``, ``(..., 4, 4)``, ``(..., 4, 3)`` where ``...`` is the broadcast
+            shape of ``vx`` and the parameter arrays (empty for scalars).
+        """
+        flat, shape, pshape = self._evaluate(params, vx)
+        return (_fill(flat, 0, 4, 4, shape), _fill(flat, 16, 4, 4, shape),
+                _fill(flat, 32, 4, 3, shape))
+
+    def state_space(self, params: Params | Mapping[str, Any], vx: Any) -> tuple[np.ndarray, np.ndarray]:
+        r"""Return :math:`A = M^{-1} D` and :math:`B = M^{-1} C` at the given speed(s).
+
+        Parameters
+        ----------
+        params : Params or mapping
+            Parameter values (a mapping may hold arrays that broadcast with ``vx``).
+        vx : float or array_like
+            Forward speed [m/s]; a 1-D array of n speeds gives stacked matrices.
+
+        Returns
+        -------
+        A : ndarray, shape (4, 4) or (n, 4, 4)
+            State matrix for x = [v_yc, Ω_zc, Γ̇, Γ] (units: SI, angles in rad).
+        B : ndarray, shape (4, 3) or (n, 4, 3)
+            Input matrix, columns δf [rad], δt [rad], ΔM [N m].
+
+        Raises
+        ------
+        ValueError
+            If any speed is not positive and finite (the value is in the message).
+        """
+        flat, shape, pshape = self._evaluate(params, vx)
+        DC = np.empty((*shape, 4, 7))
+        DC[..., :4] = _fill(flat, 16, 4, 4, shape)
+        DC[..., 4:] = _fill(flat, 32, 4, 3, shape)
+        Mnum = _fill(flat, 0, 4, 4, shape if self._M_has_vx else pshape)
+        AB = np.linalg.inv(Mnum) @ DC
+        return AB[..., :4], AB[..., 4:]
+
+    def _evaluate(self, params, vx):
+        values = _param_values(params)
+        vx = _check_speed(vx)
+        pshape = np.broadcast_shapes(*(np.shape(v) for v in values))
+        shape = np.broadcast_shapes(np.shape(vx), pshape)
+        return self._numeric(*values, vx), shape, pshape
+
+    def numeric_functions(self):
+        """Return the compiled function ``(mc, ..., kt, vx) -> [M entries, D entries, C entries]``."""
+        return self._numeric
+
+    # -- files --------------------------------------------------------------------------------
+    def save(self, path: str | Path) -> Path:
+        """Write the model to a JSON file (expression trees, no code) and return its path."""
+        body = [_to_tree(expr) for expr in self.equations]
+        doc = {
+            "format": _FORMAT,
+            "version": 1,
+            "equations": body,
+            "sha256": _digest(body),
+        }
+        path = Path(path)
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text(json.dumps(doc, indent=1), encoding="utf-8")
+        tmp.replace(path)
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> LinearModel:
+        """Read a model saved by :meth:`save`.
+
+        Raises
+        ------
+        ModelFileError
+            If the file does not exist, is not JSON, is not a labkit model, has been changed or
+            damaged since it was written (checksum), or holds anything but plain arithmetic on the
+            lab's symbols.  Nothing in the file is ever executed.
+        """
+        path = Path(path)
+        if not path.is_file():
+            raise ModelFileError(f"{path}: no model file here")
+        try:
+            doc = json.loads(path.read_text(encoding="utf-8"))
+        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise ModelFileError(f"{path}: not a labkit model file (not valid JSON: {exc})") from None
+        if not isinstance(doc, dict) or doc.get("format") != _FORMAT:
+            raise ModelFileError(f"{path}: not a labkit model file (no '{_FORMAT}' format tag)")
+        if doc.get("version") != 1:
+            raise ModelFileError(f"{path}: unsupported model file version {doc.get('version')!r}")
+        body = doc.get("equations")
+        if not isinstance(body, list) or doc.get("sha256") != _digest(body):
+            raise ModelFileError(
+                f"{path}: the model file is damaged or was edited by hand (checksum mismatch); "
+                "re-create it by running the notebook that saves it"
+            )
+        try:
+            equations = [_from_tree(tree, _Budget()) for tree in body]
+        except _TreeError as exc:
+            raise ModelFileError(f"{path}: {exc}") from None
+        try:
+            return cls.from_equations(equations)
+        except ModelError as exc:
+            raise ModelFileError(f"{path}: the stored equations are not a valid model: {exc}") from None
+
+    def __repr__(self) -> str:
+        return "LinearModel(4 states, inputs δf, δt, ΔM)"
+
+    # -- characteristic polynomial (used by stability.critical_speed) ------------------------
+    @functools.cached_property
+    def _charpoly(self):
+        """Coefficients of vx^k det(s M - D(vx)) as a compiled function of the parameters."""
+        return _compile_charpoly(self.M, self.D)
+
+    def charpoly_coefficients(self, params: Params | Mapping[str, Any]) -> np.ndarray:
+        """Array ``c[i, j]``: coefficient of ``s**i * vx**j`` in ``vx**K det(s M - D(vx))``.
+
+        The factor ``vx**K`` (K ≥ 0) clears negative powers of the speed, so the array defines
+        a polynomial in s and vx whose roots in s are the eigenvalues of A for every vx > 0.
+        """
+        fn, shape = self._charpoly
+        values = _param_values(params)
+        out = np.zeros(shape)
+        for (i, j), val in zip(fn.keys, fn(*values), strict=True):
+            out[i, j] = val
+        return out
+
+
+# ---------------------------------------------------------------------------------------------
+# checking the equations
+
+
+def _as_equations(f: Any) -> list[sp.Expr]:
+    if isinstance(f, (str, bytes)) or not isinstance(f, Iterable):
+        raise ModelError(
+            f"expected a list of four equations 0 = f_i, got {type(f).__name__}; "
+            "write f = [f1, f2, f3, f4]"
+        )
+    items = list(f)
+    if len(items) != 4:
+        raise ModelError(
+            f"expected exactly four equations (one per state v_yc, Ω_zc, Γ̇, Γ), got {len(items)}"
+        )
+    out = []
+    for i, item in enumerate(items, start=1):
+        if isinstance(item, sp.Equality):
+            item = item.lhs - item.rhs
+        elif isinstance(item, (sp.logic.boolalg.BooleanAtom, bool)):
+            raise ModelError(
+                f"f_{i} is {item}: sympy evaluated an equation to a truth value; write the "
+                "expression f_i itself (meaning 0 = f_i) instead of an Eq or a comparison"
+            )
+        elif isinstance(item, (str, bytes)):
+            raise ModelError(f"f_{i} is the text {item!r}; write a sympy expression with labkit.symbols")
+        if isinstance(item, sp.MatrixBase):
+            raise ModelError(f"f_{i} is a matrix; give four scalar expressions")
+        try:
+            expr = sp.sympify(item, strict=True)
+        except (sp.SympifyError, TypeError):
+            raise ModelError(f"f_{i} is not a sympy expression (got {type(item).__name__})") from None
+        if not isinstance(expr, sp.Expr):
+            raise ModelError(f"f_{i} is not an algebraic expression (got {type(expr).__name__})")
+        out.append(expr)
+    _check_symbols(out)
+    return out
+
+
+def _describe_unknown(sym: sp.Basic) -> str:
+    name = str(sym)
+    if sym in (S.Fyhc, S.Fyht):
+        return f"{name} (a hitch force: eliminate it using one of the equations of motion)"
+    if sym in (S.Fyf, S.Fyr, S.Fyt):
+        return f"{name} (a tire force: substitute the tire model F = 2 k α)"
+    if sym in (S.alpha_f, S.alpha_r, S.alpha_t):
+        return f"{name} (a slip angle: substitute its expression in the states and inputs)"
+    if sym in (S.vyt, S.Ozt, S.vyt_dot, S.Ozt_dot):
+        return f"{name} (a trailer quantity: express it with the car states and the hitch angle)"
+    by_name = {str(s): s for s in _ALLOWED}
+    if name in by_name:
+        return (f"{name} (has the name of a labkit symbol but was created separately, with other "
+                "assumptions; use the one from labkit.symbols)")
+    code = {n: s for n, (s, _, _) in S.NOTATION.items() if s in _ALLOWED}
+    candidates = list(code) + list(by_name)
+    close = difflib.get_close_matches(name, candidates, n=1, cutoff=0.6)
+    if close:
+        target = code.get(close[0], by_name.get(close[0]))
+        return f"{name} (did you mean {_CODE_NAME.get(target, close[0])}?)"
+    return name
+
+
+def _check_symbols(equations: list[sp.Expr]) -> None:
+    problems = []
+    for i, expr in enumerate(equations, start=1):
+        funcs = sorted({str(a) for a in expr.atoms(sp.core.function.AppliedUndef)})
+        if funcs:
+            problems.append(f"f_{i} uses undefined function(s) {', '.join(funcs)}")
+        unknown = sorted(expr.free_symbols - _ALLOWED, key=str)
+        if unknown:
+            listed = "; ".join(_describe_unknown(s) for s in unknown)
+            problems.append(f"f_{i} contains symbol(s) that are not states, derivatives, inputs, "
+                            f"vx or parameters: {listed}")
+    if problems:
+        raise ModelError("\n".join(problems))
+
+
+def _linear_coefficients(expr: sp.Expr, i: int) -> dict[sp.Symbol, sp.Expr]:
+    """Split f_i into coefficient * variable terms, refusing anything else."""
+    if expr.has(sp.zoo, sp.oo, -sp.oo, sp.nan):
+        raise ModelError(f"f_{i} contains an infinite or undefined value (a division by zero?)")
+    coeffs = {v: sp.S.Zero for v in _VARIABLES}
+    for term in sp.Add.make_args(sp.expand(expr)):
+        if term == 0:
+            continue
+        coefficient, rest = term.as_independent(*_VARIABLES, as_Add=False)
+        if rest == 1:
+            raise ModelError(
+                f"f_{i} has a term without any state, derivative or input: {term}; every term of "
+                "M ẋ = D x + C u multiplies one of them"
+            )
+        if rest in coeffs and not coefficient.has(*_VARIABLES):
+            coeffs[rest] += coefficient
+            continue
+        raise ModelError(
+            f"f_{i} is not linear in the states, their derivatives and the inputs: the term {term} "
+            "(products, powers or functions of them are not allowed; linearise first, e.g. sin Γ ≈ Γ)"
+        )
+    return {v: sp.factor_terms(c) for v, c in coeffs.items()}
+
+
+def _check_mass_matrix(M: sp.Matrix) -> None:
+    names = ["v_yc", "Ω_zc", "Γ̇", "Γ"]
+    for r in range(4):
+        if all(e == 0 for e in M.row(r)):
+            raise ModelError(
+                f"M is singular: f_{r + 1} contains no time derivative (no symbol of xdot), so it "
+                "cannot determine ẋ; every equation needs at least one derivative"
+            )
+    for c in range(4):
+        if all(e == 0 for e in M.col(c)):
+            raise ModelError(
+                f"M is singular: no equation contains the derivative of {names[c]} (xdot[{c}])"
+            )
+    rng = random.Random(1234)
+    for _ in range(2):
+        point = {s: sp.Rational(rng.randint(50, 400), rng.randint(7, 60)) for s in _ARGS}
+        if M.subs(point).det() != 0:
+            return
+    raise ModelError(
+        "M is singular: the equations do not determine ẋ uniquely (two of them carry the same "
+        "combination of derivatives, for instance one equation is a multiple of another)"
+    )
+
+
+def _param_values(params: Params | Mapping[str, Any]) -> list[Any]:
+    if isinstance(params, Params):
+        return [getattr(params, name) for name in PARAMETER_INFO]
+    if isinstance(params, Mapping):
+        missing = [k for k in PARAMETER_INFO if k not in params]
+        if missing:
+            raise ValueError(f"parameter values missing: {', '.join(missing)}")
+        return [np.asarray(params[k], dtype=float) if np.ndim(params[k]) else float(params[k])
+                for k in PARAMETER_INFO]
+    raise TypeError(f"params must be a labkit.Params or a mapping, got {type(params).__name__}")
+
+
+def _fill(flat: list[Any], start: int, rows: int, cols: int, shape: tuple[int, ...]) -> np.ndarray:
+    """Stack ``rows*cols`` lambdified entries (scalars or arrays) into an array of matrices."""
+    out = np.empty((*shape, rows, cols))
+    for k in range(rows * cols):
+        out[..., k // cols, k % cols] = flat[start + k]
+    return out
+
+
+def _check_speed(vx: Any) -> Any:
+    arr = np.asarray(vx, dtype=float)
+    bad = ~(np.isfinite(arr) & (arr > 0))
+    if bad.any():
+        raise ValueError(f"vx must be positive and finite (m/s), got {arr[bad].flat[0]!r}")
+    return float(arr) if arr.ndim == 0 else arr
+
+
+# ---------------------------------------------------------------------------------------------
+# characteristic polynomial
+
+
+class _CoefficientFunction:
+    """A lambdified ``params -> list`` together with the (i, j) index of each value."""
+
+    def __init__(self, keys: list[tuple[int, int]], exprs: list[sp.Expr]):
+        self.keys = keys
+        self._fn = sp.lambdify(_PARAM_SYMBOLS, exprs, modules="numpy", cse=True)
+
+    def __call__(self, *values: Any) -> list[Any]:
+        return self._fn(*values)
+
+
+def _compile_charpoly(M: sp.Matrix, D: sp.Matrix):
+    from sympy.polys.matrices import DomainMatrix
+
+    s = sp.Dummy("s")
+    E = s * M - D
+    rows = []
+    for r in range(E.rows):
+        power = 0
+        for e in E.row(r):
+            _, den = sp.fraction(sp.together(e))
+            if den.has(S.vx):
+                power = max(power, sp.Poly(den, S.vx).degree())
+        rows.append([sp.cancel(e * S.vx**power) for e in E.row(r)])
+    gens = (s, S.vx)
+    try:
+        for row in rows:
+            for e in row:
+                sp.Poly(e, *gens)
+    except sp.PolynomialError:
+        raise ModelError(
+            "critical_speed needs M and D to depend on vx only through powers of vx"
+        ) from None
+    dm = DomainMatrix.from_Matrix(sp.Matrix(rows))
+    det = sp.Poly(dm.domain.to_sympy(dm.det()), *gens)
+    terms = det.terms()
+    keys = [(int(i), int(j)) for (i, j), _ in terms]
+    exprs = [c for _, c in terms]
+    shape = (max(i for i, _ in keys) + 1, max(j for _, j in keys) + 1)
+    return _CoefficientFunction(keys, exprs), shape
+
+
+# ---------------------------------------------------------------------------------------------
+# safe serialisation: expression trees of Add, Mul, Pow, numbers and the lab's own symbols
+
+_BY_NAME = {str(s): s for s in _ALLOWED | set(S.INTERMEDIATES)}
+_NUMBER = re.compile(r"^-?\d+(/\d+)?$|^-?\d+(\.\d*)?([eE][-+]?\d+)?$")
+
+
+class _TreeError(Exception):
+    pass
+
+
+class _Budget:
+    def __init__(self) -> None:
+        self.nodes = 0
+
+
+def _to_tree(expr: sp.Basic) -> Any:
+    if isinstance(expr, sp.Symbol):
+        if str(expr) not in _BY_NAME:
+            raise ModelError(f"cannot save the unknown symbol {expr}")
+        return {"sym": str(expr)}
+    if isinstance(expr, sp.Rational):
+        return {"num": str(expr)}
+    if isinstance(expr, sp.Float):
+        return {"num": repr(float(expr))}
+    op = {sp.Add: "add", sp.Mul: "mul", sp.Pow: "pow"}.get(type(expr))
+    if op is None:
+        raise ModelError(f"cannot save the expression {expr}: only +, *, ** and numbers are stored")
+    return {op: [_to_tree(a) for a in expr.args]}
+
+
+def _from_tree(tree: Any, budget: _Budget, depth: int = 0) -> sp.Expr:
+    budget.nodes += 1
+    if budget.nodes > _MAX_NODES or depth > _MAX_DEPTH:
+        raise _TreeError("the stored expressions are too large or too deeply nested")
+    if not isinstance(tree, dict) or len(tree) != 1:
+        raise _TreeError(f"unexpected entry {str(tree)[:60]!r} in the stored equations")
+    (key, value), = tree.items()
+    if key == "sym":
+        if value not in _BY_NAME:
+            raise _TreeError(f"unknown symbol {str(value)[:60]!r} in the stored equations")
+        return _BY_NAME[value]
+    if key == "num":
+        if not isinstance(value, str) or not _NUMBER.match(value):
+            raise _TreeError(f"bad number {str(value)[:60]!r} in the stored equations")
+        return sp.Rational(value) if "." not in value and "e" not in value.lower() else sp.Float(value)
+    ops = {"add": sp.Add, "mul": sp.Mul, "pow": sp.Pow}
+    if key not in ops or not isinstance(value, list) or (key == "pow" and len(value) != 2):
+        raise _TreeError(f"unexpected operation {key!r} in the stored equations")
+    return ops[key](*(_from_tree(v, budget, depth + 1) for v in value))
+
+
+def _digest(body: Any) -> str:
+    return hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()

@@ -1,0 +1,348 @@
+"""Model parameters: loading and validating ``params.yaml`` (Table 1 of the exercise).
+
+``params.yaml`` is the single source of numbers.  Each entry holds a ``value``, a ``unit`` and a
+``description``; :func:`load_params` turns the file into an immutable :class:`Params`, and every
+problem in the file is reported as a :class:`ParamsError` naming the file, the key and what is wrong.
+
+The YAML is read with YAML 1.2 rules for scalars, not PyYAML's YAML 1.1 defaults: ``4e4`` is the
+number 40000 (PyYAML would give the string ``'4e4'``), ``010`` is ten (not octal eight), ``1:30``
+and ``no`` are strings (so they are rejected as non-numbers rather than silently read as 90 and
+False), and a key written twice is an error (PyYAML would keep the last one without a word).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import re
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+__all__ = ["Params", "ParamsError", "load_params", "PARAMETER_INFO", "default_params_path"]
+
+
+class ParamsError(ValueError):
+    """A parameter file or a parameter value is invalid; the message says where and why."""
+
+
+# name -> (unit, short description)
+PARAMETER_INFO: dict[str, tuple[str, str]] = {
+    "mc": ("kg", "car mass"),
+    "Ic": ("kg m^2", "car yaw moment of inertia"),
+    "l1c": ("m", "car CoM to front axle"),
+    "l2c": ("m", "car CoM to rear axle"),
+    "l3c": ("m", "car CoM to hitch"),
+    "mt": ("kg", "trailer mass"),
+    "It": ("kg m^2", "trailer yaw moment of inertia"),
+    "l1t": ("m", "trailer CoM to hitch"),
+    "l2t": ("m", "trailer CoM to trailer axle (positive: CoM ahead of the axle)"),
+    "kf": ("N/rad", "front tire cornering stiffness (per tire)"),
+    "kr": ("N/rad", "rear tire cornering stiffness (per tire)"),
+    "kt": ("N/rad", "trailer tire cornering stiffness (per tire)"),
+}
+_SIGNED = {"l2t"}  # the only parameter that may be zero or negative
+_ENTRY_KEYS = {"value", "unit", "description"}
+
+
+def default_params_path() -> Path:
+    """Return the project's ``params.yaml``.
+
+    Looked for next to the ``labkit`` package (a source checkout or a student release), then in
+    the current folder and its parents (a notebook started inside ``notebooks/``).
+    """
+    here = Path(__file__).resolve().parent.parent / "params.yaml"
+    if here.is_file():
+        return here
+    for folder in [Path.cwd(), *Path.cwd().parents]:
+        candidate = folder / "params.yaml"
+        if candidate.is_file():
+            return candidate
+    raise ParamsError(
+        f"no params.yaml found next to the labkit package ({here}) or in {Path.cwd()} and its "
+        "parents; pass the path explicitly: load_params('path/to/params.yaml')"
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class Params:
+    """The twelve parameters of Table 1, in SI units (immutable).
+
+    Attributes
+    ----------
+    mc, Ic : float
+        Car mass [kg] and yaw inertia [kg m^2].
+    l1c, l2c, l3c : float
+        Car CoM to front axle, to rear axle and to the hitch [m].
+    mt, It : float
+        Trailer mass [kg] and yaw inertia [kg m^2].
+    l1t, l2t : float
+        Trailer CoM to hitch and to trailer axle [m]; ``l2t > 0`` puts the CoM ahead of the axle.
+    kf, kr, kt : float
+        Cornering stiffness of one front, rear and trailer tire [N/rad]; an axle gives 2 k alpha.
+    source : str
+        Where the values came from (a file path, or a note on how they were changed).
+    """
+
+    mc: float
+    Ic: float
+    l1c: float
+    l2c: float
+    l3c: float
+    mt: float
+    It: float
+    l1t: float
+    l2t: float
+    kf: float
+    kr: float
+    kt: float
+    source: str = dataclasses.field(default="", compare=False)
+
+    def __post_init__(self) -> None:
+        for name in PARAMETER_INFO:
+            object.__setattr__(self, name, _check_value(getattr(self, name), name, self.source))
+
+    # -- derived quantities -------------------------------------------------------------------
+    @property
+    def Lt(self) -> float:
+        """Trailer hitch-to-axle length L_t = l1t + l2t [m]."""
+        return self.l1t + self.l2t
+
+    def to_dict(self) -> dict[str, float]:
+        """Return ``{name: value}`` for the twelve parameters."""
+        return {name: getattr(self, name) for name in PARAMETER_INFO}
+
+    # -- variations -----------------------------------------------------------------------------
+    def replace(self, **changes: float) -> Params:
+        """Return a copy with some values changed, validated like the file.
+
+        Raises
+        ------
+        ParamsError
+            For an unknown name (with the nearest valid one) or an invalid value.
+        """
+        for name in changes:
+            if name not in PARAMETER_INFO:
+                raise ParamsError(f"Params.replace: unknown parameter {name!r}{_suggest(name)}")
+        note = ", ".join(f"{k}={v!r}" for k, v in changes.items())
+        values = {**self.to_dict(), **changes}
+        return Params(**values, source=f"{self.source} with {note}" if self.source else note)
+
+    def with_trailer_com(self, l2t: float) -> Params:
+        """Move the trailer centre of mass, keeping the trailer length L_t = l1t + l2t.
+
+        Parameters
+        ----------
+        l2t : float
+            New distance from the trailer CoM to its axle [m] (positive: CoM ahead of the axle).
+        """
+        l2t = _check_value(l2t, "l2t", "with_trailer_com")
+        l1t = self.Lt - l2t
+        if not l1t > 0:
+            raise ParamsError(
+                f"with_trailer_com: l2t = {l2t} m would put the CoM at or ahead of the hitch "
+                f"(l1t = L_t - l2t = {l1t:g} m must be positive; L_t = {self.Lt:g} m)"
+            )
+        return self.replace(l1t=l1t, l2t=l2t)
+
+    def scale_trailer(self, factor: float) -> Params:
+        """Scale the trailer mass ``mt`` and yaw inertia ``It`` by the same positive factor."""
+        factor = _check_value(factor, "factor", "scale_trailer")
+        if factor <= 0:
+            raise ParamsError(f"scale_trailer: factor must be positive, got {factor}")
+        return self.replace(mt=self.mt * factor, It=self.It * factor)
+
+    def __repr__(self) -> str:  # a compact repr (the dataclass one repeats the long source)
+        inner = ", ".join(f"{k}={v:g}" for k, v in self.to_dict().items())
+        return f"Params({inner})"
+
+
+def load_params(path: str | Path | None = None) -> Params:
+    """Read and validate a parameter file.
+
+    Parameters
+    ----------
+    path : str or Path, optional
+        A YAML file in the format of the project's ``params.yaml``; by default that file.
+
+    Returns
+    -------
+    Params
+
+    Raises
+    ------
+    ParamsError
+        Naming the file, the key (and line, where known) and the problem.
+    """
+    path = default_params_path() if path is None else Path(path)
+    where = str(path)
+    if not path.exists():
+        raise ParamsError(f"{where}: no such file")
+    if path.is_dir():
+        raise ParamsError(f"{where}: is a folder, not a parameter file")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ParamsError(f"{where}: cannot be read ({exc})") from None
+    return parse_params(text, where)
+
+
+def parse_params(text: str, where: str = "<string>") -> Params:
+    """Validate the YAML text of a parameter file; ``where`` names it in messages."""
+    loader = _StrictLoader(text)
+    try:
+        node = loader.get_single_node()
+        lines = {}
+        if isinstance(node, yaml.MappingNode):
+            for key_node, _ in node.value:
+                lines[str(key_node.value)] = key_node.start_mark.line + 1
+        data = loader.construct_document(node) if node is not None else None
+    except _DuplicateKey as exc:
+        raise ParamsError(f"{where}, line {exc.line}: key {exc.key!r} is given twice") from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        line = f", line {mark.line + 1}" if mark is not None else ""
+        problem = getattr(exc, "problem", None) or str(exc)
+        raise ParamsError(f"{where}{line}: not valid YAML ({problem})") from None
+    finally:
+        loader.dispose()
+    if data is None:
+        raise ParamsError(f"{where}: the file is empty; expected the twelve parameters {_names()}")
+    if not isinstance(data, dict):
+        raise ParamsError(
+            f"{where}: expected a mapping of parameter names to entries, got {type(data).__name__}"
+        )
+    values: dict[str, float] = {}
+    for key, entry in data.items():
+        line = lines.get(str(key))
+        loc = f"{where}, line {line}" if line else where
+        if key not in PARAMETER_INFO:
+            raise ParamsError(f"{loc}: unknown parameter {key!r}{_suggest(str(key))}")
+        values[key] = _entry_value(entry, key, loc)
+    missing = [k for k in PARAMETER_INFO if k not in values]
+    if missing:
+        raise ParamsError(f"{where}: missing parameter(s) {', '.join(missing)}")
+    return Params(**values, source=where)
+
+
+# ---------------------------------------------------------------------------------------------
+# private helpers
+
+
+def _names() -> str:
+    return ", ".join(PARAMETER_INFO)
+
+
+def _suggest(name: str) -> str:
+    lower = {k.lower(): k for k in PARAMETER_INFO}
+    if name.lower() in lower:
+        return f"; did you mean {lower[name.lower()]!r}? (names are case-sensitive)"
+    close = difflib.get_close_matches(name, PARAMETER_INFO, n=1, cutoff=0.5)
+    hint = f"; did you mean {close[0]!r}?" if close else ""
+    return f"{hint} Valid names: {_names()}"
+
+
+def _unit_key(unit: str) -> str:
+    return re.sub(r"[\s*·.]", "", unit).replace("²", "^2").replace("**", "^").lower()
+
+
+def _entry_value(entry: Any, key: str, loc: str) -> float:
+    unit, _ = PARAMETER_INFO[key]
+    if not isinstance(entry, dict):
+        raise ParamsError(
+            f"{loc}: parameter {key!r} must be a mapping with 'value', 'unit' and "
+            f"'description' (for example  {key}: {{value: ..., unit: {unit}, description: ...}}), "
+            f"got {entry!r}"
+        )
+    extra = set(entry) - _ENTRY_KEYS
+    if extra:
+        raise ParamsError(
+            f"{loc}: parameter {key!r} has unknown field(s) {', '.join(map(str, sorted(extra)))}; "
+            "allowed: value, unit, description"
+        )
+    if "value" not in entry:
+        raise ParamsError(f"{loc}: parameter {key!r} has no 'value'")
+    given_unit = entry.get("unit")
+    if given_unit is None:
+        raise ParamsError(f"{loc}: parameter {key!r} has no 'unit' (expected {unit})")
+    if _unit_key(str(given_unit)) != _unit_key(unit):
+        raise ParamsError(
+            f"{loc}: parameter {key!r} has unit {given_unit!r}; labkit works in SI and expects {unit!r}"
+        )
+    return _check_value(entry["value"], key, loc)
+
+
+def _check_value(value: Any, key: str, loc: str) -> float:
+    where = f"{loc}: " if loc else ""
+    if isinstance(value, bool) or value is None:
+        raise ParamsError(f"{where}{key!r} must be a number, got {value!r}")
+    if isinstance(value, str):
+        try:
+            value = float(value.strip())
+        except ValueError:
+            raise ParamsError(f"{where}{key!r} must be a number, got the text {value!r}") from None
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ParamsError(f"{where}{key!r} must be a number, got {value!r}") from None
+    if not math.isfinite(number):
+        raise ParamsError(f"{where}{key!r} must be finite, got {number}")
+    if key in PARAMETER_INFO and key not in _SIGNED and number <= 0:
+        raise ParamsError(
+            f"{where}{key!r} ({PARAMETER_INFO[key][1]}) must be positive, got {number:g}"
+        )
+    return number
+
+
+class _DuplicateKey(Exception):
+    def __init__(self, key: object, line: int) -> None:
+        super().__init__(key, line)
+        self.key, self.line = key, line
+
+
+class _StrictLoader(yaml.SafeLoader):
+    """SafeLoader with YAML 1.2 core-schema scalars and duplicate-key detection."""
+
+    def construct_mapping(self, node, deep=False):  # noqa: ANN001 - PyYAML's signature
+        seen: dict[Any, int] = {}
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise _DuplicateKey(key, key_node.start_mark.line + 1)
+            seen[key] = key_node.start_mark.line + 1
+        return super().construct_mapping(node, deep=True)
+
+
+# Replace YAML 1.1 implicit resolvers (sexagesimal, octal, yes/no, ...) by YAML 1.2 core ones.
+_StrictLoader.yaml_implicit_resolvers = {
+    first: [(tag, rx) for tag, rx in resolvers if tag not in {
+        "tag:yaml.org,2002:bool", "tag:yaml.org,2002:int", "tag:yaml.org,2002:float"}]
+    for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.copy().items()
+}
+_StrictLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:bool", re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"), list("tTfF")
+)
+_StrictLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:int", re.compile(r"^[-+]?[0-9]+$"), list("-+0123456789")
+)
+_StrictLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^(?:[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?"
+               r"|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$"),
+    list("-+0123456789."),
+)
+
+
+def _construct_int(loader: yaml.SafeLoader, node: yaml.Node) -> int:
+    return int(loader.construct_scalar(node))  # decimal only: '010' is ten
+
+
+def _construct_float(loader: yaml.SafeLoader, node: yaml.Node) -> float:
+    text = loader.construct_scalar(node).lower()
+    return float(text.replace(".inf", "inf").replace(".nan", "nan"))
+
+
+_StrictLoader.add_constructor("tag:yaml.org,2002:int", _construct_int)
+_StrictLoader.add_constructor("tag:yaml.org,2002:float", _construct_float)

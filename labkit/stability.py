@@ -1,0 +1,366 @@
+r"""Stability of the uncontrolled linear model: damping-ratio sweeps, critical speed, parameter maps.
+
+The damping ratio of an eigenvalue :math:`\lambda = d + i\omega_d` is
+:math:`\zeta = -d/\sqrt{d^2 + \omega_d^2}`: 1 for a real negative eigenvalue, -1 for a real
+positive one, and negative whenever the mode grows.
+
+:func:`critical_speed` does not search a grid of eigenvalues.  For fixed parameters the
+characteristic polynomial :math:`a_4 s^4 + \dots + a_0` of :math:`A(v_x)` has coefficients that are
+polynomials in :math:`v_x` (after clearing powers of :math:`1/v_x`).  An eigenvalue can only reach
+the imaginary axis where :math:`a_0 = 0` (a real eigenvalue through zero: divergent) or where the
+Hurwitz determinant :math:`\Delta_3 = a_1 a_2 a_3 - a_0 a_3^2 - a_4 a_1^2 = 0` (a complex pair
+through :math:`\pm i\omega`, :math:`\omega^2 = a_1/a_3`: oscillatory).  All real roots of those
+polynomials below ``v_max`` are found, refined by bracketing, and the stability of every interval
+between them is tested, so no unstable window can be missed however narrow it is.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+from collections.abc import Mapping
+from typing import Any, Literal
+
+import numpy as np
+from numpy.polynomial import polynomial as P
+
+from .linear_model import LinearModel
+from .params import PARAMETER_INFO, Params
+
+__all__ = [
+    "StabilitySweep", "CriticalSpeed", "DampingMap",
+    "stability_sweep", "critical_speed", "damping_map", "damping_ratio", "track_modes",
+]
+
+
+@dataclasses.dataclass(frozen=True)
+class StabilitySweep:
+    """Eigenvalues and damping ratios of A(vx) over a range of speeds.
+
+    Attributes
+    ----------
+    speeds : ndarray, shape (n,)
+        Forward speeds [m/s].
+    eigenvalues : ndarray, shape (n, 4), complex
+        Eigenvalues [1/s]; column k follows one mode from speed to speed.
+    damping : ndarray, shape (n, 4)
+        Damping ratios ζ = -Re λ / |λ| [-], same order as ``eigenvalues``.
+    """
+
+    speeds: np.ndarray
+    eigenvalues: np.ndarray
+    damping: np.ndarray
+
+    @property
+    def min_damping(self) -> np.ndarray:
+        """Smallest damping ratio at each speed, shape (n,)."""
+        return self.damping.min(axis=1)
+
+
+@dataclasses.dataclass(frozen=True)
+class CriticalSpeed:
+    """The lowest speed at which the uncontrolled system becomes unstable.
+
+    Attributes
+    ----------
+    vx : float
+        Critical speed [m/s] (0.0 if the model is unstable at every speed).
+    kind : {"oscillatory", "divergent"}
+        ``"oscillatory"``: a complex pair crosses into the right half-plane (snaking);
+        ``"divergent"``: a real eigenvalue passes through zero.
+    frequency_hz : float or None
+        Frequency of the oscillation at the critical speed [Hz]; None when divergent.
+    eigenvalues : ndarray, shape (4,)
+        Eigenvalues of A at the critical speed [1/s].
+    """
+
+    vx: float
+    kind: Literal["oscillatory", "divergent"]
+    frequency_hz: float | None
+    eigenvalues: np.ndarray
+
+    @property
+    def kmh(self) -> float:
+        """Critical speed in km/h."""
+        return self.vx * 3.6
+
+    def __str__(self) -> str:
+        text = f"{self.vx:.2f} m/s ({self.kmh:.1f} km/h), {self.kind}"
+        if self.frequency_hz is not None:
+            text += f" at {self.frequency_hz:.2f} Hz"
+        return text
+
+
+@dataclasses.dataclass(frozen=True)
+class DampingMap:
+    """Minimum damping ratio over a grid of one parameter and the speed.
+
+    Attributes
+    ----------
+    name : str
+        What was varied: a parameter name, ``"l2t"`` (CoM moved, L_t kept) or ``"trailer_scale"``.
+    values : ndarray, shape (m,)
+        The values of that parameter.
+    speeds : ndarray, shape (n,)
+        Forward speeds [m/s].
+    min_damping : ndarray, shape (m, n)
+        Smallest damping ratio of the four eigenvalues at each grid point [-].
+    """
+
+    name: str
+    values: np.ndarray
+    speeds: np.ndarray
+    min_damping: np.ndarray
+
+
+def damping_ratio(eigenvalues: np.ndarray) -> np.ndarray:
+    """ζ = -Re λ / |λ| elementwise; 0 for λ = 0."""
+    eig = np.asarray(eigenvalues)
+    mag = np.abs(eig)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        zeta = np.where(mag > 0, -eig.real / np.where(mag > 0, mag, 1.0), 0.0)
+    return zeta
+
+
+def track_modes(eigenvalues: np.ndarray) -> np.ndarray:
+    """Reorder each row of eigenvalues so that column k follows one mode along the rows.
+
+    Between consecutive rows the permutation with the smallest total distance is chosen; all
+    candidate permutations are scored at once (no Python loop over eigenvalues), and the chosen
+    permutations are then composed from the first row on.
+
+    Parameters
+    ----------
+    eigenvalues : ndarray, shape (n, m), complex
+        Eigenvalues in arbitrary order per row (m small: m! permutations are scored).
+
+    Returns
+    -------
+    ndarray, shape (n, m)
+    """
+    eig = np.asarray(eigenvalues)
+    n, m = eig.shape
+    if n < 2:
+        return eig.copy()
+    perms = np.array(list(itertools.permutations(range(m))))
+    cost = np.abs(eig[1:, perms] - eig[:-1, None, :]).sum(axis=2)
+    best = perms[np.argmin(cost, axis=1)]  # (n-1, m): row k+1 index matched to row-k index
+    order = np.empty((n, m), dtype=int)
+    order[0] = np.arange(m)
+    current = order[0]
+    for k in range(n - 1):
+        current = best[k][current]
+        order[k + 1] = current
+    return np.take_along_axis(eig, order, axis=1)
+
+
+def stability_sweep(model: LinearModel, params: Params, speeds: Any) -> StabilitySweep:
+    """Eigenvalues and damping ratios of the uncontrolled system over speeds.
+
+    Parameters
+    ----------
+    model : LinearModel
+    params : Params
+    speeds : array_like, shape (n,)
+        Forward speeds [m/s], positive.
+
+    Returns
+    -------
+    StabilitySweep
+    """
+    speeds = np.atleast_1d(np.asarray(speeds, dtype=float))
+    if speeds.ndim != 1:
+        raise ValueError(f"speeds must be a 1-D array, got shape {speeds.shape}")
+    A, _ = model.state_space(params, speeds)
+    eig = track_modes(np.linalg.eigvals(A))
+    return StabilitySweep(speeds, eig, damping_ratio(eig))
+
+
+def critical_speed(model: LinearModel, params: Params, v_max: float = 100.0) -> CriticalSpeed | None:
+    """Lowest speed in (0, v_max] at which an eigenvalue enters the right half-plane.
+
+    Parameters
+    ----------
+    model : LinearModel
+    params : Params
+    v_max : float
+        Highest speed considered [m/s].
+
+    Returns
+    -------
+    CriticalSpeed or None
+        None when the system is stable at every speed up to ``v_max``.
+    """
+    v_max = float(v_max)
+    if not (np.isfinite(v_max) and v_max > 0):
+        raise ValueError(f"v_max must be positive and finite (m/s), got {v_max!r}")
+    coeffs = model.charpoly_coefficients(params)  # c[i, j]: s^i vx^j
+    # work in t = vx / v_max on (0, 1], with coefficients scaled to order one
+    c = coeffs * v_max ** np.arange(coeffs.shape[1])
+    c = c / np.abs(c).max()
+    a = [c[i] if i < c.shape[0] else np.zeros(1) for i in range(5)]
+    hurwitz = P.polysub(P.polymul(P.polymul(a[1], a[2]), a[3]),
+                        P.polyadd(P.polymul(a[0], P.polymul(a[3], a[3])),
+                                  P.polymul(a[4], P.polymul(a[1], a[1]))))
+    funcs = {"divergent": a[0], "oscillatory": hurwitz, "singular": a[4]}
+    candidates = sorted(
+        (t, kind) for kind, poly in funcs.items() for t in _real_roots(poly) if 0 < t <= 1
+    )
+
+    def stable(t: float) -> bool:
+        return _is_stable([P.polyval(t, a[i]) for i in range(5)])
+
+    edges = [0.0] + [t for t, _ in candidates] + [1.0]
+    for k in range(len(edges) - 1):
+        lo, hi = edges[k], edges[k + 1]
+        if hi - lo <= 0:
+            continue
+        if stable(0.5 * (lo + hi)):
+            continue
+        if k == 0:  # unstable from the lowest speeds on
+            kind = _kind_at(a, 0.5 * hi)
+            return _result(model, params, 0.0, kind, a, 0.5 * hi, v_max)
+        t_c, kind = candidates[k - 1]
+        # at a simultaneous root prefer the function that really vanishes
+        same = [kd for t, kd in candidates if abs(t - t_c) < 1e-12 and kd != "singular"]
+        kind = same[0] if same else kind
+        if kind == "singular":
+            kind = _kind_at(a, min(1.0, t_c + 1e-9))
+        return _result(model, params, t_c * v_max, kind, a, t_c, v_max)
+    return None
+
+
+def damping_map(
+    model: LinearModel, params: Params, speeds: Any, name: str, values: Any
+) -> DampingMap:
+    """Minimum damping ratio over a grid of one parameter × speed, in one vectorised evaluation.
+
+    Parameters
+    ----------
+    model : LinearModel
+    params : Params
+        The base parameters.
+    speeds : array_like, shape (n,)
+        Forward speeds [m/s].
+    name : str
+        ``"l2t"`` moves the trailer CoM keeping L_t = l1t + l2t (as
+        :meth:`Params.with_trailer_com`); ``"trailer_scale"`` multiplies mt and It by the values
+        (as :meth:`Params.scale_trailer`); any other parameter name replaces that value.
+    values : array_like, shape (m,)
+
+    Returns
+    -------
+    DampingMap
+    """
+    speeds = np.asarray(speeds, dtype=float).ravel()
+    values = np.asarray(values, dtype=float).ravel()
+    grid = _vary(params, name, values[:, None])
+    A, _ = model.state_space(grid, speeds[None, :])
+    zeta = damping_ratio(np.linalg.eigvals(A)).min(axis=-1)
+    return DampingMap(name, values, speeds, zeta)
+
+
+# ---------------------------------------------------------------------------------------------
+
+
+def _vary(params: Params, name: str, values: np.ndarray) -> Mapping[str, Any]:
+    base: dict[str, Any] = params.to_dict()
+    if name == "l2t":
+        if np.any(params.Lt - values <= 0):
+            raise ValueError(f"l2t values must stay below L_t = {params.Lt:g} m")
+        base.update(l2t=values, l1t=params.Lt - values)
+    elif name == "trailer_scale":
+        if np.any(values <= 0):
+            raise ValueError("trailer_scale values must be positive")
+        base.update(mt=params.mt * values, It=params.It * values)
+    elif name in PARAMETER_INFO:
+        if name != "l2t" and np.any(values <= 0):
+            raise ValueError(f"{name} values must be positive")
+        base[name] = values
+    else:
+        raise ValueError(
+            f"cannot vary {name!r}: use a parameter name, 'l2t' or 'trailer_scale'"
+        )
+    return base
+
+
+def _real_roots(poly: np.ndarray) -> list[float]:
+    """Real roots of a polynomial (coefficients low to high), refined by bracketing."""
+    poly = np.trim_zeros(np.asarray(poly, dtype=float), "b")
+    if poly.size < 2 or not np.any(poly[1:]):
+        return []
+    roots = P.polyroots(poly)
+    found = []
+    for r in roots:
+        if abs(r.imag) > 1e-6 * max(1.0, abs(r.real)):
+            continue
+        found.append(_polish(poly, r.real))
+    # a dense scan catches any sign change the eigenvalue-based root finder blurred
+    t = np.linspace(0.0, 1.0, 2001)
+    vals = P.polyval(t, poly)
+    for k in np.nonzero(np.sign(vals[:-1]) * np.sign(vals[1:]) < 0)[0]:
+        root = _bisect(poly, t[k], t[k + 1])
+        if all(abs(root - f) > 1e-9 for f in found):
+            found.append(root)
+    return found
+
+
+def _polish(poly: np.ndarray, r: float) -> float:
+    """Newton steps, then a bracketed bisection if a sign change lies close by."""
+    d = P.polyder(poly)
+    for _ in range(8):
+        slope = P.polyval(r, d)
+        if slope == 0:
+            break
+        step = P.polyval(r, poly) / slope
+        r -= step
+        if abs(step) < 1e-15 * max(1.0, abs(r)):
+            break
+    h = 1e-9 * max(1.0, abs(r))
+    lo, hi = r - h, r + h
+    if P.polyval(lo, poly) * P.polyval(hi, poly) < 0:
+        return _bisect(poly, lo, hi)
+    return r
+
+
+def _bisect(poly: np.ndarray, lo: float, hi: float) -> float:
+    flo = P.polyval(lo, poly)
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if mid in (lo, hi):
+            break
+        fm = P.polyval(mid, poly)
+        if fm == 0:
+            return mid
+        if (fm < 0) == (flo < 0):
+            lo, flo = mid, fm
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+def _is_stable(a: list[float]) -> bool:
+    a = np.asarray(a, dtype=float)
+    if a[4] < 0:
+        a = -a
+    if np.any(a <= 0):
+        return False
+    d2 = a[2] * a[3] - a[1] * a[4]
+    d3 = a[1] * d2 - a[0] * a[3] ** 2
+    return bool(d2 > 0 and d3 > 0)
+
+
+def _kind_at(a: list[np.ndarray], t: float) -> str:
+    vals = np.array([P.polyval(t, a[i]) for i in range(5)])
+    roots = np.roots(vals[::-1])
+    worst = roots[np.argmax(roots.real)]
+    return "oscillatory" if abs(worst.imag) > 1e-9 * max(1.0, abs(worst)) else "divergent"
+
+
+def _result(model, params, vx, kind, a, t, v_max) -> CriticalSpeed:
+    eig = np.linalg.eigvals(model.state_space(params, max(vx, 1e-9 * v_max))[0])
+    freq = None
+    if kind == "oscillatory":
+        a1, a3 = P.polyval(t, a[1]), P.polyval(t, a[3])
+        freq = float(np.sqrt(abs(a1 / a3)) / (2 * np.pi)) if a3 != 0 else None
+    return CriticalSpeed(float(vx), kind, freq, np.sort_complex(eig))
