@@ -1,0 +1,32 @@
+"""Plots for labkit results: each function takes ``ax=None`` and returns the artists it drew.
+
+Compute first (``labkit.stability_sweep``, ``labkit.simulate``, ...), then draw with these.  They
+never call ``plt.show()``.  This is the only layer besides widgets that imports matplotlib.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+# public name -> submodule of labkit.plots that defines it
+_LAZY = {
+    "plot_damping": "stability", "plot_locus": "stability", "plot_damping_map": "stability",
+    "plot_time_series": "simulation", "plot_linear_vs_nonlinear": "simulation",
+    "plot_top_view": "simulation", "animate_top_view": "simulation",
+    "car_schematic": "schematics", "trailer_schematic": "schematics", "hitch_schematic": "schematics",
+}
+
+__all__ = sorted(_LAZY)
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        value = getattr(importlib.import_module(f"labkit.plots.{_LAZY[name]}"), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'labkit.plots' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
