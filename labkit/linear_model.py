@@ -195,6 +195,8 @@ class LinearModel:
             doc = json.loads(path.read_text(encoding="utf-8"))
         except (UnicodeDecodeError, json.JSONDecodeError) as exc:
             raise ModelFileError(f"{path}: not a labkit model file (not valid JSON: {exc})") from None
+        except RecursionError:
+            raise ModelFileError(f"{path}: not a labkit model file (nested too deeply)") from None
         if not isinstance(doc, dict) or doc.get("format") != _FORMAT:
             raise ModelFileError(f"{path}: not a labkit model file (no '{_FORMAT}' format tag)")
         if doc.get("version") != 1:

@@ -202,9 +202,13 @@ def critical_speed(model: LinearModel, params: Params, v_max: float = 100.0) -> 
     hurwitz = P.polysub(P.polymul(P.polymul(a[1], a[2]), a[3]),
                         P.polyadd(P.polymul(a[0], P.polymul(a[3], a[3])),
                                   P.polymul(a[4], P.polymul(a[1], a[1]))))
-    funcs = {"divergent": a[0], "oscillatory": hurwitz, "singular": a[4]}
+    def delta3(t):
+        a0, a1, a2, a3, a4 = (P.polyval(t, a[i]) for i in range(5))
+        return a1 * a2 * a3 - a0 * a3 * a3 - a4 * a1 * a1
+
+    funcs = {"divergent": (a[0], None), "oscillatory": (hurwitz, delta3), "singular": (a[4], None)}
     candidates = sorted(
-        (t, kind) for kind, poly in funcs.items() for t in _real_roots(poly) if 0 < t <= 1
+        (t, kind) for kind, (poly, fn) in funcs.items() for t in _real_roots(poly, fn) if 0 < t <= 1
     )
 
     def stable(t: float) -> bool:
@@ -284,55 +288,63 @@ def _vary(params: Params, name: str, values: np.ndarray) -> Mapping[str, Any]:
     return base
 
 
-def _real_roots(poly: np.ndarray) -> list[float]:
-    """Real roots of a polynomial (coefficients low to high), refined by bracketing."""
+def _real_roots(poly: np.ndarray, evaluate=None) -> list[float]:
+    """Real roots of a polynomial (coefficients low to high) where it changes sign.
+
+    The companion-matrix roots are only starting points: a pair of close real roots (a narrow
+    unstable window) may come back as a complex pair with a tiny imaginary part, so around every
+    nearly real root the sign of the polynomial is tested at the centre and on both sides, and each
+    sign change is bisected to full precision.  Roots of even multiplicity (touching zero without a
+    sign change) do not change stability and are dropped.  ``evaluate(t)``, if given, computes
+    the same function more accurately than the expanded coefficients (used for signs).
+    """
     poly = np.trim_zeros(np.asarray(poly, dtype=float), "b")
     if poly.size < 2 or not np.any(poly[1:]):
         return []
-    roots = P.polyroots(poly)
-    found = []
-    for r in roots:
-        if abs(r.imag) > 1e-6 * max(1.0, abs(r.real)):
-            continue
-        found.append(_polish(poly, r.real))
-    # a dense scan catches any sign change the eigenvalue-based root finder blurred
-    t = np.linspace(0.0, 1.0, 2001)
-    vals = P.polyval(t, poly)
-    for k in np.nonzero(np.sign(vals[:-1]) * np.sign(vals[1:]) < 0)[0]:
-        root = _bisect(poly, t[k], t[k + 1])
-        if all(abs(root - f) > 1e-9 for f in found):
+    found: list[float] = []
+    if evaluate is None:
+        def evaluate(t):
+            return P.polyval(t, poly)
+
+    def add(lo: float, hi: float) -> None:
+        root = _bisect(evaluate, lo, hi)
+        if all(abs(root - f) > 1e-12 * max(1.0, abs(root)) for f in found):
             found.append(root)
-    return found
+
+    for r in P.polyroots(poly):
+        x0, im = float(r.real), abs(float(r.imag))
+        scale = max(1.0, abs(x0))
+        if im > 1e-3 * scale:
+            continue
+        f0 = evaluate(x0)
+        for rel in (1e-10, 1e-8, 1e-6, 1e-4):
+            h = 4 * im + rel * scale
+            f_lo, f_hi = evaluate(x0 - h), evaluate(x0 + h)
+            left, right = f_lo * f0 < 0 or f0 == 0, f_hi * f0 < 0
+            if left or right:
+                if left:
+                    add(x0 - h, x0)
+                if right:
+                    add(x0, x0 + h)
+                break
+    # a dense scan of the unit interval as a safety net
+    t = np.linspace(0.0, 1.0, 2001)
+    vals = evaluate(t)
+    for k in np.nonzero(vals[:-1] * vals[1:] < 0)[0]:
+        add(t[k], t[k + 1])
+    return sorted(found)
 
 
-def _polish(poly: np.ndarray, r: float) -> float:
-    """Newton steps, then a bracketed bisection if a sign change lies close by."""
-    d = P.polyder(poly)
-    for _ in range(8):
-        slope = P.polyval(r, d)
-        if slope == 0:
-            break
-        step = P.polyval(r, poly) / slope
-        r -= step
-        if abs(step) < 1e-15 * max(1.0, abs(r)):
-            break
-    h = 1e-9 * max(1.0, abs(r))
-    lo, hi = r - h, r + h
-    if P.polyval(lo, poly) * P.polyval(hi, poly) < 0:
-        return _bisect(poly, lo, hi)
-    return r
-
-
-def _bisect(poly: np.ndarray, lo: float, hi: float) -> float:
-    flo = P.polyval(lo, poly)
+def _bisect(evaluate, lo: float, hi: float) -> float:
+    flo = evaluate(lo)
     for _ in range(200):
         mid = 0.5 * (lo + hi)
         if mid in (lo, hi):
             break
-        fm = P.polyval(mid, poly)
+        fm = evaluate(mid)
         if fm == 0:
             return mid
-        if (fm < 0) == (flo < 0):
+        if (fm < 0) == (flo < 0) and flo != 0:
             lo, flo = mid, fm
         else:
             hi = mid

@@ -1,0 +1,123 @@
+"""Pictures of the stability analysis: damping ratio over speed, eigenvalue locus, parameter maps.
+
+Every function draws a result object of :mod:`labkit.stability` on ``ax`` (a new figure when
+``ax`` is None) and returns the artists it made, so a widget can update them in place.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from ..stability import CriticalSpeed, DampingMap, StabilitySweep
+
+__all__ = ["plot_damping", "plot_locus", "plot_damping_map"]
+
+MODE_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red")
+
+
+def plot_damping(
+    sweep: StabilitySweep,
+    critical: CriticalSpeed | None = None,
+    ax: plt.Axes | None = None,
+    label: str | None = None,
+    style: str = "o",
+) -> dict[str, Any]:
+    """Damping ratio of every eigenvalue against speed (m/s, with a km/h axis on top).
+
+    Parameters
+    ----------
+    sweep : StabilitySweep
+        From :func:`labkit.stability_sweep`.
+    critical : CriticalSpeed, optional
+        Marked with a vertical line and its value.
+    ax : matplotlib Axes, optional
+    label : str, optional
+        Legend label prefix (useful when several sweeps share an axes).
+    style : str
+        Marker/line style for the modes; the course plots points (``"o"``).
+
+    Returns
+    -------
+    dict
+        ``"modes"``: list of four Line2D (one per tracked mode), ``"zero"``: the ζ = 0 line,
+        ``"critical"``: (Line2D, Text) or None, ``"kmh_axis"``: the secondary axis.
+    """
+    if ax is None:
+        _, ax = plt.subplots(figsize=(8, 4.5))
+    modes = []
+    for k in range(sweep.damping.shape[1]):
+        name = f"{label}: mode {k + 1}" if label else f"mode {k + 1}"
+        (line,) = ax.plot(sweep.speeds, sweep.damping[:, k], style, ms=3,
+                          color=MODE_COLORS[k % 4] if label is None else None, label=name)
+        modes.append(line)
+    zero = ax.axhline(0.0, color="k", lw=0.8)
+    marks = None
+    if critical is not None:
+        vline = ax.axvline(critical.vx, color="crimson", ls="--", lw=1.2)
+        text = ax.annotate(
+            f"$v_{{crit}}$ = {critical.vx:.1f} m/s\n({critical.kmh:.0f} km/h, {critical.kind})",
+            xy=(critical.vx, 0.0), xytext=(6, 12), textcoords="offset points", color="crimson",
+            fontsize=9,
+        )
+        marks = (vline, text)
+    ax.set_xlabel("speed $v_x$ [m/s]")
+    ax.set_ylabel(r"damping ratio $\zeta$ [-]")
+    ax.set_ylim(-1.05, 1.05)
+    ax.grid(True, alpha=0.3)
+    kmh = ax.secondary_xaxis("top", functions=(lambda v: v * 3.6, lambda k: k / 3.6))
+    kmh.set_xlabel("speed [km/h]")
+    ax.legend(loc="lower left", fontsize=8, ncol=2)
+    return {"modes": modes, "zero": zero, "critical": marks, "kmh_axis": kmh}
+
+
+def plot_locus(sweep: StabilitySweep, ax: plt.Axes | None = None, colorbar: bool = True) -> dict[str, Any]:
+    """Eigenvalues in the complex plane, coloured by speed.
+
+    Returns
+    -------
+    dict
+        ``"points"``: the PathCollection, ``"axis"``: the imaginary-axis line, ``"colorbar"``.
+    """
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6.5, 5))
+    eig = sweep.eigenvalues
+    speeds = np.repeat(sweep.speeds[:, None], eig.shape[1], axis=1)
+    points = ax.scatter(eig.real.ravel(), eig.imag.ravel(), c=speeds.ravel(), s=8, cmap="viridis")
+    axis = ax.axvline(0.0, color="k", lw=0.8)
+    bar = ax.figure.colorbar(points, ax=ax, label="speed $v_x$ [m/s]") if colorbar else None
+    ax.set_xlabel(r"Re $\lambda$ [1/s]")
+    ax.set_ylabel(r"Im $\lambda$ [rad/s]")
+    ax.grid(True, alpha=0.3)
+    return {"points": points, "axis": axis, "colorbar": bar}
+
+
+_AXIS_LABELS = {
+    "l2t": "trailer CoM to axle $l_{2,t}$ [m]",
+    "trailer_scale": "trailer mass and inertia factor [-]",
+}
+
+
+def plot_damping_map(dmap: DampingMap, ax: plt.Axes | None = None, colorbar: bool = True) -> dict[str, Any]:
+    """Minimum damping ratio over (parameter, speed), with the stability boundary ζ = 0.
+
+    Returns
+    -------
+    dict
+        ``"mesh"``: the QuadMesh, ``"boundary"``: the ζ = 0 contour set (or None if the map
+        never crosses zero), ``"colorbar"``.
+    """
+    if ax is None:
+        _, ax = plt.subplots(figsize=(7, 5))
+    mesh = ax.pcolormesh(dmap.speeds, dmap.values, dmap.min_damping, cmap="RdYlGn",
+                         vmin=-0.5, vmax=0.5, shading="auto")
+    boundary = None
+    z = dmap.min_damping
+    if z.min() < 0 < z.max():
+        boundary = ax.contour(dmap.speeds, dmap.values, z, levels=[0.0], colors="k", linewidths=1.5)
+    bar = ax.figure.colorbar(mesh, ax=ax, label=r"min damping ratio $\zeta_{min}$ [-]") if colorbar else None
+    ax.set_xlabel("speed $v_x$ [m/s]")
+    ax.set_ylabel(_AXIS_LABELS.get(dmap.name, dmap.name))
+    return {"mesh": mesh, "boundary": boundary, "colorbar": bar}

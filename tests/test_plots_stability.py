@@ -1,0 +1,70 @@
+"""Tests of labkit.plots.stability: the artists drawn match the data they were given."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+import labkit  # noqa: E402
+from labkit.plots import plot_damping, plot_damping_map, plot_locus  # noqa: E402
+from tests import reference  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def setup():
+    model, params = reference.model(), labkit.load_params()
+    sweep = labkit.stability_sweep(model, params, np.linspace(1, 50, 100))
+    return model, params, sweep
+
+
+def test_plot_damping_draws_every_mode_and_the_critical_speed(setup):
+    model, params, sweep = setup
+    crit = labkit.critical_speed(model, params)
+    fig, ax = plt.subplots()
+    art = plot_damping(sweep, crit, ax=ax)
+    assert len(art["modes"]) == 4
+    for k, line in enumerate(art["modes"]):
+        np.testing.assert_array_equal(line.get_xdata(), sweep.speeds)
+        np.testing.assert_array_equal(line.get_ydata(), sweep.damping[:, k])
+    vline, text = art["critical"]
+    assert vline.get_xdata()[0] == crit.vx
+    assert f"{crit.vx:.1f}" in text.get_text() and "oscillatory" in text.get_text()
+    assert "m/s" in ax.get_xlabel() and "km/h" in art["kmh_axis"].get_xlabel()
+    assert ax.get_legend() is not None
+    plt.close(fig)
+
+
+def test_plot_damping_without_ax_or_critical(setup):
+    _, _, sweep = setup
+    art = plot_damping(sweep)
+    assert art["critical"] is None
+    assert art["modes"][0].axes is not None
+    plt.close("all")
+
+
+def test_plot_locus_colours_by_speed(setup):
+    _, _, sweep = setup
+    fig, ax = plt.subplots()
+    art = plot_locus(sweep, ax=ax)
+    offsets = art["points"].get_offsets()
+    assert offsets.shape == (400, 2)
+    np.testing.assert_allclose(np.sort(offsets[:, 0]), np.sort(sweep.eigenvalues.real.ravel()))
+    np.testing.assert_allclose(np.sort(art["points"].get_array()), np.sort(np.repeat(sweep.speeds, 4)))
+    assert "speed" in art["colorbar"].ax.get_ylabel()
+    plt.close(fig)
+
+
+def test_plot_damping_map_marks_the_boundary(setup):
+    model, params, _ = setup
+    dmap = labkit.damping_map(model, params, np.linspace(5, 60, 40), "l2t", np.linspace(-0.5, 1.5, 21))
+    fig, ax = plt.subplots()
+    art = plot_damping_map(dmap, ax=ax)
+    assert art["boundary"] is not None
+    np.testing.assert_allclose(art["mesh"].get_array().reshape(dmap.min_damping.shape), dmap.min_damping)
+    assert "l_{2,t}" in ax.get_ylabel()
+    plt.close(fig)
