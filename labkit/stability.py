@@ -17,6 +17,7 @@ between them is tested, so no unstable window can be missed however narrow it is
 from __future__ import annotations
 
 import dataclasses
+import functools
 import itertools
 from collections.abc import Mapping
 from typing import Any, Literal
@@ -142,15 +143,19 @@ def track_modes(eigenvalues: np.ndarray) -> np.ndarray:
     n, m = eig.shape
     if n < 2:
         return eig.copy()
-    perms = np.array(list(itertools.permutations(range(m))))
-    cost = np.abs(eig[1:, perms] - eig[:-1, None, :]).sum(axis=2)
-    best = perms[np.argmin(cost, axis=1)]  # (n-1, m): row k+1 index matched to row-k index
-    order = np.empty((n, m), dtype=int)
-    order[0] = np.arange(m)
-    current = order[0]
-    for k in range(n - 1):
-        current = best[k][current]
-        order[k + 1] = current
+    perms = _permutations(m)
+    # squared distances d[k, i, j] between eigenvalue i at row k and eigenvalue j at row k + 1
+    diff = eig[1:, None, :] - eig[:-1, :, None]
+    d = diff.real**2 + diff.imag**2
+    cost = d[:, np.arange(m), perms].sum(axis=2)  # (n-1, m!) cost of every permutation
+    step = np.argmin(cost, axis=1).tolist()
+    compose = _composition_table(m)
+    chosen = [0] * n  # index into perms of the cumulative permutation (0 = identity)
+    current = 0
+    for k, p in enumerate(step, start=1):
+        current = compose[p][current]
+        chosen[k] = current
+    order = perms[chosen]
     return np.take_along_axis(eig, order, axis=1)
 
 
@@ -267,6 +272,19 @@ def damping_map(
 # ---------------------------------------------------------------------------------------------
 
 
+@functools.cache
+def _permutations(m: int) -> np.ndarray:
+    return np.array(list(itertools.permutations(range(m))))
+
+
+@functools.cache
+def _composition_table(m: int) -> list[list[int]]:
+    """table[p][q] = index of the permutation i -> perms[p][perms[q][i]]."""
+    perms = [tuple(p) for p in _permutations(m)]
+    index = {p: k for k, p in enumerate(perms)}
+    return [[index[tuple(p[q[i]] for i in range(m))] for q in perms] for p in perms]
+
+
 def _vary(params: Params, name: str, values: np.ndarray) -> Mapping[str, Any]:
     base: dict[str, Any] = params.to_dict()
     if name == "l2t":
@@ -336,19 +354,15 @@ def _real_roots(poly: np.ndarray, evaluate=None) -> list[float]:
 
 
 def _bisect(evaluate, lo: float, hi: float) -> float:
-    flo = evaluate(lo)
-    for _ in range(200):
-        mid = 0.5 * (lo + hi)
-        if mid in (lo, hi):
-            break
-        fm = evaluate(mid)
-        if fm == 0:
-            return mid
-        if (fm < 0) == (flo < 0) and flo != 0:
-            lo, flo = mid, fm
-        else:
-            hi = mid
-    return 0.5 * (lo + hi)
+    """Root of a bracketed sign change, to full double precision (Brent's method)."""
+    from scipy.optimize import brentq
+
+    f_lo, f_hi = evaluate(lo), evaluate(hi)
+    if f_lo == 0:
+        return lo
+    if f_hi == 0 or f_lo * f_hi > 0:
+        return hi
+    return brentq(evaluate, lo, hi, xtol=1e-16, rtol=4 * np.finfo(float).eps, maxiter=200)
 
 
 def _is_stable(a: list[float]) -> bool:
