@@ -1,0 +1,544 @@
+r"""Nonlinear simulation of the car–trailer system, plus its linear counterpart for comparison.
+
+The nonlinear model is planar rigid-body mechanics with no small-angle approximation.  Its
+generalized speeds are :math:`w = [v_x, v_y, \Omega_{z,c}, \dot\Gamma]` (car-frame velocity of
+the car CoM, car yaw rate, hitch-angle rate); the full state is
+
+    ``y = [vx, vy, Ozc, dGamma, Gamma, X, Y, psi_c]``
+
+with the hitch angle :math:`\Gamma = \psi_t - \psi_c` and the car position and heading in the
+ground frame.  Velocities of every body CoM and tire contact point are written as
+:math:`v_P = J_P(\Gamma)\, w` (partial velocities), which gives the mass matrix
+:math:`\sum m J^T J + I\, \omega_w^T \omega_w` and the generalized forces
+:math:`\sum J^T F` minus velocity-product (centripetal/Coriolis) terms — Kane's method done with
+numbers, in plain Python floats for speed.  Slip angles are :math:`\alpha = \delta -
+\arctan(v_{lat}/v_{long})` in each axle's body frame; tire forces are :math:`2 k \alpha` (default)
+or a friction-limited brush tire, resolved with the cosine and sine of the steering and hitch
+angles.  :math:`v_x` is a free state, optionally driven by a longitudinal force.
+
+Inputs, each a constant or a function of ``t`` or of ``(t, y)``: front steering ``delta_f`` [rad],
+trailer steering ``delta_t`` [rad], torque-vectoring yaw moment ``DeltaM`` [N m] and a
+longitudinal force ``Fx`` [N] on the car.  A linear state feedback ``u = -L x`` on
+``x = [vy, Ozc, dGamma, Gamma]`` and per-input actuator limits are built in.  :func:`simulate`
+integrates with LSODA (``scipy.integrate.odeint``: automatic switching between non-stiff Adams and
+stiff BDF), so aggressive feedback with closed-loop poles near -1e5 still runs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from . import _simcore as core
+from .params import Params
+
+__all__ = [
+    "SimulationResult", "simulate", "simulate_linear", "nonlinear_rhs",
+    "course_sine_steer", "sine_steer", "step_steer", "lane_change",
+    "STATE_NAMES", "INPUT_NAMES",
+]
+
+STATE_NAMES = core.STATE_NAMES
+INPUT_NAMES = core.INPUT_NAMES
+JACKKNIFE_ANGLE = math.pi / 2   # |Γ| above this [rad] stops a run ("jackknife")
+MIN_SPEED = 1e-3                # vx below this [m/s] stops a run ("low_speed")
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """One simulated run: time, states, the inputs actually applied, and why it stopped.
+
+    Attributes
+    ----------
+    t : ndarray, shape (n,)
+        Output times [s].
+    y : ndarray, shape (n, 8)
+        States ``[vx, vy, Ozc, dGamma, Gamma, X, Y, psi_c]`` (m/s, m/s, rad/s, rad/s, rad, m, m,
+        rad); named views below.
+    delta_f, delta_t, DeltaM, Fx : ndarray, shape (n,)
+        Applied inputs [rad, rad, N m, N], after feedback and actuator limits.
+    status : {"end_time", "jackknife", "low_speed", "solver_failure"}
+        Why the run stopped: it reached ``t_end``; ``|Gamma|`` passed 90°; ``vx`` fell below
+        1e-3 m/s; or the integrator gave up (its message is in ``message``).  A run stopped by an
+        event ends with the event point itself.
+    message : str
+        A sentence saying the same, with the time.
+    params : Params
+        The parameters used (for geometry in plots).
+    kind : {"nonlinear", "linear"}
+        Which model produced the run.
+    """
+
+    t: np.ndarray
+    y: np.ndarray
+    delta_f: np.ndarray
+    delta_t: np.ndarray
+    DeltaM: np.ndarray
+    Fx: np.ndarray
+    status: str
+    message: str
+    params: Params
+    kind: str = "nonlinear"
+
+    # named views of the states ---------------------------------------------------------------
+    vx = property(lambda self: self.y[:, 0], doc="Car longitudinal velocity [m/s].")
+    vy = property(lambda self: self.y[:, 1], doc="Car lateral velocity at its CoM [m/s].")
+    Ozc = property(lambda self: self.y[:, 2], doc="Car yaw rate [rad/s].")
+    dGamma = property(lambda self: self.y[:, 3], doc="Hitch-angle rate [rad/s].")
+    Gamma = property(lambda self: self.y[:, 4], doc="Hitch angle Γ = ψ_t − ψ_c [rad].")
+    X = property(lambda self: self.y[:, 5], doc="Car CoM position, ground x [m].")
+    Y = property(lambda self: self.y[:, 6], doc="Car CoM position, ground y (left) [m].")
+    psi_c = property(lambda self: self.y[:, 7], doc="Car heading [rad] (CCW positive).")
+
+    @property
+    def x(self) -> np.ndarray:
+        """The linear model's states ``[vy, Ozc, dGamma, Gamma]``, shape (n, 4)."""
+        return self.y[:, 1:5]
+
+    @property
+    def psi_t(self) -> np.ndarray:
+        """Trailer heading ψ_t = ψ_c + Γ [rad]."""
+        return self.psi_c + self.Gamma
+
+    @property
+    def hitch(self) -> tuple[np.ndarray, np.ndarray]:
+        """Ground position (X, Y) of the hitch [m]."""
+        l3c = self.params.l3c
+        return self.X - l3c * np.cos(self.psi_c), self.Y - l3c * np.sin(self.psi_c)
+
+    @property
+    def X_t(self) -> np.ndarray:
+        """Trailer CoM position, ground x [m]."""
+        return self.hitch[0] - self.params.l1t * np.cos(self.psi_t)
+
+    @property
+    def Y_t(self) -> np.ndarray:
+        """Trailer CoM position, ground y [m]."""
+        return self.hitch[1] - self.params.l1t * np.sin(self.psi_t)
+
+    @property
+    def inputs(self) -> np.ndarray:
+        """Applied ``[delta_f, delta_t, DeltaM, Fx]``, shape (n, 4)."""
+        return np.column_stack([self.delta_f, self.delta_t, self.DeltaM, self.Fx])
+
+    @property
+    def t_stop(self) -> float:
+        """Time at which the run ended [s]."""
+        return float(self.t[-1])
+
+    def __repr__(self) -> str:
+        return (f"SimulationResult({self.kind}, {len(self.t)} points, t = 0..{self.t_stop:g} s, "
+                f"status={self.status!r})")
+
+
+# ---------------------------------------------------------------------------------------------
+# public functions
+
+
+def nonlinear_rhs(params: Params, y: Any, u: Any, *, tire: str = "linear", mu: float = 1.0) -> np.ndarray:
+    """Time derivative of the nonlinear model's state (the mass matrix already solved).
+
+    Parameters
+    ----------
+    params : Params
+    y : array_like, shape (8,)
+        ``[vx, vy, Ozc, dGamma, Gamma, X, Y, psi_c]`` in m/s, m/s, rad/s, rad/s, rad, m, m, rad.
+    u : array_like, shape (4,) or (3,)
+        ``[delta_f, delta_t, DeltaM, Fx]`` in rad, rad, N m, N (``Fx`` 0 if left out).
+    tire : {"linear", "saturating"}
+        ``"linear"``: F = 2 k α per axle (the course).  ``"saturating"``: a brush (Fiala) tire
+        with the same slope at α = 0 and a friction limit ``mu`` times the axle's static load.
+    mu : float
+        Friction coefficient for the saturating tire [-].
+
+    Returns
+    -------
+    ndarray, shape (8,)
+        ``dy/dt``.
+    """
+    y = _vector(y, 8, "y")
+    u = _vector(u, (3, 4), "u")
+    u = np.append(u, 0.0) if u.size == 3 else u
+    dyn = core.make_dynamics(_check_params(params), *_check_tire(tire, mu, params))
+    vx, vy, r, dg, G, _, _, psi = y.tolist()
+    return np.array(dyn(vx, vy, r, dg, G, *u.tolist()) + core.kinematics(vx, vy, r, dg, psi))
+
+
+def simulate(
+    params: Params,
+    v0: float,
+    t_end: float,
+    *,
+    delta_f: Any = 0.0,
+    delta_t: Any = 0.0,
+    DeltaM: Any = 0.0,
+    Fx: Any = 0.0,
+    feedback: Any = None,
+    feedback_inputs: Any = None,
+    limits: dict[str, Any] | None = None,
+    x0: Any = None,
+    Gamma0: float = 0.0,
+    tire: str = "linear",
+    mu: float = 1.0,
+    dt: float = 0.01,
+    rtol: float = 1e-8,
+    atol: float | None = None,
+    max_step: float = 0.05,
+) -> SimulationResult:
+    r"""Simulate the nonlinear car–trailer model from straight driving at speed ``v0``.
+
+    Parameters
+    ----------
+    params : Params
+    v0 : float
+        Initial speed [m/s], positive.
+    t_end : float
+        End time [s], positive.
+    delta_f, delta_t, DeltaM, Fx : float or callable, optional
+        Front steering [rad], trailer steering [rad], yaw moment on the car [N m] and
+        longitudinal force on the car [N].  Each is a constant, a function ``f(t)`` or a
+        function ``f(t, y)`` of time [s] and the state ``y`` (shape (8,), order as in
+        :class:`SimulationResult`).  Manoeuvres: :data:`course_sine_steer`, :func:`sine_steer`,
+        :func:`step_steer`, :func:`lane_change`.
+    feedback : array_like, shape (n_inputs, 4) or (4,), optional
+        Gain ``L`` of a state feedback ``u = -L x`` on ``x = [vy, Ozc, dGamma, Gamma]`` (SI,
+        rad), added to the open-loop inputs above; for example the ``K`` of
+        ``control.lqr(A, B[:, [1]], Q, R)`` for trailer steering.
+    feedback_inputs : str or sequence of str, optional
+        Which inputs the rows of ``L`` drive, from ``"delta_f"``, ``"delta_t"``, ``"DeltaM"``,
+        ``"Fx"``.  Optional only when ``L`` has 3 rows (then ``delta_f, delta_t, DeltaM``, the
+        columns of the linear model's ``B``).
+    limits : dict, optional
+        Actuator limits per input name: a number ``a`` (the range ``[-a, a]``) or a pair
+        ``(low, high)``, in the input's units.  Applied to the total input.
+    x0 : array_like, shape (4,), optional
+        Initial ``[vy, Ozc, dGamma, Gamma]`` (default straight driving).
+    Gamma0 : float
+        Initial hitch angle [rad], a shortcut for ``x0 = [0, 0, 0, Gamma0]`` (a disturbance).
+    tire : {"linear", "saturating"}, optional
+        Tire model; see :func:`nonlinear_rhs`.
+    mu : float
+        Friction coefficient of the saturating tire [-].
+    dt : float
+        Output interval [s].
+    rtol : float
+        Relative tolerance of the integrator.
+    atol : float, optional
+        Absolute tolerance in SI units (default ``1e-3 * rtol``).
+    max_step : float
+        Largest integrator step [s], so that an input starting later is never stepped over.
+        Inputs that carry a ``breakpoints`` attribute (the manoeuvre helpers) also restart the
+        integrator at their corners.
+
+    Returns
+    -------
+    SimulationResult
+        The run stops early at a jackknife (|Γ| > 90°), when ``vx`` < 1e-3 m/s, or when the
+        integrator fails; ``status`` and ``message`` say which.
+
+    Raises
+    ------
+    ValueError
+        For a non-positive ``v0``, ``t_end``, ``dt`` or tolerance, a gain of the wrong shape,
+        unknown input names, bad limits, or an input that returns a non-finite value (the
+        message names the input and the time).
+    """
+    params = _check_params(params)
+    v0 = _positive(v0, "v0", "m/s")
+    t_end = _positive(t_end, "t_end", "s")
+    dyn = core.make_dynamics(params, *_check_tire(tire, mu, params))
+    u_fn, breaks = core.make_inputs(
+        {"delta_f": delta_f, "delta_t": delta_t, "DeltaM": DeltaM, "Fx": Fx},
+        feedback, feedback_inputs, limits)
+    y0 = [v0, *_initial(x0, Gamma0), 0.0, 0.0, 0.0]
+    kin = core.kinematics
+
+    def rhs(y, t):
+        vx, vy, r, dg, G, _, _, psi = y.tolist()
+        return dyn(vx, vy, r, dg, G, *u_fn(t, y)) + kin(vx, vy, r, dg, psi)
+
+    def stop(y):
+        if abs(y[4]) > JACKKNIFE_ANGLE:
+            return "jackknife"
+        if y[0] < MIN_SPEED:
+            return "low_speed"
+        return None
+
+    return _run(rhs, u_fn, y0, params, t_end, dt, rtol, atol, max_step, breaks, stop, "nonlinear")
+
+
+def simulate_linear(
+    model: Any,
+    params: Params,
+    v0: float,
+    t_end: float,
+    *,
+    delta_f: Any = 0.0,
+    delta_t: Any = 0.0,
+    DeltaM: Any = 0.0,
+    feedback: Any = None,
+    feedback_inputs: Any = None,
+    limits: dict[str, Any] | None = None,
+    x0: Any = None,
+    Gamma0: float = 0.0,
+    dt: float = 0.01,
+    rtol: float = 1e-8,
+    atol: float | None = None,
+    max_step: float = 0.05,
+) -> SimulationResult:
+    r"""Simulate the linear model :math:`\dot x = A x + B u` at the constant speed ``v0``.
+
+    Same inputs, feedback, limits and output as :func:`simulate` (without ``Fx``: the linear
+    model has no longitudinal dynamics), so the two runs can be overlaid.  ``vx`` stays ``v0``;
+    X, Y and ψ_c are integrated from the linear states with the exact planar kinematics, for
+    top views.  The run always goes to ``t_end`` (no jackknife stop: the linear model has no
+    notion of large angles).
+
+    Parameters
+    ----------
+    model : LinearModel or tuple (A, B)
+        A :class:`labkit.LinearModel` (evaluated at ``v0``), or its ``A`` (4, 4) and ``B`` (4, 3).
+    params : Params
+    v0 : float
+        Speed [m/s].
+    t_end : float
+        End time [s].
+
+    Returns
+    -------
+    SimulationResult
+        With ``kind="linear"``.
+    """
+    params = _check_params(params)
+    v0 = _positive(v0, "v0", "m/s")
+    t_end = _positive(t_end, "t_end", "s")
+    if isinstance(model, tuple):
+        A, B = (np.asarray(m, dtype=float) for m in model)
+    elif hasattr(model, "state_space"):
+        A, B = model.state_space(params, v0)
+    else:
+        raise TypeError(f"model must be a LinearModel or a tuple (A, B), got {type(model).__name__}")
+    if A.shape != (4, 4) or B.shape != (4, 3):
+        raise ValueError(f"model: A must be 4x4 and B 4x3, got {A.shape} and {B.shape}")
+    u_fn, breaks = core.make_inputs(
+        {"delta_f": delta_f, "delta_t": delta_t, "DeltaM": DeltaM, "Fx": 0.0},
+        feedback, feedback_inputs, limits)
+    AB = np.hstack([A, B]).tolist()
+    kin = core.kinematics
+
+    def rhs(y, t):
+        _, vy, r, dg, G, _, _, psi = y.tolist()
+        z = [vy, r, dg, G, *u_fn(t, y)[:3]]
+        xdot = [sum(a * b for a, b in zip(row, z, strict=True)) for row in AB]
+        return [0.0, *xdot] + kin(v0, vy, r, dg, psi)[1:]
+
+    y0 = [v0, *_initial(x0, Gamma0), 0.0, 0.0, 0.0]
+    return _run(rhs, u_fn, y0, params, t_end, dt, rtol, atol, max_step, breaks,
+                lambda y: None, "linear")
+
+
+# ---------------------------------------------------------------------------------------------
+# manoeuvres
+
+
+@dataclasses.dataclass(frozen=True)
+class _SineSteer:
+    """``amplitude * sin(omega (t - t0))`` for ``periods`` periods from ``t0``, else 0 [rad]."""
+
+    amplitude: float
+    omega: float
+    t0: float
+    periods: float = 1.0
+
+    @property
+    def breakpoints(self) -> tuple[float, float]:
+        return (self.t0, self.t0 + self.periods * 2 * math.pi / self.omega)
+
+    def __call__(self, t):
+        t1 = self.breakpoints[1]
+        if isinstance(t, (float, int)):
+            return self.amplitude * math.sin(self.omega * (t - self.t0)) if self.t0 <= t <= t1 else 0.0
+        t = np.asarray(t, dtype=float)
+        on = (t >= self.t0) & (t <= t1)
+        return np.where(on, self.amplitude * np.sin(self.omega * (t - self.t0)), 0.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class _StepSteer:
+    """0 before ``t0``, a linear ramp over ``ramp`` seconds, then ``amplitude`` [rad]."""
+
+    amplitude: float
+    t0: float
+    ramp: float = 0.0
+
+    @property
+    def breakpoints(self) -> tuple[float, ...]:
+        return (self.t0, self.t0 + self.ramp) if self.ramp > 0 else (self.t0,)
+
+    def __call__(self, t):
+        if isinstance(t, (float, int)):
+            if t < self.t0:
+                return 0.0
+            if self.ramp > 0 and t < self.t0 + self.ramp:
+                return self.amplitude * (t - self.t0) / self.ramp
+            return self.amplitude
+        t = np.asarray(t, dtype=float)
+        if self.ramp > 0:
+            return self.amplitude * np.clip((t - self.t0) / self.ramp, 0.0, 1.0)
+        return np.where(t >= self.t0, self.amplitude, 0.0)
+
+
+def sine_steer(amplitude_deg: float = 0.1, omega: float = 2.0, t0: float = 1.0,
+               periods: float = 1.0) -> Callable:
+    """A sine steer: ``δf(t) = A sin(ω (t − t0))`` for ``periods`` periods from ``t0``, else 0.
+
+    Parameters
+    ----------
+    amplitude_deg : float
+        Amplitude A [deg] (the returned function gives radians).
+    omega : float
+        Angular frequency ω [rad/s], positive.
+    t0 : float
+        Start [s].
+    periods : float
+        Number of periods, positive.
+
+    Returns
+    -------
+    callable
+        ``f(t) -> δf`` [rad], vectorised over arrays, with a ``breakpoints`` attribute.
+    """
+    omega = _positive(omega, "omega", "rad/s")
+    periods = _positive(periods, "periods", "")
+    return _SineSteer(math.radians(_finite(amplitude_deg, "amplitude_deg")), omega,
+                      _finite(t0, "t0"), periods)
+
+
+def step_steer(amplitude_deg: float = 0.5, t0: float = 1.0, ramp: float = 0.0) -> Callable:
+    """A step steer of ``amplitude_deg`` [deg] at ``t0`` [s], optionally ramped over ``ramp`` [s].
+
+    Returns
+    -------
+    callable
+        ``f(t) -> δf`` [rad], vectorised, with a ``breakpoints`` attribute.
+    """
+    ramp = _finite(ramp, "ramp")
+    if ramp < 0:
+        raise ValueError(f"ramp must be zero or positive (s), got {ramp!r}")
+    return _StepSteer(math.radians(_finite(amplitude_deg, "amplitude_deg")), _finite(t0, "t0"), ramp)
+
+
+def lane_change(vx: float, offset: float = 3.5, duration: float = 3.0, t0: float = 1.0,
+                params: Params | None = None) -> Callable:
+    """A single lane change: one sine period of front steering sized for a lateral ``offset``.
+
+    The amplitude comes from the kinematic (neutral-steer) relation a_y ≈ vx² δ / (l1c + l2c):
+    one sine period of length ``duration`` then moves the car sideways by about
+    ``vx² A duration² / (2π (l1c + l2c))``, set equal to ``offset``.  Understeer and the trailer
+    make the real offset differ somewhat; scale ``offset`` if a run must hit a lane exactly.
+
+    Parameters
+    ----------
+    vx : float
+        The speed the manoeuvre is planned for [m/s].
+    offset : float
+        Lateral offset to the left [m] (negative: to the right).
+    duration : float
+        Duration of the steering period [s].
+    t0 : float
+        Start [s].
+    params : Params, optional
+        For the wheelbase; default Table 1 (3.2 m).
+
+    Returns
+    -------
+    callable
+        ``f(t) -> δf`` [rad], vectorised, with a ``breakpoints`` attribute.
+    """
+    vx = _positive(vx, "vx", "m/s")
+    duration = _positive(duration, "duration", "s")
+    wheelbase = 3.2 if params is None else params.l1c + params.l2c
+    amplitude = 2 * math.pi * wheelbase * _finite(offset, "offset") / (vx**2 * duration**2)
+    return _SineSteer(amplitude, 2 * math.pi / duration, _finite(t0, "t0"))
+
+
+# ---------------------------------------------------------------------------------------------
+# private helpers
+
+
+def _run(rhs, u_fn, y0, params, t_end, dt, rtol, atol, max_step, breaks, stop, kind):
+    dt = _positive(dt, "dt", "s")
+    rtol = _positive(rtol, "rtol", "")
+    atol = 1e-3 * rtol if atol is None else _positive(atol, "atol", "")
+    max_step = _positive(max_step, "max_step", "s")
+    t_grid = np.arange(0.0, t_end + 0.5 * dt, dt)
+    t_grid[-1] = min(t_grid[-1], t_end)
+    if t_grid[-1] < t_end:
+        t_grid = np.append(t_grid, t_end)
+    t, y, status, msg = core.integrate(rhs, y0, t_grid, breaks, stop, rtol, atol, max_step)
+    u = core.applied_inputs(u_fn, t, y)
+    return SimulationResult(t, y, *u.T, status=status, message=msg, params=params, kind=kind)
+
+
+def _check_params(params: Any) -> Params:
+    if not isinstance(params, Params):
+        raise TypeError(f"params must be a labkit.Params (from load_params), got {type(params).__name__}")
+    return params
+
+
+def _check_tire(tire: Any, mu: Any, params: Params) -> tuple[str, float]:
+    if tire not in ("linear", "saturating"):
+        raise ValueError(f"tire must be 'linear' or 'saturating', got {tire!r}")
+    mu = _positive(mu, "mu", "")
+    return tire, mu
+
+
+def _initial(x0: Any, Gamma0: Any) -> list[float]:
+    Gamma0 = _finite(Gamma0, "Gamma0")
+    if x0 is None:
+        return [0.0, 0.0, 0.0, Gamma0]
+    x0 = _vector(x0, 4, "x0")
+    if Gamma0 != 0.0:
+        raise ValueError("give either x0 or Gamma0, not both (x0[3] is the initial hitch angle)")
+    return x0.tolist()
+
+
+def _vector(v: Any, n: int | tuple[int, ...], name: str) -> np.ndarray:
+    sizes = (n,) if isinstance(n, int) else n
+    try:
+        arr = np.asarray(v, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be an array of numbers, got {v!r}") from None
+    if arr.ndim != 1 or arr.size not in sizes:
+        want = " or ".join(str(s) for s in sizes)
+        raise ValueError(f"{name} must be a vector of length {want}, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite, got {arr}")
+    return arr
+
+
+def _finite(value: Any, name: str) -> float:
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {value!r}") from None
+    if not math.isfinite(number):
+        raise ValueError(f"{name} must be finite, got {number}")
+    return number
+
+
+def _positive(value: Any, name: str, unit: str) -> float:
+    number = _finite(value, name)
+    if number <= 0:
+        units = f" ({unit})" if unit else ""
+        raise ValueError(f"{name} must be positive{units}, got {number:g}")
+    return number
+
+
+# defined last: it is built with the helpers above
+course_sine_steer = sine_steer(0.1, 2.0, 1.0)
+"""The course's manoeuvre: one period of 0.1° · sin(2 (t − 1)) from t = 1 s; ``δf(t)`` in rad."""
