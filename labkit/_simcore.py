@@ -362,4 +362,8 @@ def _refine(solve, stop, ta, ya, tb):
 def _event_message(status: str, t: float, y: np.ndarray) -> str:
     if status == "jackknife":
         return f"jackknife: |Gamma| reached {math.degrees(abs(y[4])):.1f} deg at t = {t:.4f} s"
-    return f"speed fell below 1e-3 m/s at t = {t:.4f} s"
+    text = f"the car's longitudinal velocity vx fell below 1e-3 m/s at t = {t:.4f} s"
+    speed = math.hypot(y[0], y[1])
+    if speed > 0.1:
+        text += f" (it still moves at {speed:.1f} m/s: sliding sideways or spinning)"
+    return text

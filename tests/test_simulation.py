@@ -1,0 +1,389 @@
+"""Tests of labkit.simulation: the nonlinear model against independent derivations and physics."""
+
+from __future__ import annotations
+
+import math
+import re
+
+import numpy as np
+import pytest
+
+import labkit
+from labkit.simulation import (
+    SimulationResult,
+    course_sine_steer,
+    lane_change,
+    nonlinear_rhs,
+    simulate,
+    simulate_linear,
+    sine_steer,
+    step_steer,
+)
+from tests import mechanics, reference
+
+SPEEDS = (5.0, 20.0, 35.0, 60.0)
+G = 9.81
+
+
+@pytest.fixture(scope="module")
+def params() -> labkit.Params:
+    return labkit.load_params()
+
+
+@pytest.fixture(scope="module")
+def model() -> labkit.LinearModel:
+    return reference.model()
+
+
+def _param_sets(base: labkit.Params) -> dict[str, labkit.Params]:
+    rng = np.random.default_rng(2024)
+    values = {k: v * rng.uniform(0.7, 1.3) for k, v in base.to_dict().items() if k != "l2t"}
+    return {
+        "table1": base,
+        "com_0.5": base.with_trailer_com(0.5),
+        "heavy_trailer": base.scale_trailer(2),
+        "random": base.replace(**values, l2t=rng.uniform(-0.5, 1.0)),
+    }
+
+
+PARAM_SETS = ("table1", "com_0.5", "heavy_trailer", "random")
+
+
+def _numeric_linearisation(params, vx):
+    """Central differences of nonlinear_rhs at straight driving, then Richardson extrapolation."""
+    y0 = np.array([vx, 0, 0, 0, 0, 0, 0, 0.0])
+    u0 = np.zeros(4)
+
+    def derivative(shift, h):
+        return (shift(h) - shift(-h)) / (2 * h)
+
+    def richardson(shift, h):
+        return (4 * derivative(shift, h / 2) - derivative(shift, h)) / 3
+
+    A = np.empty((4, 4))
+    B = np.empty((4, 3))
+    for j in range(4):
+        e = np.zeros(8)
+        e[1 + j] = 1.0
+        A[:, j] = richardson(lambda h, e=e: nonlinear_rhs(params, y0 + h * e, u0)[1:5], 1e-4)
+    for j, scale in enumerate((1.0, 1.0, 1e4)):  # ΔM in N m is four orders above the angles
+        e = np.zeros(4)
+        e[j] = scale
+        B[:, j] = richardson(lambda h, e=e: nonlinear_rhs(params, y0, u0 + h * e)[1:5], 1e-4) / scale
+    return A, B
+
+
+def _random_states(rng, n, p, scales):
+    """Random states at which every axle rolls forward (the course's arctan slip applies)."""
+    out = []
+    while len(out) < n:
+        y = rng.normal(size=8) * scales
+        y[0] = rng.uniform(2.0, 50.0)
+        vx, vy, Ozc, Gam = y[0], y[1], y[2], y[4]
+        # the trailer axle's velocity along the trailer axis (the hitch-relative part is across it)
+        if math.cos(Gam) * vx + math.sin(Gam) * (vy - p.l3c * Ozc) > 0.5:
+            out.append(y)
+    return out
+
+
+def _assert_matrices_close(num, ref, rtol):
+    # entries that are exactly zero in the reference (the Γ row, the δ-columns of structural
+    # zeros) must come out zero to roundoff relative to their column's scale
+    scale = np.abs(ref).max(axis=0, keepdims=True)
+    np.testing.assert_allclose(num, ref, rtol=rtol, atol=1e-12 * scale.max())
+    assert np.all(np.abs(num - ref) <= rtol * np.maximum(np.abs(ref), 1e-9 * scale))
+
+
+# ---------------------------------------------------------------------------------------------
+# consistency with the linear model and with the mechanics derivation
+
+
+@pytest.mark.parametrize("name", PARAM_SETS)
+@pytest.mark.parametrize("vx", SPEEDS)
+def test_numeric_linearisation_equals_reference(params, model, name, vx):
+    p = _param_sets(params)[name]
+    A, B = _numeric_linearisation(p, vx)
+    A_ref, B_ref = model.state_space(p, vx)
+    # Richardson-extrapolated central differences are accurate to ~1e-10 here (truncation
+    # O(h^4) with h = 1e-4, roundoff ~1e-16/h); 1e-6 leaves room and still catches any wrong term
+    _assert_matrices_close(A, A_ref, 1e-6)
+    _assert_matrices_close(B, B_ref, 1e-6)
+
+
+@pytest.mark.parametrize("name", PARAM_SETS)
+def test_rhs_equals_mechanics_at_random_states(params, name):
+    p = _param_sets(params)[name]
+    rng = np.random.default_rng(7)
+    for y in _random_states(rng, 20, p, [1, 2, 0.5, 0.5, 0.6, 100, 100, 3]):
+        u = rng.normal(size=4) * [0.1, 0.1, 2000.0, 3000.0]
+        expected = mechanics.rhs(p, y, u)
+        # two exact float evaluations of the same mechanics: agreement to roundoff
+        np.testing.assert_allclose(nonlinear_rhs(p, y, u), expected, rtol=1e-9,
+                                   atol=1e-11 * np.abs(expected).max())
+
+
+@pytest.mark.parametrize("mu", (1.0, 0.3))
+def test_saturating_tire_equals_mechanics_with_brush_tire(params, mu):
+    p = params.with_trailer_com(0.5)           # a hitch load, so the car's axle loads change
+    Fh = p.mt * G * p.l2t / p.Lt               # static hitch load from the trailer's moments
+    Fzf = (p.mc * G * p.l2c - Fh * (p.l3c - p.l2c)) / (p.l1c + p.l2c)
+    loads = {"f": Fzf, "r": p.mc * G + Fh - Fzf, "t": p.mt * G - Fh}
+    stiff = {"f": 2 * p.kf, "r": 2 * p.kr, "t": 2 * p.kt}
+
+    def tire(alpha, axle):
+        return mechanics.tire_brush(stiff[axle], mu * loads[axle], alpha)
+
+    rng = np.random.default_rng(3)
+    for y in _random_states(rng, 20, p, [1, 3, 0.8, 0.8, 0.6, 10, 10, 1]):
+        u = rng.normal(size=4) * [0.1, 0.1, 2000.0, 0.0]
+        expected = mechanics.rhs(p, y, u, tire=tire)
+        got = nonlinear_rhs(p, y, u, tire="saturating", mu=mu)
+        np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-11 * np.abs(expected).max())
+
+
+def test_saturating_tire_is_linear_for_small_slip(params):
+    y = np.array([20.0, 1e-5, 1e-6, 0.0, 0.0, 0, 0, 0])
+    np.testing.assert_allclose(nonlinear_rhs(params, y, [1e-6, 0, 0, 0], tire="saturating"),
+                               nonlinear_rhs(params, y, [1e-6, 0, 0, 0]), rtol=1e-4, atol=1e-12)
+
+
+def test_small_input_linear_and_nonlinear_agree(params, model):
+    # 1 % measure: for each lateral state, max over 0 <= t <= 8 s of |nonlinear − linear|,
+    # divided by the peak |linear| of that state over the same span
+    nl = simulate(params, 30.0, 8.0, delta_f=course_sine_steer)
+    lin = simulate_linear(model, params, 30.0, 8.0, delta_f=course_sine_steer)
+    np.testing.assert_array_equal(nl.t, lin.t)
+    error = np.abs(nl.x - lin.x).max(axis=0) / np.abs(lin.x).max(axis=0)
+    assert np.all(error < 0.01), error
+    assert np.all(np.abs(lin.x).max(axis=0) > 0)
+
+
+def test_large_input_linear_and_nonlinear_differ(params, model):
+    nl = simulate(params, 30.0, 8.0, delta_f=sine_steer(2.0))
+    lin = simulate_linear(model, params, 30.0, 8.0, delta_f=sine_steer(2.0))
+    error = np.abs(nl.x - lin.x).max(axis=0) / np.abs(lin.x).max(axis=0)
+    assert np.all(error > 0.1), error
+
+
+# ---------------------------------------------------------------------------------------------
+# physical sanity
+
+
+def test_nothing_moves_without_input(params):
+    r = simulate(params, 25.0, 10.0)
+    assert r.status == "end_time"
+    np.testing.assert_array_equal(r.x, 0.0)
+    np.testing.assert_array_equal(r.Y, 0.0)
+    np.testing.assert_array_equal(r.psi_c, 0.0)
+    np.testing.assert_allclose(r.vx, 25.0, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(r.X, 25.0 * r.t, rtol=1e-9, atol=1e-9)
+
+
+def test_energy_drains_in_a_free_run(params):
+    r = simulate(params, 20.0, 15.0, Gamma0=math.radians(5.0))
+    compiled = mechanics._compiled()
+    p = [getattr(params, k) for k in mechanics.PARAM_NAMES]
+    energy = []
+    for y in r.y:
+        vx, vy, Ozc, dG, Gam, X, Y, psi = y
+        M = np.asarray(compiled["M"](X, Y, psi, Gam, vx, vy, Ozc, dG, *p, 0, 0, 0, 0, 0, 0, 0),
+                       dtype=float)
+        w = y[:4]
+        energy.append(0.5 * w @ M @ w)
+    energy = np.array(energy)
+    # kinetic energy never rises (tires only dissipate) beyond integration noise, and falls
+    assert np.all(np.diff(energy) <= 1e-9 * energy[0])
+    assert energy[-1] < energy[0] * (1 - 1e-5)
+    assert r.vx[-1] < 20.0
+
+
+def test_straight_braking_matches_closed_form(params):
+    Fx = -20000.0
+    r = simulate(params, 30.0, 20.0, Fx=Fx)
+    assert r.status == "low_speed"
+    # no lateral motion: (mc + mt) dvx/dt = Fx, so vx reaches 1e-3 m/s at this time
+    t_stop = (30.0 - 1e-3) * (params.mc + params.mt) / -Fx
+    assert r.t_stop == pytest.approx(t_stop, abs=1e-6)
+    assert r.vx[-1] == pytest.approx(1e-3, abs=1e-6)
+    assert "1e-3" in r.message and "vx" in r.message
+    np.testing.assert_allclose(r.Fx, Fx)
+
+
+@pytest.mark.parametrize("name", ("table1", "com_0.5"))
+@pytest.mark.parametrize("factor", (0.9, 1.1))
+def test_growth_above_critical_speed_decay_below(params, model, name, factor):
+    p = _param_sets(params)[name]
+    vc = labkit.critical_speed(model, p).vx
+    r = simulate(p, factor * vc, 25.0, Gamma0=math.radians(0.5))
+    envelope = [np.abs(r.Gamma[(r.t >= a) & (r.t < a + 5)]).max() for a in (10.0, 20.0)]
+    rate = math.log(envelope[1] / envelope[0]) / 10.0
+    A, _ = model.state_space(p, factor * vc)
+    sigma = np.linalg.eigvals(A).real.max()
+    assert np.sign(rate) == np.sign(factor - 1)
+    # window maxima sample a 0.4 Hz oscillation and the run slowly loses speed: 15 %
+    assert rate == pytest.approx(sigma, rel=0.15)
+
+
+def test_jackknife_stops_the_run(params):
+    p = params.with_trailer_com(-1.5)        # CoM far behind the axle: violently unstable
+    r = simulate(p, 35.0, 20.0, Gamma0=0.05)
+    assert r.status == "jackknife"
+    assert r.t_stop < 20.0
+    assert abs(r.Gamma[-1]) == pytest.approx(math.pi / 2, abs=1e-6)
+    assert np.all(np.abs(r.Gamma[:-1]) <= math.pi / 2)
+    assert "jackknife" in r.message and f"{r.t_stop:.4f}" in r.message
+
+
+def test_solver_failure_is_reported(params):
+    r = simulate(params, 30.0, 5.0, DeltaM=lambda t, y: 1e300 * y[4], Gamma0=1e-3)
+    assert r.status == "solver_failure"
+    assert "integrator" in r.message and len(r.message) > 40
+
+
+def test_stiff_closed_loop_finishes(params, model):
+    control = pytest.importorskip("control")
+    A, B = model.state_space(params, 30.0)
+    Bm = B[:, [2]]
+    L, _, _ = control.lqr(A, Bm, 1e17 * np.eye(4), np.eye(1), method="scipy")
+    poles = np.linalg.eigvals(A - Bm @ L)
+    assert poles.real.min() < -5e4             # really stiff: a pole near -1e5 (or beyond)
+    r = simulate(params, 30.0, 20.0, delta_f=course_sine_steer, feedback=L, feedback_inputs="DeltaM")
+    lin = simulate_linear(model, params, 30.0, 20.0, delta_f=course_sine_steer, feedback=L,
+                          feedback_inputs="DeltaM")
+    assert r.status == "end_time" and r.t_stop == 20.0
+    # the controller works: the hitch angle stays far below the open-loop one
+    open_loop = simulate(params, 30.0, 20.0, delta_f=course_sine_steer)
+    assert np.abs(r.Gamma).max() < 0.2 * np.abs(open_loop.Gamma).max()
+    np.testing.assert_allclose(r.x, lin.x, atol=0.02 * np.abs(lin.x).max())
+
+
+def test_feedback_and_limits_are_applied(params, model):
+    A, B = model.state_space(params, 30.0)
+    L = np.array([[0.1, 0.5, -0.3, 2.0]])
+    r = simulate(params, 30.0, 6.0, delta_f=course_sine_steer, feedback=L,
+                 feedback_inputs="delta_t", limits={"delta_t": 2e-3, "DeltaM": (-1.0, 5.0)})
+    expected = np.clip(-(r.x @ L[0]), -2e-3, 2e-3)
+    np.testing.assert_allclose(r.delta_t, expected, rtol=1e-12, atol=1e-15)
+    assert np.abs(r.delta_t).max() == pytest.approx(2e-3)     # the limit was reached
+    np.testing.assert_allclose(r.delta_f, course_sine_steer(r.t))
+    np.testing.assert_array_equal(r.DeltaM, 0.0)
+
+
+def test_three_row_gain_drives_all_three_inputs(params):
+    L = np.zeros((3, 4))
+    L[2, 3] = -1e4
+    r = simulate(params, 20.0, 1.0, feedback=L, Gamma0=0.01)
+    np.testing.assert_allclose(r.DeltaM, 1e4 * r.Gamma)
+    np.testing.assert_array_equal(r.delta_f, 0.0)
+
+
+def test_state_dependent_input_receives_the_state(params):
+    seen = []
+
+    def delta_t(t, y):
+        seen.append(len(y))
+        return -0.5 * y[4]
+
+    r = simulate(params, 20.0, 2.0, delta_t=delta_t, Gamma0=0.02)
+    assert set(seen) == {8}
+    np.testing.assert_allclose(r.delta_t, -0.5 * r.Gamma)
+
+
+# ---------------------------------------------------------------------------------------------
+# manoeuvres and the result object
+
+
+def test_course_sine_steer_values():
+    amp = math.radians(0.1)
+    assert course_sine_steer(0.5) == 0.0
+    assert course_sine_steer(1.0 + math.pi / 4) == pytest.approx(amp)
+    assert course_sine_steer(1.0 + 3 * math.pi / 4) == pytest.approx(-amp)
+    assert course_sine_steer(1.0 + math.pi + 0.01) == 0.0
+    t = np.linspace(0, 6, 601)
+    np.testing.assert_allclose(course_sine_steer(t), [course_sine_steer(float(v)) for v in t])
+
+
+def test_step_steer_and_ramp():
+    s = step_steer(1.0, t0=2.0)
+    assert s(1.99) == 0.0 and s(2.0) == pytest.approx(math.radians(1.0))
+    ramp = step_steer(1.0, t0=2.0, ramp=0.5)
+    assert ramp(2.25) == pytest.approx(math.radians(0.5))
+    np.testing.assert_allclose(ramp(np.array([1.0, 2.25, 3.0])), [0.0, math.radians(0.5), math.radians(1)])
+
+
+def test_lane_change_moves_the_car_sideways(params):
+    r = simulate(params, 15.0, 8.0, delta_f=lane_change(15.0, offset=3.5, duration=3.0))
+    assert r.Y[-1] == pytest.approx(3.5, rel=0.2)     # kinematic sizing: approximate by design
+    assert abs(r.psi_c[-1]) < math.radians(1.0)       # heading back to straight
+
+
+def test_result_views_and_trailer_geometry(params):
+    r = simulate(params, 20.0, 3.0, delta_f=step_steer(1.0), Gamma0=0.1)
+    assert isinstance(r, SimulationResult)
+    for k, name in enumerate(("vx", "vy", "Ozc", "dGamma", "Gamma", "X", "Y", "psi_c")):
+        np.testing.assert_array_equal(getattr(r, name), r.y[:, k])
+    np.testing.assert_allclose(r.psi_t, r.psi_c + r.Gamma)
+    # the hitch is l3c behind the car CoM and l1t ahead of the trailer CoM
+    hx, hy = r.hitch
+    np.testing.assert_allclose(np.hypot(hx - r.X, hy - r.Y), params.l3c)
+    np.testing.assert_allclose(np.hypot(hx - r.X_t, hy - r.Y_t), params.l1t)
+    assert r.y.shape == (len(r.t), 8) and r.inputs.shape == (len(r.t), 4)
+    np.testing.assert_allclose(np.diff(r.t), 0.01, atol=1e-12)
+
+
+def test_breakpoint_between_output_times_is_not_an_output(params):
+    r = simulate(params, 20.0, 5.0, delta_f=course_sine_steer, dt=0.1)
+    np.testing.assert_allclose(r.t, np.arange(51) * 0.1, atol=1e-12)
+
+
+# ---------------------------------------------------------------------------------------------
+# bad input
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(v0=0.0), "v0 must be positive"),
+    (dict(v0=-3.0), "v0 must be positive"),
+    (dict(t_end=0.0), "t_end must be positive"),
+    (dict(t_end=float("nan")), "t_end must be finite"),
+    (dict(feedback=np.zeros((1, 3)), feedback_inputs="delta_t"), r"shape \(n_inputs, 4\)"),
+    (dict(feedback=np.zeros((2, 4))), "say which inputs"),
+    (dict(feedback=np.zeros((2, 4)), feedback_inputs="delta_t"), "names 1 input"),
+    (dict(feedback=np.zeros((1, 4)), feedback_inputs="steer"), "unknown input 'steer'"),
+    (dict(limits={"delta_t": -1.0}), "low < high"),
+    (dict(limits={"dM": 1.0}), "unknown input 'dM'"),
+    (dict(delta_f="0.1 deg"), "delta_f must be a number"),
+    (dict(delta_f=lambda a, b, c: 0.0), "takes 3 required arguments"),
+    (dict(tire="pacejka"), "tire must be"),
+    (dict(mu=0.0), "mu must be positive"),
+    (dict(dt=0.0), "dt must be positive"),
+    (dict(x0=[0, 0, 0]), "x0 must be a vector of length 4"),
+])
+def test_bad_arguments(params, kwargs, match):
+    args = dict(v0=20.0, t_end=2.0) | kwargs
+    with pytest.raises(ValueError, match=match):
+        simulate(params, **args)
+
+
+@pytest.mark.parametrize("value", (float("nan"), float("inf")))
+def test_non_finite_input_names_input_and_time(params, value):
+    with pytest.raises(ValueError, match=r"input delta_t returned (nan|inf) at t = ") as info:
+        simulate(params, 20.0, 5.0, delta_t=lambda t: value if t > 2.5 else 0.0)
+    t = float(re.search(r"t = ([0-9.e+-]+) s", str(info.value)).group(1))
+    assert 2.5 < t < 2.6
+
+
+def test_input_returning_non_number(params):
+    with pytest.raises(ValueError, match=r"input DeltaM returned \[1, 2\]"):
+        simulate(params, 20.0, 1.0, DeltaM=lambda t: [1, 2])
+
+
+def test_params_type_is_checked():
+    with pytest.raises(TypeError, match="labkit.Params"):
+        simulate({"mc": 1}, 20.0, 1.0)
+
+
+def test_nonlinear_rhs_checks_shapes(params):
+    with pytest.raises(ValueError, match="y must be a vector of length 8"):
+        nonlinear_rhs(params, np.zeros(4), np.zeros(4))
+    with pytest.raises(ValueError, match="u must be a vector of length 3 or 4"):
+        nonlinear_rhs(params, np.ones(8), np.zeros(2))
