@@ -1,0 +1,324 @@
+"""Pictures of simulated runs: the course's eight time panels, linear vs nonlinear, top views.
+
+Each function draws :class:`labkit.SimulationResult` objects (from :func:`labkit.simulate` or
+:func:`labkit.simulation.simulate_linear`) and returns a dict of the artists it made; none calls
+``plt.show()``.  Angles are shown in degrees, everything else in SI units.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.animation import FuncAnimation
+from matplotlib.patches import Polygon
+
+from ..simulation import SimulationResult
+
+__all__ = ["plot_time_series", "plot_linear_vs_nonlinear", "plot_top_view", "animate_top_view"]
+
+# (attribute, label, unit, factor to the unit): the eight panels of the course's simulation.m
+PANELS = (
+    ("delta_f", r"front steering $\delta_f$", "deg", np.degrees),
+    ("delta_t", r"trailer steering $\delta_t$", "deg", np.degrees),
+    ("DeltaM", r"yaw moment $\Delta M$", "N m", None),
+    ("vx", r"speed $v_x$", "m/s", None),
+    ("vy", r"lateral velocity $v_{y,c}$", "m/s", None),
+    ("Ozc", r"yaw rate $\Omega_{z,c}$", "deg/s", np.degrees),
+    ("dGamma", r"hitch-angle rate $\dot\Gamma$", "deg/s", np.degrees),
+    ("Gamma", r"hitch angle $\Gamma$", "deg", np.degrees),
+)
+CAR_COLOR, TRAILER_COLOR = "tab:blue", "tab:orange"
+
+
+def plot_time_series(
+    results: SimulationResult | Sequence[SimulationResult],
+    labels: Sequence[str] | None = None,
+    axes: Any = None,
+    **line_kw: Any,
+) -> dict[str, Any]:
+    r"""The course's eight panels: δf, δt, ΔM, vx, vy, Ω_zc, Γ̇, Γ against time, runs overlaid.
+
+    Parameters
+    ----------
+    results : SimulationResult or sequence of them
+        One or several runs (e.g. no control, trailer steering, torque vectoring).
+    labels : sequence of str, optional
+        Legend entries, one per run (default "run 1", "run 2", ...).  A run that stopped early
+        gets its status added, e.g. "(jackknife at 2.96 s)".
+    axes : array of 8 Axes, optional
+        Where to draw (any shape with 8 axes, in the panel order above); a new 4 × 2 figure
+        with a shared time axis when ``None``.
+    **line_kw
+        Passed to every ``Axes.plot`` call (e.g. ``lw=1``).
+
+    Returns
+    -------
+    dict
+        ``"axes"``: the 8 Axes (flat array), ``"lines"``: per run a list of its 8 Line2D,
+        ``"legend"``: the Legend.
+    """
+    runs = _as_list(results)
+    labels = _labels(runs, labels)
+    axes = _axes(axes, 8, (4, 2), (10, 9))
+    lines = []
+    for k, (run, label) in enumerate(zip(runs, labels, strict=True)):
+        kw = {"color": f"C{k % 10}", **line_kw}
+        row = []
+        for ax, (name, _, _, conv) in zip(axes, PANELS, strict=True):
+            values = getattr(run, name)
+            values = conv(values) if conv else values
+            row.append(ax.plot(run.t, values, label=label, **kw)[0])
+            if run.status != "end_time":     # mark where an early stop happened
+                ax.plot(run.t[-1], values[-1], "x", color=kw["color"], ms=7)
+        lines.append(row)
+    for ax, (_, text, unit, _) in zip(axes, PANELS, strict=True):
+        ax.set_ylabel(f"{text} [{unit}]", fontsize=9)
+        ax.grid(True, alpha=0.3)
+    for ax in axes[-2:]:
+        ax.set_xlabel("time $t$ [s]")
+    legend = axes[0].legend(fontsize=8, loc="best")
+    return {"axes": axes, "lines": lines, "legend": legend}
+
+
+def plot_linear_vs_nonlinear(
+    nonlinear: SimulationResult | Sequence[SimulationResult],
+    linear: SimulationResult | Sequence[SimulationResult],
+    labels: Sequence[str] | None = None,
+    axes: Any = None,
+) -> dict[str, Any]:
+    r"""Overlay nonlinear (solid) and linear (dashed) runs of the same manoeuvre.
+
+    Six panels: δf, vx and the four lateral states vy, Ω_zc, Γ̇, Γ.  With one pair of runs each
+    lateral panel's title gives the difference measure used by the tests: the largest
+    |nonlinear − linear| as a percentage of the linear run's peak.
+
+    Parameters
+    ----------
+    nonlinear, linear : SimulationResult or sequences of equal length
+        Pairs of runs with the same inputs and output times (e.g. several steering amplitudes).
+    labels : sequence of str, optional
+        One per pair (default "run 1", ...).
+    axes : array of 6 Axes, optional
+        A new 3 × 2 figure when ``None``.
+
+    Returns
+    -------
+    dict
+        ``"axes"``, ``"nonlinear"`` and ``"linear"``: per pair a list of 6 Line2D, ``"legend"``.
+    """
+    nl, lin = _as_list(nonlinear), _as_list(linear)
+    if len(nl) != len(lin):
+        raise ValueError(f"give as many linear as nonlinear runs (got {len(lin)} and {len(nl)})")
+    labels = _labels(nl, labels)
+    panels = [PANELS[0], PANELS[3], *PANELS[4:]]
+    axes = _axes(axes, 6, (3, 2), (10, 7.5))
+    nl_lines, lin_lines = [], []
+    for k, (a, b, label) in enumerate(zip(nl, lin, labels, strict=True)):
+        rows = ([], [])
+        for ax, (name, _, _, conv) in zip(axes, panels, strict=True):
+            f = conv or (lambda v: v)
+            (l1,) = ax.plot(a.t, f(getattr(a, name)), "-", color=f"C{k % 10}",
+                            label=f"{label}, nonlinear")
+            (l2,) = ax.plot(b.t, f(getattr(b, name)), "--", color=f"C{k % 10}", lw=1.8,
+                            label=f"{label}, linear")
+            rows[0].append(l1)
+            rows[1].append(l2)
+        nl_lines.append(rows[0])
+        lin_lines.append(rows[1])
+    for ax, (name, text, unit, _) in zip(axes, panels, strict=True):
+        ax.set_ylabel(f"{text} [{unit}]", fontsize=9)
+        ax.grid(True, alpha=0.3)
+        if len(nl) == 1 and name in ("vy", "Ozc", "dGamma", "Gamma"):
+            ax.set_title(f"max difference {_difference(nl[0], lin[0], name):.2g} % of peak",
+                         fontsize=8)
+    for ax in axes[-2:]:
+        ax.set_xlabel("time $t$ [s]")
+    legend = axes[0].legend(fontsize=8, loc="best")
+    return {"axes": axes, "nonlinear": nl_lines, "linear": lin_lines, "legend": legend}
+
+
+def plot_top_view(
+    result: SimulationResult,
+    ax: plt.Axes | None = None,
+    every: float = 1.0,
+    aspect: str = "equal",
+) -> dict[str, Any]:
+    """The paths of car and trailer seen from above, with their outlines every ``every`` seconds.
+
+    Parameters
+    ----------
+    result : SimulationResult
+    ax : Axes, optional
+        A new figure when ``None``.
+    every : float
+        Time between drawn outlines [s]; the last point of the run is always drawn.
+    aspect : {"equal", "auto"}
+        ``"auto"`` stretches the lateral axis, which makes small lateral motions visible (the
+        outlines are then distorted).
+
+    Returns
+    -------
+    dict
+        ``"ax"``, ``"car_path"``, ``"trailer_path"`` (Line2D), ``"outlines"``: per drawn time a
+        tuple (car Polygon, trailer Polygon, drawbar Line2D).
+    """
+    if not every > 0:
+        raise ValueError(f"every must be positive (s), got {every!r}")
+    if ax is None:
+        _, ax = plt.subplots(figsize=(10, 4))
+    (car_path,) = ax.plot(result.X, result.Y, color=CAR_COLOR, lw=1.2, label="car CoM")
+    (trailer_path,) = ax.plot(result.X_t, result.Y_t, color=TRAILER_COLOR, lw=1.2,
+                              label="trailer CoM")
+    times = np.arange(0.0, result.t_stop, every)
+    idx = sorted({*np.searchsorted(result.t, times).tolist(), len(result.t) - 1})
+    outlines = []
+    for k in idx:
+        shapes = _outline_points(result, k)
+        car = Polygon(shapes["car"], closed=True, fill=False, ec=CAR_COLOR, lw=0.9)
+        trailer = Polygon(shapes["trailer"], closed=True, fill=False, ec=TRAILER_COLOR, lw=0.9)
+        ax.add_patch(car)
+        ax.add_patch(trailer)
+        (bar,) = ax.plot(*shapes["drawbar"].T, color="0.3", lw=0.9)
+        outlines.append((car, trailer, bar))
+    ax.set_aspect(aspect, adjustable="datalim")
+    ax.set_xlabel("$X$ [m]")
+    ax.set_ylabel("$Y$ [m] (left)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
+    return {"ax": ax, "car_path": car_path, "trailer_path": trailer_path, "outlines": outlines}
+
+
+def animate_top_view(
+    result: SimulationResult,
+    fps: float = 10.0,
+    speedup: float = 2.0,
+    window: float = 30.0,
+    figsize: tuple[float, float] = (6.0, 3.0),
+    dpi: float = 60.0,
+) -> FuncAnimation:
+    """An animation of the top view that follows the car, with a time readout.
+
+    Show it in a notebook with ``IPython.display.HTML(anim.to_jshtml())`` (an interactive
+    player stored in the notebook).  The defaults keep a 20 s run near 1 MB of HTML: 10 frames
+    per second of animation at twice real time (100 frames), 360 × 180 pixels.  The figure is
+    closed so that the notebook does not also show it as a still picture.
+
+    Parameters
+    ----------
+    result : SimulationResult
+    fps : float
+        Frames per second of the animation.
+    speedup : float
+        Simulated seconds per second of animation.
+    window : float
+        Width of the visible road section [m].
+    figsize, dpi
+        Figure size [inch] and resolution; frames cost size roughly as their pixel count.
+
+    Returns
+    -------
+    matplotlib.animation.FuncAnimation
+        With two extra attributes: ``frame_indices`` (the output indices of ``result`` shown
+        as frames) and ``draw_frame(k)`` (draws output index ``k``, returns the artists; the
+        last one is the time readout).
+    """
+    if not (fps > 0 and speedup > 0 and window > 0):
+        raise ValueError("fps, speedup and window must be positive")
+    fig, ax = plt.subplots(figsize=figsize, dpi=dpi)
+    frames = np.unique(np.searchsorted(result.t, np.arange(0.0, result.t_stop, speedup / fps)))
+    frames = np.append(frames[frames < len(result.t) - 1], len(result.t) - 1)
+    (car_path,) = ax.plot([], [], color=CAR_COLOR, lw=0.8)
+    (trailer_path,) = ax.plot([], [], color=TRAILER_COLOR, lw=0.8)
+    car = ax.add_patch(Polygon(np.zeros((4, 2)), closed=True, fc=CAR_COLOR, alpha=0.6))
+    trailer = ax.add_patch(Polygon(np.zeros((4, 2)), closed=True, fc=TRAILER_COLOR, alpha=0.6))
+    (bar,) = ax.plot([], [], color="0.2", lw=1.2)
+    clock = ax.text(0.02, 0.95, "", transform=ax.transAxes, va="top", fontsize=9)
+    ax.set_aspect("equal", adjustable="box")
+    ax.set_xlabel("$X$ [m]", fontsize=8)
+    ax.set_ylabel("$Y$ [m]", fontsize=8)
+    ax.tick_params(labelsize=7)
+    ax.grid(True, alpha=0.3)
+    height = window * figsize[1] / figsize[0]
+    fig.tight_layout()
+
+    def draw(k):
+        shapes = _outline_points(result, k)
+        car.set_xy(shapes["car"])
+        trailer.set_xy(shapes["trailer"])
+        bar.set_data(*shapes["drawbar"].T)
+        car_path.set_data(result.X[: k + 1], result.Y[: k + 1])
+        trailer_path.set_data(result.X_t[: k + 1], result.Y_t[: k + 1])
+        hx, hy = result.hitch[0][k], result.hitch[1][k]
+        ax.set_xlim(hx - 0.55 * window, hx + 0.45 * window)
+        ax.set_ylim(hy - 0.5 * height, hy + 0.5 * height)
+        clock.set_text(f"t = {result.t[k]:5.2f} s   Γ = {np.degrees(result.Gamma[k]):+.1f}°")
+        return car, trailer, bar, car_path, trailer_path, clock
+
+    anim = FuncAnimation(fig, draw, frames=frames, interval=1000.0 / fps, blit=False)
+    anim.frame_indices = frames      # documented extras, for tests and widgets
+    anim.draw_frame = draw
+    plt.close(fig)
+    return anim
+
+
+# ---------------------------------------------------------------------------------------------
+
+
+def _outline_points(result: SimulationResult, k: int) -> dict[str, np.ndarray]:
+    """Car and trailer rectangles and the drawbar in ground coordinates at output index ``k``."""
+    p = result.params
+    X, Y, psi, Gam = result.X[k], result.Y[k], result.psi_c[k], result.Gamma[k]
+    car = _box(X, Y, psi, p.l1c + 0.9, -(p.l2c + 0.9), 0.9)
+    hx, hy = X - p.l3c * np.cos(psi), Y - p.l3c * np.sin(psi)
+    psi_t = psi + Gam
+    # trailer box: from 1.2 m behind the hitch back to 1 m behind the axle
+    front, rear = p.l1t - 1.2, -(p.l2t + 1.0)
+    xt, yt = hx - p.l1t * np.cos(psi_t), hy - p.l1t * np.sin(psi_t)
+    trailer = _box(xt, yt, psi_t, front, rear, 1.0)
+    bar_end = np.array([xt + front * np.cos(psi_t), yt + front * np.sin(psi_t)])
+    return {"car": car, "trailer": trailer, "drawbar": np.array([[hx, hy], bar_end])}
+
+
+def _box(x, y, psi, front, rear, half):
+    c, s = np.cos(psi), np.sin(psi)
+    local = np.array([[front, half], [front, -half], [rear, -half], [rear, half]])
+    return np.column_stack([x + c * local[:, 0] - s * local[:, 1], y + s * local[:, 0] + c * local[:, 1]])
+
+
+def _as_list(results: Any) -> list[SimulationResult]:
+    runs = [results] if isinstance(results, SimulationResult) else list(results)
+    if not runs:
+        raise ValueError("no runs to plot")
+    for r in runs:
+        if not isinstance(r, SimulationResult):
+            raise TypeError(f"expected SimulationResult objects, got {type(r).__name__}")
+    return runs
+
+
+def _labels(runs: list[SimulationResult], labels: Any) -> list[str]:
+    if labels is None:
+        labels = [f"run {k + 1}" for k in range(len(runs))]
+    labels = [labels] if isinstance(labels, str) else list(labels)
+    if len(labels) != len(runs):
+        raise ValueError(f"got {len(labels)} labels for {len(runs)} runs")
+    return [lab if r.status == "end_time" else f"{lab} ({r.status} at {r.t_stop:.2f} s)"
+            for lab, r in zip(labels, runs, strict=True)]
+
+
+def _axes(axes: Any, n: int, grid: tuple[int, int], size: tuple[float, float]) -> np.ndarray:
+    if axes is None:
+        _, axes = plt.subplots(*grid, figsize=size, sharex=True, layout="constrained")
+    axes = np.asarray(axes, dtype=object).ravel()
+    if axes.size != n:
+        raise ValueError(f"axes must hold {n} Axes, got {axes.size}")
+    return axes
+
+
+def _difference(a: SimulationResult, b: SimulationResult, name: str) -> float:
+    x, y = getattr(a, name), getattr(b, name)
+    n = min(len(x), len(y))
+    peak = np.abs(y[:n]).max()
+    return float(100 * np.abs(x[:n] - y[:n]).max() / peak) if peak > 0 else 0.0
