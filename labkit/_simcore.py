@@ -287,8 +287,9 @@ def integrate(rhs, y0, t_grid, breaks, stop, rtol, atol, max_step, chunk=2.0):
     """Integrate with LSODA over ``t_grid``, restarting at input breakpoints, stopping on events.
 
     Returns ``t, y, status, message``.  The run is cut into pieces (at breakpoints and at most
-    ``chunk`` seconds long) so that an event (``stop(y)`` returns a status name) is found soon
-    after it happens; its time is then refined by bisection to 1e-9 s.
+    ``chunk`` seconds long) so that an event is found soon after it happens; its time is then
+    refined by bisection to 1e-9 s.  ``stop(ys)`` takes states of shape (m, 8) and returns
+    ``(index of the first row that ends the run, status name)`` or None.
     """
     from scipy.integrate import ODEintWarning, odeint
 
@@ -314,9 +315,9 @@ def integrate(rhs, y0, t_grid, breaks, stop, rtol, atol, max_step, chunk=2.0):
         ok = info["message"] == "Integration successful."
         return ys, ok, info["message"]
 
-    ts, ys = [0.0], [np.asarray(y0, dtype=float)]
+    ts, ys = [np.zeros(1)], [np.asarray(y0, dtype=float)[None, :]]
     on_grid = set(t_grid.tolist())
-    y_start = ys[0]
+    y_start = ys[0][0]
     for a, b in zip(knots[:-1], knots[1:], strict=True):
         inner = t_grid[(t_grid > a) & (t_grid < b)]
         times = np.concatenate([[a], inner, [b]])
@@ -324,39 +325,42 @@ def integrate(rhs, y0, t_grid, breaks, stop, rtol, atol, max_step, chunk=2.0):
         if not ok or not np.all(np.isfinite(seg)):
             return (*_stack(ts, ys), "solver_failure",
                     f"the integrator stopped between t = {a:g} s and {b:g} s: {message.strip()}")
-        for k in range(1, len(times)):
-            status = stop(seg[k])
-            if status is not None:
-                t_ev, y_ev = _refine(solve, stop, times[k - 1], seg[k - 1], times[k])
-                ts.append(t_ev)
-                ys.append(y_ev)
-                return (*_stack(ts, ys), status, _event_message(status, t_ev, y_ev))
-            if k < len(times) - 1 or b in on_grid:   # breakpoints are not output times
-                ts.append(float(times[k]))
-                ys.append(seg[k])
+        event = stop(seg[1:])
+        if event is not None:
+            k = event[0] + 1
+            t_ev, y_ev, status = _refine(solve, stop, times[k - 1], seg[k - 1], times[k])
+            ts += [times[1:k], np.array([t_ev])]
+            ys += [seg[1:k], y_ev[None, :]]
+            return (*_stack(ts, ys), status, _event_message(status, t_ev, y_ev))
+        end = len(times) if b in on_grid else len(times) - 1   # breakpoints are not outputs
+        ts.append(times[1:end])
+        ys.append(seg[1:end])
         y_start = seg[-1]
     return (*_stack(ts, ys), "end_time", f"reached the end time t = {t_end:g} s")
 
 
 def _stack(ts, ys):
-    return np.array(ts), np.array(ys)
+    return np.concatenate(ts), np.concatenate(ys)
 
 
 def _refine(solve, stop, ta, ya, tb):
-    """Bisect for the first time in (ta, tb] at which ``stop`` fires; return (t, y) there."""
+    """Bisect for the first time in (ta, tb] at which ``stop`` fires; return (t, y, status)."""
     lo, hi = float(ta), float(tb)
-    y_hi = None
+    y_hi = status = None
     while hi - lo > 1e-9:
         mid = 0.5 * (lo + hi)
         seg, ok, _ = solve(ya, np.array([ta, mid]))
-        if ok and stop(seg[-1]) is None:
+        event = stop(seg[-1:]) if ok else (0, None)
+        if event is None:
             lo = mid
         else:
             hi = mid
-            y_hi = seg[-1] if ok else y_hi
+            if ok:
+                y_hi, status = seg[-1], event[1]
     if y_hi is None:
         y_hi = solve(ya, np.array([ta, hi]))[0][-1]
-    return hi, y_hi
+        status = (stop(y_hi[None, :]) or (0, "solver_failure"))[1]
+    return hi, y_hi, status
 
 
 def _event_message(status: str, t: float, y: np.ndarray) -> str:

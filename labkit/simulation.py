@@ -261,12 +261,13 @@ def simulate(
         vx, vy, r, dg, G, _, _, psi = y.tolist()
         return dyn(vx, vy, r, dg, G, *u_fn(t, y)) + kin(vx, vy, r, dg, psi)
 
-    def stop(y):
-        if abs(y[4]) > JACKKNIFE_ANGLE:
-            return "jackknife"
-        if y[0] < MIN_SPEED:
-            return "low_speed"
-        return None
+    def stop(ys):
+        jack = np.abs(ys[:, 4]) > JACKKNIFE_ANGLE
+        bad = jack | (ys[:, 0] < MIN_SPEED)
+        if not bad.any():
+            return None
+        k = int(np.argmax(bad))
+        return k, "jackknife" if jack[k] else "low_speed"
 
     return _run(rhs, u_fn, y0, params, t_end, dt, rtol, atol, max_step, breaks, stop, "nonlinear")
 
@@ -338,7 +339,7 @@ def simulate_linear(
 
     y0 = [v0, *_initial(x0, Gamma0), 0.0, 0.0, 0.0]
     return _run(rhs, u_fn, y0, params, t_end, dt, rtol, atol, max_step, breaks,
-                lambda y: None, "linear")
+                lambda ys: None, "linear")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -354,12 +355,15 @@ class _SineSteer:
     t0: float
     periods: float = 1.0
 
+    def __post_init__(self):
+        object.__setattr__(self, "_t1", self.t0 + self.periods * 2 * math.pi / self.omega)
+
     @property
     def breakpoints(self) -> tuple[float, float]:
-        return (self.t0, self.t0 + self.periods * 2 * math.pi / self.omega)
+        return (self.t0, self._t1)
 
     def __call__(self, t):
-        t1 = self.breakpoints[1]
+        t1 = self._t1
         if isinstance(t, (float, int)):
             return self.amplitude * math.sin(self.omega * (t - self.t0)) if self.t0 <= t <= t1 else 0.0
         t = np.asarray(t, dtype=float)

@@ -128,6 +128,39 @@ def rhs(params, y, u, tire=None) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=1)
+def _plain():
+    """The equations with plain symbols in place of q(t), w(t), ready for ``xreplace``."""
+    d = derive()
+    names = {s: sp.Symbol(f"_{k}") for k, s in enumerate(d["q"] + d["w"])}
+    return {"states": [names[s] for s in d["q"] + d["w"]],
+            "slips": [me.msubs(e, names) for e in d["slips"]],
+            "M": me.msubs(d["M"], names), "f": me.msubs(d["f"], names),
+            "qdot": [me.msubs(e, names) for e in d["qdot"]]}
+
+
+def rhs_evaluate(params, y, u) -> np.ndarray:
+    """Like :func:`rhs` (linear tires), but evaluating the sympy expressions themselves.
+
+    The straightforward approach: substitute the numbers into the symbolic slip angles, mass
+    matrix and forcing at every call (``xreplace``, the cheapest sympy substitution), then solve
+    with numpy.  About a thousand times slower than :func:`rhs`; the benchmark baseline.
+    """
+    d, e = derive(), _plain()
+    vx, vy, r, dg, G, X, Y, psi = (float(v) for v in y)
+    values = dict(zip(e["states"], map(sp.Float, (X, Y, psi, G, vx, vy, r, dg)), strict=True))
+    values.update({d["params"][k]: sp.Float(getattr(params, k)) for k in PARAM_NAMES})
+    values.update(zip(d["inputs"], (sp.Float(float(v)) for v in u), strict=True))
+    alpha = [float(a.xreplace(values)) for a in e["slips"]]
+    k = (params.kf, params.kr, params.kt)
+    values.update(zip(d["forces"], (sp.Float(2 * ki * ai) for ki, ai in zip(k, alpha, strict=True)),
+                      strict=True))
+    M = np.array(e["M"].xreplace(values), dtype=float)
+    f = np.array(e["f"].xreplace(values), dtype=float).ravel()
+    qdot = [float(q.xreplace(values)) for q in e["qdot"]]
+    return np.array([*np.linalg.solve(M, f), qdot[3], qdot[0], qdot[1], qdot[2]])
+
+
+@functools.lru_cache(maxsize=1)
 def _linearised():
     """Exact Jacobians of the forcing at straight driving, compiled in (params, vx)."""
     d = derive()

@@ -92,3 +92,15 @@ def test_slip_angles_reduce_to_the_course_formulas():
     for alpha, expected in zip(d["slips"], course, strict=True):
         first = sp.series(alpha.subs(small, simultaneous=True), eps, 0, 2).removeO().coeff(eps)
         assert sp.simplify(first - expected) == 0
+
+
+def test_evaluated_sympy_baseline_equals_lambdified(params):
+    # the benchmark's slow baseline must solve the same equations as the compiled model
+    rng = np.random.default_rng(5)
+    for _ in range(2):
+        y = rng.normal(size=8) * [1, 1, 0.3, 0.3, 0.3, 10, 10, 1]
+        y[0] = 25.0
+        u = rng.normal(size=4) * [0.05, 0.05, 1000.0, 1000.0]
+        expected = mechanics.rhs(params, y, u)
+        np.testing.assert_allclose(mechanics.rhs_evaluate(params, y, u), expected, rtol=1e-9,
+                                   atol=1e-12 * np.abs(expected).max())
