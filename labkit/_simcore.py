@@ -141,6 +141,28 @@ def kinematics(vx, vy, r, dg, psi):
 
 
 # ---------------------------------------------------------------------------------------------
+# argument checks (shared by labkit.simulation and labkit.manoeuvres)
+
+
+def finite(value: Any, name: str) -> float:
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {value!r}") from None
+    if not math.isfinite(number):
+        raise ValueError(f"{name} must be finite, got {number}")
+    return number
+
+
+def positive(value: Any, name: str, unit: str) -> float:
+    number = finite(value, name)
+    if number <= 0:
+        units = f" ({unit})" if unit else ""
+        raise ValueError(f"{name} must be positive{units}, got {number:g}")
+    return number
+
+
+# ---------------------------------------------------------------------------------------------
 # inputs
 
 

@@ -28,12 +28,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
 from . import _simcore as core
+from ._simcore import finite as _finite
+from ._simcore import positive as _positive
+from .manoeuvres import course_sine_steer, lane_change, sine_steer, step_steer
 from .params import Params
 
 __all__ = [
@@ -343,134 +345,6 @@ def simulate_linear(
 
 
 # ---------------------------------------------------------------------------------------------
-# manoeuvres
-
-
-@dataclasses.dataclass(frozen=True)
-class _SineSteer:
-    """``amplitude * sin(omega (t - t0))`` for ``periods`` periods from ``t0``, else 0 [rad]."""
-
-    amplitude: float
-    omega: float
-    t0: float
-    periods: float = 1.0
-
-    def __post_init__(self):
-        object.__setattr__(self, "_t1", self.t0 + self.periods * 2 * math.pi / self.omega)
-
-    @property
-    def breakpoints(self) -> tuple[float, float]:
-        return (self.t0, self._t1)
-
-    def __call__(self, t):
-        t1 = self._t1
-        if isinstance(t, (float, int)):
-            return self.amplitude * math.sin(self.omega * (t - self.t0)) if self.t0 <= t <= t1 else 0.0
-        t = np.asarray(t, dtype=float)
-        on = (t >= self.t0) & (t <= t1)
-        return np.where(on, self.amplitude * np.sin(self.omega * (t - self.t0)), 0.0)
-
-
-@dataclasses.dataclass(frozen=True)
-class _StepSteer:
-    """0 before ``t0``, a linear ramp over ``ramp`` seconds, then ``amplitude`` [rad]."""
-
-    amplitude: float
-    t0: float
-    ramp: float = 0.0
-
-    @property
-    def breakpoints(self) -> tuple[float, ...]:
-        return (self.t0, self.t0 + self.ramp) if self.ramp > 0 else (self.t0,)
-
-    def __call__(self, t):
-        if isinstance(t, (float, int)):
-            if t < self.t0:
-                return 0.0
-            if self.ramp > 0 and t < self.t0 + self.ramp:
-                return self.amplitude * (t - self.t0) / self.ramp
-            return self.amplitude
-        t = np.asarray(t, dtype=float)
-        if self.ramp > 0:
-            return self.amplitude * np.clip((t - self.t0) / self.ramp, 0.0, 1.0)
-        return np.where(t >= self.t0, self.amplitude, 0.0)
-
-
-def sine_steer(amplitude_deg: float = 0.1, omega: float = 2.0, t0: float = 1.0,
-               periods: float = 1.0) -> Callable:
-    """A sine steer: ``δf(t) = A sin(ω (t − t0))`` for ``periods`` periods from ``t0``, else 0.
-
-    Parameters
-    ----------
-    amplitude_deg : float
-        Amplitude A [deg] (the returned function gives radians).
-    omega : float
-        Angular frequency ω [rad/s], positive.
-    t0 : float
-        Start [s].
-    periods : float
-        Number of periods, positive.
-
-    Returns
-    -------
-    callable
-        ``f(t) -> δf`` [rad], vectorised over arrays, with a ``breakpoints`` attribute.
-    """
-    omega = _positive(omega, "omega", "rad/s")
-    periods = _positive(periods, "periods", "")
-    return _SineSteer(math.radians(_finite(amplitude_deg, "amplitude_deg")), omega,
-                      _finite(t0, "t0"), periods)
-
-
-def step_steer(amplitude_deg: float = 0.5, t0: float = 1.0, ramp: float = 0.0) -> Callable:
-    """A step steer of ``amplitude_deg`` [deg] at ``t0`` [s], optionally ramped over ``ramp`` [s].
-
-    Returns
-    -------
-    callable
-        ``f(t) -> δf`` [rad], vectorised, with a ``breakpoints`` attribute.
-    """
-    ramp = _finite(ramp, "ramp")
-    if ramp < 0:
-        raise ValueError(f"ramp must be zero or positive (s), got {ramp!r}")
-    return _StepSteer(math.radians(_finite(amplitude_deg, "amplitude_deg")), _finite(t0, "t0"), ramp)
-
-
-def lane_change(vx: float, offset: float = 3.5, duration: float = 3.0, t0: float = 1.0,
-                params: Params | None = None) -> Callable:
-    """A single lane change: one sine period of front steering sized for a lateral ``offset``.
-
-    The amplitude comes from the kinematic (neutral-steer) relation a_y ≈ vx² δ / (l1c + l2c):
-    one sine period of length ``duration`` then moves the car sideways by about
-    ``vx² A duration² / (2π (l1c + l2c))``, set equal to ``offset``.  Understeer and the trailer
-    make the real offset differ somewhat; scale ``offset`` if a run must hit a lane exactly.
-
-    Parameters
-    ----------
-    vx : float
-        The speed the manoeuvre is planned for [m/s].
-    offset : float
-        Lateral offset to the left [m] (negative: to the right).
-    duration : float
-        Duration of the steering period [s].
-    t0 : float
-        Start [s].
-    params : Params, optional
-        For the wheelbase; default Table 1 (3.2 m).
-
-    Returns
-    -------
-    callable
-        ``f(t) -> δf`` [rad], vectorised, with a ``breakpoints`` attribute.
-    """
-    vx = _positive(vx, "vx", "m/s")
-    duration = _positive(duration, "duration", "s")
-    wheelbase = 3.2 if params is None else params.l1c + params.l2c
-    amplitude = 2 * math.pi * wheelbase * _finite(offset, "offset") / (vx**2 * duration**2)
-    return _SineSteer(amplitude, 2 * math.pi / duration, _finite(t0, "t0"))
-
-
-# ---------------------------------------------------------------------------------------------
 # private helpers
 
 
@@ -523,26 +397,3 @@ def _vector(v: Any, n: int | tuple[int, ...], name: str) -> np.ndarray:
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite, got {arr}")
     return arr
-
-
-def _finite(value: Any, name: str) -> float:
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(number):
-        raise ValueError(f"{name} must be finite, got {number}")
-    return number
-
-
-def _positive(value: Any, name: str, unit: str) -> float:
-    number = _finite(value, name)
-    if number <= 0:
-        units = f" ({unit})" if unit else ""
-        raise ValueError(f"{name} must be positive{units}, got {number:g}")
-    return number
-
-
-# defined last: it is built with the helpers above
-course_sine_steer = sine_steer(0.1, 2.0, 1.0)
-"""The course's manoeuvre: one period of 0.1° · sin(2 (t − 1)) from t = 1 s; ``δf(t)`` in rad."""

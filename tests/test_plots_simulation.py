@@ -53,10 +53,14 @@ def test_time_series_eight_panels_several_runs(runs):
     legend = [t.get_text() for t in out["legend"].get_texts()]
     assert legend[:2] == ["course", "1 deg"]
     assert legend[2].startswith("unstable (jackknife at")
-    # angles in degrees, every other quantity in SI
-    np.testing.assert_allclose(out["lines"][1][7].get_ydata(), np.degrees(runs[1].Gamma))
+    # angles and angular rates in degrees, every other quantity in SI
+    r = runs[1]
+    expected = [np.degrees(r.delta_f), np.degrees(r.delta_t), r.DeltaM, r.vx, r.vy,
+                np.degrees(r.Ozc), np.degrees(r.dGamma), np.degrees(r.Gamma)]
+    for line, values in zip(out["lines"][1], expected, strict=True):
+        np.testing.assert_allclose(line.get_xdata(), r.t)
+        np.testing.assert_allclose(line.get_ydata(), values)
     np.testing.assert_allclose(out["lines"][1][1].get_ydata(), np.degrees(0.001))
-    np.testing.assert_allclose(out["lines"][0][3].get_ydata(), runs[0].vx)
     # one colour per run, the same in every panel
     for row in out["lines"]:
         assert len({line.get_color() for line in row}) == 1
