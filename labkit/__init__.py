@@ -22,8 +22,10 @@ _LAZY = {
     "damping_ratio": "stability", "track_modes": "stability",
     "simulate": "simulation", "nonlinear_rhs": "simulation", "SimulationResult": "simulation",
     "course_sine_steer": "simulation", "step_steer": "simulation", "lane_change": "simulation",
+    "simulate_linear": "simulation", "sine_steer": "simulation",
 }
-_SUBMODULES = {"symbols", "params", "linear_model", "stability", "simulation", "plots", "checks", "lqr"}
+_SUBMODULES = {"symbols", "params", "linear_model", "stability", "simulation", "manoeuvres", "plots",
+               "checks", "course", "lqr"}
 
 __all__ = sorted(_LAZY)
 
