@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 import sympy as sp
 
-import labkit
 from labkit import symbols as S
 from labkit.linear_model import LinearModel, ModelError, ModelFileError
 from tests import reference
@@ -20,14 +19,6 @@ U_TEST = np.array([0.1, 0.2, 1000.0])
 DX_CORRECT = np.array([-72.5829, -396.7133, 396.6950, 1.0000])
 
 
-@pytest.fixture(scope="module")
-def model() -> LinearModel:
-    return reference.model()
-
-
-@pytest.fixture(scope="module")
-def params() -> labkit.Params:
-    return labkit.load_params()
 
 
 def test_course_test_point(model, params):

@@ -13,30 +13,12 @@ import pytest
 import sympy as sp
 
 import labkit
-from tests import mechanics, reference
-
-
-@pytest.fixture(scope="module")
-def params() -> labkit.Params:
-    return labkit.load_params()
-
-
-@pytest.fixture(scope="module")
-def model() -> labkit.LinearModel:
-    return reference.model()
+from tests import mechanics
+from tests.conftest import parameter_sets
 
 
 def _param_sets(base: labkit.Params) -> dict[str, labkit.Params]:
-    rng = np.random.default_rng(11)
-    values = {k: v * rng.uniform(0.7, 1.3) for k, v in base.to_dict().items() if k != "l2t"}
-    return {
-        "table1": base,
-        "com_0.5": base.with_trailer_com(0.5),
-        "heavy_trailer": base.scale_trailer(2),
-        "com_0.5_heavy": base.with_trailer_com(0.5).scale_trailer(2),
-        "com_behind_axle": base.with_trailer_com(-0.8),
-        "random": base.replace(**values, l2t=rng.uniform(-0.5, 1.0)),
-    }
+    return parameter_sets(base, seed=11)
 
 
 @pytest.mark.parametrize("name", ["table1", "com_0.5", "heavy_trailer", "com_0.5_heavy",

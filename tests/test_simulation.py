@@ -19,31 +19,17 @@ from labkit.simulation import (
     sine_steer,
     step_steer,
 )
-from tests import mechanics, reference
+from tests import mechanics
+from tests.conftest import parameter_sets
 
 SPEEDS = (5.0, 20.0, 35.0, 60.0)
 G = 9.81
 
 
-@pytest.fixture(scope="module")
-def params() -> labkit.Params:
-    return labkit.load_params()
-
-
-@pytest.fixture(scope="module")
-def model() -> labkit.LinearModel:
-    return reference.model()
 
 
 def _param_sets(base: labkit.Params) -> dict[str, labkit.Params]:
-    rng = np.random.default_rng(2024)
-    values = {k: v * rng.uniform(0.7, 1.3) for k, v in base.to_dict().items() if k != "l2t"}
-    return {
-        "table1": base,
-        "com_0.5": base.with_trailer_com(0.5),
-        "heavy_trailer": base.scale_trailer(2),
-        "random": base.replace(**values, l2t=rng.uniform(-0.5, 1.0)),
-    }
+    return parameter_sets(base, seed=2024)
 
 
 PARAM_SETS = ("table1", "com_0.5", "heavy_trailer", "random")

@@ -7,21 +7,9 @@ import pytest
 import sympy as sp
 from scipy.optimize import brentq, linear_sum_assignment
 
-import labkit
 from labkit import symbols as S
 from labkit.linear_model import LinearModel
 from labkit.stability import critical_speed, damping_map, damping_ratio, stability_sweep, track_modes
-from tests import reference
-
-
-@pytest.fixture(scope="module")
-def model() -> LinearModel:
-    return reference.model()
-
-
-@pytest.fixture(scope="module")
-def params() -> labkit.Params:
-    return labkit.load_params()
 
 
 def max_real(model, params, v):
