@@ -1,0 +1,103 @@
+"""Benchmark of notebooks 01–02 and of every check (issue 3).
+
+Run from the project root:  python benchmarks/bench_notebooks.py [--repeats N]
+
+* Notebooks: each is executed from a fresh kernel (kernel start included), in order, without
+  writing it back; the figure is the median over the repeats.  Target: both together ≤ 20 s.
+* Checks: wall time of one call on a right answer and on a wrong one (the wrong one is the
+  slower path: it also tests every recognised mistake); median of 5 calls, each with sympy's
+  cache cleared first, so every call does all its sympy work as a first call would.  Target:
+  ≤ 1 s a call.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+import numpy as np  # noqa: E402
+from sympy.core.cache import clear_cache  # noqa: E402
+
+from labkit import LinearModel, checks, load_params  # noqa: E402
+from labkit import symbols as S  # noqa: E402
+from labkit.instructor import source_notebooks  # noqa: E402
+from labkit.instructor.execute import execute_notebook  # noqa: E402
+from tests import reference as R  # noqa: E402
+
+
+def median_time(fn, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        clear_cache()
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def notebook_times(repeats: int) -> dict[str, float]:
+    runs: dict[str, list[float]] = {}
+    for _ in range(repeats):
+        for path in source_notebooks()[:2]:
+            t0 = time.perf_counter()
+            execute_notebook(path, write=False)
+            runs.setdefault(path.name, []).append(time.perf_counter() - t0)
+    return {name: statistics.median(t) for name, t in runs.items()}
+
+
+def check_calls() -> dict[str, tuple]:
+    """name -> (check, right answer args, wrong answer args)."""
+    f = R.equations()
+    wrong_f = [e.xreplace({S.kt: S.kt / 2}) for e in f]
+    M, D, C = LinearModel.from_equations(f).matrices(load_params(), 1.0)
+    A, B = np.linalg.solve(M, D), np.linalg.solve(M, C)
+    tp = checks.test_point()
+    dx = A @ tp.x + B @ tp.u
+    return {
+        "check_car_equations": (checks.check_car_equations, (R.car,),
+                                ([R.car[0] - S.mc * S.vx * S.Ozc, R.car[1]],)),
+        "check_trailer_equations": (checks.check_trailer_equations, (R.trailer,),
+                                    ([R.trailer[0], R.trailer[1] + 2 * S.l2t * S.Fyt],)),
+        "check_trailer_yaw_rate": (checks.check_trailer_yaw_rate, (R.Ozt,), (S.Ozc - S.dGamma,)),
+        "check_trailer_acceleration": (checks.check_trailer_acceleration, (R.vyt_dot,),
+                                       (R.vyt_dot + S.vx * S.dGamma,)),
+        "check_slip_angles": (checks.check_slip_angles, ([R.alpha_f, R.alpha_r, R.alpha_t],),
+                              ([-R.alpha_f, R.alpha_r, R.alpha_t],)),
+        "check_linear_system": (checks.check_linear_system, (f,), (wrong_f,)),
+        "check_state_matrices": (checks.check_state_matrices, (A, B, M, D, C), (A.T, B, M, D, C)),
+        "check_test_point": (checks.check_test_point, (dx, f), (dx + 1, wrong_f)),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=3, help="notebook runs (default 3)")
+    args = parser.parse_args()
+
+    print(f"Notebooks (fresh kernel each, in order, median of {args.repeats} runs)")
+    nb = notebook_times(args.repeats)
+    for name, t in nb.items():
+        print(f"  {name:<28}{t:6.1f} s")
+    total = sum(nb.values())
+    print(f"  {'both together':<28}{total:6.1f} s   (target <= 20 s: {'ok' if total <= 20 else 'MISSED'})")
+
+    print("\nChecks (median of 5 calls, sympy cache cleared before each; right / wrong answer)")
+    worst = 0.0
+    for name, (check, right, wrong) in check_calls().items():
+        assert check(*right).passed and not check(*wrong).passed, name
+        t_right = median_time(lambda c=check, a=right: c(*a), 5)
+        t_wrong = median_time(lambda c=check, a=wrong: c(*a), 5)
+        worst = max(worst, t_right, t_wrong)
+        print(f"  {name:<28}{1e3 * t_right:7.0f} ms {1e3 * t_wrong:7.0f} ms")
+    print(f"  {'slowest call':<28}{1e3 * worst:7.0f} ms   (target <= 1000 ms: "
+          f"{'ok' if worst <= 1 else 'MISSED'})")
+
+
+if __name__ == "__main__":
+    main()

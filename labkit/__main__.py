@@ -1,0 +1,67 @@
+"""Command line: ``python -m labkit release DIR``, ``execute``, ``course DIR`` (instructor only)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+_EPILOG = """\
+commands:
+  release DIR [--force]   write the student release into DIR
+  execute [NOTEBOOK ...]  run the source notebooks in order from fresh kernels, storing outputs
+  course DIR              set up an nbgrader course folder for generate_assignment / autograde
+"""
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point; returns the exit status."""
+    # look next to this file, not on sys.path: another labkit installed elsewhere must not lend
+    # its instructor tools to a student release
+    if not (Path(__file__).resolve().parent / "instructor" / "__init__.py").is_file():
+        print("labkit: the instructor commands (release, execute, course) are not part of the "
+              "student release", file=sys.stderr)
+        return 2
+    parser = argparse.ArgumentParser(prog="python -m labkit", epilog=_EPILOG,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command", required=True)
+    rel = sub.add_parser("release", help="write the student release into DIR")
+    rel.add_argument("dir")
+    rel.add_argument("--force", action="store_true", help="replace a previous release in DIR")
+    ex = sub.add_parser("execute", help="execute the source notebooks in order, in place")
+    ex.add_argument("notebooks", nargs="*", help="notebooks to run (default: all, in order)")
+    ex.add_argument("--timeout", type=int, default=120, help="seconds per cell (default 120)")
+    co = sub.add_parser("course", help="set up an nbgrader course folder in DIR")
+    co.add_argument("dir")
+    co.add_argument("--timeout", type=int, default=60,
+                    help="seconds a cell may run when autograding (default 60)")
+    co.add_argument("--force", action="store_true", help="replace the assignment's source copy")
+    args = parser.parse_args(argv)
+
+    from .instructor import InstructorError
+
+    try:
+        if args.command == "release":
+            from .instructor.release import make_release
+
+            out = make_release(args.dir, force=args.force)
+            print(f"student release written to {out}")
+        elif args.command == "execute":
+            from .instructor.execute import execute_notebooks
+
+            execute_notebooks(args.notebooks or None, timeout=args.timeout)
+        else:
+            from .instructor.nbgrader_course import ASSIGNMENT, make_course
+
+            root = make_course(args.dir, timeout=args.timeout, force=args.force)
+            print(f"nbgrader course folder: {root}\n  cd {root}\n"
+                  f"  nbgrader generate_assignment {ASSIGNMENT}\n"
+                  f"  nbgrader autograde {ASSIGNMENT}")
+    except InstructorError as exc:
+        print(f"labkit {args.command}: {exc}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,48 @@
+"""Checks for the student's answers in the notebooks; each returns a :class:`CheckResult`.
+
+=========================================  ==============================================
+check                                      task
+=========================================  ==============================================
+:func:`check_car_equations`                Task 1: car lateral and yaw balances
+:func:`check_trailer_equations`            Task 2: trailer lateral and yaw balances
+:func:`check_trailer_yaw_rate`             Task 3a: Ω_zt
+:func:`check_trailer_acceleration`         Task 3b: v̇_yt (Γ = 0)
+:func:`check_slip_angles`                  Task 3c: the three slip angles
+:func:`check_linear_system`                Task 4/5: the four equations 0 = f_i(ẋ, x, u)
+:func:`check_state_matrices`               Task 5: A = M⁻¹D and B = M⁻¹C numerically
+:func:`check_test_point`                   Task 5: ẋ at the course's test point
+=========================================  ==============================================
+
+The answers are judged against ``labkit/data/fingerprints.json``: salted hashes of exact values
+and exact A, B matrices at a few parameter points, written by ``python -m tests.make_fingerprints``
+from the instructor's reference.  The file holds numbers only, never an expression.  In a notebook
+a result shows as a green or red box; ``result.require()`` raises :class:`CheckFailed` for a
+failed check, which is how the autograder tests use them.
+"""
+
+from __future__ import annotations
+
+from .derivation import (
+    check_car_equations,
+    check_slip_angles,
+    check_trailer_acceleration,
+    check_trailer_equations,
+    check_trailer_yaw_rate,
+)
+from .linear_system import (
+    MISTAKES,
+    TestPoint,
+    check_linear_system,
+    check_state_matrices,
+    check_test_point,
+    test_point,
+    test_point_table,
+)
+from .result import CheckFailed, CheckResult
+
+__all__ = [
+    "CheckResult", "CheckFailed", "MISTAKES", "TestPoint",
+    "check_car_equations", "check_trailer_equations", "check_trailer_yaw_rate",
+    "check_trailer_acceleration", "check_slip_angles", "check_linear_system",
+    "check_state_matrices", "check_test_point", "test_point", "test_point_table",
+]

@@ -1,0 +1,235 @@
+"""Exact arithmetic shared by the checks and by ``python -m tests.make_fingerprints``.
+
+Answers are judged at a few fixed parameter points with rational values, in exact rational
+arithmetic, so every comparison is an equality and no tolerance is needed.  Helpers here read a
+student's expression into coefficients of chosen variables (refusing non-linear terms and unknown
+symbols with a message), evaluate coefficients exactly, and hash values for the fingerprint file.
+"""
+
+from __future__ import annotations
+
+import difflib
+import functools
+import hashlib
+import json
+from collections.abc import Iterable, Mapping, Sequence
+from fractions import Fraction
+from importlib import resources
+from typing import Any
+
+import sympy as sp
+
+from .. import symbols as S
+
+__all__ = [
+    "AnswerError", "FINGERPRINT_FORMAT", "POINT_SYMBOLS", "CODE_NAME", "SYMBOL",
+    "as_expression", "rationalize", "split_linear", "evaluate", "fingerprints", "point_values",
+    "value_hash", "canonical_rows",
+]
+
+FINGERPRINT_FORMAT = "labkit-fingerprints"
+#: parameters and speed, in the order the fingerprint points list them
+POINT_SYMBOLS: dict[str, sp.Symbol] = {**S.PARAMETERS, "vx": S.vx}
+#: sympy symbol -> the name it has in labkit.symbols (what a student types)
+CODE_NAME: dict[sp.Symbol, str] = {sym: name for name, (sym, _, _) in S.NOTATION.items()}
+SYMBOL: dict[str, sp.Symbol] = {name: sym for sym, name in CODE_NAME.items()}
+
+
+class AnswerError(ValueError):
+    """An answer cannot be read (wrong type, unknown symbol, non-linear term, ...)."""
+
+
+# ---------------------------------------------------------------------------------------------
+# reading answers
+
+
+def as_expression(item: Any, what: str) -> sp.Expr:
+    """Turn one answer item (expression or ``Eq``) into a sympy expression meaning ``0 = expr``."""
+    if item is None:
+        raise AnswerError(f"{what} is None: no answer yet")
+    if isinstance(item, sp.Equality):
+        item = item.lhs - item.rhs
+    elif isinstance(item, (bool, sp.logic.boolalg.BooleanAtom)):
+        raise AnswerError(
+            f"{what} is {item}: sympy turned an equation into a truth value; write the expression "
+            "itself (or sp.Eq(left, right)) instead of a comparison with =="
+        )
+    if isinstance(item, (str, bytes)):
+        raise AnswerError(f"{what} is the text {item!r}; write a sympy expression with labkit.symbols")
+    if isinstance(item, sp.MatrixBase):
+        raise AnswerError(f"{what} is a matrix; give a single expression")
+    try:
+        expr = sp.sympify(item, strict=True)
+    except (sp.SympifyError, TypeError):
+        raise AnswerError(f"{what} is not a sympy expression (got {type(item).__name__})") from None
+    if not isinstance(expr, sp.Expr):
+        raise AnswerError(f"{what} is not an algebraic expression (got {type(expr).__name__})")
+    return rationalize(expr)
+
+
+def rationalize(expr: sp.Expr) -> sp.Expr:
+    """Replace floating-point numbers by the fractions they stand for (0.5 -> 1/2)."""
+    floats = expr.atoms(sp.Float)
+    if not floats:
+        return expr
+    swap = {}
+    for f in floats:
+        value = float(f)
+        near = Fraction(value).limit_denominator(10**6)
+        exact = near if abs(float(near) - value) <= 1e-12 * abs(value) else Fraction(value)
+        swap[f] = sp.Rational(exact.numerator, exact.denominator)
+    return expr.xreplace(swap)
+
+
+def split_linear(
+    expr: sp.Expr,
+    variables: Sequence[sp.Symbol],
+    coefficient_symbols: Iterable[sp.Symbol],
+    what: str,
+    symbol_hints: Mapping[sp.Symbol, str] | None = None,
+) -> dict[sp.Symbol, sp.Expr]:
+    """Split ``expr`` into ``sum(coefficient * variable)``.
+
+    Parameters
+    ----------
+    expr : sympy.Expr
+    variables : sequence of Symbol
+        The quantities the expression must be linear in.
+    coefficient_symbols : iterable of Symbol
+        The symbols allowed inside coefficients (parameters, vx).
+    what : str
+        How to name the expression in messages ("f_2", "equation 1").
+    symbol_hints : mapping, optional
+        Extra words for labkit symbols that do not belong here.
+
+    Raises
+    ------
+    AnswerError
+        For unknown symbols (all listed), undefined functions, a term without a variable, or a
+        term that is not linear in the variables.
+    """
+    allowed = set(variables) | set(coefficient_symbols)
+    funcs = sorted({str(a.func) for a in expr.atoms(sp.core.function.AppliedUndef)})
+    if funcs:
+        raise AnswerError(f"{what} uses undefined function(s) {', '.join(funcs)}; use plain symbols")
+    unknown = sorted(expr.free_symbols - allowed, key=str)
+    if unknown:
+        described = "; ".join(_describe(s, allowed, symbol_hints or {}) for s in unknown)
+        raise AnswerError(f"{what} contains symbol(s) that do not belong here: {described}")
+    if expr.has(sp.zoo, sp.oo, -sp.oo, sp.nan):
+        raise AnswerError(f"{what} contains an infinite or undefined value (a division by zero?)")
+    coeffs = {v: sp.S.Zero for v in variables}
+    for term in sp.Add.make_args(sp.expand(expr)):
+        if term == 0:
+            continue
+        coefficient, rest = term.as_independent(*variables, as_Add=False)
+        if rest == 1:
+            raise AnswerError(f"{what} has a term without any of {_names(variables)}: {_code(term)}")
+        if rest in coeffs and not coefficient.has(*variables):
+            coeffs[rest] += coefficient
+            continue
+        raise AnswerError(
+            f"{what} is not linear in {_names(variables)}: the term {_code(term)} (no products, "
+            "powers or functions of them; linearise first, e.g. arctan(x) ≈ x, sin Γ ≈ Γ, cos δ ≈ 1)"
+        )
+    return coeffs
+
+
+def evaluate(coefficient: sp.Expr, point: Mapping[sp.Symbol, sp.Rational]) -> Fraction | None:
+    """Exact value of a coefficient at a rational point; None if it is not a rational number."""
+    value = coefficient.xreplace(point)
+    if not value.is_Rational:
+        value = sp.nsimplify(value) if value.is_number else value
+        if not value.is_Rational:
+            return None
+    return Fraction(int(value.p), int(value.q))
+
+
+# ---------------------------------------------------------------------------------------------
+# fingerprint data
+
+
+@functools.lru_cache(maxsize=1)
+def fingerprints() -> dict[str, Any]:
+    """The fingerprint file shipped in ``labkit/data`` (read once)."""
+    text = (resources.files("labkit") / "data" / "fingerprints.json").read_text(encoding="utf-8")
+    data = json.loads(text)
+    if data.get("format") != FINGERPRINT_FORMAT:
+        raise RuntimeError("labkit/data/fingerprints.json is not a labkit fingerprint file")
+    return data
+
+
+def point_values(point: Mapping[str, str]) -> dict[sp.Symbol, sp.Rational]:
+    """Turn a stored point ``{"mc": "1234/7", ...}`` into ``{symbol: Rational}``."""
+    return {POINT_SYMBOLS[name]: sp.Rational(value) for name, value in point.items()}
+
+
+def value_hash(salt: str, key: str, k: int, value: Fraction | None) -> str:
+    """Salted hash of an exact value: equal values give equal hashes, nothing else is revealed."""
+    text = "irrational" if value is None else f"{value.numerator}/{value.denominator}"
+    return hashlib.sha256(f"{salt}|{key}|{k}|{text}".encode()).hexdigest()[:16]
+
+
+def canonical_rows(
+    rows: Sequence[Sequence[Fraction]], pivots: Sequence[int]
+) -> list[list[Fraction]] | None:
+    """Solve the rows for the pivot columns: ``P^-1 rows`` with ``P = rows[:, pivots]``.
+
+    Two sets of equations describe the same relations exactly when their canonical rows agree.
+    Returns None when ``P`` is singular.
+    """
+    n = len(pivots)
+    P = [[row[j] for j in pivots] for row in rows]
+    inv = _inverse(P)
+    if inv is None:
+        return None
+    width = len(rows[0])
+    return [[sum(inv[r][i] * rows[i][c] for i in range(n)) for c in range(width)] for r in range(n)]
+
+
+# ---------------------------------------------------------------------------------------------
+# private helpers
+
+
+def _inverse(P: list[list[Fraction]]) -> list[list[Fraction]] | None:
+    n = len(P)
+    a = [[Fraction(x) for x in row] + [Fraction(int(i == j)) for j in range(n)]
+         for i, row in enumerate(P)]
+    for col in range(n):
+        pivot = next((r for r in range(col, n) if a[r][col] != 0), None)
+        if pivot is None:
+            return None
+        a[col], a[pivot] = a[pivot], a[col]
+        inv_p = 1 / a[col][col]
+        a[col] = [x * inv_p for x in a[col]]
+        for r in range(n):
+            if r != col and a[r][col] != 0:
+                factor = a[r][col]
+                a[r] = [x - factor * y for x, y in zip(a[r], a[col], strict=True)]
+    return [row[n:] for row in a]
+
+
+def _names(variables: Sequence[sp.Symbol]) -> str:
+    names = [CODE_NAME.get(v, str(v)) for v in variables]
+    return ", ".join(names) if len(names) <= 4 else ", ".join(names[:3]) + ", ..."
+
+
+def _code(expr: sp.Expr) -> str:
+    """An expression written with the code names of labkit.symbols (vyc, Ozc, ...)."""
+    swap = {s: sp.Symbol(CODE_NAME[s]) for s in expr.free_symbols if s in CODE_NAME}
+    return sp.sstr(expr.xreplace(swap))
+
+
+def _describe(sym: sp.Symbol, allowed: set[sp.Symbol], hints: Mapping[sp.Symbol, str]) -> str:
+    name = str(sym)
+    code = CODE_NAME.get(sym)
+    if code is not None:
+        return f"{code} ({hints[sym]})" if sym in hints else f"{code} (not part of this answer)"
+    by_name = {str(s): s for s in SYMBOL.values()}
+    if name in SYMBOL or name in by_name:
+        target = SYMBOL.get(name, by_name.get(name))
+        return (f"{name} (a new symbol made with sp.Symbol, not labkit's {CODE_NAME[target]}; "
+                f"import {CODE_NAME[target]} from labkit.symbols)")
+    close = difflib.get_close_matches(name, [CODE_NAME[s] for s in allowed if s in CODE_NAME],
+                                      n=1, cutoff=0.6)
+    return f"{name} (did you mean {close[0]}?)" if close else f"{name} (unknown)"

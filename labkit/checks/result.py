@@ -1,0 +1,105 @@
+"""The outcome of a check: :class:`CheckResult` and the :class:`CheckFailed` exception.
+
+A result shows as a green or red box in a notebook (``_repr_html_``) and as deterministic plain
+text everywhere else (``__repr__``), so executed notebooks compare equal under nbval.
+``result.require()`` turns a failed result into an exception for autograding; IPython shows that
+exception as its message only, never as a traceback.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import html
+from collections.abc import Callable
+
+__all__ = ["CheckResult", "CheckFailed", "never_raises"]
+
+
+@dataclasses.dataclass(frozen=True)
+class CheckResult:
+    """What a check found.
+
+    Attributes
+    ----------
+    task : str
+        What was checked, e.g. ``"Task 1 (car equations of motion)"``.
+    passed : bool
+        True when the answer is right.
+    message : str
+        One or two sentences: the verdict, or the main problem.
+    details : tuple of str
+        Further findings, one per line (for instance one per equation).
+    """
+
+    task: str
+    passed: bool
+    message: str
+    details: tuple[str, ...] = ()
+
+    def require(self) -> CheckResult:
+        """Return ``self`` if the check passed, else raise :class:`CheckFailed`.
+
+        An autograder test is ``display(checks.check_...(answer).require())``.
+        """
+        if not self.passed:
+            raise CheckFailed(self)
+        return self
+
+    def __bool__(self) -> bool:
+        return self.passed
+
+    def __str__(self) -> str:
+        mark = "\N{CHECK MARK}" if self.passed else "\N{BALLOT X}"
+        lines = [f"{mark} {self.task}: {self.message}"]
+        lines += [f"  - {d}" for d in self.details]
+        return "\n".join(lines)
+
+    __repr__ = __str__
+
+    def _repr_html_(self) -> str:
+        colour, background = ("#1a7f37", "#e8f5e9") if self.passed else ("#b3261e", "#fdecea")
+        mark = "&#10003;" if self.passed else "&#10007;"
+        items = "".join(f"<li>{_html(d)}</li>" for d in self.details)
+        listing = f"<ul style='margin:0.3em 0 0 0'>{items}</ul>" if items else ""
+        return (
+            f"<div class='labkit-check' style='border-left:4px solid {colour};"
+            f"background:{background};padding:0.4em 0.8em;margin:0.2em 0'>"
+            f"<b style='color:{colour}'>{mark} {html.escape(self.task)}</b>: "
+            f"{_html(self.message)}{listing}</div>"
+        )
+
+
+class CheckFailed(AssertionError):
+    """Raised by :meth:`CheckResult.require` for a failed check; holds the result.
+
+    It is an ``AssertionError``, so nbgrader and pytest count it as a failed test.  In IPython
+    only the message is shown (``_render_traceback_``), not a traceback.
+    """
+
+    def __init__(self, result: CheckResult):
+        super().__init__(str(result))
+        self.result = result
+
+    def _render_traceback_(self) -> list[str]:
+        red, reset = "\x1b[0;31m", "\x1b[0m"
+        first, *rest = str(self.result).split("\n")
+        return [f"{red}CheckFailed{reset}: {first}", *rest]
+
+
+def never_raises(task: str) -> Callable[[Callable[..., CheckResult]], Callable[..., CheckResult]]:
+    """Decorator: an unexpected error inside a check becomes a failed result, not a traceback."""
+    def wrap(check: Callable[..., CheckResult]) -> Callable[..., CheckResult]:
+        @functools.wraps(check)
+        def guarded(*args, **kwargs) -> CheckResult:
+            try:
+                return check(*args, **kwargs)
+            except Exception as exc:  # a student must never see a traceback from inside sympy
+                return CheckResult(task, False, "the answer could not be analysed "
+                                                f"({type(exc).__name__}: {exc})")
+        return guarded
+    return wrap
+
+
+def _html(text: str) -> str:
+    return html.escape(text).replace("\n", "<br>")

@@ -1,0 +1,126 @@
+"""The files that connect the notebooks, and the errors a notebook run out of order gives.
+
+Notebook 01 ends by saving the student's four Task 4 equations (:func:`save_equations`);
+notebook 02 starts from them (:func:`load_equations`) and ends by saving the student's linear
+model (:func:`save_student_model`), which notebooks 03–05 load with :func:`load_student_model`.
+Both files sit in the notebook's working folder (``notebooks/`` in the project and in a student
+release).  They are written with :meth:`labkit.LinearModel.save` and read with
+:meth:`labkit.LinearModel.load`, so reading never runs code from the file, and a damaged or
+crafted file gives a clear :class:`StudentModelFileError`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import sympy as sp
+
+from .linear_model import LinearModel, ModelError, ModelFileError
+
+__all__ = [
+    "EQUATIONS_FILE", "MODEL_FILE", "NotebookOrderError", "StudentModelFileError",
+    "equations_path", "model_path", "save_equations", "load_equations",
+    "save_student_model", "load_student_model",
+]
+
+#: written by the last cell of notebook 01 (the student's Task 4 equations)
+EQUATIONS_FILE = "car_trailer_equations.json"
+#: written by the last cell of notebook 02 (the student's linear model)
+MODEL_FILE = "car_trailer_model.json"
+
+_NOTEBOOK_01 = "01-derivation"
+_NOTEBOOK_02 = "02-linear-check"
+
+
+class _MessageOnly:
+    """Mixin: IPython shows the message alone, not a traceback."""
+
+    def _render_traceback_(self) -> list[str]:
+        return [f"\x1b[0;31m{type(self).__name__}\x1b[0m: {self}"]
+
+
+class NotebookOrderError(_MessageOnly, FileNotFoundError):
+    """A notebook needs a file that an earlier notebook writes; the message says which to run."""
+
+
+class StudentModelFileError(_MessageOnly, ModelFileError):
+    """A saved equations or model file is damaged or is not a labkit model file."""
+
+
+def equations_path(folder: str | Path | None = None) -> Path:
+    """Where notebook 01 saves the Task 4 equations: ``folder`` (default: current folder)."""
+    return Path.cwd() / EQUATIONS_FILE if folder is None else Path(folder) / EQUATIONS_FILE
+
+
+def model_path(folder: str | Path | None = None) -> Path:
+    """Where notebook 02 saves the student's model: ``folder`` (default: current folder)."""
+    return Path.cwd() / MODEL_FILE if folder is None else Path(folder) / MODEL_FILE
+
+
+def save_equations(f: Any, folder: str | Path | None = None) -> Path:
+    """Save the four Task 4 equations for notebook 02 and return the file's path.
+
+    Raises
+    ------
+    labkit.checks.CheckFailed
+        If ``f`` is missing or is not four linear equations (nothing is saved then).
+    """
+    from .checks._exact import AnswerError
+    from .checks.linear_system import TASK4, _model  # checks import sympy work; load on use
+    from .checks.result import CheckFailed, CheckResult
+
+    try:
+        model = _model(f)
+    except (AnswerError, ModelError) as exc:
+        raise CheckFailed(CheckResult(f"{TASK4}, saving for notebook 02", False,
+                                      f"nothing saved: {exc}")) from None
+    return model.save(equations_path(folder))
+
+
+def load_equations(folder: str | Path | None = None) -> list[sp.Expr]:
+    """The four equations saved by notebook 01.
+
+    Raises
+    ------
+    NotebookOrderError
+        If notebook 01 has not been run to the end (no file).
+    StudentModelFileError
+        If the file is damaged or not a labkit file.
+    """
+    path = equations_path(folder)
+    return list(_load(path, _NOTEBOOK_01, "its last cell saves your four equations of Task 4")
+                .equations)
+
+
+def save_student_model(model: LinearModel, folder: str | Path | None = None) -> Path:
+    """Save the student's model for notebooks 03–05 and return the file's path."""
+    if not isinstance(model, LinearModel):
+        raise TypeError(f"expected a labkit.LinearModel, got {type(model).__name__}")
+    return model.save(model_path(folder))
+
+
+def load_student_model(folder: str | Path | None = None) -> LinearModel:
+    """The model saved by notebook 02 (what notebooks 03–05 start from).
+
+    Raises
+    ------
+    NotebookOrderError
+        If notebook 02 has not been run to the end (no file).
+    StudentModelFileError
+        If the file is damaged, was edited, or is not a labkit model file.
+    """
+    return _load(model_path(folder), _NOTEBOOK_02, "its last cell saves your model")
+
+
+def _load(path: Path, notebook: str, what: str) -> LinearModel:
+    if not path.is_file():
+        raise NotebookOrderError(
+            f"there is no {path.name} in {path.parent}: run notebook {notebook} to the end "
+            f"first ({what})"
+        )
+    try:
+        return LinearModel.load(path)
+    except ModelFileError as exc:
+        raise StudentModelFileError(f"{exc} (run notebook {notebook} to the end again to "
+                                    "write a fresh file)") from None

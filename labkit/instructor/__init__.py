@@ -1,0 +1,42 @@
+"""Instructor tools (not part of the student release).
+
+* :func:`labkit.instructor.release.make_release` — ``python -m labkit release DIR``: the student
+  release (solutions stubbed and hidden tests removed by nbgrader, outputs cleared).
+* :func:`labkit.instructor.execute.execute_notebooks` — ``python -m labkit execute``: run the
+  source notebooks in order, each in a fresh kernel, and store their outputs.
+* :func:`labkit.instructor.nbgrader_course.make_course` — ``python -m labkit course DIR``: an
+  nbgrader course folder with the notebooks as an assignment, ready for
+  ``nbgrader generate_assignment`` and ``nbgrader autograde``.
+* :func:`labkit.instructor.grading.regrade` — used by the hidden tests in the notebooks.
+
+These need the ``instructor`` extra (nbgrader): ``pip install -e ".[instructor]"``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+__all__ = ["project_root", "source_notebooks", "InstructorError"]
+
+
+class InstructorError(RuntimeError):
+    """An instructor command cannot do what was asked; the message says why."""
+
+
+def project_root() -> Path:
+    """The source checkout that holds ``labkit/``, ``notebooks/`` and ``params.yaml``."""
+    root = Path(__file__).resolve().parent.parent.parent
+    missing = [n for n in ("notebooks", "params.yaml", "labkit") if not (root / n).exists()]
+    if missing:
+        raise InstructorError(f"{root} is not a labkit source checkout (missing {', '.join(missing)}); "
+                              "instructor commands run from the project's repository")
+    return root
+
+
+def source_notebooks(root: Path | None = None) -> list[Path]:
+    """The numbered notebooks ``notebooks/NN-*.ipynb`` in order."""
+    folder = (root or project_root()) / "notebooks"
+    found = sorted(folder.glob("[0-9][0-9]-*.ipynb"))
+    if not found:
+        raise InstructorError(f"no notebooks NN-*.ipynb in {folder}")
+    return found

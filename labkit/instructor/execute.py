@@ -1,0 +1,86 @@
+"""Run the source notebooks in order, each in a fresh kernel, and store their outputs.
+
+``python -m labkit execute`` is how the committed notebooks get their outputs: never by hand.
+Each notebook runs from a new kernel in ``notebooks/`` (so files written by one notebook are there
+for the next), with a time limit per cell; the first error stops everything and the notebook
+that failed is left as it was on disk.  Before a full run the files that notebooks hand on to
+each other are deleted, so a stale one cannot hide a failure.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+from . import InstructorError, source_notebooks
+
+__all__ = ["execute_notebooks", "execute_notebook"]
+
+# a notebook cell here takes well under a second; a minute means something hangs
+DEFAULT_TIMEOUT = 120
+
+
+def execute_notebook(path: str | Path, *, timeout: int = DEFAULT_TIMEOUT, write: bool = True):
+    """Execute one notebook from a fresh kernel in its own folder; return it (``nbformat``).
+
+    Raises
+    ------
+    InstructorError
+        Naming the notebook, the cell and the error, if a cell fails or times out.
+    """
+    import nbformat
+    from nbclient import NotebookClient
+    from nbclient.exceptions import CellExecutionError, CellTimeoutError, DeadKernelError
+
+    path = Path(path).resolve()
+    nb = nbformat.read(path, as_version=4)
+    client = NotebookClient(
+        nb, timeout=timeout, startup_timeout=120, kernel_name="python3", allow_errors=False,
+        record_timing=False, resources={"metadata": {"path": str(path.parent)}},
+    )
+    try:
+        client.execute()
+    except CellExecutionError as exc:
+        cell = _failed_cell(nb)
+        raise InstructorError(f"{path.name}, cell {cell}: {exc.ename}: {exc.evalue}") from None
+    except (CellTimeoutError, DeadKernelError) as exc:
+        raise InstructorError(f"{path.name}, cell {_failed_cell(nb)}: {type(exc).__name__} "
+                              f"(limit {timeout} s per cell)") from None
+    if write:
+        nbformat.write(nb, path)
+    return nb
+
+
+def execute_notebooks(paths: Sequence[str | Path] | None = None, *, timeout: int = DEFAULT_TIMEOUT,
+                      log=print) -> list[tuple[Path, float]]:
+    """Execute notebooks in order (default: all ``notebooks/NN-*.ipynb``), writing them in place.
+
+    Returns
+    -------
+    list of (path, seconds)
+    """
+    from ..course import EQUATIONS_FILE, MODEL_FILE
+
+    everything = paths is None
+    paths = source_notebooks() if everything else [Path(p) for p in paths]
+    if everything:
+        for name in (EQUATIONS_FILE, MODEL_FILE):
+            (paths[0].parent / name).unlink(missing_ok=True)
+    times = []
+    for path in paths:
+        if not Path(path).is_file():
+            raise InstructorError(f"{path}: no such notebook")
+        start = time.perf_counter()
+        execute_notebook(path, timeout=timeout)
+        times.append((Path(path), time.perf_counter() - start))
+        log(f"executed {Path(path).name} in {times[-1][1]:.1f} s")
+    return times
+
+
+def _failed_cell(nb) -> str:
+    """Number of the first code cell with an error output (1-based among all cells)."""
+    for i, cell in enumerate(nb.cells, start=1):
+        if any(o.get("output_type") == "error" for o in cell.get("outputs", [])):
+            return str(i)
+    return "?"

@@ -1,0 +1,386 @@
+"""labkit.checks: right answers in any correct form pass, and each kind of mistake is named.
+
+Student answers are built here the way a student would build them: from the reference's
+building blocks (``tests/reference.py``), assembled by :func:`assemble` below, which is written
+independently of ``reference.equations()`` and can eliminate the hitch force in two ways.  A
+mistake is put into a building block before assembling, so the checks must recognise it after
+the student's own algebra, not in one fixed form.
+"""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+import sympy as sp
+
+from labkit import checks, load_params
+from labkit import symbols as S
+from labkit.checks import CheckFailed, CheckResult
+
+from . import reference as R
+
+FLIP = {S.Gamma: -S.Gamma, S.dGamma: -S.dGamma, S.dGamma_dot: -S.dGamma_dot,
+        S.Gamma_dot: -S.Gamma_dot}
+# the course's published test-point derivative (course-facts.md), not computed by labkit
+DX_CORRECT_COURSE = [-72.5829, -396.7133, 396.6950, 1.0000]
+
+
+def assemble(car=None, trailer=None, Ozt=None, vyt_dot=None, slips=None, tire=2, eliminate="lateral"):
+    """Task 4 the student's way: eliminate the hitch force from one trailer balance."""
+    car = R.car if car is None else car
+    trailer = R.trailer if trailer is None else trailer
+    Ozt = R.Ozt if Ozt is None else Ozt
+    vyt_dot = R.vyt_dot if vyt_dot is None else vyt_dot
+    slips = [R.alpha_f, R.alpha_r, R.alpha_t] if slips is None else slips
+    kin = {S.Ozt: Ozt, S.Ozt_dot: S.Ozc_dot + S.dGamma_dot, S.vyt_dot: vyt_dot}
+    lateral, yaw = (e.subs(kin) for e in trailer)
+    use, other = (lateral, yaw) if eliminate == "lateral" else (yaw, lateral)
+    Fyht = sp.solve(use, S.Fyht)[0]
+    tires = {S.Fyf: tire * S.kf * S.alpha_f, S.Fyr: tire * S.kr * S.alpha_r,
+             S.Fyt: tire * S.kt * S.alpha_t}
+    angles = dict(zip((S.alpha_f, S.alpha_r, S.alpha_t), slips, strict=True))
+    f = [e.subs({S.Fyhc: -Fyht, S.Fyht: Fyht}).subs(tires).subs(angles)
+         for e in (car[0], car[1], other)]
+    return [sp.expand(e) for e in f] + [S.dGamma - S.Gamma_dot]
+
+
+def failed(result: CheckResult, *words: str) -> str:
+    """Assert a failed check whose full text mentions every word; return the text."""
+    assert isinstance(result, CheckResult)
+    text = str(result)
+    assert not result.passed, text
+    for w in words:
+        assert w in text, f"{w!r} not in:\n{text}"
+    return text
+
+
+def fine_part(text: str) -> str:
+    """The list of equations a Task 4 message calls fine: '(f_3 and f_4 are fine)'."""
+    found = re.search(r"\(([^()]*) (?:is|are) fine\)", text.split("\n")[0])
+    return found.group(1) if found else ""
+
+
+# ---------------------------------------------------------------------------------------------
+# Task 1 and Task 2
+
+
+@pytest.mark.parametrize("answer", [
+    R.car,
+    [R.car[1], R.car[0]],                                       # reordered
+    [-3 * R.car[0], R.car[1] / S.Ic],                           # scaled, also by a parameter
+    [R.car[0] + S.l1c * R.car[1], R.car[1]],                    # combined
+    [sp.Eq(S.mc * (S.vyc_dot + S.vx * S.Ozc), S.Fyf + S.Fyr + S.Fyhc), 0.5 * R.car[1]],
+    tuple(R.car),
+])
+def test_car_equations_accepts_every_correct_form(answer):
+    result = checks.check_car_equations(answer)
+    assert result.passed, str(result)
+
+
+def test_car_equations_missing_rotation_term_names_equation_and_term():
+    text = failed(checks.check_car_equations([R.car[0] - S.mc * S.vx * S.Ozc, R.car[1]]),
+                  "equation 1", "lateral", "Ozc", "v_x Ω_zc", "equation 2 is right")
+    assert "yaw moment balance): " not in text
+
+
+def test_car_equations_wrong_hitch_moment_sign():
+    failed(checks.check_car_equations([R.car[0], R.car[1] - 2 * S.l3c * S.Fyhc]),
+           "equation 2", "yaw moment balance", "Fyhc", "l3c")
+
+
+def test_car_equations_swapped_lever_arms_flag_both_axle_forces():
+    swapped = R.car[1].subs({S.l1c: S.l2c, S.l2c: S.l1c}, simultaneous=True)
+    failed(checks.check_car_equations([R.car[0], swapped]), "equation 2", "Fyf, Fyr")
+
+
+def test_car_equations_mistake_in_combined_equations_is_still_found():
+    wrong = R.car[0] - S.mc * S.vx * S.Ozc
+    failed(checks.check_car_equations([wrong + R.car[1], R.car[1]]), "mix", "Ozc")
+
+
+@pytest.mark.parametrize("answer, words", [
+    (None, ["no answer yet"]),
+    ([R.car[0]], ["two equations", "got 1"]),
+    (R.car[0], ["list of two"]),
+    ("mc*vyc_dot", ["list of two"]),
+    ([R.car[0], R.car[1] + S.kf * S.alpha_f], ["kf", "Task 4"]),
+    ([R.car[0] + S.Fyht, R.car[1]], ["Fyht", "only through Fyhc"]),
+    ([R.car[0] + sp.Symbol("Fyf"), R.car[1]], ["Fyf", "labkit.symbols"]),
+    ([R.car[0] + sp.Symbol("Fyff"), R.car[1]], ["did you mean Fyf"]),
+    ([R.car[0] + S.Ozc**2, R.car[1]], ["not linear"]),
+    ([R.car[0] + 7, R.car[1]], ["a term without"]),
+    ([S.mc * S.vyc_dot == 0, R.car[1]], ["truth value"]),
+    ([R.car[0], R.car[0]], ["neither equation contains Ozc_dot"]),
+])
+def test_car_equations_bad_input_gives_a_message(answer, words):
+    failed(checks.check_car_equations(answer), *words)
+
+
+def test_trailer_equations():
+    assert checks.check_trailer_equations(R.trailer).passed
+    assert checks.check_trailer_equations([5 * R.trailer[1], R.trailer[0] - R.trailer[1]]).passed
+    failed(checks.check_trailer_equations([R.trailer[0], R.trailer[1] + 2 * S.l2t * S.Fyt]),
+           "equation 2", "Fyt", "l2t")
+    failed(checks.check_trailer_equations([R.trailer[0] - S.mt * S.vx * S.Ozt, R.trailer[1]]),
+           "equation 1", "Ozt", "v_x Ω_zt")
+    failed(checks.check_trailer_equations([R.trailer[0] + S.Fyhc, R.trailer[1]]), "Fyht")
+
+
+# ---------------------------------------------------------------------------------------------
+# Task 3
+
+
+def test_trailer_yaw_rate():
+    assert checks.check_trailer_yaw_rate(R.Ozt).passed
+    assert checks.check_trailer_yaw_rate(sp.Eq(S.dGamma + S.Ozc, 0).lhs).passed
+    failed(checks.check_trailer_yaw_rate(S.Ozc - S.dGamma), "other way round", "ψ_t − ψ_c")
+    failed(checks.check_trailer_yaw_rate(S.Ozc + 2 * S.dGamma), "dGamma")
+    failed(checks.check_trailer_yaw_rate(None), "no answer yet")
+    failed(checks.check_trailer_yaw_rate(S.Ozt), "Ozt", "express it")
+
+
+def test_trailer_acceleration():
+    assert checks.check_trailer_acceleration(R.vyt_dot).passed
+    failed(checks.check_trailer_acceleration(R.vyt_dot + S.vx * S.dGamma), "dGamma", "frame")
+    failed(checks.check_trailer_acceleration(R.vyt_dot.xreplace(FLIP)), "other way round")
+    failed(checks.check_trailer_acceleration(R.vyt_dot + S.l3c * S.Ozc_dot), "Ozc_dot")
+
+
+def test_slip_angles():
+    right = [R.alpha_f, R.alpha_r, R.alpha_t]
+    assert checks.check_slip_angles(right).passed
+    assert checks.check_slip_angles([sp.together(a) for a in right]).passed
+    failed(checks.check_slip_angles([-R.alpha_f, R.alpha_r, R.alpha_t]),
+           "α_f", "opposite sign", "α_r, α_t are right")
+    failed(checks.check_slip_angles([R.alpha_f, R.alpha_r, R.alpha_t - S.Gamma]), "α_t", "Gamma")
+    failed(checks.check_slip_angles([R.alpha_f, R.alpha_r, R.alpha_t.xreplace(FLIP)]),
+           "α_t", "other way round")
+    failed(checks.check_slip_angles([R.alpha_f, R.alpha_r, sp.atan(R.alpha_t)]),
+           "not linear", "arctan")
+    failed(checks.check_slip_angles(right[:2]), "expected 3")
+    failed(checks.check_slip_angles([R.alpha_f, R.alpha_r, R.alpha_t + S.Fyt]), "no forces")
+
+
+# ---------------------------------------------------------------------------------------------
+# Task 4
+
+
+def test_student_assembly_matches_reference():
+    """The test's own assembly agrees with the reference (otherwise the tests below prove nothing)."""
+    params = load_params()
+    from labkit import LinearModel
+
+    A1, B1 = LinearModel.from_equations(assemble()).state_space(params, 17.0)
+    A2, B2 = R.model().state_space(params, 17.0)
+    np.testing.assert_allclose(A1, A2, rtol=1e-12, atol=1e-12)  # same algebra, rounding only
+    np.testing.assert_allclose(B1, B2, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("f", [
+    R.equations(),
+    assemble(),
+    assemble(eliminate="yaw"),                                  # hitch force from the yaw balance
+    [e * 3 for e in reversed(R.equations())],                   # reordered and scaled
+    [R.equations()[0] + S.vx * R.equations()[2], *R.equations()[1:]],   # combined, speed factor
+    [sp.Eq(e, 0) for e in R.equations()],
+    [sp.nsimplify(e) * 1.0 for e in R.equations()],             # floats
+    sp.Matrix(R.equations()),
+], ids=["reference", "assembled", "eliminated-by-yaw", "reordered-scaled", "combined", "Eq",
+        "floats", "Matrix"])
+def test_linear_system_accepts_every_correct_formulation(f):
+    result = checks.check_linear_system(f)
+    assert result.passed, str(result)
+
+
+MISTAKE_CASES = {
+    "car_vx_omega": dict(car=[R.car[0] - S.mc * S.vx * S.Ozc, R.car[1]]),
+    "trailer_vx_omega": dict(trailer=[R.trailer[0] - S.mt * S.vx * S.Ozt, R.trailer[1]]),
+    "car_hitch_moment_missing": dict(car=[R.car[0], R.car[1] - S.l3c * S.Fyhc]),
+    "car_hitch_moment_sign": dict(car=[R.car[0], R.car[1] - 2 * S.l3c * S.Fyhc]),
+    "trailer_hitch_moment_sign": dict(trailer=[R.trailer[0], R.trailer[1] + 2 * S.l1t * S.Fyht]),
+    "hitch_force_sign": dict(car=[e.subs(S.Fyhc, -S.Fyhc) for e in R.car]),
+    "car_lever_swap_moment": dict(car=[R.car[0], R.car[1].subs({S.l1c: S.l2c, S.l2c: S.l1c},
+                                                               simultaneous=True)]),
+    "trailer_frame_term": dict(vyt_dot=R.vyt_dot + S.vx * S.dGamma),
+    "trailer_slip_gamma": dict(slips=[R.alpha_f, R.alpha_r, R.alpha_t - S.Gamma]),
+    "delta_t_sign": dict(slips=[R.alpha_f, R.alpha_r, R.alpha_t.subs(S.delta_t, -S.delta_t)]),
+    "deltaM_sign": dict(car=[R.car[0], R.car[1] + 2 * S.DeltaM]),
+    "factor2_all": dict(tire=1),
+    "l2t_sign": dict(trailer=[R.trailer[0], R.trailer[1].subs(S.l2t, -S.l2t)],
+                     slips=[R.alpha_f, R.alpha_r, R.alpha_t.subs(S.l2t, -S.l2t)]),
+    "l1c_l2c_swap": dict(car=[R.car[0], R.car[1].subs({S.l1c: S.l2c, S.l2c: S.l1c}, simultaneous=True)],
+                         slips=[R.alpha_f.subs(S.l1c, S.l2c), R.alpha_r.subs(S.l2c, S.l1c), R.alpha_t]),
+}
+
+
+@pytest.mark.parametrize("eliminate", ["lateral", "yaw"])
+@pytest.mark.parametrize("mistake", sorted(MISTAKE_CASES))
+def test_linear_system_names_the_mistake(mistake, eliminate):
+    f = assemble(**MISTAKE_CASES[mistake], eliminate=eliminate)
+    text = failed(checks.check_linear_system(f), checks.MISTAKES[mistake])
+    assert "f_4" in fine_part(text)  # the kinematic equation is never blamed
+
+
+@pytest.mark.parametrize("factor, key", [({S.kf: S.kf / 2}, "factor2_front"),
+                                         ({S.kr: S.kr / 2}, "factor2_rear"),
+                                         ({S.kt: S.kt / 2}, "factor2_trailer")])
+def test_linear_system_missing_factor_two_on_one_axle(factor, key):
+    f = [e.xreplace(factor) for e in R.equations()]
+    failed(checks.check_linear_system(f), checks.MISTAKES[key])
+
+
+def test_linear_system_flipped_hitch_angle_convention():
+    f = [e.xreplace(FLIP) for e in assemble()]
+    text = failed(checks.check_linear_system(f), checks.MISTAKES["gamma_flip"])
+    assert "f_4" in fine_part(text)  # 0 = Γ̇ − dΓ/dt reads the same either way
+    # only one equation written with the other convention: that one is named
+    mixed = [e.xreplace(FLIP) if i == 2 else e for i, e in enumerate(R.equations())]
+    failed(checks.check_linear_system(mixed), "f_3 does not hold", checks.MISTAKES["gamma_flip"])
+
+
+def test_linear_system_points_at_the_wrong_term():
+    f = R.equations()
+    text = failed(checks.check_linear_system([f[0], f[1] + 3 * S.kt * S.Gamma, f[2], f[3]]),
+                  "f_2 does not hold", "Gamma", "f_1, f_3 and f_4 are fine")
+    assert "Ozc" not in text.split("f_2:")[1]
+    failed(checks.check_linear_system([f[0], f[1], f[2], S.Ozc - S.Gamma_dot]), "f_4", "Ozc", "dGamma")
+    # a wrong derivative coefficient is found even though the check pivots on derivatives
+    failed(checks.check_linear_system([f[0] + S.mt * S.dGamma_dot, *f[1:]]), "f_1", "dGamma_dot")
+
+
+def test_linear_system_does_not_print_the_answer():
+    text = str(checks.check_linear_system(assemble(tire=1)))
+    for expr in R.equations():
+        for term in sp.Add.make_args(expr):
+            assert sp.sstr(term) not in text
+
+
+@pytest.mark.parametrize("f, words", [
+    (None, ["no answer yet"]),
+    (R.equations()[:3], ["four equations", "got 3"]),
+    ([*R.equations(), S.Ozc], ["four equations", "got 5"]),
+    ("f1, f2", ["list of four"]),
+    (42, ["list of four"]),
+    ([R.equations()[0] * S.Gamma, *R.equations()[1:]], ["f_1", "not linear"]),
+    ([R.equations()[0] + S.Fyhc, *R.equations()[1:]], ["Fyhc", "hitch force", "eliminate"]),
+    ([R.equations()[0] + S.Fyt, *R.equations()[1:]], ["Fyt", "tire model"]),
+    ([R.equations()[0] + S.alpha_t, *R.equations()[1:]], ["alpha_t", "Task 3c"]),
+    ([R.equations()[0] + sp.Symbol("vyc"), *R.equations()[1:]], ["vyc", "labkit.symbols"]),
+    ([R.equations()[0] + sp.Symbol("Ozcc") * S.Ozc, *R.equations()[1:]], ["Ozcc", "did you mean"]),
+    ([R.equations()[0], R.equations()[0], *R.equations()[2:]], ["M is singular"]),
+    ([R.equations()[0] + 1, *R.equations()[1:]], ["a term without"]),
+    ([R.equations()[0] / 0, *R.equations()[1:]], ["infinite"]),
+    ([sp.Function("g")(S.Ozc), *R.equations()[1:]], ["undefined function"]),
+    ([None, *R.equations()[1:]], ["f_1 is None"]),
+])
+def test_linear_system_bad_input_gives_a_message_not_a_traceback(f, words):
+    failed(checks.check_linear_system(f), "Task 4", *words)
+
+
+# ---------------------------------------------------------------------------------------------
+# Task 5
+
+
+def test_test_point_data_is_the_course_vector():
+    tp = checks.test_point()
+    assert tp.vx == 1.0
+    np.testing.assert_array_equal(tp.x, [1, 2, 1, 4])
+    np.testing.assert_array_equal(tp.u, [0.1, 0.2, 1000])
+    np.testing.assert_array_equal(tp.dx_correct, DX_CORRECT_COURSE)  # stored rounded to 4 decimals
+
+
+def _dx(f):
+    from labkit import LinearModel
+
+    tp = checks.test_point()
+    A, B = LinearModel.from_equations(f).state_space(load_params(), tp.vx)
+    return A @ tp.x + B @ tp.u
+
+
+def test_test_point_passes_for_reference_and_names_wrong_components():
+    assert checks.check_test_point(_dx(R.equations())).passed
+    assert checks.check_test_point(DX_CORRECT_COURSE).passed
+    assert checks.check_test_point(np.array(DX_CORRECT_COURSE)[:, None]).passed  # column vector
+    wrong = np.array(DX_CORRECT_COURSE) + [0, 1e-3, 0, 0]
+    failed(checks.check_test_point(wrong), "x2 = Ozc")
+    f = assemble(tire=1)
+    text = failed(checks.check_test_point(_dx(f), f), checks.MISTAKES["factor2_all"])
+    assert "x4" not in text.split("derivative of")[1].split("\n")[0]
+    failed(checks.check_test_point(wrong, R.equations()), "your equations are right")
+    failed(checks.check_test_point(None), "no answer yet")
+    failed(checks.check_test_point([1, 2]), "shape")
+
+
+def test_test_point_cannot_see_l2t_mistakes_but_the_strict_check_can():
+    """Table 1 has l2t = 0, which is why the strict check evaluates elsewhere."""
+    f = assemble(**MISTAKE_CASES["l2t_sign"])
+    assert checks.check_test_point(_dx(f)).passed
+    failed(checks.check_linear_system(f), checks.MISTAKES["l2t_sign"])
+
+
+def test_test_point_table():
+    table = checks.test_point_table(DX_CORRECT_COURSE)
+    assert "-396.7133" in table and table.count("\n") == 4
+    assert "-" in checks.test_point_table(None).splitlines()[1]
+
+
+def test_state_matrices():
+    from labkit import LinearModel
+
+    M, D, C = LinearModel.from_equations(R.equations()).matrices(load_params(), 1.0)
+    A, B = np.linalg.solve(M, D), np.linalg.solve(M, C)
+    assert checks.check_state_matrices(A, B, M, D, C).passed
+    failed(checks.check_state_matrices(D @ np.linalg.inv(M), B, M, D, C), "D M⁻¹")
+    failed(checks.check_state_matrices(A, C, M, D, C), "B equals C")
+    failed(checks.check_state_matrices(A, M @ C, M, D, C), "M times C")
+    failed(checks.check_state_matrices(A.T, B, M, D, C), "not M⁻¹D")
+    failed(checks.check_state_matrices(None, None, M, D, C), "no answer yet")
+    failed(checks.check_state_matrices(A[:3], B, M, D, C), "shape")
+    failed(checks.check_state_matrices(A, B, np.zeros((4, 4)), D, C), "singular")
+
+
+# ---------------------------------------------------------------------------------------------
+# the result object
+
+
+def test_result_text_html_and_require():
+    ok = CheckResult("Task 0", True, "fine")
+    bad = CheckResult("Task 0", False, "f_1 <off>", ("detail & more",))
+    assert str(ok) == repr(ok) == "✓ Task 0: fine"
+    assert repr(bad) == "✗ Task 0: f_1 <off>\n  - detail & more"
+    assert "&lt;off&gt;" in bad._repr_html_() and "&amp;" in bad._repr_html_()
+    assert ok.require() is ok and bool(ok) and not bool(bad)
+    with pytest.raises(AssertionError) as info:
+        bad.require()
+    assert isinstance(info.value, CheckFailed) and info.value.result is bad
+    lines = info.value._render_traceback_()
+    assert "CheckFailed" in lines[0] and "f_1 <off>" in lines[0] and "detail & more" in lines[1]
+    assert not any("Traceback" in line for line in lines)
+
+
+@pytest.mark.parametrize("check, nargs", [
+    (checks.check_car_equations, 1), (checks.check_trailer_equations, 1),
+    (checks.check_trailer_yaw_rate, 1), (checks.check_trailer_acceleration, 1),
+    (checks.check_slip_angles, 1), (checks.check_linear_system, 1), (checks.check_test_point, 1),
+    (checks.check_state_matrices, 5),
+])
+@pytest.mark.parametrize("junk", [None, 0, 1.5, "text", [], [None, None], {"a": 1}, [[1, 2]],
+                                  sp.Matrix([[1, 2], [3, 4]]), object(), [sp.zoo, sp.nan]])
+def test_every_check_returns_a_result_for_junk(check, nargs, junk):
+    result = check(*[junk] * nargs)
+    assert isinstance(result, CheckResult) and not result.passed
+    assert "Traceback" not in str(result)
+
+
+def test_an_internal_error_becomes_a_failed_result(monkeypatch):
+    from labkit.checks import derivation, linear_system
+
+    def boom(*args, **kwargs):
+        raise RuntimeError("internal")
+
+    monkeypatch.setattr(linear_system, "_rows_at_points", boom)
+    monkeypatch.setattr(derivation, "_balance_rows", boom)
+    failed(checks.check_linear_system(R.equations()), "could not be analysed", "RuntimeError")
+    failed(checks.check_car_equations(R.car), "could not be analysed", "Task 1")

@@ -1,0 +1,99 @@
+"""labkit.course: the files that hand results from one notebook to the next."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from labkit import ModelFileError, course
+from labkit.checks import CheckFailed
+from labkit.linear_model import LinearModel
+
+from . import reference as R
+
+
+def test_equations_round_trip_in_the_current_folder(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    path = course.save_equations(R.equations())
+    assert path == tmp_path / course.EQUATIONS_FILE
+    loaded = course.load_equations()
+    assert [e - r for e, r in zip(loaded, R.equations(), strict=True)] == [0, 0, 0, 0]
+
+
+def test_model_round_trip(tmp_path):
+    course.save_student_model(R.model(), tmp_path)
+    model = course.load_student_model(tmp_path)
+    assert isinstance(model, LinearModel)
+    assert (model.M - R.model().M).is_zero_matrix
+
+
+def test_missing_files_say_which_notebook_to_finish(tmp_path):
+    with pytest.raises(course.NotebookOrderError) as info:
+        course.load_student_model(tmp_path)
+    assert "02-linear-check" in str(info.value) and "to the end" in str(info.value)
+    assert "02-linear-check" in info.value._render_traceback_()[0]
+    with pytest.raises(course.NotebookOrderError, match="01-derivation"):
+        course.load_equations(tmp_path)
+
+
+def test_saving_nothing_or_invalid_equations_saves_nothing(tmp_path):
+    with pytest.raises(CheckFailed, match="nothing saved: no answer yet"):
+        course.save_equations(None, tmp_path)
+    with pytest.raises(CheckFailed, match="not linear"):
+        course.save_equations([R.equations()[0] ** 2, *R.equations()[1:]], tmp_path)
+    assert not (tmp_path / course.EQUATIONS_FILE).exists()
+    with pytest.raises(TypeError):
+        course.save_student_model(R.equations(), tmp_path)
+
+
+def _digest(body):
+    import hashlib
+
+    return hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()
+
+
+@pytest.mark.parametrize("tamper, words", [
+    (lambda doc: doc["equations"][0].update({"sym": "m_t"}), ["checksum"]),
+    (lambda doc: "not json at all", ["not valid JSON"]),
+    (lambda doc: {**doc, "format": "pickle"}, ["not a labkit model file"]),
+])
+def test_damaged_or_edited_file_gives_a_clear_error(tmp_path, tamper, words):
+    path = course.save_student_model(R.model(), tmp_path)
+    doc = json.loads(path.read_text())
+    out = tamper(doc)
+    path.write_text(out if isinstance(out, str) else json.dumps(doc if out is None else out))
+    with pytest.raises(ModelFileError) as info:
+        course.load_student_model(tmp_path)
+    assert isinstance(info.value, course.StudentModelFileError)
+    for w in words + ["02-linear-check"]:
+        assert w in str(info.value)
+
+
+@pytest.mark.parametrize("body, words", [
+    ([{"call": [{"sym": "__import__"}, {"num": "1"}]}], ["unexpected operation"]),
+    ([{"sym": "os.system"}], ["unknown symbol"]),
+    ([{"num": "__import__('os').system('touch pwned')"}], ["bad number"]),
+    ([{"num": "1"}] * 4, ["not a valid model"]),
+])
+def test_crafted_file_with_valid_checksum_is_refused_without_running_anything(tmp_path, body, words):
+    path = tmp_path / course.MODEL_FILE
+    path.write_text(json.dumps({"format": "labkit-linear-model", "version": 1, "equations": body,
+                                "sha256": _digest(body)}))
+    with pytest.raises(course.StudentModelFileError) as info:
+        course.load_student_model(tmp_path)
+    for w in words:
+        assert w in str(info.value)
+    assert not (tmp_path / "pwned").exists()
+
+
+def test_deeply_nested_file_is_refused(tmp_path):
+    tree = {"num": "1"}
+    for _ in range(300):  # deeper than the loader accepts (200)
+        tree = {"add": [tree, {"num": "1"}]}
+    body = [tree] * 4
+    path = tmp_path / course.MODEL_FILE
+    path.write_text(json.dumps({"format": "labkit-linear-model", "version": 1, "equations": body,
+                                "sha256": _digest(body)}))
+    with pytest.raises(course.StudentModelFileError, match="too large or too deeply nested"):
+        course.load_student_model(tmp_path)

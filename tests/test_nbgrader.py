@@ -1,0 +1,143 @@
+"""End to end with real nbgrader: generate_assignment, then autograde four submissions.
+
+SLOW (marked ``slow``; about 1–2 minutes on two cores): it runs ``nbgrader generate_assignment``
+and ``nbgrader autograde`` in a temporary course folder made by ``python -m labkit course`` and
+executes every submitted notebook in fresh kernels.  Submissions:
+
+* ``instructor``: the source notebooks as they are -> full marks;
+* ``untouched``: the student release as generated -> zero;
+* ``one_wrong``: the source with one wrong equation (the trailer's lateral balance without its
+  v_x Ω_zt term) -> partial marks, Task 2 at zero with its check naming the term;
+* ``broken``: Task 1 raises and Task 5a loops forever -> graded, the loop stopped by the per-cell
+  timeout, the unaffected tasks still scored.
+"""
+
+from __future__ import annotations
+
+import shutil
+import time
+from pathlib import Path
+
+import nbformat
+import pytest
+
+from labkit.instructor.nbgrader_course import ASSIGNMENT, make_course, run_nbgrader
+
+pytestmark = pytest.mark.slow
+
+ROOT = Path(__file__).resolve().parent.parent
+NB01, NB02 = "01-derivation", "02-linear-check"
+CELL_TIMEOUT = 20  # s; the slowest honest cell (imports) takes about 2 s here
+RIGHT_TRAILER = "mt * (vyt_dot + vx * Ozt) - (Fyt + Fyht),"
+WRONG_TRAILER = "mt * vyt_dot - (Fyt + Fyht),"
+
+
+def _edit(src: Path, dest: Path, edits: dict[str, str]) -> None:
+    """Copy a notebook, replacing the source of the named answer cells (by nbgrader grade_id)."""
+    nb = nbformat.read(src, as_version=4)
+    for cell in nb.cells:
+        grade_id = cell.metadata.get("nbgrader", {}).get("grade_id")
+        if grade_id in edits:
+            cell.source = edits[grade_id](cell.source)
+    nbformat.write(nb, dest)
+
+
+@pytest.fixture(scope="module")
+def graded(tmp_path_factory):
+    course = make_course(tmp_path_factory.mktemp("course"), timeout=CELL_TIMEOUT)
+    start = time.perf_counter()
+    run_nbgrader(course, "generate_assignment", ASSIGNMENT, "--force")
+    source, release = course / "source" / ASSIGNMENT, course / "release" / ASSIGNMENT
+
+    def submit(student: str, make) -> None:
+        folder = course / "submitted" / student / ASSIGNMENT
+        folder.mkdir(parents=True)
+        for name in (NB01, NB02):
+            make(name, folder / f"{name}.ipynb")
+
+    submit("instructor", lambda n, dest: shutil.copy(source / f"{n}.ipynb", dest))
+    submit("untouched", lambda n, dest: shutil.copy(release / f"{n}.ipynb", dest))
+
+    def one_wrong(n, dest):
+        edits = {"task2-answer": lambda s: _replace(s, RIGHT_TRAILER, WRONG_TRAILER)} if n == NB01 else {}
+        _edit(source / f"{n}.ipynb", dest, edits)
+
+    def broken(n, dest):
+        edits = ({"task1-answer": lambda s: "raise RuntimeError('a bug in my answer')"} if n == NB01
+                 else {"task5a-answer": lambda s: "while True:\n    pass"})
+        _edit(source / f"{n}.ipynb", dest, edits)
+
+    submit("one_wrong", one_wrong)
+    submit("broken", broken)
+    run_nbgrader(course, "autograde", ASSIGNMENT, "--force", timeout=900)
+    print(f"\nnbgrader generate_assignment + autograde of 4 submissions: "
+          f"{time.perf_counter() - start:.0f} s")
+    return course
+
+
+def _replace(text: str, old: str, new: str) -> str:
+    assert old in text, f"{old!r} not in the answer cell; update this test with the notebook"
+    return text.replace(old, new)
+
+
+def _scores(course: Path, student: str) -> tuple[float, float, dict[str, float]]:
+    from nbgrader.api import Gradebook
+
+    with Gradebook(f"sqlite:///{course / 'gradebook.db'}") as gb:
+        sub = gb.find_submission(ASSIGNMENT, student)
+        cells = {g.name: g.score for nb in sub.notebooks for g in nb.grades}
+        return sub.score, sub.max_score, cells
+
+
+def _output_text(course: Path, student: str, notebook: str, grade_id: str) -> str:
+    path = course / "autograded" / student / ASSIGNMENT / f"{notebook}.ipynb"
+    nb = nbformat.read(path, as_version=4)
+    cell = next(c for c in nb.cells if c.metadata.get("nbgrader", {}).get("grade_id") == grade_id)
+    parts = []
+    for out in cell.outputs:
+        parts += [out.get("evalue", ""), *out.get("traceback", []), out.get("text", ""),
+                  out.get("data", {}).get("text/plain", "")]
+    return "\n".join(parts)
+
+
+AUTO = {"task1-check": 2, "task2-check": 2, "task3a-check": 1, "task3b-check": 1,
+        "task3c-check": 2, "task4-check": 4, "task5a-check": 1, "task5b-check": 2}
+
+
+def test_instructor_solution_gets_full_marks(graded):
+    score, max_score, cells = _scores(graded, "instructor")
+    assert max_score == sum(AUTO.values())  # the written answers carry no points
+    assert score == max_score, cells
+
+
+def test_untouched_release_gets_zero(graded):
+    score, max_score, cells = _scores(graded, "untouched")
+    assert max_score == sum(AUTO.values())
+    assert score == 0, cells
+
+
+def test_one_wrong_equation_gets_partial_marks_with_the_task_flagged(graded):
+    score, _, cells = _scores(graded, "one_wrong")
+    for task in ("task1-check", "task3a-check", "task3b-check", "task3c-check", "task5a-check"):
+        assert cells[task] == AUTO[task], task  # not affected by the trailer equation
+    for task in ("task2-check", "task4-check", "task5b-check"):
+        assert cells[task] == 0, task           # Task 2 and what is built on it
+    assert 0 < score < sum(AUTO.values())
+    text = _output_text(graded, "one_wrong", NB01, "task2-check")
+    assert "equation 1 (lateral force balance)" in text and "Ozt" in text, text
+    task4 = _output_text(graded, "one_wrong", NB01, "task4-check")
+    assert "trailer's lateral force balance lacks the v_x Ω_zt term" in task4, task4
+
+
+def test_raising_and_endless_answers_are_graded_not_a_crash(graded):
+    score, _, cells = _scores(graded, "broken")
+    assert cells["task1-check"] == 0 and cells["task4-check"] == 0  # Task 4 needs Task 1
+    for task in ("task2-check", "task3a-check", "task3b-check", "task3c-check"):
+        assert cells[task] == AUTO[task], task
+    assert cells["task5a-check"] == 0 and cells["task5b-check"] == 0
+    assert 0 < score < sum(AUTO.values())
+    path = graded / "autograded" / "broken" / ASSIGNMENT / f"{NB02}.ipynb"
+    nb = nbformat.read(path, as_version=4)
+    loop = next(c for c in nb.cells if c.metadata.get("nbgrader", {}).get("grade_id") == "task5a-answer")
+    names = [o.get("ename") for o in loop.outputs if o.output_type == "error"]
+    assert names and names[0] in {"CellTimeoutError", "KeyboardInterrupt"}, loop.outputs

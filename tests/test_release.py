@@ -1,0 +1,296 @@
+"""``python -m labkit release DIR``: what students get, and what they must not get.
+
+Builds one release with the real command (nbgrader generate_assignment inside; about 10 s) and
+runs its notebooks with the release's own labkit (about 15 s).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import nbformat
+import pytest
+import sympy as sp
+from nbclient import NotebookClient
+
+from labkit.checks._exact import CODE_NAME
+
+from . import reference as R
+
+ROOT = Path(__file__).resolve().parent.parent
+SOURCES = sorted((ROOT / "notebooks").glob("[0-9][0-9]-*.ipynb"))
+BEGIN, END = "### BEGIN SOLUTION", "### END SOLUTION"
+HIDDEN_BEGIN, HIDDEN_END = "### BEGIN HIDDEN TESTS", "### END HIDDEN TESTS"
+EXPECTED_ERRORS = {"NotImplementedError", "CheckFailed"}
+
+
+def labkit_cli(*args: str, cwd: Path = ROOT, env: dict | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "labkit", *args], cwd=cwd, capture_output=True,
+                          text=True, env=env, timeout=600)
+
+
+@pytest.fixture(scope="module")
+def release(tmp_path_factory) -> Path:
+    dest = tmp_path_factory.mktemp("release") / "student"
+    proc = labkit_cli("release", str(dest))
+    assert proc.returncode == 0, proc.stderr
+    return dest
+
+
+def _files(folder: Path) -> list[Path]:
+    return sorted(p for p in folder.rglob("*") if p.is_file())
+
+
+def _text_of_release(release: Path) -> dict[Path, str]:
+    out = {}
+    for path in _files(release):
+        try:
+            out[path] = path.read_text(encoding="utf-8")
+        except UnicodeDecodeError:
+            out[path] = ""
+    return out
+
+
+def _region_lines(source: str, begin: str, end: str) -> list[str]:
+    lines, inside = [], False
+    for line in source.splitlines():
+        if begin in line:
+            inside = True
+        elif end in line:
+            inside = False
+        elif inside:
+            lines.append(line.strip())
+    return lines
+
+
+def _secret_lines() -> list[str]:
+    """Every solution line, hidden-test line and model-answer line of the source notebooks.
+
+    Lines that the source also shows outside those regions (a line like ``trailer = [`` that the
+    task text uses too) are not secrets and are left out.
+    """
+    secret, public = [], []
+    for path in SOURCES:
+        for cell in nbformat.read(path, as_version=4).cells:
+            grader = cell.metadata.get("nbgrader", {})
+            if cell.cell_type == "markdown" and grader.get("solution"):
+                secret += [line.strip() for line in cell.source.splitlines()]
+                continue
+            hidden = _region_lines(cell.source, BEGIN, END) + \
+                _region_lines(cell.source, HIDDEN_BEGIN, HIDDEN_END)
+            secret += hidden
+            public += [line for line in cell.source.splitlines() if line.strip() not in hidden]
+    shown = "\n".join(public)
+    return [s for s in secret if len(s) >= 8 and s not in shown]
+
+
+def _squeeze(text: str) -> str:
+    return re.sub(r"[\s{}]", "", text)
+
+
+def _reference_texts() -> list[str]:
+    """The reference answers written out, with LaTeX names and with the code names."""
+    # Not secrets: f_4 = dGamma - Gamma_dot, which the exercise itself gives, and the Task 3a
+    # identity Ω_zt = Ω_zc + Γ̇, which labkit documents with the sign convention (symbols.py,
+    # the hitch figure's caption).
+    exprs = [*R.car, *R.trailer, R.vyt_dot, R.alpha_f, R.alpha_r, R.alpha_t, *R.equations()[:3]]
+    texts = []
+    for e in exprs:
+        code = e.xreplace({s: sp.Symbol(CODE_NAME[s]) for s in e.free_symbols})
+        texts += [str(e), sp.sstr(code)]
+        texts += [sp.sstr(t) for t in sp.Add.make_args(sp.expand(code)) if len(sp.sstr(t)) >= 10]
+    return texts
+
+
+# ---------------------------------------------------------------------------------------------
+# contents
+
+
+def test_release_layout(release):
+    names = {p.relative_to(release).as_posix() for p in _files(release)}
+    for required in ("notebooks/01-derivation.ipynb", "notebooks/02-linear-check.ipynb",
+                     "params.yaml", "environment.md", "README.md", "pyproject.toml",
+                     "labkit/__init__.py", "labkit/checks/__init__.py",
+                     "labkit/data/fingerprints.json", "labkit/plots/schematics.py"):
+        assert required in names
+    assert not any(n.startswith(("tests/", "labkit/instructor")) for n in names)
+    assert not any("__pycache__" in n or n.endswith((".pyc", ".db")) for n in names)
+    assert [n for n in names if n.endswith(".json")] == ["labkit/data/fingerprints.json"]
+    assert not list(release.rglob("reference.py"))
+    package = {p.relative_to(ROOT / "labkit").as_posix() for p in (ROOT / "labkit").rglob("*.py")
+               if "instructor" not in p.parts}
+    assert {n.removeprefix("labkit/") for n in names if n.startswith("labkit/") and n.endswith(".py")} \
+        == package
+
+
+def test_release_pyproject_installs_labkit_without_instructor_extras(release):
+    project = tomllib.loads((release / "pyproject.toml").read_text())["project"]
+    assert project["name"] == "labkit"
+    assert not any("nbgrader" in d for d in project["dependencies"])
+    assert "optional-dependencies" not in project
+
+
+def test_no_solution_text_anywhere_in_the_release(release):
+    texts = _text_of_release(release)
+    secrets = _secret_lines()
+    assert len(secrets) > 40  # the scan looks for something real
+    for needle in secrets + [BEGIN, END, HIDDEN_BEGIN, "regrade("]:
+        hits = [p.relative_to(release) for p, t in texts.items() if needle in t]
+        assert not hits, f"{needle!r} found in {hits}"
+    # the reference answers in any spacing and with or without LaTeX braces
+    squeezed = {p: _squeeze(t) for p, t in texts.items()}
+    for needle in _reference_texts():
+        hits = [p.relative_to(release) for p, t in squeezed.items() if _squeeze(needle) in t]
+        assert not hits, f"{needle!r} found in {hits}"
+
+
+def test_release_notebooks_have_stubs_and_no_outputs(release):
+    for source in SOURCES:
+        student = nbformat.read(release / "notebooks" / source.name, as_version=4)
+        original = nbformat.read(source, as_version=4)
+        assert len(student.cells) == len(original.cells)
+        for mine, orig in zip(student.cells, original.cells, strict=True):
+            grader = orig.metadata.get("nbgrader", {})
+            if mine.cell_type == "code":
+                assert mine.outputs == [] and mine.execution_count is None
+            if grader.get("solution"):
+                stub = "raise NotImplementedError()" if mine.cell_type == "code" else "YOUR ANSWER HERE"
+                assert stub in mine.source
+            if grader.get("grade") and mine.cell_type == "code":
+                assert mine.metadata["nbgrader"]["grade_id"] == grader["grade_id"]
+                assert "checks." in mine.source and HIDDEN_BEGIN not in mine.source
+
+
+def test_fingerprints_in_release_are_numbers_only(release):
+    data = json.loads((release / "labkit/data/fingerprints.json").read_text())
+    leaves = []
+
+    def walk(node):
+        if isinstance(node, dict):
+            for v in node.values():
+                walk(v)
+        elif isinstance(node, list):
+            for v in node:
+                walk(v)
+        else:
+            leaves.append(node)
+
+    walk(data)
+    for leaf in leaves:
+        assert not isinstance(leaf, str) or leaf == "labkit-fingerprints" or \
+            re.fullmatch(r"-?\d+(/\d+)?|[0-9a-f]{16}", leaf), leaf
+
+
+# ---------------------------------------------------------------------------------------------
+# the command
+
+
+def test_release_refuses_to_overwrite_without_force(release):
+    before = (release / "notebooks" / "01-derivation.ipynb").stat().st_mtime_ns
+    proc = labkit_cli("release", str(release))
+    assert proc.returncode == 1 and "--force" in proc.stderr
+    assert (release / "notebooks" / "01-derivation.ipynb").stat().st_mtime_ns == before
+
+
+def test_release_force_replaces_a_previous_release(tmp_path):
+    dest = tmp_path / "rel"
+    assert labkit_cli("release", str(dest)).returncode == 0
+    (dest / "notebooks" / "stale.txt").write_text("from an old release")
+    proc = labkit_cli("release", str(dest), "--force")
+    assert proc.returncode == 0, proc.stderr
+    assert not (dest / "notebooks" / "stale.txt").exists()
+    assert (dest / "notebooks" / "01-derivation.ipynb").is_file()
+    assert not [p for p in tmp_path.iterdir() if p.name != "rel"]  # no leftover build folder
+
+
+def test_release_never_writes_into_a_folder_that_is_not_a_release(tmp_path):
+    (tmp_path / "thesis.tex").write_text("precious")
+    proc = labkit_cli("release", str(tmp_path), "--force")
+    assert proc.returncode == 1 and "not a labkit release" in proc.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["thesis.tex"]
+    proc = labkit_cli("release", str(ROOT / "notebooks" / "student"))
+    assert proc.returncode == 1 and "inside the project" in proc.stderr
+    assert not (ROOT / "notebooks" / "student").exists()
+    proc = labkit_cli("release", str(ROOT.parent), "--force")
+    assert proc.returncode == 1 and "contains the project" in proc.stderr
+
+
+def test_instructor_commands_are_not_in_the_release(release, tmp_path):
+    env = {**os.environ, "PYTHONPATH": str(release)}
+    proc = labkit_cli("release", str(tmp_path / "x"), cwd=release, env=env)
+    assert proc.returncode == 2 and "not part of the student release" in proc.stderr
+    assert not (tmp_path / "x").exists()
+
+
+# ---------------------------------------------------------------------------------------------
+# the student notebooks run with the release's own labkit
+
+
+def _run(path: Path, release: Path):
+    nb = nbformat.read(path, as_version=4)
+    nb.cells.append(nbformat.v4.new_code_cell("import labkit; print(labkit.__file__)"))
+    client = NotebookClient(nb, timeout=120, startup_timeout=120, kernel_name="python3",
+                            allow_errors=True, resources={"metadata": {"path": str(path.parent)}})
+    client.execute(env={**os.environ, "PYTHONPATH": str(release)})
+    nbformat.write(nb, path)
+    errors = [(i, o["ename"]) for i, c in enumerate(nb.cells) if c.cell_type == "code"
+              for o in c.outputs if o["output_type"] == "error"]
+    used = nb.cells[-1].outputs[0]["text"].strip()
+    assert Path(used).resolve().is_relative_to(release.resolve()), used
+    return nb, errors
+
+
+def _first_answer(nb) -> int:
+    return next(i for i, c in enumerate(nb.cells) if c.metadata.get("nbgrader", {}).get("solution")
+                and c.cell_type == "code")
+
+
+@pytest.fixture(scope="module")
+def student_runs(release, tmp_path_factory):
+    """Run a copy of the release (the other tests look at the untouched one)."""
+    copy = tmp_path_factory.mktemp("run") / "student"
+    shutil.copytree(release, copy)
+    release = copy
+    notebooks = release / "notebooks"
+    runs = {"01-untouched": _run(notebooks / "01-derivation.ipynb", release)}
+    # notebook 01 with the instructor's answers typed into the student's cells
+    filled = nbformat.read(notebooks / "01-derivation.ipynb", as_version=4)
+    answers = {c.metadata["nbgrader"]["grade_id"]: c.source
+               for c in nbformat.read(SOURCES[0], as_version=4).cells
+               if c.cell_type == "code" and c.metadata.get("nbgrader", {}).get("solution")}
+    for cell in filled.cells:
+        if cell.cell_type == "code" and cell.metadata.get("nbgrader", {}).get("solution"):
+            cell.source = answers[cell.metadata["nbgrader"]["grade_id"]]
+    nbformat.write(filled, notebooks / "01-filled.ipynb")
+    runs["01-filled"] = _run(notebooks / "01-filled.ipynb", release)
+    runs["02-untouched"] = _run(notebooks / "02-linear-check.ipynb", release)
+    return runs
+
+
+@pytest.mark.parametrize("name", ["01-untouched", "02-untouched"])
+def test_untouched_student_notebooks_run_up_to_the_first_answer(student_runs, name):
+    nb, errors = student_runs[name]
+    assert errors, "an untouched notebook must stop at its stubs"
+    assert errors[0][0] == _first_answer(nb)  # everything before the first answer cell runs
+    assert {e for _, e in errors} <= EXPECTED_ERRORS, errors
+
+
+def test_figures_render_in_the_release(student_runs):
+    nb, _ = student_runs["01-untouched"]
+    figures = [c for c in nb.cells if c.cell_type == "code" and "schematic()" in c.source]
+    assert len(figures) == 3
+    assert all(any("image/png" in o.get("data", {}) for o in c.outputs) for c in figures)
+
+
+def test_answered_student_notebook_passes_its_checks(student_runs):
+    nb, errors = student_runs["01-filled"]
+    assert errors == []
+    texts = [o.get("data", {}).get("text/plain", "") for c in nb.cells for o in c.get("outputs", [])]
+    assert sum(t.startswith("✓ Task") for t in texts) == 6
