@@ -4,8 +4,8 @@ Sign convention (as in the course's own files)
 -----------------------------------------------
 * Lateral forces and velocities are positive to the left, yaw angles and rates positive
   counter-clockwise seen from above.
-* The hitch angle is the trailer's yaw minus the car's yaw, :math:`\Gamma = \psi_t - \psi_c`, so the
-  trailer yaw rate is :math:`\Omega_{z,t} = \Omega_{z,c} + \dot\Gamma`.
+* The hitch angle is the trailer's yaw minus the car's yaw, :math:`\Gamma = \psi_t - \psi_c`
+  (positive when the trailer is turned counter-clockwise relative to the car).
 * ``l2t`` is measured from the trailer CoM back to its axle (positive: CoM ahead of the axle);
   ``l3c`` from the car CoM back to the hitch.
 * Tire forces per axle are :math:`F_{y,i} = 2 k_i \alpha_i`.

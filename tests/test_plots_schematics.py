@@ -30,8 +30,7 @@ REQUIRED = {
 EXTRA = {  # labels with no sympy symbol of their own
     car_schematic: ["$x$", "$y$"],
     trailer_schematic: ["$x_t$", "$y_t$"],
-    hitch_schematic: [r"$\psi_c$", r"$\psi_t$", "$X$", r"\Gamma = \psi_t - \psi_c",
-                      r"\Omega_{z,t} = \Omega_{z,c} + \dot{\Gamma}"],
+    hitch_schematic: [r"$\psi_c$", r"$\psi_t$", "$X$", r"\Gamma = \psi_t - \psi_c"],
 }
 FUNCTIONS = list(REQUIRED)
 

@@ -97,10 +97,8 @@ def _squeeze(text: str) -> str:
 
 def _reference_texts() -> list[str]:
     """The reference answers written out, with LaTeX names and with the code names."""
-    # Not secrets: f_4 = dGamma - Gamma_dot, which the exercise itself gives, and the Task 3a
-    # identity Ω_zt = Ω_zc + Γ̇, which labkit documents with the sign convention (symbols.py,
-    # the hitch figure's caption).
-    exprs = [*R.car, *R.trailer, R.vyt_dot, R.alpha_f, R.alpha_r, R.alpha_t, *R.equations()[:3]]
+    # Not a secret: f_4 = dGamma - Gamma_dot, which the exercise itself gives.
+    exprs = [*R.car, *R.trailer, R.Ozt, R.vyt_dot, R.alpha_f, R.alpha_r, R.alpha_t, *R.equations()[:3]]
     texts = []
     for e in exprs:
         code = e.xreplace({s: sp.Symbol(CODE_NAME[s]) for s in e.free_symbols})

@@ -154,8 +154,8 @@ def hitch_schematic(ax: Axes | None = None) -> Artists:
 
     The car heading :math:`\psi_c` and the trailer heading :math:`\psi_t` are both measured from
     the same fixed direction :math:`X`; the hitch angle :math:`\Gamma = \psi_t - \psi_c` is drawn
-    positive (trailer turned counter-clockwise relative to the car), so that
-    :math:`\Omega_{z,t} = \Omega_{z,c} + \dot\Gamma`.
+    positive (trailer turned counter-clockwise relative to the car); its rate
+    :math:`\dot\Gamma` is drawn at the hitch in the same positive sense.
 
     Parameters
     ----------
@@ -187,13 +187,14 @@ def hitch_schematic(ax: Axes | None = None) -> Artists:
                                label_angle=yaw[2], label_radius=0.85)
         art[f"psi_{key}"] = _arc(ax, com, 2.15, 0, np.degrees(psi), ANGLE, rf"$\psi_{key}$",
                                  label_radius=2.45)
-    art["car_axis"] = _ray(ax, hitch, psi_c, 3.0)
-    art["trailer_axis"] = _ray(ax, hitch, psi_t, 2.9)
+    art["car_axis"] = _ray(ax, hitch, psi_c, 3.3)
+    art["trailer_axis"] = _ray(ax, hitch, psi_t, 3.2)
     art["Gamma"] = _arc(ax, hitch, 2.1, np.degrees(psi_c), np.degrees(psi_t), ANGLE, r"$\Gamma$",
                         label_radius=2.4)
-    art["caption"] = [ax.text(0.99, 0.08, r"$\Gamma = \psi_t - \psi_c$, so "
-                              r"$\Omega_{z,t} = \Omega_{z,c} + \dot{\Gamma}$", transform=ax.transAxes,
-                              ha="right", va="bottom", fontsize=FONTSIZE + 1)]
+    art["dGamma"] = _arc(ax, hitch, 2.75, np.degrees(psi_c) + 4, np.degrees(psi_t) - 2, VELOCITY,
+                         r"$\dot{\Gamma}$", label_radius=3.1)
+    art["caption"] = [ax.text(0.99, 0.08, r"$\Gamma = \psi_t - \psi_c$  (positive counter-clockwise)",
+                              transform=ax.transAxes, ha="right", va="bottom", fontsize=FONTSIZE + 1)]
     art["hitch_tag"] = [_label(ax, hitch + (-0.2, 0.3), "hitch", LENGTH, ha="right", fontsize=FONTSIZE - 2)]
     ax.margins(0.03)
     ax.autoscale_view()
