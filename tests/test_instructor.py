@@ -8,7 +8,7 @@ import nbformat
 import pytest
 
 from labkit import symbols as S
-from labkit.instructor import InstructorError
+from labkit.instructor import InstructorError, source_notebooks
 from labkit.instructor.execute import execute_notebook
 from labkit.instructor.grading import regrade
 from labkit.instructor.nbgrader_course import ASSIGNMENT, make_course
@@ -66,7 +66,8 @@ def test_execute_writes_outputs_without_timing_metadata(tmp_path):
 def test_course_folder(tmp_path):
     root = make_course(tmp_path / "course", timeout=33)
     names = sorted(p.name for p in (root / "source" / ASSIGNMENT).iterdir())
-    assert names == ["01-derivation.ipynb", "02-linear-check.ipynb"]
+    assert names == [p.name for p in source_notebooks()]
+    assert names[:2] == ["01-derivation.ipynb", "02-linear-check.ipynb"]
     assert "c.Execute.timeout = 33" in (root / "nbgrader_config.py").read_text()
     with pytest.raises(InstructorError, match="--force"):
         make_course(root)

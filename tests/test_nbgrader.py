@@ -21,12 +21,14 @@ from pathlib import Path
 import nbformat
 import pytest
 
+from labkit.instructor import source_notebooks
 from labkit.instructor.nbgrader_course import ASSIGNMENT, make_course, run_nbgrader
 
 pytestmark = pytest.mark.slow
 
 ROOT = Path(__file__).resolve().parent.parent
 NB01, NB02 = "01-derivation", "02-linear-check"
+NOTEBOOKS = [p.stem for p in source_notebooks()]  # a submission holds every notebook
 CELL_TIMEOUT = 20  # s; the slowest honest cell (imports) takes about 2 s here
 RIGHT_TRAILER = "mt * (vyt_dot + vx * Ozt) - (Fyt + Fyht),"
 WRONG_TRAILER = "mt * vyt_dot - (Fyt + Fyht),"
@@ -52,7 +54,7 @@ def graded(tmp_path_factory):
     def submit(student: str, make) -> None:
         folder = course / "submitted" / student / ASSIGNMENT
         folder.mkdir(parents=True)
-        for name in (NB01, NB02):
+        for name in NOTEBOOKS:
             make(name, folder / f"{name}.ipynb")
 
     submit("instructor", lambda n, dest: shutil.copy(source / f"{n}.ipynb", dest))
@@ -63,8 +65,8 @@ def graded(tmp_path_factory):
         _edit(source / f"{n}.ipynb", dest, edits)
 
     def broken(n, dest):
-        edits = ({"task1-answer": lambda s: "raise RuntimeError('a bug in my answer')"} if n == NB01
-                 else {"task5a-answer": lambda s: "while True:\n    pass"})
+        edits = {NB01: {"task1-answer": lambda s: "raise RuntimeError('a bug in my answer')"},
+                 NB02: {"task5a-answer": lambda s: "while True:\n    pass"}}.get(n, {})
         _edit(source / f"{n}.ipynb", dest, edits)
 
     submit("one_wrong", one_wrong)
@@ -101,7 +103,8 @@ def _output_text(course: Path, student: str, notebook: str, grade_id: str) -> st
 
 
 AUTO = {"task1-check": 2, "task2-check": 2, "task3a-check": 1, "task3b-check": 1,
-        "task3c-check": 2, "task4-check": 4, "task5a-check": 1, "task5b-check": 2}
+        "task3c-check": 2, "task4-check": 4, "task5a-check": 1, "task5b-check": 2,
+        "task6a-estimate-check": 1}
 
 
 def test_instructor_solution_gets_full_marks(graded):

@@ -11,6 +11,7 @@ check                                      task
 :func:`check_linear_system`                Task 4/5: the four equations 0 = f_i(ẋ, x, u)
 :func:`check_state_matrices`               Task 5: A = M⁻¹D and B = M⁻¹C numerically
 :func:`check_test_point`                   Task 5: ẋ at the course's test point
+:func:`check_critical_speed_estimate`      Task 6a: the critical speed read off the plot
 =========================================  ==============================================
 
 The answers are judged against ``labkit/data/fingerprints.json``: salted hashes of exact values
@@ -39,10 +40,12 @@ from .linear_system import (
     test_point_table,
 )
 from .result import CheckFailed, CheckResult
+from .stability import check_critical_speed_estimate
 
 __all__ = [
     "CheckResult", "CheckFailed", "MISTAKES", "TestPoint",
     "check_car_equations", "check_trailer_equations", "check_trailer_yaw_rate",
     "check_trailer_acceleration", "check_slip_angles", "check_linear_system",
     "check_state_matrices", "check_test_point", "test_point", "test_point_table",
+    "check_critical_speed_estimate",
 ]
