@@ -254,28 +254,36 @@ def _as_equations(f: Any) -> list[sp.Expr]:
         raise ModelError(
             f"expected exactly four equations (one per state v_yc, Ω_zc, Γ̇, Γ), got {len(items)}"
         )
-    out = []
-    for i, item in enumerate(items, start=1):
-        if isinstance(item, sp.Equality):
-            item = item.lhs - item.rhs
-        elif isinstance(item, (sp.logic.boolalg.BooleanAtom, bool)):
-            raise ModelError(
-                f"f_{i} is {item}: sympy evaluated an equation to a truth value; write the "
-                "expression f_i itself (meaning 0 = f_i) instead of an Eq or a comparison"
-            )
-        elif isinstance(item, (str, bytes)):
-            raise ModelError(f"f_{i} is the text {item!r}; write a sympy expression with labkit.symbols")
-        if isinstance(item, sp.MatrixBase):
-            raise ModelError(f"f_{i} is a matrix; give four scalar expressions")
-        try:
-            expr = sp.sympify(item, strict=True)
-        except (sp.SympifyError, TypeError):
-            raise ModelError(f"f_{i} is not a sympy expression (got {type(item).__name__})") from None
-        if not isinstance(expr, sp.Expr):
-            raise ModelError(f"f_{i} is not an algebraic expression (got {type(expr).__name__})")
-        out.append(expr)
+    out = [as_expression(item, f"f_{i}", ModelError) for i, item in enumerate(items, start=1)]
     _check_symbols(out)
     return out
+
+
+def as_expression(item: Any, what: str, error: type[Exception] = ModelError) -> sp.Expr:
+    """Turn one equation (expression or ``sympy.Eq``) into an expression meaning ``0 = expr``.
+
+    ``what`` names it in messages (e.g. ``"f_2"``); anything that is not an algebraic sympy
+    expression raises ``error`` with a sentence saying what it is instead.
+    """
+    if isinstance(item, sp.Equality):
+        item = item.lhs - item.rhs
+    elif isinstance(item, (sp.logic.boolalg.BooleanAtom, bool)):
+        raise error(
+            f"{what} is {item}: sympy evaluated an equation to a truth value; write the "
+            "expression itself (meaning 0 = expression, or sp.Eq(left, right)) instead of a "
+            "comparison with =="
+        )
+    if isinstance(item, (str, bytes)):
+        raise error(f"{what} is the text {item!r}; write a sympy expression with labkit.symbols")
+    if isinstance(item, sp.MatrixBase):
+        raise error(f"{what} is a matrix; give a single expression")
+    try:
+        expr = sp.sympify(item, strict=True)
+    except (sp.SympifyError, TypeError):
+        raise error(f"{what} is not a sympy expression (got {type(item).__name__})") from None
+    if not isinstance(expr, sp.Expr):
+        raise error(f"{what} is not an algebraic expression (got {type(expr).__name__})")
+    return expr
 
 
 def _describe_unknown(sym: sp.Basic) -> str:

@@ -20,6 +20,7 @@ from typing import Any
 import sympy as sp
 
 from .. import symbols as S
+from ..linear_model import as_expression as _as_expression
 
 __all__ = [
     "AnswerError", "FINGERPRINT_FORMAT", "POINT_SYMBOLS", "CODE_NAME", "SYMBOL",
@@ -47,24 +48,7 @@ def as_expression(item: Any, what: str) -> sp.Expr:
     """Turn one answer item (expression or ``Eq``) into a sympy expression meaning ``0 = expr``."""
     if item is None:
         raise AnswerError(f"{what} is None: no answer yet")
-    if isinstance(item, sp.Equality):
-        item = item.lhs - item.rhs
-    elif isinstance(item, (bool, sp.logic.boolalg.BooleanAtom)):
-        raise AnswerError(
-            f"{what} is {item}: sympy turned an equation into a truth value; write the expression "
-            "itself (or sp.Eq(left, right)) instead of a comparison with =="
-        )
-    if isinstance(item, (str, bytes)):
-        raise AnswerError(f"{what} is the text {item!r}; write a sympy expression with labkit.symbols")
-    if isinstance(item, sp.MatrixBase):
-        raise AnswerError(f"{what} is a matrix; give a single expression")
-    try:
-        expr = sp.sympify(item, strict=True)
-    except (sp.SympifyError, TypeError):
-        raise AnswerError(f"{what} is not a sympy expression (got {type(item).__name__})") from None
-    if not isinstance(expr, sp.Expr):
-        raise AnswerError(f"{what} is not an algebraic expression (got {type(expr).__name__})")
-    return rationalize(expr)
+    return rationalize(_as_expression(item, what, AnswerError))
 
 
 def rationalize(expr: sp.Expr) -> sp.Expr:
