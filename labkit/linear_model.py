@@ -297,10 +297,11 @@ def _describe_unknown(sym: sp.Basic) -> str:
     if sym in (S.vyt, S.Ozt, S.vyt_dot, S.Ozt_dot):
         return f"{name} (a trailer quantity: express it with the car states and the hitch angle)"
     by_name = {str(s): s for s in _ALLOWED}
-    if name in by_name:
-        return (f"{name} (has the name of a labkit symbol but was created separately, with other "
-                "assumptions; use the one from labkit.symbols)")
     code = {n: s for n, (s, _, _) in S.NOTATION.items() if s in _ALLOWED}
+    if name in by_name or name in code:
+        target = by_name.get(name, code.get(name))
+        return (f"{name} (a symbol you made yourself, e.g. with sp.Symbol; it is not the lab's "
+                f"{_CODE_NAME[target]}: use labkit.symbols.{_CODE_NAME[target]})")
     candidates = list(code) + list(by_name)
     close = difflib.get_close_matches(name, candidates, n=1, cutoff=0.6)
     if close:
@@ -335,17 +336,23 @@ def _linear_coefficients(expr: sp.Expr, i: int) -> dict[sp.Symbol, sp.Expr]:
         coefficient, rest = term.as_independent(*_VARIABLES, as_Add=False)
         if rest == 1:
             raise ModelError(
-                f"f_{i} has a term without any state, derivative or input: {term}; every term of "
+                f"f_{i} has a term without any state, derivative or input: {_code(term)}; every term of "
                 "M ẋ = D x + C u multiplies one of them"
             )
         if rest in coeffs and not coefficient.has(*_VARIABLES):
             coeffs[rest] += coefficient
             continue
         raise ModelError(
-            f"f_{i} is not linear in the states, their derivatives and the inputs: the term {term} "
+            f"f_{i} is not linear in the states, their derivatives and the inputs: the term {_code(term)} "
             "(products, powers or functions of them are not allowed; linearise first, e.g. sin Γ ≈ Γ)"
         )
     return {v: sp.factor_terms(c) for v, c in coeffs.items()}
+
+
+def _code(expr: sp.Expr) -> str:
+    """Print an expression with the code names of labkit.symbols (vyc, Ozc, mc, ...)."""
+    names = {s: sp.Symbol(_CODE_NAME[s]) for s in expr.free_symbols if s in _CODE_NAME}
+    return sp.sstr(expr.xreplace(names))
 
 
 def _check_mass_matrix(M: sp.Matrix) -> None:

@@ -143,6 +143,12 @@ def test_unknown_symbols_are_listed():
     assert "f_2" in text and "zz" in text and "hitch force" in text
 
 
+def test_a_home_made_symbol_with_a_code_name_is_explained():
+    f = reference.equations()
+    with pytest.raises(ModelError, match=r"vyc \(a symbol you made yourself.*labkit\.symbols\.vyc"):
+        LinearModel.from_equations([f[0] + S.mc * sp.Symbol("vyc"), *f[1:]])
+
+
 def test_a_lookalike_symbol_is_explained():
     f = reference.equations()
     lookalike = sp.Symbol("v_x")  # no positive=True: a different sympy symbol
@@ -152,7 +158,8 @@ def test_a_lookalike_symbol_is_explained():
 
 def test_nonlinear_term_is_named():
     f = reference.equations()
-    with pytest.raises(ModelError, match=r"f_3 is not linear.*sin"):
+    # the term is printed with the code names a student types, not the LaTeX names
+    with pytest.raises(ModelError, match=r"f_3 is not linear.*the term kt\*sin\(Gamma\)"):
         LinearModel.from_equations([f[0], f[1], f[2] + S.kt * sp.sin(S.Gamma), f[3]])
     with pytest.raises(ModelError, match=r"f_1 is not linear"):
         LinearModel.from_equations([f[0] + S.mc * S.vyc * S.Ozc, *f[1:]])
