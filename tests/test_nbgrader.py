@@ -21,6 +21,7 @@ from pathlib import Path
 import nbformat
 import pytest
 
+from labkit.course import MODEL_FILE
 from labkit.instructor import source_notebooks
 from labkit.instructor.nbgrader_course import ASSIGNMENT, make_course, run_nbgrader
 
@@ -29,6 +30,7 @@ pytestmark = pytest.mark.slow
 ROOT = Path(__file__).resolve().parent.parent
 NB01, NB02 = "01-derivation", "02-linear-check"
 NOTEBOOKS = [p.stem for p in source_notebooks()]  # a submission holds every notebook
+PLANTED = '{"planted": "a model file from somewhere else"}'
 CELL_TIMEOUT = 20  # s; the slowest honest cell (imports) takes about 2 s here
 RIGHT_TRAILER = "mt * (vyt_dot + vx * Ozt) - (Fyt + Fyht),"
 WRONG_TRAILER = "mt * vyt_dot - (Fyt + Fyht),"
@@ -71,6 +73,8 @@ def graded(tmp_path_factory):
 
     submit("one_wrong", one_wrong)
     submit("broken", broken)
+    # a hand-off file submitted alongside must not stand in for what the notebooks write
+    (course / "submitted" / "broken" / ASSIGNMENT / MODEL_FILE).write_text(PLANTED)
     run_nbgrader(course, "autograde", ASSIGNMENT, "--force", timeout=900)
     print(f"\nnbgrader generate_assignment + autograde of 4 submissions: "
           f"{time.perf_counter() - start:.0f} s")
@@ -144,3 +148,5 @@ def test_raising_and_endless_answers_are_graded_not_a_crash(graded):
     loop = next(c for c in nb.cells if c.metadata.get("nbgrader", {}).get("grade_id") == "task5a-answer")
     names = [o.get("ename") for o in loop.outputs if o.output_type == "error"]
     assert names and names[0] in {"CellTimeoutError", "KeyboardInterrupt"}, loop.outputs
+    planted = graded / "autograded" / "broken" / ASSIGNMENT / MODEL_FILE
+    assert not planted.exists() or planted.read_text() != PLANTED

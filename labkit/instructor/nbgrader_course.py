@@ -16,6 +16,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+from ..course import EQUATIONS_FILE, MODEL_FILE
 from . import InstructorError, source_notebooks
 
 __all__ = ["ASSIGNMENT", "COURSE_ID", "make_course", "run_nbgrader"]
@@ -32,6 +33,9 @@ c.CourseDirectory.course_id = {course_id!r}
 c.Execute.timeout = {timeout}
 c.Execute.startup_timeout = 120
 c.Execute.interrupt_on_timeout = True
+# the files the notebooks hand on to each other are written by the student's own notebooks while
+# autograding; a copy submitted alongside (maybe from someone else) is never used
+c.CourseDirectory.ignore = [".ipynb_checkpoints", "*.pyc", "__pycache__", "feedback", {handoff}]
 '''
 
 
@@ -62,7 +66,9 @@ def make_course(root: str | Path, *, timeout: int = 60, force: bool = False) -> 
     for nb in source_notebooks():
         shutil.copy2(nb, source / nb.name)
     (root / "nbgrader_config.py").write_text(
-        _CONFIG.format(course_id=COURSE_ID, timeout=int(timeout)), encoding="utf-8")
+        _CONFIG.format(course_id=COURSE_ID, timeout=int(timeout),
+                       handoff=", ".join(repr(f) for f in (EQUATIONS_FILE, MODEL_FILE))),
+        encoding="utf-8")
     return root
 
 
