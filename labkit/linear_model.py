@@ -327,26 +327,57 @@ def _check_symbols(equations: list[sp.Expr]) -> None:
 
 def _linear_coefficients(expr: sp.Expr, i: int) -> dict[sp.Symbol, sp.Expr]:
     """Split f_i into coefficient * variable terms, refusing anything else."""
+    coeffs = linear_terms(expr, _VARIABLES, f"f_{i}", ModelError,
+                          names="the states, their derivatives and the inputs")
+    return {v: sp.factor_terms(c) for v, c in coeffs.items()}
+
+
+def linear_terms(expr: sp.Expr, variables, what: str, error: type[Exception] = ModelError,
+                 names: str | None = None) -> dict[sp.Symbol, sp.Expr]:
+    """Split ``expr`` into ``sum(coefficient * variable)`` over ``variables``.
+
+    Parameters
+    ----------
+    expr : sympy.Expr
+    variables : sequence of Symbol
+        What the expression must be linear in (and have no term without).
+    what : str
+        How messages name the expression ("f_2", "equation 1").
+    error : exception type
+        Raised, with a message naming ``what`` and the offending term in code names.
+    names : str, optional
+        How messages describe the variables (default: their code names).
+
+    Returns
+    -------
+    dict
+        ``{variable: coefficient}``, zero for variables that do not appear.
+    """
+    if names is None:
+        listed = [_CODE_NAME.get(v, str(v)) for v in variables]
+        names = ", ".join(listed) if len(listed) <= 4 else ", ".join(listed[:3]) + ", ..."
     if expr.has(sp.zoo, sp.oo, -sp.oo, sp.nan):
-        raise ModelError(f"f_{i} contains an infinite or undefined value (a division by zero?)")
-    coeffs = {v: sp.S.Zero for v in _VARIABLES}
+        raise error(f"{what} contains an infinite or undefined value (a division by zero?)")
+    coeffs = {v: sp.S.Zero for v in variables}
     for term in sp.Add.make_args(sp.expand(expr)):
         if term == 0:
             continue
-        coefficient, rest = term.as_independent(*_VARIABLES, as_Add=False)
+        coefficient, rest = term.as_independent(*variables, as_Add=False)
         if rest == 1:
-            raise ModelError(
-                f"f_{i} has a term without any state, derivative or input: {_code(term)}; every term of "
-                "M ẋ = D x + C u multiplies one of them"
-            )
-        if rest in coeffs and not coefficient.has(*_VARIABLES):
+            raise error(f"{what} has a term without any of {names}: {_code(term)}")
+        if rest in coeffs and not coefficient.has(*variables):
             coeffs[rest] += coefficient
             continue
-        raise ModelError(
-            f"f_{i} is not linear in the states, their derivatives and the inputs: the term {_code(term)} "
-            "(products, powers or functions of them are not allowed; linearise first, e.g. sin Γ ≈ Γ)"
+        raise error(
+            f"{what} is not linear in {names}: the term {_code(term)} (no products, powers or "
+            "functions of them; linearise first, e.g. arctan(x) ≈ x, sin Γ ≈ Γ, cos δ ≈ 1)"
         )
-    return {v: sp.factor_terms(c) for v, c in coeffs.items()}
+    return coeffs
+
+
+def code_string(expr: sp.Expr) -> str:
+    """Print an expression with the code names of labkit.symbols (vyc, Ozc, mc, ...)."""
+    return _code(expr)
 
 
 def _code(expr: sp.Expr) -> str:

@@ -21,6 +21,7 @@ import sympy as sp
 
 from .. import symbols as S
 from ..linear_model import as_expression as _as_expression
+from ..linear_model import linear_terms as _linear_terms
 
 __all__ = [
     "AnswerError", "FINGERPRINT_FORMAT", "POINT_SYMBOLS", "CODE_NAME", "SYMBOL",
@@ -100,23 +101,7 @@ def split_linear(
     if unknown:
         described = "; ".join(_describe(s, allowed, symbol_hints or {}) for s in unknown)
         raise AnswerError(f"{what} contains symbol(s) that do not belong here: {described}")
-    if expr.has(sp.zoo, sp.oo, -sp.oo, sp.nan):
-        raise AnswerError(f"{what} contains an infinite or undefined value (a division by zero?)")
-    coeffs = {v: sp.S.Zero for v in variables}
-    for term in sp.Add.make_args(sp.expand(expr)):
-        if term == 0:
-            continue
-        coefficient, rest = term.as_independent(*variables, as_Add=False)
-        if rest == 1:
-            raise AnswerError(f"{what} has a term without any of {_names(variables)}: {_code(term)}")
-        if rest in coeffs and not coefficient.has(*variables):
-            coeffs[rest] += coefficient
-            continue
-        raise AnswerError(
-            f"{what} is not linear in {_names(variables)}: the term {_code(term)} (no products, "
-            "powers or functions of them; linearise first, e.g. arctan(x) ≈ x, sin Γ ≈ Γ, cos δ ≈ 1)"
-        )
-    return coeffs
+    return _linear_terms(expr, variables, what, AnswerError)
 
 
 def evaluate(coefficient: sp.Expr, point: Mapping[sp.Symbol, sp.Rational]) -> Fraction | None:
@@ -191,17 +176,6 @@ def _inverse(P: list[list[Fraction]]) -> list[list[Fraction]] | None:
                 factor = a[r][col]
                 a[r] = [x - factor * y for x, y in zip(a[r], a[col], strict=True)]
     return [row[n:] for row in a]
-
-
-def _names(variables: Sequence[sp.Symbol]) -> str:
-    names = [CODE_NAME.get(v, str(v)) for v in variables]
-    return ", ".join(names) if len(names) <= 4 else ", ".join(names[:3]) + ", ..."
-
-
-def _code(expr: sp.Expr) -> str:
-    """An expression written with the code names of labkit.symbols (vyc, Ozc, ...)."""
-    swap = {s: sp.Symbol(CODE_NAME[s]) for s in expr.free_symbols if s in CODE_NAME}
-    return sp.sstr(expr.xreplace(swap))
 
 
 def _describe(sym: sp.Symbol, allowed: set[sp.Symbol], hints: Mapping[sp.Symbol, str]) -> str:
