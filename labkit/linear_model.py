@@ -41,6 +41,7 @@ _CODE_NAME = {sym: name for name, (sym, _, _) in S.NOTATION.items()}
 _FORMAT = "labkit-linear-model"
 _MAX_NODES = 200_000
 _MAX_DEPTH = 200
+_MAX_POWER = 12
 
 
 class ModelError(ValueError):
@@ -97,6 +98,7 @@ class LinearModel:
         C = sp.Matrix([[row[v] for v in S.INPUTS] for row in rows])
         assert M.shape == (nx, nx)
         _check_mass_matrix(M)
+        _check_zero_l2t(M, D, C)
         return cls(tuple(equations), M, D, C)
 
     # -- numbers ------------------------------------------------------------------------------
@@ -147,7 +149,15 @@ class LinearModel:
         DC[..., :4] = _fill(flat, 16, 4, 4, shape)
         DC[..., 4:] = _fill(flat, 32, 4, 3, shape)
         Mnum = _fill(flat, 0, 4, 4, shape if self._M_has_vx else pshape)
-        AB = np.linalg.inv(Mnum) @ DC
+        try:
+            AB = np.linalg.inv(Mnum) @ DC
+        except np.linalg.LinAlgError:
+            AB = None
+        if AB is None or not np.all(np.isfinite(AB)):
+            raise ModelError(
+                f"M is singular at these parameter values ({_describe_values(params)}): the "
+                "equations do not determine ẋ there"
+            )
         return AB[..., :4], AB[..., 4:]
 
     def _evaluate(self, params, vx):
@@ -155,7 +165,15 @@ class LinearModel:
         vx = _check_speed(vx)
         pshape = np.broadcast_shapes(*(np.shape(v) for v in values))
         shape = np.broadcast_shapes(np.shape(vx), pshape)
-        return self._numeric(*values, vx), shape, pshape
+        try:
+            with np.errstate(divide="raise", invalid="raise"):
+                flat = self._numeric(*values, vx)
+        except (ZeroDivisionError, FloatingPointError):
+            raise ModelError(
+                "the model's matrices divide by zero at these parameter values "
+                f"({_describe_values(params)}); check the equations for divisions by a parameter"
+            ) from None
+        return flat, shape, pshape
 
     def numeric_functions(self):
         """Return the compiled function ``(mc, ..., kt, vx) -> [M entries, D entries, C entries]``."""
@@ -244,6 +262,8 @@ class LinearModel:
 
 
 def _as_equations(f: Any) -> list[sp.Expr]:
+    if isinstance(f, sp.MatrixBase) and 1 in f.shape:
+        f = list(f)  # a column or row of four equations
     if isinstance(f, (str, bytes)) or not isinstance(f, Iterable):
         raise ModelError(
             f"expected a list of four equations 0 = f_i, got {type(f).__name__}; "
@@ -255,6 +275,9 @@ def _as_equations(f: Any) -> list[sp.Expr]:
             f"expected exactly four equations (one per state v_yc, Ω_zc, Γ̇, Γ), got {len(items)}"
         )
     out = [as_expression(item, f"f_{i}", ModelError) for i, item in enumerate(items, start=1)]
+    for i, expr in enumerate(out, start=1):
+        if expr.has(sp.I):
+            raise ModelError(f"f_{i} contains the imaginary unit I; the equations must be real")
     _check_symbols(out)
     return out
 
@@ -410,6 +433,33 @@ def _check_mass_matrix(M: sp.Matrix) -> None:
     )
 
 
+def _check_zero_l2t(M: sp.Matrix, D: sp.Matrix, C: sp.Matrix) -> None:
+    """l2t = 0 is the course's own value (CoM over the axle): the model must hold there too."""
+    l2t = S.l2t
+    for r in range(4):
+        row = [*M.row(r), *D.row(r), *C.row(r)]
+        for e in row:
+            _, den = sp.fraction(sp.together(e))
+            if den.has(l2t) and sp.simplify(den.subs(l2t, 0)) == 0:
+                raise ModelError(
+                    f"f_{r + 1} divides by l2t, which is 0 in Table 1 (CoM right above the trailer "
+                    "axle); write the equation without dividing by l2t"
+                )
+        if all(sp.simplify(e.subs(l2t, 0)) == 0 for e in row):
+            raise ModelError(
+                f"f_{r + 1} vanishes when l2t = 0 (Table 1: CoM right above the trailer axle), so M "
+                "is singular there; is the whole equation multiplied by l2t?"
+            )
+    rng = random.Random(4321)
+    point = {s: sp.Rational(rng.randint(50, 400), rng.randint(7, 60)) for s in _ARGS}
+    point[l2t] = sp.S.Zero
+    if M.subs(point).det() == 0:
+        raise ModelError(
+            "M is singular when l2t = 0 (Table 1: CoM right above the trailer axle): at that value "
+            "the equations no longer determine ẋ; check how l2t enters the derivative terms"
+        )
+
+
 def _param_values(params: Params | Mapping[str, Any]) -> list[Any]:
     if isinstance(params, Params):
         return [getattr(params, name) for name in PARAMETER_INFO]
@@ -420,6 +470,11 @@ def _param_values(params: Params | Mapping[str, Any]) -> list[Any]:
         return [np.asarray(params[k], dtype=float) if np.ndim(params[k]) else float(params[k])
                 for k in PARAMETER_INFO]
     raise TypeError(f"params must be a labkit.Params or a mapping, got {type(params).__name__}")
+
+
+def _describe_values(params: Params | Mapping[str, Any]) -> str:
+    items = params.to_dict() if isinstance(params, Params) else params
+    return ", ".join(f"{k}={v:g}" if np.ndim(v) == 0 else f"{k}=array" for k, v in items.items())
 
 
 def _fill(flat: list[Any], start: int, rows: int, cols: int, shape: tuple[int, ...]) -> np.ndarray:
@@ -523,17 +578,26 @@ def _from_tree(tree: Any, budget: _Budget, depth: int = 0) -> sp.Expr:
         raise _TreeError(f"unexpected entry {str(tree)[:60]!r} in the stored equations")
     (key, value), = tree.items()
     if key == "sym":
-        if value not in _BY_NAME:
+        if not isinstance(value, str) or value not in _BY_NAME:
             raise _TreeError(f"unknown symbol {str(value)[:60]!r} in the stored equations")
         return _BY_NAME[value]
     if key == "num":
         if not isinstance(value, str) or not _NUMBER.match(value):
             raise _TreeError(f"bad number {str(value)[:60]!r} in the stored equations")
-        return sp.Rational(value) if "." not in value and "e" not in value.lower() else sp.Float(value)
+        try:
+            if "." not in value and "e" not in value.lower():
+                return sp.Rational(value)
+            return sp.Float(value)
+        except (ZeroDivisionError, ValueError, TypeError):
+            raise _TreeError(f"bad number {value[:60]!r} in the stored equations") from None
     ops = {"add": sp.Add, "mul": sp.Mul, "pow": sp.Pow}
     if key not in ops or not isinstance(value, list) or (key == "pow" and len(value) != 2):
-        raise _TreeError(f"unexpected operation {key!r} in the stored equations")
-    return ops[key](*(_from_tree(v, budget, depth + 1) for v in value))
+        raise _TreeError(f"unexpected operation {str(key)[:30]!r} in the stored equations")
+    args = [_from_tree(v, budget, depth + 1) for v in value]
+    if key == "pow" and not (args[1].is_Integer and abs(int(args[1])) <= _MAX_POWER):
+        # equations linear in the states only ever raise parameters to small integer powers
+        raise _TreeError(f"unexpected power {str(args[1])[:30]} in the stored equations")
+    return ops[key](*args)
 
 
 def _digest(body: Any) -> str:

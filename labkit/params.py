@@ -103,6 +103,12 @@ class Params:
     def __post_init__(self) -> None:
         for name in PARAMETER_INFO:
             object.__setattr__(self, name, _check_value(getattr(self, name), name, self.source))
+        if not self.l1t + self.l2t > 0:
+            where = f"{self.source}: " if self.source else ""
+            raise ParamsError(
+                f"{where}'l2t' = {self.l2t:g} m puts the trailer axle at or ahead of the hitch "
+                f"(L_t = l1t + l2t = {self.l1t + self.l2t:g} m must be positive)"
+            )
 
     # -- derived quantities -------------------------------------------------------------------
     @property
@@ -279,14 +285,16 @@ def _check_value(value: Any, key: str, loc: str) -> float:
     if isinstance(value, bool) or value is None:
         raise ParamsError(f"{where}{key!r} must be a number, got {value!r}")
     if isinstance(value, str):
-        try:
-            value = float(value.strip())
-        except ValueError:
-            raise ParamsError(f"{where}{key!r} must be a number, got the text {value!r}") from None
+        # a quoted number ("4e4") is still a number to a person; anything else is text
+        if not _PLAIN_NUMBER.match(value.strip()):
+            raise ParamsError(f"{where}{key!r} must be a number, got the text {value!r}")
+        value = float(value)
     try:
         number = float(value)
+    except OverflowError:
+        raise ParamsError(f"{where}{key!r} is too large for a number ({str(value)[:20]}...)") from None
     except (TypeError, ValueError):
-        raise ParamsError(f"{where}{key!r} must be a number, got {value!r}") from None
+        raise ParamsError(f"{where}{key!r} must be a number, got {str(value)[:40]!r}") from None
     if not math.isfinite(number):
         raise ParamsError(f"{where}{key!r} must be finite, got {number}")
     if key in PARAMETER_INFO and key not in _SIGNED and number <= 0:
@@ -294,6 +302,9 @@ def _check_value(value: Any, key: str, loc: str) -> float:
             f"{where}{key!r} ({PARAMETER_INFO[key][1]}) must be positive, got {number:g}"
         )
     return number
+
+
+_PLAIN_NUMBER = re.compile(r"^[-+]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][-+]?\d+)?$")
 
 
 class _DuplicateKey(Exception):
@@ -309,6 +320,9 @@ class _StrictLoader(yaml.SafeLoader):
         seen: dict[Any, int] = {}
         for key_node, _ in node.value:
             key = self.construct_object(key_node, deep=deep)
+            if not isinstance(key, (str, int, float)):
+                raise yaml.constructor.ConstructorError(
+                    None, None, "a key must be a plain name, not a list or mapping", key_node.start_mark)
             if key in seen:
                 raise _DuplicateKey(key, key_node.start_mark.line + 1)
             seen[key] = key_node.start_mark.line + 1

@@ -261,3 +261,54 @@ def test_random_recombinations_are_accepted(model, params):
             continue
         g = list(T * sp.Matrix(f))
         _same_dynamics(LinearModel.from_equations(g), model, params)
+
+
+# -- models that break down at particular parameter values ----------------------------------------
+
+def test_an_equation_vanishing_at_table_1_is_refused():
+    f = reference.equations()
+    with pytest.raises(ModelError, match="f_3 vanishes when l2t = 0"):
+        LinearModel.from_equations([f[0], f[1], S.l2t * f[2], f[3]])
+    with pytest.raises(ModelError, match="f_2 divides by l2t"):
+        LinearModel.from_equations([f[0], f[1] / S.l2t, f[2], f[3]])
+
+
+def test_singular_at_given_values_is_a_model_error(params):
+    f = reference.equations()
+    # valid for every stiffness except the Table 1 one, where f_3 becomes 0 = 0
+    m = LinearModel.from_equations([f[0], f[1], f[2] * (S.kt - 40000) / S.kt, f[3]])
+    with pytest.raises(ModelError, match="singular at these parameter values.*kt=40000"):
+        m.state_space(params, 10.0)
+    m.state_space(params.replace(kt=30000.0), 10.0)  # fine elsewhere
+
+
+def test_division_by_zero_at_given_values_is_a_model_error(params):
+    f = reference.equations()
+    m = LinearModel.from_equations([f[0] / (S.kf - S.kr + 1), *f[1:]])
+    with pytest.raises(ModelError, match="divide by zero"):
+        m.state_space(params.replace(kr=params.kf + 1), 10.0)
+
+
+def test_complex_and_matrix_input():
+    f = reference.equations()
+    with pytest.raises(ModelError, match="imaginary unit"):
+        LinearModel.from_equations([f[0] * sp.I, *f[1:]])
+    # a column of four equations is as good as a list
+    LinearModel.from_equations(sp.Matrix(f))
+
+
+@pytest.mark.parametrize(("payload", "fragment"), [
+    ({"num": "1/0"}, "bad number"),
+    ({"sym": ["m_c"]}, "unknown symbol"),
+    ({"pow": [{"add": [{"sym": "m_c"}, {"sym": "m_t"}]}, {"num": "100000"}]}, "unexpected power"),
+    ({"pow": [{"sym": "m_c"}, {"sym": "m_t"}]}, "unexpected power"),
+])
+def test_checksummed_but_malformed_files(tmp_path, payload, fragment):
+    from labkit.linear_model import _digest
+
+    body = [payload, {"sym": "m_c"}, {"sym": "m_c"}, {"sym": "m_c"}]
+    doc = {"format": "labkit-linear-model", "version": 1, "equations": body, "sha256": _digest(body)}
+    path = tmp_path / "odd.json"
+    path.write_text(json.dumps(doc))
+    with pytest.raises(ModelFileError, match=fragment):
+        LinearModel.load(path)

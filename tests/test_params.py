@@ -57,6 +57,11 @@ def test_exponent_notation_is_a_number(tmp_path):
     assert p.kf == p.kr == p.kt == 40000.0
 
 
+def test_quoted_number_is_a_number(tmp_path):
+    p = load_params(write(tmp_path, GOOD.replace("value: 40000", "value: '4e4'")))
+    assert p.kt == 40000.0
+
+
 def test_leading_zero_is_decimal_not_octal(tmp_path):
     p = load_params(write(tmp_path, GOOD.replace("value: 2000\n  unit: kg\n", "value: 02000\n  unit: kg\n")))
     assert p.mt == 2000.0
@@ -80,6 +85,10 @@ def test_leading_zero_is_decimal_not_octal(tmp_path):
         ("value: 1700", "value: [1700", ["line", "YAML"]),
         ("unit: kg\n  description: Car mass", "unit: g\n  description: Car mass", ["'mc'", "unit", "kg"]),
         ("  value: 1700\n", "", ["'mc'", "no 'value'"]),
+        ("value: 1700", "value: '1_700'", ["'mc'", "number", "1_700"]),
+        ("value: 1700", "value: 1" + "0" * 400, ["'mc'", "too large"]),
+        ("value: 0\n", "value: -6.5\n", ["'l2t'", "L_t"]),
+        ("mc:\n", "[mc, Ic]:\n", ["line 4", "plain name"]),
     ],
 )
 def test_bad_entries_are_named(tmp_path, old, new, expected):
