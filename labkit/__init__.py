@@ -1,9 +1,9 @@
 """labkit: the car–trailer stability lab (TSFS02 computer exercise 5) in Python.
 
-Layers, importing one way only: :mod:`labkit.symbols` (notation) → numeric core
-(:mod:`labkit.params`, :mod:`labkit.linear_model`, :mod:`labkit.stability`,
-:mod:`labkit.simulation`, :mod:`labkit.lqr`) → :mod:`labkit.plots` → widgets.  The core never
-imports matplotlib or ipywidgets.  Names are loaded on first use, so ``import labkit`` stays fast.
+Layers, importing one way only: :mod:`labkit.params` (Table 1) → :mod:`labkit.symbols`
+(notation) → numeric core (:mod:`labkit.linear_model`, :mod:`labkit.stability`,
+:mod:`labkit.simulation`) → :mod:`labkit.checks` and :mod:`labkit.plots`.  The core never imports
+matplotlib or ipywidgets.  Names are loaded on first use, so ``import labkit`` stays fast.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ _LAZY = {
     "simulate_linear": "simulation", "sine_steer": "simulation",
 }
 _SUBMODULES = {"symbols", "params", "linear_model", "stability", "simulation", "manoeuvres", "plots",
-               "checks", "course", "lqr"}
+               "checks", "course", "notation"}
 
 __all__ = sorted(_LAZY)
 

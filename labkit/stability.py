@@ -126,9 +126,9 @@ def damping_ratio(eigenvalues: np.ndarray) -> np.ndarray:
 def track_modes(eigenvalues: np.ndarray) -> np.ndarray:
     """Reorder each row of eigenvalues so that column k follows one mode along the rows.
 
-    Between consecutive rows the permutation with the smallest total distance is chosen; all
-    candidate permutations are scored at once (no Python loop over eigenvalues), and the chosen
-    permutations are then composed from the first row on.
+    Between consecutive rows the permutation with the smallest sum of squared distances is
+    chosen; all candidate permutations are scored at once (no Python loop over eigenvalues), and
+    the chosen permutations are then composed from the first row on.
 
     Parameters
     ----------

@@ -1,10 +1,10 @@
 """Instructor reference: the linear car–trailer equations of Tasks 1–4 (never shipped to students).
 
 These are the model answers.  They live with the tests, not in ``labkit``, because the student
-release ships ``labkit``.  ``tests/test_reference.py`` confirms them against the course's test
-point and against an independent derivation with sympy.physics.mechanics
-(``tests/mechanics.py``).  ``python -m tests.make_fingerprints`` turns them into the numeric
-fingerprints that ``labkit.checks`` judges student answers by.
+release ships ``labkit``.  ``tests/test_linear_model.py`` confirms them against the course's test
+point and closed-form limits, and ``tests/test_mechanics.py`` against an independent derivation
+with sympy.physics.mechanics (``tests/mechanics.py``).  ``python -m tests.make_fingerprints``
+turns them into the numeric fingerprints that ``labkit.checks`` judges student answers by.
 """
 
 from __future__ import annotations

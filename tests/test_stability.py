@@ -35,7 +35,7 @@ def test_sweep_holds_the_eigenvalues_of_a(model, params):
 
 
 def _pairing_cost(a, b):
-    return np.abs(a - b).sum()
+    return (np.abs(a - b) ** 2).sum()  # track_modes' criterion: sum of squared distances
 
 
 def test_tracked_modes_pair_each_speed_with_the_nearest_next(model, params):
@@ -45,7 +45,7 @@ def test_tracked_modes_pair_each_speed_with_the_nearest_next(model, params):
     naive_worse = 0
     for k in range(len(speeds) - 1):
         # the optimal assignment between consecutive sets, by scipy's Hungarian solver
-        cost = np.abs(tracked[k][:, None] - tracked[k + 1][None, :])
+        cost = np.abs(tracked[k][:, None] - tracked[k + 1][None, :]) ** 2
         rows, cols = linear_sum_assignment(cost)
         best = cost[rows, cols].sum()
         assert _pairing_cost(tracked[k], tracked[k + 1]) <= best * (1 + 1e-12) + 1e-12
