@@ -68,3 +68,13 @@ def test_plot_damping_map_marks_the_boundary(setup):
     np.testing.assert_allclose(art["mesh"].get_array().reshape(dmap.min_damping.shape), dmap.min_damping)
     assert "l_{2,t}" in ax.get_ylabel()
     plt.close(fig)
+
+
+def test_plot_locus_zooms_on_the_slow_modes(setup):
+    _, _, sweep = setup
+    fig, ax = plt.subplots()
+    plot_locus(sweep, ax=ax, xlim=(-10, 2))
+    assert ax.get_xlim() == (-10, 2)
+    slow = sweep.eigenvalues[(sweep.eigenvalues.real >= -10)]
+    assert ax.get_ylim()[1] >= np.abs(slow.imag).max()
+    plt.close(fig)

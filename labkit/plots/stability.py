@@ -73,8 +73,12 @@ def plot_damping(
     return {"modes": modes, "zero": zero, "critical": marks, "kmh_axis": kmh}
 
 
-def plot_locus(sweep: StabilitySweep, ax: plt.Axes | None = None, colorbar: bool = True) -> dict[str, Any]:
+def plot_locus(sweep: StabilitySweep, ax: plt.Axes | None = None, colorbar: bool = True,
+               xlim: tuple[float, float] | None = None) -> dict[str, Any]:
     """Eigenvalues in the complex plane, coloured by speed.
+
+    ``xlim`` (in 1/s) zooms in on the slow modes: the fast real eigenvalues at low speed lie far
+    to the left and would otherwise squeeze the interesting part into a few pixels.
 
     Returns
     -------
@@ -91,6 +95,12 @@ def plot_locus(sweep: StabilitySweep, ax: plt.Axes | None = None, colorbar: bool
     ax.set_xlabel(r"Re $\lambda$ [1/s]")
     ax.set_ylabel(r"Im $\lambda$ [rad/s]")
     ax.grid(True, alpha=0.3)
+    if xlim is not None:
+        ax.set_xlim(*xlim)
+        inside = (eig.real >= xlim[0]) & (eig.real <= xlim[1])
+        if inside.any():
+            top = 1.1 * np.abs(eig.imag[inside]).max()
+            ax.set_ylim(-top, top)
     return {"points": points, "axis": axis, "colorbar": bar}
 
 
