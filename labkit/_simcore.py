@@ -29,9 +29,15 @@ _atan2, _cos, _sin, _isfinite = math.atan2, math.cos, math.sin, math.isfinite
 def axle_loads(p: Params) -> tuple[float, float, float]:
     """Static vertical loads of the front, rear and trailer axles [N] (hitch load included)."""
     Lt = p.l1t + p.l2t
+    wheelbase = p.l1c + p.l2c
+    if not Lt > 0:
+        raise ValueError(
+            f"axle loads: the trailer length L_t = l1t + l2t = {Lt:g} m must be positive "
+            f"(l2t = {p.l2t:g} m puts the trailer axle at or ahead of the hitch)")
+    if not wheelbase > 0:
+        raise ValueError(f"axle loads: the wheelbase l1c + l2c = {wheelbase:g} m must be positive")
     Ft = p.mt * GRAVITY * p.l1t / Lt              # trailer: moments about the hitch
     Fh = p.mt * GRAVITY - Ft                      # the trailer's weight carried by the hitch
-    wheelbase = p.l1c + p.l2c
     Ff = (p.mc * GRAVITY * p.l2c - Fh * (p.l3c - p.l2c)) / wheelbase  # moments about the rear axle
     Fr = p.mc * GRAVITY + Fh - Ff
     return Ff, Fr, Ft
@@ -145,8 +151,11 @@ def kinematics(vx, vy, r, dg, psi):
 
 
 def finite(value: Any, name: str) -> float:
+    _refuse_complex_scalar(value, name)
     try:
         number = float(value)
+    except OverflowError:
+        raise ValueError(f"{name} must be finite, got a number too large for a float") from None
     except (TypeError, ValueError):
         raise ValueError(f"{name} must be a number, got {value!r}") from None
     if not math.isfinite(number):
@@ -162,6 +171,38 @@ def positive(value: Any, name: str, unit: str) -> float:
     return number
 
 
+def real_array(value: Any, name: str) -> np.ndarray:
+    """``value`` as a float array; refuses complex entries instead of dropping their imaginary part.
+
+    Raises ValueError for non-numbers, for numbers too large for a float (reported as not finite)
+    and for complex entries with a non-zero imaginary part (complex ones with zero imaginary part
+    are their real part).
+    """
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be an array of numbers, got {value!r}") from None
+    if np.iscomplexobj(arr):
+        imag = np.abs(arr.imag)
+        if np.any(imag != 0):
+            raise ValueError(
+                f"{name} must be real, got complex entries (largest |imaginary part| "
+                f"{imag.max():.3g}); take .real if the imaginary parts are roundoff")
+        arr = arr.real
+    try:
+        return arr.astype(float)
+    except OverflowError:
+        raise ValueError(f"{name} must be finite, got a number too large for a float") from None
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be an array of numbers, got {value!r}") from None
+
+
+def _refuse_complex_scalar(value: Any, name: str) -> None:
+    # float() of a numpy complex scalar drops the imaginary part with only a ComplexWarning
+    if isinstance(value, (complex, np.complexfloating)) and value.imag != 0:
+        raise ValueError(f"{name} must be real, got {value!r}")
+
+
 # ---------------------------------------------------------------------------------------------
 # inputs
 
@@ -170,8 +211,15 @@ class InputError(ValueError):
     """An input function returned something that is not a finite number."""
 
 
-def make_inputs(specs: dict[str, Any], feedback: Any, feedback_inputs: Any, limits: Any):
-    """Return ``u_fn(t, y) -> [delta_f, delta_t, DeltaM, Fx]`` and the inputs' breakpoints."""
+def make_inputs(specs: dict[str, Any], feedback: Any, feedback_inputs: Any, limits: Any,
+                fixed: dict[str, str] | None = None):
+    """Return ``u_fn(t, y) -> [delta_f, delta_t, DeltaM, Fx]`` and the inputs' breakpoints.
+
+    ``fixed`` maps input names held at their open-loop value (the linear model's ``Fx``) to the
+    reason: feedback on them is refused with that reason, limits on them are checked but not
+    applied (so the reported input is the one applied).
+    """
+    fixed = fixed or {}
     const = [0.0] * 4
     funcs: list[tuple[int, Any, bool]] = []   # (index, function, takes_state)
     breaks: list[float] = []
@@ -184,8 +232,8 @@ def make_inputs(specs: dict[str, Any], feedback: Any, feedback_inputs: Any, limi
             breaks.extend(float(b) for b in getattr(spec, "breakpoints", ()))
         else:
             const[k] = _number(spec, name)
-    gains = _feedback(feedback, feedback_inputs)
-    bounds = _limits(limits)
+    gains = _feedback(feedback, feedback_inputs, fixed)
+    bounds = [b for b in _limits(limits) if INPUT_NAMES[b[0]] not in fixed]
 
     def u_fn(t, y):
         u = const[:]
@@ -233,8 +281,11 @@ def _takes_state(f: Any, name: str) -> bool:
 
 
 def _number(value: Any, name: str) -> float:
+    _refuse_complex_scalar(value, name)
     try:
         number = float(value)
+    except OverflowError:
+        raise ValueError(f"{name} must be finite, got a number too large for a float") from None
     except (TypeError, ValueError):
         raise ValueError(f"{name} must be a number or a function of t (or of t and y), "
                          f"got {value!r}") from None
@@ -243,15 +294,12 @@ def _number(value: Any, name: str) -> float:
     return number
 
 
-def _feedback(L: Any, names: Any) -> list[tuple]:
+def _feedback(L: Any, names: Any, fixed: dict[str, str]) -> list[tuple]:
     if L is None:
         if names is not None:
             raise ValueError("feedback_inputs given without a feedback gain L")
         return []
-    try:
-        L = np.array(L, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"feedback must be an array of numbers, got {L!r}") from None
+    L = real_array(L, "feedback gain L")
     if L.ndim == 1:
         L = L[None, :]
     if L.ndim != 2 or L.shape[1] != 4:
@@ -259,7 +307,8 @@ def _feedback(L: Any, names: Any) -> list[tuple]:
             f"feedback gain L must have shape (n_inputs, 4) for x = [vy, Ozc, dGamma, Gamma], "
             f"got shape {L.shape}")
     if not np.all(np.isfinite(L)):
-        raise ValueError("feedback gain L must be finite")
+        i, j = np.argwhere(~np.isfinite(L))[0]
+        raise ValueError(f"feedback gain L must be finite, got {L[i, j]} in row {i}, column {j}")
     if names is None:
         if L.shape[0] != 3:
             raise ValueError(
@@ -275,6 +324,9 @@ def _feedback(L: Any, names: Any) -> list[tuple]:
             raise ValueError(f"feedback_inputs: unknown input {n!r}; choose from {INPUT_NAMES}")
     if len(set(names)) != len(names):
         raise ValueError(f"feedback_inputs lists an input twice: {names}")
+    for n in names:
+        if n in fixed:
+            raise ValueError(f"feedback_inputs: {n!r}: {fixed[n]}")
     return [(INPUT_NAMES.index(n), *row) for n, row in zip(names, L.tolist(), strict=True)]
 
 
@@ -291,7 +343,7 @@ def _limits(limits: Any) -> list[tuple[int, float, float]]:
             hi = _number(value, f"limits[{name!r}]")
             lo = -hi
         else:
-            pair = np.asarray(value, dtype=float).ravel()
+            pair = real_array(value, f"limits[{name!r}]").ravel()
             if pair.size != 2:
                 raise ValueError(f"limits[{name!r}] must be a number a or a pair (low, high)")
             lo, hi = (_number(v, f"limits[{name!r}]") for v in pair)

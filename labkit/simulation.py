@@ -247,10 +247,12 @@ def simulate(
     ValueError
         For a non-positive ``v0``, ``t_end``, ``dt`` or tolerance, a gain of the wrong shape,
         unknown input names, bad limits, or an input that returns a non-finite value (the
-        message names the input and the time).
+        message names the input and the time).  Also for a start the run would stop at: ``v0``
+        below 1e-3 m/s, or an initial hitch angle (``Gamma0`` or ``x0[3]``) beyond ±90°; and for
+        a complex or non-finite gain ``L``.
     """
     params = _check_params(params)
-    v0 = _positive(v0, "v0", "m/s")
+    v0 = _initial_speed(v0)
     t_end = _positive(t_end, "t_end", "s")
     dyn = core.make_dynamics(params, *_check_tire(tire, mu, params))
     u_fn, breaks = core.make_inputs(
@@ -314,10 +316,16 @@ def simulate_linear(
     Returns
     -------
     SimulationResult
-        With ``kind="linear"``.
+        With ``kind="linear"``; its ``Fx`` is 0 (limits on ``"Fx"`` are checked, not applied).
+
+    Raises
+    ------
+    ValueError
+        As :func:`simulate` (the same ``v0`` and initial hitch-angle limits, so the two runs
+        always start alike), and for feedback rows that drive ``"Fx"``.
     """
     params = _check_params(params)
-    v0 = _positive(v0, "v0", "m/s")
+    v0 = _initial_speed(v0)
     t_end = _positive(t_end, "t_end", "s")
     if isinstance(model, tuple):
         A, B = (np.asarray(m, dtype=float) for m in model)
@@ -329,7 +337,9 @@ def simulate_linear(
         raise ValueError(f"model: A must be 4x4 and B 4x3, got {A.shape} and {B.shape}")
     u_fn, breaks = core.make_inputs(
         {"delta_f": delta_f, "delta_t": delta_t, "DeltaM": DeltaM, "Fx": 0.0},
-        feedback, feedback_inputs, limits)
+        feedback, feedback_inputs, limits,
+        fixed={"Fx": "the linear model has no longitudinal dynamics, so Fx cannot be fed back "
+                     "there; drop that row of L (or use simulate)"})
     AB = np.hstack([A, B]).tolist()
     kin = core.kinematics
 
@@ -375,22 +385,34 @@ def _check_tire(tire: Any, mu: Any, params: Params) -> tuple[str, float]:
     return tire, mu
 
 
+def _initial_speed(v0: Any) -> float:
+    v0 = _positive(v0, "v0", "m/s")
+    if v0 < MIN_SPEED:
+        raise ValueError(f"v0 = {v0:g} m/s is below the low-speed limit {MIN_SPEED:g} m/s; "
+                         "a nonlinear run stops there (status 'low_speed')")
+    return v0
+
+
 def _initial(x0: Any, Gamma0: Any) -> list[float]:
     Gamma0 = _finite(Gamma0, "Gamma0")
     if x0 is None:
-        return [0.0, 0.0, 0.0, Gamma0]
-    x0 = _vector(x0, 4, "x0")
-    if Gamma0 != 0.0:
-        raise ValueError("give either x0 or Gamma0, not both (x0[3] is the initial hitch angle)")
-    return x0.tolist()
+        x, name = [0.0, 0.0, 0.0, Gamma0], "Gamma0"
+    else:
+        x = _vector(x0, 4, "x0").tolist()
+        if Gamma0 != 0.0:
+            raise ValueError("give either x0 or Gamma0, not both (x0[3] is the initial hitch angle)")
+        name = "x0[3] (the initial hitch angle)"
+    if abs(x[3]) > JACKKNIFE_ANGLE:
+        raise ValueError(
+            f"{name} = {x[3]:g} rad ({math.degrees(x[3]):.1f} deg) is beyond the jackknife limit "
+            f"|Gamma| <= {JACKKNIFE_ANGLE:.6g} rad (90 deg); a nonlinear run stops there "
+            "(status 'jackknife')")
+    return x
 
 
 def _vector(v: Any, n: int | tuple[int, ...], name: str) -> np.ndarray:
     sizes = (n,) if isinstance(n, int) else n
-    try:
-        arr = np.asarray(v, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be an array of numbers, got {v!r}") from None
+    arr = core.real_array(v, name)
     if arr.ndim != 1 or arr.size not in sizes:
         want = " or ".join(str(s) for s in sizes)
         raise ValueError(f"{name} must be a vector of length {want}, got shape {arr.shape}")

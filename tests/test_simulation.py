@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import copy
 import math
 import re
+import warnings
 
 import numpy as np
 import pytest
 
 import labkit
+from labkit import _simcore
 from labkit.simulation import (
     SimulationResult,
     course_sine_steer,
@@ -72,6 +75,25 @@ def _random_states(rng, n, p, scales):
     return out
 
 
+def _static_axle_loads(p):
+    """Axle loads [N] (front, rear, trailer) of the car–trailer standing straight, from statics.
+
+    Unknowns: the three axle loads and the vertical hitch force on the trailer, Fh (on the car
+    -Fh).  Equations: vertical force balance and moment balance about the ground origin (at the
+    car CoM; positions along the common x axis, trailer behind the hitch) for each body.
+    """
+    x_f, x_r, x_h = p.l1c, -p.l2c, -p.l3c
+    x_tc, x_ta = x_h - p.l1t, x_h - p.l1t - p.l2t            # trailer CoM and axle
+    # rows: car ΣFz, car ΣM, trailer ΣFz, trailer ΣM; columns: Fzf, Fzr, Fzt, Fh
+    M = np.array([[1.0, 1.0, 0.0, -1.0],
+                  [x_f, x_r, 0.0, -x_h],
+                  [0.0, 0.0, 1.0, 1.0],
+                  [0.0, 0.0, x_ta, x_h]])
+    rhs = np.array([p.mc * G, 0.0, p.mt * G, p.mt * G * x_tc])
+    Fzf, Fzr, Fzt, _ = np.linalg.solve(M, rhs)
+    return {"f": Fzf, "r": Fzr, "t": Fzt}
+
+
 def _assert_matrices_close(num, ref, rtol):
     # entries that are exactly zero in the reference (the Γ row, the δ-columns of structural
     # zeros) must come out zero to roundoff relative to their column's scale
@@ -111,9 +133,11 @@ def test_rhs_equals_mechanics_at_random_states(params, name):
 @pytest.mark.parametrize("mu", (1.0, 0.3))
 def test_saturating_tire_equals_mechanics_with_brush_tire(params, mu):
     p = params.with_trailer_com(0.5)           # a hitch load, so the car's axle loads change
-    Fh = p.mt * G * p.l2t / p.Lt               # static hitch load from the trailer's moments
-    Fzf = (p.mc * G * p.l2c - Fh * (p.l3c - p.l2c)) / (p.l1c + p.l2c)
-    loads = {"f": Fzf, "r": p.mc * G + Fh - Fzf, "t": p.mt * G - Fh}
+    loads = _static_axle_loads(p)
+    # the statics is right: the axles carry the whole weight, and the hitch load moves weight
+    # off the car's front axle compared with the car alone
+    assert sum(loads.values()) == pytest.approx((p.mc + p.mt) * G, rel=1e-12)
+    assert loads["f"] < p.mc * G * p.l2c / (p.l1c + p.l2c)
     stiff = {"f": 2 * p.kf, "r": 2 * p.kr, "t": 2 * p.kt}
 
     def tire(alpha, axle):
@@ -128,9 +152,22 @@ def test_saturating_tire_equals_mechanics_with_brush_tire(params, mu):
 
 
 def test_saturating_tire_is_linear_for_small_slip(params):
-    y = np.array([20.0, 1e-5, 1e-6, 0.0, 0.0, 0, 0, 0])
-    np.testing.assert_allclose(nonlinear_rhs(params, y, [1e-6, 0, 0, 0], tire="saturating"),
-                               nonlinear_rhs(params, y, [1e-6, 0, 0, 0]), rtol=1e-4, atol=1e-12)
+    p = params
+    vx, vy, r, delta_f = 20.0, 1e-5, 1e-6, 1e-6
+    y = np.array([vx, vy, r, 0.0, 0.0, 0, 0, 0])
+    # the brush force is C α (1 − |α|/α_sl + (α/α_sl)²/3) with α_sl = 3 μ Fz / C: relative to
+    # the linear C α it differs by |α|/α_sl to first order.  Slip angles at this state (Γ = 0):
+    slips = {"f": delta_f - math.atan2(vy + p.l1c * r, vx), "r": -math.atan2(vy - p.l2c * r, vx),
+             "t": -math.atan2(vy - (p.l3c + p.Lt) * r, vx)}
+    stiff = {"f": 2 * p.kf, "r": 2 * p.kr, "t": 2 * p.kt}
+    loads = _static_axle_loads(p)
+    rel = max(abs(slips[k]) * stiff[k] / (3 * loads[k]) for k in slips)
+    assert 1e-7 < rel < 1e-5                   # ≈ 1.4e-6 (rear axle)
+    # each rhs component sums the three axle forces; in dvx/dt the front force's longitudinal
+    # part and the velocity products (m r vy) nearly cancel, which doubles the relative
+    # deviation there (2.1 rel measured), so 4 rel; the kinematic rows are identical (atol 0)
+    np.testing.assert_allclose(nonlinear_rhs(p, y, [delta_f, 0, 0, 0], tire="saturating"),
+                               nonlinear_rhs(p, y, [delta_f, 0, 0, 0]), rtol=4 * rel, atol=0)
 
 
 def test_small_input_linear_and_nonlinear_agree(params, model):
@@ -240,7 +277,33 @@ def test_stiff_closed_loop_finishes(params, model):
     # the controller works: the hitch angle stays far below the open-loop one
     open_loop = simulate(params, 30.0, 20.0, delta_f=course_sine_steer)
     assert np.abs(r.Gamma).max() < 0.2 * np.abs(open_loop.Gamma).max()
-    np.testing.assert_allclose(r.x, lin.x, atol=0.02 * np.abs(lin.x).max())
+    # How far the two runs may differ, per state relative to its peak: (a) the nonlinear car
+    # loses speed (tire drag), and the linear model's coefficients go as 1/vx, so ~ Δvx/v0;
+    # (b) sin, cos and arctan differ from their linearisation by (angle)²/6 relative (Γ and the
+    # slip angles, ~ vy/vx, stay below 5e-3 rad);
+    # (c) each integrator's error at rtol 1e-8, ~2e-7 of the peaks (measured against rtol 1e-10).
+    # (a) dominates (9e-6 measured); 1e-4 leaves a factor 5 over the premises checked here
+    speed_loss = (30.0 - r.vx.min()) / 30.0
+    peaks = np.abs(lin.x).max(axis=0)
+    assert speed_loss < 2e-5
+    assert np.abs(r.Gamma).max() < 5e-3 and np.abs(r.vy / r.vx).max() < 5e-3
+    error = np.abs(r.x - lin.x).max(axis=0) / peaks
+    assert np.all(error < 1e-4), error
+
+
+def test_linear_run_refuses_feedback_on_fx(params, model):
+    for L, names in ((np.ones((1, 4)), "Fx"), (np.ones((2, 4)), ["delta_t", "Fx"])):
+        with pytest.raises(ValueError, match="'Fx': the linear model has no longitudinal "
+                                             "dynamics, so Fx cannot be fed back"):
+            simulate_linear(model, params, 20.0, 1.0, feedback=L, feedback_inputs=names)
+
+
+def test_linear_run_reports_the_fx_it_applies(params, model):
+    # the linear model has no Fx input: its run reports 0, whatever the limits say
+    r = simulate_linear(model, params, 20.0, 1.0, limits={"Fx": (100.0, 200.0)})
+    np.testing.assert_array_equal(r.Fx, 0.0)
+    with pytest.raises(ValueError, match="low < high"):            # the limit is still checked
+        simulate_linear(model, params, 20.0, 1.0, limits={"Fx": -1.0})
 
 
 def test_feedback_and_limits_are_applied(params, model):
@@ -348,6 +411,103 @@ def test_bad_arguments(params, kwargs, match):
     args = dict(v0=20.0, t_end=2.0) | kwargs
     with pytest.raises(ValueError, match=match):
         simulate(params, **args)
+
+
+def _run(kind, params, model, **kwargs):
+    args = dict(v0=20.0, t_end=1.0) | kwargs
+    if kind == "linear":
+        return simulate_linear(model, params, **args)
+    return simulate(params, **args)
+
+
+@pytest.mark.parametrize("kind", ("nonlinear", "linear"))
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(Gamma0=2.0), r"Gamma0 = 2 rad \(114\.6 deg\) is beyond the jackknife limit .*1\.5708 rad"),
+    (dict(Gamma0=-1.6), r"Gamma0 = -1\.6 rad .* beyond the jackknife limit .*90 deg"),
+    (dict(x0=[0, 0, 0, 1.7]), r"x0\[3\] \(the initial hitch angle\) = 1\.7 rad .*jackknife limit"),
+    (dict(v0=1e-4), r"v0 = 0\.0001 m/s is below the low-speed limit 0\.001 m/s"),
+], ids=("Gamma0=2", "Gamma0=-1.6", "x0", "v0=1e-4"))
+def test_start_beyond_a_stop_limit_is_refused(params, model, kind, kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        _run(kind, params, model, **kwargs)
+
+
+@pytest.mark.parametrize("kind", ("nonlinear", "linear"))
+def test_start_at_the_stop_limits_is_accepted(params, model, kind):
+    r = _run(kind, params, model, v0=1e-3)                 # at the limit, nothing moves
+    assert r.status == "end_time"
+    np.testing.assert_allclose(r.vx, 1e-3, rtol=1e-12)
+    _run(kind, params, model, Gamma0=-math.pi / 2, t_end=0.01)
+
+
+@pytest.mark.parametrize("kind", ("nonlinear", "linear"))
+@pytest.mark.parametrize("L", [
+    np.array([[0.1 + 1e-3j, 0, 0, 0]]),
+    [[0, 0, 0, complex(1, -2)]],
+    np.array([[1, 0, 0, complex(0, np.inf)]]),
+], ids=("array", "list", "inf imaginary"))
+def test_complex_feedback_gain_is_refused(params, model, kind, L):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")                 # no ComplexWarning on the way
+        with pytest.raises(ValueError, match="feedback gain L must be real"):
+            _run(kind, params, model, feedback=L, feedback_inputs="delta_t")
+
+
+def test_complex_gain_with_zero_imaginary_part_is_its_real_part(params):
+    L = np.array([[0.1, 0.5, -0.3, 2.0]])
+    real = simulate(params, 20.0, 2.0, feedback=L, feedback_inputs="delta_t", Gamma0=0.01)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        cplx = simulate(params, 20.0, 2.0, feedback=L + 0j, feedback_inputs="delta_t", Gamma0=0.01)
+    np.testing.assert_array_equal(cplx.y, real.y)
+
+
+@pytest.mark.parametrize("kind", ("nonlinear", "linear"))
+@pytest.mark.parametrize("entry, shown", [
+    (float("nan"), "nan in row 0, column 2"),
+    (float("-inf"), "-inf in row 0, column 2"),
+    (10**400, "a number too large for a float"),
+], ids=("nan", "-inf", "1e400"))
+def test_non_finite_feedback_gain_is_refused(params, model, kind, entry, shown):
+    L = [[0.0, 1.0, entry, 0.0]]
+    with pytest.raises(ValueError, match=f"feedback gain L must be finite, got {shown}"):
+        _run(kind, params, model, feedback=L, feedback_inputs="DeltaM")
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(x0=np.array([0, 0, 0, 0.01 + 0.1j])), "x0 must be real"),
+    (dict(limits={"delta_t": np.complex128(0.1 + 0.1j)}), r"limits\['delta_t'\] must be real"),
+    (dict(limits={"delta_t": np.array([-0.1, 0.1 + 1j])}), r"limits\['delta_t'\] must be real"),
+    (dict(delta_f=np.complex128(0.01 + 0.01j)), "delta_f must be real"),
+    (dict(v0=np.complex128(20 + 1j)), "v0 must be real"),
+], ids=("x0", "limit", "limit pair", "delta_f", "v0"))
+def test_other_complex_arguments_are_refused(params, kwargs, match):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ValueError, match=match):
+            simulate(params, **(dict(v0=20.0, t_end=1.0) | kwargs))
+
+
+def _unchecked(params, **changes):
+    """A copy of ``params`` with ``changes`` set behind Params' own checks (as a bug might)."""
+    p = copy.copy(params)
+    for k, v in changes.items():
+        object.__setattr__(p, k, v)
+    return p
+
+
+@pytest.mark.parametrize("change, match", [
+    (dict(l2t=-6.0), r"L_t = l1t \+ l2t = 0 m must be positive"),      # l1t = 6: axle at the hitch
+    (dict(l2t=-7.5), r"L_t = l1t \+ l2t = -1\.5 m must be positive"),
+    (dict(l2c=-1.5), r"wheelbase l1c \+ l2c = 0 m must be positive"),
+], ids=("L_t=0", "L_t<0", "wheelbase=0"))
+def test_axle_loads_refuse_non_positive_lengths(params, change, match):
+    assert params.l1t == 6.0 and params.l1c == 1.5
+    p = _unchecked(params, **change)
+    with pytest.raises(ValueError, match=match):
+        _simcore.axle_loads(p)
+    with pytest.raises(ValueError, match=match):
+        nonlinear_rhs(p, [20.0, 0, 0, 0, 0, 0, 0, 0], [0, 0, 0, 0], tire="saturating")
 
 
 @pytest.mark.parametrize("value", (float("nan"), float("inf")))
