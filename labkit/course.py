@@ -2,9 +2,9 @@
 
 Notebook 01 ends by saving the student's four Task 4 equations (:func:`save_equations`);
 notebook 02 starts from them (:func:`load_equations`) and ends by saving the student's linear
-model (:func:`save_student_model`), which notebooks 03–05 load with :func:`load_student_model`.
-Both files sit in the notebook's working folder (``notebooks/`` in the project and in a student
-release).  They are written with :meth:`labkit.LinearModel.save` and read with
+model (:func:`save_student_model`), which the later notebooks (03 onwards) load with
+:func:`load_student_model`.  Both files sit in the notebook's working folder (``notebooks/`` in
+the project and in a student release).  They are written with :meth:`labkit.LinearModel.save` and read with
 :meth:`labkit.LinearModel.load`, so reading never runs code from the file, and a damaged or
 crafted file gives a clear :class:`StudentModelFileError`.
 """
@@ -94,14 +94,14 @@ def load_equations(folder: str | Path | None = None) -> list[sp.Expr]:
 
 
 def save_student_model(model: LinearModel, folder: str | Path | None = None) -> Path:
-    """Save the student's model for notebooks 03–05 and return the file's path."""
+    """Save the student's model for the later notebooks (03 onwards); return the file's path."""
     if not isinstance(model, LinearModel):
         raise TypeError(f"expected a labkit.LinearModel, got {type(model).__name__}")
     return model.save(model_path(folder))
 
 
 def load_student_model(folder: str | Path | None = None) -> LinearModel:
-    """The model saved by notebook 02 (what notebooks 03–05 start from).
+    """The model saved by notebook 02 (what the later notebooks, 03 onwards, start from).
 
     Raises
     ------

@@ -148,6 +148,20 @@ def test_trailer_acceleration():
     failed(checks.check_trailer_acceleration(R.vyt_dot + S.l3c * S.Ozc_dot), "Ozc_dot")
 
 
+def test_trailer_acceleration_frame_term_says_what_is_wrong_with_it():
+    """A missing, a flipped and a wrong frame-change term get their own messages."""
+    frame_term = R.vyt_dot - R.vyt_dot.subs(S.dGamma, 0)  # the reference's term in dGamma
+    missing = failed(checks.check_trailer_acceleration(R.vyt_dot - frame_term),
+                     "dGamma", "no term in Γ̇", "trailer frame", "Γ = 0")
+    flipped = failed(checks.check_trailer_acceleration(R.vyt_dot - 2 * frame_term),
+                     "dGamma", "wrong sign", "Γ > 0")
+    other = failed(checks.check_trailer_acceleration(R.vyt_dot + frame_term), "dGamma", "does not fit")
+    assert len({missing, flipped, other}) == 3
+    for text in (missing, flipped, other):
+        assert "hint" not in text  # notebook 01 has no "hint about the two frames"
+        assert sp.sstr(frame_term) not in text and sp.sstr(-frame_term) not in text
+
+
 def test_slip_angles():
     right = [R.alpha_f, R.alpha_r, R.alpha_t]
     assert checks.check_slip_angles(right).passed
@@ -277,6 +291,53 @@ def test_linear_system_does_not_print_the_answer():
 ])
 def test_linear_system_bad_input_gives_a_message_not_a_traceback(f, words):
     failed(checks.check_linear_system(f), "Task 4", *words)
+
+
+TABLE1_SINGULAR = {  # (the student's f from the reference's, words the message must hold)
+    "times-l2t": (lambda f: [f[0], f[1], S.l2t * f[2], f[3]],
+                  ["f_3 vanishes when l2t = 0", "Table 1", "multiplied by l2t"]),
+    "times-l2t-expanded": (lambda f: [sp.expand(S.l2t * f[0]), *f[1:]],
+                           ["f_1 vanishes when l2t = 0", "multiplied by l2t"]),
+    "over-l2t": (lambda f: [f[0], f[1], f[2] / S.l2t, f[3]], ["f_3 divides by l2t", "Table 1"]),
+    # l2t f_3 + f_1 is a true equation, but it is f_1 again at l2t = 0
+    "combined": (lambda f: [f[0], f[1], S.l2t * f[2] + f[0], f[3]],
+                 ["M is singular at the Table 1 values", "l2t = 0"]),
+}
+
+
+@pytest.mark.parametrize("permissive", [False, True], ids=["from_equations-refuses", "permissive"])
+@pytest.mark.parametrize("case", sorted(TABLE1_SINGULAR))
+def test_linear_system_singular_at_table1_fails_with_its_own_message(case, permissive, monkeypatch,
+                                                                     tmp_path):
+    """No fingerprint point has l2t = 0, but Table 1 does: M must be regular there.
+
+    The message is the check's own whether or not LinearModel.from_equations refuses the model
+    (``permissive``: a from_equations without its own l2t = 0 test).
+    """
+    import labkit.linear_model as lm
+    from labkit import course
+
+    if permissive:
+        monkeypatch.setattr(lm, "_check_zero_l2t", lambda *args: None, raising=False)
+    make, words = TABLE1_SINGULAR[case]
+    text = failed(checks.check_linear_system(make(R.equations())), "Task 4", *words)
+    assert "could not be analysed" not in text
+    with pytest.raises(CheckFailed, match="nothing saved"):  # nor is it saved for notebook 02
+        course.save_equations(make(R.equations()), tmp_path)
+    assert not list(tmp_path.iterdir())
+
+
+def test_linear_system_turns_a_model_error_into_a_failed_check(monkeypatch):
+    from labkit import LinearModel, ModelError
+
+    def refuse(cls, f):
+        raise ModelError("refused for a reason of its own")
+
+    monkeypatch.setattr(LinearModel, "from_equations", classmethod(refuse))
+    failed(checks.check_linear_system(R.equations()), "Task 4", "refused for a reason of its own")
+    # the Table 1 test runs first and gives the task's own message
+    singular = TABLE1_SINGULAR["times-l2t"][0](R.equations())
+    failed(checks.check_linear_system(singular), "f_3 vanishes when l2t = 0")
 
 
 # ---------------------------------------------------------------------------------------------

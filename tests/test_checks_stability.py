@@ -4,9 +4,13 @@ from __future__ import annotations
 
 import pytest
 
+from labkit import LinearModel
+from labkit import symbols as S
 from labkit.checks import CheckFailed, check_critical_speed_estimate
 from labkit.checks.stability import ESTIMATE_TOLERANCE
 from labkit.stability import critical_speed
+
+from . import reference as R
 
 
 @pytest.fixture(scope="module")
@@ -48,3 +52,13 @@ def test_a_model_stable_at_all_speeds(model, params):
     light = params.replace(mt=1e-6, It=1e-6, kt=1e-6)
     result = check_critical_speed_estimate(30.0, model, light)
     assert not result.passed and "stable up to" in result.message
+
+
+def test_a_model_unstable_at_every_speed(params):
+    # the trailer tire force with the wrong sign: a real eigenvalue is positive at every speed
+    unstable = LinearModel.from_equations([e.xreplace({S.kt: -S.kt}) for e in R.equations()])
+    assert critical_speed(unstable, params).vx == 0.0
+    for estimate in (0.5, ESTIMATE_TOLERANCE, 30.0):  # near 0 m/s too: there is nothing to read off
+        result = check_critical_speed_estimate(estimate, unstable, params)
+        assert not result.passed, estimate
+        assert "unstable at every speed" in result.message and "notebook 02" in result.message

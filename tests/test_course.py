@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import re
+from pathlib import Path
 
 import pytest
 
@@ -11,6 +13,8 @@ from labkit.checks import CheckFailed
 from labkit.linear_model import LinearModel
 
 from . import reference as R
+
+ROOT = Path(__file__).resolve().parent.parent
 
 
 def test_equations_round_trip_in_the_current_folder(tmp_path, monkeypatch):
@@ -97,3 +101,14 @@ def test_deeply_nested_file_is_refused(tmp_path):
                                 "sha256": _digest(body)}))
     with pytest.raises(course.StudentModelFileError, match="too large or too deeply nested"):
         course.load_student_model(tmp_path)
+
+
+def test_texts_name_only_notebooks_that_exist():
+    """"notebooks 03–05" in a text means 04 and 05 must exist; otherwise say "03 onwards"."""
+    existing = {p.name[:2] for p in (ROOT / "notebooks").glob("[0-9][0-9]-*.ipynb")}
+    files = [*(ROOT / "labkit").rglob("*.py"), *(ROOT / "notebooks").glob("*.ipynb")]
+    for path in files:
+        text = path.read_text(encoding="utf-8")
+        for first, last in re.findall(r"notebooks? (\d\d)\s*[–-]\s*(\d\d)", text, flags=re.IGNORECASE):
+            named = {f"{n:02d}" for n in range(int(first), int(last) + 1)}
+            assert named <= existing, f"{path.relative_to(ROOT)}: notebooks {first}–{last}"

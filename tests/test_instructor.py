@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 import nbformat
+import numpy as np
 import pytest
 
+from labkit import checks, course, load_params
 from labkit import symbols as S
 from labkit.instructor import InstructorError, source_notebooks
 from labkit.instructor.execute import execute_notebook
@@ -14,6 +17,8 @@ from labkit.instructor.grading import regrade
 from labkit.instructor.nbgrader_course import ASSIGNMENT, make_course
 
 from . import reference as R
+
+NB02 = Path(__file__).resolve().parent.parent / "notebooks" / "02-linear-check.ipynb"
 
 
 @pytest.fixture
@@ -39,6 +44,28 @@ def test_regrade_uses_a_fresh_copy_of_the_checks(restore_checks, monkeypatch):
     assert visible.check_car_equations(wrong).passed
     with pytest.raises(AssertionError, match="equation 1"):
         regrade("check_car_equations", wrong)
+
+
+def _hidden_test(notebook: Path, grade_id: str) -> str:
+    cell = next(c for c in nbformat.read(notebook, as_version=4).cells
+                if c.metadata.get("nbgrader", {}).get("grade_id") == grade_id)
+    return cell.source.split("### BEGIN HIDDEN TESTS")[1].split("### END HIDDEN TESTS")[0]
+
+
+def test_task5a_hidden_test_does_not_trust_the_kernels_matrices(restore_checks, tmp_path,
+                                                                monkeypatch):
+    """An answer cell that sets M1, D1, C1 to fit made-up A and B fools the visible check only."""
+    hidden = _hidden_test(NB02, "task5a-check")
+    monkeypatch.chdir(tmp_path)
+    course.save_equations(R.equations())  # what notebook 01 saved
+    M1, D1, C1 = R.model().matrices(load_params(), checks.test_point().vx)
+    exec(hidden, {"A": np.linalg.solve(M1, D1), "B": np.linalg.solve(M1, C1),
+                  "M1": M1, "D1": D1, "C1": C1})  # the honest answer passes
+    A, B = np.zeros((4, 4)), np.zeros((4, 3))
+    forged = {"A": A, "B": B, "M1": np.eye(4), "D1": A, "C1": B}
+    assert checks.check_state_matrices(A, B, forged["M1"], forged["D1"], forged["C1"]).passed
+    with pytest.raises(AssertionError, match="Task 5"):
+        exec(hidden, forged)
 
 
 def test_execute_stops_at_the_failing_cell_and_leaves_the_file(tmp_path):

@@ -2,20 +2,31 @@
 
 Builds one release with the real command (nbgrader generate_assignment inside; about 10 s) and
 runs its notebooks with the release's own labkit (about 15 s).
+
+The nonlinear simulation ships, as the course's MATLAB hand-out shipped its nonlinear model, but
+``labkit/_simcore.py`` without comments or docstrings (and ``labkit/simulation.py`` without its
+comments and its module docstring), so the release holds no readable description of the
+kinematics; it must still import and simulate exactly as the source does.  Accepted risk: a
+student who reverse-engineers the shipped nonlinear model can linearise it; the release holds no
+solution text and no reference derivation.
 """
 
 from __future__ import annotations
 
+import ast
+import io
 import json
 import os
 import re
 import shutil
 import subprocess
 import sys
+import tokenize
 import tomllib
 from pathlib import Path
 
 import nbformat
+import numpy as np
 import pytest
 import sympy as sp
 from nbclient import NotebookClient
@@ -121,6 +132,9 @@ def test_release_layout(release):
     assert not any(n.startswith(("tests/", "labkit/instructor")) for n in names)
     assert not any("__pycache__" in n or n.endswith((".pyc", ".db")) for n in names)
     assert [n for n in names if n.endswith(".json")] == ["labkit/data/fingerprints.json"]
+    # the README installs as environment.md does, with the tested versions
+    assert "constraints.txt" in names
+    assert "pip install -c constraints.txt -e ." in (release / "README.md").read_text()
     assert not list(release.rglob("reference.py"))
     package = {p.relative_to(ROOT / "labkit").as_posix() for p in (ROOT / "labkit").rglob("*.py")
                if "instructor" not in p.parts}
@@ -184,6 +198,77 @@ def test_fingerprints_in_release_are_numbers_only(release):
     for leaf in leaves:
         assert not isinstance(leaf, str) or leaf == "labkit-fingerprints" or \
             re.fullmatch(r"-?\d+(/\d+)?|[0-9a-f]{16}", leaf), leaf
+
+
+def _comments(source: str) -> list[str]:
+    return [t.string for t in tokenize.generate_tokens(io.StringIO(source).readline)
+            if t.type == tokenize.COMMENT]
+
+
+def _strings(tree: ast.AST) -> list[str]:
+    """Every string-only statement (docstrings, strings after assignments) in a module."""
+    bodies = [node.body for node in ast.walk(tree) if isinstance(getattr(node, "body", None), list)]
+    return [stmt.value.value for body in bodies for stmt in body
+            if isinstance(stmt, ast.Expr) and isinstance(stmt.value, ast.Constant)
+            and isinstance(stmt.value.value, str)]
+
+
+def test_simulation_core_ships_without_comments_or_docstrings(release):
+    source = (ROOT / "labkit" / "_simcore.py").read_text(encoding="utf-8")
+    assert _comments(source) and len(_strings(ast.parse(source))) > 3  # there is something to strip
+    shipped = (release / "labkit" / "_simcore.py").read_text(encoding="utf-8")
+    assert _comments(shipped) == []
+    tree = ast.parse(shipped)
+    docstring = ast.get_docstring(tree)
+    assert docstring and "\n" not in docstring and "simulation core" in docstring.lower()
+    assert _strings(tree) == [docstring]
+    # simulation.py: no comments, a short module docstring, the public docstrings kept for help()
+    shipped = (release / "labkit" / "simulation.py").read_text(encoding="utf-8")
+    assert _comments(shipped) == []
+    tree = ast.parse(shipped)
+    module_doc = ast.get_docstring(tree)
+    assert "Kane" not in module_doc and "partial velocit" not in module_doc
+    simulate = next(n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == "simulate")
+    assert "Parameters" in ast.get_docstring(simulate)
+    for name in ("_simcore.py", "simulation.py"):
+        text = (release / "labkit" / name).read_text(encoding="utf-8").lower()
+        for phrase in ("trailer yaw rate", "axle velocity", "partial velocit", "kane"):
+            assert phrase not in text, (name, phrase)
+
+
+_SIMULATE = """
+import sys
+import numpy as np
+import labkit
+p = labkit.load_params()
+runs = [
+    labkit.simulate(p, 30.0, 8.0, delta_f=labkit.course_sine_steer),
+    labkit.simulate(p, 25.0, 5.0, delta_f=labkit.step_steer(2.0, ramp=0.5), tire="saturating",
+                    mu=0.8, feedback=[[0.1, 0.5, -2.0, 3.0]], feedback_inputs="delta_t",
+                    limits={"delta_t": 0.05}),
+    labkit.simulate(p, 45.0, 10.0, Gamma0=0.2, DeltaM=lambda t, y: -100 * y[2]),
+]
+rhs = labkit.nonlinear_rhs(p, [20, 0.3, 0.1, -0.2, 0.4, 0, 0, 0.5], [0.01, -0.02, 300, 50])
+np.savez(sys.argv[1], rhs=rhs, status=[r.status for r in runs],
+         **{f"run{k}": np.column_stack([r.t, r.y, r.inputs]) for k, r in enumerate(runs)})
+print(labkit.simulation.__file__)
+"""
+
+
+def test_stripped_simulation_imports_and_simulates_exactly_like_the_source(release, tmp_path):
+    results = {}
+    for name, tree in (("release", release), ("source", ROOT)):
+        env = {**os.environ, "PYTHONPATH": str(tree), "PYTHONDONTWRITEBYTECODE": "1"}
+        out = tmp_path / f"{name}.npz"
+        proc = subprocess.run([sys.executable, "-c", _SIMULATE, str(out)], cwd=tmp_path, env=env,
+                              capture_output=True, text=True, timeout=300)
+        assert proc.returncode == 0, proc.stderr
+        assert Path(proc.stdout.strip()).resolve().is_relative_to(tree.resolve()), proc.stdout
+        results[name] = dict(np.load(out))
+    release_run, source_run = results["release"], results["source"]
+    assert sorted(release_run) == sorted(source_run)
+    for key, value in source_run.items():
+        np.testing.assert_array_equal(release_run[key], value, err_msg=key)  # same code: bit for bit
 
 
 # ---------------------------------------------------------------------------------------------

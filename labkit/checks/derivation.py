@@ -61,7 +61,7 @@ class _Items:
     task: str
     items: tuple[str, ...]              # names of the expected expressions
     labels: tuple[str, ...]             # how to call them in messages
-    hints: Mapping[tuple[str, str], str]
+    hints: Mapping[tuple[str, str], str | Mapping[str, str]]  # a mapping: see _term_problem
     flips: tuple[str, ...] = ("gamma",)  # mistaken conventions to recognise
 
 
@@ -126,8 +126,20 @@ TASK2 = _Balance(
     },
 )
 
-_FRAME = ("the derivative is wanted in the trailer's own turning frame, which adds a term in Γ̇ "
-          "(the hint about the two frames)")
+# Task 3b, the frame-change term: v_yt is measured along the trailer's axes, which turn relative to
+# the car's at the rate Γ̇.  What is wrong with the student's term in Γ̇ decides the message.
+_FRAME_ORIGIN = ("v_yt is measured along the trailer's axes, which turn relative to the car's at "
+                 "the rate Γ̇: the car's forward speed v_x, seen in the trailer frame, gives v_yt a "
+                 "term with Γ, and differentiating that term before setting Γ = 0 leaves a term "
+                 "in Γ̇")
+_FRAME = {
+    "missing": "your answer has no term in Γ̇; " + _FRAME_ORIGIN,
+    "sign": ("the term in Γ̇ has the wrong sign: it comes from the sideways part of the car's "
+             "forward speed v_x seen in the trailer frame; work out which way that part points "
+             "when Γ > 0, that is with the trailer turned to the left of the car, and keep its "
+             "sign when you differentiate"),
+    "other": "the term in Γ̇ does not fit; " + _FRAME_ORIGIN,
+}
 
 TASK3A = _Items(
     key="task3a", task="Task 3a (trailer yaw rate Ω_zt)", items=("Ozt",), labels=("Ω_zt",),
@@ -409,7 +421,7 @@ def _check_items(spec: _Items, answer: Any) -> CheckResult:
             details.append(f"{label}: {flip}")
             continue
         line = f"{label}: the term(s) in {', '.join(bad)} are off"
-        extra = [spec.hints[(name, v)] for v in bad if (name, v) in spec.hints]
+        extra = [_hint(spec, name, v, vals, data) for v in bad if (name, v) in spec.hints]
         if extra:
             line += " (" + "; ".join(dict.fromkeys(extra)) + ")"
         details.append(line)
@@ -467,6 +479,26 @@ def _mismatch(spec: _Items, name: str, vals: Mapping[str, list], data: dict,
                 bad.append(var)
                 break
     return bad
+
+
+def _hint(spec: _Items, name: str, var: str, vals: Mapping[str, list], data: dict) -> str:
+    """The hint for a wrong term; a hint given per kind of mistake picks the one that applies."""
+    hint = spec.hints[(name, var)]
+    if isinstance(hint, str):
+        return hint
+    return hint[_term_problem(spec, name, var, vals, data)]
+
+
+def _term_problem(spec: _Items, name: str, var: str, vals: Mapping[str, list], data: dict) -> str:
+    """How one wrong term differs from the reference: "missing", "sign" or "other"."""
+    if all(v == 0 for v in vals[var]):
+        return "missing"
+    stored = data["derivation"][spec.key][name][var]
+    key = f"{spec.key}/{name}/{var}"
+    if all(v is not None and value_hash(data["salt"], key, k, -v) == stored[k]
+           for k, v in enumerate(vals[var])):
+        return "sign"
+    return "other"
 
 
 def _recognise_flip(spec: _Items, name: str, vals: Mapping[str, list], data: dict) -> str | None:

@@ -299,9 +299,58 @@ def _model(f: Any) -> LinearModel:
     # read the terms here first: the messages then use the code names students type
     variables = [*S.STATE_DERIVATIVES, *S.STATES, *S.INPUTS]
     allowed = [*S.PARAMETERS.values(), S.vx]
-    for i, e in enumerate(exprs, 1):
-        split_linear(e, variables, allowed, f"f_{i}", _SYMBOL_HINTS)
+    terms = [split_linear(e, variables, allowed, f"f_{i}", _SYMBOL_HINTS)
+             for i, e in enumerate(exprs, 1)]
+    problem = _table1_problem(exprs, terms)
+    if problem:
+        raise AnswerError(problem)
     return LinearModel.from_equations(exprs)
+
+
+def _table1_problem(exprs: Sequence[sp.Expr], terms: Sequence[Mapping]) -> str | None:
+    """Why the equations cannot determine ẋ at the Table 1 values (where l2t = 0), or None.
+
+    The fingerprint points all have l2t ≠ 0, so a model that only fails at l2t = 0 (an equation
+    multiplied by l2t, say) would fit them; the course's own parameters are l2t = 0.
+    """
+    where = "when l2t = 0 (Table 1: the trailer CoM right above its axle)"
+    for i, e in enumerate(exprs, 1):
+        at_zero = e.xreplace({S.l2t: sp.S.Zero})
+        if at_zero.has(sp.zoo, sp.oo, -sp.oo, sp.nan):
+            return (f"f_{i} divides by l2t, which is 0 in Table 1 (the trailer CoM right above its "
+                    "axle), so at the course's values it is undefined; write it without dividing "
+                    "by l2t")
+        if e != 0 and sp.cancel(sp.together(at_zero)) == 0:
+            return (f"f_{i} vanishes {where}: it is multiplied by l2t, so at the course's values "
+                    "it says nothing and M is singular there; take the factor l2t out")
+    M = sp.Matrix([[-row.get(v, 0) for v in S.STATE_DERIVATIVES] for row in terms])
+    generic = point_values(fingerprints()["points"][0])
+    if M.xreplace(generic).det() == 0:
+        return None  # singular everywhere: LinearModel.from_equations says so
+    M1 = M.xreplace(_table1_values())
+    if sp.cancel(sp.together(M1.det())) != 0:
+        return None
+    rows = [f"f_{r + 1}" for r in range(4) if all(sp.cancel(e) == 0 for e in M1.row(r))]
+    if rows:
+        which = _join(rows)
+        return (f"the derivative terms of {which} all vanish {where}, so M is singular at the "
+                f"Table 1 values and the equations do not determine ẋ there; check how l2t "
+                f"enters the derivative terms of {which}")
+    return ("M is singular at the Table 1 values (where l2t = 0): there the four equations do not "
+            "determine ẋ; check how l2t enters the derivative terms")
+
+
+def _table1_values() -> dict[sp.Symbol, sp.Rational]:
+    """The parameters of Table 1 (params.yaml) as exact numbers; vx stays a symbol."""
+    from ..params import ParamsError, load_params
+
+    try:
+        values = load_params().to_dict()
+    except ParamsError:  # no params.yaml: any point with l2t = 0 tells the same
+        point = point_values(fingerprints()["points"][0])
+        point.pop(S.vx)
+        return {**point, S.l2t: sp.S.Zero}
+    return {S.PARAMETERS[name]: sp.Rational(repr(float(v))) for name, v in values.items()}
 
 
 def _rows_at_points(model: LinearModel, transform: Callable[[dict], dict] | None = None):

@@ -46,6 +46,11 @@ def check_critical_speed_estimate(v_estimate: Any, model: LinearModel, params: P
     if crit is None:
         return CheckResult(TASK6A, False, "this model stays stable up to 100 m/s; look again at "
                                           "your equations in notebook 02")
+    if crit.vx == 0.0:
+        return CheckResult(TASK6A, False, "this model is unstable at every speed (a damping ratio "
+                                          "is negative already at the lowest speeds), so it has no "
+                                          "critical speed to read off; revisit your model in "
+                                          "notebook 02 and the checks there")
     if abs(v - crit.vx) <= tolerance:
         return CheckResult(TASK6A, True, f"within {tolerance:g} m/s of the exact critical speed")
     if 3.0 < v / crit.vx < 4.0:

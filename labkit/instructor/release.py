@@ -14,12 +14,20 @@ this module runs it in a temporary course folder and adds what students need to 
       .labkit-release   marks DIR as a release (so --force knows what it may replace)
 
 Never included: ``tests/`` (the reference answers), saved model or equation files, notebook
-outputs.  An existing non-empty DIR is only replaced with ``force=True``, and only if it is a
-previous release; nothing outside DIR is touched.
+outputs.  The nonlinear simulation ships (the notebooks run it, as the course's MATLAB hand-out
+shipped its nonlinear model), but without its comments and docstrings: ``labkit/_simcore.py``
+(the equations of motion) is written back from its syntax tree with no comment or docstring left
+but a one-line module docstring, and ``labkit/simulation.py`` keeps the docstrings of its public
+functions (what ``help()`` shows) but gets a short module docstring and no comments.  The code is
+the same statement for statement, so it simulates exactly as the source does.
+
+An existing non-empty DIR is only replaced with ``force=True``, and only if it is a previous
+release; nothing outside DIR is touched.
 """
 
 from __future__ import annotations
 
+import ast
 import json
 import shutil
 import tempfile
@@ -33,6 +41,18 @@ __all__ = ["make_release", "MARKER"]
 
 MARKER = ".labkit-release"
 
+#: modules written without comments, with a new module docstring; True: keep the docstrings of
+#: functions and classes
+_STRIPPED: dict[str, tuple[str, bool]] = {
+    "_simcore.py": ("Simulation core of labkit.simulate (private numeric kernel).", False),
+    "simulation.py": (
+        "Nonlinear simulation of the car–trailer system, and of the linear model for comparison.\n\n"
+        "State ``y = [vx, vy, Ozc, dGamma, Gamma, X, Y, psi_c]``; inputs ``delta_f``, ``delta_t``,\n"
+        "``DeltaM``, ``Fx``, each a constant or a function of ``t`` or of ``(t, y)``; see\n"
+        ":func:`simulate` and :func:`simulate_linear`.\n",
+        True),
+}
+
 _README = """\
 # Car–trailer lab: student notebooks
 
@@ -40,7 +60,7 @@ These notebooks go with the computer exercise *Stability and control of a car–
 system*.  Work through them in order; each one starts with its goals and what it builds on.
 
 1. Set up Python as described in `environment.md`, then, in this folder, run
-   `pip install -e .` so that the notebooks find the `labkit` package.
+   `pip install -c constraints.txt -e .` so that the notebooks find the `labkit` package.
 2. Start JupyterLab in this folder (`jupyter lab`) and open `notebooks/01-derivation.ipynb`.
 3. Write your answers where a cell says `# YOUR CODE HERE` (delete the line
    `raise NotImplementedError()`) and explain your reasoning where it says
@@ -133,6 +153,10 @@ def _build(out: Path, root: Path) -> None:
             shutil.copy2(released / nb.name, out / "notebooks" / nb.name)
     shutil.copytree(root / "labkit", out / "labkit",
                     ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "instructor"))
+    for name, (docstring, keep) in _STRIPPED.items():
+        path = out / "labkit" / name
+        path.write_text(strip_source(path.read_text(encoding="utf-8"), docstring,
+                                     keep_docstrings=keep), encoding="utf-8")
     shutil.copy2(root / "params.yaml", out / "params.yaml")
     env = root / "environment.md"
     if not env.is_file():
@@ -144,6 +168,32 @@ def _build(out: Path, root: Path) -> None:
     (out / "pyproject.toml").write_text(_pyproject(root), encoding="utf-8")
     (out / "README.md").write_text(_README, encoding="utf-8")
     (out / MARKER).write_text("labkit student release\n", encoding="utf-8")
+
+
+def strip_source(source: str, docstring: str, *, keep_docstrings: bool = False) -> str:
+    """``source`` without comments and docstrings, with ``docstring`` as the module docstring.
+
+    Parses the module, removes every string-only statement (docstrings of the module, its classes
+    and functions, and strings after assignments) and writes the tree back with
+    :func:`ast.unparse`, which drops comments.  With ``keep_docstrings`` only the module
+    docstring and comments go.  The result is checked to parse back to the same tree.
+    """
+    tree = ast.parse(source)
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if not isinstance(body, list) or (keep_docstrings and node is not tree):
+            continue
+        body[:] = [stmt for stmt in body if not _is_string(stmt)] or [ast.Pass()]
+    tree.body.insert(0, ast.Expr(ast.Constant(docstring)))
+    text = ast.unparse(tree) + "\n"
+    if ast.dump(ast.parse(text)) != ast.dump(tree):
+        raise InstructorError("stripping comments would change the code; release not written")
+    return text
+
+
+def _is_string(stmt: ast.stmt) -> bool:
+    return isinstance(stmt, ast.Expr) and isinstance(stmt.value, ast.Constant) and \
+        isinstance(stmt.value.value, str)
 
 
 def _pyproject(root: Path) -> str:
