@@ -150,14 +150,14 @@ def kinematics(vx, vy, r, dg, psi):
 # argument checks (shared by labkit.simulation and labkit.manoeuvres)
 
 
-def finite(value: Any, name: str) -> float:
+def finite(value: Any, name: str, what: str = "a number") -> float:
     _refuse_complex_scalar(value, name)
     try:
         number = float(value)
     except OverflowError:
         raise ValueError(f"{name} must be finite, got a number too large for a float") from None
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
+        raise ValueError(f"{name} must be {what}, got {value!r}") from None
     if not math.isfinite(number):
         raise ValueError(f"{name} must be finite, got {number}")
     return number
@@ -281,17 +281,7 @@ def _takes_state(f: Any, name: str) -> bool:
 
 
 def _number(value: Any, name: str) -> float:
-    _refuse_complex_scalar(value, name)
-    try:
-        number = float(value)
-    except OverflowError:
-        raise ValueError(f"{name} must be finite, got a number too large for a float") from None
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number or a function of t (or of t and y), "
-                         f"got {value!r}") from None
-    if not math.isfinite(number):
-        raise ValueError(f"{name} must be finite, got {number}")
-    return number
+    return finite(value, name, "a number or a function of t (or of t and y)")
 
 
 def _feedback(L: Any, names: Any, fixed: dict[str, str]) -> list[tuple]:
