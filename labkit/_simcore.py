@@ -151,6 +151,8 @@ def kinematics(vx, vy, r, dg, psi):
 
 
 def finite(value: Any, name: str, what: str = "a number") -> float:
+    if isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"{name} must be {what}, got {value!r} (True/False is not a number here)")
     _refuse_complex_scalar(value, name)
     try:
         number = float(value)
@@ -182,6 +184,8 @@ def real_array(value: Any, name: str) -> np.ndarray:
         arr = np.asarray(value)
     except (TypeError, ValueError):
         raise ValueError(f"{name} must be an array of numbers, got {value!r}") from None
+    if arr.dtype == bool:
+        raise ValueError(f"{name} must be an array of numbers, got True/False values")
     if np.iscomplexobj(arr):
         imag = np.abs(arr.imag)
         if np.any(imag != 0):
@@ -235,10 +239,14 @@ def make_inputs(specs: dict[str, Any], feedback: Any, feedback_inputs: Any, limi
     gains = _feedback(feedback, feedback_inputs, fixed)
     bounds = [b for b in _limits(limits) if INPUT_NAMES[b[0]] not in fixed]
 
+    state_funcs = any(with_y for _, _, with_y in funcs)
+
     def u_fn(t, y):
         u = const[:]
+        # a function of the state gets its own copy: writing into it cannot change the run
+        y_in = np.array(y, dtype=float) if state_funcs else y
         for k, f, with_y in funcs:
-            value = f(t, y) if with_y else f(t)
+            value = f(t, y_in) if with_y else f(t)
             try:
                 value = float(value)
             except (TypeError, ValueError):
@@ -361,7 +369,9 @@ def integrate(rhs, y0, t_grid, breaks, stop, rtol, atol, max_step, chunk=2.0):
     knots = {0.0, t_end}
     for b in breaks:              # a breakpoint next to an output time is moved onto it
         if 0.0 < b < t_end:
-            near = t_grid[np.argmin(np.abs(t_grid - b))]
+            i = int(np.searchsorted(t_grid, b))
+            near = min((t_grid[j] for j in (i - 1, i) if 0 <= j < len(t_grid)),
+                       key=lambda tj: abs(tj - b))
             knots.add(float(near) if abs(near - b) < 1e-9 else float(b))
     # chunk ends on output times, so they need no extra output point
     step = max(1, int(round(chunk / max(float(t_grid[1] - t_grid[0]), 1e-12)))) if len(t_grid) > 1 else 1
@@ -382,8 +392,11 @@ def integrate(rhs, y0, t_grid, breaks, stop, rtol, atol, max_step, chunk=2.0):
     ts, ys = [np.zeros(1)], [np.asarray(y0, dtype=float)[None, :]]
     on_grid = set(t_grid.tolist())
     y_start = ys[0][0]
-    for a, b in zip(knots[:-1], knots[1:], strict=True):
-        inner = t_grid[(t_grid > a) & (t_grid < b)]
+    # each piece's output times by bisection (linear total cost, not a scan of the grid per piece)
+    starts = np.searchsorted(t_grid, knots[:-1], side="right")
+    stops = np.searchsorted(t_grid, knots[1:], side="left")
+    for a, b, i0, i1 in zip(knots[:-1], knots[1:], starts, stops, strict=True):
+        inner = t_grid[i0:i1]
         times = np.concatenate([[a], inner, [b]])
         seg, ok, message = solve(y_start, times)
         if not ok or not np.all(np.isfinite(seg)):

@@ -19,6 +19,7 @@ import difflib
 import functools
 import hashlib
 import json
+import math
 import random
 import re
 from collections.abc import Iterable, Mapping
@@ -29,7 +30,8 @@ import numpy as np
 import sympy as sp
 
 from . import symbols as S
-from .params import PARAMETER_INFO, Params
+from .params import PARAMETER_INFO, Params, ParamsError
+from .params import _check_value as check_value
 
 __all__ = ["LinearModel", "ModelError", "ModelFileError"]
 
@@ -42,6 +44,10 @@ _FORMAT = "labkit-linear-model"
 _MAX_NODES = 200_000
 _MAX_DEPTH = 200
 _MAX_POWER = 12
+_MAX_FILE_BYTES = 4 * 1024 * 1024   # a saved model is ~10 kB
+_MAX_NUMBER_CHARS = 60              # a stored number: a Rational p/q or a float's repr
+_MAX_TERMS = 20_000                 # bound on the terms an equation can expand to
+_MAX_DEGREE = 40                    # bound on the total degree of a product (numbers count 1)
 
 
 class ModelError(ValueError):
@@ -163,8 +169,18 @@ class LinearModel:
     def _evaluate(self, params, vx):
         values = _param_values(params)
         vx = _check_speed(vx)
-        pshape = np.broadcast_shapes(*(np.shape(v) for v in values))
-        shape = np.broadcast_shapes(np.shape(vx), pshape)
+        shapes = {name: np.shape(v) for name, v in zip(PARAMETER_INFO, values, strict=True)}
+        try:
+            pshape = np.broadcast_shapes(*shapes.values())
+        except ValueError:
+            listed = ", ".join(f"{k} {v}" for k, v in shapes.items() if v)
+            raise ValueError(f"params: the parameter arrays do not broadcast together (shapes "
+                             f"{listed}); give arrays of one shape, or scalars") from None
+        try:
+            shape = np.broadcast_shapes(np.shape(vx), pshape)
+        except ValueError:
+            raise ValueError(f"vx (shape {np.shape(vx)}) and the parameter arrays (shape {pshape}) "
+                             "do not broadcast together") from None
         try:
             with np.errstate(divide="raise", invalid="raise"):
                 flat = self._numeric(*values, vx)
@@ -181,18 +197,46 @@ class LinearModel:
 
     # -- files --------------------------------------------------------------------------------
     def save(self, path: str | Path) -> Path:
-        """Write the model to a JSON file (expression trees, no code) and return its path."""
+        """Write the model to a JSON file (expression trees, no code) and return its path.
+
+        The file is written next to ``path`` and then renamed onto it, so an interrupted save
+        never leaves a half-written model.
+
+        Raises
+        ------
+        ModelFileError
+            If ``path`` is a folder or its folder does not exist or cannot be written, or if the
+            model holds something :meth:`load` would refuse (then nothing is written).
+        """
         body = [_to_tree(expr) for expr in self.equations]
+        try:
+            budget = _Budget()
+            for tree in body:
+                _from_tree(tree, budget)
+        except _TreeError as exc:
+            raise ModelFileError(f"cannot save this model: {exc} (load() would refuse the file)") \
+                from None
         doc = {
             "format": _FORMAT,
             "version": 1,
             "equations": body,
             "sha256": _digest(body),
         }
+        if isinstance(path, bytes) or not isinstance(path, (str, Path)) and \
+                not hasattr(path, "__fspath__"):
+            raise TypeError(f"save: path must be a file name (str or Path), got {type(path).__name__}")
         path = Path(path)
+        if path.is_dir():
+            raise ModelFileError(f"{path}: is a folder; give a file name such as {path / 'model.json'}")
+        if not path.parent.is_dir():
+            raise ModelFileError(f"{path}: cannot save, the folder {path.parent} does not exist")
         tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(json.dumps(doc, indent=1), encoding="utf-8")
-        tmp.replace(path)
+        try:
+            tmp.write_text(json.dumps(doc, indent=1), encoding="utf-8")
+            tmp.replace(path)
+        except OSError as exc:
+            tmp.unlink(missing_ok=True)
+            raise ModelFileError(f"{path}: cannot save the model ({exc.strerror or exc})") from None
         return path
 
     @classmethod
@@ -210,7 +254,13 @@ class LinearModel:
         if not path.is_file():
             raise ModelFileError(f"{path}: no model file here")
         try:
+            size = path.stat().st_size
+            if size > _MAX_FILE_BYTES:
+                raise ModelFileError(f"{path}: {size} bytes is far too large for a labkit model "
+                                     f"file (at most {_MAX_FILE_BYTES})")
             doc = json.loads(path.read_text(encoding="utf-8"))
+        except OSError as exc:
+            raise ModelFileError(f"{path}: cannot be read ({exc.strerror or exc})") from None
         except (UnicodeDecodeError, json.JSONDecodeError) as exc:
             raise ModelFileError(f"{path}: not a labkit model file (not valid JSON: {exc})") from None
         except RecursionError:
@@ -461,15 +511,61 @@ def _check_zero_l2t(M: sp.Matrix, D: sp.Matrix, C: sp.Matrix) -> None:
 
 
 def _param_values(params: Params | Mapping[str, Any]) -> list[Any]:
+    """The twelve values in PARAMETER_INFO order; a mapping is validated as :class:`Params` is.
+
+    A mapping may hold arrays (they broadcast with ``vx``); each entry must be a real, finite
+    number (or array of them), positive except ``l2t``, with ``l1t + l2t > 0``.
+    """
     if isinstance(params, Params):
         return [getattr(params, name) for name in PARAMETER_INFO]
-    if isinstance(params, Mapping):
-        missing = [k for k in PARAMETER_INFO if k not in params]
-        if missing:
-            raise ValueError(f"parameter values missing: {', '.join(missing)}")
-        return [np.asarray(params[k], dtype=float) if np.ndim(params[k]) else float(params[k])
-                for k in PARAMETER_INFO]
-    raise TypeError(f"params must be a labkit.Params or a mapping, got {type(params).__name__}")
+    if not isinstance(params, Mapping):
+        raise TypeError(f"params must be a labkit.Params or a mapping, got {type(params).__name__}")
+    missing = [k for k in PARAMETER_INFO if k not in params]
+    if missing:
+        raise ParamsError(f"params: parameter values missing: {', '.join(missing)}")
+    unknown = [str(k) for k in params if k not in PARAMETER_INFO]
+    if unknown:
+        close = difflib.get_close_matches(unknown[0], PARAMETER_INFO, n=1, cutoff=0.5)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise ParamsError(f"params: unknown parameter(s) {', '.join(unknown)}{hint}; valid names: "
+                          f"{', '.join(PARAMETER_INFO)}")
+    values = []
+    for name in PARAMETER_INFO:
+        value = params[name]
+        if np.ndim(value) == 0 and not isinstance(value, np.ndarray):
+            values.append(check_value(value, name, "params"))
+            continue
+        arr = _real_array(value, f"params[{name!r}]")
+        if not np.all(np.isfinite(arr)):
+            raise ParamsError(f"params: {name!r} must be finite, got {arr[~np.isfinite(arr)].flat[0]}")
+        if name != "l2t" and np.any(arr <= 0):
+            raise ParamsError(f"params: {name!r} ({PARAMETER_INFO[name][1]}) must be positive, got "
+                              f"{arr[arr <= 0].flat[0]:g}")
+        values.append(arr)
+    named = dict(zip(PARAMETER_INFO, values, strict=True))
+    try:
+        Lt = np.asarray(named["l1t"]) + np.asarray(named["l2t"])
+    except ValueError:
+        Lt = None  # shapes that do not broadcast: reported by the caller
+    if Lt is not None and np.any(Lt <= 0):
+        raise ParamsError(f"params: l1t + l2t = {Lt[Lt <= 0].flat[0]:g} m puts the trailer axle at "
+                          "or ahead of the hitch (L_t = l1t + l2t must be positive)")
+    return values
+
+
+def _real_array(value: Any, name: str) -> np.ndarray:
+    """``value`` as a float array, with a message naming ``name`` for text, complex or objects."""
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number or an array of numbers, got "
+                         f"{type(value).__name__}") from None
+    if arr.dtype == bool or arr.dtype.kind not in "iuf":
+        if arr.dtype.kind == "c":
+            raise ValueError(f"{name} must be real, got complex values")
+        what = "True/False" if arr.dtype == bool else f"{type(value).__name__} {str(value)[:40]!r}"
+        raise ValueError(f"{name} must be a number or an array of numbers, got {what}")
+    return arr.astype(float)
 
 
 def _describe_values(params: Params | Mapping[str, Any]) -> str:
@@ -486,7 +582,13 @@ def _fill(flat: list[Any], start: int, rows: int, cols: int, shape: tuple[int, .
 
 
 def _check_speed(vx: Any) -> Any:
-    arr = np.asarray(vx, dtype=float)
+    """``vx`` as a float or float array, positive and finite; a clear ValueError otherwise."""
+    if vx is None:
+        raise ValueError("vx must be a forward speed in m/s (a positive number or an array of "
+                         "them), got None")
+    if isinstance(vx, (bool, np.bool_)):
+        raise ValueError(f"vx must be a forward speed in m/s, got {vx!r} (True/False is not a speed)")
+    arr = _real_array(vx, "vx (the forward speed, m/s)")
     bad = ~(np.isfinite(arr) & (arr > 0))
     if bad.any():
         raise ValueError(f"vx must be positive and finite (m/s), got {arr[bad].flat[0]!r}")
@@ -571,6 +673,61 @@ def _to_tree(expr: sp.Basic) -> Any:
 
 
 def _from_tree(tree: Any, budget: _Budget, depth: int = 0) -> sp.Expr:
+    """Rebuild one stored expression; refuses anything that would take long to build or use.
+
+    Besides the node count and depth, each subtree's size after expansion is bounded (number of
+    terms: sums add, products multiply, a power raises) and so is its degree (products add,
+    powers multiply; symbols and numbers count 1), so a tower of powers or a power of a long sum
+    is refused before sympy builds it.  Numbers are at most a few dozen characters and finite as
+    floats (no ``1e999999``).
+    """
+    _cost(tree, budget)
+    return _build(tree, budget, depth)
+
+
+def _cost(tree: Any, budget: _Budget, depth: int = 0) -> tuple[int, int]:
+    """(terms after expansion, degree) of a stored expression, capped; raises _TreeError."""
+    if depth > _MAX_DEPTH:
+        raise _TreeError("the stored expressions are too large or too deeply nested")
+    if not isinstance(tree, dict) or len(tree) != 1:
+        raise _TreeError(f"unexpected entry {str(tree)[:60]!r} in the stored equations")
+    (key, value), = tree.items()
+    if key in ("sym", "num"):
+        return 1, 1
+    if not isinstance(value, list) or not value or len(value) > _MAX_NODES:
+        raise _TreeError(f"unexpected operation {str(key)[:30]!r} in the stored equations")
+    if key == "pow":
+        if len(value) != 2:
+            raise _TreeError("unexpected operation 'pow' in the stored equations")
+        terms, degree = _cost(value[0], budget, depth + 1)
+        n = _small_integer(value[1])
+        terms, degree = terms ** n if terms > 1 else 1, degree * n
+    else:
+        parts = [_cost(v, budget, depth + 1) for v in value]
+        if key == "add":
+            terms, degree = sum(t for t, _ in parts), max(d for _, d in parts)
+        elif key == "mul":
+            terms, degree = 1, 0
+            for t, d in parts:
+                terms, degree = min(terms * t, _MAX_TERMS + 1), degree + d
+        else:
+            raise _TreeError(f"unexpected operation {str(key)[:30]!r} in the stored equations")
+    if terms > _MAX_TERMS or degree > _MAX_DEGREE:
+        raise _TreeError("the stored expressions are too large (a power or product that would "
+                         f"expand to more than {_MAX_TERMS} terms or a degree above {_MAX_DEGREE})")
+    return terms, degree
+
+
+def _small_integer(tree: Any) -> int:
+    """|exponent| of a stored power: a small integer, anything else is refused."""
+    text = tree.get("num") if isinstance(tree, dict) and len(tree) == 1 else None
+    if not isinstance(text, str) or not re.fullmatch(r"-?\d{1,3}", text) or \
+            abs(int(text)) > _MAX_POWER:
+        raise _TreeError(f"unexpected power {str(tree)[:30]} in the stored equations")
+    return abs(int(text))
+
+
+def _build(tree: Any, budget: _Budget, depth: int = 0) -> sp.Expr:
     budget.nodes += 1
     if budget.nodes > _MAX_NODES or depth > _MAX_DEPTH:
         raise _TreeError("the stored expressions are too large or too deeply nested")
@@ -582,8 +739,15 @@ def _from_tree(tree: Any, budget: _Budget, depth: int = 0) -> sp.Expr:
             raise _TreeError(f"unknown symbol {str(value)[:60]!r} in the stored equations")
         return _BY_NAME[value]
     if key == "num":
+        if isinstance(value, str) and len(value) > _MAX_NUMBER_CHARS:
+            raise _TreeError(f"a number of {len(value)} characters in the stored equations is too "
+                             f"long (at most {_MAX_NUMBER_CHARS})")
         if not isinstance(value, str) or not _NUMBER.match(value):
             raise _TreeError(f"bad number {str(value)[:60]!r} in the stored equations")
+        if "." in value or "e" in value.lower():  # a float: finite, and not flushed to zero
+            mantissa, number = value.lower().split("e")[0], float(value)
+            if not math.isfinite(number) or (number == 0 and mantissa.strip("-+0.")):
+                raise _TreeError(f"number {value[:60]!r} out of range in the stored equations")
         try:
             if "." not in value and "e" not in value.lower():
                 return sp.Rational(value)
@@ -593,7 +757,7 @@ def _from_tree(tree: Any, budget: _Budget, depth: int = 0) -> sp.Expr:
     ops = {"add": sp.Add, "mul": sp.Mul, "pow": sp.Pow}
     if key not in ops or not isinstance(value, list) or (key == "pow" and len(value) != 2):
         raise _TreeError(f"unexpected operation {str(key)[:30]!r} in the stored equations")
-    args = [_from_tree(v, budget, depth + 1) for v in value]
+    args = [_build(v, budget, depth + 1) for v in value]
     if key == "pow" and not (args[1].is_Integer and abs(int(args[1])) <= _MAX_POWER):
         # equations linear in the states only ever raise parameters to small integer powers
         raise _TreeError(f"unexpected power {str(args[1])[:30]} in the stored equations")

@@ -19,13 +19,33 @@ import re
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
-__all__ = ["Params", "ParamsError", "load_params", "PARAMETER_INFO", "default_params_path"]
+from .errors import LabSetupError
+
+__all__ = ["Params", "ParamsError", "ParamsSetupError", "load_params", "PARAMETER_INFO",
+           "default_params_path", "packaged_params_path"]
+
+#: bounds on a parameter file, so that no file can make loading slow (the real one is ~1.5 kB)
+MAX_FILE_BYTES = 64 * 1024
+MAX_NESTING = 8          # a parameter file is two levels deep
+MAX_NUMBER_CHARS = 64    # digits, sign, point and exponent of one number
 
 
 class ParamsError(ValueError):
     """A parameter file or a parameter value is invalid; the message says where and why."""
+
+
+class ParamsSetupError(ParamsError, LabSetupError):
+    """The course's own parameter file cannot be found or read (labkit's set-up, not an answer).
+
+    Both a :class:`ParamsError` and a :class:`labkit.errors.LabSetupError`: its message starts
+    with ``labkit.errors.MARKER``.
+    """
+
+    def __init__(self, message: str) -> None:
+        LabSetupError.__init__(self, message)
 
 
 # name -> (unit, short description)
@@ -47,22 +67,51 @@ _SIGNED = {"l2t"}  # the only parameter that may be zero or negative
 _ENTRY_KEYS = {"value", "unit", "description"}
 
 
-def default_params_path() -> Path:
-    """Return the project's ``params.yaml``.
+def packaged_params_path() -> Path:
+    """The copy of Table 1 that ships inside the package: ``labkit/data/params.yaml``.
 
-    Looked for next to the ``labkit`` package (a source checkout or a student release), then in
-    the current folder and its parents (a notebook started inside ``notebooks/``).
+    In the source checkout it is a symbolic link to the project's ``params.yaml`` (so there is
+    one file to edit); a built wheel, an sdist and a student release carry it as a plain copy.
+    """
+    return Path(__file__).resolve().parent / "data" / "params.yaml"
+
+
+def default_params_path() -> Path:
+    """Return the ``params.yaml`` that :func:`load_params` reads by default.
+
+    Looked for, in this order:
+
+    1. next to the ``labkit`` package folder: the project's own file in a source checkout or a
+       student release (also when installed editable), the one people read and edit;
+    2. in the current folder and its parents (a notebook started inside ``notebooks/`` of a
+       release whose labkit was installed non-editable);
+    3. the copy inside the package, ``labkit/data/params.yaml`` (labkit installed from a wheel
+       or an sdist, for example where notebooks are autograded).
+
+    Raises
+    ------
+    ParamsSetupError
+        If none exists (a broken installation; the message says where it looked).
     """
     here = Path(__file__).resolve().parent.parent / "params.yaml"
     if here.is_file():
         return here
-    for folder in [Path.cwd(), *Path.cwd().parents]:
+    try:
+        cwd = Path.cwd()
+    except OSError:  # the current folder was deleted
+        cwd = None
+    for folder in [cwd, *cwd.parents] if cwd is not None else []:
         candidate = folder / "params.yaml"
         if candidate.is_file():
             return candidate
-    raise ParamsError(
-        f"no params.yaml found next to the labkit package ({here}) or in {Path.cwd()} and its "
-        "parents; pass the path explicitly: load_params('path/to/params.yaml')"
+    packaged = packaged_params_path()
+    if packaged.is_file():
+        return packaged
+    raise ParamsSetupError(
+        f"no params.yaml found: not next to the labkit package ({here}), not in {cwd} or its "
+        f"parents, and the package's own copy {packaged} is missing (labkit is installed "
+        "without its data; reinstall it from the course's files, or pass the path explicitly: "
+        "load_params('path/to/params.yaml'))"
     )
 
 
@@ -165,6 +214,24 @@ class Params:
         return f"Params({inner})"
 
 
+def _frozen_setattr(self: Params, name: str, value: Any) -> None:
+    if name in PARAMETER_INFO:
+        raise dataclasses.FrozenInstanceError(
+            f"Params is immutable: cannot set {name!r}; make a changed copy instead, e.g. "
+            f"params.replace({name}=...)")
+    raise dataclasses.FrozenInstanceError(
+        f"Params is immutable: cannot set {name!r} (make changed copies with params.replace(...))")
+
+
+def _frozen_delattr(self: Params, name: str) -> None:
+    raise dataclasses.FrozenInstanceError(f"Params is immutable: cannot delete {name!r}")
+
+
+# the dataclass's own frozen __setattr__ says only "cannot assign to field"; say what to do
+Params.__setattr__ = _frozen_setattr  # type: ignore[method-assign]
+Params.__delattr__ = _frozen_delattr  # type: ignore[method-assign]
+
+
 def load_params(path: str | Path | None = None) -> Params:
     """Read and validate a parameter file.
 
@@ -182,21 +249,44 @@ def load_params(path: str | Path | None = None) -> Params:
     ParamsError
         Naming the file, the key (and line, where known) and the problem.
     """
-    path = default_params_path() if path is None else Path(path)
+    if path is None:
+        path = default_params_path()
+        try:
+            return _load_file(path)
+        except ParamsError as exc:  # the course's own file: not the answer's fault
+            raise ParamsSetupError(f"the default parameter file is not usable: {exc}") from None
+    if isinstance(path, bytes) or not isinstance(path, (str, Path)) and not hasattr(path, "__fspath__"):
+        raise ParamsError(f"load_params: path must be a file name (str or Path), got "
+                          f"{type(path).__name__} {_short(path)}")
+    return _load_file(Path(path))
+
+
+def _load_file(path: Path) -> Params:
     where = str(path)
-    if not path.exists():
-        raise ParamsError(f"{where}: no such file")
-    if path.is_dir():
-        raise ParamsError(f"{where}: is a folder, not a parameter file")
     try:
+        if not path.exists():
+            raise ParamsError(f"{where}: no such file")
+        if path.is_dir():
+            raise ParamsError(f"{where}: is a folder, not a parameter file")
+        size = path.stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise ParamsError(f"{where}: {size} bytes is far too large for a parameter file "
+                              f"(at most {MAX_FILE_BYTES} bytes); is it the right file?")
         text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        if isinstance(exc, ParamsError):
+            raise
         raise ParamsError(f"{where}: cannot be read ({exc})") from None
     return parse_params(text, where)
 
 
 def parse_params(text: str, where: str = "<string>") -> Params:
     """Validate the YAML text of a parameter file; ``where`` names it in messages."""
+    if not isinstance(text, str):
+        raise ParamsError(f"{where}: expected the text of a parameter file, got {type(text).__name__}")
+    if len(text) > MAX_FILE_BYTES:
+        raise ParamsError(f"{where}: {len(text)} characters is far too large for a parameter file "
+                          f"(at most {MAX_FILE_BYTES})")
     loader = _StrictLoader(text)
     try:
         node = loader.get_single_node()
@@ -207,6 +297,11 @@ def parse_params(text: str, where: str = "<string>") -> Params:
         data = loader.construct_document(node) if node is not None else None
     except _DuplicateKey as exc:
         raise ParamsError(f"{where}, line {exc.line}: key {exc.key!r} is given twice") from None
+    except _Refused as exc:
+        line = f", line {exc.line}" if exc.line else ""
+        raise ParamsError(f"{where}{line}: {exc}") from None
+    except RecursionError:
+        raise ParamsError(f"{where}: nested too deeply to be a parameter file") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         line = f", line {mark.line + 1}" if mark is not None else ""
@@ -251,7 +346,18 @@ def _suggest(name: str) -> str:
 
 
 def _unit_key(unit: str) -> str:
-    return re.sub(r"[\s*·.]", "", unit).replace("²", "^2").replace("**", "^").lower()
+    """``'kg m^2'``, ``'kg*m**2'``, ``'kg·m²'`` and ``'KG M^2'`` all give ``'kgm^2'``."""
+    return re.sub(r"[\s*·.]", "", unit.replace("**", "^")).replace("²", "^2").lower()
+
+
+def _short(value: Any, limit: int = 60) -> str:
+    """``repr(value)``, cut to ``limit`` characters (a message never grows with the input)."""
+    try:
+        text = repr(value) if not isinstance(value, (dict, list)) or len(value) < 20 else \
+            f"<{type(value).__name__} of {len(value)} items>"
+    except (RecursionError, ValueError):
+        text = f"<{type(value).__name__}>"
+    return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
 def _entry_value(entry: Any, key: str, loc: str) -> float:
@@ -260,12 +366,13 @@ def _entry_value(entry: Any, key: str, loc: str) -> float:
         raise ParamsError(
             f"{loc}: parameter {key!r} must be a mapping with 'value', 'unit' and "
             f"'description' (for example  {key}: {{value: ..., unit: {unit}, description: ...}}), "
-            f"got {entry!r}"
+            f"got {_short(entry)}"
         )
     extra = set(entry) - _ENTRY_KEYS
     if extra:
+        listed = ", ".join(sorted(_short(e, 30) for e in extra))
         raise ParamsError(
-            f"{loc}: parameter {key!r} has unknown field(s) {', '.join(map(str, sorted(extra)))}; "
+            f"{loc}: parameter {key!r} has unknown field(s) {listed}; "
             "allowed: value, unit, description"
         )
     if "value" not in entry:
@@ -275,26 +382,35 @@ def _entry_value(entry: Any, key: str, loc: str) -> float:
         raise ParamsError(f"{loc}: parameter {key!r} has no 'unit' (expected {unit})")
     if _unit_key(str(given_unit)) != _unit_key(unit):
         raise ParamsError(
-            f"{loc}: parameter {key!r} has unit {given_unit!r}; labkit works in SI and expects {unit!r}"
+            f"{loc}: parameter {key!r} has unit {_short(given_unit)}; labkit works in SI and expects {unit!r}"
         )
     return _check_value(entry["value"], key, loc)
 
 
 def _check_value(value: Any, key: str, loc: str) -> float:
     where = f"{loc}: " if loc else ""
-    if isinstance(value, bool) or value is None:
+    if isinstance(value, (bool, np.bool_)) or value is None:
         raise ParamsError(f"{where}{key!r} must be a number, got {value!r}")
+    if isinstance(value, _LongNumber):
+        raise ParamsError(f"{where}{key!r} is too large for a number ({value.chars} characters; "
+                          f"write values with an exponent, e.g. 4e4, at most {MAX_NUMBER_CHARS} "
+                          "characters)")
+    if isinstance(value, (complex, np.complexfloating)):
+        raise ParamsError(f"{where}{key!r} must be a real number, got {_short(value)}")
     if isinstance(value, str):
         # a quoted number ("4e4") is still a number to a person; anything else is text
-        if not _PLAIN_NUMBER.match(value.strip()):
-            raise ParamsError(f"{where}{key!r} must be a number, got the text {value!r}")
+        if len(value) > MAX_NUMBER_CHARS or not _PLAIN_NUMBER.match(value.strip()):
+            raise ParamsError(f"{where}{key!r} must be a number, got the text {_short(value)}")
         value = float(value)
+    if isinstance(value, int) and value.bit_length() > 1100:  # beyond any float
+        raise ParamsError(f"{where}{key!r} is too large for a number (an integer of "
+                          f"{value.bit_length()} bits)")
     try:
         number = float(value)
     except OverflowError:
-        raise ParamsError(f"{where}{key!r} is too large for a number ({str(value)[:20]}...)") from None
+        raise ParamsError(f"{where}{key!r} is too large for a number") from None
     except (TypeError, ValueError):
-        raise ParamsError(f"{where}{key!r} must be a number, got {str(value)[:40]!r}") from None
+        raise ParamsError(f"{where}{key!r} must be a number, got {_short(value)}") from None
     if not math.isfinite(number):
         raise ParamsError(f"{where}{key!r} must be finite, got {number}")
     if key in PARAMETER_INFO and key not in _SIGNED and number <= 0:
@@ -307,6 +423,14 @@ def _check_value(value: Any, key: str, loc: str) -> float:
 _PLAIN_NUMBER = re.compile(r"^[-+]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][-+]?\d+)?$")
 
 
+class _Refused(Exception):
+    """Something the bounded loader does not accept (message and YAML position)."""
+
+    def __init__(self, message: str, mark: Any) -> None:
+        super().__init__(message)
+        self.line = mark.line + 1 if mark is not None else None
+
+
 class _DuplicateKey(Exception):
     def __init__(self, key: object, line: int) -> None:
         super().__init__(key, line)
@@ -314,11 +438,37 @@ class _DuplicateKey(Exception):
 
 
 class _StrictLoader(yaml.SafeLoader):
-    """SafeLoader with YAML 1.2 core-schema scalars and duplicate-key detection."""
+    """SafeLoader with YAML 1.2 core-schema scalars and duplicate-key detection.
+
+    Bounded: anchors and aliases (``&a``, ``*a``, the stuff of "billion laughs" files) and the
+    merge key ``<<`` are refused, nesting is limited to :data:`MAX_NESTING` levels and numbers
+    to :data:`MAX_NUMBER_CHARS` characters, so loading any file is quick.
+    """
+
+    _depth = 0
+
+    def compose_node(self, parent, index):  # noqa: ANN001 - PyYAML's signature
+        event = self.peek_event()
+        if isinstance(event, yaml.AliasEvent) or getattr(event, "anchor", None) is not None:
+            raise _Refused("anchors and aliases (&name, *name, as used by the merge key <<) are "
+                           "not allowed in a parameter file; write each entry out in full",
+                           event.start_mark)
+        self._depth += 1
+        try:
+            if self._depth > MAX_NESTING:
+                raise _Refused(f"nested more than {MAX_NESTING} levels deep; a parameter file "
+                               "has two (name: value, unit, description)", event.start_mark)
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
 
     def construct_mapping(self, node, deep=False):  # noqa: ANN001 - PyYAML's signature
         seen: dict[Any, int] = {}
         for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":
+                raise _Refused("the YAML merge key '<<' is not supported in a parameter file; "
+                               "write each parameter's value, unit and description in full",
+                               key_node.start_mark)
             key = self.construct_object(key_node, deep=deep)
             if not isinstance(key, (str, int, float)):
                 raise yaml.constructor.ConstructorError(
@@ -349,13 +499,26 @@ _StrictLoader.add_implicit_resolver(
 )
 
 
-def _construct_int(loader: yaml.SafeLoader, node: yaml.Node) -> int:
-    return int(loader.construct_scalar(node))  # decimal only: '010' is ten
+class _LongNumber:
+    """A number written with more than MAX_NUMBER_CHARS characters (never converted: bounded)."""
+
+    def __init__(self, text: str) -> None:
+        self.chars = len(text)
+
+    def __repr__(self) -> str:
+        return f"<a number of {self.chars} characters>"
 
 
-def _construct_float(loader: yaml.SafeLoader, node: yaml.Node) -> float:
-    text = loader.construct_scalar(node).lower()
-    return float(text.replace(".inf", "inf").replace(".nan", "nan"))
+def _construct_int(loader: yaml.SafeLoader, node: yaml.Node) -> int | _LongNumber:
+    text = loader.construct_scalar(node)
+    return _LongNumber(text) if len(text) > MAX_NUMBER_CHARS else int(text)  # '010' is ten
+
+
+def _construct_float(loader: yaml.SafeLoader, node: yaml.Node) -> float | _LongNumber:
+    text = loader.construct_scalar(node)
+    if len(text) > MAX_NUMBER_CHARS:
+        return _LongNumber(text)
+    return float(text.lower().replace(".inf", "inf").replace(".nan", "nan"))
 
 
 _StrictLoader.add_constructor("tag:yaml.org,2002:int", _construct_int)

@@ -48,6 +48,10 @@ STATE_NAMES = core.STATE_NAMES
 INPUT_NAMES = core.INPUT_NAMES
 JACKKNIFE_ANGLE = math.pi / 2   # |Γ| above this [rad] stops a run ("jackknife")
 MIN_SPEED = 1e-3                # vx below this [m/s] stops a run ("low_speed")
+#: most output points one run may store (t_end / dt + 1): 5e6 points are about 0.5 GB of
+#: results and a few minutes of computing; beyond that a run would exhaust memory
+MAX_OUTPUT_POINTS = 5_000_000
+_BYTES_PER_POINT = 8 * (1 + 8 + 4)   # t, the 8 states and the 4 applied inputs, float64
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -245,7 +249,8 @@ def simulate(
     Raises
     ------
     ValueError
-        For a non-positive ``v0``, ``t_end``, ``dt`` or tolerance, a gain of the wrong shape,
+        For a non-positive ``v0``, ``t_end``, ``dt`` or tolerance, a run that would store more
+        than :data:`MAX_OUTPUT_POINTS` output points (``t_end / dt``), a gain of the wrong shape,
         unknown input names, bad limits, or an input that returns a non-finite value (the
         message names the input and the time).  Also for a start the run would stop at: ``v0``
         below 1e-3 m/s, or an initial hitch angle (``Gamma0`` or ``x0[3]``) beyond ±90°; and for
@@ -363,6 +368,13 @@ def _run(rhs, u_fn, y0, params, t_end, dt, rtol, atol, max_step, breaks, stop, k
     rtol = _positive(rtol, "rtol", "")
     atol = 1e-3 * rtol if atol is None else _positive(atol, "atol", "")
     max_step = _positive(max_step, "max_step", "s")
+    points = t_end / dt + 1
+    if points > MAX_OUTPUT_POINTS:
+        size = points * _BYTES_PER_POINT
+        raise ValueError(
+            f"t_end = {t_end:g} s with outputs every dt = {dt:g} s would store {points:.3g} output "
+            f"points (about {size / 1e9:.3g} GB); at most {MAX_OUTPUT_POINTS:.0e} are allowed: "
+            f"raise dt (e.g. dt = {t_end / MAX_OUTPUT_POINTS:.2g} s or more) or shorten t_end")
     t_grid = np.arange(0.0, t_end + 0.5 * dt, dt)
     t_grid[-1] = min(t_grid[-1], t_end)
     if t_grid[-1] < t_end:

@@ -140,7 +140,15 @@ def track_modes(eigenvalues: np.ndarray) -> np.ndarray:
     ndarray, shape (n, m)
     """
     eig = np.asarray(eigenvalues)
+    if eig.ndim != 2:
+        raise ValueError(f"track_modes: eigenvalues must be a 2-D array (one row of eigenvalues per "
+                         f"speed), got shape {eig.shape}")
+    if eig.dtype.kind not in "biufc":
+        raise ValueError(f"track_modes: eigenvalues must be numbers, got dtype {eig.dtype}")
     n, m = eig.shape
+    if m > 8:
+        raise ValueError(f"track_modes: {m} eigenvalues per row is too many (it scores all m! "
+                         "orderings; at most 8)")
     if n < 2:
         return eig.copy()
     perms = _permutations(m)
@@ -173,7 +181,8 @@ def stability_sweep(model: LinearModel, params: Params, speeds: Any) -> Stabilit
     -------
     StabilitySweep
     """
-    speeds = np.atleast_1d(np.asarray(speeds, dtype=float))
+    _check_model(model)
+    speeds = np.atleast_1d(_speeds(speeds, "speeds"))
     if speeds.ndim != 1:
         raise ValueError(f"speeds must be a 1-D array, got shape {speeds.shape}")
     A, _ = model.state_space(params, speeds)
@@ -196,13 +205,16 @@ def critical_speed(model: LinearModel, params: Params, v_max: float = 100.0) -> 
     CriticalSpeed or None
         None when the system is stable at every speed up to ``v_max``.
     """
-    v_max = float(v_max)
-    if not (np.isfinite(v_max) and v_max > 0):
-        raise ValueError(f"v_max must be positive and finite (m/s), got {v_max!r}")
+    _check_model(model)
+    v_max = _v_max(v_max)
     coeffs = model.charpoly_coefficients(params)  # c[i, j]: s^i vx^j
     # work in t = vx / v_max on (0, 1], with coefficients scaled to order one
-    c = coeffs * v_max ** np.arange(coeffs.shape[1])
-    c = c / np.abs(c).max()
+    with np.errstate(over="ignore", invalid="ignore"):
+        c = coeffs * v_max ** np.arange(coeffs.shape[1])
+        c = c / np.abs(c).max()
+    if not np.all(np.isfinite(c)):
+        raise ValueError(f"v_max = {v_max:g} m/s is too large: the characteristic polynomial "
+                         "overflows at that speed; use a realistic highest speed (e.g. 100)")
     a = [c[i] if i < c.shape[0] else np.zeros(1) for i in range(5)]
     hurwitz = P.polysub(P.polymul(P.polymul(a[1], a[2]), a[3]),
                         P.polyadd(P.polymul(a[0], P.polymul(a[3], a[3])),
@@ -261,8 +273,14 @@ def damping_map(
     -------
     DampingMap
     """
-    speeds = np.asarray(speeds, dtype=float).ravel()
-    values = np.asarray(values, dtype=float).ravel()
+    _check_model(model)
+    if not isinstance(params, Params):
+        raise TypeError(f"params must be a labkit.Params (from load_params), got {type(params).__name__}")
+    speeds = _speeds(speeds, "speeds").ravel()
+    values = _real(values, "values").ravel()
+    if not np.all(np.isfinite(values)):
+        raise ValueError(f"damping_map: values must be finite, got {values[~np.isfinite(values)][0]} "
+                         f"(in the {name!r} values)")
     grid = _vary(params, name, values[:, None])
     A, _ = model.state_space(grid, speeds[None, :])
     zeta = damping_ratio(np.linalg.eigvals(A)).min(axis=-1)
@@ -270,6 +288,52 @@ def damping_map(
 
 
 # ---------------------------------------------------------------------------------------------
+
+
+def _check_model(model: Any) -> None:
+    if not isinstance(model, LinearModel):
+        raise TypeError(
+            f"model must be a labkit.LinearModel (from LinearModel.from_equations, or the one "
+            f"labkit.course.load_student_model() reads), got {type(model).__name__}")
+
+
+def _real(value: Any, name: str) -> np.ndarray:
+    if value is None or isinstance(value, (str, bytes)):
+        raise ValueError(f"{name} must be an array of numbers, got {value!r}")
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be an array of numbers, got {type(value).__name__}") from None
+    if arr.dtype == bool or arr.dtype.kind not in "iuf":
+        kind = "complex numbers" if arr.dtype.kind == "c" else f"{type(value).__name__} {str(value)[:40]}"
+        raise ValueError(f"{name} must be an array of real numbers, got {kind}")
+    return arr.astype(float)
+
+
+def _speeds(value: Any, name: str) -> np.ndarray:
+    arr = _real(value, f"{name} (forward speeds, m/s)")
+    bad = ~(np.isfinite(arr) & (arr > 0))
+    if bad.any():
+        raise ValueError(f"{name} must be positive and finite (m/s), got {arr[bad].flat[0]!r}")
+    return arr
+
+
+_V_MAX_LIMIT = 1e4  # [m/s]; far above any road speed, well below where the polynomial overflows
+
+
+def _v_max(v_max: Any) -> float:
+    if isinstance(v_max, (bool, np.bool_)) or v_max is None or isinstance(v_max, (str, bytes)) or \
+            np.ndim(v_max) != 0 or isinstance(v_max, (complex, np.complexfloating)):
+        raise ValueError(f"v_max must be one speed in m/s (a positive number), got {v_max!r}")
+    try:
+        v = float(v_max)
+    except (TypeError, ValueError, OverflowError):
+        raise ValueError(f"v_max must be one speed in m/s (a positive number), got {v_max!r}") from None
+    if not (np.isfinite(v) and v > 0):
+        raise ValueError(f"v_max must be positive and finite (m/s), got {v!r}")
+    if v > _V_MAX_LIMIT:
+        raise ValueError(f"v_max = {v:g} m/s is not a road speed; give at most {_V_MAX_LIMIT:g} m/s")
+    return v
 
 
 @functools.cache

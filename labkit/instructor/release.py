@@ -91,7 +91,7 @@ dependencies = [
 include = ["labkit*"]
 
 [tool.setuptools.package-data]
-labkit = ["data/*.json"]
+labkit = ["data/*.json", "data/params.yaml"]
 """
 
 
