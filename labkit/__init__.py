@@ -23,21 +23,42 @@ _LAZY = {
     "simulate": "simulation", "nonlinear_rhs": "simulation", "SimulationResult": "simulation",
     "course_sine_steer": "simulation", "step_steer": "simulation", "lane_change": "simulation",
     "simulate_linear": "simulation", "sine_steer": "simulation",
+    "LabSetupError": "errors",
 }
 _SUBMODULES = {"symbols", "params", "linear_model", "stability", "simulation", "manoeuvres", "plots",
-               "checks", "course", "notation"}
+               "checks", "course", "notation", "errors"}
 
 __all__ = sorted(_LAZY)
 
 
 def __getattr__(name: str) -> Any:
     if name in _LAZY:
-        value = getattr(importlib.import_module(f"labkit.{_LAZY[name]}"), name)
+        value = getattr(_import(_LAZY[name]), name)
         globals()[name] = value
         return value
     if name in _SUBMODULES:
-        return importlib.import_module(f"labkit.{name}")
+        return _import(name)
     raise AttributeError(f"module 'labkit' has no attribute {name!r}")
+
+
+def _import(module: str) -> Any:
+    """Import ``labkit.<module>``; a missing dependency is a set-up problem, not an answer's."""
+    try:
+        return importlib.import_module(f"labkit.{module}")
+    except ImportError as exc:
+        missing = exc.name or ""
+        if not missing:
+            raise
+        import sys
+
+        from .errors import LabSetupError
+
+        what = "a part of labkit that is missing from this installation" \
+            if missing.startswith("labkit") else "a package labkit depends on"
+        raise LabSetupError(
+            f"labkit.{module} cannot be imported: {missing!r} ({what}) cannot be imported by this "
+            f"Python ({sys.executable}); install labkit with its dependencies (see "
+            "environment.md)") from exc
 
 
 def __dir__() -> list[str]:

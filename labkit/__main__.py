@@ -14,6 +14,19 @@ commands:
 """
 
 
+def _seconds(text: str) -> int:
+    """argparse type of a per-cell time limit: a positive whole number of seconds."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number of seconds") from None
+    if value <= 0:
+        raise argparse.ArgumentTypeError(
+            f"must be positive, got {value} (0 or less would mean 'no limit' to the notebook "
+            "runner, so an endless loop would hang)")
+    return value
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit status."""
     # look next to this file, not on sys.path: another labkit installed elsewhere must not lend
@@ -30,12 +43,14 @@ def main(argv: list[str] | None = None) -> int:
     rel.add_argument("--force", action="store_true", help="replace a previous release in DIR")
     ex = sub.add_parser("execute", help="execute the source notebooks in order, in place")
     ex.add_argument("notebooks", nargs="*", help="notebooks to run (default: all, in order)")
-    ex.add_argument("--timeout", type=int, default=120, help="seconds per cell (default 120)")
+    ex.add_argument("--timeout", type=_seconds, default=120, help="seconds per cell (default 120)")
     co = sub.add_parser("course", help="set up an nbgrader course folder in DIR")
     co.add_argument("dir")
-    co.add_argument("--timeout", type=int, default=60,
+    co.add_argument("--timeout", type=_seconds, default=60,
                     help="seconds a cell may run when autograding (default 60)")
-    co.add_argument("--force", action="store_true", help="replace the assignment's source copy")
+    co.add_argument("--force", action="store_true",
+                    help="replace the assignment's source copy and a different nbgrader_config.py "
+                         "(kept as nbgrader_config.py.bak)")
     args = parser.parse_args(argv)
 
     from .instructor import InstructorError
@@ -44,7 +59,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "release":
             from .instructor.release import make_release
 
-            out = make_release(args.dir, force=args.force)
+            out = make_release(args.dir, force=args.force, log=lambda m: print(m, file=sys.stderr))
             print(f"student release written to {out}")
         elif args.command == "execute":
             from .instructor.execute import execute_notebooks
@@ -53,12 +68,16 @@ def main(argv: list[str] | None = None) -> int:
         else:
             from .instructor.nbgrader_course import ASSIGNMENT, make_course
 
-            root = make_course(args.dir, timeout=args.timeout, force=args.force)
+            root = make_course(args.dir, timeout=args.timeout, force=args.force, log=print)
             print(f"nbgrader course folder: {root}\n  cd {root}\n"
                   f"  nbgrader generate_assignment {ASSIGNMENT}\n"
                   f"  nbgrader autograde {ASSIGNMENT}")
     except InstructorError as exc:
         print(f"labkit {args.command}: {exc}", file=sys.stderr)
+        return 1
+    except OSError as exc:  # a folder that cannot be read or written: say which, no traceback
+        where = f" ({exc.filename})" if exc.filename else ""
+        print(f"labkit {args.command}: {exc.strerror or exc}{where}", file=sys.stderr)
         return 1
     return 0
 

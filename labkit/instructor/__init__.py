@@ -16,11 +16,37 @@ from __future__ import annotations
 
 from pathlib import Path
 
-__all__ = ["project_root", "source_notebooks", "InstructorError"]
+__all__ = ["project_root", "source_notebooks", "InstructorError", "check_timeout", "outside_project"]
 
 
 class InstructorError(RuntimeError):
     """An instructor command cannot do what was asked; the message says why."""
+
+
+def check_timeout(timeout, what: str = "timeout") -> int:
+    """A per-cell time limit [s]: a positive whole number (nbclient reads 0 or less as no limit)."""
+    if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or timeout != timeout:
+        raise InstructorError(f"{what} must be a positive number of seconds, got {timeout!r}")
+    if timeout <= 0:
+        raise InstructorError(f"{what} must be positive (seconds per cell), got {timeout}: nbclient "
+                              "would read 0 or less as 'no limit', and an endless loop would hang")
+    if timeout != int(timeout) or timeout > 24 * 3600:
+        raise InstructorError(f"{what} must be a whole number of seconds up to a day, got {timeout}")
+    return int(timeout)
+
+
+def outside_project(folder: Path, what: str) -> None:
+    """Refuse a target folder that is, contains or lies inside the project checkout."""
+    try:
+        root = project_root()
+    except InstructorError:
+        return
+    if folder == root or root.is_relative_to(folder):
+        raise InstructorError(f"{folder} contains the project itself; choose a separate folder for "
+                              f"the {what}")
+    if folder.is_relative_to(root):
+        raise InstructorError(f"{folder} is inside the project ({root}); choose a folder outside it "
+                              f"for the {what}")
 
 
 def project_root() -> Path:

@@ -13,7 +13,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from . import InstructorError, source_notebooks
+from . import InstructorError, check_timeout, source_notebooks
 
 __all__ = ["execute_notebooks", "execute_notebook"]
 
@@ -33,8 +33,9 @@ def execute_notebook(path: str | Path, *, timeout: int = DEFAULT_TIMEOUT, write:
     from nbclient import NotebookClient
     from nbclient.exceptions import CellExecutionError, CellTimeoutError, DeadKernelError
 
+    timeout = check_timeout(timeout)
     path = Path(path).resolve()
-    nb = nbformat.read(path, as_version=4)
+    nb = _read_notebook(path)
     client = NotebookClient(
         nb, timeout=timeout, startup_timeout=120, kernel_name="python3", allow_errors=False,
         record_timing=False, resources={"metadata": {"path": str(path.parent)}},
@@ -62,20 +63,43 @@ def execute_notebooks(paths: Sequence[str | Path] | None = None, *, timeout: int
     """
     from ..course import EQUATIONS_FILE, MODEL_FILE
 
+    timeout = check_timeout(timeout)
     everything = paths is None
     paths = source_notebooks() if everything else [Path(p) for p in paths]
+    for path in paths:  # every argument checked before anything runs or is deleted
+        _check_path(path)
     if everything:
         for name in (EQUATIONS_FILE, MODEL_FILE):
             (paths[0].parent / name).unlink(missing_ok=True)
     times = []
     for path in paths:
-        if not Path(path).is_file():
-            raise InstructorError(f"{path}: no such notebook")
         start = time.perf_counter()
         execute_notebook(path, timeout=timeout)
         times.append((Path(path), time.perf_counter() - start))
         log(f"executed {Path(path).name} in {times[-1][1]:.1f} s")
     return times
+
+
+def _check_path(path: Path) -> None:
+    if not path.exists():
+        raise InstructorError(f"{path}: no such notebook")
+    if path.is_dir():
+        raise InstructorError(f"{path}: is a folder; give notebook files (*.ipynb)")
+    if path.suffix != ".ipynb":
+        raise InstructorError(f"{path}: not a notebook (a Jupyter notebook file ends in .ipynb)")
+
+
+def _read_notebook(path: Path):
+    import nbformat
+
+    _check_path(path)
+    try:
+        return nbformat.read(path, as_version=4)
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InstructorError(f"{path}: cannot be read ({exc})") from None
+    except Exception as exc:  # nbformat's NotJSONError, ValidationError, ...
+        raise InstructorError(f"{path}: not a valid Jupyter notebook ({type(exc).__name__}: "
+                              f"{str(exc)[:200]})") from None
 
 
 def _failed_cell(nb) -> str:

@@ -10,6 +10,7 @@ them under ``source/<assignment>/``.  Then the usual commands work in that folde
 
 from __future__ import annotations
 
+import difflib
 import os
 import shutil
 import subprocess
@@ -17,7 +18,7 @@ import sys
 from pathlib import Path
 
 from ..course import EQUATIONS_FILE, MODEL_FILE
-from . import InstructorError, source_notebooks
+from . import InstructorError, check_timeout, outside_project, source_notebooks
 
 __all__ = ["ASSIGNMENT", "COURSE_ID", "make_course", "run_nbgrader"]
 
@@ -39,37 +40,88 @@ c.CourseDirectory.ignore = [".ipynb_checkpoints", "*.pyc", "__pycache__", "feedb
 '''
 
 
-def make_course(root: str | Path, *, timeout: int = 60, force: bool = False) -> Path:
+def make_course(root: str | Path, *, timeout: int = 60, force: bool = False, log=None) -> Path:
     """Write ``nbgrader_config.py`` and ``source/<ASSIGNMENT>/`` (the notebooks) into ``root``.
 
     Parameters
     ----------
     root : path
-        The course folder (created if missing).
+        The course folder (created if missing); never the project folder or inside it.
     timeout : int
-        Per-cell time limit for autograding [s].
+        Per-cell time limit for autograding [s], positive.
     force : bool
-        Replace an existing ``source/<ASSIGNMENT>`` folder.
+        Replace an existing ``source/<ASSIGNMENT>`` folder, and an ``nbgrader_config.py`` that
+        differs from the one labkit writes (the old one is kept as ``nbgrader_config.py.bak``).
+    log : callable, optional
+        Called with a sentence for each thing replaced (the command line prints them).
 
     Returns
     -------
     Path
         The course folder.
+
+    Raises
+    ------
+    InstructorError
+        For a timeout that is not positive, a ``root`` that is a file or lies in the project, an
+        existing assignment source or a different ``nbgrader_config.py`` without ``force`` (the
+        message lists what differs), or a folder that cannot be written.
     """
-    root = Path(root).resolve()
+    timeout = check_timeout(timeout, "the autograding timeout")
+    root = Path(root).expanduser().resolve()
+    outside_project(root, "course")
+    if root.exists() and not root.is_dir():
+        raise InstructorError(f"{root} exists and is not a folder; give a folder for the course")
+    config = root / "nbgrader_config.py"
+    text = _CONFIG.format(course_id=COURSE_ID, timeout=timeout,
+                          handoff=", ".join(repr(f) for f in (EQUATIONS_FILE, MODEL_FILE)))
+    old = _read(config)
+    if old is not None and old != text and not force:
+        raise InstructorError(
+            f"{config} exists and differs from the configuration labkit writes:\n{_diff(old, text)}\n"
+            "Move it away, or pass --force to replace it (the old one is kept as "
+            "nbgrader_config.py.bak)")
     source = root / "source" / ASSIGNMENT
-    if source.exists() and any(source.iterdir()) and not force:
+    if source.exists() and (not source.is_dir() or any(source.iterdir())) and not force:
         raise InstructorError(f"{source} already exists; pass force=True (--force) to replace it")
-    if source.exists():
-        shutil.rmtree(source)
-    source.mkdir(parents=True)
-    for nb in source_notebooks():
-        shutil.copy2(nb, source / nb.name)
-    (root / "nbgrader_config.py").write_text(
-        _CONFIG.format(course_id=COURSE_ID, timeout=int(timeout),
-                       handoff=", ".join(repr(f) for f in (EQUATIONS_FILE, MODEL_FILE))),
-        encoding="utf-8")
+    try:
+        if source.exists():
+            shutil.rmtree(source) if source.is_dir() else source.unlink()
+            _say(log, f"replaced {source}")
+        source.mkdir(parents=True)
+        for nb in source_notebooks():
+            shutil.copy2(nb, source / nb.name)
+        if old is not None and old != text:
+            backup = config.with_name(config.name + ".bak")
+            shutil.copy2(config, backup)
+            _say(log, f"replaced {config} (the old one is kept as {backup.name}); it changed:\n"
+                      f"{_diff(old, text)}")
+        if old != text:
+            config.write_text(text, encoding="utf-8")
+    except OSError as exc:
+        raise InstructorError(f"cannot write the course folder {root}: "
+                              f"{exc.strerror or exc} ({exc.filename or root})") from None
     return root
+
+
+def _read(path: Path) -> str | None:
+    if not path.exists():
+        return None
+    try:
+        return path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InstructorError(f"{path} exists and cannot be read ({exc}); move it away") from None
+
+
+def _diff(old: str, new: str) -> str:
+    lines = difflib.unified_diff(old.splitlines(), new.splitlines(), "existing", "labkit's", n=0,
+                                 lineterm="")
+    return "\n".join(f"    {line}" for line in list(lines)[2:] if not line.startswith("@@"))
+
+
+def _say(log, text: str) -> None:
+    if log is not None:
+        log(text)
 
 
 def run_nbgrader(root: str | Path, *args: str, timeout: float | None = None) -> subprocess.CompletedProcess:

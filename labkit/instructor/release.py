@@ -11,7 +11,8 @@ this module runs it in a temporary course folder and adds what students need to 
       environment.md    how to set up Python (and constraints.txt, the tested versions)
       pyproject.toml    so that ``pip install -e .`` works in DIR
       README.md         a short guide for students
-      .labkit-release   marks DIR as a release (so --force knows what it may replace)
+      .labkit-release   marks DIR as a release and lists the files it wrote, with checksums
+                        (so --force replaces only those, and only if unchanged)
 
 Never included: ``tests/`` (the reference answers), saved model or equation files, notebook
 outputs.  The nonlinear simulation ships (the notebooks run it, as the course's MATLAB hand-out
@@ -21,14 +22,18 @@ but a one-line module docstring, and ``labkit/simulation.py`` keeps the docstrin
 functions (what ``help()`` shows) but gets a short module docstring and no comments.  The code is
 the same statement for statement, so it simulates exactly as the source does.
 
-An existing non-empty DIR is only replaced with ``force=True``, and only if it is a previous
-release; nothing outside DIR is touched.
+An existing non-empty DIR is only replaced with ``force=True``, only if it is a previous
+release, and only if it holds nothing but the files that release wrote, unchanged (anything else
+is listed and the command refuses).  The new release is built next to DIR and swapped in at the
+end, so a failed build leaves the old one whole; nothing outside DIR is touched.
 """
 
 from __future__ import annotations
 
 import ast
+import hashlib
 import json
+import os
 import shutil
 import tempfile
 import tomllib
@@ -40,6 +45,7 @@ from .nbgrader_course import ASSIGNMENT, make_course, run_nbgrader
 __all__ = ["make_release", "MARKER"]
 
 MARKER = ".labkit-release"
+_MARKER_FORMAT = "labkit-release"
 
 #: modules written without comments, with a new module docstring; True: keep the docstrings of
 #: functions and classes
@@ -95,36 +101,135 @@ labkit = ["data/*.json", "data/params.yaml"]
 """
 
 
-def make_release(dest: str | Path, *, force: bool = False) -> Path:
+def make_release(dest: str | Path, *, force: bool = False, log=None) -> Path:
     """Write the student release into ``dest`` and return its path.
+
+    The release is built in a new folder next to ``dest`` and only then swapped in, so a build
+    that fails (nbgrader, a file that cannot be written) leaves an earlier release in ``dest``
+    whole.  The marker file records every file the release wrote, with its checksum: ``force``
+    replaces only those, unchanged.
 
     Parameters
     ----------
     dest : path
-        Target folder; created if missing.
+        Target folder; created if missing (with the permissions of the user's umask).
     force : bool
-        Replace ``dest`` if it holds a previous release.
+        Replace ``dest`` if it holds a previous release and nothing else.
+    log : callable, optional
+        Called with a sentence about anything left to clean up by hand.
 
     Raises
     ------
     InstructorError
-        If ``dest`` is not empty and ``force`` is not set, if it is not empty and not a previous
-        release (even with ``force``), if it overlaps the project itself, or if nbgrader fails.
+        If ``dest`` is not empty and ``force`` is not set; if it is not empty and not a previous
+        release (even with ``force``); if it holds files the previous release did not write, or
+        that were changed since (all listed: they would be lost); if it overlaps the project
+        itself; if a folder cannot be written; or if nbgrader fails.
     """
     root = project_root()
     dest = Path(dest).expanduser().resolve()
     _check_target(dest, root, force)
-    dest.parent.mkdir(parents=True, exist_ok=True)
-    build = Path(tempfile.mkdtemp(prefix=f".{dest.name}-building-", dir=dest.parent))
+    build = None
     try:
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        build = Path(tempfile.mkdtemp(prefix=f".{dest.name}-building-", dir=dest.parent))
         _build(build, root)
-        if dest.exists():
-            shutil.rmtree(dest)  # checked above: empty or a previous release
-        build.rename(dest)
-    except BaseException:
-        shutil.rmtree(build, ignore_errors=True)
-        raise
+        _write_marker(build)
+        os.chmod(build, 0o777 & ~_umask())  # mkdtemp makes it 0700: use the usual permissions
+        _swap(build, dest, log)
+    except OSError as exc:
+        where = exc.filename or dest
+        raise InstructorError(f"cannot write the release into {dest}: {exc.strerror or exc} "
+                              f"({where}); nothing in {dest} was changed") from None
+    finally:
+        if build is not None and build.exists():
+            shutil.rmtree(build, ignore_errors=True)
     return dest
+
+
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def _swap(build: Path, dest: Path, log) -> None:
+    """Put ``build`` in place of ``dest``; if that fails, ``dest`` is left as it was."""
+    if not dest.exists():
+        build.rename(dest)
+        return
+    old = Path(tempfile.mkdtemp(prefix=f".{dest.name}-previous-", dir=dest.parent))
+    old.rmdir()
+    dest.rename(old)
+    try:
+        build.rename(dest)
+    except OSError:
+        old.rename(dest)
+        raise
+    try:
+        shutil.rmtree(old)
+    except OSError as exc:
+        if log is not None:
+            log(f"the new release is in {dest}; the previous one, moved to {old}, could not be "
+                f"deleted ({exc.strerror or exc}): delete it yourself")
+
+
+def _write_marker(out: Path) -> None:
+    files = {p.relative_to(out).as_posix(): _sha256(p) for p in sorted(out.rglob("*"))
+             if p.is_file() or p.is_symlink()}
+    doc = {"format": _MARKER_FORMAT, "version": 1, "files": files}
+    (out / MARKER).write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
+
+
+def _sha256(path: Path) -> str:
+    if path.is_symlink():
+        return "symlink:" + os.readlink(path)
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _recorded_files(dest: Path) -> dict[str, str]:
+    try:
+        doc = json.loads((dest / MARKER).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        doc = None
+    if not isinstance(doc, dict) or doc.get("format") != _MARKER_FORMAT or \
+            not isinstance(doc.get("files"), dict):
+        raise InstructorError(
+            f"{dest} holds a release marker ({MARKER}) without the list of files that release "
+            "wrote (an older labkit, or a copied marker), so --force cannot tell your own files "
+            "from the release's; move what you want to keep and delete the folder yourself, or "
+            "release into a new folder")
+    return doc["files"]
+
+
+def _disposable(rel: str) -> bool:
+    """Files Python writes by itself when the release is used (bytecode caches)."""
+    return "__pycache__" in rel.split("/") or rel.endswith(".pyc")
+
+
+def _not_from_release(dest: Path) -> tuple[list[str], list[str]]:
+    """(files the previous release did not write, files it wrote that were changed since)."""
+    recorded = _recorded_files(dest)
+    extra, changed = [], []
+    for path in sorted(dest.rglob("*")):
+        rel = path.relative_to(dest).as_posix()
+        if rel == MARKER or _disposable(rel):
+            continue
+        if path.is_dir() and not path.is_symlink():
+            if not any(r.startswith(rel + "/") for r in recorded) and not any(path.iterdir()):
+                extra.append(rel + "/")  # an empty folder someone made
+            continue
+        if rel not in recorded:
+            extra.append(rel)
+        elif _sha256(path) != recorded[rel]:
+            changed.append(rel)
+    return extra, changed
+
+
+def _listing(names: list[str], limit: int = 15) -> str:
+    shown = "\n".join(f"    {n}" for n in names[:limit])
+    more = f"\n    ... and {len(names) - limit} more" if len(names) > limit else ""
+    return shown + more
 
 
 def _check_target(dest: Path, root: Path, force: bool) -> None:
@@ -135,12 +240,27 @@ def _check_target(dest: Path, root: Path, force: bool) -> None:
             raise InstructorError(f"{dest} is inside the project's {inner}/; choose another folder")
     if dest.exists() and not dest.is_dir():
         raise InstructorError(f"{dest} exists and is not a folder")
-    if dest.exists() and any(dest.iterdir()):
+    try:
+        occupied = dest.exists() and any(dest.iterdir())
+    except OSError as exc:
+        raise InstructorError(f"{dest} cannot be read ({exc.strerror or exc})") from None
+    if occupied:
         if not (dest / MARKER).is_file():
             raise InstructorError(f"{dest} is not empty and is not a labkit release; refusing to "
                                   "write into it (choose an empty or new folder)")
         if not force:
             raise InstructorError(f"{dest} already holds a release; pass --force to replace it")
+        extra, changed = _not_from_release(dest)
+        if extra or changed:
+            parts = []
+            if changed:
+                parts.append(f"changed since that release was written:\n{_listing(changed)}")
+            if extra:
+                parts.append(f"not written by that release:\n{_listing(extra)}")
+            raise InstructorError(
+                f"{dest} holds a previous release, but also files that --force would destroy; "
+                "nothing was changed. Files " + "\nFiles ".join(parts) +
+                "\nMove them out of the folder (or release into a new folder) and try again")
 
 
 def _build(out: Path, root: Path) -> None:
@@ -167,7 +287,6 @@ def _build(out: Path, root: Path) -> None:
         shutil.copy2(root / "constraints.txt", out / "constraints.txt")
     (out / "pyproject.toml").write_text(_pyproject(root), encoding="utf-8")
     (out / "README.md").write_text(_README, encoding="utf-8")
-    (out / MARKER).write_text("labkit student release\n", encoding="utf-8")
 
 
 def strip_source(source: str, docstring: str, *, keep_docstrings: bool = False) -> str:
