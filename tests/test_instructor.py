@@ -99,3 +99,75 @@ def test_course_folder(tmp_path):
     with pytest.raises(InstructorError, match="--force"):
         make_course(root)
     make_course(root, force=True)
+
+
+# ---------------------------------------------------------------------------------------------
+# time limits, the course folder and bad arguments (issue 8)
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _cli(capsys, *args: str) -> tuple[int, str]:
+    from labkit.__main__ import main
+
+    try:
+        code = main(list(args))
+    except SystemExit as exc:  # argparse refuses an argument
+        code = exc.code
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    return code, err
+
+
+@pytest.mark.parametrize("timeout", [0, -1, -5])
+def test_a_time_limit_of_zero_or_less_is_refused(tmp_path, capsys, timeout):
+    with pytest.raises(InstructorError, match="positive"):
+        make_course(tmp_path / "course", timeout=timeout)
+    assert not (tmp_path / "course").exists()
+    nb = tmp_path / "ok.ipynb"
+    nbformat.write(nbformat.v4.new_notebook(), nb)
+    with pytest.raises(InstructorError, match="positive"):
+        execute_notebook(nb, timeout=timeout)
+    code, err = _cli(capsys, "course", str(tmp_path / "course"), "--timeout", str(timeout))
+    assert code == 2 and "--timeout: must be positive" in err
+    code, err = _cli(capsys, "execute", "--timeout", str(timeout), str(nb))
+    assert code == 2 and "--timeout: must be positive" in err
+
+
+def test_course_never_replaces_a_different_configuration_silently(tmp_path, capsys):
+    root = make_course(tmp_path / "course")
+    config = root / "nbgrader_config.py"
+    mine = config.read_text().replace("course_id = 'labkit'", "course_id = 'tsfs02'") + \
+        "c.Exchange.root = '/srv/exchange'\n"
+    config.write_text(mine)
+    code, err = _cli(capsys, "course", str(root))
+    assert code == 1 and "differs" in err and "tsfs02" in err and "/srv/exchange" in err
+    assert config.read_text() == mine
+    messages = []
+    make_course(root, force=True, log=messages.append)
+    assert (root / "nbgrader_config.py.bak").read_text() == mine  # kept, and said so
+    assert any("nbgrader_config.py.bak" in m and "tsfs02" in m for m in messages)
+    assert "course_id = 'labkit'" in config.read_text()
+
+
+def test_course_never_writes_into_the_project(capsys):
+    before = sorted(p.name for p in ROOT.iterdir())
+    for target in (ROOT, ROOT / "grading", ROOT / "notebooks" / "course"):
+        code, err = _cli(capsys, "course", str(target))
+        assert code == 1 and "project" in err, err
+    assert sorted(p.name for p in ROOT.iterdir()) == before
+    assert not (ROOT / "notebooks" / "course").exists()
+
+
+def test_course_on_a_file_and_execute_of_a_non_notebook(tmp_path, capsys):
+    (tmp_path / "notes.txt").write_text("mine")
+    code, err = _cli(capsys, "course", str(tmp_path / "notes.txt"))
+    assert code == 1 and "not a folder" in err
+    assert (tmp_path / "notes.txt").read_text() == "mine"
+    code, err = _cli(capsys, "execute", str(tmp_path / "notes.txt"))
+    assert code == 1 and "not a notebook" in err
+    (tmp_path / "fake.ipynb").write_text("print('not json')")
+    code, err = _cli(capsys, "execute", str(tmp_path / "fake.ipynb"))
+    assert code == 1 and "not a valid Jupyter notebook" in err
+    code, err = _cli(capsys, "execute", str(tmp_path))
+    assert code == 1 and "is a folder" in err

@@ -312,3 +312,104 @@ def test_checksummed_but_malformed_files(tmp_path, payload, fragment):
     path.write_text(json.dumps(doc))
     with pytest.raises(ModelFileError, match=fragment):
         LinearModel.load(path)
+
+
+# ---------------------------------------------------------------------------------------------
+# bounded work on crafted model files, and save() refusing what load() refuses (issue 8)
+
+
+def _write_model_file(path, body):
+    from labkit.linear_model import _digest
+
+    doc = {"format": "labkit-linear-model", "version": 1, "equations": body, "sha256": _digest(body)}
+    path.write_text(json.dumps(doc))
+    return path
+
+
+def _tower(levels=60):
+    tree = {"sym": "m_c"}
+    for _ in range(levels):
+        tree = {"pow": [tree, {"num": "12"}]}
+    return tree
+
+
+_TWELVE = {"add": [{"sym": str(s)} for s in S.PARAMETERS.values()]}
+
+
+@pytest.mark.parametrize(("payload", "fragment"), [
+    (_tower(), "too large"),                                           # (mc^12)^12... = mc^(12^60)
+    ({"pow": [{"pow": [{"pow": [{"num": "7"}, {"num": "12"}]}, {"num": "12"}]}, {"num": "12"}]},
+     "too large"),                                                     # 7^(12^3): a huge integer
+    ({"pow": [_TWELVE, {"num": "12"}]}, "too large"),                   # 12 terms to the 12th
+    ({"mul": [{"num": "1e999999"}, {"sym": "m_c"}]}, "out of range"),
+    ({"mul": [{"num": "1e-999999"}, {"sym": "m_c"}]}, "out of range"),
+    ({"mul": [{"num": "9" * 5000}, {"sym": "m_c"}]}, "too long"),
+])
+def test_crafted_model_files_are_refused_quickly(tmp_path, model, payload, fragment):
+    import time
+
+    from labkit.linear_model import _to_tree
+
+    body = [{"add": [_to_tree(model.equations[0]), payload]}] + \
+        [_to_tree(e) for e in model.equations[1:]]
+    path = _write_model_file(tmp_path / "crafted.json", body)
+    start = time.perf_counter()
+    with pytest.raises(ModelFileError, match=fragment):
+        LinearModel.load(path)
+    assert time.perf_counter() - start < 1.0  # bounded before sympy builds anything big
+
+
+def test_save_refuses_what_load_would_refuse(tmp_path, model):
+    f = list(model.equations)
+    odd = LinearModel.from_equations([f[0] * S.mc**13, *f[1:]])  # a valid model, an odd power
+    target = tmp_path / "m.json"
+    with pytest.raises(ModelFileError, match="load"):
+        odd.save(target)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_save_into_a_missing_folder_or_onto_a_folder(tmp_path, model):
+    with pytest.raises(ModelFileError, match="does not exist"):
+        model.save(tmp_path / "nope" / "m.json")
+    (tmp_path / "m.json").mkdir()
+    with pytest.raises(ModelFileError, match="is a folder"):
+        model.save(tmp_path / "m.json")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.json"]  # no .tmp left behind
+    with pytest.raises(TypeError, match="path"):
+        model.save(3)
+
+
+# ---------------------------------------------------------------------------------------------
+# arguments named in errors (issue 8)
+
+
+@pytest.mark.parametrize("bad", ["fast", None, True, 1 + 2j, np.array([10.0, 20 + 1j]),
+                                 np.array(["a", "b"]), object()])
+def test_speeds_that_are_not_numbers_are_named(model, params, bad):
+    with pytest.raises(ValueError, match="vx") as info:
+        model.state_space(params, bad)
+    message = str(info.value)
+    assert "could not convert" not in message and "got nan" not in message, message
+
+
+@pytest.mark.parametrize(("change", "fragment"), [
+    ({"mc": -1700}, "'mc'.*positive"),
+    ({"kt": np.nan}, "'kt'.*finite"),
+    ({"l2t": -6.5}, "L_t"),
+    ({"It": np.array([3000.0, -1.0])}, "'It'.*positive"),
+    ({"mc": "heavy"}, "'mc'"),
+    ({"mc": 1 + 1j}, "'mc'"),
+    ({"m_c": 1700}, "unknown parameter.*m_c"),
+])
+def test_a_mapping_of_parameters_is_validated_like_params(model, params, change, fragment):
+    values = {**params.to_dict(), **change}
+    with pytest.raises(ValueError, match=fragment):
+        model.state_space(values, 20.0)
+
+
+def test_parameter_arrays_of_the_wrong_shape_are_named(model, params):
+    values = {**params.to_dict(), "mc": np.ones(3) * 1700, "mt": np.ones(4) * 2000}
+    with pytest.raises(ValueError, match=r"do not broadcast.*mc \(3,\).*mt \(4,\)"):
+        model.state_space(values, 20.0)
+    with pytest.raises(ValueError, match=r"vx \(shape \(2,\)\)"):
+        model.state_space({**params.to_dict(), "mc": np.ones(3) * 1700}, np.array([5.0, 9.0]))

@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import os
+import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -179,3 +184,123 @@ def test_scale_trailer():
 def test_params_constructor_validates():
     with pytest.raises(ParamsError, match="'mc'"):
         Params(**{**TABLE_1, "mc": "abc"})
+
+
+# ---------------------------------------------------------------------------------------------
+# bounded loading: no file makes load_params slow (issue 8)
+
+
+def _bomb(levels: int = 6, width: int = 10) -> str:
+    """'billion laughs': each level an alias list of the one before (width**levels leaves)."""
+    lines = [f"l0: &l0 [{', '.join(['x'] * width)}]"]
+    for k in range(1, levels):
+        lines.append(f"l{k}: &l{k} [{', '.join([f'*l{k - 1}'] * width)}]")
+    lines.append(f"mc: *l{levels - 1}")
+    return "\n".join(lines) + "\n"
+
+
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [
+        (_bomb(), ["aliases"]),
+        (GOOD.replace("value: 1700", "value: " + "9" * 5000), ["'mc'", "too large"]),
+        (GOOD.replace("value: 1700", "value: 1e999999"), ["'mc'", "finite"]),
+        (GOOD.replace("description: Car mass", "description: " + "[" * 60 + "]" * 60),
+         ["nested"]),
+        ("base: &b {unit: kg, description: x}\nmc:\n  <<: *b\n  value: 3\n", ["merge key", "<<"]),
+        (GOOD.replace("mc:\n  value: 1700\n  unit: kg\n",
+                      "mc:\n  <<: {unit: kg}\n  value: 1700\n"), ["merge key", "line 5"]),
+        (GOOD + "#" * 70_000 + "\n", ["too large"]),
+    ],
+    ids=["alias-bomb", "5000-digits", "1e999999", "deep-nesting", "merge-alias", "merge", "huge"],
+)
+def test_crafted_files_are_refused_quickly(tmp_path, text, expected):
+    import time
+
+    start = time.perf_counter()
+    message = error_for(tmp_path, text)
+    assert time.perf_counter() - start < 1.0  # bounded work: far below a second on any machine
+    for fragment in expected:
+        assert fragment in message, message
+    assert len(message) < 400  # the message never repeats what the file expands to
+
+
+def test_unit_with_python_operators_is_accepted(tmp_path):
+    p = load_params(write(tmp_path, GOOD.replace("unit: kg m^2", "unit: kg*m**2")))
+    assert p.Ic == 2000 and p.It == 3000
+
+
+def test_frozen_attribute_points_to_replace():
+    p = load_params()
+    with pytest.raises(AttributeError, match=r"params.replace\(mc=") as info:
+        p.mc = 1.0  # type: ignore[misc]
+    assert isinstance(info.value, dataclasses.FrozenInstanceError)
+    assert p.mc == 1700
+
+
+@pytest.mark.parametrize("bad", [3, 2.5, object(), ["params.yaml"]])
+def test_load_params_names_a_path_that_is_not_a_file_name(bad):
+    with pytest.raises(ParamsError, match="path must be a file name"):
+        load_params(bad)
+
+
+# ---------------------------------------------------------------------------------------------
+# where Table 1 comes from, however labkit is installed
+
+
+def _tree(tmp_path: Path, *, top_level: str | None) -> Path:
+    """A copy of the package (the data link resolved, as in a wheel) in ``tmp_path/site``."""
+    site = tmp_path / "site"
+    shutil.copytree(ROOT / "labkit", site / "labkit",
+                    ignore=shutil.ignore_patterns("__pycache__", "instructor"))
+    if top_level is not None:
+        (site / "params.yaml").write_text(top_level)
+    return site
+
+
+def _load_in(site: Path, cwd: Path) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": str(site)}
+    code = ("import labkit\ntry:\n    p = labkit.load_params()\n    print(p.source); print(p.mc)\n"
+            "except labkit.LabSetupError as e:\n    print('SETUP', type(e).__name__, e)")
+    return subprocess.run([sys.executable, "-c", code], cwd=cwd, env=env, capture_output=True,
+                          text=True, timeout=120)
+
+
+def test_installed_package_falls_back_to_its_own_copy(tmp_path):
+    site = _tree(tmp_path, top_level=None)
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    proc = _load_in(site, elsewhere)
+    assert proc.returncode == 0, proc.stderr
+    source, mc = proc.stdout.split()
+    assert Path(source) == site / "labkit" / "data" / "params.yaml" and float(mc) == 1700
+
+
+def test_an_edited_top_level_file_wins_over_the_packaged_copy(tmp_path):
+    site = _tree(tmp_path, top_level=GOOD.replace("value: 1700", "value: 1800"))
+    proc = _load_in(site, tmp_path)
+    source, mc = proc.stdout.split()
+    assert Path(source) == site / "params.yaml" and float(mc) == 1800
+
+
+def test_no_parameter_file_anywhere_is_a_setup_problem(tmp_path):
+    from labkit.errors import MARKER
+
+    site = _tree(tmp_path, top_level=None)
+    (site / "labkit" / "data" / "params.yaml").unlink()
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    proc = _load_in(site, elsewhere)
+    assert proc.stdout.startswith("SETUP ParamsSetupError " + MARKER), proc.stdout + proc.stderr
+    assert "labkit/data/params.yaml" in proc.stdout
+
+
+def test_a_broken_default_file_is_a_setup_problem(tmp_path, monkeypatch):
+    from labkit import params as P
+    from labkit.errors import LabSetupError
+
+    path = write(tmp_path, GOOD.replace("value: 1700", "value: heavy"))
+    monkeypatch.setattr(P, "default_params_path", lambda: path)
+    with pytest.raises(LabSetupError, match="'mc' must be a number") as info:
+        load_params()
+    assert isinstance(info.value, ParamsError)

@@ -127,7 +127,8 @@ def test_release_layout(release):
     for required in ("notebooks/01-derivation.ipynb", "notebooks/02-linear-check.ipynb",
                      "params.yaml", "environment.md", "README.md", "pyproject.toml",
                      "labkit/__init__.py", "labkit/checks/__init__.py",
-                     "labkit/data/fingerprints.json", "labkit/plots/schematics.py"):
+                     "labkit/data/fingerprints.json", "labkit/plots/schematics.py",
+                     "labkit/data/params.yaml"):
         assert required in names
     assert not any(n.startswith(("tests/", "labkit/instructor")) for n in names)
     assert not any("__pycache__" in n or n.endswith((".pyc", ".db")) for n in names)
@@ -285,12 +286,18 @@ def test_release_refuses_to_overwrite_without_force(release):
 def test_release_force_replaces_a_previous_release(tmp_path):
     dest = tmp_path / "rel"
     assert labkit_cli("release", str(dest)).returncode == 0
-    (dest / "notebooks" / "stale.txt").write_text("from an old release")
+    (dest / "labkit" / "__pycache__").mkdir(exist_ok=True)
+    (dest / "labkit" / "__pycache__" / "stale.cpython-311.pyc").write_bytes(b"python wrote this")
     proc = labkit_cli("release", str(dest), "--force")
     assert proc.returncode == 0, proc.stderr
-    assert not (dest / "notebooks" / "stale.txt").exists()
+    assert not (dest / "labkit" / "__pycache__" / "stale.cpython-311.pyc").exists()
     assert (dest / "notebooks" / "01-derivation.ipynb").is_file()
     assert not [p for p in tmp_path.iterdir() if p.name != "rel"]  # no leftover build folder
+    # a student's own file in it: --force refuses, names it, and changes nothing
+    (dest / "notebooks" / "stale.txt").write_text("my notes")
+    proc = labkit_cli("release", str(dest), "--force")
+    assert proc.returncode == 1 and "notebooks/stale.txt" in proc.stderr
+    assert (dest / "notebooks" / "stale.txt").read_text() == "my notes"
 
 
 def test_release_never_writes_into_a_folder_that_is_not_a_release(tmp_path):
@@ -377,3 +384,118 @@ def test_answered_student_notebook_passes_its_checks(student_runs):
     assert errors == []
     texts = [o.get("data", {}).get("text/plain", "") for c in nb.cells for o in c.get("outputs", [])]
     assert sum(t.startswith("✓ Task") for t in texts) == 6
+
+
+# ---------------------------------------------------------------------------------------------
+# --force replaces only what the release wrote; a failed release leaves the old one (issue 8)
+
+
+def _snapshot(folder: Path) -> dict[str, bytes]:
+    return {p.relative_to(folder).as_posix(): p.read_bytes() for p in _files(folder)}
+
+
+def test_release_records_its_files_and_checksums(release):
+    import hashlib
+
+    from labkit.instructor.release import MARKER
+
+    doc = json.loads((release / MARKER).read_text())
+    files = {p.relative_to(release).as_posix(): p for p in _files(release)
+             if p.name != MARKER}
+    assert doc["format"] == "labkit-release" and sorted(doc["files"]) == sorted(files)
+    for name, path in files.items():
+        assert doc["files"][name] == hashlib.sha256(path.read_bytes()).hexdigest(), name
+    # Table 1 inside the package too, the same as the top-level file
+    assert (release / "labkit/data/params.yaml").read_bytes() == (release / "params.yaml").read_bytes()
+    assert not (release / "labkit/data/params.yaml").is_symlink()
+
+
+def test_release_folder_has_the_users_usual_permissions(release):
+    import stat
+
+    mask = os.umask(0o022)
+    os.umask(mask)
+    assert stat.S_IMODE(release.stat().st_mode) == 0o777 & ~mask  # not mkdtemp's 0700
+
+
+@pytest.fixture
+def previous(release, tmp_path) -> Path:
+    dest = tmp_path / "student"
+    shutil.copytree(release, dest)
+    return dest
+
+
+def test_force_refuses_to_destroy_what_the_release_did_not_write(previous):
+    from labkit.instructor import InstructorError
+    from labkit.instructor.release import make_release
+
+    (previous / "my-notes.md").write_text("thoughts")
+    (previous / ".git").mkdir()
+    (previous / ".git" / "HEAD").write_text("ref: refs/heads/main\n")
+    (previous / "notebooks" / "scratch").mkdir()
+    edited = previous / "notebooks" / "01-derivation.ipynb"
+    edited.write_text(edited.read_text().replace("YOUR ANSWER HERE", "my answer", 1))
+    before = _snapshot(previous)
+    with pytest.raises(InstructorError) as info:
+        make_release(previous, force=True)
+    message = str(info.value)
+    for name in ("my-notes.md", ".git/HEAD", "notebooks/scratch/", "notebooks/01-derivation.ipynb"):
+        assert name in message, name
+    assert "changed since" in message and "not written by that release" in message
+    assert _snapshot(previous) == before
+    assert sorted(p.name for p in previous.parent.iterdir()) == ["student"]
+
+
+def test_force_refuses_a_marker_without_a_file_list(previous):
+    from labkit.instructor import InstructorError
+    from labkit.instructor.release import MARKER, make_release
+
+    (previous / MARKER).write_text("labkit student release\n")  # an older release, or a copy
+    before = _snapshot(previous)
+    with pytest.raises(InstructorError, match="without the list of files"):
+        make_release(previous, force=True)
+    assert _snapshot(previous) == before
+
+
+@pytest.mark.parametrize("failure", ["oserror", "nbgrader"])
+def test_a_release_that_cannot_finish_leaves_the_old_one_whole(previous, monkeypatch, failure):
+    import errno
+
+    from labkit.instructor import InstructorError
+    from labkit.instructor import release as R
+
+    def failing_build(out, root):
+        (out / "notebooks").mkdir()
+        (out / "notebooks" / "half.ipynb").write_text("{}")
+        if failure == "oserror":
+            raise PermissionError(errno.EACCES, "Permission denied", str(out / "labkit"))
+        raise InstructorError("nbgrader generate_assignment failed (exit 1)")
+
+    monkeypatch.setattr(R, "_build", failing_build)
+    before = _snapshot(previous)
+    with pytest.raises(InstructorError, match="Permission denied|nbgrader") as info:
+        R.make_release(previous, force=True)
+    if failure == "oserror":
+        assert "nothing in" in str(info.value) and "was changed" in str(info.value)
+    assert _snapshot(previous) == before
+    assert sorted(p.name for p in previous.parent.iterdir()) == ["student"]  # no half build left
+
+
+def test_release_under_a_read_only_parent_is_a_clear_error(tmp_path):
+    # /sys refuses new entries even to root (EPERM), so this holds however the tests are run
+    proc = labkit_cli("release", "/sys/labkit-student-release")
+    assert proc.returncode == 1 and "Traceback" not in proc.stderr
+    assert "cannot write the release" in proc.stderr and "/sys" in proc.stderr
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root may write into read-only folders")
+def test_release_into_a_read_only_folder_is_a_clear_error(tmp_path):
+    parent = tmp_path / "locked"
+    parent.mkdir()
+    parent.chmod(0o555)
+    try:
+        proc = labkit_cli("release", str(parent / "student"))
+    finally:
+        parent.chmod(0o755)
+    assert proc.returncode == 1 and "Traceback" not in proc.stderr
+    assert "cannot write the release" in proc.stderr

@@ -533,3 +533,37 @@ def test_nonlinear_rhs_checks_shapes(params):
         nonlinear_rhs(params, np.zeros(4), np.zeros(4))
     with pytest.raises(ValueError, match="u must be a vector of length 3 or 4"):
         nonlinear_rhs(params, np.ones(8), np.zeros(2))
+
+
+# ---------------------------------------------------------------------------------------------
+# bounded runs, inputs that cannot corrupt the run, arguments named (issue 8)
+
+
+def test_an_input_writing_into_the_state_changes_nothing(params):
+    def meddling(t, y):
+        y[:] = 0.0  # writes into the array it was given
+        return 0.0
+
+    clean = simulate(params, 30.0, 4.0, Gamma0=0.1)
+    run = simulate(params, 30.0, 4.0, Gamma0=0.1, DeltaM=meddling)
+    np.testing.assert_array_equal(run.y, clean.y)  # same equations, same steps: bit for bit
+    assert np.abs(run.Gamma).max() == pytest.approx(0.1)
+
+
+def test_a_run_too_long_to_store_is_refused_at_once(params):
+    import time
+
+    start = time.perf_counter()
+    with pytest.raises(ValueError, match=r"t_end = 1e\+07 s.*output points.*raise dt"):
+        simulate(params, 30.0, 1e7)
+    with pytest.raises(ValueError, match="output points"):
+        simulate_linear((np.zeros((4, 4)), np.zeros((4, 3))), params, 30.0, 1e5, dt=1e-3)
+    assert time.perf_counter() - start < 1.0  # refused before any array is allocated
+
+
+@pytest.mark.parametrize("bad", [True, False])
+def test_true_is_not_a_speed_or_a_number(params, bad):
+    with pytest.raises(ValueError, match="v0.*True/False"):
+        simulate(params, bad, 1.0)
+    with pytest.raises(ValueError, match="t_end.*True/False"):
+        simulate(params, 30.0, bad)

@@ -170,3 +170,37 @@ def test_critical_speed_agrees_with_the_damping_map(model, params):
             assert first is None
         else:
             assert first is not None and abs(first - crit.vx) <= speeds[1] - speeds[0]
+
+
+# ---------------------------------------------------------------------------------------------
+# arguments named in errors (issue 8)
+
+
+@pytest.mark.parametrize("call", [
+    lambda p: stability_sweep(None, p, [10.0, 20.0]),
+    lambda p: critical_speed(None, p),
+    lambda p: damping_map(None, p, [10.0, 20.0], "l2t", [0.0, 0.5]),
+])
+def test_no_model_is_named(params, call):
+    with pytest.raises(TypeError, match="model must be a labkit.LinearModel.*NoneType"):
+        call(params)
+
+
+@pytest.mark.parametrize("bad", ["fast", [50, 100], 1e308, True, None, 1 + 1j, -5.0, np.nan])
+def test_v_max_that_is_not_one_speed_is_named(model, params, bad):
+    with pytest.raises(ValueError, match="v_max"):
+        critical_speed(model, params, v_max=bad)
+
+
+def test_track_modes_needs_a_table_of_eigenvalues():
+    with pytest.raises(ValueError, match=r"2-D array.*shape \(4,\)"):
+        track_modes(np.array([1.0, 2.0, 3.0, 4.0]))
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf])
+def test_damping_map_names_non_finite_values_not_a_singular_m(model, params, bad):
+    with pytest.raises(ValueError, match="values must be finite") as info:
+        damping_map(model, params, [10.0, 20.0], "l2t", [0.0, bad])
+    assert "singular" not in str(info.value)
+    with pytest.raises(ValueError, match="speeds must be positive and finite"):
+        damping_map(model, params, [10.0, bad], "l2t", [0.0, 0.5])
