@@ -19,6 +19,11 @@ outputs every 10 ms) at rtol 1e-8 is simulated by
 
 Timings are medians of interleaved repeats, so a busy machine slows all sides alike.  The
 symbolic derivation and lambdify (a few seconds, done once) are not timed.
+
+Scaling with the simulated time (issue 8): the same manoeuvre run for 900 s, 3600 s and
+14400 s (outputs every 10 ms, up to 1.44 million points); the cost per simulated second must
+stay about constant (linear total cost; it used to grow with t_end: quadratic).  Run only this
+part with ``--scaling``.
 """
 
 from __future__ import annotations
@@ -82,9 +87,33 @@ def interleaved(funcs: dict, repeats: int) -> dict[str, float]:
     return {k: statistics.median(v) for k, v in times.items()}
 
 
+SCALING_T_END = (900.0, 3600.0, 14400.0)   # simulated seconds
+
+
+def scaling(params, quick: bool) -> None:
+    """Cost of one run against its simulated time, and the cost per simulated second."""
+    spans = SCALING_T_END[:2] if quick else SCALING_T_END
+    run_labkit(params, 20.0)  # warm up
+    rows = []
+    for t_end in spans:
+        t0 = time.perf_counter()
+        run = run_labkit(params, t_end)
+        rows.append((t_end, len(run.t), time.perf_counter() - t0))
+    print("scaling with the simulated time (course manoeuvre, outputs every 10 ms):")
+    print(f"  {'t_end [s]':>10} {'outputs':>10} {'wall [s]':>9} {'ms per simulated s':>19}")
+    for t_end, n, wall in rows:
+        print(f"  {t_end:10.0f} {n:10d} {wall:9.2f} {wall / t_end * 1e3:19.3f}")
+    growth = (rows[-1][2] / rows[-1][0]) / (rows[0][2] / rows[0][0])
+    print(f"  cost per simulated second, {rows[-1][0]:.0f} s run vs {rows[0][0]:.0f} s run: "
+          f"{growth:.2f}x (linear cost: about 1; target <= 2: {'met' if growth <= 2 else 'MISSED'})")
+
+
 def main() -> None:
     quick = "--quick" in sys.argv
     params = labkit.load_params()
+    if "--scaling" in sys.argv:
+        scaling(params, quick)
+        return
     t0 = time.perf_counter()
     mechanics._compiled()                       # derive + lambdify once, outside the timings
     setup = time.perf_counter() - t0
@@ -131,6 +160,7 @@ def main() -> None:
     print(f"targets: <= 0.2 s wall: {'met' if lab <= 0.2 else 'MISSED'}; >= 100x real time: "
           f"{'met' if T_END / lab >= 100 else 'MISSED'}; >= 20x faster than evaluating the sympy "
           f"expressions at each step: {'met' if slow / lab_s >= 20 else 'MISSED'}")
+    scaling(params, quick)
 
 
 if __name__ == "__main__":
