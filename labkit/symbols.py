@@ -39,6 +39,7 @@ __all__ = [
     "Fyf", "Fyr", "Fyt", "Fyhc", "Fyht", "alpha_f", "alpha_r", "alpha_t",
     "vyt", "Ozt", "vyt_dot", "Ozt_dot",
     "PARAMETERS", "STATES", "STATE_DERIVATIVES", "INPUTS", "INTERMEDIATES", "NOTATION",
+    "SPELLINGS",
 ]
 
 # -- state and its derivative -------------------------------------------------------------------
@@ -122,3 +123,8 @@ NOTATION: dict[str, tuple[sp.Symbol, str, str]] = {
 INTERMEDIATES = tuple(NOTATION[k][0] for k in (
     "Fyf", "Fyr", "Fyt", "Fyhc", "Fyht", "alpha_f", "alpha_r", "alpha_t",
     "vyt", "Ozt", "vyt_dot", "Ozt_dot"))
+
+#: other spellings every check accepts for a quantity: code name -> the names that may stand for it.
+#: In the kinematics and balances (Tasks 1–3) ``Gamma_dot`` means the hitch-angle rate Γ̇ as much
+#: as ``dGamma`` does; in Task 4 both are accepted anyway, the fourth equation links them.
+SPELLINGS: dict[str, tuple[str, ...]] = {"dGamma": ("Gamma_dot",)}

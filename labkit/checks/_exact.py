@@ -8,7 +8,6 @@ symbols with a message), evaluate coefficients exactly, and hash values for the 
 
 from __future__ import annotations
 
-import difflib
 import functools
 import hashlib
 import json
@@ -22,11 +21,12 @@ import sympy as sp
 from .. import symbols as S
 from ..linear_model import as_expression as _as_expression
 from ..linear_model import linear_terms as _linear_terms
+from .findings import unknown_name
 
 __all__ = [
     "AnswerError", "FINGERPRINT_FORMAT", "POINT_SYMBOLS", "CODE_NAME", "SYMBOL",
     "as_expression", "rationalize", "split_linear", "evaluate", "fingerprints", "point_values",
-    "value_hash", "canonical_rows",
+    "value_hash", "canonical_rows", "same_spelling", "code_text",
 ]
 
 FINGERPRINT_FORMAT = "labkit-fingerprints"
@@ -35,6 +35,7 @@ POINT_SYMBOLS: dict[str, sp.Symbol] = {**S.PARAMETERS, "vx": S.vx}
 #: sympy symbol -> the name it has in labkit.symbols (what a student types)
 CODE_NAME: dict[sp.Symbol, str] = {sym: name for name, (sym, _, _) in S.NOTATION.items()}
 SYMBOL: dict[str, sp.Symbol] = {name: sym for sym, name in CODE_NAME.items()}
+_LATEX_NAMES = {str(sym) for sym in CODE_NAME}
 
 
 class AnswerError(ValueError):
@@ -50,6 +51,17 @@ def as_expression(item: Any, what: str) -> sp.Expr:
     if item is None:
         raise AnswerError(f"{what} is None: no answer yet")
     return rationalize(_as_expression(item, what, AnswerError))
+
+
+def same_spelling(expr: sp.Expr) -> sp.Expr:
+    """Replace the other accepted spellings of a quantity (``labkit.symbols.SPELLINGS``) by its name."""
+    swap = {SYMBOL[alias]: SYMBOL[name] for name, aliases in S.SPELLINGS.items() for alias in aliases}
+    return expr.xreplace(swap)
+
+
+def code_text(expr: sp.Expr) -> str:
+    """``expr`` written with the code names a student types (``vx - 10``, not ``v_x - 10``)."""
+    return sp.sstr(expr.xreplace({sym: sp.Symbol(name) for sym, name in CODE_NAME.items()}))
 
 
 def rationalize(expr: sp.Expr) -> sp.Expr:
@@ -98,6 +110,11 @@ def split_linear(
     if funcs:
         raise AnswerError(f"{what} uses undefined function(s) {', '.join(funcs)}; use plain symbols")
     unknown = sorted(expr.free_symbols - allowed, key=str)
+    strangers = [s for s in unknown if s not in CODE_NAME and str(s) not in SYMBOL
+                 and str(s) not in _LATEX_NAMES]
+    if strangers:  # a name not in the notation table: a naming slip, not physics
+        known = [CODE_NAME[s] for s in allowed if s in CODE_NAME]
+        raise AnswerError(f"{what}: " + "; ".join(unknown_name(str(s), known) for s in strangers))
     if unknown:
         described = "; ".join(_describe(s, allowed, symbol_hints or {}) for s in unknown)
         raise AnswerError(f"{what} contains symbol(s) that do not belong here: {described}")
@@ -188,6 +205,4 @@ def _describe(sym: sp.Symbol, allowed: set[sp.Symbol], hints: Mapping[sp.Symbol,
         target = SYMBOL.get(name, by_name.get(name))
         return (f"{name} (a new symbol made with sp.Symbol, not labkit's {CODE_NAME[target]}; "
                 f"import {CODE_NAME[target]} from labkit.symbols)")
-    close = difflib.get_close_matches(name, [CODE_NAME[s] for s in allowed if s in CODE_NAME],
-                                      n=1, cutoff=0.6)
-    return f"{name} (did you mean {close[0]}?)" if close else f"{name} (unknown)"
+    return unknown_name(name, [CODE_NAME[s] for s in allowed if s in CODE_NAME])

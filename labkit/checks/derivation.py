@@ -22,12 +22,16 @@ from ._exact import (
     AnswerError,
     as_expression,
     canonical_rows,
+    code_text,
     evaluate,
     fingerprints,
     point_values,
+    same_spelling,
     split_linear,
     value_hash,
 )
+from .factors import vanishing_factor
+from .findings import MECHANICAL, Finding, failed, passed
 from .result import CheckResult, never_raises
 
 __all__ = [
@@ -61,7 +65,7 @@ class _Items:
     task: str
     items: tuple[str, ...]              # names of the expected expressions
     labels: tuple[str, ...]             # how to call them in messages
-    hints: Mapping[tuple[str, str], str | Mapping[str, str]]  # a mapping: see _term_problem
+    hints: Mapping[tuple[str, str], str]
     flips: tuple[str, ...] = ("gamma",)  # mistaken conventions to recognise
 
 
@@ -76,8 +80,8 @@ TASK1 = _Balance(
     roles=("lateral force balance", "yaw moment balance"),
     coefficients=("mc", "Ic", "l1c", "l2c", "l3c", "vx"),
     hints={
-        ("vyc_dot", "Ozc"): "the lateral acceleration of the CoM in the turning car frame has a "
-                            "v_x Ω_zc term besides v̇_yc",
+        ("vyc_dot", "Ozc"): "the car's axes turn with it: think about what happens to the "
+                            "forward velocity v_x when the frame turns",
         ("vyc_dot", "Fyf"): "every lateral force on the car enters, positive to the left",
         ("vyc_dot", "Fyr"): "every lateral force on the car enters, positive to the left",
         ("vyc_dot", "Fyhc"): "the hitch force is a lateral force on the car like the axle forces",
@@ -86,7 +90,8 @@ TASK1 = _Balance(
         ("Ozc_dot", "Fyr"): "the rear axle is l2c behind the CoM: check lever arm and sign",
         ("Ozc_dot", "Fyhc"): "the hitch is l3c behind the CoM: check lever arm and sign",
         ("Ozc_dot", "DeltaM"): "ΔM turns the car directly, counter-clockwise positive",
-        ("Ozc_dot", "Ozc"): "the yaw balance about the CoM has no term in Ω_zc itself",
+        ("Ozc_dot", "Ozc"): "a yaw balance about the CoM holds the moments of the forces and the "
+                            "yaw acceleration",
         ("vyc_dot", "vyc"): "v_yc enters only later, through the slip angles",
         ("Ozc_dot", "vyc"): "v_yc enters only later, through the slip angles",
     },
@@ -107,13 +112,14 @@ TASK2 = _Balance(
     roles=("lateral force balance", "yaw moment balance"),
     coefficients=("mt", "It", "l1t", "l2t", "vx"),
     hints={
-        ("vyt_dot", "Ozt"): "the lateral acceleration of the trailer CoM in the turning trailer "
-                            "frame has a v_x Ω_zt term besides v̇_yt",
+        ("vyt_dot", "Ozt"): "the trailer's axes turn with it: think about what happens to the "
+                            "forward velocity v_x when the frame turns",
         ("vyt_dot", "Fyt"): "every lateral force on the trailer enters, positive to the left",
         ("vyt_dot", "Fyht"): "the hitch force is a lateral force on the trailer like the axle force",
         ("Ozt_dot", "Fyt"): "the trailer axle is l2t behind the trailer CoM: check lever arm and sign",
         ("Ozt_dot", "Fyht"): "the hitch is l1t ahead of the trailer CoM: check lever arm and sign",
-        ("Ozt_dot", "Ozt"): "the yaw balance about the CoM has no term in Ω_zt itself",
+        ("Ozt_dot", "Ozt"): "a yaw balance about the CoM holds the moments of the forces and the "
+                            "yaw acceleration",
         ("vyt_dot", "vyt"): "v_yt enters only later, through the slip angle",
         ("Ozt_dot", "vyt"): "v_yt enters only later, through the slip angle",
     },
@@ -127,25 +133,19 @@ TASK2 = _Balance(
 )
 
 # Task 3b, the frame-change term: v_yt is measured along the trailer's axes, which turn relative to
-# the car's at the rate Γ̇.  What is wrong with the student's term in Γ̇ decides the message.
-_FRAME_ORIGIN = ("v_yt is measured along the trailer's axes, which turn relative to the car's at "
-                 "the rate Γ̇: the car's forward speed v_x, seen in the trailer frame, gives v_yt a "
-                 "term with Γ, and differentiating that term before setting Γ = 0 leaves a term "
-                 "in Γ̇")
-_FRAME = {
-    "missing": "your answer has no term in Γ̇; " + _FRAME_ORIGIN,
-    "sign": ("the term in Γ̇ has the wrong sign: it comes from the sideways part of the car's "
-             "forward speed v_x seen in the trailer frame; work out which way that part points "
-             "when Γ > 0, that is with the trailer turned to the left of the car, and keep its "
-             "sign when you differentiate"),
-    "other": "the term in Γ̇ does not fit; " + _FRAME_ORIGIN,
-}
+# the car's at the rate Γ̇.  Where the term comes from, without saying what it is:
+_FRAME = ("v_yt is measured along the trailer's axes, which turn relative to the car's at the "
+          "rate Γ̇: the car's forward speed v_x, seen in the trailer frame, gives v_yt a term with "
+          "Γ, and differentiating that term before setting Γ = 0 leaves a term in Γ̇")
+_FRAME_SIGN = ("work out which way the sideways part of the car's forward speed v_x points in the "
+               "trailer frame when Γ > 0, that is with the trailer turned to the left of the car, "
+               "and keep that sign when you differentiate")
 
 TASK3A = _Items(
     key="task3a", task="Task 3a (trailer yaw rate Ω_zt)", items=("Ozt",), labels=("Ω_zt",),
     hints={
-        ("Ozt", "Ozc"): "the trailer turns with the car, plus the change of the hitch angle",
-        ("Ozt", "dGamma"): "Γ = ψ_t − ψ_c: its rate is the difference of the two yaw rates",
+        ("Ozt", "Ozc"): "the trailer's heading is the car's heading plus the hitch angle",
+        ("Ozt", "dGamma"): "differentiate the definition Γ = ψ_t − ψ_c",
     },
 )
 TASK3B = _Items(
@@ -175,7 +175,7 @@ TASK3C = _Items(
         ("alpha_r", "delta_f"): "the rear wheels are not steered",
         ("alpha_t", "delta_t"): "the trailer wheels are steered by δt",
         ("alpha_t", "Gamma"): "the car's velocity at the hitch, seen in the trailer frame, is "
-                              "turned by the hitch angle; that gives a term in Γ",
+                              "turned by the hitch angle",
         ("alpha_t", "Ozc"): "the car's yaw rate moves the trailer axle through several lever "
                             "arms along car and trailer: check each of them",
         ("alpha_t", "dGamma"): "Γ̇ turns the trailer about the hitch: check the lever arm from "
@@ -197,9 +197,10 @@ _STATE_HINTS = {
     **dict.fromkeys(("alpha_f", "alpha_r", "alpha_t"), "write the slip angle itself"),
 }
 _GAMMA_FLIP = {"Gamma": -1, "dGamma": -1, "dGamma_dot": -1, "Gamma_dot": -1}
-_CONVENTION = ("it matches the reference exactly if the hitch angle is measured the other way "
-               "round: the course uses Γ = ψ_t − ψ_c (trailer yaw minus car yaw, counter-clockwise "
-               "positive), so Γ grows when the trailer turns left relative to the car")
+_CONVENTION = ("the course measures the hitch angle as Γ = ψ_t − ψ_c, trailer yaw minus car yaw, "
+               "so Γ grows when the trailer turns left relative to the car")
+_SLIP_DEFINITION = ("see how the slip angle is measured in the sign conventions at the top: a "
+                    "positive α gives a force to the left")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -295,22 +296,38 @@ def _check_balance(spec: _Balance, answer: Any) -> CheckResult:
         rows_by_point = _balance_rows(spec, exprs, data["points"])
     except AnswerError as exc:
         return CheckResult(spec.task, False, str(exc))
+    problem = _vanishing(spec, exprs)
+    if problem:
+        return failed(spec.task, [problem])
     stored = data["derivation"][spec.key]
     mismatch: dict[str, set[str]] = {p: set() for p in spec.pivots}
+    canons = []
     for k, rows in enumerate(rows_by_point):
         problem = _pivot_problem(spec, rows)
         if problem:
             return CheckResult(spec.task, False, problem)
         canon = canonical_rows(rows, (0, 1))
+        canons.append(canon)
         for r, pivot in enumerate(spec.pivots):
             for c, var in enumerate(spec.variables[2:], start=2):
                 key = f"{spec.key}/{pivot}/{var}"
                 if value_hash(data["salt"], key, k, canon[r][c]) != stored[pivot][var][k]:
                     mismatch[pivot].add(var)
     if not any(mismatch.values()):
-        return CheckResult(spec.task, True,
-                           f"both equations are right (the {spec.roles[0]} and the {spec.roles[1]})")
-    return CheckResult(spec.task, False, *_balance_report(spec, rows_by_point[0], mismatch))
+        return passed(spec.task,
+                      f"both equations are right (the {spec.roles[0]} and the {spec.roles[1]})")
+    return _balance_report(spec, rows_by_point[0], canons, mismatch, data)
+
+
+def _vanishing(spec: _Balance, exprs: Sequence[sp.Expr]) -> Finding | None:
+    """An equation that carries (or divides by) a factor that can be zero, as a finding."""
+    variables = [SYMBOL[v] for v in spec.variables]
+    for i, e in enumerate(exprs, start=1):
+        found = vanishing_factor(e, variables)
+        if found:
+            how, factor = found
+            return Finding(f"equation {i}", "vanishing factor", why=_factor_text(how, factor))
+    return None
 
 
 def _two_expressions(spec: _Balance, answer: Any) -> list[sp.Expr]:
@@ -326,7 +343,7 @@ def _two_expressions(spec: _Balance, answer: Any) -> list[sp.Expr]:
     if len(items) != 2:
         raise AnswerError(f"expected two equations ({spec.roles[0]} and {spec.roles[1]}), "
                           f"got {len(items)}")
-    return [as_expression(item, f"equation {i}") for i, item in enumerate(items, start=1)]
+    return [same_spelling(as_expression(item, f"equation {i}")) for i, item in enumerate(items, start=1)]
 
 
 def _balance_rows(spec: _Balance, exprs: Sequence[sp.Expr], points: Sequence[dict]):
@@ -362,8 +379,9 @@ def _pivot_problem(spec: _Balance, rows: list[list[Fraction]]) -> str | None:
     return None
 
 
-def _balance_report(spec: _Balance, rows: list[list[Fraction]], mismatch: dict[str, set[str]]):
-    """Message and details that say which equation and which terms are off."""
+def _balance_report(spec: _Balance, rows: list[list[Fraction]], canons: list, mismatch: dict,
+                    data: dict) -> CheckResult:
+    """Which equation is off, and in which terms and how (a finding per kind of slip)."""
     order = list(spec.variables)
     # which student equation holds which derivative (if each holds exactly one)
     owner = {}
@@ -372,18 +390,22 @@ def _balance_report(spec: _Balance, rows: list[list[Fraction]], mismatch: dict[s
         if len(present) == 1:
             owner[present[0]] = i
     separate = len(owner) == 2
-    details = []
-    for pivot, role in zip(spec.pivots, spec.roles, strict=True):
+    findings = []
+    for r, (pivot, role) in enumerate(zip(spec.pivots, spec.roles, strict=True)):
         bad = sorted(mismatch[pivot], key=order.index)
         if not bad:
             continue
-        terms = ", ".join(bad)
         where = f"equation {owner[pivot]} ({role})" if separate else f"the {role} ({pivot} part)"
-        line = f"{where}: the term(s) in {terms} do not fit with its {pivot} term"
-        extra = [spec.hints[(pivot, v)] for v in bad if (pivot, v) in spec.hints]
-        if extra:
-            line += " (" + "; ".join(dict.fromkeys(extra)) + ")"
-        details.append(line)
+        by_kind: dict[str, list[str]] = {}
+        for var in bad:
+            values = [canon[r][order.index(var)] for canon in canons]
+            kind = _kind(values, data["derivation"][spec.key][pivot][var],
+                         f"{spec.key}/{pivot}/{var}", data["salt"])
+            by_kind.setdefault(kind, []).append(var)
+        for kind, names in by_kind.items():
+            hints = "; ".join(dict.fromkeys(spec.hints[(pivot, v)] for v in names
+                                            if (pivot, v) in spec.hints))
+            findings.append(_term_finding(where, kind, names, hints))
     wrong = [f"equation {owner[p]}" if separate else f"the {r}"
              for p, r in zip(spec.pivots, spec.roles, strict=True) if mismatch[p]]
     ok = [f"equation {owner[p]}" for p in spec.pivots if separate and not mismatch[p]]
@@ -392,7 +414,34 @@ def _balance_report(spec: _Balance, rows: list[list[Fraction]], mismatch: dict[s
         message += f"; {ok[0]} is right"
     if not separate:
         message += " (your equations mix both derivatives, so the findings refer to the combination)"
-    return message, tuple(details)
+    return failed(spec.task, findings, message)
+
+
+def _term_finding(where: str, kind: str, names: Sequence[str], hints: str) -> Finding:
+    """A finding for the wrong terms of one kind: the physics pointer only where it is no fix."""
+    term = f"the term{'s' if len(names) > 1 else ''} in {', '.join(names)}"
+    if kind in MECHANICAL:
+        return Finding(where, kind, term=term, hint=hints)
+    return Finding(where, kind, term=term, why=hints)
+
+
+def _kind(values: Sequence[Fraction | None], stored: Sequence[str], key: str, salt: str) -> str:
+    """How a wrong coefficient differs from the reference's: missing, extra, sign or misfit."""
+    if all(v == 0 for v in values):
+        return "missing"
+    if all(value_hash(salt, key, k, Fraction(0)) == h for k, h in enumerate(stored)):
+        return "extra"
+    if all(v is not None and value_hash(salt, key, k, -v) == h
+           for k, (v, h) in enumerate(zip(values, stored, strict=True))):
+        return "sign"
+    return "misfit"
+
+
+def _factor_text(how: str, factor: sp.Expr) -> str:
+    text = code_text(factor)
+    verb = "it divides by" if how == "divides" else "it is multiplied by"
+    return (f"{verb} {text}, which is zero for some speed or parameter values; an equation must "
+            f"hold, and say something, at every speed and for every car and trailer")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -403,36 +452,43 @@ def _check_items(spec: _Items, answer: Any) -> CheckResult:
     n = len(spec.items)
     try:
         items = _item_list(spec, answer)
-        exprs = [as_expression(e, label) for e, label in zip(items, spec.labels, strict=True)]
+        exprs = [same_spelling(as_expression(e, label))
+                 for e, label in zip(items, spec.labels, strict=True)]
         coeffs = [_item_coefficients(e, label) for e, label in zip(exprs, spec.labels, strict=True)]
         data = fingerprints()
         values = [_values(c, data["points"]) for c in coeffs]
     except AnswerError as exc:
         return CheckResult(spec.task, False, str(exc))
-    details = []
+    findings = []
     wrong = []
     for name, label, vals in zip(spec.items, spec.labels, values, strict=True):
         bad = _mismatch(spec, name, vals, data)
         if not bad:
             continue
         wrong.append(label)
-        flip = _recognise_flip(spec, name, vals, data)
+        flip = _recognise_flip(spec, name, label, vals, data)
         if flip:
-            details.append(f"{label}: {flip}")
+            findings.append(flip)
             continue
-        line = f"{label}: the term(s) in {', '.join(bad)} are off"
-        extra = [_hint(spec, name, v, vals, data) for v in bad if (name, v) in spec.hints]
-        if extra:
-            line += " (" + "; ".join(dict.fromkeys(extra)) + ")"
-        details.append(line)
+        by_kind: dict[str, list[str]] = {}
+        for var in bad:
+            key = f"{spec.key}/{name}/{var}"
+            kind = _kind(vals[var], data["derivation"][spec.key][name][var], key, data["salt"])
+            by_kind.setdefault(kind, []).append(var)
+        for kind, names in by_kind.items():
+            hints = "; ".join(dict.fromkeys(spec.hints[(name, v)] for v in names
+                                            if (name, v) in spec.hints))
+            if spec.key == "task3b" and names == ["dGamma"] and kind == "sign":
+                hints = f"{hints}; {_FRAME_SIGN}"
+            findings.append(_term_finding(label, kind, names, hints))
     if not wrong:
         what = "the expression is right" if n == 1 else f"all {n} expressions are right"
-        return CheckResult(spec.task, True, what)
+        return passed(spec.task, what)
     right = [label for label in spec.labels if label not in wrong]
     message = f"{', '.join(wrong)} {'is' if len(wrong) == 1 else 'are'} not right yet"
     if right and n > 1:
         message += f"; {', '.join(right)} {'is' if len(right) == 1 else 'are'} right"
-    return CheckResult(spec.task, False, message, tuple(details))
+    return failed(spec.task, findings, message)
 
 
 def _item_list(spec: _Items, answer: Any) -> list[Any]:
@@ -481,31 +537,13 @@ def _mismatch(spec: _Items, name: str, vals: Mapping[str, list], data: dict,
     return bad
 
 
-def _hint(spec: _Items, name: str, var: str, vals: Mapping[str, list], data: dict) -> str:
-    """The hint for a wrong term; a hint given per kind of mistake picks the one that applies."""
-    hint = spec.hints[(name, var)]
-    if isinstance(hint, str):
-        return hint
-    return hint[_term_problem(spec, name, var, vals, data)]
-
-
-def _term_problem(spec: _Items, name: str, var: str, vals: Mapping[str, list], data: dict) -> str:
-    """How one wrong term differs from the reference: "missing", "sign" or "other"."""
-    if all(v == 0 for v in vals[var]):
-        return "missing"
-    stored = data["derivation"][spec.key][name][var]
-    key = f"{spec.key}/{name}/{var}"
-    if all(v is not None and value_hash(data["salt"], key, k, -v) == stored[k]
-           for k, v in enumerate(vals[var])):
-        return "sign"
-    return "other"
-
-
-def _recognise_flip(spec: _Items, name: str, vals: Mapping[str, list], data: dict) -> str | None:
+def _recognise_flip(spec: _Items, name: str, label: str, vals: Mapping[str, list],
+                    data: dict) -> Finding | None:
+    """A whole answer written in the other hitch-angle convention, or with the opposite sign."""
     if "gamma" in spec.flips and any(v != 0 for var in _GAMMA_FLIP for v in vals[var] if v):
         if not _mismatch(spec, name, vals, data, _GAMMA_FLIP):
-            return _CONVENTION
+            return Finding(label, "convention", term="the terms in the hitch angle and its rates",
+                           why=_CONVENTION)
     if "sign" in spec.flips and not _mismatch(spec, name, vals, data, dict.fromkeys(_STATE_VARS, -1)):
-        return ("it has the opposite sign: the slip angle is the steering angle minus the angle of "
-                "the wheel's velocity, so that F_y = 2 k α points to the left for positive α")
+        return Finding(label, "sign", term="the expression as a whole", why=_SLIP_DEFINITION)
     return None
