@@ -17,7 +17,7 @@ import sympy as sp
 
 from labkit import checks, load_params
 from labkit import symbols as S
-from labkit.checks import CheckFailed, CheckResult
+from labkit.checks import CheckFailed, CheckResult, findings
 
 from . import reference as R
 
@@ -25,6 +25,17 @@ FLIP = {S.Gamma: -S.Gamma, S.dGamma: -S.dGamma, S.dGamma_dot: -S.dGamma_dot,
         S.Gamma_dot: -S.Gamma_dot}
 # the course's published test-point derivative (course-facts.md), not computed by labkit
 DX_CORRECT_COURSE = [-72.5829, -396.7133, 396.6950, 1.0000]
+
+
+@pytest.fixture(autouse=True)
+def first_time():
+    """Every test sees each mistake for the first time (messages at level 1)."""
+    findings.forget()
+
+
+def said(mistake: str) -> str:
+    """What a Task 4 message says about a recognised mistake the first time it is made."""
+    return checks.MISTAKES[mistake].text()
 
 
 def assemble(car=None, trailer=None, Ozt=None, vyt_dot=None, slips=None, tire=2, eliminate="lateral"):
@@ -81,13 +92,15 @@ def test_car_equations_accepts_every_correct_form(answer):
 
 def test_car_equations_missing_rotation_term_names_equation_and_term():
     text = failed(checks.check_car_equations([R.car[0] - S.mc * S.vx * S.Ozc, R.car[1]]),
-                  "equation 1", "lateral", "Ozc", "v_x Ω_zc", "equation 2 is right")
-    assert "yaw moment balance): " not in text
+                  "equation 1", "lateral", "a missing term", "Ozc", "equation 2 is right")
+    assert "yaw moment balance): " not in text and "v_x Ω_zc" not in text
 
 
 def test_car_equations_wrong_hitch_moment_sign():
-    failed(checks.check_car_equations([R.car[0], R.car[1] - 2 * S.l3c * S.Fyhc]),
-           "equation 2", "yaw moment balance", "Fyhc", "l3c")
+    wrong = [R.car[0], R.car[1] - 2 * S.l3c * S.Fyhc]
+    first = failed(checks.check_car_equations(wrong), "equation 2", "yaw moment balance", "sign slip")
+    assert "Fyhc" not in first  # a sign slip is not located to its term the first time
+    failed(checks.check_car_equations(wrong), "sign slip", "Fyhc", "l3c")  # the same again
 
 
 def test_car_equations_swapped_lever_arms_flag_both_axle_forces():
@@ -108,7 +121,7 @@ def test_car_equations_mistake_in_combined_equations_is_still_found():
     ([R.car[0], R.car[1] + S.kf * S.alpha_f], ["kf", "Task 4"]),
     ([R.car[0] + S.Fyht, R.car[1]], ["Fyht", "only through Fyhc"]),
     ([R.car[0] + sp.Symbol("Fyf"), R.car[1]], ["Fyf", "labkit.symbols"]),
-    ([R.car[0] + sp.Symbol("Fyff"), R.car[1]], ["did you mean Fyf"]),
+    ([R.car[0] + sp.Symbol("Fyff"), R.car[1]], ["unknown name `Fyff`; did you mean `Fyf`?"]),
     ([R.car[0] + S.Ozc**2, R.car[1]], ["not linear"]),
     ([R.car[0] + 7, R.car[1]], ["a term without"]),
     ([S.mc * S.vyc_dot == 0, R.car[1]], ["truth value"]),
@@ -121,10 +134,12 @@ def test_car_equations_bad_input_gives_a_message(answer, words):
 def test_trailer_equations():
     assert checks.check_trailer_equations(R.trailer).passed
     assert checks.check_trailer_equations([5 * R.trailer[1], R.trailer[0] - R.trailer[1]]).passed
-    failed(checks.check_trailer_equations([R.trailer[0], R.trailer[1] + 2 * S.l2t * S.Fyt]),
-           "equation 2", "Fyt", "l2t")
+    failed(checks.check_trailer_equations([R.trailer[0], R.trailer[1] - 2 * S.l2t * S.Fyt]),
+           "equation 2", "sign slip")
+    failed(checks.check_trailer_equations([R.trailer[0], R.trailer[1] + 3 * S.l2t * S.Fyt]),
+           "equation 2", "Fyt", "l2t", "do not fit")
     failed(checks.check_trailer_equations([R.trailer[0] - S.mt * S.vx * S.Ozt, R.trailer[1]]),
-           "equation 1", "Ozt", "v_x Ω_zt")
+           "equation 1", "Ozt", "a missing term")
     failed(checks.check_trailer_equations([R.trailer[0] + S.Fyhc, R.trailer[1]]), "Fyht")
 
 
@@ -135,7 +150,7 @@ def test_trailer_equations():
 def test_trailer_yaw_rate():
     assert checks.check_trailer_yaw_rate(R.Ozt).passed
     assert checks.check_trailer_yaw_rate(sp.Eq(S.dGamma + S.Ozc, 0).lhs).passed
-    failed(checks.check_trailer_yaw_rate(S.Ozc - S.dGamma), "other way round", "ψ_t − ψ_c")
+    failed(checks.check_trailer_yaw_rate(S.Ozc - S.dGamma), "sign convention", "ψ_t − ψ_c")
     failed(checks.check_trailer_yaw_rate(S.Ozc + 2 * S.dGamma), "dGamma")
     failed(checks.check_trailer_yaw_rate(None), "no answer yet")
     failed(checks.check_trailer_yaw_rate(S.Ozt), "Ozt", "express it")
@@ -144,7 +159,7 @@ def test_trailer_yaw_rate():
 def test_trailer_acceleration():
     assert checks.check_trailer_acceleration(R.vyt_dot).passed
     failed(checks.check_trailer_acceleration(R.vyt_dot + S.vx * S.dGamma), "dGamma", "frame")
-    failed(checks.check_trailer_acceleration(R.vyt_dot.xreplace(FLIP)), "other way round")
+    failed(checks.check_trailer_acceleration(R.vyt_dot.xreplace(FLIP)), "sign convention")
     failed(checks.check_trailer_acceleration(R.vyt_dot + S.l3c * S.Ozc_dot), "Ozc_dot")
 
 
@@ -152,12 +167,14 @@ def test_trailer_acceleration_frame_term_says_what_is_wrong_with_it():
     """A missing, a flipped and a wrong frame-change term get their own messages."""
     frame_term = R.vyt_dot - R.vyt_dot.subs(S.dGamma, 0)  # the reference's term in dGamma
     missing = failed(checks.check_trailer_acceleration(R.vyt_dot - frame_term),
-                     "dGamma", "no term in Γ̇", "trailer frame", "Γ = 0")
-    flipped = failed(checks.check_trailer_acceleration(R.vyt_dot - 2 * frame_term),
-                     "dGamma", "wrong sign", "Γ > 0")
-    other = failed(checks.check_trailer_acceleration(R.vyt_dot + frame_term), "dGamma", "does not fit")
-    assert len({missing, flipped, other}) == 3
-    for text in (missing, flipped, other):
+                     "a missing term", "dGamma", "trailer's axes", "Γ = 0")
+    flipped = failed(checks.check_trailer_acceleration(R.vyt_dot - 2 * frame_term), "sign slip")
+    assert "dGamma" not in flipped  # a sign slip is located to its term only on a repeat
+    again = failed(checks.check_trailer_acceleration(R.vyt_dot - 2 * frame_term),
+                   "sign slip", "dGamma", "Γ > 0")
+    other = failed(checks.check_trailer_acceleration(R.vyt_dot + frame_term), "dGamma", "do not fit")
+    assert len({missing, flipped, again, other}) == 4
+    for text in (missing, flipped, again, other):
         assert "hint" not in text  # notebook 01 has no "hint about the two frames"
         assert sp.sstr(frame_term) not in text and sp.sstr(-frame_term) not in text
 
@@ -167,10 +184,15 @@ def test_slip_angles():
     assert checks.check_slip_angles(right).passed
     assert checks.check_slip_angles([sp.together(a) for a in right]).passed
     failed(checks.check_slip_angles([-R.alpha_f, R.alpha_r, R.alpha_t]),
-           "α_f", "opposite sign", "α_r, α_t are right")
+           "α_f", "sign slip", "α_r, α_t are right")
     failed(checks.check_slip_angles([R.alpha_f, R.alpha_r, R.alpha_t - S.Gamma]), "α_t", "Gamma")
+    # −Γ in α_t (the reference has +Γ... or the other way): a sign problem, called so
+    gamma_term = R.alpha_t - R.alpha_t.subs(S.Gamma, 0)
+    text = failed(checks.check_slip_angles([R.alpha_f, R.alpha_r, R.alpha_t - 2 * gamma_term]),
+                  "α_t", "sign slip")
+    assert "gives a term" not in text and "Gamma" not in text
     failed(checks.check_slip_angles([R.alpha_f, R.alpha_r, R.alpha_t.xreplace(FLIP)]),
-           "α_t", "other way round")
+           "α_t", "sign convention")
     failed(checks.check_slip_angles([R.alpha_f, R.alpha_r, sp.atan(R.alpha_t)]),
            "not linear", "arctan")
     failed(checks.check_slip_angles(right[:2]), "expected 3")
@@ -233,7 +255,7 @@ MISTAKE_CASES = {
 @pytest.mark.parametrize("mistake", sorted(MISTAKE_CASES))
 def test_linear_system_names_the_mistake(mistake, eliminate):
     f = assemble(**MISTAKE_CASES[mistake], eliminate=eliminate)
-    text = failed(checks.check_linear_system(f), checks.MISTAKES[mistake])
+    text = failed(checks.check_linear_system(f), said(mistake))
     assert "f_4" in fine_part(text)  # the kinematic equation is never blamed
 
 
@@ -242,16 +264,16 @@ def test_linear_system_names_the_mistake(mistake, eliminate):
                                          ({S.kt: S.kt / 2}, "factor2_trailer")])
 def test_linear_system_missing_factor_two_on_one_axle(factor, key):
     f = [e.xreplace(factor) for e in R.equations()]
-    failed(checks.check_linear_system(f), checks.MISTAKES[key])
+    failed(checks.check_linear_system(f), said(key))
 
 
 def test_linear_system_flipped_hitch_angle_convention():
     f = [e.xreplace(FLIP) for e in assemble()]
-    text = failed(checks.check_linear_system(f), checks.MISTAKES["gamma_flip"])
+    text = failed(checks.check_linear_system(f), said("gamma_flip"))
     assert "f_4" in fine_part(text)  # 0 = Γ̇ − dΓ/dt reads the same either way
     # only one equation written with the other convention: that one is named
     mixed = [e.xreplace(FLIP) if i == 2 else e for i, e in enumerate(R.equations())]
-    failed(checks.check_linear_system(mixed), "f_3 does not hold", checks.MISTAKES["gamma_flip"])
+    failed(checks.check_linear_system(mixed), "f_3 does not hold", said("gamma_flip"))
 
 
 def test_linear_system_points_at_the_wrong_term():
@@ -353,38 +375,59 @@ def test_test_point_data_is_the_course_vector():
 
 
 def _dx(f):
+    """dx, A and B of equations f at the test point, as a student computes them."""
     from labkit import LinearModel
 
     tp = checks.test_point()
     A, B = LinearModel.from_equations(f).state_space(load_params(), tp.vx)
-    return A @ tp.x + B @ tp.u
+    return A @ tp.x + B @ tp.u, A, B
 
 
 def test_test_point_passes_for_reference_and_names_wrong_components():
-    assert checks.check_test_point(_dx(R.equations())).passed
-    assert checks.check_test_point(DX_CORRECT_COURSE).passed
-    assert checks.check_test_point(np.array(DX_CORRECT_COURSE)[:, None]).passed  # column vector
-    wrong = np.array(DX_CORRECT_COURSE) + [0, 1e-3, 0, 0]
-    failed(checks.check_test_point(wrong), "x2 = Ozc")
+    dx, A, B = _dx(R.equations())
+    assert checks.check_test_point(dx, A, B).passed
+    assert checks.check_test_point(dx, A, B, R.equations()).passed
+    assert checks.check_test_point(dx[:, None], A, B).passed  # column vector
     f = assemble(tire=1)
-    text = failed(checks.check_test_point(_dx(f), f), checks.MISTAKES["factor2_all"])
+    text = failed(checks.check_test_point(*_dx(f), f), said("factor2_all"))
     assert "x4" not in text.split("derivative of")[1].split("\n")[0]
-    failed(checks.check_test_point(wrong, R.equations()), "your equations are right")
-    failed(checks.check_test_point(None), "no answer yet")
-    failed(checks.check_test_point([1, 2]), "shape")
+    dx1, A1, B1 = _dx(f)
+    failed(checks.check_test_point(dx1, A1, B1), "x1 = vyc", "x2 = Ozc")
+    failed(checks.check_test_point(None, A, B), "no answer yet")
+    failed(checks.check_test_point([1, 2], A, B), "shape")
+    failed(checks.check_test_point(dx), "pass your A and B")
+
+
+def test_test_point_numbers_given_by_the_notebook_do_not_pass():
+    """Pasting dx_correct (rounded, or exact) is not computing A x + B u from one's own model."""
+    tp = checks.test_point()
+    dx, A, B = _dx(R.equations())
+    _, A1, B1 = _dx(assemble(tire=1))  # a wrong model
+    for pasted in (tp.dx_correct, DX_CORRECT_COURSE, list(tp.dx_correct)):
+        failed(checks.check_test_point(pasted, A1, B1), "not computed from your own model",
+               "A x + B u")
+        failed(checks.check_test_point(pasted, A, B), "not computed from your own model")
+    # the exact value of a right model, with A and B of a wrong one: A and B are not its own
+    failed(checks.check_test_point(dx, A1, B1), "not computed from your own model")
+    _, A2, B2 = _dx(assemble(tire=1))
+    failed(checks.check_test_point(A2 @ tp.x + B2 @ tp.u, A2, B2, R.equations()),
+           "A and B", "not what your equations give")
 
 
 def test_test_point_cannot_see_l2t_mistakes_but_the_strict_check_can():
     """Table 1 has l2t = 0, which is why the strict check evaluates elsewhere."""
     f = assemble(**MISTAKE_CASES["l2t_sign"])
-    assert checks.check_test_point(_dx(f)).passed
-    failed(checks.check_linear_system(f), checks.MISTAKES["l2t_sign"])
+    assert checks.check_test_point(*_dx(f)).passed
+    failed(checks.check_linear_system(f), said("l2t_sign"))
 
 
 def test_test_point_table():
     table = checks.test_point_table(DX_CORRECT_COURSE)
     assert "-396.7133" in table and table.count("\n") == 4
     assert "-" in checks.test_point_table(None).splitlines()[1]
+    # large values (a badly wrong model) keep the columns aligned: every line equally long
+    wide = checks.test_point_table([-1.23456789e9, 2.0, 3.0, 4.0])
+    assert len({len(line) for line in wide.splitlines()}) == 1, wide
 
 
 def test_state_matrices():
@@ -393,13 +436,21 @@ def test_state_matrices():
     M, D, C = LinearModel.from_equations(R.equations()).matrices(load_params(), 1.0)
     A, B = np.linalg.solve(M, D), np.linalg.solve(M, C)
     assert checks.check_state_matrices(A, B, M, D, C).passed
-    failed(checks.check_state_matrices(D @ np.linalg.inv(M), B, M, D, C), "D M⁻¹")
-    failed(checks.check_state_matrices(A, C, M, D, C), "B equals C")
-    failed(checks.check_state_matrices(A, M @ C, M, D, C), "M times C")
-    failed(checks.check_state_matrices(A.T, B, M, D, C), "not M⁻¹D")
+    failed(checks.check_state_matrices(D @ np.linalg.inv(M), B, M, D, C), "A", "wrong order")
+    failed(checks.check_state_matrices(A, C, M, D, C), "B", "a missing factor")
+    failed(checks.check_state_matrices(A, M @ C, M, D, C), "B", "wrong way round")
+    failed(checks.check_state_matrices(A.T, B, M, D, C), "A", "M A differs from D")
     failed(checks.check_state_matrices(None, None, M, D, C), "no answer yet")
     failed(checks.check_state_matrices(A[:3], B, M, D, C), "shape")
     failed(checks.check_state_matrices(A, B, np.zeros((4, 4)), D, C), "singular")
+
+
+@pytest.mark.parametrize("args", [
+    (0, 0, np.eye(4), 0, 0), (np.zeros((4, 4)), np.zeros((4, 3)), np.eye(4), np.zeros((4, 4)),
+                              np.zeros((4, 3))),
+])
+def test_state_matrices_refuse_degenerate_inputs(args):
+    failed(checks.check_state_matrices(*args), "Task 5a")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -424,7 +475,7 @@ def test_result_text_html_and_require():
 @pytest.mark.parametrize("check, nargs", [
     (checks.check_car_equations, 1), (checks.check_trailer_equations, 1),
     (checks.check_trailer_yaw_rate, 1), (checks.check_trailer_acceleration, 1),
-    (checks.check_slip_angles, 1), (checks.check_linear_system, 1), (checks.check_test_point, 1),
+    (checks.check_slip_angles, 1), (checks.check_linear_system, 1), (checks.check_test_point, 3),
     (checks.check_state_matrices, 5),
 ])
 @pytest.mark.parametrize("junk", [None, 0, 1.5, "text", [], [None, None], {"a": 1}, [[1, 2]],

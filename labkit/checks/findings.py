@@ -58,6 +58,7 @@ KINDS: dict[str, str] = {
     "frame": "a slip in the change of frame",
     "units": "a units slip",
     "missing": "a missing term",
+    "missing factor": "a missing factor",
     "extra": "a term that does not belong here",
     "misfit": "terms that do not fit with the others",
     "order": "the factors in the wrong order",
@@ -68,6 +69,7 @@ KINDS: dict[str, str] = {
     "type": "the wrong kind of answer",
     "name": "a name that is not in the notation table",
     "value": "not what the plot shows",
+    "wrong": "not what its definition gives",
     "no answer": "no answer yet",
 }
 #: kinds that one mechanical edit of one term would repair (flip it, scale it, delete it): the

@@ -28,47 +28,57 @@ from ._exact import (
     SYMBOL,
     AnswerError,
     as_expression,
+    code_text,
     fingerprints,
     point_values,
     split_linear,
 )
+from .factors import can_vanish, vanishing_factor
+from .findings import Finding, failed, passed
 from .result import CheckResult, never_raises
 
 __all__ = ["check_linear_system", "check_state_matrices", "check_test_point", "test_point",
            "test_point_table", "TestPoint", "MISTAKES"]
 
 TASK4 = "Task 4 (the four linear equations)"
-TASK5_AB = "Task 5 (A and B from M, D and C)"
-TASK5_DX = "Task 5 (the course's test point)"
+TASK5_AB = "Task 5a (A and B from M, D and C)"
+TASK5_DX = "Task 5b (the course's test point)"
 
 _COLUMNS = tuple(CODE_NAME[s] for s in (*S.STATE_DERIVATIVES, *S.STATES, *S.INPUTS))
 _STATE_LABELS = ("x1 = vyc", "x2 = Ozc", "x3 = dGamma", "x4 = Gamma")
 
-#: mistakes recognised by name: id -> what is wrong (never what is right)
-MISTAKES: dict[str, str] = {
-    "gamma_flip": "the hitch angle is measured the other way round (the course uses "
-                  "Γ = ψ_t − ψ_c, trailer yaw minus car yaw)",
-    "factor2_all": "the tire forces lack the factor 2 (each axle has two tires)",
-    "factor2_front": "the front axle force lacks the factor 2 (two tires per axle)",
-    "factor2_rear": "the rear axle force lacks the factor 2 (two tires per axle)",
-    "factor2_trailer": "the trailer axle force lacks the factor 2 (two tires per axle)",
-    "l2t_sign": "l2t enters with the wrong sign (it is measured from the trailer CoM back to the "
-                "axle, positive when the CoM is ahead of the axle)",
-    "l1c_l2c_swap": "l1c and l2c are swapped (l1c: CoM to front axle, l2c: CoM to rear axle)",
-    "car_vx_omega": "the car's lateral force balance lacks the v_x Ω_zc term",
-    "trailer_vx_omega": "the trailer's lateral force balance lacks the v_x Ω_zt term",
-    "car_hitch_moment_missing": "the moment of the hitch force about the car CoM (lever arm l3c) "
-                                "is missing",
-    "car_hitch_moment_sign": "the moment of the hitch force about the car CoM has the wrong sign",
-    "trailer_hitch_moment_sign": "the moment of the hitch force about the trailer CoM has the "
-                                 "wrong sign",
-    "hitch_force_sign": "the hitch forces are related with the wrong sign (car and trailer feel "
-                        "opposite forces at the hitch)",
-    "car_lever_swap_moment": "l1c and l2c are swapped in the car's yaw moment balance",
-    "trailer_frame_term": "v̇_yt lacks the term from changing to the trailer frame (Task 3b)",
-    "trailer_slip_gamma": "the trailer slip angle lacks the hitch-angle term (Task 3c)",
-    "delta_t_sign": "the trailer steering angle δt enters with the wrong sign",
-    "deltaM_sign": "the torque-vectoring moment ΔM enters with the wrong sign",
+_ACCELERATION = "the acceleration of a CoM measured along axes that turn with the body"
+_TIRES = "the tire model of an axle"
+_COUNT = "count the tires an axle carries"
+_MOMENT = "the moment of the hitch force"
+#: mistakes recognised by name: id -> where the slip is and what kind it is (never what is right)
+MISTAKES: dict[str, Finding] = {
+    "gamma_flip": Finding("the hitch angle", "convention",
+                          why="the course measures Γ = ψ_t − ψ_c, trailer yaw minus car yaw"),
+    "factor2_all": Finding("the tire forces", "factor", why=_TIRES, hint=_COUNT),
+    "factor2_front": Finding("the front axle force", "factor", why=_TIRES, hint=_COUNT),
+    "factor2_rear": Finding("the rear axle force", "factor", why=_TIRES, hint=_COUNT),
+    "factor2_trailer": Finding("the trailer axle force", "factor", why=_TIRES, hint=_COUNT),
+    "l2t_sign": Finding("the trailer's equations and slip angle", "sign", term="the terms with l2t",
+                        hint="l2t is measured from the trailer CoM back to its axle, positive "
+                             "when the CoM is ahead of the axle"),
+    "l1c_l2c_swap": Finding("the car's lever arms", "lever arm",
+                            hint="which axle each of l1c and l2c belongs to"),
+    "car_vx_omega": Finding("the car's lateral force balance", "missing", why=_ACCELERATION),
+    "trailer_vx_omega": Finding("the trailer's lateral force balance", "missing", why=_ACCELERATION),
+    "car_hitch_moment_missing": Finding("the car's yaw moment balance", "missing", term=_MOMENT),
+    "car_hitch_moment_sign": Finding("the car's yaw moment balance", "sign", term=_MOMENT),
+    "trailer_hitch_moment_sign": Finding("the trailer's yaw moment balance", "sign", term=_MOMENT),
+    "hitch_force_sign": Finding("the hitch forces", "sign",
+                                hint="the car and the trailer pull on each other at the hitch"),
+    "car_lever_swap_moment": Finding("the car's yaw moment balance", "lever arm",
+                                     hint="which axle each of l1c and l2c belongs to"),
+    "trailer_frame_term": Finding("the trailer's lateral acceleration (Task 3b)", "missing",
+                                  why="the change from the car's to the trailer's frame"),
+    "trailer_slip_gamma": Finding("the trailer slip angle (Task 3c)", "missing",
+                                  why="the hitch angle turns the trailer's frame against the car's"),
+    "delta_t_sign": Finding("the inputs", "sign", term="δt"),
+    "deltaM_sign": Finding("the inputs", "sign", term="ΔM"),
 }
 
 # mistakes found by evaluating the student's model at changed parameters (no stored data)
@@ -144,8 +154,11 @@ def check_linear_system(f: Any) -> CheckResult:
     reference = [_AB(entry) for entry in data["reference"]]
     bad = [i for i in range(4) if not _row_fits(rows, i, reference)]
     if not bad:
-        return CheckResult(TASK4, True, "all four equations hold for the car–trailer dynamics, "
-                                        "and together they give the right A = M⁻¹D and B = M⁻¹C")
+        problem = _determinant_problem(model)
+        if problem:
+            return CheckResult(TASK4, False, problem)
+        return passed(TASK4, "all four equations hold for the car–trailer dynamics, and together "
+                             "they give the right A = M⁻¹D and B = M⁻¹C")
     explained = _explain(model, rows, bad, reference, data["mutants"])
     names = [f"f_{i + 1}" for i in bad]
     good = [f"f_{i + 1}" for i in range(4) if i not in bad]
@@ -156,28 +169,41 @@ def check_linear_system(f: Any) -> CheckResult:
     common = explained.pop("all", None)
     if common:
         verb = "it fits" if len(bad) == 1 else "they fit"
-        return CheckResult(TASK4, False, f"{message}: {verb} a model in which {MISTAKES[common]}")
-    details = tuple(f"f_{i + 1}: " + (f"fits a model in which {MISTAKES[m]}" if m else text)
-                    for i in bad for m, text in [explained[i]])
-    return CheckResult(TASK4, False, message, details)
+        return failed(TASK4, [MISTAKES[common]], f"{message}; {verb} a model with this one slip")
+    findings = []
+    for i in bad:
+        mistake, misfit = explained[i]
+        if mistake:
+            m = MISTAKES[mistake]
+            findings.append(dataclasses.replace(m, place=f"f_{i + 1} fits a model with one slip, "
+                                                          f"in {m.place}"))
+        else:
+            findings.append(misfit(f"f_{i + 1}"))
+    return failed(TASK4, findings, message)
 
 
 @never_raises(TASK5_AB)
 def check_state_matrices(A: Any, B: Any, M: Any, D: Any, C: Any) -> CheckResult:
-    """Task 5: A and B computed from numeric M, D, C (``A = M⁻¹D``, ``B = M⁻¹C``).
+    """Task 5a: A and B computed from numeric M, D, C (``A = M⁻¹D``, ``B = M⁻¹C``).
 
     Parameters
     ----------
     A, B : array_like, shapes (4, 4) and (4, 3)
         The student's matrices.
     M, D, C : array_like
-        The numeric matrices they were computed from (``model.matrices(params, vx)``).
+        The numeric matrices they were computed from (``model.matrices(params, vx)``); all-zero
+        ``D`` or ``C`` are refused (no car–trailer model has them, and they would make any zero
+        ``A`` or ``B`` pass).
     """
     try:
         A, B = _array(A, "A", (4, 4)), _array(B, "B", (4, 3))
         M, D, C = _array(M, "M", (4, 4)), _array(D, "D", (4, 4)), _array(C, "C", (4, 3))
     except AnswerError as exc:
         return CheckResult(TASK5_AB, False, str(exc))
+    for name, X in (("D", D), ("C", C)):
+        if not X.any():
+            return CheckResult(TASK5_AB, False, f"{name} is all zeros, which no car–trailer model "
+                               "gives: pass the M, D and C of your model (model.matrices(params, vx))")
     try:
         Minv = np.linalg.inv(M)
     except np.linalg.LinAlgError:
@@ -186,43 +212,67 @@ def check_state_matrices(A: Any, B: Any, M: Any, D: Any, C: Any) -> CheckResult:
     for name, X, Y, label in (("A", A, D, "D"), ("B", B, C, "C")):
         if _solves(M, X, Y):
             continue
+        definition = f"compare what you computed with the definition {name} = M⁻¹{label}"
         if name == "A" and _close(X, D @ Minv):
-            findings.append("A looks like D M⁻¹; A = M⁻¹D means solving M A = D "
-                            "(np.linalg.solve(M, D))")
+            findings.append(Finding(name, "order", why="matrix products do not commute",
+                                    hint=definition))
         elif _close(X, M @ Y):
-            findings.append(f"{name} is M times {label}; it should be M⁻¹ times {label} "
-                            "(np.linalg.solve)")
+            findings.append(Finding(name, "inverse", why=definition))
         elif _close(X, Y):
-            findings.append(f"{name} equals {label}: the factor M⁻¹ is missing")
+            findings.append(Finding(name, "missing factor", why=definition))
         else:
-            findings.append(f"M {name} differs from {label}, so {name} is not M⁻¹{label}")
+            findings.append(Finding(name, "wrong", why=f"M {name} differs from {label}"))
     if not findings:
-        return CheckResult(TASK5_AB, True, "M A = D and M B = C hold (to rounding)")
-    return CheckResult(TASK5_AB, False, "; ".join(findings))
+        return passed(TASK5_AB, "M A = D and M B = C hold (to rounding)")
+    return failed(TASK5_AB, findings, "A and B are not right yet" if len(findings) > 1 else None)
 
 
 @never_raises(TASK5_DX)
-def check_test_point(dx: Any, equations: Any = None) -> CheckResult:
-    """Task 5: compare ẋ at the course's test point with ``dx_correct``.
+def check_test_point(dx: Any, A: Any = None, B: Any = None, equations: Any = None) -> CheckResult:
+    """Task 5b: ẋ at the course's test point, computed from the student's own A and B.
 
     Parameters
     ----------
     dx : array_like, shape (4,)
         ẋ = A x + B u at the test point (see :func:`test_point`).
+    A, B : array_like, shapes (4, 4) and (4, 3)
+        The student's matrices at the test speed (Task 5a).  ``dx`` must be ``A x + B u`` of
+        these, so that numbers copied from ``dx_correct`` do not pass.
     equations : sequence of four expressions, optional
-        The equations behind ``dx``; if given, a mismatch is explained by
+        The equations behind ``A`` and ``B``; if given, ``A`` and ``B`` must be what they give
+        at the Table 1 values and the test speed, and a mismatch is explained by
         :func:`check_linear_system`.
+
+    Returns
+    -------
+    CheckResult
+        Passed when ``dx`` is ``A x + B u`` and agrees with ``dx_correct`` to its four decimals.
     """
     tp = test_point()
+    if A is None or B is None:
+        return CheckResult(TASK5_DX, False, "pass your A and B too: check_test_point(dx, A, B, f)")
     try:
         dx = _array(dx, "dx", (4,))
+        A, B = _array(A, "A", (4, 4)), _array(B, "B", (4, 3))
     except AnswerError as exc:
         return CheckResult(TASK5_DX, False, str(exc))
+    own = A @ tp.x + B @ tp.u
+    if not _close(dx, own):
+        return failed(TASK5_DX, [Finding("dx", "not own", why=(
+            "dx is to be computed as A x + B u from your own A and B at the test point (tp.x, "
+            "tp.u), not typed in or copied from dx_correct"))])
+    if equations is not None:
+        mine = _state_space_at_test_point(equations, tp.vx)
+        if mine is not None and not (_close(A, mine[0]) and _close(B, mine[1])):
+            return failed(TASK5_DX, [Finding("A and B", "not own", why=(
+                "they are not what your equations give at the Table 1 values and vx = 1 m/s; "
+                "compute them as in Task 5a"))])
     # dx_correct has four decimals: a right answer is within half a unit of the last one
     # (5e-5); 1e-9 relative covers floating-point rounding of numbers of order 400.
     off = np.abs(dx - tp.dx_correct) > 5e-5 + 1e-9 * np.abs(tp.dx_correct)
     if not off.any():
-        return CheckResult(TASK5_DX, True, "dx agrees with dx_correct to the four decimals given")
+        return passed(TASK5_DX, "dx = A x + B u of your A and B, and it agrees with dx_correct to "
+                                "the four decimals given")
     which = ", ".join(_STATE_LABELS[i] for i in np.flatnonzero(off))
     message = f"dx differs from dx_correct in the derivative of {which}"
     if equations is None:
@@ -233,6 +283,16 @@ def check_test_point(dx: Any, equations: Any = None) -> CheckResult:
             "your equations are right, so the difference comes from the numbers: use the Table 1 "
             "parameters, vx = 1 m/s and the test point's x and u, with A = M⁻¹D and B = M⁻¹C",))
     return CheckResult(TASK5_DX, False, message, (verdict.message, *verdict.details))
+
+
+def _state_space_at_test_point(equations: Any, vx: float):
+    """A and B of the equations at the Table 1 values and ``vx``, or None if that cannot be had."""
+    from ..params import ParamsError, load_params
+
+    try:
+        return _model(equations).state_space(load_params(), vx)
+    except (AnswerError, ModelError, ParamsError):
+        return None  # the equations' own problems are reported where dx differs
 
 
 def test_point() -> TestPoint:
@@ -246,15 +306,18 @@ test_point.__test__ = False  # a function, not a pytest test
 
 
 def test_point_table(dx: Any) -> str:
-    """A small text table of ``dx`` next to ``dx_correct`` (four decimals)."""
+    """A small text table of ``dx`` next to ``dx_correct`` (four decimals, columns aligned)."""
     tp = test_point()
     try:
-        mine = [f"{v:>12.4f}" for v in _array(dx, "dx", (4,))]
+        mine = [f"{v:.4f}" for v in _array(dx, "dx", (4,))]
     except AnswerError:
-        mine = [f"{'-':>12}"] * 4  # not computed yet
-    lines = [f"{'state':<13}{'dx':>12}{'dx_correct':>13}"]
-    for label, value, ref in zip(_STATE_LABELS, mine, tp.dx_correct, strict=True):
-        lines.append(f"{label:<13}{value}{ref:>13.4f}")
+        mine = ["-"] * 4  # not computed yet
+    ref = [f"{v:.4f}" for v in tp.dx_correct]
+    w1 = max(len("dx"), *map(len, mine))
+    w2 = max(len("dx_correct"), *map(len, ref))
+    lines = [f"{'state':<13}{'dx':>{w1}}  {'dx_correct':>{w2}}"]
+    for label, value, r in zip(_STATE_LABELS, mine, ref, strict=True):
+        lines.append(f"{label:<13}{value:>{w1}}  {r:>{w2}}")
     return "\n".join(lines)
 
 
@@ -301,10 +364,47 @@ def _model(f: Any) -> LinearModel:
     allowed = [*S.PARAMETERS.values(), S.vx]
     terms = [split_linear(e, variables, allowed, f"f_{i}", _SYMBOL_HINTS)
              for i, e in enumerate(exprs, 1)]
-    problem = _table1_problem(exprs, terms)
+    problem = _table1_problem(exprs, terms) or _vanishing_problem(exprs, variables)
     if problem:
         raise AnswerError(problem)
     return LinearModel.from_equations(exprs)
+
+
+def _vanishing_problem(exprs: Sequence[sp.Expr], variables: Sequence[sp.Symbol]) -> str | None:
+    """An equation, or the four together, that say nothing at some speed or parameter value.
+
+    The fingerprint points cannot see a factor such as ``vx - 10``: the equation is right
+    wherever the factor is not zero.  A model must be right at every speed and parameter value.
+    """
+    for i, e in enumerate(exprs, 1):
+        found = vanishing_factor(e, variables)
+        if found:
+            how, factor = found
+            verb = "divides by" if how == "divides" else "is multiplied by"
+            return Finding(f"f_{i}", "vanishing factor", why=(
+                f"it {verb} {code_text(factor)}, which is zero for some speed or parameter "
+                "values; the equations must determine ẋ at every speed and for every car and "
+                "trailer")).text()
+    return None
+
+
+def _determinant_problem(model: LinearModel) -> str | None:
+    """Right equations combined with a factor that can vanish: M singular somewhere, or None.
+
+    Only asked of equations that fit the dynamics (a wrong model may well be singular somewhere,
+    and its mistake is the better message).
+    """
+    num, den = sp.fraction(sp.cancel(sp.together(model.M.det())))
+    if num == 0:
+        return None
+    for factor, _ in sp.factor_list(num)[1] + sp.factor_list(den)[1]:
+        if can_vanish(factor):
+            return Finding("the four equations together", "vanishing factor", why=(
+                f"the determinant of their derivative terms has the factor {code_text(factor)}, "
+                "which is zero for some speed or parameter values: there they do not determine "
+                "ẋ; an equation was combined with another using a factor that can vanish"
+            )).text()
+    return None
 
 
 def _table1_problem(exprs: Sequence[sp.Expr], terms: Sequence[Mapping]) -> str | None:
@@ -408,15 +508,17 @@ def _explain(model, rows, bad, reference, mutants) -> dict[Any, Any]:
     return out
 
 
-def _misfit(rows: list, i: int, reference: Sequence[_AB]) -> str:
+def _misfit(rows: list, i: int, reference: Sequence[_AB]) -> Callable[[str], Finding]:
     """Which terms of f_i do not fit: the combination of the dynamics matching most terms."""
     off: set[int] = set()
     for rows_k, ab in zip(rows, reference, strict=True):
         off |= _sparsest_residual(rows_k[i], ab.basis())
     names = [_COLUMNS[c] for c in sorted(off)]
     if len(names) > 5:
-        return "most of its terms do not fit together; check the equation as a whole"
-    return f"its term(s) in {', '.join(names)} do not fit with its other terms"
+        return lambda place: Finding(place, "misfit", why="most of its terms do not fit together; "
+                                                          "check the equation as a whole")
+    term = f"its term{'s' if len(names) > 1 else ''} in {', '.join(names)}"
+    return lambda place: Finding(place, "misfit", term=term)
 
 
 def _sparsest_residual(w: list[Fraction], basis: list[list[Fraction]]) -> set[int]:
