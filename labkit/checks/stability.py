@@ -3,59 +3,116 @@
 from __future__ import annotations
 
 import math
+import numbers
 from typing import Any
+
+import numpy as np
 
 from ..linear_model import LinearModel
 from ..params import Params
+from .findings import Finding, failed, passed
 from .result import CheckResult, never_raises
 
-__all__ = ["check_critical_speed_estimate", "ESTIMATE_TOLERANCE"]
+__all__ = ["check_critical_speed_estimate", "COURSE_SPEEDS", "READING_MARGIN"]
 
 TASK6A = "Task 6a (critical speed read off the plot)"
-#: the course's sweep has 100 speeds over 1–50 m/s (0.49 m/s apart); reading a zero crossing by
-#: eye, or taking the first grid speed past it, lands within three grid steps
-ESTIMATE_TOLERANCE = 1.5  # [m/s]
+#: the course's sweep: 100 speeds over 1–50 m/s (0.49 m/s apart), the dots of the damping plot
+COURSE_SPEEDS = np.linspace(1.0, 50.0, 100)
+#: how far outside the plot's bracket (last speed with every ζ ≥ 0, first with a ζ < 0) an
+#: estimate may lie: the axis spans 50 m/s with ticks every 10 m/s, and reading a position on it by
+#: eye is good to about 1 m/s (two grid steps)
+READING_MARGIN = 1.0  # [m/s]
+_EQUATIONS = "the equations of notebook 01 (Task 4)"
 
 
 @never_raises(TASK6A)
 def check_critical_speed_estimate(v_estimate: Any, model: LinearModel, params: Params,
-                                  tolerance: float = ESTIMATE_TOLERANCE) -> CheckResult:
-    """Task 6a: is an estimate of the critical speed close to the exact one of the same model?
+                                  speeds: Any = None) -> CheckResult:
+    """Task 6a: does an estimate of the critical speed agree with what the damping plot shows?
+
+    The plot shows the damping ratios at a grid of speeds; the first speed with a negative one
+    and the speed before it bracket the crossing.  An estimate passes if it lies in that bracket,
+    widened by :data:`READING_MARGIN` for reading by eye.  A failed estimate is not told whether
+    it is too high or too low (that would allow homing in without the plot).
 
     Parameters
     ----------
-    v_estimate : float
-        The student's estimate [m/s].
+    v_estimate : int or float
+        The student's estimate [m/s]; a number, not text or an array.
     model : LinearModel
         The model whose damping ratios were plotted (the student's own).
     params : Params
-    tolerance : float
-        Accepted distance from the exact critical speed [m/s].
-    """
-    if v_estimate is None:
-        return CheckResult(TASK6A, False, "no answer yet: set v_estimate to a speed in m/s")
-    try:
-        v = float(v_estimate)
-    except (TypeError, ValueError):
-        return CheckResult(TASK6A, False, f"v_estimate must be a number in m/s, got {v_estimate!r}")
-    if not math.isfinite(v) or v <= 0:
-        return CheckResult(TASK6A, False, f"v_estimate must be a positive speed in m/s, got {v}")
-    from ..stability import critical_speed
+    speeds : array_like, optional
+        The speeds of the plot [m/s]; default :data:`COURSE_SPEEDS`.
 
-    crit = critical_speed(model, params, v_max=max(100.0, 2 * v))
-    if crit is None:
-        return CheckResult(TASK6A, False, "this model stays stable up to 100 m/s; look again at "
-                                          "your equations in notebook 02")
-    if crit.vx == 0.0:
-        return CheckResult(TASK6A, False, "this model is unstable at every speed (a damping ratio "
-                                          "is negative already at the lowest speeds), so it has no "
-                                          "critical speed to read off; revisit your model in "
-                                          "notebook 02 and the checks there")
-    if abs(v - crit.vx) <= tolerance:
-        return CheckResult(TASK6A, True, f"within {tolerance:g} m/s of the exact critical speed")
-    if 3.0 < v / crit.vx < 4.0:
-        return CheckResult(TASK6A, False, "that looks like a speed in km/h; the plot's lower axis "
-                                          "and v_estimate are in m/s")
-    side = ("too low: at that speed every damping ratio is still positive" if v < crit.vx else
-            "too high: below that speed a damping ratio is already negative")
-    return CheckResult(TASK6A, False, f"{v:g} m/s is {side}")
+    Returns
+    -------
+    CheckResult
+        When the model does not pass the Task 4 check, the result says so (whether or not the
+        reading is right): its critical speed is that of a wrong model.
+    """
+    v = _number(v_estimate)
+    if isinstance(v, CheckResult):
+        return v
+    from ..stability import stability_sweep
+
+    grid = COURSE_SPEEDS if speeds is None else np.asarray(speeds, dtype=float).ravel()
+    sweep = stability_sweep(model, params, grid)
+    negative = np.flatnonzero(sweep.min_damping < 0)
+    warning = _model_warning(model)
+    if negative.size == 0:
+        return CheckResult(TASK6A, False, f"on the plot no damping ratio drops below zero up to "
+                           f"{grid.max():g} m/s, so this model has no critical speed to read off "
+                           f"there; look again at {_EQUATIONS}", warning)
+    first = negative[0]
+    if first == 0:
+        return CheckResult(TASK6A, False, "this model is unstable at every speed (a damping ratio is "
+                           "negative already at the lowest speed on the plot), so it has no "
+                           f"critical speed to read off; the error is in {_EQUATIONS}: "
+                           "revisit them and their check", warning)
+    low, high = grid[first - 1], grid[first]
+    if low - READING_MARGIN <= v <= high + READING_MARGIN:
+        return passed(TASK6A, "that is where the plot shows the first negative damping ratio",
+                      warning)
+    if low <= v / 3.6 <= high or 3.0 < v / high < 4.0:
+        return failed(TASK6A, [Finding("v_estimate", "units",
+                                       why="the bottom axis of the plot and v_estimate are in m/s")],
+                      details=warning)
+    return failed(TASK6A, [Finding("v_estimate", "value", why=(
+        f"at {v:g} m/s the plot does not show the first damping ratio below zero; follow the "
+        "lowest dots from left to right and read the speed on the bottom axis where the first "
+        "one lies below the line ζ = 0"))], details=warning)
+
+
+def _number(value: Any) -> float | CheckResult:
+    """The estimate as a float, or the failed result that says why it is not one."""
+    if value is None:
+        return CheckResult(TASK6A, False, "no answer yet: set v_estimate to a speed in m/s")
+    if isinstance(value, (str, bytes)):
+        return CheckResult(TASK6A, False, f"v_estimate is text ({value!r}); write the speed as a "
+                                          "number in m/s, without quotes")
+    if isinstance(value, (bool, np.bool_)):
+        return CheckResult(TASK6A, False, "v_estimate is True or False; write a speed in m/s")
+    if isinstance(value, np.ndarray) or (not isinstance(value, numbers.Number)
+                                         and hasattr(value, "__len__")):
+        return CheckResult(TASK6A, False, f"v_estimate is a {type(value).__name__} of values; "
+                                          "write one speed in m/s")
+    if not isinstance(value, numbers.Real):
+        return CheckResult(TASK6A, False, f"v_estimate must be a real number in m/s, got "
+                                          f"{type(value).__name__}")
+    v = float(value)
+    if not math.isfinite(v) or v <= 0:
+        return CheckResult(TASK6A, False, f"v_estimate must be a positive speed in m/s, got {v:g}")
+    return v
+
+
+def _model_warning(model: LinearModel) -> tuple[str, ...]:
+    """A note when the model does not pass the Task 4 check (its results are of a wrong model)."""
+    from .linear_system import check_linear_system
+
+    verdict = check_linear_system(list(model.equations))
+    if verdict.passed:
+        return ()
+    return ("note: this model does not pass the Task 4 check of notebook 01, so this is the "
+            "critical speed of a wrong model; correct the equations there and run notebooks 01 "
+            "and 02 again",)
