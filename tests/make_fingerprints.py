@@ -1,7 +1,12 @@
 """Write ``labkit/data/fingerprints.json`` from the instructor reference (``tests/reference.py``).
 
 Run ``python -m tests.make_fingerprints`` after changing the reference or the checks; the test
-``tests/test_fingerprints.py`` fails while the committed file is out of date.
+``tests/test_fingerprints.py`` fails while a committed file is out of date.
+
+It writes two files of the same form from different seeds: ``labkit/data/fingerprints.json``,
+which the visible checks use and the student release ships, and
+``labkit/instructor/fingerprints.json``, the hidden tests' set (other points, other salt), which
+the release does not ship (see :mod:`labkit.instructor.grading`).
 
 The file holds numbers only:
 
@@ -40,7 +45,9 @@ from labkit.linear_model import LinearModel
 from . import reference as R
 
 OUTPUT = Path(__file__).resolve().parent.parent / "labkit" / "data" / "fingerprints.json"
+HIDDEN_OUTPUT = Path(__file__).resolve().parent.parent / "labkit" / "instructor" / "fingerprints.json"
 SEED = 20240917
+HIDDEN_SEED = 77140411  # any other seed: the hidden points must not be the shipped ones
 N_POINTS = 3
 
 # the course's test point (Task 5): vx, x = [vyc, Ozc, dGamma, Gamma], u = [delta_f, delta_t, DeltaM]
@@ -87,20 +94,30 @@ def mutant_equations(name: str) -> list[sp.Expr]:
         return R.equations()
 
 
-def make_points(rng: random.Random) -> list[dict[str, Fraction]]:
-    """Rational parameter points around Table 1 (values deliberately not round)."""
+def make_points(rng: random.Random, avoid: list[dict[str, Fraction]] | None = None
+                ) -> list[dict[str, Fraction]]:
+    """Rational parameter points around Table 1 (values deliberately not round).
+
+    No value equals one of the same parameter in ``avoid`` (the shipped points, when making the
+    hidden ones): a wrong term tuned to vanish at a shipped value must not vanish here.
+    """
     ranges = {
         "mc": (1000, 2600), "Ic": (1200, 4000), "l1c": (0.8, 2.0), "l2c": (1.0, 2.2),
         "l3c": (1.8, 3.5), "mt": (600, 2800), "It": (800, 5000), "l1t": (2.5, 7.0),
         "l2t": (0.2, 1.5), "kf": (20000, 90000), "kr": (20000, 90000), "kt": (20000, 90000),
         "vx": (3, 35),
     }
+    taken = {name: {abs(p[name]) for p in avoid or []} for name in ranges}
     points = []
     for k in range(N_POINTS):
         point = {}
         for name, (lo, hi) in ranges.items():
-            q = rng.choice((3, 7, 11, 13))
-            point[name] = Fraction(rng.randint(int(lo * q), int(hi * q)), q)
+            while True:
+                q = rng.choice((3, 7, 11, 13))
+                value = Fraction(rng.randint(int(lo * q), int(hi * q)), q)
+                if value not in taken[name]:
+                    break
+            point[name] = value
         point["l2t"] *= -1 if k % 2 else 1  # both signs of l2t
         points.append(point)
     return points
@@ -116,10 +133,14 @@ def exact_state_space(model: LinearModel, point: dict[str, Fraction]) -> dict[st
                                  for r in range(4)]}
 
 
-def build() -> dict[str, Any]:
-    """Compute the whole fingerprint document (deterministic)."""
-    rng = random.Random(SEED)
-    points = make_points(rng)
+def build(seed: int = SEED) -> dict[str, Any]:
+    """Compute the whole fingerprint document (deterministic for a seed).
+
+    Any seed but :data:`SEED` makes points that share no value with the shipped file's.
+    """
+    rng = random.Random(seed)
+    avoid = None if seed == SEED else make_points(random.Random(SEED))
+    points = make_points(rng, avoid)
     salt = f"{rng.getrandbits(64):016x}"
     stored = [{n: str(v) for n, v in p.items()} for p in points]
     doc: dict[str, Any] = {"format": FINGERPRINT_FORMAT, "version": 1, "salt": salt,
@@ -170,15 +191,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--check", action="store_true",
                         help="only report whether the committed file is up to date")
     args = parser.parse_args(argv)
-    text = render(build())
-    if args.check:
-        current = OUTPUT.read_text(encoding="utf-8") if OUTPUT.exists() else ""
-        print("up to date" if current == text else f"{OUTPUT} is out of date")
-        return 0 if current == text else 1
-    OUTPUT.parent.mkdir(parents=True, exist_ok=True)
-    OUTPUT.write_text(text, encoding="utf-8")
-    print(f"wrote {OUTPUT} ({len(text) // 1024} kB)")
-    return 0
+    stale = []
+    for path, seed in ((OUTPUT, SEED), (HIDDEN_OUTPUT, HIDDEN_SEED)):
+        text = render(build(seed))
+        current = path.read_text(encoding="utf-8") if path.exists() else ""
+        if args.check:
+            print("up to date" if current == text else f"{path} is out of date")
+            stale += [path] if current != text else []
+            continue
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text, encoding="utf-8")
+        print(f"wrote {path} ({len(text) // 1024} kB)")
+    return 1 if stale else 0
 
 
 if __name__ == "__main__":

@@ -6,10 +6,17 @@ import json
 import re
 from fractions import Fraction
 
+import pytest
+import sympy as sp
+
+from labkit import checks
+from labkit import symbols as S
 from labkit.checks import MISTAKES
 from labkit.checks._exact import CODE_NAME, fingerprints
+from labkit.instructor.grading import HIDDEN_FINGERPRINTS, regrade
 
 from . import make_fingerprints
+from . import reference as R
 
 RATIONAL = re.compile(r"^-?\d+(/\d+)?$")
 HASH = re.compile(r"^[0-9a-f]{16}$")
@@ -18,11 +25,53 @@ STRUCTURE = {"format", "version", "salt", "points", "derivation", "linear_system
              "task1", "task2", "task3a", "task3b", "task3c"}
 
 
-def test_committed_file_is_in_sync_with_the_reference():
+@pytest.mark.parametrize("path, seed", [(make_fingerprints.OUTPUT, make_fingerprints.SEED),
+                                        (make_fingerprints.HIDDEN_OUTPUT, make_fingerprints.HIDDEN_SEED)],
+                         ids=["shipped", "hidden"])
+def test_committed_file_is_in_sync_with_the_reference(path, seed):
     """Fails after a change to tests/reference.py or the checks: run python -m tests.make_fingerprints."""
-    text = make_fingerprints.render(make_fingerprints.build())
-    committed = make_fingerprints.OUTPUT.read_text(encoding="utf-8")
-    assert committed == text, "labkit/data/fingerprints.json is stale: python -m tests.make_fingerprints"
+    text = make_fingerprints.render(make_fingerprints.build(seed))
+    committed = path.read_text(encoding="utf-8")
+    assert committed == text, f"{path} is stale: python -m tests.make_fingerprints"
+
+
+def test_hidden_points_are_not_the_shipped_ones():
+    """A student can read the shipped points in the release; the hidden tests use others."""
+    assert HIDDEN_FINGERPRINTS == make_fingerprints.HIDDEN_OUTPUT
+    shipped = json.loads(make_fingerprints.OUTPUT.read_text(encoding="utf-8"))
+    hidden = json.loads(HIDDEN_FINGERPRINTS.read_text(encoding="utf-8"))
+    assert shipped["salt"] != hidden["salt"]
+    for name in shipped["points"][0]:
+        values = {p[name] for p in shipped["points"]}
+        assert not values & {p[name] for p in hidden["points"]}, name  # no value shared
+    assert shipped["test_point"] == hidden["test_point"]  # the course's test point is public
+
+
+def _tuned(values):
+    """A factor that is zero at each of ``values`` of mc (and nowhere else)."""
+    return sp.Mul(*[S.mc - sp.Rational(v) for v in values])
+
+
+def test_an_answer_tuned_to_the_shipped_points_fails_the_hidden_test():
+    """The deliberate attack: a wrong term chosen to vanish at every shipped point."""
+    shipped_mc = [p["mc"] for p in fingerprints()["points"]]
+    attack = R.Ozt + _tuned(shipped_mc) * S.vyc  # Ω_zt with a term in v_yc that should not be there
+    assert checks.check_trailer_yaw_rate(attack).passed  # the visible check cannot see it ...
+    with pytest.raises(AssertionError, match="Task 3a"):
+        regrade("check_trailer_yaw_rate", attack)  # ... the hidden test can
+    regrade("check_trailer_yaw_rate", R.Ozt)  # a right answer passes there too
+    f = R.equations()
+    attack4 = [f[0] + _tuned(shipped_mc) * S.Gamma, *f[1:]]
+    assert checks.check_linear_system(attack4).passed
+    with pytest.raises(AssertionError, match="Task 4"):
+        regrade("check_linear_system", attack4)
+    regrade("check_linear_system", f)
+
+
+def test_regrade_leaves_the_notebook_s_checks_on_the_shipped_points():
+    regrade("check_trailer_yaw_rate", R.Ozt)
+    shipped = json.loads(make_fingerprints.OUTPUT.read_text(encoding="utf-8"))
+    assert fingerprints()["salt"] == shipped["salt"]  # this module's copy is not switched over
 
 
 def _walk(node, keys, leaves):

@@ -14,6 +14,7 @@ import json
 from collections.abc import Iterable, Mapping, Sequence
 from fractions import Fraction
 from importlib import resources
+from pathlib import Path
 from typing import Any
 
 import sympy as sp
@@ -25,7 +26,8 @@ from .findings import unknown_name
 
 __all__ = [
     "AnswerError", "FINGERPRINT_FORMAT", "POINT_SYMBOLS", "CODE_NAME", "SYMBOL",
-    "as_expression", "rationalize", "split_linear", "evaluate", "fingerprints", "point_values",
+    "as_expression", "rationalize", "split_linear", "evaluate", "fingerprints", "use_fingerprints",
+    "point_values",
     "value_hash", "canonical_rows", "same_spelling", "code_text",
 ]
 
@@ -135,13 +137,34 @@ def evaluate(coefficient: sp.Expr, point: Mapping[sp.Symbol, sp.Rational]) -> Fr
 # fingerprint data
 
 
+#: None: the fingerprint file shipped in ``labkit/data``; else the path of another one (the
+#: instructor's set for the hidden tests, see :func:`use_fingerprints`)
+_FILE: Path | None = None
+
+
+def use_fingerprints(path: str | Path | None) -> None:
+    """Judge answers against the fingerprint file at ``path`` from now on (None: the shipped one).
+
+    :func:`labkit.instructor.grading.regrade` uses this to run the hidden tests at parameter
+    points that are not in the student release.
+    """
+    global _FILE
+    _FILE = None if path is None else Path(path)
+    fingerprints.cache_clear()
+
+
 @functools.lru_cache(maxsize=1)
 def fingerprints() -> dict[str, Any]:
-    """The fingerprint file shipped in ``labkit/data`` (read once)."""
-    text = (resources.files("labkit") / "data" / "fingerprints.json").read_text(encoding="utf-8")
+    """The fingerprint data in use (read once): see :func:`use_fingerprints`."""
+    if _FILE is None:
+        where = "labkit/data/fingerprints.json"
+        text = (resources.files("labkit") / "data" / "fingerprints.json").read_text(encoding="utf-8")
+    else:
+        where = str(_FILE)
+        text = _FILE.read_text(encoding="utf-8")
     data = json.loads(text)
     if data.get("format") != FINGERPRINT_FORMAT:
-        raise RuntimeError("labkit/data/fingerprints.json is not a labkit fingerprint file")
+        raise RuntimeError(f"{where} is not a labkit fingerprint file")
     return data
 
 
