@@ -11,6 +11,7 @@ crafted file gives a clear :class:`StudentModelFileError`.
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -19,7 +20,7 @@ import sympy as sp
 from .linear_model import LinearModel, ModelError, ModelFileError
 
 __all__ = [
-    "EQUATIONS_FILE", "MODEL_FILE", "NotebookOrderError", "StudentModelFileError",
+    "EQUATIONS_FILE", "MODEL_FILE", "NotebookOrderError", "StudentModelFileError", "FailedCheckWarning",
     "equations_path", "model_path", "save_equations", "load_equations",
     "save_student_model", "load_student_model",
 ]
@@ -46,6 +47,11 @@ class NotebookOrderError(_MessageOnly, FileNotFoundError):
 
 class StudentModelFileError(_MessageOnly, ModelFileError):
     """A saved equations or model file is damaged or is not a labkit model file."""
+
+
+class FailedCheckWarning(UserWarning):
+    """The equations being saved or loaded do not pass the Task 4 check: later results are of a
+    wrong model."""
 
 
 def equations_path(folder: str | Path | None = None) -> Path:
@@ -75,7 +81,12 @@ def save_equations(f: Any, folder: str | Path | None = None) -> Path:
     except (AnswerError, ModelError) as exc:
         raise CheckFailed(CheckResult(f"{TASK4}, saving for notebook 02", False,
                                       f"nothing saved: {exc}")) from None
-    return model.save(equations_path(folder))
+    path = model.save(equations_path(folder))
+    _warn_if_wrong(model, f"saved to {path.name}, but these equations do",
+                   "notebooks 02 and 03 will work with this wrong model, and every result there "
+                   "(A, B, dx, the critical speed) is that of the wrong model; correct Task 4 "
+                   "above and run this cell again")
+    return path
 
 
 def load_equations(folder: str | Path | None = None) -> list[sp.Expr]:
@@ -89,15 +100,21 @@ def load_equations(folder: str | Path | None = None) -> list[sp.Expr]:
         If the file is damaged or not a labkit file.
     """
     path = equations_path(folder)
-    return list(_load(path, _NOTEBOOK_01, "its last cell saves your four equations of Task 4")
-                .equations)
+    model = _load(path, _NOTEBOOK_01, "its last cell saves your four equations of Task 4")
+    _warn_if_wrong(model, "the equations that notebook 01 saved do", "everything computed from them "
+                   "here is of a wrong model; correct Task 4 in notebook 01 and run it again")
+    return list(model.equations)
 
 
 def save_student_model(model: LinearModel, folder: str | Path | None = None) -> Path:
     """Save the student's model for the later notebooks (03 onwards); return the file's path."""
     if not isinstance(model, LinearModel):
         raise TypeError(f"expected a labkit.LinearModel, got {type(model).__name__}")
-    return model.save(model_path(folder))
+    path = model.save(model_path(folder))
+    _warn_if_wrong(model, f"saved to {path.name}, but this model does",
+                   "the later notebooks will analyse this wrong model; correct Task 4 in notebook "
+                   "01 and run notebooks 01 and 02 again")
+    return path
 
 
 def load_student_model(folder: str | Path | None = None) -> LinearModel:
@@ -110,7 +127,10 @@ def load_student_model(folder: str | Path | None = None) -> LinearModel:
     StudentModelFileError
         If the file is damaged, was edited, or is not a labkit model file.
     """
-    return _load(model_path(folder), _NOTEBOOK_02, "its last cell saves your model")
+    model = _load(model_path(folder), _NOTEBOOK_02, "its last cell saves your model")
+    _warn_if_wrong(model, "the model that notebook 02 saved does", "every result in this notebook is of "
+                   "a wrong model; correct Task 4 in notebook 01 and run notebooks 01 and 02 again")
+    return model
 
 
 def _load(path: Path, notebook: str, what: str) -> LinearModel:
@@ -124,3 +144,13 @@ def _load(path: Path, notebook: str, what: str) -> LinearModel:
     except ModelFileError as exc:
         raise StudentModelFileError(f"{exc} (run notebook {notebook} to the end again to "
                                     "write a fresh file)") from None
+
+
+def _warn_if_wrong(model: LinearModel, subject: str, consequence: str) -> None:
+    """Warn (:class:`FailedCheckWarning`) when ``model`` does not pass the Task 4 check."""
+    from .checks.linear_system import check_linear_system
+
+    verdict = check_linear_system(list(model.equations))
+    if not verdict.passed:
+        warnings.warn(f"{subject} not pass the Task 4 check ({verdict.message}): "
+                      f"{consequence}", FailedCheckWarning, stacklevel=3)

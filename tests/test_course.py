@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from labkit import ModelFileError, course
+from labkit import symbols as S
 from labkit.checks import CheckFailed
 from labkit.linear_model import LinearModel
 
@@ -112,3 +113,33 @@ def test_texts_name_only_notebooks_that_exist():
         for first, last in re.findall(r"notebooks? (\d\d)\s*[–-]\s*(\d\d)", text, flags=re.IGNORECASE):
             named = {f"{n:02d}" for n in range(int(first), int(last) + 1)}
             assert named <= existing, f"{path.relative_to(ROOT)}: notebooks {first}–{last}"
+
+
+def _without_factor_two():
+    return [e.xreplace({S.kf: S.kf / 2, S.kr: S.kr / 2, S.kt: S.kt / 2}) for e in R.equations()]
+
+
+def test_saving_and_loading_a_model_that_fails_task_4_warns(tmp_path):
+    """A wrong model travels on only with a plain warning at every hand-off."""
+    from labkit.course import FailedCheckWarning
+
+    wrong = _without_factor_two()
+    with pytest.warns(FailedCheckWarning, match="do not pass the Task 4 check.*wrong model"):
+        course.save_equations(wrong, tmp_path)
+    with pytest.warns(FailedCheckWarning, match="notebook 01 saved do not pass"):
+        f = course.load_equations(tmp_path)
+    with pytest.warns(FailedCheckWarning, match="this model does not pass"):
+        course.save_student_model(LinearModel.from_equations(f), tmp_path)
+    with pytest.warns(FailedCheckWarning, match="notebook 02 saved does not pass.*wrong model"):
+        course.load_student_model(tmp_path)
+
+
+def test_a_right_model_travels_on_without_a_warning(tmp_path):
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        course.save_equations(R.equations(), tmp_path)
+        course.save_student_model(R.model(), tmp_path)
+        course.load_equations(tmp_path)
+        course.load_student_model(tmp_path)
