@@ -47,8 +47,8 @@ TASK5_DX = "Task 5b (the course's test point)"
 _COLUMNS = tuple(CODE_NAME[s] for s in (*S.STATE_DERIVATIVES, *S.STATES, *S.INPUTS))
 _STATE_LABELS = ("x1 = vyc", "x2 = Ozc", "x3 = dGamma", "x4 = Gamma")
 
-_ACCELERATION = "the acceleration of a CoM measured along axes that turn with the body"
-_TIRES = "the tire model of an axle"
+_ACCELERATION = "check the acceleration of a CoM measured along axes that turn with the body"
+_TIRES = "check the tire model of an axle"
 _COUNT = "count the tires an axle carries"
 _MOMENT = "the moment of the hitch force"
 #: mistakes recognised by name: id -> where the slip is and what kind it is (never what is right)
@@ -212,7 +212,7 @@ def check_state_matrices(A: Any, B: Any, M: Any, D: Any, C: Any) -> CheckResult:
     for name, X, Y, label in (("A", A, D, "D"), ("B", B, C, "C")):
         if _solves(M, X, Y):
             continue
-        definition = f"compare what you computed with the definition {name} = M⁻¹{label}"
+        definition = f"compare what you computed with the definition of {name} in the task text"
         if name == "A" and _close(X, D @ Minv):
             findings.append(Finding(name, "order", why="matrix products do not commute",
                                     hint=definition))

@@ -1,0 +1,242 @@
+"""labkit.checks.findings: the one rule for check messages, and that every task keeps it.
+
+The rule (see the module's docstring): a failure names a place and a kind, never the fix; a slip
+one mechanical edit repairs (sign, factor, convention, an extra term) is located to its term only
+when the same mistake is checked again.  Notebook 01 promises that a check "never shows the
+answer": every recognised mistake of every task below is checked twice (first and second level)
+and neither message may contain the corrected term in code names or as printed, nor the
+corrected sign, factor or value spelled out.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import sympy as sp
+
+from labkit import LinearModel, checks, load_params, stability_sweep
+from labkit import symbols as S
+from labkit.checks import findings
+from labkit.checks._exact import code_text
+from labkit.checks.findings import KINDS, MECHANICAL, Finding, failed, passed
+from labkit.checks.stability import COURSE_SPEEDS
+
+from . import reference as R
+from .test_checks import FLIP, MISTAKE_CASES, assemble
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture(autouse=True)
+def first_time():
+    findings.forget()
+
+
+# ---------------------------------------------------------------------------------------------
+# the rule itself
+
+
+def test_a_finding_needs_a_known_kind():
+    with pytest.raises(ValueError, match="unknown kind"):
+        Finding("f_1", "wrongness")
+    assert MECHANICAL <= set(KINDS)
+
+
+def test_a_mechanical_slip_is_located_to_its_term_only_on_a_repeat():
+    f = Finding("α_t", "sign", term="the term in Gamma", why="see the conventions", hint="more")
+    assert f.text(1) == "α_t: a sign slip (see the conventions)"
+    assert f.text(2) == "α_t: a sign slip — the term in Gamma (see the conventions; more)"
+    missing = Finding("equation 1", "missing", term="the term in Ozc", hint="later")
+    assert "the term in Ozc" in missing.text(1) and "later" not in missing.text(1)
+
+
+def test_the_second_level_needs_the_identical_finding_and_never_changes_the_verdict():
+    f = Finding("α_t", "sign", term="the term in Gamma")
+    first, second = failed("Task X", [f]), failed("Task X", [f])
+    assert "Gamma" not in str(first) and "Gamma" in str(second)
+    assert first.passed == second.passed is False
+    other = failed("Task Y", [f])  # another task: the first time again
+    assert "Gamma" not in str(other)
+    findings.forget()
+    assert "Gamma" not in str(failed("Task X", [f]))
+    assert passed("Task X", "fine").passed
+
+
+def test_regrade_starts_from_the_first_level(tmp_path):
+    """The hidden test's fresh copy of the checks remembers nothing of the visible ones."""
+    from labkit.instructor.grading import regrade
+
+    wrong = R.Ozt.subs(S.dGamma, -S.dGamma)
+    checks.check_trailer_yaw_rate(wrong)
+    with pytest.raises(AssertionError) as info:
+        regrade("check_trailer_yaw_rate", wrong)
+    assert "the terms in the hitch angle" not in str(info.value)  # level 1 again
+
+
+def test_unknown_names_get_a_suggestion_not_a_diagnosis():
+    text = str(checks.check_trailer_yaw_rate(S.Ozc + sp.Symbol("Omega_zc") + S.dGamma))
+    assert "unknown name `Omega_zc`; did you mean `Ozc`?" in text
+    for check, answer in [
+        (checks.check_car_equations, [R.car[0] + sp.Symbol("Fyff"), R.car[1]]),
+        (checks.check_trailer_acceleration, R.vyt_dot + sp.Symbol("vx_dot")),
+        (checks.check_slip_angles, [R.alpha_f, R.alpha_r, R.alpha_t + sp.Symbol("gama")]),
+        (checks.check_linear_system, [R.equations()[0] + sp.Symbol("Ozcc") * S.Ozc,
+                                      *R.equations()[1:]]),
+    ]:
+        text = str(check(answer))
+        assert "unknown name `" in text and ("did you mean `" in text or "notation table" in text), text
+        assert "sign" not in text and "term" not in text.split("unknown name")[1], text
+
+
+# ---------------------------------------------------------------------------------------------
+# one notation everywhere
+
+
+@pytest.mark.parametrize("check, answer", [
+    (checks.check_trailer_yaw_rate, R.Ozt),
+    (checks.check_trailer_acceleration, R.vyt_dot),
+    (checks.check_slip_angles, [R.alpha_f, R.alpha_r, R.alpha_t]),
+    (checks.check_linear_system, R.equations()),
+], ids=["3a", "3b", "3c", "4"])
+def test_gamma_dot_is_accepted_for_the_hitch_angle_rate_in_every_task(check, answer):
+    """Γ̇ may be written dGamma or Gamma_dot (the notation table lists both)."""
+    swap = {S.dGamma: S.Gamma_dot}
+    spelled = [e.xreplace(swap) for e in answer] if isinstance(answer, list) else answer.xreplace(swap)
+    if check is checks.check_linear_system:  # f_4 links the two names; elsewhere Gamma_dot is Γ̇
+        spelled = [*spelled[:3], answer[3]]
+    result = check(spelled)
+    assert result.passed, str(result)
+    wrong = (S.Ozc - S.Gamma_dot) if check is checks.check_trailer_yaw_rate else None
+    if wrong is not None:
+        assert "sign convention" in str(check(wrong))  # a physics slip, found as such
+        assert "no term" not in str(check(S.Ozc - S.vx * S.Gamma_dot))
+
+
+def test_the_notation_table_lists_the_accepted_spellings():
+    from labkit.notation import notation_table
+
+    table = notation_table()
+    assert "also accepted: Gamma_dot" in repr(table) and "Gamma_dot" in table._repr_markdown_()
+
+
+# ---------------------------------------------------------------------------------------------
+# every task: no message hands over the fix
+
+
+def _terms(*exprs) -> list[str]:
+    """Every term of the reference expressions that is more than a bare symbol, in code names,
+    with both signs: what a message handing over the fix would have to write."""
+    out = set()
+    for e in exprs:
+        for term in sp.Add.make_args(sp.expand(e)):
+            coeff, rest = term.as_coeff_Mul()
+            if len(term.free_symbols) > 1 or abs(coeff) != 1:
+                out |= {code_text(term), code_text(-term), code_text(rest)}
+    return sorted(out)
+
+
+PRINTED = {  # the same terms as a message would print them
+    "task1": ["v_x Ω_zc", "vx Ozc", "l3c Fyhc"],
+    "task2": ["v_x Ω_zt", "vx Ozt", "l2t Fyt"],
+    "task3": ["Ozc + dGamma", "Ω_zc + Γ̇", "v_x Γ̇", "vx dGamma", "l1t Γ̈", "v_x Γ",
+              "other way round", "opposite sign", "has the wrong sign"],
+    "task4": ["factor 2", "2 k", "2k", "2·k", "two tires", "v_x Ω_z", "lacks", "wrong sign"],
+    "task5": ["M⁻¹", "solve(M", "inv(M", "M^-1", "equals C", "equals D"],
+}
+
+
+def _mistakes():
+    """(task, check, wrong answer) for every mistake the checks recognise or locate."""
+    car, trailer = R.car, R.trailer
+    swap = {S.l1c: S.l2c, S.l2c: S.l1c}
+    frame = R.vyt_dot - R.vyt_dot.subs(S.dGamma, 0)
+    gamma_t = R.alpha_t - R.alpha_t.subs(S.Gamma, 0)
+    yield "task1", checks.check_car_equations, [car[0] - S.mc * S.vx * S.Ozc, car[1]]
+    yield "task1", checks.check_car_equations, [car[0], car[1] - 2 * S.l3c * S.Fyhc]
+    yield "task1", checks.check_car_equations, [car[0], car[1].subs(swap, simultaneous=True)]
+    yield "task1", checks.check_car_equations, [car[0], car[1] + S.Ic * S.Ozc]
+    yield "task2", checks.check_trailer_equations, [trailer[0] - S.mt * S.vx * S.Ozt, trailer[1]]
+    yield "task2", checks.check_trailer_equations, [trailer[0], trailer[1].subs(S.l2t, -S.l2t)]
+    yield "task3", checks.check_trailer_yaw_rate, R.Ozt.xreplace(FLIP)
+    yield "task3", checks.check_trailer_yaw_rate, S.Ozc + 2 * S.dGamma
+    yield "task3", checks.check_trailer_yaw_rate, S.Ozc
+    yield "task3", checks.check_trailer_acceleration, R.vyt_dot - frame
+    yield "task3", checks.check_trailer_acceleration, R.vyt_dot - 2 * frame
+    yield "task3", checks.check_trailer_acceleration, R.vyt_dot + frame
+    yield "task3", checks.check_trailer_acceleration, R.vyt_dot.xreplace(FLIP)
+    yield "task3", checks.check_slip_angles, [-R.alpha_f, R.alpha_r, R.alpha_t]
+    yield "task3", checks.check_slip_angles, [R.alpha_f, R.alpha_r, R.alpha_t - 2 * gamma_t]
+    yield "task3", checks.check_slip_angles, [R.alpha_f, R.alpha_r, R.alpha_t.xreplace(FLIP)]
+    for case in MISTAKE_CASES.values():
+        yield "task4", checks.check_linear_system, assemble(**case)
+    for k in (S.kf, S.kr, S.kt):
+        yield "task4", checks.check_linear_system, [e.xreplace({k: k / 2}) for e in R.equations()]
+    yield "task4", checks.check_linear_system, [e.xreplace(FLIP) for e in assemble()]
+
+
+REFERENCE = {"task1": R.car, "task2": R.trailer,
+             "task3": [R.Ozt, R.vyt_dot, R.alpha_f, R.alpha_r, R.alpha_t], "task4": R.equations()}
+MISTAKES = list(_mistakes())
+
+
+@pytest.mark.parametrize("task, check, answer", MISTAKES,
+                         ids=[f"{t}-{i}" for i, (t, _, _) in enumerate(MISTAKES)])
+def test_no_message_hands_over_the_fix(task, check, answer):
+    forbidden = _terms(*REFERENCE[task]) + PRINTED[task]
+    for level in (1, 2):  # the first message and the one for the same mistake made again
+        result = check(answer)
+        assert not result.passed
+        text = str(result)
+        leaked = [f for f in forbidden if f in text]
+        assert not leaked, f"level {level} gives away {leaked}:\n{text}"
+
+
+def test_task5_messages_do_not_hand_over_the_fix():
+    M, D, C = LinearModel.from_equations(R.equations()).matrices(load_params(), 1.0)
+    A, B = np.linalg.solve(M, D), np.linalg.solve(M, C)
+    tp = checks.test_point()
+    _, A1, B1 = _state_space(assemble(tire=1))
+    cases = [lambda: checks.check_state_matrices(D @ np.linalg.inv(M), B, M, D, C),
+             lambda: checks.check_state_matrices(A, C, M, D, C),
+             lambda: checks.check_state_matrices(A, M @ C, M, D, C),
+             lambda: checks.check_test_point(tp.dx_correct, A1, B1),
+             lambda: checks.check_test_point(A1 @ tp.x + B1 @ tp.u, A1, B1, assemble(tire=1))]
+    for case in cases:
+        for _ in (1, 2):
+            text = str(case())
+            leaked = [f for f in PRINTED["task5"] + PRINTED["task4"] if f in text]
+            assert not leaked, f"{leaked}:\n{text}"
+            # nor a number of dx_correct the student has not computed
+            assert not any(f"{v:.4f}" in text for v in tp.dx_correct[:3]), text
+
+
+def _state_space(f):
+    tp = checks.test_point()
+    A, B = LinearModel.from_equations(f).state_space(load_params(), tp.vx)
+    return A @ tp.x + B @ tp.u, A, B
+
+
+def test_task6a_messages_do_not_hand_over_the_answer():
+    params = load_params()
+    sweep = stability_sweep(R.model(), params, COURSE_SPEEDS)
+    first = int(np.argmax(sweep.min_damping < 0))
+    low, high = COURSE_SPEEDS[first - 1], COURSE_SPEEDS[first]
+    for v in (low - 6, high + 6, 3.6 * high):
+        for _ in (1, 2):
+            text = str(checks.check_critical_speed_estimate(v, R.model(), params))
+            assert f"{low:.1f}" not in text and f"{high:.1f}" not in text
+            assert f"{round(high)} m/s" not in text and "too " not in text
+
+
+def test_the_notebook_promise_is_made_where_these_checks_are_used():
+    """Notebook 01 promises that a check never shows the answer; the tests above hold it to that."""
+    nb = json.loads((ROOT / "notebooks" / "01-derivation.ipynb").read_text(encoding="utf-8"))
+    text = " ".join("".join(c["source"]) for c in nb["cells"] if c["cell_type"] == "markdown")
+    assert "never shows the answer" in " ".join(text.split())
+    tested = {check.__name__ for _, check, _ in MISTAKES} | {"check_state_matrices",
+                                                             "check_test_point",
+                                                             "check_critical_speed_estimate"}
+    assert tested == set(name for name in checks.__all__ if name.startswith("check_"))
