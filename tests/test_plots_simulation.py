@@ -118,11 +118,48 @@ def test_top_view_outlines(params):
         lp.plot_top_view(r, every=0)
 
 
+def test_top_view_in_the_co_moving_frame_is_at_true_scale(params):
+    """frame="car": every outline over the car's current position, the swing at true scale."""
+    r = simulate(params, 20.0, 6.0, delta_f=sine_steer(2.0, omega=1.5), Gamma0=0.2)
+    out = lp.plot_top_view(r, every=1.0, frame="car")
+    ax = out["ax"]
+    assert ax.get_aspect() == 1.0                         # true scale
+    np.testing.assert_allclose(out["trailer_path"].get_xdata(), r.X_t - r.X)
+    np.testing.assert_allclose(out["trailer_path"].get_ydata(), r.Y_t - r.Y)
+    for k, (car, trailer, _) in zip([0, 100, 600], [out["outlines"][i] for i in (0, 1, -1)], strict=True):
+        assert Path(car.get_xy()).contains_point((0.0, 0.0))          # the car CoM at the origin
+        assert Path(trailer.get_xy()).contains_point((r.X_t[k] - r.X[k], r.Y_t[k] - r.Y[k]))
+    assert "moving with the car" in ax.get_xlabel()
+    with pytest.raises(ValueError, match="frame must be"):
+        lp.plot_top_view(r, frame="trailer")
+
+
+def test_linear_vs_nonlinear_single_pair_legend_names_the_models(params):
+    model = reference.model()
+    nl = simulate(params, 30.0, 4.0, delta_f=course_sine_steer)
+    lin = simulate_linear(model, params, 30.0, 4.0, delta_f=course_sine_steer)
+    legend = [t.get_text() for t in lp.plot_linear_vs_nonlinear(nl, lin)["legend"].get_texts()]
+    assert legend == ["nonlinear model", "linear model"]
+
+
 def test_animation_is_small_and_has_a_clock(runs):
     anim = lp.animate_top_view(runs[1])
     assert isinstance(anim, FuncAnimation)
+    width, height = anim._fig.get_size_inches() * anim._fig.dpi
+    assert width >= 900 and height >= 300                 # large enough to watch the swing
+    ax = anim._fig.axes[0]
+    anim.draw_frame(anim.frame_indices[10])
+    # true scale: one metre is as long on the screen along X as along Y
+    bbox = ax.get_window_extent()
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    assert bbox.width / (x1 - x0) == pytest.approx(bbox.height / (y1 - y0), rel=0.02)
     html = anim.to_jshtml()
     assert len(html.encode()) <= 2 * 1024**2            # stored in an executed notebook
+    # notebook 03's run, 2 m/s above the critical speed, swings the most: it must fit too
+    params = labkit.load_params()
+    above = simulate(params, labkit.critical_speed(reference.model(), params).vx + 2.0, 20.0,
+                     delta_f=course_sine_steer)
+    assert len(lp.animate_top_view(above).to_jshtml().encode()) <= 2 * 1024**2
     assert "<img" in html and "anim" in html
     frames = anim.frame_indices
     assert len(frames) > 50

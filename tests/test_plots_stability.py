@@ -39,6 +39,21 @@ def test_plot_damping_draws_every_mode_and_the_critical_speed(setup):
     plt.close(fig)
 
 
+def test_plot_damping_legend_names_modes_hidden_under_others(setup):
+    """Modes 1 and 4, and 2 and 3, have the same ζ at every course speed: one entry each says so."""
+    _, _, sweep = setup
+    art = plot_damping(sweep)
+    legend = [t.get_text() for t in art["modes"][0].axes.get_legend().get_texts()]
+    assert len(legend) == 2, legend
+    assert all(text.startswith("modes ") and "same ζ" in text for text in legend)
+    named = sorted(int(n) for text in legend for n in text.split("(")[0][6:].split(","))
+    assert named == [1, 2, 3, 4]
+    for text in legend:  # the modes an entry names really coincide
+        a, b = (int(n) - 1 for n in text.split("(")[0][6:].split(","))
+        np.testing.assert_allclose(sweep.damping[:, a], sweep.damping[:, b], atol=1e-9)
+    plt.close("all")
+
+
 def test_plot_damping_without_ax_or_critical(setup):
     _, _, sweep = setup
     art = plot_damping(sweep)

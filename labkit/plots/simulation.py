@@ -112,6 +112,7 @@ def plot_linear_vs_nonlinear(
     nl, lin = _as_list(nonlinear), _as_list(linear)
     if len(nl) != len(lin):
         raise ValueError(f"give as many linear as nonlinear runs (got {len(lin)} and {len(nl)})")
+    single = labels is None and len(nl) == 1  # one pair: the legend names the models only
     labels = _labels(nl, labels)
     panels = [PANELS[0], PANELS[3], *PANELS[4:]]
     axes = _axes(axes, 6, (3, 2), (10, 7.5))
@@ -121,9 +122,9 @@ def plot_linear_vs_nonlinear(
         for ax, (name, _, _, conv) in zip(axes, panels, strict=True):
             f = conv or (lambda v: v)
             (l1,) = ax.plot(a.t, f(getattr(a, name)), "-", color=f"C{k % 10}",
-                            label=f"{label}, nonlinear")
+                            label="nonlinear model" if single else f"{label}, nonlinear")
             (l2,) = ax.plot(b.t, f(getattr(b, name)), "--", color=f"C{k % 10}", lw=1.8,
-                            label=f"{label}, linear")
+                            label="linear model" if single else f"{label}, linear")
             rows[0].append(l1)
             rows[1].append(l2)
         nl_lines.append(rows[0])
@@ -145,8 +146,9 @@ def plot_top_view(
     ax: plt.Axes | None = None,
     every: float = 1.0,
     aspect: str = "equal",
+    frame: str = "ground",
 ) -> dict[str, Any]:
-    """The paths of car and trailer seen from above, with their outlines every ``every`` seconds.
+    """Car and trailer seen from above, at true scale, with their outlines every ``every`` seconds.
 
     Parameters
     ----------
@@ -156,8 +158,12 @@ def plot_top_view(
     every : float
         Time between drawn outlines [s]; the last point of the run is always drawn.
     aspect : {"equal", "auto"}
-        ``"auto"`` stretches the lateral axis, which makes small lateral motions visible (the
-        outlines are then distorted).
+        ``"equal"`` (true scale) unless you want the outlines distorted.
+    frame : {"ground", "car"}
+        ``"ground"``: the whole road, ``X`` along it.  ``"car"``: a frame that moves with the
+        car's CoM (translating, not turning), so every outline is drawn over the car's current
+        position; the trailer outlines then fan out by exactly its swing relative to the car,
+        at true scale, however long the run (later outlines darker).
 
     Returns
     -------
@@ -167,25 +173,34 @@ def plot_top_view(
     """
     if not every > 0:
         raise ValueError(f"every must be positive (s), got {every!r}")
+    if frame not in ("ground", "car"):
+        raise ValueError(f"frame must be 'ground' or 'car', got {frame!r}")
     if ax is None:
-        _, ax = plt.subplots(figsize=(10, 4))
-    (car_path,) = ax.plot(result.X, result.Y, color=CAR_COLOR, lw=1.2, label="car CoM")
-    (trailer_path,) = ax.plot(result.X_t, result.Y_t, color=TRAILER_COLOR, lw=1.2,
+        _, ax = plt.subplots(figsize=(10, 4) if frame == "ground" else (10, 3.6))
+    co_moving = frame == "car"
+    sx = result.X if co_moving else np.zeros_like(result.X)
+    sy = result.Y if co_moving else np.zeros_like(result.Y)
+    (car_path,) = ax.plot(result.X - sx, result.Y - sy, color=CAR_COLOR, lw=1.2, label="car CoM")
+    (trailer_path,) = ax.plot(result.X_t - sx, result.Y_t - sy, color=TRAILER_COLOR, lw=1.2,
                               label="trailer CoM")
     times = np.arange(0.0, result.t_stop, every)
     idx = sorted({*np.searchsorted(result.t, times).tolist(), len(result.t) - 1})
     outlines = []
-    for k in idx:
+    for n, k in enumerate(idx):
         shapes = _outline_points(result, k)
-        car = Polygon(shapes["car"], closed=True, fill=False, ec=CAR_COLOR, lw=0.9)
-        trailer = Polygon(shapes["trailer"], closed=True, fill=False, ec=TRAILER_COLOR, lw=0.9)
+        dx = np.array([sx[k], sy[k]])
+        # in the co-moving frame later outlines are drawn darker, so the fan reads in time
+        alpha = 0.25 + 0.75 * n / max(len(idx) - 1, 1) if co_moving else 1.0
+        car = Polygon(shapes["car"] - dx, closed=True, fill=False, ec=CAR_COLOR, lw=0.9, alpha=alpha)
+        trailer = Polygon(shapes["trailer"] - dx, closed=True, fill=False, ec=TRAILER_COLOR, lw=0.9,
+                          alpha=alpha)
         ax.add_patch(car)
         ax.add_patch(trailer)
-        (bar,) = ax.plot(*shapes["drawbar"].T, color="0.3", lw=0.9)
+        (bar,) = ax.plot(*(shapes["drawbar"] - dx).T, color="0.3", lw=0.9, alpha=alpha)
         outlines.append((car, trailer, bar))
     ax.set_aspect(aspect, adjustable="datalim")
-    ax.set_xlabel("$X$ [m]")
-    ax.set_ylabel("$Y$ [m] (left)")
+    ax.set_xlabel("$X - X_c(t)$ [m] (a frame moving with the car's CoM)" if co_moving else "$X$ [m]")
+    ax.set_ylabel("$Y - Y_c(t)$ [m] (left)" if co_moving else "$Y$ [m] (left)")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8, loc="best")
     return {"ax": ax, "car_path": car_path, "trailer_path": trailer_path, "outlines": outlines}
@@ -195,16 +210,18 @@ def animate_top_view(
     result: SimulationResult,
     fps: float = 10.0,
     speedup: float = 2.0,
-    window: float = 30.0,
-    figsize: tuple[float, float] = (6.0, 3.0),
-    dpi: float = 60.0,
+    window: float = 24.0,
+    figsize: tuple[float, float] = (9.0, 3.2),
+    dpi: float = 100.0,
 ) -> FuncAnimation:
-    """An animation of the top view that follows the car, with a time readout.
+    """An animation of the top view at true scale that follows the car, with a time readout.
 
-    Show it in a notebook with ``IPython.display.HTML(anim.to_jshtml())`` (an interactive
-    player stored in the notebook).  The defaults keep a 20 s run near 1 MB of HTML: 10 frames
-    per second of animation at twice real time (100 frames), 360 × 180 pixels.  The figure is
-    closed so that the notebook does not also show it as a still picture.
+    The view moves with the car; dashed lane markings, fixed to the road, move past it, so the
+    forward motion and the sideways swing of the trailer can both be seen.  Show it in a notebook
+    with ``IPython.display.HTML(anim.to_jshtml())`` (an interactive player stored in the
+    notebook).  The defaults give frames 900 pixels wide and keep a 20 s run below 2 MB of HTML:
+    10 frames per second of animation at twice real time (100 frames).  The figure is closed so
+    that the notebook does not also show it as a still picture.
 
     Parameters
     ----------
@@ -230,19 +247,21 @@ def animate_top_view(
     fig, ax = plt.subplots(figsize=figsize, dpi=dpi)
     frames = np.unique(np.searchsorted(result.t, np.arange(0.0, result.t_stop, speedup / fps)))
     frames = np.append(frames[frames < len(result.t) - 1], len(result.t) - 1)
+    _lane_markings(ax, result)
     (car_path,) = ax.plot([], [], color=CAR_COLOR, lw=0.8)
     (trailer_path,) = ax.plot([], [], color=TRAILER_COLOR, lw=0.8)
-    car = ax.add_patch(Polygon(np.zeros((4, 2)), closed=True, fc=CAR_COLOR, alpha=0.6))
-    trailer = ax.add_patch(Polygon(np.zeros((4, 2)), closed=True, fc=TRAILER_COLOR, alpha=0.6))
+    car = ax.add_patch(Polygon(np.zeros((4, 2)), closed=True, fc=CAR_COLOR, alpha=0.7))
+    trailer = ax.add_patch(Polygon(np.zeros((4, 2)), closed=True, fc=TRAILER_COLOR, alpha=0.7))
     (bar,) = ax.plot([], [], color="0.2", lw=1.2)
-    clock = ax.text(0.02, 0.95, "", transform=ax.transAxes, va="top", fontsize=9)
+    clock = ax.text(0.01, 0.95, "", transform=ax.transAxes, va="top", fontsize=10)
     ax.set_aspect("equal", adjustable="box")
-    ax.set_xlabel("$X$ [m]", fontsize=8)
-    ax.set_ylabel("$Y$ [m]", fontsize=8)
-    ax.tick_params(labelsize=7)
-    ax.grid(True, alpha=0.3)
-    height = window * figsize[1] / figsize[0]
-    fig.tight_layout()
+    ax.set_xlabel("$X$ [m]", fontsize=9)
+    ax.set_ylabel("$Y$ [m]", fontsize=9)
+    ax.tick_params(labelsize=8)
+    box = (0.06, 0.99, 0.16, 0.98)  # left, right, bottom, top of the axes [figure fraction]
+    fig.subplots_adjust(left=box[0], right=box[1], bottom=box[2], top=box[3])
+    height = window * (box[3] - box[2]) * figsize[1] / ((box[1] - box[0]) * figsize[0])  # true scale
+    y_mid = 0.5 * (min(result.Y.min(), result.Y_t.min()) + max(result.Y.max(), result.Y_t.max()))
 
     def draw(k):
         shapes = _outline_points(result, k)
@@ -251,10 +270,11 @@ def animate_top_view(
         bar.set_data(*shapes["drawbar"].T)
         car_path.set_data(result.X[: k + 1], result.Y[: k + 1])
         trailer_path.set_data(result.X_t[: k + 1], result.Y_t[: k + 1])
-        hx, hy = result.hitch[0][k], result.hitch[1][k]
+        hx = result.hitch[0][k]
         ax.set_xlim(hx - 0.55 * window, hx + 0.45 * window)
-        ax.set_ylim(hy - 0.5 * height, hy + 0.5 * height)
-        clock.set_text(f"t = {result.t[k]:5.2f} s   Γ = {np.degrees(result.Gamma[k]):+.1f}°")
+        ax.set_ylim(y_mid - 0.5 * height, y_mid + 0.5 * height)
+        clock.set_text(f"t = {result.t[k]:5.2f} s   Γ = {np.degrees(result.Gamma[k]):+.1f}°   "
+                       f"v = {result.vx[k]:.1f} m/s")
         return car, trailer, bar, car_path, trailer_path, clock
 
     anim = FuncAnimation(fig, draw, frames=frames, interval=1000.0 / fps, blit=False)
@@ -262,6 +282,22 @@ def animate_top_view(
     anim.draw_frame = draw
     plt.close(fig)
     return anim
+
+
+LANE_HALF_WIDTH = 1.75  # [m], half of a 3.5 m lane
+_DASH, _GAP = 3.0, 6.0  # [m], lane-marking dashes (a common road layout)
+
+
+def _lane_markings(ax: plt.Axes, result: SimulationResult) -> Any:
+    """Dashed lane edges fixed to the road, drawn once over the whole run (one Line2D)."""
+    x0 = np.floor((min(result.X.min(), result.X_t.min()) - 30.0) / (_DASH + _GAP)) * (_DASH + _GAP)
+    starts = np.arange(x0, max(result.X.max(), result.X_t.max()) + 30.0, _DASH + _GAP)
+    xs, ys = [], []
+    for y in (-LANE_HALF_WIDTH, LANE_HALF_WIDTH):
+        for a in starts:
+            xs += [a, a + _DASH, np.nan]
+            ys += [y, y, np.nan]
+    return ax.plot(xs, ys, color="0.55", lw=2.0, solid_capstyle="butt")[0]
 
 
 # ---------------------------------------------------------------------------------------------

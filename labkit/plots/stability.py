@@ -13,7 +13,7 @@ import numpy as np
 
 from ..stability import CriticalSpeed, DampingMap, StabilitySweep
 
-__all__ = ["plot_damping", "plot_locus", "plot_damping_map"]
+__all__ = ["plot_damping", "plot_locus", "plot_damping_map", "coinciding_modes"]
 
 MODE_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red")
 
@@ -48,8 +48,16 @@ def plot_damping(
     if ax is None:
         _, ax = plt.subplots(figsize=(8, 4.5))
     modes = []
+    groups = coinciding_modes(sweep.damping)
     for k in range(sweep.damping.shape[1]):
-        name = f"{label}: mode {k + 1}" if label else f"mode {k + 1}"
+        group = next(g for g in groups if k in g)
+        if len(group) == 1:
+            name = f"mode {k + 1}"
+        else:  # the others of the group are hidden under its first: one legend entry says so
+            name = (f"modes {', '.join(str(j + 1) for j in group)} (same ζ at every speed, "
+                    "drawn on top of each other)") if k == group[0] else f"_mode {k + 1}"
+        if label and not name.startswith("_"):
+            name = f"{label}: {name}"
         (line,) = ax.plot(sweep.speeds, sweep.damping[:, k], style, ms=3,
                           color=MODE_COLORS[k % 4] if label is None else None, label=name)
         modes.append(line)
@@ -69,8 +77,26 @@ def plot_damping(
     ax.grid(True, alpha=0.3)
     kmh = ax.secondary_xaxis("top", functions=(lambda v: v * 3.6, lambda k: k / 3.6))
     kmh.set_xlabel("speed [km/h]")
-    ax.legend(loc="lower left", fontsize=8, ncol=2)
+    ax.legend(loc="lower left", fontsize=8, ncol=1 if len(groups) < 4 else 2)
     return {"modes": modes, "zero": zero, "critical": marks, "kmh_axis": kmh}
+
+
+def coinciding_modes(damping: np.ndarray) -> list[list[int]]:
+    """Groups of mode indices whose damping ratios agree at every speed (their dots coincide).
+
+    The two eigenvalues of a complex pair have one damping ratio, and two real ones both have
+    ζ = 1, so their curves lie exactly on top of each other; 1e-9 is far above the rounding of
+    ζ computed from the two conjugate eigenvalues (~1e-15) and far below any visible distance.
+    """
+    groups: list[list[int]] = []
+    for k in range(damping.shape[1]):
+        for g in groups:
+            if np.allclose(damping[:, g[0]], damping[:, k], rtol=0, atol=1e-9):
+                g.append(k)
+                break
+        else:
+            groups.append([k])
+    return groups
 
 
 def plot_locus(sweep: StabilitySweep, ax: plt.Axes | None = None, colorbar: bool = True,
