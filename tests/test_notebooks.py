@@ -51,3 +51,45 @@ def test_nbgrader_markup(path):
     written = [c for c in nb.cells if c.cell_type == "markdown" and _grader(c).get("solution")]
     assert written and all(c.source.startswith("*Model answer.*") for c in written)
     assert all(_grader(c)["points"] == 0 for c in written)  # discussed, not scored
+
+
+MATLAB_FILES = ("getLinearSystem.m", "testLinearSystem.m", "dampingRatio.m", "simulation.m", "params.mat")
+
+
+def _markdown(path: Path) -> list[str]:
+    return [c.source for c in nbformat.read(path, as_version=4).cells if c.cell_type == "markdown"]
+
+
+def test_notebook_01_and_the_release_readme_map_every_matlab_file_of_the_handout():
+    """The handout names MATLAB files the release does not have: both say what replaces each."""
+    from labkit.instructor.release import _README
+
+    intro = _markdown(NOTEBOOKS[0])[:3]  # the header and the cells right after it
+    mapping = next(text for text in intro if "getLinearSystem.m" in text)
+    for name in MATLAB_FILES:
+        for text in (mapping, _README):
+            row = next((line for line in text.splitlines() if f"`{name}" in line), "")
+            assert row.count("|") >= 4 and "labkit" in row, f"{name}: {row!r}"  # file | here | call
+
+
+def test_notebook_01_restates_hint_2_in_the_course_convention():
+    """The handout's Hint 2 holds for Γ = ψ_c − ψ_t; notebook 01 gives it for Γ = ψ_t − ψ_c."""
+    task3b = next(t for t in _markdown(NOTEBOOKS[0]) if t.startswith("**b)**"))
+    assert "Hint 2" in task3b and r"\Gamma = \psi_c - \psi_t" in task3b
+    relation = r"\left(\dot v_{y,t}\right)_\text{car} = \left(\dot v_{y,t}\right)_\text{trailer} + v_x\dot\Gamma"
+    assert relation in task3b
+    # and it is the relation the reference answer satisfies: the trailer-frame derivative
+    # carries -v_x Γ̇ relative to the car-frame part
+    from labkit import symbols as S
+
+    from . import reference as R
+
+    assert R.vyt_dot.coeff(S.dGamma) == -S.vx
+
+
+def test_figure_cells_of_notebook_03_name_the_run_they_draw():
+    """A figure cell draws what it names, not a variable left by a cell further up."""
+    cells = [c.source for c in nbformat.read(NOTEBOOKS[2], as_version=4).cells if c.cell_type == "code"]
+    for source in cells:
+        if "plot_top_view(" in source or "animate_top_view(" in source:
+            assert "runs[1]" in source and "above the critical speed" in source, source
