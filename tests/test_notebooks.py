@@ -7,6 +7,7 @@ fresh kernel in order, show passing checks, and that the nbgrader markup is comp
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import nbformat
@@ -67,16 +68,17 @@ def test_notebook_01_and_the_release_readme_map_every_matlab_file_of_the_handout
     intro = _markdown(NOTEBOOKS[0])[:3]  # the header and the cells right after it
     mapping = next(text for text in intro if "getLinearSystem.m" in text)
     for name in MATLAB_FILES:
-        for text in (mapping, _README):
-            row = next((line for line in text.splitlines() if f"`{name}" in line), "")
-            assert row.count("|") >= 4 and "labkit" in row, f"{name}: {row!r}"  # file | here | call
+        for text in (mapping, _README):  # a table row or a list item per file
+            row = next((chunk for chunk in re.split(r"\n(?=\| |- )", text) if f"`{name}" in chunk), "")
+            assert "labkit" in row and ("notebook" in row or "params.yaml" in row), f"{name}: {row!r}"
 
 
 def test_notebook_01_restates_hint_2_in_the_course_convention():
     """The handout's Hint 2 holds for Γ = ψ_c − ψ_t; notebook 01 gives it for Γ = ψ_t − ψ_c."""
     task3b = next(t for t in _markdown(NOTEBOOKS[0]) if t.startswith("**b)**"))
     assert "Hint 2" in task3b and r"\Gamma = \psi_c - \psi_t" in task3b
-    relation = r"\left(\dot v_{y,t}\right)_\text{car} = \left(\dot v_{y,t}\right)_\text{trailer} + v_x\dot\Gamma"
+    relation = (r"\left(\dot v_{y,t}\right)_\text{car} = \left(\dot v_{y,t}\right)_\text{trailer}"
+                r" + v_x\dot\Gamma")
     assert relation in task3b
     # and it is the relation the reference answer satisfies: the trailer-frame derivative
     # carries -v_x Γ̇ relative to the car-frame part

@@ -76,13 +76,17 @@ system*.  Work through them in order; each one starts with its goals and what it
 
 The exercise text names MATLAB files that this release does not have; each has a counterpart:
 
-| handout file | here | labkit call |
-|---|---|---|
-| `getLinearSystem.m` | notebook 01 (Task 4) and notebook 02 | `labkit.LinearModel.from_equations(f)`, `model.matrices(params, vx)`, `model.state_space(params, vx)` |
-| `testLinearSystem.m` | notebook 02 (Task 5b) | `labkit.checks.test_point()`, `labkit.checks.check_test_point(dx, A, B, f)` |
-| `dampingRatio.m` | notebook 03 | `labkit.stability_sweep(model, params, speeds)`, `labkit.plots.plot_damping(sweep)`, `labkit.critical_speed(model, params)` |
-| `simulation.m` and the nonlinear model function | notebook 03 (controlled runs in the later notebooks) | `labkit.simulate(params, v0, t_end, delta_f=labkit.course_sine_steer)`, `labkit.plots.plot_time_series(runs)` |
-| `params.mat` | `params.yaml` | `labkit.load_params()` |
+- `getLinearSystem.m`: notebook 01 (Task 4) and notebook 02,
+  `labkit.LinearModel.from_equations(f)`, `model.matrices(params, vx)`,
+  `model.state_space(params, vx)`
+- `testLinearSystem.m`: notebook 02 (Task 5b), `labkit.checks.test_point()`,
+  `labkit.checks.check_test_point(dx, A, B, f)`
+- `dampingRatio.m`: notebook 03, `labkit.stability_sweep(model, params, speeds)`,
+  `labkit.plots.plot_damping(sweep)`, `labkit.critical_speed(model, params)`
+- `simulation.m` and the nonlinear model function: notebook 03 (the controlled runs in the
+  later notebooks), `labkit.simulate(params, v0, t_end, delta_f=labkit.course_sine_steer)`,
+  `labkit.plots.plot_time_series(runs)`
+- `params.mat`: `params.yaml`, read with `labkit.load_params()`
 """
 
 _PYPROJECT = """\
