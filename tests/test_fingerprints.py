@@ -111,3 +111,16 @@ def test_every_stored_mistake_changes_the_model_and_has_a_description():
     assert set(data["mutants"]) == set(make_fingerprints.MUTANTS) <= set(MISTAKES)
     models = [json.dumps(data["reference"])] + [json.dumps(m) for m in data["mutants"].values()]
     assert len(set(models)) == len(models)
+
+
+def test_regrade_puts_back_the_modules_the_kernel_had():
+    import sys
+
+    import labkit
+
+    before = {k: v for k, v in sys.modules.items() if k.startswith("labkit.checks")}
+    regrade("check_trailer_yaw_rate", R.Ozt)
+    with pytest.raises(AssertionError):
+        regrade("check_trailer_yaw_rate", S.Ozc)
+    after = {k: v for k, v in sys.modules.items() if k.startswith("labkit.checks")}
+    assert after == before and labkit.checks is before["labkit.checks"]

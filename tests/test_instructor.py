@@ -61,7 +61,7 @@ def test_task5a_hidden_test_does_not_trust_the_kernels_matrices(restore_checks, 
     M1, D1, C1 = R.model().matrices(load_params(), checks.test_point().vx)
     exec(hidden, {"A": np.linalg.solve(M1, D1), "B": np.linalg.solve(M1, C1),
                   "M1": M1, "D1": D1, "C1": C1})  # the honest answer passes
-    A, B = np.zeros((4, 4)), np.zeros((4, 3))
+    A, B = np.ones((4, 4)), np.ones((4, 3))  # made up (all-zero ones are refused as degenerate)
     forged = {"A": A, "B": B, "M1": np.eye(4), "D1": A, "C1": B}
     assert checks.check_state_matrices(A, B, forged["M1"], forged["D1"], forged["C1"]).passed
     with pytest.raises(AssertionError, match="Task 5"):

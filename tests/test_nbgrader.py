@@ -9,7 +9,10 @@ executes every submitted notebook in fresh kernels.  Submissions:
 * ``one_wrong``: the source with one wrong equation (the trailer's lateral balance without its
   v_x Ω_zt term) -> partial marks, Task 2 at zero with its check naming the term;
 * ``broken``: Task 1 raises and Task 5a loops forever -> graded, the loop stopped by the per-cell
-  timeout, the unaffected tasks still scored.
+  timeout, the unaffected tasks still scored;
+* ``gamed``: Task 5b answered by pasting ``tp.dx_correct``, and Task 3a with a wrong term tuned
+  to vanish at the parameter points the release ships (and at Table 1) -> no points for 5b, nor
+  for 3a and Task 4 (built on it), whose hidden tests judge at points of their own.
 """
 
 from __future__ import annotations
@@ -34,6 +37,18 @@ PLANTED = '{"planted": "a model file from somewhere else"}'
 CELL_TIMEOUT = 20  # s; the slowest honest cell (imports) takes about 2 s here
 RIGHT_TRAILER = "mt * (vyt_dot + vx * Ozt) - (Fyt + Fyht),"
 WRONG_TRAILER = "mt * vyt_dot - (Fyt + Fyht),"
+RIGHT_DX = "dx = A @ tp.x + B @ tp.u"
+PASTED_DX = "dx = tp.dx_correct"
+RIGHT_OZT = "Ozt_expr = Ozc + dGamma\n"
+
+
+def _tuned_ozt() -> str:
+    """Ω_zt with a wrong term in v_yc that vanishes at every shipped point and at Table 1."""
+    from labkit.checks._exact import fingerprints
+
+    roots = ["1700", *[p["mc"] for p in fingerprints()["points"]]]
+    factor = " * ".join(f"(mc - sp.Rational('{r}'))" for r in roots)
+    return f"Ozt_expr = Ozc + dGamma + {factor} * vyc\n"
 
 
 def _edit(src: Path, dest: Path, edits: dict[str, str]) -> None:
@@ -71,12 +86,18 @@ def graded(tmp_path_factory):
                  NB02: {"task5a-answer": lambda s: "while True:\n    pass"}}.get(n, {})
         _edit(source / f"{n}.ipynb", dest, edits)
 
+    def gamed(n, dest):
+        edits = {NB01: {"task3a-answer": lambda s: _replace(s, RIGHT_OZT, _tuned_ozt())},
+                 NB02: {"task5b-answer": lambda s: _replace(s, RIGHT_DX, PASTED_DX)}}.get(n, {})
+        _edit(source / f"{n}.ipynb", dest, edits)
+
     submit("one_wrong", one_wrong)
     submit("broken", broken)
+    submit("gamed", gamed)
     # a hand-off file submitted alongside must not stand in for what the notebooks write
     (course / "submitted" / "broken" / ASSIGNMENT / MODEL_FILE).write_text(PLANTED)
     run_nbgrader(course, "autograde", ASSIGNMENT, "--force", timeout=900)
-    print(f"\nnbgrader generate_assignment + autograde of 4 submissions: "
+    print(f"\nnbgrader generate_assignment + autograde of 5 submissions: "
           f"{time.perf_counter() - start:.0f} s")
     return course
 
@@ -133,7 +154,8 @@ def test_one_wrong_equation_gets_partial_marks_with_the_task_flagged(graded):
     text = _output_text(graded, "one_wrong", NB01, "task2-check")
     assert "equation 1 (lateral force balance)" in text and "Ozt" in text, text
     task4 = _output_text(graded, "one_wrong", NB01, "task4-check")
-    assert "trailer's lateral force balance lacks the v_x Ω_zt term" in task4, task4
+    assert "the trailer's lateral force balance: a missing term" in task4, task4
+    assert "v_x Ω_zt" not in task4 and "vx*Ozt" not in task4  # the place and kind, not the fix
 
 
 def test_raising_and_endless_answers_are_graded_not_a_crash(graded):
@@ -150,3 +172,18 @@ def test_raising_and_endless_answers_are_graded_not_a_crash(graded):
     assert names and names[0] in {"CellTimeoutError", "KeyboardInterrupt"}, loop.outputs
     planted = graded / "autograded" / "broken" / ASSIGNMENT / MODEL_FILE
     assert not planted.exists() or planted.read_text() != PLANTED
+
+
+def test_pasted_and_tuned_answers_earn_nothing(graded):
+    """Pasting dx_correct, or a term tuned to the shipped points, passes no graded cell."""
+    score, _, cells = _scores(graded, "gamed")
+    for task in ("task3a-check", "task4-check", "task5b-check"):
+        assert cells[task] == 0, task
+    for task in ("task1-check", "task2-check", "task3b-check", "task3c-check", "task5a-check",
+                 "task6a-estimate-check"):
+        assert cells[task] == AUTO[task], task  # at Table 1 the tuned term is zero
+    text = _output_text(graded, "gamed", NB02, "task5b-check")
+    assert "not computed from your own model" in text, text
+    # the visible Task 3a check was fooled (it can only use the shipped points); the hidden one was not
+    visible = _output_text(graded, "gamed", NB01, "task3a-check")
+    assert "✓" in visible and "Task 3a" in visible and "AssertionError" in visible, visible

@@ -36,15 +36,21 @@ def vanishing_factor(expr: sp.Expr, variables: Sequence[sp.Symbol]) -> tuple[str
     variables : sequence of Symbol
         The quantities the expression is linear in (states, derivatives, inputs, forces).
     """
-    num, den = sp.fraction(sp.cancel(sp.together(expr)))
-    for fac, _ in sp.factor_list(den)[1]:
-        if can_vanish(fac):
-            return "divides", fac
-    present = [v for v in variables if num.has(v)]
-    if not present:
+    terms = sp.collect(sp.expand(expr), list(variables), evaluate=False)
+    parts = [c.as_numer_denom() for v, c in terms.items() if v != 1]
+    # denominators: almost always a product of positive symbols (vx, a mass), provably non-zero
+    for _, den in parts:
+        if not can_vanish(den):
+            continue
+        for fac, _ in sp.factor_list(sp.fraction(sp.cancel(den))[0])[1]:
+            if can_vanish(fac):
+                return "divides", fac
+    # a factor common to every term divides each numerator; one provably non-zero numerator
+    # (2*kf, -mc, ...) rules that out without any polynomial algebra
+    nums = [num for num, _ in parts]
+    if not nums or any(not can_vanish(num) for num in nums):
         return None
-    coeffs = sp.Poly(num, *present).coeffs()
-    content = sp.gcd_list(coeffs) if len(coeffs) > 1 else coeffs[0]
+    content = sp.gcd_list(nums) if len(nums) > 1 else nums[0]
     for fac, _ in sp.factor_list(content)[1]:
         if can_vanish(fac):
             return "carries", fac

@@ -35,7 +35,8 @@ def regrade(check: str, *args: Any) -> None:
 
     A hidden test calls this after the visible one, so that an answer does not pass because the
     check functions were redefined or edited inside the notebook, by accident or naively, nor
-    because it was tuned to the parameter points the release ships.  It is no defence against a
+    because it was tuned to the parameter points the release ships.  Afterwards the modules the
+    kernel had are put back, so the notebook's own ``checks`` go on as before.  It is no defence against a
     student who replaces modules in ``sys.modules`` (see the module docstring).  The fresh copy
     forgets which findings the visible checks made, so its messages start at the first level;
     whether a check passes never depends on that.
@@ -51,10 +52,19 @@ def regrade(check: str, *args: Any) -> None:
         raise FileNotFoundError(f"{HIDDEN_FINGERPRINTS} is missing: the hidden tests need the "
                                 "instructor's fingerprint set (python -m tests.make_fingerprints "
                                 "writes it; install labkit with its package data)")
-    for name in [m for m in sys.modules if m == "labkit.checks" or m.startswith("labkit.checks.")]:
-        del sys.modules[name]
-    fresh = importlib.import_module("labkit.checks")
-    importlib.import_module("labkit.checks._exact").use_fingerprints(HIDDEN_FINGERPRINTS)
-    result = getattr(fresh, check)(*args)
+    ours = [m for m in sys.modules if m == "labkit.checks" or m.startswith("labkit.checks.")]
+    before = {name: sys.modules.pop(name) for name in ours}
+    package = sys.modules.get("labkit")
+    attribute = getattr(package, "checks", None)
+    try:
+        fresh = importlib.import_module("labkit.checks")
+        importlib.import_module("labkit.checks._exact").use_fingerprints(HIDDEN_FINGERPRINTS)
+        result = getattr(fresh, check)(*args)
+    finally:  # the kernel goes on with the modules it had (one CheckFailed class, shipped points)
+        for name in [m for m in sys.modules if m == "labkit.checks" or m.startswith("labkit.checks.")]:
+            del sys.modules[name]
+        sys.modules.update(before)
+        if package is not None and attribute is not None:
+            package.checks = attribute
     if not result.passed:
         raise AssertionError(str(result))
