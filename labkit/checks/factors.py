@@ -10,7 +10,7 @@ vanishes and is fine; any other factor can be zero for some admissible values an
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import sympy as sp
 
@@ -25,7 +25,9 @@ def can_vanish(factor: sp.Expr) -> bool:
     return not (factor.is_positive or factor.is_negative)
 
 
-def vanishing_factor(expr: sp.Expr, variables: Sequence[sp.Symbol]) -> tuple[str, sp.Expr] | None:
+def vanishing_factor(expr: sp.Expr, variables: Sequence[sp.Symbol],
+                     coefficients: Mapping[sp.Symbol, sp.Expr] | None = None
+                     ) -> tuple[str, sp.Expr] | None:
     """A factor of ``expr`` that can vanish: ``("carries", g)`` for a factor ``g`` of every term,
     ``("divides", g)`` for one of its denominator, or None.
 
@@ -35,9 +37,12 @@ def vanishing_factor(expr: sp.Expr, variables: Sequence[sp.Symbol]) -> tuple[str
         Linear in ``variables`` (already checked); coefficients rational in the parameters.
     variables : sequence of Symbol
         The quantities the expression is linear in (states, derivatives, inputs, forces).
+    coefficients : mapping, optional
+        ``{variable: coefficient}`` of ``expr`` if already known (saves splitting it again).
     """
-    terms = sp.collect(sp.expand(expr), list(variables), evaluate=False)
-    parts = [c.as_numer_denom() for v, c in terms.items() if v != 1]
+    terms = (sp.collect(sp.expand(expr), list(variables), evaluate=False) if coefficients is None
+             else coefficients)
+    parts = [c.as_numer_denom() for v, c in terms.items() if v != 1 and c != 0]
     # denominators: almost always a product of positive symbols (vx, a mass), provably non-zero
     for _, den in parts:
         if not can_vanish(den):

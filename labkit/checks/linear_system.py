@@ -364,20 +364,21 @@ def _model(f: Any) -> LinearModel:
     allowed = [*S.PARAMETERS.values(), S.vx]
     terms = [split_linear(e, variables, allowed, f"f_{i}", _SYMBOL_HINTS)
              for i, e in enumerate(exprs, 1)]
-    problem = _table1_problem(exprs, terms) or _vanishing_problem(exprs, variables)
+    problem = _table1_problem(exprs, terms) or _vanishing_problem(exprs, variables, terms)
     if problem:
         raise AnswerError(problem)
     return LinearModel.from_equations(exprs)
 
 
-def _vanishing_problem(exprs: Sequence[sp.Expr], variables: Sequence[sp.Symbol]) -> str | None:
+def _vanishing_problem(exprs: Sequence[sp.Expr], variables: Sequence[sp.Symbol],
+                       terms: Sequence[Mapping]) -> str | None:
     """An equation, or the four together, that say nothing at some speed or parameter value.
 
     The fingerprint points cannot see a factor such as ``vx - 10``: the equation is right
     wherever the factor is not zero.  A model must be right at every speed and parameter value.
     """
-    for i, e in enumerate(exprs, 1):
-        found = vanishing_factor(e, variables)
+    for i, (e, coefficients) in enumerate(zip(exprs, terms, strict=True), 1):
+        found = vanishing_factor(e, variables, coefficients)
         if found:
             how, factor = found
             verb = "divides by" if how == "divides" else "is multiplied by"
