@@ -9,16 +9,22 @@ check                                      task
 :func:`check_trailer_acceleration`         Task 3b: v̇_yt (Γ = 0)
 :func:`check_slip_angles`                  Task 3c: the three slip angles
 :func:`check_linear_system`                Task 4/5: the four equations 0 = f_i(ẋ, x, u)
-:func:`check_state_matrices`               Task 5: A = M⁻¹D and B = M⁻¹C numerically
-:func:`check_test_point`                   Task 5: ẋ at the course's test point
+:func:`check_state_matrices`               Task 5a: A = M⁻¹D and B = M⁻¹C numerically
+:func:`check_test_point`                   Task 5b: ẋ = A x + B u at the course's test point
 :func:`check_critical_speed_estimate`      Task 6a: the critical speed read off the plot
 =========================================  ==============================================
+
+What a failed check may say follows one rule, :mod:`labkit.checks.findings`: a :class:`Finding`
+names a place and a kind of slip, never the fix (new checks build their failures with
+``findings.failed(task, [Finding(place, kind, ...)])``).
 
 The answers are judged against ``labkit/data/fingerprints.json``: salted hashes of exact values
 and exact A, B matrices at a few parameter points, written by ``python -m tests.make_fingerprints``
 from the instructor's reference.  The file holds numbers only, never an expression.  In a notebook
 a result shows as a green or red box; ``result.require()`` raises :class:`CheckFailed` for a
-failed check, which is how the autograder tests use them.
+failed check, which is how the autograder tests use them.  The hidden tests judge at points of
+their own (``labkit/instructor/fingerprints.json``, through
+:func:`labkit.instructor.grading.regrade`).
 """
 
 from __future__ import annotations
@@ -30,6 +36,7 @@ from .derivation import (
     check_trailer_equations,
     check_trailer_yaw_rate,
 )
+from .findings import Finding
 from .linear_system import (
     MISTAKES,
     TestPoint,
@@ -43,7 +50,7 @@ from .result import CheckFailed, CheckResult
 from .stability import check_critical_speed_estimate
 
 __all__ = [
-    "CheckResult", "CheckFailed", "MISTAKES", "TestPoint",
+    "CheckResult", "CheckFailed", "Finding", "MISTAKES", "TestPoint",
     "check_car_equations", "check_trailer_equations", "check_trailer_yaw_rate",
     "check_trailer_acceleration", "check_slip_angles", "check_linear_system",
     "check_state_matrices", "check_test_point", "test_point", "test_point_table",
