@@ -89,8 +89,12 @@ def save_equations(f: Any, folder: str | Path | None = None) -> Path:
     return path
 
 
-def load_equations(folder: str | Path | None = None) -> list[sp.Expr]:
+def load_equations(folder: str | Path | None = None, *, warn: bool = True) -> list[sp.Expr]:
     """The four equations saved by notebook 01.
+
+    With ``warn`` (the default) a :class:`FailedCheckWarning` says when they do not pass the
+    Task 4 check.  Hidden tests pass ``warn=False``: nbgrader scores a graded cell that writes to
+    stderr as failed, and the warning is not the task's fault.
 
     Raises
     ------
@@ -101,8 +105,10 @@ def load_equations(folder: str | Path | None = None) -> list[sp.Expr]:
     """
     path = equations_path(folder)
     model = _load(path, _NOTEBOOK_01, "its last cell saves your four equations of Task 4")
-    _warn_if_wrong(model, "the equations that notebook 01 saved do", "everything computed from them "
-                   "here is of a wrong model; correct Task 4 in notebook 01 and run it again")
+    if warn:
+        _warn_if_wrong(model, "the equations that notebook 01 saved do",
+                       "everything computed from them here is of a wrong model; correct Task 4 in "
+                       "notebook 01 and run it again")
     return list(model.equations)
 
 
@@ -117,8 +123,10 @@ def save_student_model(model: LinearModel, folder: str | Path | None = None) -> 
     return path
 
 
-def load_student_model(folder: str | Path | None = None) -> LinearModel:
+def load_student_model(folder: str | Path | None = None, *, warn: bool = True) -> LinearModel:
     """The model saved by notebook 02 (what the later notebooks, 03 onwards, start from).
+
+    ``warn`` as for :func:`load_equations`.
 
     Raises
     ------
@@ -128,8 +136,10 @@ def load_student_model(folder: str | Path | None = None) -> LinearModel:
         If the file is damaged, was edited, or is not a labkit model file.
     """
     model = _load(model_path(folder), _NOTEBOOK_02, "its last cell saves your model")
-    _warn_if_wrong(model, "the model that notebook 02 saved does", "every result in this notebook is of "
-                   "a wrong model; correct Task 4 in notebook 01 and run notebooks 01 and 02 again")
+    if warn:
+        _warn_if_wrong(model, "the model that notebook 02 saved does",
+                       "every result in this notebook is of a wrong model; correct Task 4 in "
+                       "notebook 01 and run notebooks 01 and 02 again")
     return model
 
 

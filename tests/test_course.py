@@ -132,6 +132,13 @@ def test_saving_and_loading_a_model_that_fails_task_4_warns(tmp_path):
         course.save_student_model(LinearModel.from_equations(f), tmp_path)
     with pytest.warns(FailedCheckWarning, match="notebook 02 saved does not pass.*wrong model"):
         course.load_student_model(tmp_path)
+    # the hidden tests load without the warning: nbgrader fails a graded cell that writes stderr
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        course.load_equations(tmp_path, warn=False)
+        course.load_student_model(tmp_path, warn=False)
 
 
 def test_a_right_model_travels_on_without_a_warning(tmp_path):
