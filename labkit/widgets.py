@@ -1,0 +1,496 @@
+"""Live panels for the notebooks: sliders over the numeric core, a figure updated in place.
+
+A panel is a thin adapter (see ``STYLE.md``: widgets are adapters).  It owns ipywidgets sliders,
+one :class:`matplotlib.figure.Figure` built once (not through pyplot, so the panel draws the same
+whatever ``MPLBACKEND`` or ``%matplotlib`` mode is active), and a few HTML boxes.  When a slider
+moves, the panel asks the core for new numbers, moves its artists (``set_data``, ``set_offsets``,
+text) and renders the figure with Agg into an :class:`ipywidgets.Image` as a PNG.
+
+:class:`Panel` is the reusable part:
+
+* **Coalescing.**  A slider observer only records which slider changed.  Inside a running
+  event loop (a Jupyter kernel) it schedules one update ``delay`` seconds later unless one is
+  already pending; the update reads the sliders' current values, so while a slider is dragged
+  stale values are skipped, the last value always wins and is always drawn.  Without a running
+  loop (plain Python, pytest) the update runs at once, so a test can set ``.value`` and look.
+  Reading :attr:`Panel.readout` (or any state a subclass exposes through :meth:`Panel.settle`)
+  first runs a pending update, so code never sees a stale panel.
+* **Errors do not vanish.**  Jupyter hides exceptions raised in widget callbacks in the widget's
+  output state.  Here an exception inside an update is caught, written in plain words into the
+  panel's ``labkit-error`` box and appended to :attr:`Panel.errors` (tests assert it is empty).
+* **Values set from code.**  The sliders accept only finite numbers: a value outside the range is
+  clamped to it with a note, text, booleans, None or NaN are refused (the slider keeps its value)
+  with a note; notes show in the ``labkit-notice`` box and collect in :attr:`Panel.notices`.
+  Nothing raises.
+* **A static picture.**  Displaying a panel gives the widget view and, beside it, a PNG of the
+  current figure, so an executed notebook reads well where widgets do not run.
+
+CSS classes (stable locators for browser tests): the root widget has ``labkit-panel`` and the
+panel's own class; each slider ``labkit-slider-<key>``; the readout ``labkit-readout``; the
+figure ``labkit-figure``; the error box ``labkit-error``; the notice box ``labkit-notice``.
+
+:class:`TrailerExplorer` (notebook 04) moves the trailer's centre of mass and scales its mass.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import base64
+import html
+import io
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import ipywidgets as widgets
+import numpy as np
+import PIL.Image
+import traitlets
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from .linear_model import LinearModel
+from .params import Params
+from .plots.stability import plot_damping, plot_locus
+from .stability import CriticalSpeed, StabilitySweep, critical_speed, damping_ratio, stability_sweep
+
+__all__ = ["Panel", "FloatSlider", "FloatLogSlider", "TrailerExplorer"]
+
+
+# ---------------------------------------------------------------------------------------------
+# sliders that refuse what is not a number instead of raising
+
+
+def _screen(slider: Any, proposal: Mapping[str, Any], low: float, high: float) -> float:
+    """Validate a proposed slider value: clamp numbers, refuse the rest; report either."""
+    value = proposal["value"]
+    name = slider.labkit_key or slider.description or "slider"
+    if isinstance(value, (bool, str, bytes)) or value is None:
+        slider.labkit_note(f"{name}: {value!r} is not a number; the slider stays at {slider.value:g}")
+        return slider.value
+    try:
+        number = float(value)
+    except (TypeError, ValueError, OverflowError):
+        slider.labkit_note(f"{name}: {value!r} is not a number; the slider stays at {slider.value:g}")
+        return slider.value
+    if not math.isfinite(number):
+        slider.labkit_note(f"{name}: {number} is not a finite number; the slider stays at "
+                           f"{slider.value:g}")
+        return slider.value
+    if number < low or number > high:
+        clamped = min(max(number, low), high)
+        slider.labkit_note(f"{name}: {number:g} is outside the slider's range {low:g} … {high:g}; "
+                           f"set to {clamped:g}")
+        return clamped
+    return number
+
+
+class _AnyValue(traitlets.Any):
+    """Any value, None included, goes to the validator (which refuses what is not a number)."""
+
+    allow_none = False
+
+
+class _Screened:
+    """Mixin for the two slider classes: who to tell about a refused or clamped value."""
+
+    labkit_key: str = ""
+
+    def labkit_note(self, text: str) -> None:  # replaced by the owning panel
+        pass
+
+
+class FloatSlider(_Screened, widgets.FloatSlider):
+    """:class:`ipywidgets.FloatSlider` that clamps or refuses values set from code with a note."""
+
+    value = _AnyValue(0.0, help="Float value").tag(sync=True)
+
+    @traitlets.validate("value")
+    def _validate_value(self, proposal):
+        return _screen(self, proposal, self.min, self.max)
+
+
+class FloatLogSlider(_Screened, widgets.FloatLogSlider):
+    """:class:`ipywidgets.FloatLogSlider` that clamps or refuses values set from code with a note."""
+
+    value = _AnyValue(1.0, help="Float value").tag(sync=True)
+
+    @traitlets.validate("value")
+    def _validate_value(self, proposal):
+        return _screen(self, proposal, self.base**self.min, self.base**self.max)
+
+
+# ---------------------------------------------------------------------------------------------
+# the reusable panel
+
+
+class Panel:
+    """Base of the labkit panels: sliders → core → artists moved in place → PNG.
+
+    A subclass builds its sliders and its :class:`~matplotlib.figure.Figure` (with
+    ``Figure(...)``, never pyplot), calls ``super().__init__(sliders, figure, css_class=...)``
+    and implements :meth:`_update`.  The constructor draws the initial state.
+
+    Parameters
+    ----------
+    sliders : mapping of str to slider widget
+        Keyed by the names the subclass's :meth:`_update` receives; each gets the CSS class
+        ``labkit-slider-<key>``.  Use :class:`FloatSlider` / :class:`FloatLogSlider`.
+    figure : matplotlib.figure.Figure
+        Built once by the subclass; rendered with Agg.
+    css_class : str
+        The panel's own CSS class (besides ``labkit-panel``), e.g. ``"labkit-trailer-explorer"``.
+    dynamic : sequence of matplotlib artists
+        The artists an update moves.  They are drawn over a cached picture of the rest of the
+        figure (blitting), which is redrawn only after :meth:`_redraw_background`.
+    readout_label : str
+        Bold label shown before the readout.
+    extra : sequence of widgets
+        More widgets for the control column, below the readout.
+    dpi : float
+        Resolution of the PNG [dots per inch]; modest keeps an update fast.
+    delay : float
+        Coalescing delay inside a running event loop [s].
+
+    Attributes
+    ----------
+    sliders : dict
+    figure : Figure
+    errors : list of str
+        Every error raised inside an update, in plain words (empty when all went well).
+    notices : list of str
+        Every value refused or clamped by a slider.
+    widget : ipywidgets.VBox
+        The root widget (what displaying the panel shows).
+    renders : int
+        How many times the figure has been rendered (for tests of the coalescing).
+    """
+
+    def __init__(self, sliders: Mapping[str, Any], figure: Figure, *, css_class: str,
+                 dynamic: Any = (), readout_label: str = "", dpi: float = 72.0,
+                 delay: float = 0.03, extra: Any = ()) -> None:
+        self.sliders = dict(sliders)
+        self.figure = figure
+        self.errors: list[str] = []
+        self.notices: list[str] = []
+        self.renders = 0
+        self._dpi, self._delay = float(dpi), float(delay)
+        self._canvas = FigureCanvasAgg(figure)
+        self._dynamic = list(dynamic)
+        self._background = None
+        figure.set_dpi(self._dpi)
+        self._noted = False
+        self._pending: set[str] = set()
+        self._handle: asyncio.TimerHandle | None = None
+        self._readout = ""
+        self._readout_box = widgets.HTML("").add_class("labkit-readout")
+        self._error_box = widgets.HTML("").add_class("labkit-error")
+        self._notice_box = widgets.HTML("").add_class("labkit-notice")
+        self._image = widgets.Image(format="png").add_class("labkit-figure")
+        for key, slider in self.sliders.items():
+            slider.add_class(f"labkit-slider-{key}")
+            slider.labkit_key = key
+            slider.labkit_note = self._note
+            slider.observe(lambda change, key=key: self._changed(key), names="value")
+        controls = widgets.VBox([*self.sliders.values(),
+                                 widgets.HBox([widgets.HTML(f"<b>{html.escape(readout_label)}</b>"),
+                                               self._readout_box]), *extra])
+        self.widget = widgets.VBox([controls, self._error_box, self._notice_box, self._image])
+        self.widget.add_class("labkit-panel")
+        self.widget.add_class(css_class)
+        self._pending = set(self.sliders)
+        self.settle()
+
+    # -- public ---------------------------------------------------------------------------------
+    @property
+    def readout(self) -> str:
+        """The text shown in the readout box (after any pending update)."""
+        self.settle()
+        return self._readout
+
+    @property
+    def values(self) -> dict[str, float]:
+        """Current slider values, by key."""
+        return {key: float(s.value) for key, s in self.sliders.items()}
+
+    def settle(self) -> None:
+        """Run a pending update now (an update scheduled by a slider change is then dropped)."""
+        if self._handle is not None:
+            self._handle.cancel()
+            self._handle = None
+        if self._pending:
+            self._flush()
+
+    def png(self) -> bytes:
+        """The figure as PNG bytes, as shown in the panel."""
+        self.settle()
+        return bytes(self._image.value)
+
+    def _repr_mimebundle_(self, include=None, exclude=None) -> dict[str, Any]:
+        self.settle()
+        bundle = self.widget._repr_mimebundle_(include=include, exclude=exclude) or {}
+        bundle = dict(bundle)
+        bundle["image/png"] = base64.b64encode(bytes(self._image.value)).decode("ascii")
+        bundle["text/plain"] = repr(self)
+        return bundle
+
+    def __repr__(self) -> str:
+        values = ", ".join(f"{k}={v:g}" for k, v in self.values.items())
+        return f"{type(self).__name__}({values}): {self._readout}"
+
+    # -- for subclasses --------------------------------------------------------------------------
+    def _update(self, changed: frozenset[str]) -> None:
+        """Recompute what depends on the ``changed`` slider keys and move the artists."""
+        raise NotImplementedError
+
+    def _set_readout(self, text: str) -> None:
+        self._readout = text
+        self._readout_box.value = html.escape(text)
+
+    # -- machinery -------------------------------------------------------------------------------
+    def _changed(self, key: str) -> None:
+        self._pending.add(key)
+        try:
+            loop = asyncio.get_running_loop()
+        except RuntimeError:  # plain Python: update now
+            self._flush()
+            return
+        if self._handle is None:
+            self._handle = loop.call_later(self._delay, self._scheduled)
+
+    def _scheduled(self) -> None:
+        self._handle = None
+        if self._pending:
+            self._flush()
+
+    def _flush(self) -> None:
+        changed, self._pending = frozenset(self._pending), set()
+        try:
+            self._update(changed)
+            self._render()
+        except Exception as exc:  # shown in the panel and kept: never lost in widget state
+            text = f"could not update the panel ({', '.join(sorted(changed))} changed): " \
+                   f"{type(exc).__name__}: {exc}"
+            self.errors.append(text)
+            self._error_box.value = html.escape(text)
+        else:
+            self._error_box.value = ""
+        if not self._noted:
+            self._notice_box.value = ""
+        self._noted = False
+
+    def _render(self) -> None:
+        """Blit: the static part (axes, ticks, labels) is drawn once and reused; each update
+        draws only the artists in ``self._dynamic`` over it, then encodes the PNG."""
+        canvas = self._canvas
+        if self._background is None:
+            for artist in self._dynamic:
+                artist.set_animated(True)  # left out of a full draw
+            canvas.draw()
+            self._background = canvas.copy_from_bbox(self.figure.bbox)
+        else:
+            canvas.restore_region(self._background)
+        for artist in self._dynamic:
+            self.figure.draw_artist(artist)
+        width, height = canvas.get_width_height()
+        picture = PIL.Image.frombuffer("RGBA", (width, height), canvas.buffer_rgba(), "raw",
+                                       "RGBA", 0, 1)
+        buf = io.BytesIO()
+        picture.save(buf, format="png", compress_level=1)  # fast; the PNG stays small
+        self._image.value = buf.getvalue()
+        self.renders += 1
+
+    def _redraw_background(self) -> None:
+        """For subclasses: call when a static part changed (axis limits, labels)."""
+        self._background = None
+
+    def _note(self, text: str) -> None:
+        self.notices.append(text)
+        self._noted = True
+        self._notice_box.value = html.escape(text)
+
+
+# ---------------------------------------------------------------------------------------------
+# notebook 04: the trailer's load
+
+
+class TrailerExplorer(Panel):
+    """Move the trailer's centre of mass and scale its mass: critical speed and eigenvalues live.
+
+    Three sliders: ``l2t`` (trailer CoM to axle [m], L_t kept, as
+    :meth:`labkit.Params.with_trailer_com`), ``trailer_scale`` (mt and It multiplied by one factor,
+    logarithmic, as :meth:`labkit.Params.scale_trailer`) and ``vx`` (the speed at which the
+    eigenvalues are marked [m/s]).  The figure shows the damping ratios over speed with the
+    critical speed and the ``vx`` slider marked, and the eigenvalue locus with the eigenvalues at
+    ``vx`` highlighted.  Display the object in a notebook to get the panel.
+
+    Parameters
+    ----------
+    model : LinearModel
+        The (student's) linear model.
+    params : Params
+        The base parameters; the sliders start at their ``l2t``, at factor 1 and at ``vx``.
+    vx : float
+        Initial speed of the ``vx`` slider [m/s].
+    l2t_range : (float, float)
+        Range of the ``l2t`` slider [m] (its upper end is kept below L_t).
+    speeds : array_like, optional
+        Speeds of the damping sweep [m/s]; the ``vx`` slider spans the same range.
+        Default: 1 … 80 m/s every 0.5 m/s.
+    v_max : float
+        Highest speed searched for the critical speed [m/s].
+
+    Attributes
+    ----------
+    sliders : dict
+        ``"l2t"``, ``"trailer_scale"``, ``"vx"``.
+    params : Params
+        The parameters the sliders describe now.
+    critical : CriticalSpeed or None
+        Their critical speed (None: stable up to ``v_max``).
+    sweep : StabilitySweep
+        The damping sweep drawn.
+    marked : ndarray, shape (4,)
+        The eigenvalues at the ``vx`` slider [1/s], sorted (as ``numpy.sort_complex``).
+    readout : str
+        The critical-speed text shown, e.g. ``"31.89 m/s (114.8 km/h), oscillatory at 0.40 Hz"``.
+    figure : matplotlib.figure.Figure
+    """
+
+    #: the locus is zoomed on the slow modes, as in notebook 03 [1/s]
+    LOCUS_XLIM = (-10.0, 2.0)
+
+    def __init__(self, model: LinearModel, params: Params, *, vx: float = 25.0,
+                 l2t_range: tuple[float, float] = (-1.0, 2.0), speeds: Any = None,
+                 v_max: float = 100.0, dpi: float = 72.0, delay: float = 0.03) -> None:
+        if not isinstance(model, LinearModel):
+            raise TypeError(f"TrailerExplorer: model must be a labkit.LinearModel, got "
+                            f"{type(model).__name__}")
+        if not isinstance(params, Params):
+            raise TypeError(f"TrailerExplorer: params must be labkit.Params, got "
+                            f"{type(params).__name__}")
+        self.model, self.base_params, self.v_max = model, params, float(v_max)
+        self._speeds = np.arange(1.0, 80.25, 0.5) if speeds is None else \
+            np.asarray(speeds, dtype=float).ravel()
+        lo, hi = float(l2t_range[0]), min(float(l2t_range[1]), 0.9 * params.Lt)
+        sliders = {
+            "l2t": FloatSlider(value=min(max(params.l2t, lo), hi), min=lo, max=hi, step=0.05,
+                               description="l2t [m]", readout_format=".2f"),
+            "trailer_scale": FloatLogSlider(value=1.0, base=2.0, min=-2.0, max=2.0, step=0.125,
+                                            description="mt, It ×", readout_format=".2f"),
+            "vx": FloatSlider(value=min(max(vx, self._speeds[0]), self._speeds[-1]),
+                              min=float(self._speeds[0]), max=float(self._speeds[-1]), step=0.5,
+                              description="vx [m/s]", readout_format=".1f"),
+        }
+        for s in sliders.values():
+            s.style.description_width = "5em"
+            s.layout.width = "28em"
+        self._params: Params = params
+        self._critical: CriticalSpeed | None = None
+        self._sweep = stability_sweep(model, params, self._speeds)
+        self._marked = np.zeros(4, complex)
+        # one fixed height of the zoomed locus for every slider position (fixed axes: an update
+        # only redraws the data), from the corners of the slider ranges
+        corners = [params.with_trailer_com(l2t).scale_trailer(k)
+                   for l2t in (lo, params.l2t, hi) for k in (0.25, 1.0, 4.0)]
+        self._locus_height = _locus_height(
+            [stability_sweep(model, c, self._speeds).eigenvalues for c in corners], self.LOCUS_XLIM)
+        figure = Figure(figsize=(10.0, 3.6), layout="constrained")
+        self._build(figure)
+        super().__init__(sliders, figure, css_class="labkit-trailer-explorer",
+                         dynamic=[*self._modes, self._crit_line, self._crit_text, self._vx_line,
+                                  self._vx_dots, self._locus, self._marks, self._locus_title],
+                         readout_label="critical speed:", dpi=dpi, delay=delay)
+
+    def _build(self, figure: Figure) -> None:
+        ax_d, ax_l = figure.subplots(1, 2, width_ratios=(1.25, 1.0))
+        d = plot_damping(self._sweep, None, ax=ax_d, style="-")
+        self._modes = d["modes"]
+        ax_d.set_xlim(self._speeds[0], self._speeds[-1])
+        self._crit_line = ax_d.axvline(np.nan, color="crimson", ls="--", lw=1.2)
+        ax_d.get_legend().remove()  # a pair's two modes overlap anyway; the title says more
+        self._crit_text = ax_d.set_title("", color="crimson", fontsize=9)
+        self._vx_line = ax_d.axvline(np.nan, color="0.3", lw=0.8, ls=":")
+        self._vx_dots = ax_d.scatter(np.full(4, np.nan), np.full(4, np.nan), s=30,
+                                     facecolors="none", edgecolors="k", zorder=3)
+        loc = plot_locus(self._sweep, ax=ax_l, colorbar=True, xlim=self.LOCUS_XLIM)
+        self._locus = loc["points"]
+        self._locus.set_sizes([5])
+        ax_l.set_ylim(-self._locus_height, self._locus_height)
+        self._marks = ax_l.scatter(np.full(4, np.nan), np.full(4, np.nan), s=60, marker="o",
+                                   facecolors="none", edgecolors="crimson", linewidths=1.8,
+                                   zorder=3, label="at $v_x$ slider")
+        self._locus_title = ax_l.set_title("", fontsize=9)
+        self._ax_locus = ax_l
+        # lay the figure out once for the longest texts, then freeze it: constrained layout on
+        # every draw would cost as much as the drawing itself
+        self._crit_text.set_text("$v_{crit}$: 00.00 m/s (000.0 km/h), oscillatory at 0.00 Hz")
+        self._locus_title.set_text("eigenvalues; circled at $v_x$ = 00.0 m/s")
+        figure.draw_without_rendering()
+        figure.set_layout_engine("none")
+
+    # state, always after any pending update
+    @property
+    def params(self) -> Params:
+        self.settle()
+        return self._params
+
+    @property
+    def critical(self) -> CriticalSpeed | None:
+        self.settle()
+        return self._critical
+
+    @property
+    def sweep(self) -> StabilitySweep:
+        self.settle()
+        return self._sweep
+
+    @property
+    def marked(self) -> np.ndarray:
+        self.settle()
+        return self._marked
+
+    def _update(self, changed: frozenset[str]) -> None:
+        values = {key: float(s.value) for key, s in self.sliders.items()}
+        if changed & {"l2t", "trailer_scale"}:
+            params = self.base_params.with_trailer_com(values["l2t"]) \
+                .scale_trailer(values["trailer_scale"])
+            sweep = stability_sweep(self.model, params, self._speeds)
+            crit = critical_speed(self.model, params, v_max=self.v_max)
+            self._params, self._sweep, self._critical = params, sweep, crit
+            self._draw_sweep()
+        self._marked = np.sort_complex(
+            stability_sweep(self.model, self._params, [values["vx"]]).eigenvalues[0])
+        self._draw_marks(values["vx"])
+
+    def _draw_sweep(self) -> None:
+        sweep, crit = self._sweep, self._critical
+        for k, line in enumerate(self._modes):
+            line.set_data(sweep.speeds, sweep.damping[:, k])
+        if crit is None:
+            text = f"stable up to {self.v_max:g} m/s"
+            self._crit_line.set_xdata([np.nan, np.nan])
+        elif crit.vx == 0.0:
+            text = "unstable at every speed"
+            self._crit_line.set_xdata([np.nan, np.nan])
+        else:
+            text = str(crit)
+            self._crit_line.set_xdata([crit.vx, crit.vx])
+        self._crit_text.set_text(f"$v_{{crit}}$: {text}")
+        self._set_readout(text)
+        eig = sweep.eigenvalues
+        self._locus.set_offsets(np.column_stack([eig.real.ravel(), eig.imag.ravel()]))
+
+    def _draw_marks(self, vx: float) -> None:
+        eig = self._marked
+        self._vx_line.set_xdata([vx, vx])
+        self._vx_dots.set_offsets(np.column_stack([np.full(4, vx), damping_ratio(eig)]))
+        self._marks.set_offsets(np.column_stack([eig.real, eig.imag]))
+        self._locus_title.set_text(f"eigenvalues; circled at $v_x$ = {vx:.1f} m/s")
+
+
+def _locus_height(eigenvalues: list[np.ndarray], xlim: tuple[float, float]) -> float:
+    """Half-height [rad/s] that shows every eigenvalue with Re λ in ``xlim``, in whole 2 rad/s."""
+    tops = [np.abs(e.imag[(e.real >= xlim[0]) & (e.real <= xlim[1])]).max(initial=0.0)
+            for e in eigenvalues]
+    return 2.0 * math.ceil(max(1.1 * max(tops), 1.0) / 2.0)

@@ -1,0 +1,240 @@
+"""labkit.widgets: the panels driven without a browser (set slider values, look at the state).
+
+Every expected number comes from the numeric core called directly with the same parameters, so
+the tests check that the panel shows exactly what the core says; the fixture fails a test on any
+error raised inside a panel update (those would otherwise only land in widget state).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import base64
+import html
+
+import ipywidgets
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+
+import labkit
+from labkit import widgets
+from labkit.widgets import TrailerExplorer
+
+
+@pytest.fixture
+def explorer(model, params):
+    panel = TrailerExplorer(model, params)
+    yield panel
+    assert panel.errors == [], panel.errors  # an error inside a callback fails the test
+
+
+def _classes(widget) -> set[str]:
+    return set(widget._dom_classes)
+
+
+def _find(root, css: str):
+    """All widgets under ``root`` that carry the CSS class."""
+    found, stack = [], [root]
+    while stack:
+        w = stack.pop()
+        if css in _classes(w):
+            found.append(w)
+        stack.extend(getattr(w, "children", ()))
+    return found
+
+
+def _same(a, b) -> bool:
+    """Two CriticalSpeed results (or None) are equal (its eigenvalue array defeats ``==``)."""
+    if a is None or b is None:
+        return a is b
+    return (a.vx, a.kind, a.frequency_hz) == (b.vx, b.kind, b.frequency_hz) and \
+        np.array_equal(a.eigenvalues, b.eigenvalues)
+
+
+def _expected_readout(crit) -> str:
+    return "stable up to 100 m/s" if crit is None else str(crit)
+
+
+def _marked_expected(model, p, vx):
+    A, _ = model.state_space(p, vx)
+    return np.sort_complex(np.linalg.eigvals(A))
+
+
+# ---------------------------------------------------------------------------------------------
+# the contract with the browser test and the notebooks
+
+
+def test_css_classes_and_slider_types(explorer):
+    root = explorer.widget
+    assert {"labkit-panel", "labkit-trailer-explorer"} <= _classes(root)
+    assert set(explorer.sliders) == {"l2t", "trailer_scale", "vx"}
+    for key, slider in explorer.sliders.items():
+        assert _find(root, f"labkit-slider-{key}") == [slider]
+    assert isinstance(explorer.sliders["l2t"], ipywidgets.FloatSlider)
+    assert isinstance(explorer.sliders["vx"], ipywidgets.FloatSlider)
+    assert isinstance(explorer.sliders["trailer_scale"], ipywidgets.FloatLogSlider)
+    (readout,) = _find(root, "labkit-readout")
+    (figure,) = _find(root, "labkit-figure")
+    (error,) = _find(root, "labkit-error")
+    assert isinstance(readout, ipywidgets.HTML) and isinstance(error, ipywidgets.HTML)
+    assert isinstance(figure, ipywidgets.Image) and bytes(figure.value).startswith(b"\x89PNG")
+    assert readout.value == html.escape(explorer.readout) and error.value == ""
+
+
+def test_initial_state_is_the_core_at_the_given_parameters(explorer, model, params):
+    crit = labkit.critical_speed(model, params)
+    assert explorer.params == params
+    assert _same(explorer.critical, crit)
+    assert explorer.readout == str(crit) == "31.89 m/s (114.8 km/h), oscillatory at 0.40 Hz"
+    np.testing.assert_allclose(explorer.marked, _marked_expected(model, params, 25.0),
+                               rtol=1e-12)  # the same matrices, only the solver path differs
+
+
+def test_l2t_and_trailer_scale_recompute_everything_as_the_core_says(explorer, model, params):
+    explorer.sliders["l2t"].value = 0.5
+    explorer.sliders["trailer_scale"].value = 2.0
+    p = params.with_trailer_com(0.5).scale_trailer(2.0)
+    assert explorer.params == p
+    crit = labkit.critical_speed(model, p)
+    assert _same(explorer.critical, crit) and crit.kind == "divergent"
+    assert explorer.readout == str(crit)
+    sweep = labkit.stability_sweep(model, p, explorer.sweep.speeds)
+    for k, line in enumerate(explorer._modes):  # the damping curves drawn
+        np.testing.assert_array_equal(line.get_xdata(), sweep.speeds)
+        np.testing.assert_allclose(line.get_ydata(), sweep.damping[:, k], atol=1e-12)
+    offsets = explorer._locus.get_offsets()  # the locus drawn
+    np.testing.assert_allclose(offsets[:, 0] + 1j * offsets[:, 1], sweep.eigenvalues.ravel(),
+                               atol=1e-9)
+    assert explorer._crit_line.get_xdata()[0] == crit.vx
+    marks = explorer._marks.get_offsets()
+    np.testing.assert_allclose(marks[:, 0] + 1j * marks[:, 1], _marked_expected(model, p, 25.0),
+                               rtol=1e-12, atol=1e-12)
+
+
+def test_vx_slider_only_re_marks_the_eigenvalues(explorer, model, params, monkeypatch):
+    calls = []
+    real = widgets.critical_speed
+    monkeypatch.setattr(widgets, "critical_speed", lambda *a, **k: calls.append(a) or real(*a, **k))
+    before = [line.get_ydata().copy() for line in explorer._modes]
+    renders = explorer.renders
+    explorer.sliders["vx"].value = 40.0
+    assert calls == [] and explorer.renders == renders + 1
+    for line, old in zip(explorer._modes, before, strict=True):
+        np.testing.assert_array_equal(line.get_ydata(), old)
+    expected = _marked_expected(model, params, 40.0)
+    np.testing.assert_allclose(explorer.marked, expected, rtol=1e-12)
+    marks = explorer._marks.get_offsets()
+    np.testing.assert_allclose(marks[:, 0] + 1j * marks[:, 1], expected, rtol=1e-12)
+    dots = explorer._vx_dots.get_offsets()
+    assert np.all(dots[:, 0] == 40.0)
+    np.testing.assert_allclose(np.sort(dots[:, 1]), np.sort(labkit.damping_ratio(expected)))
+    explorer.sliders["l2t"].value = 0.3
+    assert len(calls) == 1  # a parameter slider does recompute the critical speed
+
+
+def test_readout_names_stable_divergent_and_oscillatory(explorer, model, params):
+    explorer.sliders["l2t"].value = 0.5
+    explorer.sliders["trailer_scale"].value = 0.25
+    assert explorer.critical is None and explorer.readout == "stable up to 100 m/s"
+    assert np.isnan(explorer._crit_line.get_xdata()[0])  # no critical-speed line drawn
+    explorer.sliders["trailer_scale"].value = 1.0
+    assert explorer.readout.endswith("divergent") and explorer.critical.frequency_hz is None
+    explorer.sliders["l2t"].value = -0.5
+    assert "oscillatory at" in explorer.readout
+    assert explorer.readout == _expected_readout(
+        labkit.critical_speed(model, params.with_trailer_com(-0.5)))
+
+
+def test_the_picture_changes_with_the_sliders(explorer):
+    first = explorer.png()
+    explorer.sliders["vx"].value = 45.0
+    second = explorer.png()
+    explorer.sliders["vx"].value = 25.0
+    assert first != second and explorer.png() == first  # same state, same pixels (blitting)
+
+
+def test_values_set_from_code_are_clamped_or_refused_with_a_note(explorer):
+    l2t = explorer.sliders["l2t"]
+    for bad in ("abc", None, float("nan"), True, [1.0]):
+        l2t.value = bad
+        assert l2t.value == 0.0
+    assert len(explorer.notices) == 5 and "not a number" in explorer.notices[0]
+    assert "not a finite number" in explorer.notices[2]
+    (notice,) = _find(explorer.widget, "labkit-notice")
+    assert "l2t" in notice.value
+    l2t.value = 9.0
+    assert l2t.value == l2t.max and "outside the slider's range" in explorer.notices[-1]
+    assert explorer.params.l2t == l2t.max
+    explorer.sliders["trailer_scale"].value = 100.0
+    assert explorer.sliders["trailer_scale"].value == 4.0
+    l2t.value = 0.5  # a good value clears the note
+    assert notice.value == ""
+
+
+def test_an_error_inside_an_update_is_shown_and_kept(explorer, monkeypatch):
+    def broken(*args, **kwargs):
+        raise RuntimeError("core exploded")
+
+    monkeypatch.setattr(widgets, "critical_speed", broken)
+    explorer.sliders["l2t"].value = 0.4  # must not raise
+    (error,) = _find(explorer.widget, "labkit-error")
+    assert explorer.errors and "RuntimeError: core exploded" in explorer.errors[0]
+    assert "l2t changed" in error.value
+    monkeypatch.undo()
+    explorer.sliders["l2t"].value = 0.45
+    assert error.value == ""  # fine again
+    explorer.errors.clear()  # expected here; the fixture checks for any other
+
+
+def test_display_gives_the_widget_and_a_static_picture(explorer):
+    bundle = explorer._repr_mimebundle_()
+    assert "application/vnd.jupyter.widget-view+json" in bundle
+    assert base64.b64decode(bundle["image/png"]) == explorer.png()
+    assert bundle["text/plain"].startswith("TrailerExplorer(l2t=0, trailer_scale=1, vx=25)")
+
+
+def test_the_figure_does_not_go_through_pyplot(model, params):
+    before = plt.get_fignums()
+    panel = TrailerExplorer(model, params)
+    assert plt.get_fignums() == before
+    assert type(panel.figure).__name__ == "Figure" and panel.figure.canvas.get_renderer()
+
+
+def test_bad_arguments_are_named(model, params):
+    with pytest.raises(TypeError, match="model must be a labkit.LinearModel"):
+        TrailerExplorer("model", params)
+    with pytest.raises(TypeError, match="params must be labkit.Params"):
+        TrailerExplorer(model, params.to_dict())
+
+
+# ---------------------------------------------------------------------------------------------
+# coalescing inside a running event loop (as in a kernel)
+
+
+def test_a_drag_inside_an_event_loop_is_drawn_once_with_the_last_value(explorer, model, params):
+    async def drag():
+        renders = explorer.renders
+        for v in np.linspace(0.05, 0.6, 12):  # twelve changes faster than the delay
+            explorer.sliders["l2t"].value = float(v)
+        assert explorer.renders == renders  # nothing drawn yet: the update is scheduled
+        await asyncio.sleep(0.3)
+        return explorer.renders - renders
+
+    assert asyncio.run(drag()) == 1
+    assert _same(explorer._critical, labkit.critical_speed(model, params.with_trailer_com(0.6)))
+
+
+def test_reading_the_state_during_a_drag_settles_it_without_a_second_draw(explorer, model, params):
+    async def drag():
+        renders = explorer.renders
+        explorer.sliders["vx"].value = 30.0
+        explorer.sliders["vx"].value = 35.0
+        marked = explorer.marked  # reading the state settles it now
+        after_read = explorer.renders - renders
+        await asyncio.sleep(0.2)
+        return after_read, explorer.renders - renders, marked
+
+    after_read, total, marked = asyncio.run(drag())
+    assert after_read == 1 and total == 1
+    np.testing.assert_allclose(marked, _marked_expected(model, params, 35.0), rtol=1e-12)
+    assert explorer._vx_line.get_xdata()[0] == 35.0
