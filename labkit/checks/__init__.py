@@ -12,6 +12,8 @@ check                                      task
 :func:`check_state_matrices`               Task 5: A = M⁻¹D and B = M⁻¹C numerically
 :func:`check_test_point`                   Task 5: ẋ at the course's test point
 :func:`check_critical_speed_estimate`      Task 6a: the critical speed read off the plot
+:func:`check_load_moved`                   Task 6b: CoM 0.5 m ahead of the axle: v_crit, kind
+:func:`check_heavier_trailer`              Task 6c: mt and It doubled: v_crit, kind
 =========================================  ==============================================
 
 The answers are judged against ``labkit/data/fingerprints.json``: salted hashes of exact values
@@ -39,6 +41,7 @@ from .linear_system import (
     test_point,
     test_point_table,
 )
+from .load import check_heavier_trailer, check_load_moved
 from .result import CheckFailed, CheckResult
 from .stability import check_critical_speed_estimate
 
@@ -47,5 +50,5 @@ __all__ = [
     "check_car_equations", "check_trailer_equations", "check_trailer_yaw_rate",
     "check_trailer_acceleration", "check_slip_angles", "check_linear_system",
     "check_state_matrices", "check_test_point", "test_point", "test_point_table",
-    "check_critical_speed_estimate",
+    "check_critical_speed_estimate", "check_load_moved", "check_heavier_trailer",
 ]

@@ -1,0 +1,257 @@
+"""Checks for Tasks 6b and 6c: the trailer's load moved forward, and a heavier trailer.
+
+Each check takes what the student built (the parameter set) and found (the critical speed and its
+kind) and judges both against the student's *own* model at the right parameters, so the answer
+cannot be a number pasted from somewhere: a speed passes only if it is that model's critical
+speed at parameters that were varied the right way.  Recognised slips are named by place and
+kind (:mod:`labkit.checks.findings`): the speed of the unloaded case, km/h for m/s, a trailer made
+longer instead of its load moved, the load moved backwards, the inertia left out of the scaling.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from typing import Any
+
+import numpy as np
+
+from ..linear_model import LinearModel
+from ..params import PARAMETER_INFO, Params
+from ..stability import CriticalSpeed, critical_speed
+from .findings import Finding, failed, passed
+from .result import CheckResult, never_raises
+
+__all__ = ["check_load_moved", "check_heavier_trailer", "SPEED_TOLERANCE", "KIND_SPELLINGS",
+           "LOAD_L2T", "HEAVY_FACTOR"]
+
+TASK6B = "Task 6b (critical speed with the load moved forward)"
+TASK6C = "Task 6c (critical speed of a heavier trailer)"
+#: the exercise's load position for Task 6b [m] (CoM ahead of the trailer axle, L_t kept)
+LOAD_L2T = 0.5
+#: the factor on mt and It in Task 6c
+HEAVY_FACTOR = 2.0
+#: accepted distance from the exact critical speed [m/s]: an exact computation lands within
+#: 1e-9 m/s; reading the crossing off a damping plot of the course's grid (0.49 m/s apart) by eye
+#: is good to about 1 m/s.  The nearest recognised slip (a trailer made longer instead of its load
+#: moved) lies 2.5 m/s away at Table 1, so the slips stay apart.
+SPEED_TOLERANCE = 1.0  # [m/s]
+#: how the kind of instability may be written (lower case, surrounding spaces ignored)
+KIND_SPELLINGS = {
+    "oscillatory": "oscillatory", "oscillating": "oscillatory", "oscillation": "oscillatory",
+    "snaking": "oscillatory",
+    "divergent": "divergent", "divergence": "divergent", "diverging": "divergent",
+}
+_V_MAX = 200.0  # m/s, highest speed searched (well above both tasks' answers)
+
+
+@never_raises(TASK6B)
+def check_load_moved(params_05: Any, v_crit_05: Any, kind_05: Any, model: LinearModel,
+                     params: Params) -> CheckResult:
+    """Task 6b: parameters with the CoM 0.5 m ahead of the axle, their critical speed and kind.
+
+    Parameters
+    ----------
+    params_05 : Params
+        The student's parameters: Table 1 with the trailer's CoM moved to ``l2t = 0.5`` m,
+        ``L_t`` kept.
+    v_crit_05 : int or float
+        The critical speed the student found for them [m/s].
+    kind_05 : str
+        ``"oscillatory"`` or ``"divergent"`` (see :data:`KIND_SPELLINGS`).
+    model : LinearModel
+        The student's own model.
+    params : Params
+        Table 1.
+    """
+    right = params.with_trailer_com(LOAD_L2T)
+    findings = _params_findings(params_05, "params_05", right, params, {
+        "longer": params.replace(l2t=LOAD_L2T),
+        "backwards": params.with_trailer_com(-LOAD_L2T),
+        "unmoved": params,
+    })
+    slips = {
+        "unmoved": (params, Finding("v_crit_05", "wrong", why=(
+            "this is the critical speed with the CoM over the axle (l2t = 0), not of l2t = 0.5 m"))),
+        "longer": (params.replace(l2t=LOAD_L2T), Finding("v_crit_05", "wrong", why=(
+            "this is the critical speed of a longer trailer (l1t kept): moving the load keeps "
+            "L_t = l1t + l2t"))),
+        "backwards": (params.with_trailer_com(-LOAD_L2T), Finding("v_crit_05", "sign", why=(
+            "this is the critical speed with the load moved backwards; l2t is positive when the "
+            "CoM is ahead of the axle"))),
+    }
+    return _judge(TASK6B, model, right, slips, findings, v_crit_05, "v_crit_05", kind_05,
+                  "kind_05", "with the CoM 0.5 m ahead of the axle")
+
+
+@never_raises(TASK6C)
+def check_heavier_trailer(params_heavy: Any, v_crit_heavy: Any, kind_heavy: Any,
+                          model: LinearModel, params: Params) -> CheckResult:
+    """Task 6c: the load of 6b (``l2t = 0.5`` m) with mt and It doubled; critical speed and kind.
+
+    Parameters
+    ----------
+    params_heavy : Params
+        Table 1 with the CoM at ``l2t = 0.5`` m (L_t kept) and mt, It multiplied by 2.
+    v_crit_heavy : int or float
+        Its critical speed [m/s].
+    kind_heavy : str
+        ``"oscillatory"`` or ``"divergent"``.
+    model : LinearModel
+        The student's own model.
+    params : Params
+        Table 1.
+    """
+    moved = params.with_trailer_com(LOAD_L2T)
+    right = moved.scale_trailer(HEAVY_FACTOR)
+    findings = _params_findings(params_heavy, "params_heavy", right, params, {
+        "mass only": moved.replace(mt=moved.mt * HEAVY_FACTOR),
+        "inertia only": moved.replace(It=moved.It * HEAVY_FACTOR),
+        "not moved": params.scale_trailer(HEAVY_FACTOR),
+        "inverse": moved.scale_trailer(1 / HEAVY_FACTOR),
+        "unscaled": moved,
+    })
+    slips = {
+        "unscaled": (moved, Finding("v_crit_heavy", "wrong", why=(
+            "this is the critical speed of 6b, before the trailer's mass was changed"))),
+        "not moved": (params.scale_trailer(HEAVY_FACTOR), Finding("v_crit_heavy", "wrong", why=(
+            "this is the critical speed of the heavier trailer with its CoM over the axle; the "
+            "load of 6b stays 0.5 m ahead of the axle"))),
+        "inverse": (moved.scale_trailer(1 / HEAVY_FACTOR), Finding("v_crit_heavy", "factor", why=(
+            "this is the critical speed of a lighter trailer: the factor multiplies mt and It"))),
+    }
+    return _judge(TASK6C, model, right, slips, findings, v_crit_heavy, "v_crit_heavy", kind_heavy,
+                  "kind_heavy", "of the heavier trailer")
+
+
+# ---------------------------------------------------------------------------------------------
+
+
+_PARAM_SLIPS = {
+    "longer": ("wrong", "l2t is right but l1t was kept, so the trailer got longer; moving the "
+                        "load keeps L_t = l1t + l2t (Params.with_trailer_com)"),
+    "backwards": ("sign", "the CoM was moved towards the back; l2t is positive when the CoM is "
+                          "ahead of the axle"),
+    "unmoved": ("wrong", "the trailer's CoM has not been moved"),
+    "not moved": ("wrong", "the trailer's CoM is over its axle; keep the load of 6b"),
+    "mass only": ("missing", "the yaw inertia It was not scaled with the mass"),
+    "inertia only": ("missing", "the mass mt was not scaled with the inertia"),
+    "inverse": ("factor", "the trailer got lighter: the factor multiplies mt and It"),
+    "unscaled": ("wrong", "the trailer's mass and inertia are those of Table 1"),
+}
+
+
+def _params_findings(given: Any, name: str, right: Params, table1: Params,
+                     known: dict[str, Params]) -> list[Finding] | CheckResult:
+    """What is wrong with a parameter set (empty list: right)."""
+    if given is None:
+        return [Finding(name, "no answer")]
+    if not isinstance(given, Params):
+        return [Finding(name, "type", why=(
+            f"it is a {type(given).__name__}; build it from params with with_trailer_com / "
+            "scale_trailer"))]
+    if _same(given, right):
+        return []
+    for key, candidate in known.items():
+        if _same(given, candidate):
+            kind, why = _PARAM_SLIPS[key]
+            return [Finding(name, kind, why=why)]
+    changed = [k for k in PARAMETER_INFO if not math.isclose(getattr(given, k), getattr(right, k),
+                                                            rel_tol=1e-12, abs_tol=1e-12)]
+    verb = "differs" if len(changed) == 1 else "differ"
+    return [Finding(name, "wrong", why=f"{', '.join(changed)} {verb} from what the task asks "
+                                       "(start from params, Table 1)")]
+
+
+def _same(a: Params, b: Params) -> bool:
+    return all(math.isclose(getattr(a, k), getattr(b, k), rel_tol=1e-12, abs_tol=1e-12)
+               for k in PARAMETER_INFO)
+
+
+def _judge(task: str, model: LinearModel, right: Params, slips: dict, findings: list[Finding],
+           v_answer: Any, v_name: str, kind_answer: Any, kind_name: str, what: str) -> CheckResult:
+    if not isinstance(model, LinearModel):
+        return CheckResult(task, False, f"model must be your labkit.LinearModel (from "
+                                        f"course.load_student_model()), got {type(model).__name__}")
+    crit = critical_speed(model, right, v_max=_V_MAX)
+    if crit is None or crit.vx == 0.0:
+        state = "stays stable up to" if crit is None else "is unstable at every speed up to"
+        return CheckResult(task, False, f"your model {state} {_V_MAX:g} m/s {what}, so it has no "
+                                        "critical speed there; revisit your equations in "
+                                        "notebooks 01 and 02 and their checks")
+    findings = list(findings)
+    v = _number(v_answer, v_name)
+    if isinstance(v, Finding):
+        findings.append(v)
+    else:
+        findings += _speed_findings(v, v_name, crit, model, slips)
+    findings += _kind_findings(kind_answer, kind_name, crit)
+    warning = _model_warning(model)
+    if not findings:
+        return passed(task, f"the critical speed and its kind {what}, from your model", warning)
+    return failed(task, findings, details=warning)
+
+
+def _number(value: Any, name: str) -> float | Finding:
+    if value is None:
+        return Finding(name, "no answer")
+    if isinstance(value, (str, bytes)):
+        return Finding(name, "type", why=f"it is text ({value!r}); write a number in m/s")
+    if isinstance(value, (bool, np.bool_)):
+        return Finding(name, "type", why="it is True or False; write a speed in m/s")
+    if isinstance(value, CriticalSpeed):
+        return Finding(name, "type", why="it is a CriticalSpeed result; its .vx is the speed in m/s")
+    if isinstance(value, np.ndarray) or (not isinstance(value, numbers.Number)
+                                         and hasattr(value, "__len__")):
+        return Finding(name, "shape", why=f"it is a {type(value).__name__} of values; write one "
+                                          "speed in m/s")
+    if not isinstance(value, numbers.Real):
+        return Finding(name, "type", why=f"it is a {type(value).__name__}; write a real number "
+                                         "in m/s")
+    v = float(value)
+    if not math.isfinite(v) or v <= 0:
+        return Finding(name, "wrong", why=f"{v:g} is not a positive speed")
+    return v
+
+
+def _speed_findings(v: float, name: str, crit: CriticalSpeed, model: LinearModel,
+                    slips: dict) -> list[Finding]:
+    if abs(v - crit.vx) <= SPEED_TOLERANCE:
+        return []
+    for p, finding in slips.values():  # the specific slips first: a km/h match may be chance
+        other = critical_speed(model, p, v_max=_V_MAX)
+        if other is not None and abs(v - other.vx) <= SPEED_TOLERANCE:
+            return [finding]
+    if abs(v / 3.6 - crit.vx) <= SPEED_TOLERANCE:
+        return [Finding(name, "units", why="it looks like km/h; the speed is asked in m/s")]
+    return [Finding(name, "value", why=(
+        "at that speed no eigenvalue of A crosses into the right half-plane; look for the lowest "
+        "speed at which a damping ratio becomes negative"))]
+
+
+def _kind_findings(value: Any, name: str, crit: CriticalSpeed) -> list[Finding]:
+    if value is None:
+        return [Finding(name, "no answer")]
+    if not isinstance(value, str):
+        return [Finding(name, "type", why=f"it is a {type(value).__name__}; write the kind as "
+                                          "text, e.g. in quotes")]
+    word = value.strip().lower()
+    if word not in KIND_SPELLINGS:
+        return [Finding(name, "name", why=f"unknown kind `{value.strip()}`; the kinds are "
+                                          "'oscillatory' and 'divergent'")]
+    if KIND_SPELLINGS[word] != crit.kind:
+        return [Finding(name, "wrong", why=(
+            "the kind does not match the eigenvalue that crosses at the critical speed: is it "
+            "real, or one of a complex pair?"))]
+    return []
+
+
+def _model_warning(model: LinearModel) -> tuple[str, ...]:
+    """A note when the model does not pass the Task 4 check (its results are of a wrong model)."""
+    from .linear_system import check_linear_system
+
+    if check_linear_system(list(model.equations)).passed:
+        return ()
+    return ("note: this model does not pass the Task 4 check of notebook 01, so these are the "
+            "results of a wrong model; correct the equations there and run notebooks 01 and 02 "
+            "again",)
