@@ -8,6 +8,8 @@ executes every submitted notebook in fresh kernels.  Submissions:
 * ``untouched``: the student release as generated -> zero;
 * ``one_wrong``: the source with one wrong equation (the trailer's lateral balance without its
   v_x Ω_zt term) -> partial marks, Task 2 at zero with its check naming the term;
+* ``wrong_load``: the source with one wrong answer in notebook 04 (the load moved without
+  keeping L_t) -> everything but Task 6b, whose check names the slip;
 * ``broken``: Task 1 raises and Task 5a loops forever -> graded, the loop stopped by the per-cell
   timeout, the unaffected tasks still scored.
 """
@@ -28,12 +30,14 @@ from labkit.instructor.nbgrader_course import ASSIGNMENT, make_course, run_nbgra
 pytestmark = pytest.mark.slow
 
 ROOT = Path(__file__).resolve().parent.parent
-NB01, NB02 = "01-derivation", "02-linear-check"
+NB01, NB02, NB04 = "01-derivation", "02-linear-check", "04-trailer-load"
 NOTEBOOKS = [p.stem for p in source_notebooks()]  # a submission holds every notebook
 PLANTED = '{"planted": "a model file from somewhere else"}'
 CELL_TIMEOUT = 20  # s; the slowest honest cell (imports) takes about 2 s here
 RIGHT_TRAILER = "mt * (vyt_dot + vx * Ozt) - (Fyt + Fyht),"
 WRONG_TRAILER = "mt * vyt_dot - (Fyt + Fyht),"
+RIGHT_LOAD = "params_05 = params.with_trailer_com(0.5)"
+WRONG_LOAD = "params_05 = params.replace(l2t=0.5)"  # L_t not kept
 
 
 def _edit(src: Path, dest: Path, edits: dict[str, str]) -> None:
@@ -66,17 +70,22 @@ def graded(tmp_path_factory):
         edits = {"task2-answer": lambda s: _replace(s, RIGHT_TRAILER, WRONG_TRAILER)} if n == NB01 else {}
         _edit(source / f"{n}.ipynb", dest, edits)
 
+    def wrong_load(n, dest):
+        edits = {"task6b-answer": lambda s: _replace(s, RIGHT_LOAD, WRONG_LOAD)} if n == NB04 else {}
+        _edit(source / f"{n}.ipynb", dest, edits)
+
     def broken(n, dest):
         edits = {NB01: {"task1-answer": lambda s: "raise RuntimeError('a bug in my answer')"},
                  NB02: {"task5a-answer": lambda s: "while True:\n    pass"}}.get(n, {})
         _edit(source / f"{n}.ipynb", dest, edits)
 
     submit("one_wrong", one_wrong)
+    submit("wrong_load", wrong_load)
     submit("broken", broken)
     # a hand-off file submitted alongside must not stand in for what the notebooks write
     (course / "submitted" / "broken" / ASSIGNMENT / MODEL_FILE).write_text(PLANTED)
     run_nbgrader(course, "autograde", ASSIGNMENT, "--force", timeout=900)
-    print(f"\nnbgrader generate_assignment + autograde of 4 submissions: "
+    print(f"\nnbgrader generate_assignment + autograde of 5 submissions: "
           f"{time.perf_counter() - start:.0f} s")
     return course
 
@@ -108,7 +117,7 @@ def _output_text(course: Path, student: str, notebook: str, grade_id: str) -> st
 
 AUTO = {"task1-check": 2, "task2-check": 2, "task3a-check": 1, "task3b-check": 1,
         "task3c-check": 2, "task4-check": 4, "task5a-check": 1, "task5b-check": 2,
-        "task6a-estimate-check": 1}
+        "task6a-estimate-check": 1, "task6b-check": 2, "task6c-check": 1}
 
 
 def test_instructor_solution_gets_full_marks(graded):
@@ -129,11 +138,26 @@ def test_one_wrong_equation_gets_partial_marks_with_the_task_flagged(graded):
         assert cells[task] == AUTO[task], task  # not affected by the trailer equation
     for task in ("task2-check", "task4-check", "task5b-check"):
         assert cells[task] == 0, task           # Task 2 and what is built on it
+    for task in ("task6b-check", "task6c-check"):
+        assert cells[task] == 0, task           # its model is stable: no critical speed to find
     assert 0 < score < sum(AUTO.values())
     text = _output_text(graded, "one_wrong", NB01, "task2-check")
     assert "equation 1 (lateral force balance)" in text and "Ozt" in text, text
+    task6b = _output_text(graded, "one_wrong", NB04, "task6b-check")
+    assert "your model stays stable up to" in task6b, task6b
     task4 = _output_text(graded, "one_wrong", NB01, "task4-check")
     assert "trailer's lateral force balance lacks the v_x Ω_zt term" in task4, task4
+
+
+def test_one_wrong_answer_in_notebook_04_costs_only_its_task(graded):
+    score, max_score, cells = _scores(graded, "wrong_load")
+    assert cells["task6b-check"] == 0
+    assert {t: s for t, s in cells.items() if t != "task6b-check" and t in AUTO} == \
+        {t: p for t, p in AUTO.items() if t != "task6b-check"}
+    assert score == max_score - AUTO["task6b-check"]
+    text = _output_text(graded, "wrong_load", NB04, "task6b-check")
+    assert "l1t was kept, so the trailer got longer" in text, text
+    assert "critical speed of a longer trailer" in text, text
 
 
 def test_raising_and_endless_answers_are_graded_not_a_crash(graded):

@@ -32,6 +32,7 @@ import sympy as sp
 from nbclient import NotebookClient
 
 from labkit.checks._exact import CODE_NAME
+from labkit.course import MODEL_FILE
 
 from . import reference as R
 
@@ -125,6 +126,7 @@ def _reference_texts() -> list[str]:
 def test_release_layout(release):
     names = {p.relative_to(release).as_posix() for p in _files(release)}
     for required in ("notebooks/01-derivation.ipynb", "notebooks/02-linear-check.ipynb",
+                     "notebooks/04-trailer-load.ipynb", "labkit/widgets.py", "labkit/studies.py",
                      "params.yaml", "environment.md", "README.md", "pyproject.toml",
                      "labkit/__init__.py", "labkit/checks/__init__.py",
                      "labkit/data/fingerprints.json", "labkit/plots/schematics.py"):
@@ -354,10 +356,13 @@ def student_runs(release, tmp_path_factory):
     nbformat.write(filled, notebooks / "01-filled.ipynb")
     runs["01-filled"] = _run(notebooks / "01-filled.ipynb", release)
     runs["02-untouched"] = _run(notebooks / "02-linear-check.ipynb", release)
+    # notebook 04 starts from a saved model; an untouched 02 saves none, so plant the reference's
+    R.model().save(notebooks / MODEL_FILE)
+    runs["04-untouched"] = _run(notebooks / "04-trailer-load.ipynb", release)
     return runs
 
 
-@pytest.mark.parametrize("name", ["01-untouched", "02-untouched"])
+@pytest.mark.parametrize("name", ["01-untouched", "02-untouched", "04-untouched"])
 def test_untouched_student_notebooks_run_up_to_the_first_answer(student_runs, name):
     nb, errors = student_runs[name]
     assert errors, "an untouched notebook must stop at its stubs"
@@ -370,6 +375,14 @@ def test_figures_render_in_the_release(student_runs):
     figures = [c for c in nb.cells if c.cell_type == "code" and "schematic()" in c.source]
     assert len(figures) == 3
     assert all(any("image/png" in o.get("data", {}) for o in c.outputs) for c in figures)
+
+
+def test_the_widget_panel_shows_and_has_a_static_picture_in_the_release(student_runs):
+    nb, _ = student_runs["04-untouched"]
+    (cell,) = [c for c in nb.cells if c.cell_type == "code" and "TrailerExplorer(model" in c.source]
+    (shown,) = [o for o in cell.outputs if o.output_type == "execute_result"]
+    assert {"application/vnd.jupyter.widget-view+json", "image/png"} <= set(shown["data"])
+    assert shown["data"]["text/plain"].startswith("TrailerExplorer(l2t=0, trailer_scale=1, vx=25)")
 
 
 def test_answered_student_notebook_passes_its_checks(student_runs):

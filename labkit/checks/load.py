@@ -178,7 +178,8 @@ def _judge(task: str, model: LinearModel, right: Params, slips: dict, findings: 
         state = "stays stable up to" if crit is None else "is unstable at every speed up to"
         return CheckResult(task, False, f"your model {state} {_V_MAX:g} m/s {what}, so it has no "
                                         "critical speed there; revisit your equations in "
-                                        "notebooks 01 and 02 and their checks")
+                                        "notebooks 01 and 02 and their checks",
+                           tuple(f.text() for f in findings))
     findings = list(findings)
     v = _number(v_answer, v_name)
     if isinstance(v, Finding):
