@@ -1,9 +1,10 @@
-"""Benchmark of notebooks 01–02 and of every check (issue 3).
+"""Benchmark of notebooks 01, 02 and 04 and of every check (issues 3 and 9).
 
 Run from the project root:  python benchmarks/bench_notebooks.py [--repeats N]
 
 * Notebooks: each is executed from a fresh kernel (kernel start included), in order, without
-  writing it back; the figure is the median over the repeats.  Target: both together ≤ 20 s.
+  writing it back; the figure is the median over the repeats.  Target: 01 and 02 together
+  ≤ 20 s; notebook 04 (which starts from the model 02 saves) ≤ 30 s.
 * Checks: wall time of one call on a right answer and on a wrong one (the wrong one is the
   slower path: it also tests every recognised mistake); median of 5 calls, each with sympy's
   cache cleared first, so every call does all its sympy work as a first call would.  Target:
@@ -24,7 +25,7 @@ sys.path.insert(0, str(ROOT))
 import numpy as np  # noqa: E402
 from sympy.core.cache import clear_cache  # noqa: E402
 
-from labkit import LinearModel, checks, load_params  # noqa: E402
+from labkit import LinearModel, checks, critical_speed, load_params  # noqa: E402
 from labkit import symbols as S  # noqa: E402
 from labkit.instructor import source_notebooks  # noqa: E402
 from labkit.instructor.execute import execute_notebook  # noqa: E402
@@ -44,7 +45,7 @@ def median_time(fn, repeats: int) -> float:
 def notebook_times(repeats: int) -> dict[str, float]:
     runs: dict[str, list[float]] = {}
     for _ in range(repeats):
-        for path in source_notebooks()[:2]:
+        for path in [p for p in source_notebooks() if p.name[:2] in ("01", "02", "04")]:
             t0 = time.perf_counter()
             execute_notebook(path, write=False)
             runs.setdefault(path.name, []).append(time.perf_counter() - t0)
@@ -59,6 +60,9 @@ def check_calls() -> dict[str, tuple]:
     A, B = np.linalg.solve(M, D), np.linalg.solve(M, C)
     tp = checks.test_point()
     dx = A @ tp.x + B @ tp.u
+    model, params = R.model(), load_params()
+    moved = params.with_trailer_com(0.5)
+    crit = critical_speed(model, moved)
     return {
         "check_car_equations": (checks.check_car_equations, (R.car,),
                                 ([R.car[0] - S.mc * S.vx * S.Ozc, R.car[1]],)),
@@ -72,6 +76,8 @@ def check_calls() -> dict[str, tuple]:
         "check_linear_system": (checks.check_linear_system, (f,), (wrong_f,)),
         "check_state_matrices": (checks.check_state_matrices, (A, B, M, D, C), (A.T, B, M, D, C)),
         "check_test_point": (checks.check_test_point, (dx, f), (dx + 1, wrong_f)),
+        "check_load_moved": (checks.check_load_moved, (moved, crit.vx, crit.kind, model, params),
+                             (params.replace(l2t=0.5), crit.kmh, "oscillatory", model, params)),
     }
 
 
@@ -84,8 +90,11 @@ def main() -> None:
     nb = notebook_times(args.repeats)
     for name, t in nb.items():
         print(f"  {name:<28}{t:6.1f} s")
-    total = sum(nb.values())
-    print(f"  {'both together':<28}{total:6.1f} s   (target <= 20 s: {'ok' if total <= 20 else 'MISSED'})")
+    total = sum(t for name, t in nb.items() if name[:2] in ("01", "02"))
+    print(f"  {'01 and 02 together':<28}{total:6.1f} s   (target <= 20 s: "
+          f"{'ok' if total <= 20 else 'MISSED'})")
+    nb04 = next(t for name, t in nb.items() if name.startswith("04"))
+    print(f"  {'04 alone':<28}{nb04:6.1f} s   (target <= 30 s: {'ok' if nb04 <= 30 else 'MISSED'})")
 
     print("\nChecks (median of 5 calls, sympy cache cleared before each; right / wrong answer)")
     worst = 0.0

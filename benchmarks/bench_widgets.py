@@ -14,6 +14,7 @@ so the share spent drawing is visible.  Target: ≤ 50 ms an update (median).
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import sys
 import time
@@ -53,7 +54,8 @@ def main() -> None:
 
     cases = {"l2t": (0.3, 0.55), "trailer_scale": (2.0, 1.0), "vx": (40.0, 25.0)}
     print(f"TrailerExplorer: built in {1e3 * build:.0f} ms; median of {args.repeats} moves per "
-          f"slider, core compute and full update interleaved")
+          f"slider, core compute and full update interleaved (load average "
+          f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)")
     print(f"  {'slider':<15}{'update':>10}{'core':>10}{'drawing etc.':>14}{'renders':>9}")
     worst = 0.0
     for key, pair in cases.items():

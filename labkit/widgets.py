@@ -140,9 +140,12 @@ class Panel:
         Built once by the subclass; rendered with Agg.
     css_class : str
         The panel's own CSS class (besides ``labkit-panel``), e.g. ``"labkit-trailer-explorer"``.
-    dynamic : sequence of matplotlib artists
+    dynamic : sequence of artists, or sequence of sequences of artists (layers)
         The artists an update moves.  They are drawn over a cached picture of the rest of the
-        figure (blitting), which is redrawn only after :meth:`_redraw_background`.
+        figure (blitting), which is redrawn only after :meth:`_redraw_background`.  Given as
+        layers (lowest first), an update redraws only the layers from the lowest one it touched
+        (:meth:`_touch`) upwards, over a cached picture of those below; an update that touches
+        none redraws the top layer.
     readout_label : str
         Bold label shown before the readout.
     extra : sequence of widgets
@@ -176,8 +179,13 @@ class Panel:
         self.renders = 0
         self._dpi, self._delay = float(dpi), float(delay)
         self._canvas = FigureCanvasAgg(figure)
-        self._dynamic = list(dynamic)
+        layers = list(dynamic)
+        if layers and not isinstance(layers[0], (list, tuple)):
+            layers = [layers]  # one flat list: a single layer
+        self._layers = [list(layer) for layer in layers] or [[]]
         self._background = None
+        self._cache: list = []
+        self._lowest = 0
         figure.set_dpi(self._dpi)
         self._noted = False
         self._pending: set[str] = set()
@@ -280,25 +288,40 @@ class Panel:
         self._noted = False
 
     def _render(self) -> None:
-        """Blit: the static part (axes, ticks, labels) is drawn once and reused; each update
-        draws only the artists in ``self._dynamic`` over it, then encodes the PNG."""
+        """Blit in layers: the static part (axes, ticks, labels) is drawn once; each layer of
+        ``self._layers`` is drawn over the cached picture of the layers below it, and the
+        layers below the lowest one an update touched are not drawn again."""
         canvas = self._canvas
         if self._background is None:
-            for artist in self._dynamic:
-                artist.set_animated(True)  # left out of a full draw
+            for layer in self._layers:
+                for artist in layer:
+                    artist.set_animated(True)  # left out of a full draw
             canvas.draw()
             self._background = canvas.copy_from_bbox(self.figure.bbox)
-        else:
-            canvas.restore_region(self._background)
-        for artist in self._dynamic:
-            self.figure.draw_artist(artist)
+            self._cache = [None] * len(self._layers)
+            self._lowest = 0
+        start = min(self._lowest, len(self._layers) - 1)
+        below = self._background if start == 0 else self._cache[start - 1]
+        if below is None:  # a layer below was never drawn: start from the bottom
+            start, below = 0, self._background
+        canvas.restore_region(below)
+        for k in range(start, len(self._layers)):
+            for artist in self._layers[k]:
+                self.figure.draw_artist(artist)
+            if k < len(self._layers) - 1:
+                self._cache[k] = canvas.copy_from_bbox(self.figure.bbox)
+        self._lowest = len(self._layers)
         width, height = canvas.get_width_height()
         picture = PIL.Image.frombuffer("RGBA", (width, height), canvas.buffer_rgba(), "raw",
-                                       "RGBA", 0, 1)
+                                       "RGBA", 0, 1).convert("RGB")
         buf = io.BytesIO()
         picture.save(buf, format="png", compress_level=1)  # fast; the PNG stays small
         self._image.value = buf.getvalue()
         self.renders += 1
+
+    def _touch(self, layer: int) -> None:
+        """For subclasses: the artists of ``layer`` (and so all above it) changed."""
+        self._lowest = min(self._lowest, layer)
 
     def _redraw_background(self) -> None:
         """For subclasses: call when a static part changed (axis limits, labels)."""
@@ -398,8 +421,8 @@ class TrailerExplorer(Panel):
         figure = Figure(figsize=(10.0, 3.6), layout="constrained")
         self._build(figure)
         super().__init__(sliders, figure, css_class="labkit-trailer-explorer",
-                         dynamic=[*self._modes, self._crit_line, self._crit_text, self._vx_line,
-                                  self._vx_dots, self._locus, self._marks, self._locus_title],
+                         dynamic=[[*self._modes, self._crit_line, self._crit_text, self._locus],
+                                  [self._vx_line, self._vx_dots, self._marks]],
                          readout_label="critical speed:", dpi=dpi, delay=delay)
 
     def _build(self, figure: Figure) -> None:
@@ -420,12 +443,12 @@ class TrailerExplorer(Panel):
         self._marks = ax_l.scatter(np.full(4, np.nan), np.full(4, np.nan), s=60, marker="o",
                                    facecolors="none", edgecolors="crimson", linewidths=1.8,
                                    zorder=3, label="at $v_x$ slider")
-        self._locus_title = ax_l.set_title("", fontsize=9)
+        # static title: text is costly to render, and the vx slider shows its value
+        ax_l.set_title("eigenvalues over speed (circled: at the vx slider)", fontsize=9)
         self._ax_locus = ax_l
         # lay the figure out once for the longest texts, then freeze it: constrained layout on
         # every draw would cost as much as the drawing itself
-        self._crit_text.set_text("$v_{crit}$: 00.00 m/s (000.0 km/h), oscillatory at 0.00 Hz")
-        self._locus_title.set_text("eigenvalues; circled at $v_x$ = 00.0 m/s")
+        self._crit_text.set_text("critical speed: 00.00 m/s (000.0 km/h), oscillatory at 0.00 Hz")
         figure.draw_without_rendering()
         figure.set_layout_engine("none")
 
@@ -459,6 +482,7 @@ class TrailerExplorer(Panel):
             crit = critical_speed(self.model, params, v_max=self.v_max)
             self._params, self._sweep, self._critical = params, sweep, crit
             self._draw_sweep()
+            self._touch(0)  # the sweep's layer; a vx move alone redraws only the marks above it
         self._marked = np.sort_complex(
             stability_sweep(self.model, self._params, [values["vx"]]).eigenvalues[0])
         self._draw_marks(values["vx"])
@@ -476,7 +500,7 @@ class TrailerExplorer(Panel):
         else:
             text = str(crit)
             self._crit_line.set_xdata([crit.vx, crit.vx])
-        self._crit_text.set_text(f"$v_{{crit}}$: {text}")
+        self._crit_text.set_text(f"critical speed: {text}")  # plain text: mathtext is slow
         self._set_readout(text)
         eig = sweep.eigenvalues
         self._locus.set_offsets(np.column_stack([eig.real.ravel(), eig.imag.ravel()]))
@@ -486,7 +510,6 @@ class TrailerExplorer(Panel):
         self._vx_line.set_xdata([vx, vx])
         self._vx_dots.set_offsets(np.column_stack([np.full(4, vx), damping_ratio(eig)]))
         self._marks.set_offsets(np.column_stack([eig.real, eig.imag]))
-        self._locus_title.set_text(f"eigenvalues; circled at $v_x$ = {vx:.1f} m/s")
 
 
 def _locus_height(eigenvalues: list[np.ndarray], xlim: tuple[float, float]) -> float:
