@@ -148,3 +148,24 @@ def test_bad_arguments_are_named(model, params):
                                                v_max=200).handover
         studies.critical_speed_sensitivities(model, params.with_trailer_com(x), v_max=200,
                                              rel_step=1e-2)
+
+
+def test_the_simulated_divergence_is_the_linear_one_at_small_inputs(model, params):
+    """Notebook 04 simulates the loaded trailer above its divergent critical speed: for the
+    course's tiny input the nonlinear run follows the linear model there too (1 % measure as in
+    test_simulation), and the linear hitch angle ends in a one-sided drift growing at the rate
+    of the positive real eigenvalue."""
+    p = params.with_trailer_com(0.5)
+    v0 = labkit.critical_speed(model, p).vx + 3.0
+    nl = labkit.simulate(p, v0, 8.0, delta_f=labkit.course_sine_steer)
+    lin = labkit.simulate_linear(model, p, v0, 8.0, delta_f=labkit.course_sine_steer)
+    error = np.abs(nl.x - lin.x).max(axis=0) / np.abs(lin.x).max(axis=0)
+    assert np.all(error < 0.01), error
+    lin = labkit.simulate_linear(model, p, v0, 15.0, delta_f=labkit.course_sine_steer)
+    late = lin.t > 6.0  # the input ended at 4.1 s; the decaying swing is gone by now
+    assert np.all(np.diff(np.sign(lin.Gamma[late])) == 0)  # one-sided
+    a, b = np.searchsorted(lin.t, [13.0, 15.0]) - [0, 1]
+    rate = np.log(lin.Gamma[b] / lin.Gamma[a]) / (lin.t[b] - lin.t[a])
+    lam = np.linalg.eigvals(model.state_space(p, v0)[0]).real.max()
+    # the other modes decay at least as e^(-1 t): after 13 s their share is below 1e-4
+    assert rate == pytest.approx(lam, rel=1e-3)

@@ -238,3 +238,13 @@ def test_reading_the_state_during_a_drag_settles_it_without_a_second_draw(explor
     assert after_read == 1 and total == 1
     np.testing.assert_allclose(marked, _marked_expected(model, params, 35.0), rtol=1e-12)
     assert explorer._vx_line.get_xdata()[0] == 35.0
+
+
+def test_blitted_layers_give_the_same_picture_as_a_full_redraw(explorer):
+    explorer.sliders["l2t"].value = 0.5
+    explorer.sliders["vx"].value = 41.0  # redraws only the top layer over the cached sweep
+    blitted = explorer.png()
+    explorer._redraw_background()  # force the whole figure to be drawn again
+    explorer._pending.add("l2t")
+    explorer.settle()
+    assert explorer.png() == blitted
