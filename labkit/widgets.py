@@ -24,6 +24,32 @@ text) and renders the figure with Agg into an :class:`ipywidgets.Image` as a PNG
   Nothing raises.
 * **A static picture.**  Displaying a panel gives the widget view and, beside it, a PNG of the
   current figure, so an executed notebook reads well where widgets do not run.
+* **Fast redraws.**  The static part of the figure (axes, ticks, labels) is drawn once and
+  cached; the artists an update moves are drawn over it in layers (blitting), and an update
+  redraws only the layers it touched.  Keep texts out of fast layers (glyphs are costly) and no
+  mathtext in texts that change (each new string is parsed anew).
+
+A new panel, in outline (see :class:`TrailerExplorer` for a full one)::
+
+    class MyPanel(Panel):
+        def __init__(self, model, params):
+            self.model, self.base = model, params
+            sliders = {"q": FloatLogSlider(value=1.0, base=10, min=-2, max=2, step=0.1,
+                                           description="Q ×")}
+            figure = Figure(figsize=(8, 3.5), layout="constrained")
+            ax = figure.subplots()
+            (self._line,) = ax.plot([], [])
+            ...                                  # static parts: labels, limits
+            figure.draw_without_rendering()      # lay out once,
+            figure.set_layout_engine("none")     # then freeze the layout
+            super().__init__(sliders, figure, css_class="labkit-my-panel",
+                             dynamic=[[self._line]], readout_label="result:")
+
+        def _update(self, changed):              # a frozenset of slider keys
+            result = some_core_function(self.model, self.base, self.sliders["q"].value)
+            self._line.set_data(result.x, result.y)   # move artists, no physics here
+            self._touch(0)                       # the layer that changed
+            self._set_readout(str(result))
 
 CSS classes (stable locators for browser tests): the root widget has ``labkit-panel`` and the
 panel's own class; each slider ``labkit-slider-<key>``; the readout ``labkit-readout``; the
