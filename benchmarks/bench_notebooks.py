@@ -75,7 +75,7 @@ def check_calls() -> dict[str, tuple]:
                               ([-R.alpha_f, R.alpha_r, R.alpha_t],)),
         "check_linear_system": (checks.check_linear_system, (f,), (wrong_f,)),
         "check_state_matrices": (checks.check_state_matrices, (A, B, M, D, C), (A.T, B, M, D, C)),
-        "check_test_point": (checks.check_test_point, (dx, f), (dx + 1, wrong_f)),
+        "check_test_point": (checks.check_test_point, (dx, A, B, f), (dx + 1, A, B, wrong_f)),
         "check_load_moved": (checks.check_load_moved, (moved, crit.vx, crit.kind, model, params),
                              (params.replace(l2t=0.5), crit.kmh, "oscillatory", model, params)),
     }

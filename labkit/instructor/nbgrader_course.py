@@ -33,6 +33,9 @@ c.CourseDirectory.course_id = {course_id!r}
 c.Execute.timeout = {timeout}
 c.Execute.startup_timeout = 120
 c.Execute.interrupt_on_timeout = True
+# a large output (an animation of a few MB) can take longer than nbclient's default 4 s to
+# arrive on a busy machine; waiting for it is not a failure of the student's cell
+c.Execute.iopub_timeout = 60
 # the files the notebooks hand on to each other are written by the student's own notebooks while
 # autograding; a copy submitted alongside (maybe from someone else) is never used
 c.CourseDirectory.ignore = [".ipynb_checkpoints", "*.pyc", "__pycache__", "feedback", {handoff}]
