@@ -10,6 +10,7 @@ longer instead of its load moved, the load moved backwards, the inertia left out
 
 from __future__ import annotations
 
+import functools
 import math
 import numbers
 from typing import Any
@@ -249,10 +250,16 @@ def _kind_findings(value: Any, name: str, crit: CriticalSpeed) -> list[Finding]:
 
 def _model_warning(model: LinearModel) -> tuple[str, ...]:
     """A note when the model does not pass the Task 4 check (its results are of a wrong model)."""
-    from .linear_system import check_linear_system
-
-    if check_linear_system(list(model.equations)).passed:
+    if _passes_task4(tuple(model.equations)):
         return ()
     return ("note: this model does not pass the Task 4 check of notebook 01, so these are the "
             "results of a wrong model; correct the equations there and run notebooks 01 and 02 "
             "again",)
+
+
+@functools.lru_cache(maxsize=4)
+def _passes_task4(equations: tuple) -> bool:
+    """The Task 4 verdict on a model's equations, once per model (both checks of notebook 04 ask)."""
+    from .linear_system import check_linear_system
+
+    return check_linear_system(list(equations)).passed
