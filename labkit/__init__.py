@@ -2,8 +2,8 @@
 
 Layers, importing one way only: :mod:`labkit.params` (Table 1) → :mod:`labkit.symbols`
 (notation) → numeric core (:mod:`labkit.linear_model`, :mod:`labkit.stability`,
-:mod:`labkit.simulation`) → :mod:`labkit.checks` and :mod:`labkit.plots`.  The core never imports
-matplotlib or ipywidgets.  Names are loaded on first use, so ``import labkit`` stays fast.
+:mod:`labkit.simulation`, :mod:`labkit.lqr`) → :mod:`labkit.checks` and :mod:`labkit.plots`.  The
+core never imports matplotlib or ipywidgets.  Names are loaded on first use, so ``import labkit`` stays fast.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ _LAZY = {
     "simulate_linear": "simulation", "sine_steer": "simulation",
 }
 _SUBMODULES = {"symbols", "params", "linear_model", "stability", "simulation", "manoeuvres", "plots",
-               "checks", "course", "notation"}
+               "checks", "course", "notation", "lqr"}
 
 __all__ = sorted(_LAZY)
 

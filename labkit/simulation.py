@@ -206,10 +206,11 @@ def simulate(
         function ``f(t, y)`` of time [s] and the state ``y`` (shape (8,), order as in
         :class:`SimulationResult`).  Manoeuvres: :data:`course_sine_steer`, :func:`sine_steer`,
         :func:`step_steer`, :func:`lane_change`.
-    feedback : array_like, shape (n_inputs, 4) or (4,), optional
+    feedback : array_like, shape (n_inputs, 4) or (4,), or LQRDesign, optional
         Gain ``L`` of a state feedback ``u = -L x`` on ``x = [vy, Ozc, dGamma, Gamma]`` (SI,
         rad), added to the open-loop inputs above; for example the ``K`` of
-        ``control.lqr(A, B[:, [1]], Q, R)`` for trailer steering.
+        ``control.lqr(A, B[:, [1]], Q, R)`` for trailer steering, or a
+        :class:`labkit.lqr.LQRDesign`, whose ``inputs`` say which inputs its ``L`` drives.
     feedback_inputs : str or sequence of str, optional
         Which inputs the rows of ``L`` drive, from ``"delta_f"``, ``"delta_t"``, ``"DeltaM"``,
         ``"Fx"``.  Optional only when ``L`` has 3 rows (then ``delta_f, delta_t, DeltaM``, the
@@ -255,6 +256,7 @@ def simulate(
     v0 = _initial_speed(v0)
     t_end = _positive(t_end, "t_end", "s")
     dyn = core.make_dynamics(params, *_check_tire(tire, mu, params))
+    feedback, feedback_inputs = _design_gain(feedback, feedback_inputs)
     u_fn, breaks = core.make_inputs(
         {"delta_f": delta_f, "delta_t": delta_t, "DeltaM": DeltaM, "Fx": Fx},
         feedback, feedback_inputs, limits)
@@ -335,6 +337,7 @@ def simulate_linear(
         raise TypeError(f"model must be a LinearModel or a tuple (A, B), got {type(model).__name__}")
     if A.shape != (4, 4) or B.shape != (4, 3):
         raise ValueError(f"model: A must be 4x4 and B 4x3, got {A.shape} and {B.shape}")
+    feedback, feedback_inputs = _design_gain(feedback, feedback_inputs)
     u_fn, breaks = core.make_inputs(
         {"delta_f": delta_f, "delta_t": delta_t, "DeltaM": DeltaM, "Fx": 0.0},
         feedback, feedback_inputs, limits,
@@ -370,6 +373,16 @@ def _run(rhs, u_fn, y0, params, t_end, dt, rtol, atol, max_step, breaks, stop, k
     t, y, status, msg = core.integrate(rhs, y0, t_grid, breaks, stop, rtol, atol, max_step)
     u = core.applied_inputs(u_fn, t, y)
     return SimulationResult(t, y, *u.T, status=status, message=msg, params=params, kind=kind)
+
+
+def _design_gain(feedback: Any, names: Any) -> tuple[Any, Any]:
+    """An LQRDesign (duck-typed: ``L`` and ``inputs``) gives its gain and the inputs it drives."""
+    if hasattr(feedback, "L") and hasattr(feedback, "inputs"):
+        if names is not None and tuple([names] if isinstance(names, str) else names) != feedback.inputs:
+            raise ValueError(f"feedback_inputs={names!r} contradicts the design, which drives "
+                             f"{feedback.inputs}; leave feedback_inputs out")
+        return feedback.L, feedback.inputs
+    return feedback, names
 
 
 def _check_params(params: Any) -> Params:

@@ -31,6 +31,7 @@ from .params import PARAMETER_INFO, Params
 __all__ = [
     "StabilitySweep", "CriticalSpeed", "DampingMap",
     "stability_sweep", "critical_speed", "damping_map", "damping_ratio", "track_modes",
+    "charpoly_critical_speed",
 ]
 
 
@@ -200,6 +201,24 @@ def critical_speed(model: LinearModel, params: Params, v_max: float = 100.0) -> 
     if not (np.isfinite(v_max) and v_max > 0):
         raise ValueError(f"v_max must be positive and finite (m/s), got {v_max!r}")
     coeffs = model.charpoly_coefficients(params)  # c[i, j]: s^i vx^j
+    return charpoly_critical_speed(coeffs, lambda vx: model.state_space(params, vx)[0], v_max)
+
+
+def charpoly_critical_speed(coeffs: np.ndarray, state_matrix, v_max: float) -> CriticalSpeed | None:
+    """The exact method of :func:`critical_speed` for any characteristic polynomial in (s, vx).
+
+    Used by :mod:`labkit.lqr` for a closed loop ``A(vx) - B(vx) L`` with a fixed gain.
+
+    Parameters
+    ----------
+    coeffs : ndarray, shape (5, J + 1)
+        ``coeffs[i, j]``: coefficient of ``s**i * vx**j`` of a polynomial whose roots in s are
+        the eigenvalues of ``state_matrix(vx)`` for every vx > 0.
+    state_matrix : callable
+        ``vx -> A`` (4, 4), for the eigenvalues reported at the critical speed.
+    v_max : float
+        Highest speed considered [m/s], positive.
+    """
     # work in t = vx / v_max on (0, 1], with coefficients scaled to order one
     c = coeffs * v_max ** np.arange(coeffs.shape[1])
     c = c / np.abs(c).max()
@@ -228,14 +247,14 @@ def critical_speed(model: LinearModel, params: Params, v_max: float = 100.0) -> 
             continue
         if k == 0:  # unstable from the lowest speeds on
             kind = _kind_at(a, 0.5 * hi)
-            return _result(model, params, 0.0, kind, a, 0.5 * hi, v_max)
+            return _result(state_matrix, 0.0, kind, a, 0.5 * hi, v_max)
         t_c, kind = candidates[k - 1]
         # at a simultaneous root prefer the function that really vanishes
         same = [kd for t, kd in candidates if abs(t - t_c) < 1e-12 and kd != "singular"]
         kind = same[0] if same else kind
         if kind == "singular":
             kind = _kind_at(a, min(1.0, t_c + 1e-9))
-        return _result(model, params, t_c * v_max, kind, a, t_c, v_max)
+        return _result(state_matrix, t_c * v_max, kind, a, t_c, v_max)
     return None
 
 
@@ -383,8 +402,8 @@ def _kind_at(a: list[np.ndarray], t: float) -> str:
     return "oscillatory" if abs(worst.imag) > 1e-9 * max(1.0, abs(worst)) else "divergent"
 
 
-def _result(model, params, vx, kind, a, t, v_max) -> CriticalSpeed:
-    eig = np.linalg.eigvals(model.state_space(params, max(vx, 1e-9 * v_max))[0])
+def _result(state_matrix, vx, kind, a, t, v_max) -> CriticalSpeed:
+    eig = np.linalg.eigvals(state_matrix(max(vx, 1e-9 * v_max)))
     freq = None
     if kind == "oscillatory":
         a1, a3 = P.polyval(t, a[1]), P.polyval(t, a[3])

@@ -1,0 +1,528 @@
+r"""LQR state feedback for the car–trailer: trailer steering δt and torque vectoring ΔM (Task 7).
+
+A design minimises :math:`J = \int_0^\infty (x^T Q x + u^T R u)\,dt` for the linear model at one
+speed, :math:`\dot x = A x + B u`, with ``u = -L x`` on ``x = [vyc, Ozc, dGamma, Gamma]`` (m/s,
+rad/s, rad/s, rad).  The Riccati equation is solved by :func:`control.lqr` with its SciPy backend
+(no slycot needed).
+
+:func:`closed_loop_sweep` holds a gain fixed over speed (what a car with one controller does) or
+re-designs it at every speed with the same Q and R (gain scheduling).  With a fixed gain, the
+closed loop :math:`A(v_x) - B(v_x) L` has a characteristic polynomial whose coefficients are again
+polynomials in :math:`v_x` (after clearing powers of :math:`1/v_x`), so its critical speed comes
+from :func:`labkit.stability.charpoly_critical_speed`, the same exact method as
+:func:`labkit.critical_speed`.  Their degree in :math:`v_x` is bounded from the model's symbolic
+rows, and the coefficients are recovered by least squares through more speeds than unknowns,
+which reproduces a polynomial of that degree to roundoff (and is checked to).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import weakref
+from typing import Any
+
+import numpy as np
+
+from .linear_model import ModelError
+from .params import Params
+from .stability import CriticalSpeed, StabilitySweep, charpoly_critical_speed, damping_ratio, track_modes
+
+__all__ = ["LQRDesign", "ClosedLoopSweep", "LQRError", "ACTUATORS", "STATES",
+           "design", "closed_loop_sweep", "closed_loop_matrix", "bryson"]
+
+#: actuator name -> the inputs it drives (names of labkit.simulate)
+ACTUATORS = {"delta_t": ("delta_t",), "DeltaM": ("DeltaM",), "both": ("delta_t", "DeltaM")}
+#: the state x of the linear model, in order (code names of labkit.symbols)
+STATES = ("vyc", "Ozc", "dGamma", "Gamma")
+_STATE_UNITS = ("m/s", "rad/s", "rad/s", "rad")
+_INPUT_UNITS = {"delta_t": "rad", "DeltaM": "N·m"}
+_INPUT_TITLES = {"delta_t": "trailer steering δt", "DeltaM": "torque vectoring ΔM"}
+_B_COLUMN = {"delta_f": 0, "delta_t": 1, "DeltaM": 2}
+# gain units, input unit / state unit, simplified
+_GAIN_UNITS = {"delta_t": ("rad·s/m", "s", "s", "rad/rad"),
+               "DeltaM": ("N·s", "N·m·s/rad", "N·m·s/rad", "N·m/rad")}
+_SYMMETRY_RTOL = 1e-10   # |Q - Q^T| allowed relative to max |Q|: roundoff of a computed Q
+
+
+class LQRError(ValueError):
+    """A design that cannot be made: bad Q or R, unknown actuator, (A, B) not stabilisable."""
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class LQRDesign:
+    """An LQR state feedback ``u = -L x`` for one actuator, designed at one speed.
+
+    Attributes
+    ----------
+    L : ndarray, shape (m, 4)
+        Gain, one row per driven input (``inputs``); units input unit per state unit
+        (δt: rad·s/m, s, s, rad/rad; ΔM: N·s, N·m·s/rad, N·m·s/rad, N·m/rad).
+    vx : float
+        Design speed [m/s].
+    actuator : {"delta_t", "DeltaM", "both"}
+    Q : ndarray, shape (4, 4)
+        State weight (symmetric, positive semi-definite).
+    R : ndarray, shape (m, m)
+        Input weight (symmetric, positive definite).
+    S : ndarray, shape (4, 4)
+        Solution of the Riccati equation: the cost from a state x0 is ``x0 @ S @ x0``.
+    A : ndarray, shape (4, 4)
+        Open-loop state matrix at ``vx``.
+    B : ndarray, shape (4, m)
+        The columns of the input matrix at ``vx`` that the actuator drives.
+    eigenvalues : ndarray, shape (4,), complex
+        Closed-loop eigenvalues of ``A - B L`` [1/s], sorted.
+    """
+
+    L: np.ndarray
+    vx: float
+    actuator: str
+    Q: np.ndarray
+    R: np.ndarray
+    S: np.ndarray
+    A: np.ndarray
+    B: np.ndarray
+    eigenvalues: np.ndarray
+
+    @property
+    def inputs(self) -> tuple[str, ...]:
+        """Names of the inputs the rows of ``L`` drive (as :func:`labkit.simulate` names them)."""
+        return ACTUATORS[self.actuator]
+
+    @property
+    def damping(self) -> np.ndarray:
+        """Closed-loop damping ratios ζ = -Re λ / |λ| [-], same order as ``eigenvalues``."""
+        return damping_ratio(self.eigenvalues)
+
+    @property
+    def min_damping(self) -> float:
+        """The smallest closed-loop damping ratio [-]."""
+        return float(self.damping.min())
+
+    def cost(self, x0: Any) -> float:
+        """The optimal cost ``J = x0^T S x0`` of the free closed-loop motion from ``x0``."""
+        x0 = np.asarray(x0, dtype=float).reshape(4)
+        return float(x0 @ self.S @ x0)
+
+    def gain_table(self) -> list[tuple[str, str, float, str]]:
+        """Rows ``(input, state, gain, unit)`` of ``L``, for printing."""
+        return [(name, STATES[j], float(self.L[i, j]), _GAIN_UNITS[name][j])
+                for i, name in enumerate(self.inputs) for j in range(4)]
+
+    def __repr__(self) -> str:
+        what = " and ".join(_INPUT_TITLES[n] for n in self.inputs)
+        lines = [f"LQRDesign: {what} at vx = {self.vx:g} m/s",
+                 f"  Q = {_format_weight(self.Q)},  R = {_format_weight(self.R)}"]
+        for i, name in enumerate(self.inputs):
+            gains = ", ".join(f"{self.L[i, j]:.4g} {_GAIN_UNITS[name][j]}" for j in range(4))
+            lines.append(f"  {name} = -({gains}) · [{', '.join(STATES)}]")
+        eig = ", ".join(_format_complex(e) for e in self.eigenvalues)
+        lines.append(f"  closed-loop eigenvalues [1/s]: {eig}; min damping ratio {self.min_damping:.3f}")
+        return "\n".join(lines)
+
+    __str__ = __repr__
+
+
+@dataclasses.dataclass(frozen=True)
+class ClosedLoopSweep(StabilitySweep):
+    """Closed-loop eigenvalues and damping ratios over speed (a :class:`labkit.StabilitySweep`).
+
+    ``plots.plot_damping`` and ``plots.plot_locus`` draw it as they draw an open-loop sweep.
+
+    Attributes
+    ----------
+    speeds, eigenvalues, damping
+        As in :class:`labkit.StabilitySweep`, for ``A(vx) - B(vx) L(vx)``.
+    gains : ndarray, shape (n, m, 4)
+        The gain used at each speed (all equal to ``design.L`` when not scheduled).
+    design : LQRDesign
+        The design the sweep started from (its Q, R and actuator; its L when not scheduled).
+    scheduled : bool
+        True when the gain was re-designed at every speed.
+    critical : CriticalSpeed or None
+        Lowest speed up to the top of the sweep at which the closed loop is unstable, by the
+        exact method of :func:`labkit.critical_speed` (fixed gain).  A scheduled LQR is stable at
+        every speed it could be designed for (checked at each speed), so it is None then.
+    """
+
+    gains: np.ndarray
+    design: LQRDesign
+    scheduled: bool
+    critical: CriticalSpeed | None
+
+
+def design(model: Any, params: Params, vx: float, actuator: str, Q: Any, R: Any = 1.0) -> LQRDesign:
+    """An LQR for one actuator at one speed: ``u = -L x`` minimising ∫ xᵀQx + uᵀRu dt.
+
+    Parameters
+    ----------
+    model : LinearModel
+        The linear model (its ``state_space`` gives A and B at ``vx``).
+    params : Params
+    vx : float
+        Design speed [m/s], positive.
+    actuator : {"delta_t", "DeltaM", "both"}
+        Trailer wheel steering [rad], torque-vectoring yaw moment on the car [N·m], or both.
+    Q : array_like, shape (4,) or (4, 4)
+        The four diagonal weights on ``[vyc, Ozc, dGamma, Gamma]`` (SI units, rad), or the whole
+        matrix (symmetric, positive semi-definite).
+    R : float or array_like
+        Input weight, positive: a number (``R·I`` for ``"both"``), or for ``"both"`` two
+        diagonal entries or a 2 × 2 positive definite matrix.  The course uses R = 1.
+
+    Returns
+    -------
+    LQRDesign
+
+    Raises
+    ------
+    LQRError
+        For a Q or R of the wrong size, not symmetric, negative, non-finite or (R) not positive;
+        an unknown actuator (the nearest valid name is suggested); a non-positive speed; and a
+        pair (A, B) that is not stabilisable at that speed with that actuator.
+    """
+    inputs = _check_actuator(actuator)
+    vx = _check_speed(vx, "vx")
+    Qm = _check_Q(Q)
+    Rm = _check_R(R, len(inputs))
+    if not hasattr(model, "state_space"):
+        raise TypeError(f"model must be a labkit.LinearModel, got {type(model).__name__}")
+    A, B_all = model.state_space(params, vx)
+    B = B_all[:, [_B_COLUMN[n] for n in inputs]]
+    return _solve(A, B, Qm, Rm, vx, actuator)
+
+
+def closed_loop_matrix(model: Any, params: Params, vx: Any, L: Any, inputs: tuple[str, ...]) -> np.ndarray:
+    """``A(vx) - B(vx) L`` with ``L`` driving ``inputs``; shape (4, 4) or (n, 4, 4) for n speeds."""
+    A, B = model.state_space(params, vx)
+    B = B[..., [_B_COLUMN[n] for n in inputs]]
+    return A - B @ np.asarray(L, dtype=float)
+
+
+def closed_loop_sweep(model: Any, params: Params, speeds: Any, design: LQRDesign,
+                      scheduled: bool = False) -> ClosedLoopSweep:
+    """Closed-loop eigenvalues and damping ratios over speed, fixed or scheduled gain.
+
+    Parameters
+    ----------
+    model : LinearModel
+    params : Params
+        Parameters of the plant (they may differ from those the design was made for: a
+        robustness study).
+    speeds : array_like, shape (n,)
+        Forward speeds [m/s], positive.
+    design : LQRDesign
+        From :func:`design`.
+    scheduled : bool
+        False: ``design.L`` at every speed.  True: an LQR re-designed at every speed with the
+        design's Q, R and actuator.
+
+    Returns
+    -------
+    ClosedLoopSweep
+        With the closed-loop critical speed (fixed gain) up to the top of the sweep.
+
+    Raises
+    ------
+    LQRError
+        When scheduled and the LQR cannot be designed at one of the speeds (the speed is named).
+    """
+    if not isinstance(design, LQRDesign):
+        raise TypeError(f"design must be an LQRDesign (from labkit.lqr.design), got {type(design).__name__}")
+    speeds = np.atleast_1d(np.asarray(speeds, dtype=float))
+    if speeds.ndim != 1 or speeds.size == 0:
+        raise ValueError(f"speeds must be a non-empty 1-D array, got shape {speeds.shape}")
+    for v in speeds:
+        _check_speed(v, "speeds")
+    A, B_all = model.state_space(params, speeds)
+    B = B_all[..., [_B_COLUMN[n] for n in design.inputs]]
+    if scheduled:
+        gains = np.array([_solve(A[k], B[k], design.Q, design.R, float(v), design.actuator).L
+                          for k, v in enumerate(speeds)])
+    else:
+        gains = np.broadcast_to(design.L, (speeds.size, *design.L.shape))
+    eig = track_modes(np.linalg.eigvals(A - B @ gains))
+    critical = None
+    if scheduled:
+        worst = eig.real.max(axis=1)
+        if np.any(worst >= 0):   # cannot happen for a stabilising Riccati solution
+            k = int(np.argmax(worst >= 0))
+            raise LQRError(f"the scheduled LQR is not stable at vx = {speeds[k]:g} m/s "
+                           f"(eigenvalue {_format_complex(eig[k][np.argmax(eig[k].real)])} 1/s)")
+    else:
+        critical = fixed_gain_critical_speed(model, params, design, float(speeds.max()))
+    return ClosedLoopSweep(speeds, eig, damping_ratio(eig), np.array(gains), design, scheduled, critical)
+
+
+def fixed_gain_critical_speed(model: Any, params: Params, design: LQRDesign,
+                              v_max: float = 100.0) -> CriticalSpeed | None:
+    """Lowest speed in (0, v_max] at which ``A(vx) - B(vx) design.L`` has an unstable eigenvalue.
+
+    The exact method of :func:`labkit.critical_speed` on the closed loop's characteristic
+    polynomial (see the module docstring); None when the closed loop is stable up to ``v_max``.
+    """
+    v_max = _check_speed(v_max, "v_max")
+    coeffs = _closed_loop_charpoly(model, params, design.L, design.inputs, v_max)
+    return charpoly_critical_speed(
+        coeffs, lambda v: closed_loop_matrix(model, params, v, design.L, design.inputs), v_max)
+
+
+def bryson(x_max: Any, u_max: Any) -> tuple[np.ndarray, float | np.ndarray]:
+    r"""Bryson's rule: Q and R from the largest acceptable size of each state and input.
+
+    :math:`Q = \mathrm{diag}(1/x_{max,i}^2)`, :math:`R = \mathrm{diag}(1/u_{max,j}^2)`, so each
+    term of the cost is 1 when its quantity is at its acceptable size.  Only the ratio of Q to
+    R matters for the gain (``design(..., Q / R, 1)`` gives the same L for one input).
+
+    Parameters
+    ----------
+    x_max : array_like, shape (4,)
+        Acceptable sizes of ``[vyc, Ozc, dGamma, Gamma]`` in m/s, rad/s, rad/s, rad;
+        ``numpy.inf`` puts no weight on a state.
+    u_max : float or array_like, shape (2,)
+        Acceptable size of the input: δt in rad, ΔM in N·m (two values for ``"both"``).
+
+    Returns
+    -------
+    Q : ndarray, shape (4, 4)
+    R : float (one input) or ndarray, shape (2, 2)
+    """
+    x = _numbers(x_max, "x_max")
+    if x.shape != (4,):
+        raise LQRError(f"x_max must hold 4 sizes, one per state {STATES}, got shape {x.shape}")
+    u = _numbers(u_max, "u_max")
+    if u.ndim > 1 or u.size not in (1, 2):
+        raise LQRError(f"u_max must be one size (one input) or two (δt and ΔM), got shape {u.shape}")
+    for name, values, allow_inf in (("x_max", x, True), ("u_max", u.ravel(), False)):
+        for k, v in enumerate(values):
+            if np.isnan(v) or (np.isinf(v) and not allow_inf) or v <= 0:
+                which = f"{name}[{k}]" + (f" ({STATES[k]})" if name == "x_max" else "")
+                extra = "; use numpy.inf to put no weight on a state" if name == "x_max" else ""
+                raise LQRError(f"{which} must be a positive size, got {v}{extra}")
+    Q = np.diag(1.0 / x**2)
+    if u.size == 1:
+        return Q, float(1.0 / u.ravel()[0] ** 2)
+    return Q, np.diag(1.0 / u.ravel() ** 2)
+
+
+# ---------------------------------------------------------------------------------------------
+# private helpers
+
+
+def _solve(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, vx: float,
+           actuator: str) -> LQRDesign:
+    import control
+
+    _check_stabilisable(A, B, vx, actuator)
+    try:
+        K, S, _ = control.lqr(A, B, Q, R, method="scipy")
+    except (ValueError, np.linalg.LinAlgError, control.ControlArgument) as exc:
+        raise LQRError(f"no LQR at vx = {vx:g} m/s for actuator {actuator!r} with this Q: "
+                       f"the Riccati equation has no stabilising solution ({exc}); a mode on the "
+                       "imaginary axis that Q does not weight causes this") from None
+    K = np.asarray(K, dtype=float)
+    eig = np.sort_complex(np.linalg.eigvals(A - B @ K))
+    return LQRDesign(K, float(vx), actuator, Q, R, np.asarray(S, dtype=float), A, B, eig)
+
+
+def _check_stabilisable(A: np.ndarray, B: np.ndarray, vx: float, actuator: str) -> None:
+    """PBH test: every eigenvalue with Re λ >= 0 must be reachable, rank [A - λI, B] = 4."""
+    scale = np.linalg.norm(B, axis=0)
+    Bn = B / np.where(scale > 0, scale, 1.0)      # stabilisability does not depend on input units
+    size = max(1.0, np.linalg.norm(A, 2))
+    for lam in np.linalg.eigvals(A):
+        if lam.real < -1e-9 * size:
+            continue
+        sigma = np.linalg.svd(np.hstack([A - lam * np.eye(4), Bn]), compute_uv=False)[-1]
+        if sigma < 1e-9 * size:
+            raise LQRError(
+                f"(A, B) is not stabilisable at vx = {vx:g} m/s with actuator {actuator!r}: the "
+                f"mode with eigenvalue {_format_complex(lam)} 1/s cannot be influenced by this "
+                "input, so no feedback can stabilise it")
+
+
+def _check_actuator(actuator: Any) -> tuple[str, ...]:
+    if isinstance(actuator, str) and actuator in ACTUATORS:
+        return ACTUATORS[actuator]
+    valid = list(ACTUATORS)
+    text = actuator if isinstance(actuator, str) else ""
+    near = difflib.get_close_matches(text, valid, n=1, cutoff=0.5)
+    lowered = {v.lower(): v for v in valid}
+    if isinstance(actuator, str) and actuator.lower() in lowered:
+        near = [lowered[actuator.lower()]]
+    hint = f"; did you mean {near[0]!r}?" if near else ""
+    raise LQRError(f"actuator: unknown actuator {actuator!r}{hint} (choose from "
+                   f"{', '.join(repr(v) for v in valid)})")
+
+
+def _check_speed(v: Any, name: str) -> float:
+    try:
+        number = float(v)
+    except (TypeError, ValueError):
+        raise LQRError(f"{name} must be a speed in m/s, got {v!r}") from None
+    if not np.isfinite(number) or number <= 0:
+        raise LQRError(f"{name} must be a positive, finite speed (m/s), got {number:g}")
+    return number
+
+
+def _numbers(value: Any, name: str) -> np.ndarray:
+    try:
+        arr = np.asarray(value)
+        if np.iscomplexobj(arr):
+            raise LQRError(f"{name} must be real, got complex entries")
+        return arr.astype(float)
+    except (TypeError, ValueError, OverflowError) as exc:
+        if isinstance(exc, LQRError):
+            raise
+        raise LQRError(f"{name} must be numbers, got {value!r}") from None
+
+
+def _check_Q(Q: Any) -> np.ndarray:
+    q = _numbers(Q, "Q")
+    if q.shape == (4,):
+        q = np.diag(q)
+        diagonal = True
+    elif q.shape == (4, 4):
+        diagonal = False
+    else:
+        raise LQRError(f"Q must be the 4 diagonal weights (one per state {', '.join(STATES)}) or a "
+                       f"4 × 4 matrix, got shape {q.shape}")
+    bad = np.argwhere(~np.isfinite(q))
+    if bad.size:
+        i, j = bad[0]
+        where = f"Q[{i}] (weight on {STATES[i]})" if diagonal else f"Q[{i}, {j}]"
+        raise LQRError(f"{where} must be finite, got {q[i, j]}")
+    for i in range(4):
+        if q[i, i] < 0:
+            where = f"Q[{i}]" if diagonal else f"Q[{i}, {i}]"
+            raise LQRError(f"{where} (weight on {STATES[i]}) is negative ({q[i, i]:g}); weights "
+                           "must be zero or positive")
+    size = np.abs(q).max()
+    asym = np.abs(q - q.T)
+    if asym.max() > _SYMMETRY_RTOL * size:
+        i, j = np.unravel_index(np.argmax(asym), asym.shape)
+        raise LQRError(f"Q must be symmetric: Q[{i}, {j}] = {q[i, j]:g} but Q[{j}, {i}] = "
+                       f"{q[j, i]:g}")
+    q = 0.5 * (q + q.T)   # exactly symmetric: python-control checks symmetry with an absolute tolerance
+    if not diagonal and size > 0:
+        smallest = np.linalg.eigvalsh(q).min()
+        if smallest < -1e-12 * size:
+            raise LQRError(f"Q must be positive semi-definite (xᵀQx ≥ 0 for every x); its smallest "
+                           f"eigenvalue is {smallest:.3g}")
+    return q
+
+
+def _check_R(R: Any, m: int) -> np.ndarray:
+    r = _numbers(R, "R")
+    if r.size == 1 and r.ndim <= 2:
+        r = float(r.ravel()[0]) * np.eye(m)
+    elif m == 2 and r.shape == (2,):
+        r = np.diag(r)
+    elif r.shape != (m, m):
+        want = "a number" if m == 1 else "a number, 2 diagonal entries or a 2 × 2 matrix"
+        raise LQRError(f"R must be {want} for {m} input(s), got shape {r.shape}")
+    if not np.all(np.isfinite(r)):
+        raise LQRError(f"R must be finite, got {r.tolist()}")
+    if m == 1 or np.count_nonzero(r - np.diag(np.diag(r))) == 0:
+        for k, v in enumerate(np.diag(r)):
+            if v <= 0:
+                where = "R" if m == 1 else f"R[{k}, {k}]"
+                raise LQRError(f"{where} must be positive (R > 0: every input must cost something), "
+                               f"got {v:g}")
+        return r
+    if np.abs(r - r.T).max() > _SYMMETRY_RTOL * np.abs(r).max():
+        raise LQRError(f"R must be symmetric, got {r.tolist()}")
+    r = 0.5 * (r + r.T)
+    if np.linalg.eigvalsh(r).min() <= 0:
+        raise LQRError(f"R must be positive definite (uᵀRu > 0 for every u ≠ 0), got {r.tolist()}")
+    return r
+
+
+# closed-loop characteristic polynomial ---------------------------------------------------------
+
+_STRUCTURE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _vx_structure(model: Any) -> tuple[int, int]:
+    """``(P, J)``: ``vx**P det(s M - D + C L)`` is a polynomial in vx of degree <= J for any L.
+
+    Row r of ``s M - D + C L`` times ``vx**p_r`` (p_r clears the row's powers of 1/vx) is a
+    polynomial in vx of degree d_r whatever the numbers in L; the determinant takes one entry
+    from every row, so P = Σ p_r and J = Σ d_r.
+    """
+    if model in _STRUCTURE:
+        return _STRUCTURE[model]
+    import sympy as sp
+
+    from . import symbols as S
+
+    P = J = 0
+    for r in range(4):
+        row = [*model.M.row(r), *model.D.row(r), *model.C.row(r)]
+        fractions = [sp.fraction(sp.together(e)) for e in row]
+        power = 0
+        for _, den in fractions:
+            if den.has(S.vx):
+                power = max(power, sp.Poly(den, S.vx).degree())
+        degree = 0
+        for e in row:
+            try:
+                poly = sp.Poly(sp.cancel(e * S.vx**power), S.vx)
+            except sp.PolynomialError:
+                raise ModelError("the closed-loop critical speed needs M, D and C to depend on vx "
+                                 "only through powers of vx") from None
+            degree = max(degree, poly.degree())
+        P, J = P + power, J + degree
+    _STRUCTURE[model] = (P, J)
+    return P, J
+
+
+def _closed_loop_charpoly(model: Any, params: Params, L: np.ndarray, inputs: tuple[str, ...],
+                          v_max: float) -> np.ndarray:
+    """``c[i, j]``: coefficient of ``s**i vx**j`` of ``vx**P det(s M - D(vx) + C(vx) L)``."""
+    P, J = _vx_structure(model)
+    n = J + 6                                   # more speeds than unknowns: the fit is checked
+    t = 0.5 * (1 - np.cos(np.pi * (np.arange(n) + 0.5) / n))   # Chebyshev nodes on (0, 1)
+    speeds = t * v_max
+    M = model.matrices(params, speeds)[0]
+    Acl = closed_loop_matrix(model, params, speeds, L, inputs)
+    detM = np.linalg.det(M) if M.ndim == 3 else np.full(n, np.linalg.det(M))
+    values = _charpoly_from_eigenvalues(np.linalg.eigvals(Acl)) * (detM * speeds**P)[:, None]
+    V = np.vander(t, J + 1, increasing=True)    # columns t^0 .. t^J
+    fit, *_ = np.linalg.lstsq(V, values, rcond=None)      # (J + 1, 5): t-power x s-power
+    # J is an upper bound: the coefficients that are really zero come out at roundoff (~1e-15 to
+    # 1e-11 of their column's largest for J up to ~8), and left in they put spurious roots
+    # near vx = 0, where every coefficient vanishes; 1e-9 is far above that noise and far below
+    # any term that matters on (0, v_max]
+    fit[np.abs(fit) < 1e-9 * np.abs(fit).max(axis=0)] = 0.0
+    residual = np.abs(V @ fit - values).max() / np.abs(values).max()
+    if not residual < 1e-7:   # a polynomial of degree J is reproduced to ~1e-12
+        raise ModelError(f"the closed-loop characteristic polynomial is not a polynomial of degree "
+                         f"{J} in vx (fit residual {residual:.1e}); the model's vx dependence is "
+                         "not what its equations say")
+    return (fit / v_max ** np.arange(J + 1)[:, None]).T
+
+
+def _charpoly_from_eigenvalues(eig: np.ndarray) -> np.ndarray:
+    """Monic characteristic polynomials, coefficients low to high, shape (n, 5), from (n, 4) roots."""
+    coef = np.zeros((eig.shape[0], 5), dtype=complex)
+    coef[:, 0] = 1.0                              # built high to low, then reversed
+    for k in range(eig.shape[1]):
+        coef[:, 1:k + 2] = coef[:, 1:k + 2] - eig[:, k:k + 1] * coef[:, 0:k + 1]
+    return coef.real[:, ::-1]
+
+
+def _format_weight(W: np.ndarray) -> str:
+    W = np.atleast_2d(W)
+    if np.count_nonzero(W - np.diag(np.diag(W))) == 0:
+        d = np.diag(W)
+        return f"{d[0]:.4g}" if d.size == 1 else "diag(" + ", ".join(f"{v:.4g}" for v in d) + ")"
+    return "[" + "; ".join(", ".join(f"{v:.4g}" for v in row) for row in W) + "]"
+
+
+def _format_complex(z: complex) -> str:
+    z = complex(z)
+    if abs(z.imag) <= 1e-12 * max(1.0, abs(z)):
+        return f"{z.real:.4g}"
+    return f"{z.real:.4g}{'+' if z.imag >= 0 else '-'}{abs(z.imag):.4g}j"
