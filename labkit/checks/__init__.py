@@ -12,6 +12,7 @@ check                                      task
 :func:`check_state_matrices`               Task 5: A = M⁻¹D and B = M⁻¹C numerically
 :func:`check_test_point`                   Task 5: ẋ at the course's test point
 :func:`check_critical_speed_estimate`      Task 6a: the critical speed read off the plot
+:func:`check_lqr_gain`                     Task 7: an LQR gain that stabilises 1–50 m/s
 =========================================  ==============================================
 
 The answers are judged against ``labkit/data/fingerprints.json``: salted hashes of exact values
@@ -23,6 +24,7 @@ failed check, which is how the autograder tests use them.
 
 from __future__ import annotations
 
+from .control import check_lqr_gain
 from .derivation import (
     check_car_equations,
     check_slip_angles,
@@ -47,5 +49,5 @@ __all__ = [
     "check_car_equations", "check_trailer_equations", "check_trailer_yaw_rate",
     "check_trailer_acceleration", "check_slip_angles", "check_linear_system",
     "check_state_matrices", "check_test_point", "test_point", "test_point_table",
-    "check_critical_speed_estimate",
+    "check_critical_speed_estimate", "check_lqr_gain",
 ]

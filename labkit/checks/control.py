@@ -1,0 +1,204 @@
+"""Checks for the control task (Task 7): an LQR gain for trailer steering or torque vectoring.
+
+The student designs the gain from their own model at the design speed, with their own diagonal
+Q and R = 1.  The check recomputes the LQR gain of that Q from the same model, so it judges what
+the student computed (a printed gain cannot stand in for it without its Q), and then requires the
+gain, held fixed, to keep the closed loop stable over the whole speed range of the task.  Messages
+say what kind of mistake it is (shape, sign, input column, another R or speed, a speed range
+where the closed loop is unstable) and never suggest weights.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..linear_model import LinearModel
+from ..params import Params
+from .result import CheckResult, never_raises
+
+__all__ = ["check_lqr_gain", "SPEED_RANGE", "DESIGN_SPEED", "GAIN_RTOL"]
+
+#: the speeds the task asks about [m/s]: the course's damping sweep
+SPEED_RANGE = (1.0, 50.0)
+#: the speed both controllers are designed at [m/s]
+DESIGN_SPEED = 30.0
+#: control.lqr and labkit.lqr.design solve the same Riccati equation with the same SciPy solver;
+#: different call paths (B sliced as B[:, [1]] or B[:, 1:2], Q as a list or a matrix) agree to
+#: ~1e-12, a gain from another R or speed differs by far more than this
+GAIN_RTOL = 1e-6
+
+_TITLES = {"delta_t": "Task 7 (LQR gain for trailer steering δt)",
+           "DeltaM": "Task 7 (LQR gain for torque vectoring ΔM)"}
+_COLUMNS = {"delta_f": 0, "delta_t": 1, "DeltaM": 2}
+_INPUT_WORDS = {"delta_f": "front steering δf", "delta_t": "trailer steering δt",
+                "DeltaM": "torque vectoring ΔM"}
+
+
+def check_lqr_gain(L: Any, Q: Any, model: LinearModel, params: Params, actuator: str,
+                   vx: float = DESIGN_SPEED) -> CheckResult:
+    """Task 7: is ``L`` the LQR gain of the weights ``Q`` (R = 1), and does it stabilise 1–50 m/s?
+
+    Parameters
+    ----------
+    L : array_like, shape (1, 4) or (4,)
+        The student's gain, for ``u = -L x`` on ``x = [vyc, Ozc, dGamma, Gamma]``.
+    Q : array_like, shape (4,) or diagonal (4, 4)
+        The student's state weights.
+    model : LinearModel
+        The student's own model (the one the gain was designed from).
+    params : Params
+    actuator : {"delta_t", "DeltaM"}
+    vx : float
+        The design speed [m/s].
+    """
+    task = _TITLES.get(actuator, "Task 7 (LQR gain)") if isinstance(actuator, str) else "Task 7 (LQR gain)"
+    return _check(task, L, Q, model, params, actuator, vx)
+
+
+@never_raises("Task 7 (LQR gain)")
+def _check(task: str, L: Any, Q: Any, model: LinearModel, params: Params, actuator: Any,
+           vx: float) -> CheckResult:
+    from .. import lqr
+
+    if not isinstance(actuator, str) or actuator not in _TITLES:
+        return CheckResult(task, False, f"unknown actuator {actuator!r}: this check takes "
+                                        "'delta_t' or 'DeltaM'")
+    if L is None or Q is None:
+        missing = " and ".join(n for n, v in (("Q", Q), ("L", L)) if v is None)
+        return CheckResult(task, False, f"no answer yet: set {missing}")
+    gain = _as_gain(L)
+    if isinstance(gain, str):
+        return CheckResult(task, False, gain)
+    weights = _as_diagonal(Q)
+    if isinstance(weights, str):
+        return CheckResult(task, False, weights)
+    try:
+        mine = lqr.design(model, params, vx, actuator, weights, 1.0)
+    except lqr.LQRError as exc:
+        return CheckResult(task, False, f"no LQR can be designed with this Q: {exc}")
+    if not _close(gain, mine.L):
+        return CheckResult(task, False, _which_gain(gain, mine, model, params, vx, weights, actuator))
+    crit = lqr.fixed_gain_critical_speed(model, params, mine, SPEED_RANGE[1])
+    if crit is None:
+        zeta = lqr.closed_loop_sweep(model, params, np.linspace(*SPEED_RANGE, 100), mine).min_damping
+        return CheckResult(task, True, f"the LQR gain of your Q; held fixed, it keeps the closed loop "
+                                       f"stable from {SPEED_RANGE[0]:g} to {SPEED_RANGE[1]:g} m/s "
+                                       f"(smallest damping ratio {zeta.min():.2f})")
+    return CheckResult(task, False, _unstable(crit, model, params, mine))
+
+
+# ---------------------------------------------------------------------------------------------
+
+
+def _as_gain(L: Any) -> np.ndarray | str:
+    try:
+        arr = np.asarray(L)
+        if np.iscomplexobj(arr):
+            return "L has complex entries; a state-feedback gain is real"
+        arr = arr.astype(float)
+    except (TypeError, ValueError):
+        return f"L must be an array of numbers, got {type(L).__name__}"
+    if arr.shape == (4,):
+        arr = arr[None, :]
+    if arr.shape == (4, 1):
+        return ("L has shape (4, 1): a gain has one row per input and one column per state "
+                "(1 × 4 here); it is transposed")
+    if arr.ndim == 2 and arr.shape[1] == 4 and arr.shape[0] > 1:
+        return (f"L has {arr.shape[0]} rows: one actuator needs one row (1 × 4); the design used "
+                f"{arr.shape[0]} columns of B instead of the actuator's single column")
+    if arr.shape != (1, 4):
+        return f"L must have shape (1, 4), one entry per state vyc, Ozc, dGamma, Gamma; got {arr.shape}"
+    if not np.all(np.isfinite(arr)):
+        return "L has entries that are not finite"
+    return arr
+
+
+def _as_diagonal(Q: Any) -> np.ndarray | str:
+    try:
+        arr = np.asarray(Q, dtype=float)
+    except (TypeError, ValueError):
+        return f"Q must be numbers (four diagonal weights), got {type(Q).__name__}"
+    if arr.shape == (4, 4):
+        if np.count_nonzero(arr - np.diag(np.diag(arr))):
+            return "Q must be diagonal, as the task asks: put weights on the diagonal only"
+        arr = np.diag(arr)
+    if arr.shape != (4,):
+        return f"Q must be four diagonal weights (or a 4 × 4 diagonal matrix), got shape {arr.shape}"
+    return arr
+
+
+def _close(a: np.ndarray, b: np.ndarray) -> bool:
+    return bool(np.all(np.abs(a - b) <= GAIN_RTOL * np.abs(b).max() + 1e-300))
+
+
+def _which_gain(gain, mine, model, params, vx, weights, actuator) -> str:
+    """Name the kind of mistake: sign, input column, R, speed; or say it is not the LQR of Q."""
+    from .. import lqr
+
+    if _close(-gain, mine.L):
+        return ("L has the wrong sign: the feedback is u = -L x (control.lqr returns that L); "
+                "with +L the controller pushes the trailer further out")
+    import control
+
+    A, B = model.state_space(params, vx)
+    for name, col in _COLUMNS.items():
+        if name == actuator:
+            continue
+        try:
+            other, _, _ = control.lqr(A, B[:, [col]], mine.Q, mine.R, method="scipy")
+        except Exception:  # noqa: BLE001 - no LQR for that column: it is not the explanation
+            continue
+        other = np.asarray(other, dtype=float)
+        if _close(gain, other) or _close(-gain, other):
+            return (f"L is the LQR gain for {_INPUT_WORDS[name]} (column {col} of B), not for "
+                    f"{_INPUT_WORDS[actuator]} (column {_COLUMNS[actuator]})")
+    for R in (1e-4, 1e-3, 1e-2, 0.1, 10.0, 100.0, 1e3, 1e4):
+        try:
+            other = lqr.design(model, params, vx, actuator, weights, R)
+        except lqr.LQRError:
+            continue
+        if _close(gain, other.L):
+            return "L is the LQR gain of your Q with another R; the task uses R = 1"
+    speed = _design_speed_of(gain, model, params, actuator, weights)
+    if speed is not None:
+        return (f"L is the LQR gain of your Q at about {speed:.3g} m/s, not at the design speed "
+                f"{vx:g} m/s")
+    return (f"L is not the LQR gain of your Q = diag({', '.join(f'{w:g}' for w in weights)}) with "
+            f"R = 1 for your model at {vx:g} m/s; compute it from A and B of your model at that "
+            "speed")
+
+
+def _design_speed_of(gain, model, params, actuator, weights) -> float | None:
+    from .. import lqr
+
+    for v in (10.0, 15.0, 20.0, 25.0, 35.0, 40.0, 45.0, 50.0, 1.0, 5.0, 60.0, 100.0, 108.0):
+        try:
+            other = lqr.design(model, params, v, actuator, weights, 1.0)
+        except lqr.LQRError:
+            continue
+        if _close(gain, other.L):
+            return v
+    return None
+
+
+def _unstable(crit, model, params, design) -> str:
+    from ..stability import critical_speed
+
+    lo, hi = SPEED_RANGE
+    where = (f"already below {lo:g} m/s" if crit.vx < lo else f"from {crit.vx:.1f} m/s "
+             f"({crit.kmh:.0f} km/h) on")
+    kind = ("a complex pair of eigenvalues crosses into the right half-plane (growing oscillation)"
+            if crit.kind == "oscillatory" else "a real eigenvalue passes through zero (divergence)")
+    text = (f"this is the LQR gain of your Q, but held fixed it does not stabilise the whole range "
+            f"{lo:g}–{hi:g} m/s: the closed loop is unstable {where}; {kind}")
+    open_loop = critical_speed(model, params, v_max=hi)
+    if open_loop is not None and abs(open_loop.vx - crit.vx) < 0.01 * open_loop.vx:
+        text += (". That is where the car–trailer becomes unstable without control: the gain is "
+                 "too weak to change the dynamics; compare the size of your weights with the "
+                 "units of the input")
+    else:
+        text += ". The weights decide how hard the controller acts; look at the closed-loop damping "
+        text += "at the highest speeds"
+    return text

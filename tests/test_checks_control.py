@@ -1,0 +1,119 @@
+"""Tests of labkit.checks.control: the Task 7 check of an LQR gain."""
+
+from __future__ import annotations
+
+import control
+import numpy as np
+import pytest
+
+from labkit import checks, lqr
+from labkit.checks.control import DESIGN_SPEED, SPEED_RANGE
+
+GOOD = {"delta_t": [1, 10, 10, 100], "DeltaM": [1e6, 1e7, 1e7, 1e8]}
+COLUMN = {"delta_t": 1, "DeltaM": 2}
+
+
+def _gain(model, params, actuator, Q, vx=DESIGN_SPEED, R=1.0, column=None):
+    """What a student computes: control.lqr on their own A and B (as the course's MATLAB lqr)."""
+    A, B = model.state_space(params, vx)
+    col = COLUMN[actuator] if column is None else column
+    K, _, _ = control.lqr(A, B[:, [col]], np.diag(Q), R)
+    return K
+
+
+@pytest.mark.parametrize("actuator", ["delta_t", "DeltaM"])
+def test_a_stabilising_lqr_gain_passes(model, params, actuator):
+    Q = GOOD[actuator]
+    result = checks.check_lqr_gain(_gain(model, params, actuator, Q), Q, model, params, actuator)
+    assert result.passed, result
+    assert "stable from 1 to 50 m/s" in result.message
+    # the check's verdict is the physics: the fixed gain keeps every speed of the range stable
+    L = _gain(model, params, actuator, Q)
+    for v in np.linspace(*SPEED_RANGE, 50):
+        A, B = model.state_space(params, v)
+        assert np.linalg.eigvals(A - B[:, [COLUMN[actuator]]] @ L).real.max() < 0
+    # Q as a diagonal matrix and L as a flat vector are the same answer
+    again = checks.check_lqr_gain(np.ravel(L), np.diag(Q), model, params, actuator)
+    assert again.passed, again
+
+
+def test_a_gain_too_weak_to_matter_is_explained_without_a_Q(model, params):
+    Q = [1, 1, 1, 1]   # the course's R = 1 with ΔM in N·m: the controller hardly acts
+    result = checks.check_lqr_gain(_gain(model, params, "DeltaM", Q), Q, model, params, "DeltaM")
+    assert not result.passed
+    text = result.message
+    assert "unstable from 31.9 m/s" in text and "too weak" in text and "oscillation" in text
+    assert "1e" not in text and "Q =" not in text   # no weights handed over
+
+
+def test_a_gain_that_loses_stability_at_high_speed_names_the_speed(model, params):
+    Q = [1e6, 1e6, 1e6, 1e6]
+    L = _gain(model, params, "DeltaM", Q)
+    result = checks.check_lqr_gain(L, Q, model, params, "DeltaM")
+    crit = lqr.fixed_gain_critical_speed(model, params, lqr.design(model, params, 30.0, "DeltaM", Q), 50)
+    assert not result.passed and f"unstable from {crit.vx:.1f} m/s" in result.message
+    assert crit.vx > 40   # well above the open-loop critical speed: not the "too weak" message
+    assert "too weak" not in result.message
+
+
+@pytest.mark.parametrize("change, words", [
+    (lambda L, m, p: -L, "wrong sign"),
+    (lambda L, m, p: L.T, "transposed"),
+    (lambda L, m, p: np.vstack([L, L, L]), "3 rows"),
+    (lambda L, m, p: L[:, :3], "shape (1, 4)"),
+    (lambda L, m, p: _gain(m, p, "delta_t", GOOD["delta_t"], column=0), "front steering δf (column 0 of B)"),
+    (lambda L, m, p: _gain(m, p, "delta_t", GOOD["delta_t"], R=10.0), "another R"),
+    (lambda L, m, p: _gain(m, p, "delta_t", GOOD["delta_t"], vx=20.0), "at about 20 m/s"),
+    (lambda L, m, p: L * 1.01, "not the LQR gain of your Q = diag(1, 10, 10, 100)"),
+    (lambda L, m, p: "gain", "array of numbers"),
+    (lambda L, m, p: L * (1 + 1j), "complex"),
+    (lambda L, m, p: L * np.nan, "not finite"),
+])
+def test_wrong_gains_get_the_kind_of_mistake(model, params, change, words):
+    L = _gain(model, params, "delta_t", GOOD["delta_t"])
+    result = checks.check_lqr_gain(change(L, model, params), GOOD["delta_t"], model, params, "delta_t")
+    assert not result.passed and words in result.message, result
+
+
+def test_the_other_actuators_gain_is_named(model, params):
+    L = _gain(model, params, "DeltaM", GOOD["delta_t"])
+    result = checks.check_lqr_gain(L, GOOD["delta_t"], model, params, "delta_t")
+    assert not result.passed and "torque vectoring ΔM (column 2 of B)" in result.message
+
+
+@pytest.mark.parametrize("Q, words", [
+    (None, "no answer yet: set Q"),
+    ([1, 2, 3], "four diagonal weights"),
+    (np.ones((4, 4)), "must be diagonal"),
+    ([1, -1, 1, 1], "Q[1] (weight on Ozc) is negative"),
+    ("weights", "must be numbers"),
+])
+def test_bad_Q_is_explained(model, params, Q, words):
+    L = _gain(model, params, "delta_t", GOOD["delta_t"])
+    result = checks.check_lqr_gain(L, Q, model, params, "delta_t")
+    assert not result.passed and words in result.message, result
+
+
+def test_missing_answers_and_bad_arguments_never_raise(model, params):
+    assert "no answer yet: set L" in checks.check_lqr_gain(None, [1, 1, 1, 1], model, params,
+                                                           "delta_t").message
+    assert "set Q and L" in checks.check_lqr_gain(None, None, model, params, "delta_t").message
+    assert "unknown actuator" in checks.check_lqr_gain([1, 1, 1, 1], [1] * 4, model, params,
+                                                       "delta_f").message
+    assert not checks.check_lqr_gain([1, 1, 1, 1], [1] * 4, model, params, ["x"]).passed
+    broken = checks.check_lqr_gain([1, 1, 1, 1], [1] * 4, "not a model", params, "delta_t")
+    assert not broken.passed and "could not be analysed" in broken.message
+
+
+def test_a_pasted_gain_does_not_pass_for_another_model(model, params):
+    """The check recomputes from the model it is given: another model's gain fails."""
+    from labkit import LinearModel
+    from labkit import symbols as S
+    from tests import reference
+
+    f = reference.equations()
+    # a different physics (not just a recombination of the equations): a spurious Γ moment on the car
+    wrong = LinearModel.from_equations([f[0], f[1] + S.kr * S.Gamma, f[2], f[3]])
+    Q = GOOD["delta_t"]
+    assert checks.check_lqr_gain(_gain(model, params, "delta_t", Q), Q, model, params, "delta_t").passed
+    assert not checks.check_lqr_gain(_gain(model, params, "delta_t", Q), Q, wrong, params, "delta_t").passed
