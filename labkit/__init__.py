@@ -25,7 +25,7 @@ _LAZY = {
     "simulate_linear": "simulation", "sine_steer": "simulation",
 }
 _SUBMODULES = {"symbols", "params", "linear_model", "stability", "simulation", "manoeuvres", "plots",
-               "checks", "course", "notation", "lqr"}
+               "checks", "course", "notation", "lqr", "performance"}
 
 __all__ = sorted(_LAZY)
 

@@ -1,0 +1,74 @@
+"""Tests of labkit.performance: per-state peak and settling of runs, robustness of fixed gains."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import labkit
+from labkit import lqr, performance
+from labkit.stability import critical_speed
+
+
+@pytest.fixture(scope="module")
+def runs(model, params):
+    d = lqr.design(model, params, 35.0, "delta_t", [1, 10, 10, 100])
+    kw = dict(delta_f=labkit.course_sine_steer)
+    return [labkit.simulate(params, 35.0, 20.0, **kw), labkit.simulate(params, 35.0, 20.0, feedback=d, **kw),
+            labkit.simulate(params.with_trailer_com(-1.5), 35.0, 20.0, Gamma0=0.05)]  # jackknifes
+
+
+def test_peak_and_settling_follow_their_definitions(runs):
+    table = performance.response_table(runs, ["open", "steered", "jackknife"], t_from=1 + np.pi, band=0.05)
+    np.testing.assert_array_equal(table.peak, np.array([np.abs(r.x).max(axis=0) for r in runs]))
+    run, k = runs[1], 1
+    for i in range(4):
+        ts = table.settling[k, i]
+        assert np.isfinite(ts)
+        after = run.t >= 1 + np.pi + ts
+        assert np.all(np.abs(run.x[after, i]) <= 0.05 * table.peak[k, i])   # inside the band from then on
+        before = run.t[run.t < 1 + np.pi + ts - 0.011]                       # one step earlier: outside
+        assert np.abs(run.x[len(before) - 1, i]) > 0.05 * table.peak[k, i] or ts == 0
+    assert np.all(np.isinf(table.settling[0, [0, 2, 3]]))   # growing: never settles
+    assert runs[2].status == "jackknife" and np.all(np.isinf(table.settling[2]))
+    text = repr(table)
+    assert "never" in text and "peak Γ [deg]" in text
+    assert f"{np.degrees(table.peak[1, 3]):.3g}" in text
+    assert table._repr_markdown_().startswith("| run |")
+
+
+def test_response_table_refuses_bad_arguments(runs):
+    with pytest.raises(ValueError, match="2 label"):
+        performance.response_table(runs, ["a", "b"])
+    with pytest.raises(ValueError, match="band"):
+        performance.response_table(runs, ["a", "b", "c"], band=1.5)
+
+
+def test_robustness_map_is_the_fixed_gain_physics(model, params):
+    d = lqr.design(model, params, 30.0, "DeltaM", [1e6, 1e7, 1e7, 1e8])
+    speeds = np.linspace(1, 50, 40)
+    rmap = performance.robustness_map(model, params, {"none": None, "tv": d}, "trailer_scale",
+                                      [0.5, 1.0, 2.0], speeds)
+    assert rmap.labels == ("none", "tv") and rmap.nominal == 1.0
+    for j, f in enumerate((0.5, 1.0, 2.0)):
+        p = params.scale_trailer(f)
+        sweep = lqr.closed_loop_sweep(model, p, speeds, d)
+        assert rmap.min_damping[1, j] == sweep.min_damping.min()
+        crit = critical_speed(model, p, 50.0)
+        assert rmap.v_stable[0, j] == (np.inf if crit is None else crit.vx)
+    assert rmap.v_stable[0, 2] < rmap.v_stable[0, 1] < 50   # a heavier trailer snakes earlier
+    moved = performance.robustness_map(model, params, {"tv": d}, "l2t", [0.0, 0.5], speeds)
+    assert moved.nominal == params.l2t and moved.v_stable.shape == (1, 2)
+    with pytest.raises(ValueError, match="trailer_scale"):
+        performance.robustness_map(model, params, {"tv": d}, "mt", [1.0], speeds)
+
+
+def test_trailer_steering_inherits_the_divergence_speed(model, params):
+    """A force at the trailer axle has no moment about it: δt cannot move the divergent crossing."""
+    d = lqr.design(model, params, 30.0, "delta_t", [1, 10, 10, 100])
+    for l2t in (0.4, 0.5):
+        p = params.with_trailer_com(l2t)
+        open_loop = critical_speed(model, p, 100.0)
+        closed = lqr.fixed_gain_critical_speed(model, p, d, 100.0)
+        assert open_loop.kind == closed.kind == "divergent"
+        assert closed.vx == pytest.approx(open_loop.vx, rel=1e-9)
