@@ -7,7 +7,14 @@ import numpy as np
 import pytest
 
 from labkit import checks, lqr
+from labkit.checks import findings
 from labkit.checks.control import DESIGN_SPEED, SPEED_RANGE
+
+
+@pytest.fixture(autouse=True)
+def first_time():
+    findings.forget()   # every test sees first-level messages
+
 
 GOOD = {"delta_t": [1, 10, 10, 100], "DeltaM": [1e6, 1e7, 1e7, 1e8]}
 COLUMN = {"delta_t": 1, "DeltaM": 2}
@@ -57,12 +64,12 @@ def test_a_gain_that_loses_stability_at_high_speed_names_the_speed(model, params
 
 
 @pytest.mark.parametrize("change, words", [
-    (lambda L, m, p: -L, "wrong sign"),
-    (lambda L, m, p: L.T, "transposed"),
+    (lambda L, m, p: -L, "L: a sign slip"),
+    (lambda L, m, p: L.T, "L: the wrong shape (it has shape (4, 1)"),
     (lambda L, m, p: np.vstack([L, L, L]), "3 rows"),
-    (lambda L, m, p: L[:, :3], "shape (1, 4)"),
+    (lambda L, m, p: L[:, :3], "it has shape (1, 3)"),
     (lambda L, m, p: _gain(m, p, "delta_t", GOOD["delta_t"], column=0), "front steering δf (column 0 of B)"),
-    (lambda L, m, p: _gain(m, p, "delta_t", GOOD["delta_t"], R=10.0), "another R"),
+    (lambda L, m, p: _gain(m, p, "delta_t", GOOD["delta_t"], R=10.0), "another input weight R"),
     (lambda L, m, p: _gain(m, p, "delta_t", GOOD["delta_t"], vx=20.0), "at about 20 m/s"),
     (lambda L, m, p: L * 1.01, "not the LQR gain of your Q = diag(1, 10, 10, 100)"),
     (lambda L, m, p: "gain", "array of numbers"),
@@ -84,8 +91,8 @@ def test_the_other_actuators_gain_is_named(model, params):
 @pytest.mark.parametrize("Q, words", [
     (None, "no answer yet: set Q"),
     ([1, 2, 3], "four diagonal weights"),
-    (np.ones((4, 4)), "must be diagonal"),
-    ([1, -1, 1, 1], "Q[1] (weight on Ozc) is negative"),
+    (np.ones((4, 4)), "entries off the diagonal"),
+    ([1, -1, 1, 1], "Q: a sign slip"),
     ("weights", "must be numbers"),
 ])
 def test_bad_Q_is_explained(model, params, Q, words):
@@ -117,3 +124,29 @@ def test_a_pasted_gain_does_not_pass_for_another_model(model, params):
     Q = GOOD["delta_t"]
     assert checks.check_lqr_gain(_gain(model, params, "delta_t", Q), Q, model, params, "delta_t").passed
     assert not checks.check_lqr_gain(_gain(model, params, "delta_t", Q), Q, wrong, params, "delta_t").passed
+
+
+def _gain_texts(L):
+    """A gain as a message handing it over would print it."""
+    return [f"{v:.4g}" for v in np.ravel(L)] + [f"{v:.3g}" for v in np.ravel(L)]
+
+
+@pytest.mark.parametrize("actuator, Q, change", [
+    ("delta_t", GOOD["delta_t"], lambda L: -L),
+    ("delta_t", GOOD["delta_t"], lambda L: 1.5 * L),
+    ("delta_t", [1, -1, 1, 1], lambda L: L),
+    ("DeltaM", [1, 1, 1, 1], lambda L: L),
+    ("DeltaM", [1e6] * 4, lambda L: L),
+])
+def test_no_message_hands_over_a_gain_or_weights(model, params, actuator, Q, change):
+    """Neither level of a message prints the right gain, a corrected sign or a weight to use."""
+    Q_ok = np.abs(Q)
+    right = _gain(model, params, actuator, GOOD[actuator])
+    L = change(_gain(model, params, actuator, Q_ok))
+    for _ in (1, 2):
+        text = str(checks.check_lqr_gain(L, Q, model, params, actuator))
+        assert "✗" in text
+        leaked = [t for t in _gain_texts(right) + ["1e+0", "1e6", "1e7", "1e8", "should be",
+                                                   "must be positive", "use Q", "try Q"]
+                  if t in text]
+        assert not leaked, f"{leaked}:\n{text}"

@@ -4,8 +4,9 @@ The student designs the gain from their own model at the design speed, with thei
 Q and R = 1.  The check recomputes the LQR gain of that Q from the same model, so it judges what
 the student computed (a printed gain cannot stand in for it without its Q), and then requires the
 gain, held fixed, to keep the closed loop stable over the whole speed range of the task.  Messages
-say what kind of mistake it is (shape, sign, input column, another R or speed, a speed range
-where the closed loop is unstable) and never suggest weights.
+follow :mod:`labkit.checks.findings` (a place and a kind, never the fix): they say what kind of
+mistake it is (shape, sign, input column, another R or speed, a speed range where the closed loop
+is unstable) and never suggest weights or print a corrected gain.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import numpy as np
 
 from ..linear_model import LinearModel
 from ..params import Params
+from .findings import Finding, failed, passed
 from .result import CheckResult, never_raises
 
 __all__ = ["check_lqr_gain", "SPEED_RANGE", "DESIGN_SPEED", "GAIN_RTOL"]
@@ -32,6 +34,7 @@ GAIN_RTOL = 1e-6
 _TITLES = {"delta_t": "Task 7 (LQR gain for trailer steering δt)",
            "DeltaM": "Task 7 (LQR gain for torque vectoring ΔM)"}
 _COLUMNS = {"delta_f": 0, "delta_t": 1, "DeltaM": 2}
+STATE_NAMES = ("vyc", "Ozc", "dGamma", "Gamma")
 _INPUT_WORDS = {"delta_f": "front steering δf", "delta_t": "trailer steering δt",
                 "DeltaM": "torque vectoring ΔM"}
 
@@ -69,63 +72,73 @@ def _check(task: str, L: Any, Q: Any, model: LinearModel, params: Params, actuat
         missing = " and ".join(n for n, v in (("Q", Q), ("L", L)) if v is None)
         return CheckResult(task, False, f"no answer yet: set {missing}")
     gain = _as_gain(L)
-    if isinstance(gain, str):
-        return CheckResult(task, False, gain)
+    if isinstance(gain, Finding):
+        return failed(task, [gain])
     weights = _as_diagonal(Q)
-    if isinstance(weights, str):
-        return CheckResult(task, False, weights)
+    if isinstance(weights, Finding):
+        return failed(task, [weights])
     try:
         mine = lqr.design(model, params, vx, actuator, weights, 1.0)
     except lqr.LQRError as exc:
-        return CheckResult(task, False, f"no LQR can be designed with this Q: {exc}")
+        return failed(task, [Finding("Q", "wrong", why=f"no LQR can be designed with it: {exc}")])
     if not _close(gain, mine.L):
-        return CheckResult(task, False, _which_gain(gain, mine, model, params, vx, weights, actuator))
+        return failed(task, [_which_gain(gain, mine, model, params, vx, weights, actuator)])
     crit = lqr.fixed_gain_critical_speed(model, params, mine, SPEED_RANGE[1])
     if crit is None:
         zeta = lqr.closed_loop_sweep(model, params, np.linspace(*SPEED_RANGE, 100), mine).min_damping
-        return CheckResult(task, True, f"the LQR gain of your Q; held fixed, it keeps the closed loop "
-                                       f"stable from {SPEED_RANGE[0]:g} to {SPEED_RANGE[1]:g} m/s "
-                                       f"(smallest damping ratio {zeta.min():.2f})")
+        return passed(task, f"the LQR gain of your Q; held fixed, it keeps the closed loop stable "
+                            f"from {SPEED_RANGE[0]:g} to {SPEED_RANGE[1]:g} m/s (smallest damping "
+                            f"ratio {zeta.min():.2f})")
     return CheckResult(task, False, _unstable(crit, model, params, mine))
 
 
 # ---------------------------------------------------------------------------------------------
 
 
-def _as_gain(L: Any) -> np.ndarray | str:
+def _as_gain(L: Any) -> np.ndarray | Finding:
     try:
         arr = np.asarray(L)
         if np.iscomplexobj(arr):
-            return "L has complex entries; a state-feedback gain is real"
+            return Finding("L", "type", why="it has complex entries; a state-feedback gain is real")
         arr = arr.astype(float)
     except (TypeError, ValueError):
-        return f"L must be an array of numbers, got {type(L).__name__}"
+        return Finding("L", "type", why=f"it must be an array of numbers, not a {type(L).__name__}")
     if arr.shape == (4,):
         arr = arr[None, :]
     if arr.shape == (4, 1):
-        return ("L has shape (4, 1): a gain has one row per input and one column per state "
-                "(1 × 4 here); it is transposed")
+        return Finding("L", "shape", why="it has shape (4, 1); a gain has one row per input and "
+                                         "one column per state")
     if arr.ndim == 2 and arr.shape[1] == 4 and arr.shape[0] > 1:
-        return (f"L has {arr.shape[0]} rows: one actuator needs one row (1 × 4); the design used "
-                f"{arr.shape[0]} columns of B instead of the actuator's single column")
+        return Finding("L", "shape", why=f"it has {arr.shape[0]} rows, one per input it drives: "
+                                         "the design used more columns of B than the actuator's")
     if arr.shape != (1, 4):
-        return f"L must have shape (1, 4), one entry per state vyc, Ozc, dGamma, Gamma; got {arr.shape}"
+        return Finding("L", "shape", why=f"it has shape {arr.shape}; a gain for one actuator has "
+                                         "one row and one entry per state vyc, Ozc, dGamma, Gamma")
     if not np.all(np.isfinite(arr)):
-        return "L has entries that are not finite"
+        return Finding("L", "type", why="it has entries that are not finite numbers")
     return arr
 
 
-def _as_diagonal(Q: Any) -> np.ndarray | str:
+def _as_diagonal(Q: Any) -> np.ndarray | Finding:
     try:
         arr = np.asarray(Q, dtype=float)
     except (TypeError, ValueError):
-        return f"Q must be numbers (four diagonal weights), got {type(Q).__name__}"
+        return Finding("Q", "type", why=f"Q must be numbers (four diagonal weights), not a "
+                                        f"{type(Q).__name__}")
     if arr.shape == (4, 4):
         if np.count_nonzero(arr - np.diag(np.diag(arr))):
-            return "Q must be diagonal, as the task asks: put weights on the diagonal only"
+            return Finding("Q", "shape", why="it has entries off the diagonal; the task asks for a "
+                                             "diagonal Q")
         arr = np.diag(arr)
     if arr.shape != (4,):
-        return f"Q must be four diagonal weights (or a 4 × 4 diagonal matrix), got shape {arr.shape}"
+        return Finding("Q", "shape", why=f"it has shape {arr.shape}; Q is four diagonal weights "
+                                         "(or a 4 × 4 diagonal matrix)")
+    for k, w in enumerate(arr):
+        if not np.isfinite(w):
+            return Finding("Q", "type", term=f"Q[{k}]", why="a weight that is not a finite number")
+        if w < 0:
+            return Finding("Q", "sign", term=f"Q[{k}] (weight on {STATE_NAMES[k]})",
+                           why="a weight on a squared state is a cost: xᵀQx must never be below 0")
     return arr
 
 
@@ -133,15 +146,14 @@ def _close(a: np.ndarray, b: np.ndarray) -> bool:
     return bool(np.all(np.abs(a - b) <= GAIN_RTOL * np.abs(b).max() + 1e-300))
 
 
-def _which_gain(gain, mine, model, params, vx, weights, actuator) -> str:
+def _which_gain(gain, mine, model, params, vx, weights, actuator) -> Finding:
     """Name the kind of mistake: sign, input column, R, speed; or say it is not the LQR of Q."""
+    import control
+
     from .. import lqr
 
     if _close(-gain, mine.L):
-        return ("L has the wrong sign: the feedback is u = -L x (control.lqr returns that L); "
-                "with +L the controller pushes the trailer further out")
-    import control
-
+        return Finding("L", "sign", why="labkit applies u = -L x, the convention of control.lqr")
     A, B = model.state_space(params, vx)
     for name, col in _COLUMNS.items():
         if name == actuator:
@@ -152,22 +164,24 @@ def _which_gain(gain, mine, model, params, vx, weights, actuator) -> str:
             continue
         other = np.asarray(other, dtype=float)
         if _close(gain, other) or _close(-gain, other):
-            return (f"L is the LQR gain for {_INPUT_WORDS[name]} (column {col} of B), not for "
-                    f"{_INPUT_WORDS[actuator]} (column {_COLUMNS[actuator]})")
+            return Finding("L", "misfit", why=f"it is the LQR gain for {_INPUT_WORDS[name]} "
+                                              f"(column {col} of B), not for {_INPUT_WORDS[actuator]}")
     for R in (1e-4, 1e-3, 1e-2, 0.1, 10.0, 100.0, 1e3, 1e4):
         try:
             other = lqr.design(model, params, vx, actuator, weights, R)
         except lqr.LQRError:
             continue
         if _close(gain, other.L):
-            return "L is the LQR gain of your Q with another R; the task uses R = 1"
+            return Finding("L", "wrong", why="it is the LQR gain of your Q with another input "
+                                             "weight R than the task's")
     speed = _design_speed_of(gain, model, params, actuator, weights)
     if speed is not None:
-        return (f"L is the LQR gain of your Q at about {speed:.3g} m/s, not at the design speed "
-                f"{vx:g} m/s")
-    return (f"L is not the LQR gain of your Q = diag({', '.join(f'{w:g}' for w in weights)}) with "
-            f"R = 1 for your model at {vx:g} m/s; compute it from A and B of your model at that "
-            "speed")
+        return Finding("L", "wrong", why=f"it is the LQR gain of your Q at about {speed:.3g} m/s, "
+                                         f"not at the design speed {vx:g} m/s")
+    listed = ", ".join(f"{w:g}" for w in weights)
+    return Finding("L", "not own", why=f"it is not the LQR gain of your Q = diag({listed}) with "
+                                        f"R = 1 for your model at {vx:g} m/s; compute it from A and "
+                                        "B of your model at that speed")
 
 
 def _design_speed_of(gain, model, params, actuator, weights) -> float | None:
