@@ -54,7 +54,7 @@ from .params import Params
 from .plots.stability import plot_damping, plot_locus
 from .stability import CriticalSpeed, StabilitySweep, critical_speed, damping_ratio, stability_sweep
 
-__all__ = ["Panel", "FloatSlider", "FloatLogSlider", "TrailerExplorer"]
+__all__ = ["Panel", "FloatSlider", "FloatLogSlider", "TrailerExplorer", "LQRTuner"]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -494,3 +494,249 @@ def _locus_height(eigenvalues: list[np.ndarray], xlim: tuple[float, float]) -> f
     tops = [np.abs(e.imag[(e.real >= xlim[0]) & (e.real <= xlim[1])]).max(initial=0.0)
             for e in eigenvalues]
     return 2.0 * math.ceil(max(1.1 * max(tops), 1.0) / 2.0)
+
+
+# ---------------------------------------------------------------------------------------------
+# notebook 05: the LQR weights
+
+
+class LQRTuner(Panel):
+    """Tune the LQR weights live: gains, closed-loop damping over speed, a nonlinear run.
+
+    Sliders (all logarithmic except ``vx``): ``q1`` … ``q4`` the diagonal of Q (weights on
+    ``vyc, Ozc, dGamma, Gamma``), ``R`` the input weight, ``vx`` the design speed [m/s].  For
+    every change the panel designs the LQR (:func:`labkit.lqr.design`), shows its gains with
+    units in the readout, and draws: the smallest closed-loop damping ratio over speed with the
+    gain held fixed and scheduled, against the open loop, with the critical speeds; and a short
+    nonlinear run (:func:`labkit.simulate`) of the course manoeuvre above the open-loop critical
+    speed with the fixed gain, its hitch angle and the actuator effort (δt in degrees, ΔM in
+    kN·m) within the actuator limits.
+
+    Parameters
+    ----------
+    model : LinearModel
+        The (student's) linear model the design uses.
+    params : Params
+        Parameters of the plant (design and simulation).
+    actuator : {"delta_t", "DeltaM"}
+    Q : sequence of 4 floats, optional
+        Initial weights (default: a stabilising choice for the actuator).
+    R : float
+        Initial input weight.
+    vx : float
+        Initial design speed [m/s].
+    speeds : array_like, optional
+        Speeds of the fixed-gain damping curve [m/s] (default 1 … 50 m/s, 50 points).
+    scheduled_speeds : array_like, optional
+        Speeds at which the scheduled gain is designed [m/s] (default every 2 m/s): one LQR
+        per speed is the costliest part of an update.
+    run_speed : float, optional
+        Speed of the nonlinear run [m/s] (default 3 m/s above the open-loop critical speed).
+    t_end : float
+        Length of the run [s].
+    limits : dict, optional
+        Actuator limits (default ±5° for δt, ±3 kN·m for ΔM, as notebook 05 argues).
+
+    Attributes
+    ----------
+    sliders : dict
+        ``"q1"`` … ``"q4"``, ``"R"``, ``"vx"``.
+    design : LQRDesign
+        The current design.
+    fixed, scheduled : ClosedLoopSweep
+        The closed-loop sweeps drawn.
+    run : SimulationResult
+        The nonlinear run drawn.
+    readout : str
+        The gains with units and the fixed gain's verdict over the speed range.
+    figure : matplotlib.figure.Figure
+    """
+
+    DEFAULT_Q = {"delta_t": (1.0, 10.0, 10.0, 100.0), "DeltaM": (1e6, 1e7, 1e7, 1e8)}
+    #: slider ranges of the weights, log10 (ΔM is in N·m: its useful weights are ~1e6 larger)
+    Q_RANGE = {"delta_t": (-3.0, 5.0), "DeltaM": (2.0, 11.0)}
+    DEFAULT_LIMITS = {"delta_t": math.radians(5.0), "DeltaM": 3000.0}
+
+    def __init__(self, model: LinearModel, params: Params, actuator: str, *, Q: Any = None,
+                 R: float = 1.0, vx: float = 30.0, speeds: Any = None, scheduled_speeds: Any = None,
+                 run_speed: float | None = None, t_end: float = 8.0,
+                 limits: Mapping[str, float] | None = None, dpi: float = 72.0,
+                 delay: float = 0.03) -> None:
+        from . import lqr
+        from .simulation import course_sine_steer
+
+        if not isinstance(model, LinearModel):
+            raise TypeError(f"LQRTuner: model must be a labkit.LinearModel, got {type(model).__name__}")
+        if not isinstance(params, Params):
+            raise TypeError(f"LQRTuner: params must be labkit.Params, got {type(params).__name__}")
+        if actuator not in self.DEFAULT_Q:
+            raise ValueError(f"LQRTuner: actuator must be 'delta_t' or 'DeltaM', got {actuator!r}")
+        self.model, self.params, self.actuator = model, params, actuator
+        self._lqr, self._steer = lqr, course_sine_steer
+        self._speeds = np.linspace(1.0, 50.0, 50) if speeds is None else np.asarray(speeds, float).ravel()
+        self._sched_speeds = np.arange(2.0, self._speeds.max() + 1e-9, 2.0) if scheduled_speeds is None \
+            else np.asarray(scheduled_speeds, float).ravel()
+        self._limits = dict(self.DEFAULT_LIMITS if limits is None else limits)
+        self._t_end = float(t_end)
+        self._open = stability_sweep(model, params, self._speeds)
+        self._open_crit = critical_speed(model, params, v_max=float(self._speeds.max()))
+        base = self._open_crit.vx if self._open_crit is not None and self._open_crit.vx > 0 else 30.0
+        self._run_speed = float(run_speed) if run_speed is not None else base + 3.0
+        from .simulation import simulate
+
+        self._simulate = simulate
+        self._uncontrolled = simulate(params, self._run_speed, self._t_end, delta_f=course_sine_steer)
+        lo, hi = self.Q_RANGE[actuator]
+        q0 = self.DEFAULT_Q[actuator] if Q is None else tuple(float(q) for q in Q)
+        sliders = {f"q{k + 1}": FloatLogSlider(value=q0[k], base=10.0, min=lo, max=hi, step=0.25,
+                                               description=f"Q[{k}] {name}", readout_format=".3g")
+                   for k, name in enumerate(("vyc", "Ozc", "dGamma", "Gamma"))}
+        sliders["R"] = FloatLogSlider(value=float(R), base=10.0, min=-3.0, max=3.0, step=0.25,
+                                      description="R", readout_format=".3g")
+        sliders["vx"] = FloatSlider(value=float(vx), min=5.0, max=float(self._speeds.max()), step=1.0,
+                                    description="design vx [m/s]", readout_format=".0f")
+        for s in sliders.values():
+            s.style.description_width = "9em"
+            s.layout.width = "30em"
+        self._design = None
+        self._fixed = self._scheduled = None
+        self._run = None
+        figure = Figure(figsize=(10.0, 3.4), layout="constrained")
+        self._build(figure)
+        super().__init__(sliders, figure, css_class="labkit-lqr-tuner",
+                         dynamic=[self._fixed_line, self._sched_line, self._crit_line,
+                                  self._design_line, self._gamma_line, self._effort_line,
+                                  *self._limit_lines, self._title_damping, self._title_run,
+                                  self._title_effort],
+                         readout_label="gain:", dpi=dpi, delay=delay)
+
+    # -- figure --------------------------------------------------------------------------------
+    def _build(self, figure: Figure) -> None:
+        ax_d, ax_g, ax_u = figure.subplots(1, 3, width_ratios=(1.3, 1.0, 1.0))
+        ax_d.plot(self._open.speeds, self._open.min_damping, color="k", lw=1.2, label="open loop")
+        if self._open_crit is not None:
+            ax_d.axvline(self._open_crit.vx, color="k", ls=":", lw=1.0)
+        color = "C0" if self.actuator == "delta_t" else "C1"
+        nan = np.full(2, np.nan)
+        (self._fixed_line,) = ax_d.plot(nan, nan, "-", color=color, lw=1.6, label="fixed gain")
+        (self._sched_line,) = ax_d.plot(nan, nan, "--", color=color, lw=1.4, label="scheduled")
+        self._crit_line = ax_d.axvline(np.nan, color="crimson", ls="--", lw=1.2)
+        self._design_line = ax_d.axvline(np.nan, color="0.5", lw=0.8)
+        ax_d.axhline(0.0, color="k", lw=0.6)
+        ax_d.set_xlim(0.0, float(self._speeds.max()))
+        ax_d.set_ylim(-0.3, 1.05)
+        ax_d.set_xlabel("speed $v_x$ [m/s]")
+        ax_d.set_ylabel(r"smallest $\zeta$ [-]")
+        ax_d.grid(True, alpha=0.3)
+        ax_d.legend(loc="lower left", fontsize=7)
+        self._title_damping = ax_d.set_title("", fontsize=9)
+        run = self._uncontrolled
+        ax_g.plot(run.t, np.degrees(run.Gamma), color="0.6", lw=1.0, label="no control")
+        (self._gamma_line,) = ax_g.plot(nan, nan, color=color, lw=1.4, label="with the fixed gain")
+        top = 1.1 * float(np.degrees(np.abs(run.Gamma).max()))
+        ax_g.set_ylim(-top, top)
+        ax_g.set_xlim(0.0, self._t_end)
+        ax_g.set_xlabel("time $t$ [s]")
+        ax_g.set_ylabel(r"hitch angle $\Gamma$ [deg]")
+        ax_g.grid(True, alpha=0.3)
+        ax_g.legend(loc="lower left", fontsize=7)
+        self._title_run = ax_g.set_title("", fontsize=9)
+        # the effort is drawn as a share of a "nice" full scale on fixed axes, so a change of
+        # scale moves artists only (a new axis scale would mean redrawing the whole figure)
+        if self.actuator == "delta_t":
+            self._factor, self._unit, what = math.degrees(1.0), "°", r"trailer steering $\delta_t$"
+        else:
+            self._factor, self._unit, what = 1e-3, " kN·m", r"yaw moment $\Delta M$"
+        (self._effort_line,) = ax_u.plot(nan, nan, color=color, lw=1.4)
+        self._limit_lines = [ax_u.axhline(np.nan, color="0.5", ls="--", lw=0.9) for _ in (1, -1)]
+        ax_u.axhline(0.0, color="k", lw=0.6)
+        ax_u.set_xlim(0.0, self._t_end)
+        ax_u.set_ylim(-1.05, 1.05)
+        ax_u.set_yticks([-1.0, -0.5, 0.0, 0.5, 1.0], ["−1", "", "0", "", "1"])
+        ax_u.set_xlabel("time $t$ [s]")
+        ax_u.set_ylabel(what + " / full scale")
+        ax_u.grid(True, alpha=0.3)
+        self._title_effort = ax_u.set_title("", fontsize=9)
+        self._title_effort.set_text("full scale ±0000 kN·m (limit ±0000 kN·m)")
+        self._title_damping.set_text("fixed gain: unstable from 00.0 m/s (000 km/h), oscillatory")
+        self._title_run.set_text("nonlinear run at 00.0 m/s, gain from 00 m/s")
+        figure.draw_without_rendering()
+        figure.set_layout_engine("none")
+
+    # -- state ---------------------------------------------------------------------------------
+    @property
+    def design(self):
+        self.settle()
+        return self._design
+
+    @property
+    def fixed(self):
+        self.settle()
+        return self._fixed
+
+    @property
+    def scheduled(self):
+        self.settle()
+        return self._scheduled
+
+    @property
+    def run(self):
+        self.settle()
+        return self._run
+
+    # -- update --------------------------------------------------------------------------------
+    def _update(self, changed: frozenset[str]) -> None:
+        lqr = self._lqr
+        v = {key: float(s.value) for key, s in self.sliders.items()}
+        Q = [v["q1"], v["q2"], v["q3"], v["q4"]]
+        d = lqr.design(self.model, self.params, v["vx"], self.actuator, Q, v["R"])
+        fixed = lqr.closed_loop_sweep(self.model, self.params, self._speeds, d)
+        scheduled = lqr.closed_loop_sweep(self.model, self.params, self._sched_speeds, d, scheduled=True)
+        run = self._simulate(self.params, self._run_speed, self._t_end, delta_f=self._steer,
+                             feedback=d, limits=self._limits)
+        self._design, self._fixed, self._scheduled, self._run = d, fixed, scheduled, run
+        self._draw(d, fixed, scheduled, run)
+
+    def _draw(self, d, fixed, scheduled, run) -> None:
+        self._fixed_line.set_data(fixed.speeds, fixed.min_damping)
+        self._sched_line.set_data(scheduled.speeds, scheduled.min_damping)
+        self._design_line.set_xdata([d.vx, d.vx])
+        top = float(self._speeds.max())
+        crit = fixed.critical
+        if crit is None:
+            verdict = f"fixed gain stable up to {top:g} m/s, smallest ζ {fixed.min_damping.min():.2f}"
+            self._crit_line.set_xdata([np.nan, np.nan])
+        else:
+            verdict = (f"fixed gain unstable from {crit.vx:.1f} m/s ({crit.kmh:.0f} km/h), {crit.kind}"
+                       if crit.vx > 0 else "fixed gain unstable at the lowest speeds")
+            self._crit_line.set_xdata([crit.vx, crit.vx])
+        self._title_damping.set_text(verdict)
+        self._gamma_line.set_data(run.t, np.degrees(run.Gamma))
+        effort = getattr(run, self.actuator) * self._factor
+        scale = _nice_ceiling(1.15 * float(np.abs(effort).max(initial=0.0)))
+        self._effort_line.set_data(run.t, effort / scale)
+        limit = self._limits.get(self.actuator)
+        text = f"full scale ±{scale:.3g}{self._unit}"
+        if limit is not None:
+            level = limit * self._factor / scale
+            for line, sign in zip(self._limit_lines, (1, -1), strict=True):
+                line.set_ydata([sign * level] * 2)
+            text += f" (limit ±{limit * self._factor:.3g}{self._unit})"
+        self._title_effort.set_text(text)
+        self._title_run.set_text(f"nonlinear run at {self._run_speed:.1f} m/s, gain from {d.vx:g} m/s"
+                                 + ("" if run.status == "end_time" else f" ({run.status})"))
+        name = self.actuator
+        gains = ", ".join(f"{g:.4g} {u}" for *_, g, u in d.gain_table())
+        self._set_readout(f"{name} = -[{gains}] · [vyc, Ozc, dGamma, Gamma]; {verdict}; "
+                          f"scheduled: smallest ζ {scheduled.min_damping.min():.2f}")
+
+
+def _nice_ceiling(x: float) -> float:
+    """The smallest of 1, 2, 5 × 10^k at or above ``x`` (a stable axis scale)."""
+    if not x > 0 or not math.isfinite(x):
+        return 1.0
+    k = math.floor(math.log10(x))
+    for m in (1.0, 2.0, 5.0, 10.0):
+        if m * 10**k >= x:
+            return m * 10**k
+    return 10.0 ** (k + 1)

@@ -1,0 +1,161 @@
+"""labkit.widgets.LQRTuner driven without a browser: every number shown is the core's."""
+
+from __future__ import annotations
+
+import base64
+import html
+
+import ipywidgets
+import numpy as np
+import pytest
+
+import labkit
+from labkit import lqr
+from labkit.widgets import LQRTuner
+
+
+@pytest.fixture(params=["delta_t", "DeltaM"])
+def tuner(request, model, params):
+    panel = LQRTuner(model, params, request.param)
+    yield panel
+    assert panel.errors == [], panel.errors  # an error inside a callback fails the test
+
+
+def _find(root, css: str):
+    found, stack = [], [root]
+    while stack:
+        w = stack.pop()
+        if css in set(w._dom_classes):
+            found.append(w)
+        stack.extend(getattr(w, "children", ()))
+    return found
+
+
+def _q(panel):
+    return [panel.sliders[f"q{k}"].value for k in range(1, 5)]
+
+
+def _expected_design(panel, model, params):
+    v = panel.values
+    return lqr.design(model, params, v["vx"], panel.actuator, _q(panel), v["R"])
+
+
+def test_css_classes_and_slider_types(tuner):
+    root = tuner.widget
+    assert {"labkit-panel", "labkit-lqr-tuner"} <= set(root._dom_classes)
+    assert list(tuner.sliders) == ["q1", "q2", "q3", "q4", "R", "vx"]
+    for key, slider in tuner.sliders.items():
+        assert _find(root, f"labkit-slider-{key}") == [slider]
+        expected = ipywidgets.FloatSlider if key == "vx" else ipywidgets.FloatLogSlider
+        assert isinstance(slider, expected)
+    (readout,) = _find(root, "labkit-readout")
+    (figure,) = _find(root, "labkit-figure")
+    (error,) = _find(root, "labkit-error")
+    assert isinstance(readout, ipywidgets.HTML) and isinstance(figure, ipywidgets.Image)
+    assert bytes(figure.value).startswith(b"\x89PNG") and error.value == ""
+    assert readout.value == html.escape(tuner.readout)
+
+
+def test_initial_state_is_the_core(tuner, model, params):
+    d = _expected_design(tuner, model, params)
+    np.testing.assert_array_equal(tuner.design.L, d.L)
+    assert tuner.design.vx == 30.0 and tuner.design.actuator == tuner.actuator
+    fixed = lqr.closed_loop_sweep(model, params, tuner.fixed.speeds, d)
+    np.testing.assert_array_equal(tuner._fixed_line.get_ydata(), fixed.min_damping)
+    sched = lqr.closed_loop_sweep(model, params, tuner.scheduled.speeds, d, scheduled=True)
+    np.testing.assert_allclose(tuner._sched_line.get_ydata(), sched.min_damping, rtol=1e-12)
+    crit = labkit.critical_speed(model, params)
+    run = labkit.simulate(params, crit.vx + 3.0, 8.0, delta_f=labkit.course_sine_steer, feedback=d,
+                          limits=LQRTuner.DEFAULT_LIMITS)
+    np.testing.assert_array_equal(tuner.run.Gamma, run.Gamma)
+    np.testing.assert_allclose(tuner._gamma_line.get_ydata(), np.degrees(run.Gamma))
+    # the readout: every gain with its unit, and the fixed gain's verdict
+    for _, _, g, unit in d.gain_table():
+        assert f"{g:.4g} {unit}" in tuner.readout
+    assert "fixed gain stable up to 50 m/s" in tuner.readout
+
+
+def test_a_weight_slider_redesigns_and_redraws(tuner, model, params):
+    first = tuner.png()
+    old = tuner.design.L.copy()
+    tuner.sliders["q4"].value = tuner.sliders["q4"].value * 100
+    d = _expected_design(tuner, model, params)
+    np.testing.assert_array_equal(tuner.design.L, d.L)
+    assert not np.allclose(d.L, old)
+    np.testing.assert_array_equal(tuner._fixed_line.get_ydata(),
+                                  lqr.closed_loop_sweep(model, params, tuner.fixed.speeds, d).min_damping)
+    effort = getattr(tuner.run, tuner.actuator)
+    assert np.abs(effort).max() > 0
+    assert tuner.png() != first
+
+
+def test_r_and_design_speed_sliders(tuner, model, params):
+    tuner.sliders["R"].value = 10.0
+    tuner.sliders["vx"].value = 40.0
+    d = _expected_design(tuner, model, params)
+    assert tuner.design.vx == 40.0 and np.allclose(np.atleast_2d(tuner.design.R), 10.0)
+    np.testing.assert_array_equal(tuner.design.L, d.L)
+    assert tuner._design_line.get_xdata()[0] == 40.0
+    assert "gain from 40 m/s" in tuner._title_run.get_text()
+
+
+def test_a_weak_fixed_gain_shows_its_critical_speed(model, params):
+    panel = LQRTuner(model, params, "DeltaM", Q=[100, 100, 100, 100])  # the slider minimum: weak
+    d = lqr.design(model, params, 30.0, "DeltaM", [100] * 4)
+    crit = lqr.fixed_gain_critical_speed(model, params, d, 50.0)
+    assert crit is not None
+    assert panel._crit_line.get_xdata()[0] == crit.vx
+    assert f"fixed gain unstable from {crit.vx:.1f} m/s" in panel.readout
+    assert panel.errors == []
+
+
+def test_effort_is_drawn_to_its_full_scale_with_the_limits(model, params):
+    panel = LQRTuner(model, params, "delta_t")
+    effort = np.degrees(panel.run.delta_t)
+    drawn = panel._effort_line.get_ydata()
+    scale = effort[np.argmax(np.abs(effort))] / drawn[np.argmax(np.abs(effort))]
+    assert 1.15 * np.abs(effort).max() <= scale and np.abs(drawn).max() <= 1.0
+    np.testing.assert_allclose(drawn * scale, effort)
+    assert f"full scale ±{scale:.3g}°" in panel._title_effort.get_text()
+    assert panel._limit_lines[0].get_ydata()[0] == pytest.approx(5.0 / scale)
+    assert panel.errors == []
+
+
+def test_values_set_from_code_are_clamped_or_refused(tuner):
+    q1 = tuner.sliders["q1"]
+    before = q1.value
+    q1.value = "big"
+    assert q1.value == before and "not a number" in tuner.notices[-1]
+    q1.value = -5.0
+    assert q1.value == q1.base ** q1.min and "outside the slider's range" in tuner.notices[-1]
+    assert tuner.design.Q[0, 0] == q1.value
+
+
+def test_an_error_inside_an_update_is_shown_and_kept(tuner, monkeypatch):
+    def broken(*args, **kwargs):
+        raise lqr.LQRError("(A, B) is not stabilisable at vx = 30 m/s")
+
+    monkeypatch.setattr(lqr, "design", broken)
+    tuner.sliders["q2"].value = tuner.sliders["q2"].value * 10   # must not raise
+    (error,) = _find(tuner.widget, "labkit-error")
+    assert "LQRError: (A, B) is not stabilisable" in tuner.errors[0] and "q2 changed" in error.value
+    monkeypatch.undo()
+    tuner.sliders["q2"].value = tuner.sliders["q2"].value / 10
+    assert error.value == ""
+    tuner.errors.clear()  # expected here; the fixture checks for any other
+
+
+def test_display_gives_the_widget_and_a_static_picture(tuner):
+    bundle = tuner._repr_mimebundle_()
+    assert "application/vnd.jupyter.widget-view+json" in bundle
+    assert base64.b64decode(bundle["image/png"]) == tuner.png()
+    assert bundle["text/plain"].startswith("LQRTuner(q1=")
+
+
+def test_bad_arguments_are_named(model, params):
+    with pytest.raises(ValueError, match="actuator must be 'delta_t' or 'DeltaM'"):
+        LQRTuner(model, params, "both")
+    with pytest.raises(TypeError, match="model must be a labkit.LinearModel"):
+        LQRTuner("model", params, "delta_t")
+    with pytest.raises(TypeError, match="params must be labkit.Params"):
+        LQRTuner(model, {}, "delta_t")
