@@ -520,7 +520,7 @@ class LQRTuner(Panel):
         Parameters of the plant (design and simulation).
     actuator : {"delta_t", "DeltaM"}
     Q : sequence of 4 floats, optional
-        Initial weights (default: a stabilising choice for the actuator).
+        Initial weights (default :attr:`DEFAULT_Q`: a starting point, not a tuned answer).
     R : float
         Initial input weight.
     vx : float
@@ -552,7 +552,9 @@ class LQRTuner(Panel):
     figure : matplotlib.figure.Figure
     """
 
-    DEFAULT_Q = {"delta_t": (1.0, 10.0, 10.0, 100.0), "DeltaM": (1e6, 1e7, 1e7, 1e8)}
+    #: starting weights to tune from: Q = I for δt; for ΔM (in N·m) 1e6·I, which acts but, held
+    #: fixed, gives up above about 42 m/s with Table 1 — something to improve
+    DEFAULT_Q = {"delta_t": (1.0, 1.0, 1.0, 1.0), "DeltaM": (1e6, 1e6, 1e6, 1e6)}
     #: slider ranges of the weights, log10 (ΔM is in N·m: its useful weights are ~1e6 larger)
     Q_RANGE = {"delta_t": (-3.0, 5.0), "DeltaM": (2.0, 11.0)}
     DEFAULT_LIMITS = {"delta_t": math.radians(5.0), "DeltaM": 3000.0}

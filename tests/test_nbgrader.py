@@ -108,7 +108,7 @@ def _output_text(course: Path, student: str, notebook: str, grade_id: str) -> st
 
 AUTO = {"task1-check": 2, "task2-check": 2, "task3a-check": 1, "task3b-check": 1,
         "task3c-check": 2, "task4-check": 4, "task5a-check": 1, "task5b-check": 2,
-        "task6a-estimate-check": 1}
+        "task6a-estimate-check": 1, "task7-trailer-check": 2, "task7-torque-check": 2}
 
 
 def test_instructor_solution_gets_full_marks(graded):

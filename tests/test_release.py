@@ -32,6 +32,7 @@ import sympy as sp
 from nbclient import NotebookClient
 
 from labkit.checks._exact import CODE_NAME
+from labkit.course import MODEL_FILE
 
 from . import reference as R
 
@@ -126,6 +127,7 @@ def test_release_layout(release):
     names = {p.relative_to(release).as_posix() for p in _files(release)}
     for required in ("notebooks/01-derivation.ipynb", "notebooks/02-linear-check.ipynb",
                      "params.yaml", "environment.md", "README.md", "pyproject.toml",
+                     "notebooks/05-lqr.ipynb", "labkit/lqr.py", "labkit/widgets.py",
                      "labkit/__init__.py", "labkit/checks/__init__.py",
                      "labkit/data/fingerprints.json", "labkit/plots/schematics.py"):
         assert required in names
@@ -354,6 +356,19 @@ def student_runs(release, tmp_path_factory):
     nbformat.write(filled, notebooks / "01-filled.ipynb")
     runs["01-filled"] = _run(notebooks / "01-filled.ipynb", release)
     runs["02-untouched"] = _run(notebooks / "02-linear-check.ipynb", release)
+    # notebook 05 starts from a saved model (as notebook 02 writes it): the reference model here
+    R.model().save(notebooks / MODEL_FILE)
+    runs["05-untouched"] = _run(notebooks / "05-lqr.ipynb", release)
+    filled = nbformat.read(notebooks / "05-lqr.ipynb", as_version=4)
+    source05 = next(p for p in SOURCES if p.name.startswith("05-"))
+    answers = {c.metadata["nbgrader"]["grade_id"]: c.source
+               for c in nbformat.read(source05, as_version=4).cells
+               if c.cell_type == "code" and c.metadata.get("nbgrader", {}).get("solution")}
+    for cell in filled.cells:
+        if cell.cell_type == "code" and cell.metadata.get("nbgrader", {}).get("solution"):
+            cell.source = answers[cell.metadata["nbgrader"]["grade_id"]]
+    nbformat.write(filled, notebooks / "05-filled.ipynb")
+    runs["05-filled"] = _run(notebooks / "05-filled.ipynb", release)
     return runs
 
 
@@ -377,3 +392,18 @@ def test_answered_student_notebook_passes_its_checks(student_runs):
     assert errors == []
     texts = [o.get("data", {}).get("text/plain", "") for c in nb.cells for o in c.get("outputs", [])]
     assert sum(t.startswith("✓ Task") for t in texts) == 6
+
+
+def test_untouched_lqr_notebook_stops_at_its_first_answer(student_runs):
+    nb, errors = student_runs["05-untouched"]
+    assert errors and errors[0][0] == _first_answer(nb)  # the set-up cells before it run
+    assert errors[0][1] == "NotImplementedError"
+
+
+def test_answered_lqr_notebook_runs_with_the_release_and_passes_its_checks(student_runs):
+    nb, errors = student_runs["05-filled"]
+    assert errors == []
+    texts = [o.get("data", {}).get("text/plain", "") for c in nb.cells for o in c.get("outputs", [])]
+    assert sum(t.startswith("✓ Task 7") for t in texts) == 2
+    widget = [c for c in nb.cells if c.cell_type == "code" and "LQRTuner(" in c.source]
+    assert widget and any("image/png" in o.get("data", {}) for o in widget[0].outputs)

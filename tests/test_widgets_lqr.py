@@ -13,10 +13,13 @@ import labkit
 from labkit import lqr
 from labkit.widgets import LQRTuner
 
+# coarser than the defaults, so the tests run quickly; what is shown must still be the core's
+FAST = dict(speeds=np.linspace(1, 50, 25), scheduled_speeds=np.arange(5.0, 50.1, 5.0), t_end=5.0)
+
 
 @pytest.fixture(params=["delta_t", "DeltaM"])
 def tuner(request, model, params):
-    panel = LQRTuner(model, params, request.param)
+    panel = LQRTuner(model, params, request.param, **FAST)
     yield panel
     assert panel.errors == [], panel.errors  # an error inside a callback fails the test
 
@@ -65,14 +68,18 @@ def test_initial_state_is_the_core(tuner, model, params):
     sched = lqr.closed_loop_sweep(model, params, tuner.scheduled.speeds, d, scheduled=True)
     np.testing.assert_allclose(tuner._sched_line.get_ydata(), sched.min_damping, rtol=1e-12)
     crit = labkit.critical_speed(model, params)
-    run = labkit.simulate(params, crit.vx + 3.0, 8.0, delta_f=labkit.course_sine_steer, feedback=d,
+    run = labkit.simulate(params, crit.vx + 3.0, 5.0, delta_f=labkit.course_sine_steer, feedback=d,
                           limits=LQRTuner.DEFAULT_LIMITS)
     np.testing.assert_array_equal(tuner.run.Gamma, run.Gamma)
     np.testing.assert_allclose(tuner._gamma_line.get_ydata(), np.degrees(run.Gamma))
     # the readout: every gain with its unit, and the fixed gain's verdict
     for _, _, g, unit in d.gain_table():
         assert f"{g:.4g} {unit}" in tuner.readout
-    assert "fixed gain stable up to 50 m/s" in tuner.readout
+    verdict = ("fixed gain stable up to 50 m/s" if fixed.critical is None else
+               f"fixed gain unstable from {fixed.critical.vx:.1f} m/s")
+    assert verdict in tuner.readout
+    if tuner.actuator == "DeltaM":   # the default start acts, but not enough at the top speeds
+        assert fixed.critical is not None and 40 < fixed.critical.vx < 45
 
 
 def test_a_weight_slider_redesigns_and_redraws(tuner, model, params):
@@ -100,7 +107,7 @@ def test_r_and_design_speed_sliders(tuner, model, params):
 
 
 def test_a_weak_fixed_gain_shows_its_critical_speed(model, params):
-    panel = LQRTuner(model, params, "DeltaM", Q=[100, 100, 100, 100])  # the slider minimum: weak
+    panel = LQRTuner(model, params, "DeltaM", Q=[100, 100, 100, 100], **FAST)  # the slider minimum
     d = lqr.design(model, params, 30.0, "DeltaM", [100] * 4)
     crit = lqr.fixed_gain_critical_speed(model, params, d, 50.0)
     assert crit is not None
@@ -110,7 +117,7 @@ def test_a_weak_fixed_gain_shows_its_critical_speed(model, params):
 
 
 def test_effort_is_drawn_to_its_full_scale_with_the_limits(model, params):
-    panel = LQRTuner(model, params, "delta_t")
+    panel = LQRTuner(model, params, "delta_t", **FAST)
     effort = np.degrees(panel.run.delta_t)
     drawn = panel._effort_line.get_ydata()
     scale = effort[np.argmax(np.abs(effort))] / drawn[np.argmax(np.abs(effort))]
