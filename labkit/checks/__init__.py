@@ -14,6 +14,7 @@ check                                      task
 :func:`check_critical_speed_estimate`      Task 6a: the critical speed read off the plot
 :func:`check_load_moved`                   Task 6b: CoM 0.5 m ahead of the axle: v_crit, kind
 :func:`check_heavier_trailer`              Task 6c: mt and It doubled: v_crit, kind
+:func:`check_lqr_gain`                     Task 7: an LQR gain that stabilises 1–50 m/s
 =========================================  ==============================================
 
 What a failed check may say follows one rule, :mod:`labkit.checks.findings`: a :class:`Finding`
@@ -31,6 +32,7 @@ their own (``labkit/instructor/fingerprints.json``, through
 
 from __future__ import annotations
 
+from .control import check_lqr_gain
 from .derivation import (
     check_car_equations,
     check_slip_angles,
@@ -58,4 +60,5 @@ __all__ = [
     "check_trailer_acceleration", "check_slip_angles", "check_linear_system",
     "check_state_matrices", "check_test_point", "test_point", "test_point_table",
     "check_critical_speed_estimate", "check_load_moved", "check_heavier_trailer",
+    "check_lqr_gain",
 ]
