@@ -11,6 +11,8 @@ commands:
   release DIR [--force]   write the student release into DIR
   execute [NOTEBOOK ...]  run the source notebooks in order from fresh kernels, storing outputs
   course DIR              set up an nbgrader course folder for generate_assignment / autograde
+  grade COURSE [--submissions DIR]
+                          autograde new or changed submissions, feedback, grades.csv, class report
 """
 
 
@@ -36,6 +38,11 @@ def main(argv: list[str] | None = None) -> int:
     co.add_argument("--timeout", type=int, default=60,
                     help="seconds a cell may run when autograding (default 60)")
     co.add_argument("--force", action="store_true", help="replace the assignment's source copy")
+    gr = sub.add_parser("grade", help="grade the submissions of a course folder and write a class report")
+    gr.add_argument("course")
+    gr.add_argument("--submissions", metavar="DIR",
+                    help="one folder per student (DIR/<student>/*.ipynb), copied into COURSE/submitted")
+    gr.add_argument("--regrade", action="store_true", help="autograde every student again")
     args = parser.parse_args(argv)
 
     from .instructor import InstructorError
@@ -50,6 +57,10 @@ def main(argv: list[str] | None = None) -> int:
             from .instructor.execute import execute_notebooks
 
             execute_notebooks(args.notebooks or None, timeout=args.timeout)
+        elif args.command == "grade":
+            from .instructor.grade import grade_course, summary
+
+            print(summary(grade_course(args.course, args.submissions, regrade=args.regrade)))
         else:
             from .instructor.nbgrader_course import ASSIGNMENT, make_course
 
