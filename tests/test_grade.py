@@ -144,7 +144,8 @@ def test_import_copies_lms_folders_and_never_overwrites_a_file_it_did_not_write(
     sub = tmp_path / "course" / "submitted"
     assert (sub / "Ann_Lee" / ASSIGNMENT / "01-a.ipynb").read_text() == "{1}"
     assert (sub / "bo" / ASSIGNMENT / "01-a.ipynb").read_text() == "{3}"
-    assert notes == {"Ann_Lee": ["ann_01-a.ipynb taken as 01-a.ipynb"], "bo": ["02-b.ipynb not in the submission"]}
+    assert notes == {"Ann_Lee": ["ann_01-a.ipynb taken as 01-a.ipynb"],
+                     "bo": ["02-b.ipynb not in the submission"]}
     # a resubmission replaces the copy the import made ...
     (lms / "bo" / ASSIGNMENT / "01-a.ipynb").write_text("{4}")
     import_submissions(lms, tmp_path / "course", names, state)
@@ -223,7 +224,8 @@ def make_class(course: Path, lms: Path) -> dict:
 
 def _answer_cell(nb, grade_id: str):
     """The answer cell just before the grade cell ``grade_id``."""
-    index = next(i for i, c in enumerate(nb.cells) if c.metadata.get("nbgrader", {}).get("grade_id") == grade_id)
+    index = next(i for i, c in enumerate(nb.cells)
+                 if c.metadata.get("nbgrader", {}).get("grade_id") == grade_id)
     return next(c for c in reversed(nb.cells[:index])
                 if c.cell_type == "code" and c.metadata.get("nbgrader", {}).get("solution"))
 
@@ -271,7 +273,8 @@ def test_grades_match_what_each_submission_should_get(graded):
     status = {r["student"]: r["status"] for r in _rows(course / "grading_students.csv")}
     assert status["full"] == status["partial"] == status["untouched"] == "graded"
     assert status["crashing"].startswith("NOT GRADED") and "stopped early" in status["crashing"]
-    assert status["Missing_Student"].startswith("NOT GRADED") and "missing notebook" in status["Missing_Student"]
+    missing = status["Missing_Student"]
+    assert missing.startswith("NOT GRADED") and "missing notebook" in missing
     problems = _rows(course / "grading_not_graded.csv")
     names = [p.name for p in source_notebooks()]
     assert {(p["student"], p["notebook"]) for p in problems} == (
@@ -289,7 +292,8 @@ def test_per_task_table_counts_each_student_where_it_was_graded(graded):
         top = expected["full"][gid]
         assert int(row["graded"]) == len(got) and int(row["not_graded"]) == len(expected) - len(got), gid
         assert int(row["full"]) == got.count(top) and int(row["zero"]) == got.count(0.0), gid
-        assert float(row["mean"]) == pytest.approx(statistics.fmean(got), abs=0.005), gid  # printed to 2 decimals
+        # the mean is written with 2 decimals: half a unit of the last one
+        assert float(row["mean"]) == pytest.approx(statistics.fmean(got), abs=0.005), gid
         assert float(row["median"]) == statistics.median(got), gid
     assert (graded["course"] / "grading_scores.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
@@ -335,7 +339,8 @@ def test_feedback_holds_the_messages_but_no_hidden_test_or_model_answer(graded):
         assert not [m for m in model if m in text], path
     first = graded["first"].report.tasks[0]
     message = next(m for m, who in graded["first"].report.failures[first.grade_id] if "untouched" in who)
-    page = next(t for p, t in pages.items() if p.parts[-3] == "untouched" and p.name.startswith(first.notebook[:-6]))
+    page = next(t for p, t in pages.items()
+                if p.parts[-3] == "untouched" and p.stem == Path(first.notebook).stem)
     assert message in " ".join(page.split())
 
 

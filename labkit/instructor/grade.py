@@ -84,6 +84,8 @@ class GradeRun:
         Student -> notes on the import from ``--submissions`` (renamed or missing files).
     report : object
         The :class:`labkit.instructor.grade_report.ClassReport` written.
+    seconds : dict
+        Student -> wall time of autograding plus feedback in this run [s].
     """
 
     course: Path
@@ -93,6 +95,7 @@ class GradeRun:
     failed: dict
     imported: dict
     report: object
+    seconds: dict = dataclasses.field(default_factory=dict)
 
 
 def grade_course(course: str | Path, submissions: str | Path | None = None, *,
@@ -128,7 +131,7 @@ def grade_course(course: str | Path, submissions: str | Path | None = None, *,
         _write_state(root, state)
     students = _students(root)
     fingerprint = _course_fingerprint(root)
-    graded, unchanged, failed = [], [], {}
+    graded, unchanged, failed, seconds = [], [], {}, {}
     bar = _Progress(progress, len(students))
     for i, student in enumerate(students):
         digest = submission_hash(root / "submitted" / student / ASSIGNMENT, fingerprint)
@@ -153,13 +156,14 @@ def grade_course(course: str | Path, submissions: str | Path | None = None, *,
         state["graded"][student] = {"hash": digest, "failed": errors}
         _write_state(root, state)  # an interrupted run keeps the students already graded
         graded.append(student)
-        bar.step(i + 1, student, f"graded in {time.perf_counter() - start:.0f} s")
+        seconds[student] = time.perf_counter() - start
+        bar.step(i + 1, student, f"graded in {seconds[student]:.0f} s")
     bar.close()
     run_nbgrader(root, "export")
     failed_all = {s: e["failed"] for s, e in state["graded"].items() if e.get("failed") and s in students}
     report = build_report(root, students, failed_all)
     write_report(root, report)
-    return GradeRun(root, generated, tuple(graded), tuple(unchanged), failed, imported, report)
+    return GradeRun(root, generated, tuple(graded), tuple(unchanged), failed, imported, report, seconds)
 
 
 def summary(run: GradeRun) -> str:
@@ -254,9 +258,10 @@ def _autograde(root: Path, student: str) -> list[str]:
         run_nbgrader(root, "autograde", ASSIGNMENT, "--force", "--student", student)
     except InstructorError as exc:
         lines = str(exc).splitlines()
-        picked = [ln.strip() for ln in lines
-                  if re.search(r"Error\b|ERROR|Autograding |Removing failed", ln)]
-        return picked[-12:] or lines[-5:]
+        # the notebook nbgrader was running when it failed, then its error lines
+        running = [ln.strip() for ln in lines if "Autograding " in ln][-1:]
+        errors = [ln.strip() for ln in lines if re.search(r"Error\b|ERROR|Removing failed", ln)]
+        return running + (errors[-10:] or lines[-5:])
     return []
 
 
