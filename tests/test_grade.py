@@ -125,7 +125,7 @@ def test_feedback_preprocessor_keeps_the_message_and_drops_the_quoted_code():
     out = dict(_err("AssertionError", "✗ Task 1 (x): wrong sign"),
                traceback=["Cell In[5], line 2", "### BEGIN HIDDEN TESTS", "regrade('check_x', x)"])
     nb = _nb(_code("check(x)", [out], **GRADE), _code("1/0", [dict(out)]))
-    HideTestCode().preprocess(nb, {})
+    HideTestCode()(nb, {})  # as nbconvert calls it (a preprocessor that is not enabled does nothing)
     assert nb.cells[0].outputs[0].traceback == ["AssertionError: ✗ Task 1 (x): wrong sign"]
     assert len(nb.cells[1].outputs[0].traceback) == 3  # not a grade cell: the student's own traceback
 

@@ -1,7 +1,7 @@
 """``python -m labkit grade COURSE [--submissions DIR]``: a class's submissions to grades and a report.
 
-One command runs nbgrader's own ``generate_assignment`` (when the release is missing or older than
-the source), ``autograde`` (one student at a time, only for new or changed submissions),
+One command runs nbgrader's own ``generate_assignment`` (when the release is missing or was made
+from other source notebooks), ``autograde`` (one student at a time, only for new or changed submissions),
 ``generate_feedback`` and ``export`` in a course folder made by ``python -m labkit course``, and
 then writes, next to nbgrader's ``grades.csv``, what the instructor wants to see after a lab
 session (see :mod:`labkit.instructor.grade_report`).
@@ -34,6 +34,7 @@ from pathlib import Path
 from typing import TextIO
 
 from nbconvert.preprocessors import Preprocessor
+from traitlets import Bool
 
 from . import InstructorError
 from .nbgrader_course import ASSIGNMENT, run_nbgrader
@@ -41,6 +42,7 @@ from .nbgrader_course import ASSIGNMENT, run_nbgrader
 __all__ = ["GradeRun", "HideTestCode", "grade_course", "import_submissions", "submission_hash", "summary"]
 
 STATE_FILE = "labkit_grading.json"
+LOG_FOLDER = "labkit_grading_logs"  # nbgrader's log of each student whose autograding failed
 _STUDENT_ID = re.compile(r"[^A-Za-z0-9_.@-]+")
 # generate_feedback's own preprocessors, plus nbgrader's ClearHiddenTests (nbgrader shows the
 # hidden tests in feedback by default) and HideTestCode (tracebacks quote the cell's code)
@@ -55,6 +57,8 @@ class HideTestCode(Preprocessor):
     IPython's traceback of a failed grade cell quotes the lines around the failure, which are the
     hidden tests; the checks' own message (``CheckFailed``, ``AssertionError``) is the evalue.
     """
+
+    enabled = Bool(True).tag(config=True)  # nbconvert runs a preprocessor only when enabled
 
     def preprocess_cell(self, cell, resources, index):
         meta = cell.metadata.get("nbgrader", {})
@@ -74,7 +78,7 @@ class GradeRun:
     course : Path
         The course folder.
     generated : bool
-        True when ``generate_assignment`` ran (the release was missing or older than the source).
+        True when ``generate_assignment`` ran (the release was missing or made from other source notebooks).
     graded, unchanged : tuple of str
         Students autograded in this run, and students skipped because their submission (and the
         release) did not change since they were last graded.
@@ -121,10 +125,10 @@ def grade_course(course: str | Path, submissions: str | Path | None = None, *,
     from .grade_report import build_report, released_notebooks, write_report
 
     root = _check_course(course)
-    generated = _ensure_release(root)
+    state = _read_state(root)
+    generated = _ensure_release(root, state)
     release = root / "release" / ASSIGNMENT
     names = [p.name for p in released_notebooks(release)]
-    state = _read_state(root)
     imported = {}
     if submissions is not None:
         imported = import_submissions(submissions, root, names, state)
@@ -205,15 +209,18 @@ def _check_course(course: str | Path) -> Path:
     return root
 
 
-def _ensure_release(root: Path) -> bool:
-    """Run ``generate_assignment`` when the release is missing or older than the source."""
+def _ensure_release(root: Path, state: dict) -> bool:
+    """Run ``generate_assignment`` unless the release was generated from the current source."""
     source, release = root / "source" / ASSIGNMENT, root / "release" / ASSIGNMENT
-    stale = not (root / "gradebook.db").is_file()
-    for nb in source.glob("*.ipynb"):
-        out = release / nb.name
-        stale = stale or not out.is_file() or out.stat().st_mtime < nb.stat().st_mtime
+    digest = hashlib.sha256()
+    for nb in sorted(source.glob("*.ipynb")):
+        digest.update(nb.name.encode() + hashlib.sha256(nb.read_bytes()).digest())
+    stale = (not (root / "gradebook.db").is_file() or state.get("source") != digest.hexdigest()
+             or any(not (release / nb.name).is_file() for nb in source.glob("*.ipynb")))
     if stale:
         run_nbgrader(root, "generate_assignment", ASSIGNMENT, "--force")
+        state["source"] = digest.hexdigest()
+        _write_state(root, state)
     return stale
 
 
@@ -254,14 +261,21 @@ def _course_fingerprint(root: Path) -> str:
 
 def _autograde(root: Path, student: str) -> list[str]:
     """Autograde one student; return nbgrader's error lines ([] when it succeeded)."""
+    logs = root / LOG_FOLDER
+    logs.mkdir(exist_ok=True)
+    log = logs / f"{student}.log"
+    log.unlink(missing_ok=True)  # nbgrader appends; keep only this run's log
     try:
-        run_nbgrader(root, "autograde", ASSIGNMENT, "--force", "--student", student)
+        run_nbgrader(root, "autograde", ASSIGNMENT, "--force", "--student", student,
+                     f"--NbGrader.logfile={log}")
     except InstructorError as exc:
-        lines = str(exc).splitlines()
+        lines = log.read_text(encoding="utf-8", errors="replace").splitlines() if log.is_file() \
+            else str(exc).splitlines()
         # the notebook nbgrader was running when it failed, then its error lines
         running = [ln.strip() for ln in lines if "Autograding " in ln][-1:]
         errors = [ln.strip() for ln in lines if re.search(r"Error\b|ERROR|Removing failed", ln)]
-        return running + (errors[-10:] or lines[-5:])
+        return running + (errors[-10:] or lines[-5:]) + [f"nbgrader's log: {log}"]
+    log.unlink(missing_ok=True)
     return []
 
 

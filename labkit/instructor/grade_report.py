@@ -263,9 +263,12 @@ def _failed_run(student: str, names: list[str], lines: list[str]) -> list[Proble
     """nbgrader's autograde failed: the notebook it was running and every one after it."""
     running = [m.group(1) for ln in lines for m in [re.search(r"Autograding \S*/([^/\s]+\.ipynb)", ln)] if m]
     first = names.index(running[-1]) if running and running[-1] in names else 0
+    log = [ln for ln in lines if ln.startswith("nbgrader's log: ")]
+    lines = [ln for ln in lines if ln not in log]
     died = any("DeadKernelError" in ln or "Kernel died" in ln for ln in lines)
     why = ("the kernel died (the notebook ended the Python process or ran out of memory)" if died
            else "nbgrader's autograde failed: " + _clean(lines[-1] if lines else "no message"))
+    why += f" ({log[-1]})" if log else ""
     kind = "stopped early" if died else "autograde failed"
     out = [Problem(student, names[first], kind, f"{why} while running {names[first]}; nbgrader "
                    "removed the autograded notebooks, so no feedback, and the gradebook holds only "
