@@ -166,6 +166,14 @@ def test_a_folder_that_is_not_a_course_is_refused_by_name(tmp_path):
         grade_course(tmp_path / "nope", progress=None)
 
 
+def test_the_grade_command_reports_a_bad_course_folder_without_a_traceback(tmp_path, capsys):
+    from labkit.__main__ import main
+
+    assert main(["grade", str(tmp_path), "--submissions", str(tmp_path / "none")]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("labkit grade: ") and "nbgrader_config.py" in err and "Traceback" not in err
+
+
 # -- the slow end-to-end test with real nbgrader ------------------------------------------------
 
 def _answered(source: Path, release: Path) -> nbformat.NotebookNode:

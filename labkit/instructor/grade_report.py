@@ -358,6 +358,7 @@ def write_report(root: Path, report: ClassReport) -> dict[str, Path]:
 def plot_scores(report: ClassReport, rows: list[dict]):
     """Per task, how many students got full, partial, zero points or could not be graded."""
     from matplotlib.figure import Figure
+    from matplotlib.ticker import MaxNLocator
 
     fig = Figure(figsize=(8, 1.4 + 0.42 * max(len(rows), 1)), layout="constrained")
     ax = fig.add_subplot()
@@ -370,6 +371,7 @@ def plot_scores(report: ClassReport, rows: list[dict]):
         ax.bar_label(bars, labels=[str(v) if v else "" for v in values], label_type="center",
                      color="white", fontsize=8)
         left = [a + b for a, b in zip(left, values, strict=True)]
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlabel("students")
     ax.set_xlim(0, max(len(report.students), 1))
     ax.set_title(f"Scores per task ({len(report.students)} submissions)")
