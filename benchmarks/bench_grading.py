@@ -12,12 +12,17 @@ one untouched release) and runs the command twice, side by side:
 * the second run on the unchanged class (nothing is graded again; export and report only).
 
 It prints the seconds per submission and extrapolates to 100 submissions of the course's
-notebooks.  Target: 100 submissions fit a lab's afternoon (4 h) on one machine.
+notebooks.  Target: 100 submissions fit a lab's afternoon (4 h) on one machine.  Wall times
+depend on what else the machine runs, so it also prints the load average and the CPU seconds
+the nbgrader processes and kernels used per submission (grading runs one kernel at a time, so
+on an idle machine the wall time per submission is close to that CPU time).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import resource
 import statistics
 import sys
 import tempfile
@@ -66,9 +71,13 @@ def main() -> None:
         run_nbgrader(course, "generate_assignment", ASSIGNMENT, "--force")
         t_release = time.perf_counter() - t0
         make_submissions(course, Path(tmp) / "lms", args.students)
+        load0 = os.getloadavg()[0]
+        cpu0 = _children_cpu()
         t0 = time.perf_counter()
         first = grade_course(course, Path(tmp) / "lms", progress=sys.stderr)
         t_first = time.perf_counter() - t0
+        cpu_first = _children_cpu() - cpu0
+        load1 = os.getloadavg()[0]
         t0 = time.perf_counter()
         second = grade_course(course, Path(tmp) / "lms", progress=None)
         t_second = time.perf_counter() - t0
@@ -83,12 +92,24 @@ def main() -> None:
         print(f"  {student:28s} autograde + feedback {t:6.1f} s")
     print(f"per submission: mean {statistics.fmean(per.values()):.1f} s, "
           f"complete answers (slowest) mean {statistics.fmean(full):.1f} s")
-    print(f"first run total {t_first:.1f} s (of which export + report + import {fixed:.1f} s)")
+    print(f"first run total {t_first:.1f} s (of which export + report + import {fixed:.1f} s); "
+          f"CPU time of nbgrader and kernels {cpu_first:.1f} s = {cpu_first / len(per):.1f} s per submission")
+    print(f"load average (1 min) at the start / end of the first run: {load0:.1f} / {load1:.1f} "
+          f"on {os.cpu_count()} cores")
     print(f"second run, nothing changed: {t_second:.1f} s, graded again: {len(second.graded)}")
     worst = statistics.fmean(full)
     est = t_release + 100 * worst + fixed * 100 / len(per)
     print(f"extrapolated to 100 submissions (all complete, the slowest kind): {est / 60:.0f} min "
-          f"= {est / AFTERNOON:.2f} of a 4 h afternoon")
+          f"= {est / AFTERNOON:.2f} of a 4 h afternoon (wall time at this load)")
+    cpu_est = t_release + 100 * cpu_first / len(per)
+    print(f"from the CPU time (an otherwise idle core): {cpu_est / 60:.0f} min = "
+          f"{cpu_est / AFTERNOON:.2f} of the afternoon")
+
+
+def _children_cpu() -> float:
+    """CPU seconds (user + system) of the finished child processes: nbgrader and its kernels."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
 
 
 if __name__ == "__main__":

@@ -91,6 +91,17 @@ def test_a_kernel_that_stopped_and_a_setup_problem_are_reported():
     assert notebook_problems(clean, "di", "01-a.ipynb") == []  # a failed check is a grade, not a fault
 
 
+def test_a_kernel_death_marks_its_notebook_and_the_later_ones_not_graded():
+    from labkit.instructor.grade_report import _failed_run
+
+    lines = ["[AutogradeApp | INFO] Autograding /c/autograded/ann/car_trailer/02-b.ipynb",
+             "nbclient.exceptions.DeadKernelError: Kernel died", "nbgrader's log: /c/logs/ann.log"]
+    found = _failed_run("ann", ["01-a.ipynb", "02-b.ipynb", "03-c.ipynb"], lines)
+    assert [(p.notebook, p.kind) for p in found] == [("02-b.ipynb", "stopped early"),
+                                                     ("03-c.ipynb", "stopped early")]
+    assert "kernel died" in found[0].reason and "/c/logs/ann.log" in found[0].reason
+
+
 def test_failure_messages_come_from_the_check_without_the_task_name():
     text = "✗ Task 1 (car equations): equation 1 is wrong\n  - equation 1: sign of Fyf\n  - equation 2: units"
     nb = _nb(_code("car = 1", **ANSWER), _code("check(car)", [_err("CheckFailed", text)], **GRADE))

@@ -268,11 +268,10 @@ def _failed_run(student: str, names: list[str], lines: list[str]) -> list[Proble
     died = any("DeadKernelError" in ln or "Kernel died" in ln for ln in lines)
     why = ("the kernel died (the notebook ended the Python process or ran out of memory)" if died
            else "nbgrader's autograde failed: " + _clean(lines[-1] if lines else "no message"))
-    why += f" ({log[-1]})" if log else ""
     kind = "stopped early" if died else "autograde failed"
     out = [Problem(student, names[first], kind, f"{why} while running {names[first]}; nbgrader "
                    "removed the autograded notebooks, so no feedback, and the gradebook holds only "
-                   "the cells that ran before")]
+                   "the cells that ran before" + (f" ({log[-1]})" if log else ""))]
     out += [Problem(student, n, kind, f"never ran: {names[first]} stopped the autograding")
             for n in names[first + 1:]]
     return out
