@@ -27,6 +27,11 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m labkit", epilog=_EPILOG,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
+    gr = sub.add_parser("grade", help="grade the submissions of a course folder and write a class report")
+    gr.add_argument("course")
+    gr.add_argument("--submissions", metavar="DIR",
+                    help="one folder per student (DIR/<student>/*.ipynb), copied into COURSE/submitted")
+    gr.add_argument("--regrade", action="store_true", help="autograde every student again")
     rel = sub.add_parser("release", help="write the student release into DIR")
     rel.add_argument("dir")
     rel.add_argument("--force", action="store_true", help="replace a previous release in DIR")
@@ -38,11 +43,6 @@ def main(argv: list[str] | None = None) -> int:
     co.add_argument("--timeout", type=int, default=60,
                     help="seconds a cell may run when autograding (default 60)")
     co.add_argument("--force", action="store_true", help="replace the assignment's source copy")
-    gr = sub.add_parser("grade", help="grade the submissions of a course folder and write a class report")
-    gr.add_argument("course")
-    gr.add_argument("--submissions", metavar="DIR",
-                    help="one folder per student (DIR/<student>/*.ipynb), copied into COURSE/submitted")
-    gr.add_argument("--regrade", action="store_true", help="autograde every student again")
     args = parser.parse_args(argv)
 
     from .instructor import InstructorError
