@@ -41,7 +41,9 @@ from labkit.instructor.grade_report import (
 )
 from labkit.instructor.nbgrader_course import ASSIGNMENT, make_course
 
-CELL_TIMEOUT = 30  # s; the slowest honest cell takes a few seconds, more when the machine is busy
+# s; the slowest honest cell takes a few seconds alone, but over 30 s was seen with the machine's
+# two cores at a load of 8; no submission of this class loops, so a generous limit costs nothing
+CELL_TIMEOUT = 120
 CRASH = "import os\nos._exit(1)  # the kernel's process ends: nbgrader cannot finish the notebook\n"
 
 
@@ -100,6 +102,12 @@ def test_a_kernel_death_marks_its_notebook_and_the_later_ones_not_graded():
     assert [(p.notebook, p.kind) for p in found] == [("02-b.ipynb", "stopped early"),
                                                      ("03-c.ipynb", "stopped early")]
     assert "kernel died" in found[0].reason and "/c/logs/ann.log" in found[0].reason
+    slow = ["[AutogradeApp | INFO] Autograding /c/autograded/ann/car_trailer/03-c.ipynb",
+            "[AutogradeApp | ERROR] Timeout waiting for execute reply (30s).",
+            "nbclient.exceptions.CellTimeoutError: A cell timed out", "cell: run = simulate(params)"]
+    found = _failed_run("ann", ["01-a.ipynb", "02-b.ipynb", "03-c.ipynb"], slow)
+    assert [(p.notebook, p.kind) for p in found] == [("03-c.ipynb", "timeout")]
+    assert "'run = simulate(params)'" in found[0].reason
 
 
 def test_failure_messages_come_from_the_check_without_the_task_name():

@@ -253,7 +253,8 @@ def _course_fingerprint(root: Path) -> str:
     package = Path(__file__).resolve().parent.parent
     files = [root / "nbgrader_config.py", *sorted((root / "release" / ASSIGNMENT).glob("*.ipynb")),
              *sorted(p for p in package.rglob("*") if p.is_file() and p.suffix in {".py", ".json"}
-                     and "instructor" not in p.relative_to(package).parts)]
+                     and "instructor" not in p.relative_to(package).parts
+                     and p.name != "__main__.py")]
     for path in files:
         digest.update(path.name.encode() + hashlib.sha256(path.read_bytes()).digest())
     return digest.hexdigest()
@@ -274,7 +275,9 @@ def _autograde(root: Path, student: str) -> list[str]:
         # the notebook nbgrader was running when it failed, then its error lines
         running = [ln.strip() for ln in lines if "Autograding " in ln][-1:]
         errors = [ln.strip() for ln in lines if re.search(r"Error\b|ERROR|Removing failed", ln)]
-        return running + (errors[-10:] or lines[-5:]) + [f"nbgrader's log: {log}"]
+        marks = [i for i, ln in enumerate(lines) if "preview of the cell contents" in ln]
+        cell = [f"cell: {ln.strip()}" for ln in lines[marks[-1] + 2:marks[-1] + 3]] if marks else []
+        return running + (errors[-10:] or lines[-5:]) + cell + [f"nbgrader's log: {log}"]
     log.unlink(missing_ok=True)
     return []
 

@@ -264,11 +264,20 @@ def _failed_run(student: str, names: list[str], lines: list[str]) -> list[Proble
     running = [m.group(1) for ln in lines for m in [re.search(r"Autograding \S*/([^/\s]+\.ipynb)", ln)] if m]
     first = names.index(running[-1]) if running and running[-1] in names else 0
     log = [ln for ln in lines if ln.startswith("nbgrader's log: ")]
-    lines = [ln for ln in lines if ln not in log]
+    cell = [ln[len("cell: "):] for ln in lines if ln.startswith("cell: ")]
+    lines = [ln for ln in lines if ln not in log and not ln.startswith("cell: ")]
     died = any("DeadKernelError" in ln or "Kernel died" in ln for ln in lines)
-    why = ("the kernel died (the notebook ended the Python process or ran out of memory)" if died
-           else "nbgrader's autograde failed: " + _clean(lines[-1] if lines else "no message"))
-    kind = "stopped early" if died else "autograde failed"
+    slow = any("CellTimeoutError" in ln or "Timeout waiting for" in ln for ln in lines)
+    if died:
+        kind = "stopped early"
+        why = "the kernel died (the notebook ended the Python process or ran out of memory)"
+    elif slow:
+        kind = "timeout"
+        why = ("a cell ran longer than the cell time limit and the kernel did not answer after the "
+               "interrupt" + (f" (the cell starting {cell[-1]!r})" if cell else ""))
+    else:
+        kind, why = "autograde failed", "nbgrader's autograde failed: " + _clean(
+            next((ln for ln in reversed(lines) if "Please see" not in ln), "no message"))
     out = [Problem(student, names[first], kind, f"{why} while running {names[first]}; nbgrader "
                    "removed the autograded notebooks, so no feedback, and the gradebook holds only "
                    "the cells that ran before" + (f" ({log[-1]})" if log else ""))]
