@@ -1,0 +1,511 @@
+"""The notebooks in a real browser: JupyterLab + headless Debian chromium, driven by Playwright.
+
+For the instructor source (a temporary copy of ``notebooks/``: JupyterLab autosaves, and the
+committed notebooks must never be rewritten) and for a freshly generated student release (whose
+kernels import the release's own ``labkit`` through ``PYTHONPATH``), one JupyterLab server per
+tree opens every notebook in order, clears it, runs *Restart Kernel and Run All Cells* from the
+Run menu and waits until the kernel is idle.  Then the tests look at what the page holds:
+
+* no error output and nothing on stderr; in the student release only nbgrader's
+  ``NotImplementedError`` at the first unanswered exercise, and no cell after it ran;
+* every figure the committed notebook has is rendered (an ``<img>`` that loaded), the animation
+  player is there with its frame and buttons, widgets render (no "Error displaying widget");
+* every labkit panel found (``.labkit-panel``: notebooks 04 and 05) reacts to each of its sliders
+  moved with the keyboard: a new figure, no error, and a readout that is what labkit itself
+  computes for the slider values the kernel received.
+
+The whole run happens in one module-scoped fixture that only observes (and saves screenshots to
+``test-artifacts/browser/``); the tests judge the observations.  Server and browser are stopped
+in the fixture's teardown whatever happens, and every wait draws on one time budget
+(:data:`BUDGET_S`).  The time from a slider's keydown to its new figure on screen is printed
+(a benchmark, not an assertion; the aim is ≤ 150 ms).
+
+Notebook 01 and 02 write the files the later notebooks start from.  In the student release the
+untouched notebooks stop at their first exercise, so the two files are written beforehand from
+the reference solution (as a student who finished 01 and 02 would have them).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import shutil
+import subprocess
+import sys
+import time
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import nbformat
+import pytest
+
+import labkit
+from labkit import course
+
+from . import labdriver as lab
+from . import reference
+
+ROOT = Path(__file__).resolve().parent.parent
+NOTEBOOKS = sorted((ROOT / "notebooks").glob("[0-9][0-9]-*.ipynb"))
+ARTIFACTS = ROOT / "test-artifacts" / "browser"
+#: time budget of the whole browser run [s]: both trees, the release, start-up and teardown.
+#: Every wait takes what is left of it, so a hanging page fails the run instead of blocking CI.
+BUDGET_S = 170.0
+TREES = ("instructor", "student")
+WIDGET_MIME = "application/vnd.jupyter.widget-view+json"
+#: the aim for slider keydown → new figure on screen [ms] (printed, not asserted)
+AIM_MS = 150.0
+
+browser = pytest.mark.browser
+
+
+# ---------------------------------------------------------------------------------------------
+# what the committed notebooks lead us to expect
+
+
+def _committed(path: Path):
+    return nbformat.read(path, as_version=4)
+
+
+def _first_answer(nb) -> int | None:
+    return next((i for i, c in enumerate(nb.cells) if c.cell_type == "code"
+                 and c.metadata.get("nbgrader", {}).get("solution")), None)
+
+
+def _figure_cells(nb) -> dict[int, int]:
+    """Cell index → number of PNG figures the committed notebook shows there."""
+    out = {}
+    for i, c in enumerate(nb.cells):
+        if c.cell_type == "code":
+            n = sum("image/png" in o.get("data", {}) and WIDGET_MIME not in o.get("data", {})
+                    for o in c.outputs)
+            if n:
+                out[i] = n
+    return out
+
+
+def _player_cells(nb) -> list[int]:
+    """Cells whose committed output is matplotlib's JavaScript animation player."""
+    return [i for i, c in enumerate(nb.cells) if c.cell_type == "code" and any(
+        'class="animation"' in o.get("data", {}).get("text/html", "") for o in c.outputs)]
+
+
+def _widget_cells(nb) -> list[int]:
+    return [i for i, c in enumerate(nb.cells) if c.cell_type == "code"
+            and any(WIDGET_MIME in o.get("data", {}) for o in c.outputs)]
+
+
+# ---------------------------------------------------------------------------------------------
+# what the core computes for a panel's slider values (one entry per panel class)
+
+
+def _trailer_explorer_readout(values: dict[str, float]) -> str:
+    """The critical speed of Table 1 with the trailer's CoM at ``l2t`` and its mass scaled."""
+    params = labkit.load_params().with_trailer_com(values["l2t"]).scale_trailer(values["trailer_scale"])
+    crit = labkit.critical_speed(reference.model(), params)
+    return "stable up to 100 m/s" if crit is None else str(crit)
+
+
+EXPECTED_READOUT = {
+    "labkit-trailer-explorer": _trailer_explorer_readout,
+}
+
+
+def _panel_kind(classes: list[str]) -> str:
+    kinds = [c for c in classes if c != "labkit-panel"]
+    return kinds[0] if kinds else "labkit-panel"
+
+
+# ---------------------------------------------------------------------------------------------
+# the run (observations only)
+
+
+@dataclass
+class Move:
+    notebook: str
+    panel: int
+    kind: str
+    key: str
+    ms: float | None = None
+    before: dict = field(default_factory=dict)   # page state of the panel before the key press
+    after: dict = field(default_factory=dict)    # ... and after
+    kernel_before: dict | None = None            # the kernel's panel (exact values) before
+    kernel_after: dict | None = None
+    problem: str | None = None
+
+
+@dataclass
+class NotebookRun:
+    name: str
+    seconds: float | None = None
+    cells: list[dict] = field(default_factory=list)
+    labkit_file: str = ""
+    panels: list[dict] = field(default_factory=list)
+    moves: list[Move] = field(default_factory=list)
+    problem: str | None = None
+    phases: dict[str, float] = field(default_factory=dict)  # seconds spent in each step
+
+
+class _Clock:
+    """Records the seconds since the previous call under a name."""
+
+    def __init__(self, into: dict[str, float]):
+        self.into, self.last = into, time.perf_counter()
+
+    def __call__(self, name: str) -> None:
+        now = time.perf_counter()
+        self.into[name] = round(now - self.last, 2)
+        self.last = now
+
+
+@dataclass
+class TreeRun:
+    tree: str
+    root: Path
+    notebooks: dict[str, NotebookRun] = field(default_factory=dict)
+    seconds: float = 0.0
+    problem: str | None = None
+
+
+def _sha(paths) -> dict[str, str]:
+    return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in paths}
+
+
+def _student_tree(release_dir: Path) -> None:
+    """Hand-off files of a student who finished notebooks 01 and 02 (the reference answers)."""
+    folder = release_dir / "notebooks"
+    course.save_equations(reference.equations(), folder)
+    course.save_student_model(labkit.LinearModel.from_equations(reference.equations()), folder)
+
+
+def _matching_kernel_panel(page_panel: dict, kernel_panels: list[dict]) -> dict | None:
+    """The kernel's panel that the page shows: same classes, every slider readout agreeing."""
+    for k in kernel_panels:
+        if k["classes"] != page_panel["classes"] or set(k["sliders"]) != set(page_panel["sliders"]):
+            continue
+        if all(_agrees(page_panel["sliders"][key]["text"], value) for key, value in k["sliders"].items()):
+            return k
+    return None
+
+
+def _agrees(text: str, value: float) -> bool:
+    """A slider's displayed readout is ``value`` to the digits shown."""
+    text = text.strip().replace("\u2212", "-")  # d3-format writes a real minus sign
+    try:
+        shown = float(text)
+    except ValueError:
+        return False
+    mantissa = text.lower().split("e")[0]
+    decimals = len(mantissa.split(".")[1]) if "." in mantissa else 0
+    scale = 10 ** int(text.lower().split("e")[1]) if "e" in text.lower() else 1.0
+    return abs(shown - value) <= 0.5 * 10 ** -decimals * scale * (1 + 1e-9) + 1e-12
+
+
+def _exercise_panels(page, nb_run: NotebookRun, shots: Path, deadline: lab.Deadline) -> None:
+    panels = lab.panel_states(page)
+    nb_run.panels = panels
+    stem = nb_run.name.removesuffix(".ipynb")
+    for panel in panels:
+        index, kind = panel["index"], _panel_kind(panel["classes"])
+        locator = page.locator(".labkit-panel").nth(index)
+        locator.screenshot(path=str(shots / f"{stem}-panel{index}-{kind}-before.png"))
+        for key, slider in panel["sliders"].items():
+            move = Move(nb_run.name, index, kind, key)
+            nb_run.moves.append(move)
+            try:
+                move.before = lab.panel_states(page)[index]
+                move.kernel_before = _matching_kernel_panel(move.before, lab.kernel_panel_states(page))
+                at_max = slider["now"] is not None and slider["max"] is not None \
+                    and slider["now"] >= slider["max"]
+                move.ms = lab.move_slider(page, index, key, deadline,
+                                          "ArrowLeft" if at_max else "ArrowRight")
+                move.after = lab.panel_states(page)[index]
+                move.kernel_after = _matching_kernel_panel(move.after, lab.kernel_panel_states(page))
+                locator.screenshot(path=str(shots / f"{stem}-panel{index}-{kind}-after-{key}.png"))
+            except Exception as exc:  # recorded; judged by the tests
+                move.problem = f"{type(exc).__name__}: {exc}"
+                with contextlib.suppress(Exception):
+                    page.screenshot(path=str(shots / f"{stem}-panel{index}-{key}-FAILED.png"))
+
+
+def _run_tree(tree: TreeRun, browser_, deadline: lab.Deadline, env: dict, shots: Path) -> None:
+    start = time.perf_counter()
+    work = tree.root.parent / f"{tree.tree}-server"
+    server = lab.LabServer(tree.root, work, env=env)
+    context = None
+    try:
+        server.start(timeout=min(60, deadline.ms(60) / 1000))
+        context = browser_.new_context(viewport={"width": 1400, "height": 1000})
+        context.set_default_timeout(deadline.ms(30))
+        page = context.new_page()
+        for k, path in enumerate(NOTEBOOKS):
+            nb_run = NotebookRun(path.name)
+            tree.notebooks[path.name] = nb_run
+            stem = path.stem
+            clock = _Clock(nb_run.phases)
+            try:
+                lab.open_notebook(page, server, f"notebooks/{path.name}", first=(k == 0),
+                                  deadline=deadline)
+                clock("open")
+                nb_run.seconds = lab.restart_and_run_all(page, deadline)
+                clock("run all")
+                nb_run.cells = lab.cells(page, deadline)
+                nb_run.labkit_file = lab.kernel_exec(
+                    page, "import labkit as _lk; print(_lk.__file__); del _lk").strip()
+                clock("inspect")
+                lab.screenshot_notebook(page, shots / f"{stem}.png")
+                clock("screenshot")
+                _exercise_panels(page, nb_run, shots, deadline)
+                clock("panels")
+            except Exception as exc:
+                nb_run.problem = f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}"
+                with contextlib.suppress(Exception):
+                    page.screenshot(path=str(shots / f"{stem}-FAILED.png"))
+            finally:
+                with contextlib.suppress(Exception):
+                    lab.close_notebook(page)
+    except Exception as exc:
+        tree.problem = f"{type(exc).__name__}: {exc}\nserver log:\n{server.log()}"
+    finally:
+        if context is not None:
+            with contextlib.suppress(Exception):
+                context.close()
+        server.stop()
+        tree.seconds = time.perf_counter() - start
+
+
+@pytest.fixture(scope="module")
+def lab_runs(tmp_path_factory) -> dict:
+    """Both trees run in the browser; returns the observations and the timings."""
+    chromium = lab.find_chromium()
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        lab.missing(lab.INSTALL_PLAYWRIGHT)
+    t0 = time.perf_counter()
+    deadline = lab.Deadline(BUDGET_S)
+    base = tmp_path_factory.mktemp("browser")
+    shutil.rmtree(ARTIFACTS, ignore_errors=True)
+    runs: dict = {"trees": {}, "committed_before": _sha(NOTEBOOKS)}
+    with contextlib.ExitStack() as stack:
+        # the release is generated (nbgrader, ~10 s) while the instructor tree runs
+        release_dir = base / "student"
+        release = subprocess.Popen([sys.executable, "-m", "labkit", "release", str(release_dir)],
+                                   cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                   text=True)
+        stack.callback(lambda: release.poll() is None and (release.kill(), release.wait()))
+        instructor = base / "instructor"
+        (instructor / "notebooks").mkdir(parents=True)
+        for path in NOTEBOOKS:  # without their stored outputs: what the page shows is this run's
+            nb = nbformat.read(path, as_version=4)
+            for cell in nb.cells:
+                if cell.cell_type == "code":
+                    cell.outputs, cell.execution_count = [], None
+            nbformat.write(nb, instructor / "notebooks" / path.name)
+
+        pw = stack.enter_context(sync_playwright())
+        browser_ = lab.launch_chromium(pw, chromium)
+        stack.callback(browser_.close)
+        for tree in TREES:
+            shots = ARTIFACTS / tree
+            shots.mkdir(parents=True, exist_ok=True)
+            if tree == "instructor":
+                run, env = TreeRun(tree, instructor), {}
+            else:
+                out, _ = release.communicate(timeout=deadline.ms(120) / 1000)
+                run = TreeRun(tree, release_dir)
+                if release.returncode != 0:
+                    run.problem = f"python -m labkit release failed:\n{out}"
+                    runs["trees"][tree] = run
+                    continue
+                _student_tree(release_dir)
+                env = {"PYTHONPATH": str(release_dir)}  # the kernels import the release's labkit
+            runs["trees"][tree] = run
+            _run_tree(run, browser_, deadline, env, shots)
+    runs["committed_after"] = _sha(NOTEBOOKS)
+    runs["seconds"] = time.perf_counter() - t0
+    _write_timings(runs)
+    return runs
+
+
+def _write_timings(runs: dict) -> None:
+    data = {"total_s": runs["seconds"], "trees": {}}
+    for name, tree in runs["trees"].items():
+        data["trees"][name] = {
+            "seconds": tree.seconds,
+            "run_all_s": {n: r.seconds for n, r in tree.notebooks.items()},
+            "phases_s": {n: r.phases for n, r in tree.notebooks.items()},
+            "slider_to_figure_ms": [{"notebook": m.notebook, "panel": m.kind, "slider": m.key,
+                                     "ms": m.ms} for r in tree.notebooks.values() for m in r.moves],
+        }
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    (ARTIFACTS / "timings.json").write_text(json.dumps(data, indent=2))
+
+
+def _tree(lab_runs, name) -> TreeRun:
+    tree = lab_runs["trees"][name]
+    assert tree.problem is None, tree.problem
+    return tree
+
+
+def _notebook(lab_runs, tree_name, nb_name) -> NotebookRun:
+    run = _tree(lab_runs, tree_name).notebooks[nb_name]
+    assert run.problem is None, run.problem
+    return run
+
+
+_CASES = [pytest.param(t, p.name, id=f"{t}-{p.stem}") for t in TREES for p in NOTEBOOKS]
+
+
+# ---------------------------------------------------------------------------------------------
+# the tests
+
+
+@browser
+@pytest.mark.parametrize(("tree", "name"), _CASES)
+def test_run_all_shows_no_error(lab_runs, tree, name):
+    run = _notebook(lab_runs, tree, name)
+    committed = _committed(ROOT / "notebooks" / name)
+    code = [c for c in run.cells if c["type"] == "code"]
+    assert len(run.cells) == len(committed.cells)
+    errors = [(c["index"], o["ename"], o["evalue"]) for c in code for o in c["outputs"]
+              if o["type"] == "error"]
+    stderr = [(c["index"], o["text"]) for c in code for o in c["outputs"]
+              if o["type"] == "stream" and o["name"] == "stderr"]
+    assert stderr == []
+    first = _first_answer(_committed(ROOT / "notebooks" / name))
+    if tree == "instructor" or first is None:
+        assert errors == []
+        assert all(c["count"] is not None for c in code), "a cell did not run"
+    else:
+        # the untouched release stops at its first exercise (nbgrader's stub) and nowhere else
+        assert [(i, e) for i, e, _ in errors] == [(first, "NotImplementedError")], errors
+        ran = [c["index"] for c in code if c["count"] is not None]
+        assert ran and max(ran) == first
+        assert all(c["count"] is not None for c in code if c["index"] <= first)
+
+
+@browser
+@pytest.mark.parametrize(("tree", "name"), _CASES)
+def test_every_figure_and_widget_renders(lab_runs, tree, name):
+    run = _notebook(lab_runs, tree, name)
+    committed = _committed(ROOT / "notebooks" / name)
+    first = _first_answer(committed)
+    last = len(committed.cells) if tree == "instructor" or first is None else first
+    by_index = {c["index"]: c for c in run.cells}
+    figures = {i: n for i, n in _figure_cells(committed).items() if i < last}
+    players = [i for i in _player_cells(committed) if i < last]
+    widgets = [i for i in _widget_cells(committed) if i < last]
+    if tree == "instructor":
+        assert figures or widgets or name.startswith("02"), "nothing to look at: wrong notebook?"
+    for i, n in figures.items():
+        shown = by_index[i]["images"]
+        assert len(shown) >= n and all(im["ok"] for im in shown), (i, shown)
+    for i in players:
+        player = by_index[i]["player"]
+        assert player is not None, f"cell {i}: no animation player"
+        assert player["frame"] and player["slider"] and player["buttons"] >= 5, (i, player)
+    for i in widgets:
+        assert by_index[i]["widgets"] > 0 and by_index[i]["widgetErrors"] == 0, (i, by_index[i])
+    panel_notebook = any(i in widgets for i in _widget_cells(committed))
+    if panel_notebook and widgets:
+        assert run.panels, "a widget notebook without a labkit panel in the page"
+        assert all(p["figureOk"] and p["error"] == "" for p in run.panels), run.panels
+
+
+@browser
+@pytest.mark.parametrize("tree", TREES)
+def test_kernels_import_the_trees_own_labkit(lab_runs, tree):
+    root = _tree(lab_runs, tree).root
+    expected = ROOT if tree == "instructor" else root
+    for run in lab_runs["trees"][tree].notebooks.values():
+        assert run.problem is None, run.problem
+        assert Path(run.labkit_file).resolve().is_relative_to(expected.resolve()), run.labkit_file
+
+
+@browser
+@pytest.mark.parametrize("tree", TREES)
+def test_panel_sliders_update_readout_and_figure(lab_runs, tree):
+    runs = _tree(lab_runs, tree).notebooks.values()
+    moves = [m for r in runs for m in r.moves]
+    for run in runs:
+        assert run.problem is None, run.problem
+        for panel in run.panels:
+            assert panel["sliders"], f"{run.name}: a panel without labkit-slider-* sliders"
+    for m in moves:
+        where = f"{m.notebook} {m.kind} slider {m.key}"
+        assert m.problem is None, f"{where}: {m.problem}"
+        assert m.after["src"] != m.before["src"] and m.after["figureOk"], f"{where}: no new figure"
+        assert m.after["error"] == "", f"{where}: {m.after['error']}"
+        assert m.kernel_before and m.kernel_after, f"{where}: page and kernel disagree on the sliders"
+        assert m.kernel_after["sliders"][m.key] != m.kernel_before["sliders"][m.key], \
+            f"{where}: the key press did not move the slider"
+        assert m.kernel_after["readout"] is not None
+        expected = EXPECTED_READOUT.get(m.kind)
+        assert expected is not None, f"no expected readout for panel {m.kind}: add it to EXPECTED_READOUT"
+        assert m.after["readout"].strip() == expected(m.kernel_after["sliders"]), where
+    if tree == "instructor":
+        found = {m.kind for m in moves}
+        wanted = {"labkit-trailer-explorer": "04", "labkit-lqr-tuner": "05"}
+        for kind, prefix in wanted.items():
+            if any(p.name.startswith(prefix) for p in NOTEBOOKS):
+                assert kind in found, f"notebook {prefix} is there, its {kind} panel was not moved"
+
+
+@browser
+def test_slider_to_figure_latency(lab_runs, capsys):
+    """Printed: keydown → new figure on screen for every slider of every panel (aim ≤ 150 ms)."""
+    rows = [(tree, m) for tree in TREES for r in _tree(lab_runs, tree).notebooks.values()
+            for m in r.moves]
+    lines = [f"browser run: {lab_runs['seconds']:.1f} s in all (budget {BUDGET_S:.0f} s)"]
+    for tree in TREES:
+        t = lab_runs["trees"][tree]
+        steps = ", ".join(f"{n[:2]} {r.seconds:.1f} s" for n, r in t.notebooks.items()
+                          if r.seconds is not None)
+        lines.append(f"  {tree}: {t.seconds:.1f} s (server up to down); restart + run all: {steps}")
+    for tree, m in rows:
+        if m.ms is not None:
+            flag = "" if m.ms <= AIM_MS else f"  (above the {AIM_MS:.0f} ms aim)"
+            lines.append(f"  {tree} {m.notebook[:2]} {m.kind} {m.key}: {m.ms:.0f} ms{flag}")
+    with capsys.disabled():
+        print("\n" + "\n".join(lines))
+    assert all(m.ms is not None and m.ms > 0 for _, m in rows), [m.problem for _, m in rows]
+
+
+@browser
+def test_committed_notebooks_untouched_and_screenshots_saved(lab_runs):
+    assert lab_runs["committed_after"] == lab_runs["committed_before"]
+    for tree in TREES:
+        for path in NOTEBOOKS:
+            shot = ARTIFACTS / tree / f"{path.stem}.png"
+            assert shot.is_file() and shot.stat().st_size > 10_000, shot
+    assert (ARTIFACTS / "timings.json").is_file()
+
+
+# ---------------------------------------------------------------------------------------------
+# without a browser: skip locally, fail under CI (no browser needed for these)
+
+
+def test_missing_chromium_skips_with_the_install_command():
+    with pytest.raises(pytest.skip.Exception, match="apt-get install chromium"):
+        lab.find_chromium(env={}, which=lambda name: None)
+    with pytest.raises(pytest.skip.Exception):
+        lab.find_chromium(env={"CI": "false"}, which=lambda name: None)
+
+
+def test_missing_chromium_fails_under_ci():
+    with pytest.raises(pytest.fail.Exception, match="CI=true"):
+        lab.find_chromium(env={"CI": "true"}, which=lambda name: None)
+
+
+def test_chromium_found_on_path():
+    assert lab.find_chromium(env={"CI": "true"}, which={"chromium": "/usr/bin/chromium"}.get) \
+        == "/usr/bin/chromium"
+
+
+def test_agrees_reads_slider_readouts_to_the_digits_shown():
+    assert _agrees("1.09", 2 ** 0.125) and _agrees("\u22120.45", -0.45)
+    assert not _agrees("1.09", 1.1) and not _agrees("", 1.0) and not _agrees("1.0e+6", 1.2e6)
+    assert _agrees("1.0e+6", 1.04e6) and _agrees("25.0", 25.04) and not _agrees("25.0", 25.06)
