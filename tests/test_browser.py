@@ -33,6 +33,7 @@ import json
 import shutil
 import subprocess
 import sys
+import threading
 import time
 import traceback
 from dataclasses import dataclass, field
@@ -230,50 +231,67 @@ def _exercise_panels(page, nb_run: NotebookRun, shots: Path, deadline: lab.Deadl
                     page.screenshot(path=str(shots / f"{stem}-panel{index}-{key}-FAILED.png"))
 
 
-def _run_tree(tree: TreeRun, browser_, deadline: lab.Deadline, env: dict, shots: Path) -> None:
+def _run_tree(tree: TreeRun, chromium: str, deadline: lab.Deadline, env: dict, shots: Path,
+              prepare=None) -> None:
+    """One tree in its own thread: its own Playwright and chromium (Playwright's sync API is
+    per thread), one JupyterLab server; every notebook in order.  Never raises: what went wrong
+    is recorded in ``tree.problem`` or the notebook's ``problem``."""
+    from playwright.sync_api import sync_playwright
+
     start = time.perf_counter()
     work = tree.root.parent / f"{tree.tree}-server"
-    server = lab.LabServer(tree.root, work, env=env)
-    context = None
+    server = None
     try:
-        server.start(timeout=min(60, deadline.ms(60) / 1000))
-        context = browser_.new_context(viewport={"width": 1400, "height": 1000})
-        context.set_default_timeout(deadline.ms(30))
-        page = context.new_page()
-        for k, path in enumerate(NOTEBOOKS):
-            nb_run = NotebookRun(path.name)
-            tree.notebooks[path.name] = nb_run
-            stem = path.stem
-            clock = _Clock(nb_run.phases)
+        if prepare is not None:
+            prepare()
+        server = lab.LabServer(tree.root, work, env=env)
+        with sync_playwright() as pw:
+            browser_ = lab.launch_chromium(pw, chromium)
             try:
-                lab.open_notebook(page, server, f"notebooks/{path.name}", first=(k == 0),
-                                  deadline=deadline)
-                clock("open")
-                nb_run.seconds = lab.restart_and_run_all(page, deadline)
-                clock("run all")
-                nb_run.cells = lab.cells(page, deadline)
-                nb_run.labkit_file = lab.kernel_exec(
-                    page, "import labkit as _lk; print(_lk.__file__); del _lk").strip()
-                clock("inspect")
-                lab.screenshot_notebook(page, shots / f"{stem}.png")
-                clock("screenshot")
-                _exercise_panels(page, nb_run, shots, deadline)
-                clock("panels")
-            except Exception as exc:
-                nb_run.problem = f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}"
-                with contextlib.suppress(Exception):
-                    page.screenshot(path=str(shots / f"{stem}-FAILED.png"))
+                server.start(timeout=min(60, deadline.ms(60) / 1000))
+                page = browser_.new_page(viewport={"width": 1400, "height": 1000})
+                page.set_default_timeout(deadline.ms(30))
+                _run_notebooks(tree, server, page, deadline, shots)
             finally:
                 with contextlib.suppress(Exception):
-                    lab.close_notebook(page)
+                    browser_.close()
     except Exception as exc:
-        tree.problem = f"{type(exc).__name__}: {exc}\nserver log:\n{server.log()}"
+        log = server.log() if server is not None else ""
+        tree.problem = f"{type(exc).__name__}: {exc}\nserver log:\n{log}"
     finally:
-        if context is not None:
-            with contextlib.suppress(Exception):
-                context.close()
-        server.stop()
+        if server is not None:
+            server.stop()
         tree.seconds = time.perf_counter() - start
+
+
+def _run_notebooks(tree: TreeRun, server: lab.LabServer, page, deadline: lab.Deadline,
+                   shots: Path) -> None:
+    for k, path in enumerate(NOTEBOOKS):
+        nb_run = NotebookRun(path.name)
+        tree.notebooks[path.name] = nb_run
+        stem = path.stem
+        clock = _Clock(nb_run.phases)
+        try:
+            lab.open_notebook(page, server, f"notebooks/{path.name}", first=(k == 0),
+                              deadline=deadline)
+            clock("open")
+            nb_run.seconds = lab.restart_and_run_all(page, deadline)
+            clock("run all")
+            nb_run.cells = lab.cells(page, deadline)
+            nb_run.labkit_file = lab.kernel_exec(
+                page, "import labkit as _lk; print(_lk.__file__); del _lk").strip()
+            clock("inspect")
+            lab.screenshot_notebook(page, shots / f"{stem}.png")
+            clock("screenshot")
+            _exercise_panels(page, nb_run, shots, deadline)
+            clock("panels")
+        except Exception as exc:
+            nb_run.problem = f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}"
+            with contextlib.suppress(Exception):
+                page.screenshot(path=str(shots / f"{stem}-FAILED.png"))
+        finally:
+            with contextlib.suppress(Exception):
+                lab.close_notebook(page)
 
 
 @pytest.fixture(scope="module")
@@ -281,7 +299,7 @@ def lab_runs(tmp_path_factory) -> dict:
     """Both trees run in the browser; returns the observations and the timings."""
     chromium = lab.find_chromium()
     try:
-        from playwright.sync_api import sync_playwright
+        import playwright.sync_api  # noqa: F401
     except ImportError:
         lab.missing(lab.INSTALL_PLAYWRIGHT)
     t0 = time.perf_counter()
@@ -289,13 +307,13 @@ def lab_runs(tmp_path_factory) -> dict:
     base = tmp_path_factory.mktemp("browser")
     shutil.rmtree(ARTIFACTS, ignore_errors=True)
     runs: dict = {"trees": {}, "committed_before": _sha(NOTEBOOKS)}
-    with contextlib.ExitStack() as stack:
-        # the release is generated (nbgrader, ~10 s) while the instructor tree runs
-        release_dir = base / "student"
-        release = subprocess.Popen([sys.executable, "-m", "labkit", "release", str(release_dir)],
-                                   cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                   text=True)
-        stack.callback(lambda: release.poll() is None and (release.kill(), release.wait()))
+    for tree in TREES:
+        (ARTIFACTS / tree).mkdir(parents=True, exist_ok=True)
+    # the release is generated (nbgrader, ~10 s) while the instructor tree runs
+    release_dir = base / "student"
+    release = subprocess.Popen([sys.executable, "-m", "labkit", "release", str(release_dir)],
+                               cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
         instructor = base / "instructor"
         (instructor / "notebooks").mkdir(parents=True)
         for path in NOTEBOOKS:  # without their stored outputs: what the page shows is this run's
@@ -305,25 +323,32 @@ def lab_runs(tmp_path_factory) -> dict:
                     cell.outputs, cell.execution_count = [], None
             nbformat.write(nb, instructor / "notebooks" / path.name)
 
-        pw = stack.enter_context(sync_playwright())
-        browser_ = lab.launch_chromium(pw, chromium)
-        stack.callback(browser_.close)
-        for tree in TREES:
-            shots = ARTIFACTS / tree
-            shots.mkdir(parents=True, exist_ok=True)
-            if tree == "instructor":
-                run, env = TreeRun(tree, instructor), {}
-            else:
-                out, _ = release.communicate(timeout=deadline.ms(120) / 1000)
-                run = TreeRun(tree, release_dir)
-                if release.returncode != 0:
-                    run.problem = f"python -m labkit release failed:\n{out}"
-                    runs["trees"][tree] = run
-                    continue
-                _student_tree(release_dir)
-                env = {"PYTHONPATH": str(release_dir)}  # the kernels import the release's labkit
-            runs["trees"][tree] = run
-            _run_tree(run, browser_, deadline, env, shots)
+        def prepare_student():
+            out, _ = release.communicate(timeout=deadline.ms(120) / 1000)
+            if release.returncode != 0:
+                raise RuntimeError(f"python -m labkit release failed:\n{out}")
+            _student_tree(release_dir)
+
+        # the two trees run side by side, each with its own server and browser
+        jobs = {"instructor": (TreeRun("instructor", instructor), {}, None),
+                "student": (TreeRun("student", release_dir),
+                            {"PYTHONPATH": str(release_dir)},  # kernels import the release's labkit
+                            prepare_student)}
+        threads = []
+        for name, (run, env, prepare) in jobs.items():
+            runs["trees"][name] = run
+            thread = threading.Thread(target=_run_tree, name=f"browser-{name}", daemon=True,
+                                      args=(run, chromium, deadline, env, ARTIFACTS / name, prepare))
+            thread.start()
+            threads.append(thread)
+        for thread, run in zip(threads, runs["trees"].values(), strict=True):
+            thread.join(timeout=BUDGET_S + 60)  # every wait inside is bounded by the deadline
+            if thread.is_alive():
+                run.problem = f"{thread.name} still running after {BUDGET_S + 60:.0f} s"
+    finally:
+        if release.poll() is None:
+            release.kill()
+            release.wait()
     runs["committed_after"] = _sha(NOTEBOOKS)
     runs["seconds"] = time.perf_counter() - t0
     _write_timings(runs)
