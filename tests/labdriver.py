@@ -8,6 +8,7 @@ is Debian's ``chromium`` driven by Playwright's Python package (no browser downl
 
 from __future__ import annotations
 
+import base64
 import json
 import os
 import secrets
@@ -405,6 +406,7 @@ JS_MOVE_MS = "() => window.__labkitMove.end - window.__labkitMove.start"
 # Run in the kernel: every labkit panel's exact slider values and readout, as JSON.
 PY_PANEL_STATES = r'''
 def _labkit_panel_states():
+    import hashlib
     import json
     from ipywidgets.widgets.widget import _instances
     def walk(w):
@@ -416,19 +418,36 @@ def _labkit_panel_states():
         classes = list(getattr(w, "_dom_classes", ()))
         if "labkit-panel" not in classes:
             continue
-        sliders, readout = {}, None
+        sliders, readout, figure = {}, None, None
         for d in walk(w):
             for c in getattr(d, "_dom_classes", ()):
                 if c.startswith("labkit-slider-"):
                     sliders[c[len("labkit-slider-"):]] = float(d.value)
                 if c == "labkit-readout":
                     readout = d.value
+                if c == "labkit-figure":
+                    figure = hashlib.sha256(bytes(d.value)).hexdigest()
         out.append({"classes": sorted(c for c in classes if c.startswith("labkit-")),
-                    "sliders": sliders, "readout": readout})
+                    "sliders": sliders, "readout": readout, "figure_sha256": figure})
     print(json.dumps(out))
 _labkit_panel_states()
 del _labkit_panel_states
 '''
+
+
+JS_FIGURE_BYTES = f"""async (index) => {{
+    const f = ({_FIGURE})({_PANELS}[index]);
+    const bytes = new Uint8Array(await (await fetch(f.src)).arrayBuffer());
+    let text = '';
+    for (let i = 0; i < bytes.length; i += 0x8000)
+        text += String.fromCharCode.apply(null, bytes.subarray(i, i + 0x8000));
+    return btoa(text);
+}}"""
+
+
+def figure_png(page, index: int) -> bytes:
+    """The image file the page shows as panel ``index``'s figure."""
+    return base64.b64decode(page.evaluate(JS_FIGURE_BYTES, index))
 
 
 def panel_states(page) -> list[dict]:

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import io
 import json
 import shutil
 import subprocess
@@ -109,9 +110,32 @@ def _trailer_explorer_readout(values: dict[str, float]) -> str:
     return "stable up to 100 m/s" if crit is None else str(crit)
 
 
+def _trailer_explorer_figure(values: dict[str, float]) -> bytes:
+    """The figure a TrailerExplorer built afresh here draws for these slider values."""
+    from labkit.widgets import TrailerExplorer
+
+    panel = TrailerExplorer(reference.model(), labkit.load_params())
+    for key, value in values.items():
+        panel.sliders[key].value = value
+    assert panel.errors == [] and panel.values == values
+    return panel.png()
+
+
 EXPECTED_READOUT = {
     "labkit-trailer-explorer": _trailer_explorer_readout,
 }
+#: built from scratch in this process: the page's figure after a move must be the same picture
+#: (an update in place that leaves a stale artist behind shows up as a difference)
+EXPECTED_FIGURE = {
+    "labkit-trailer-explorer": _trailer_explorer_figure,
+}
+
+
+def _pixels(png: bytes):
+    import numpy as np
+    from PIL import Image
+
+    return np.asarray(Image.open(io.BytesIO(png)).convert("RGBA"))
 
 
 def _panel_kind(classes: list[str]) -> str:
@@ -134,6 +158,7 @@ class Move:
     after: dict = field(default_factory=dict)    # ... and after
     kernel_before: dict | None = None            # the kernel's panel (exact values) before
     kernel_after: dict | None = None
+    png_after: bytes = b""                       # the figure the page shows after the move
     problem: str | None = None
 
 
@@ -223,6 +248,7 @@ def _exercise_panels(page, nb_run: NotebookRun, shots: Path, deadline: lab.Deadl
                 move.ms = lab.move_slider(page, index, key, deadline,
                                           "ArrowLeft" if at_max else "ArrowRight")
                 move.after = lab.panel_states(page)[index]
+                move.png_after = lab.figure_png(page, index)
                 move.kernel_after = _matching_kernel_panel(move.after, lab.kernel_panel_states(page))
                 locator.screenshot(path=str(shots / f"{stem}-panel{index}-{kind}-after-{key}.png"))
             except Exception as exc:  # recorded; judged by the tests
@@ -471,6 +497,14 @@ def test_panel_sliders_update_readout_and_figure(lab_runs, tree):
         expected = EXPECTED_READOUT.get(m.kind)
         assert expected is not None, f"no expected readout for panel {m.kind}: add it to EXPECTED_READOUT"
         assert m.after["readout"].strip() == expected(m.kernel_after["sliders"]), where
+        # the page shows the kernel's current figure, and that is the core's picture for the values
+        assert hashlib.sha256(m.png_after).hexdigest() == m.kernel_after["figure_sha256"], where
+        figure = EXPECTED_FIGURE.get(m.kind)
+        assert figure is not None, f"no expected figure for panel {m.kind}: add it to EXPECTED_FIGURE"
+        shown, drawn = _pixels(m.png_after), _pixels(figure(m.kernel_after["sliders"]))
+        assert shown.shape == drawn.shape, where
+        differ = (shown != drawn).any(axis=-1).mean()
+        assert differ == 0.0, f"{where}: {differ:.2%} of the pixels differ from a fresh panel's figure"
     if tree == "instructor":
         found = {m.kind for m in moves}
         wanted = {"labkit-trailer-explorer": "04", "labkit-lqr-tuner": "05"}
