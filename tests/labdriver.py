@@ -176,6 +176,26 @@ class LabServer:
         self.proc = None
 
 
+def live_descendants(pid: int) -> dict[int, str]:
+    """Processes (not zombies) descended from ``pid``, with their command lines."""
+    parent, cmdline = {}, {}
+    for entry in Path("/proc").glob("[0-9]*"):
+        try:
+            stat = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            if stat[0] == "Z":
+                continue
+            parent[int(entry.name)] = int(stat[1])
+            cmdline[int(entry.name)] = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode(
+                errors="replace")
+        except (OSError, IndexError, ValueError):
+            continue
+    found, frontier = {}, {pid}
+    while frontier:
+        frontier = {p for p, pp in parent.items() if pp in frontier and p not in found}
+        found.update({p: cmdline[p] for p in frontier})
+    return found
+
+
 def _signal_group(pgid: int, sig: int) -> None:
     try:
         os.killpg(pgid, sig)
@@ -283,43 +303,44 @@ JS_TO_TOP = f"""() => {{
 }}"""
 
 
-def open_notebook(page, server: LabServer, path: str, first: bool, deadline: Deadline) -> None:
-    """Open ``path`` (relative to the server's root) and wait until its kernel is idle.
+def load_notebook(page, server: LabServer, path: str, deadline: Deadline, first: bool = True,
+                  workspace: str = "test") -> None:
+    """Start opening ``path`` (relative to the server's root); :func:`wait_ready` waits for it.
 
-    The first notebook loads the page; a cold first kernel start can take long, so it is tried
-    twice (a reload) before giving up.
+    ``first``: load JupyterLab in the page, in a workspace of its own (pages side by side must
+    not restore each other's tabs); otherwise open the notebook in the page's JupyterLab.
     """
-    for attempt in range(2 if first else 1):
-        if first:
-            page.goto(server.lab_url(path), timeout=deadline.ms(60))
-        else:
-            page.evaluate("(path) => window.jupyterapp.commands.execute('docmanager:open', {path})",
-                          path)
-        try:
-            page.wait_for_function(f"() => {{ const w = {_CURRENT}; return w && w.context "
-                                   f"&& w.context.path === {json.dumps(path)}; }}",
-                                   timeout=deadline.ms(60))
-            page.wait_for_function(JS_KERNEL_IDLE, timeout=deadline.ms(90), polling=100)
-            return
-        except Exception:
-            if attempt == 1 or not first:
-                raise
+    if first:
+        page.goto(f"{server.url}/lab/workspaces/{workspace}/tree/{path}?token={server.token}",
+                  timeout=deadline.ms(60))
+    else:
+        page.evaluate("(path) => window.jupyterapp.commands.execute('docmanager:open', {path})", path)
 
 
-def restart_and_run_all(page, deadline: Deadline, timeout_s: float = 120) -> float:
+def wait_ready(page, path: str, deadline: Deadline) -> None:
+    """Wait until ``path`` is the current notebook and its kernel is idle (a cold start of the
+    first kernel can take long: the generous timeout is for that)."""
+    page.wait_for_function(f"() => {{ const w = {_CURRENT}; return w && w.context "
+                           f"&& w.context.path === {json.dumps(path)}; }}", timeout=deadline.ms(60))
+    page.wait_for_function(JS_KERNEL_IDLE, timeout=deadline.ms(90), polling=100)
+
+
+def start_restart_and_run_all(page, deadline: Deadline) -> float:
     """Clear the outputs, then Run → Restart Kernel and Run All Cells (as a person would).
 
-    Returns the seconds from the dialog's confirmation until the kernel is idle with no cell left
-    to run.
+    Returns the time of the dialog's confirmation (``time.perf_counter``).
     """
     page.evaluate("() => window.jupyterapp.commands.execute('notebook:clear-all-cell-outputs')")
     page.locator(".lm-MenuBar-itemLabel", has_text="Run").click(timeout=deadline.ms(20))
     page.locator("li.lm-Menu-item[data-command='runmenu:restart-and-run-all']").click(
         timeout=deadline.ms(20))
     page.locator(".jp-Dialog button.jp-mod-accept").click(timeout=deadline.ms(20))
-    start = time.perf_counter()
+    return time.perf_counter()
+
+
+def wait_run_done(page, deadline: Deadline, timeout_s: float = 150) -> None:
+    """Wait until the kernel is idle with no cell left to run."""
     page.wait_for_function(JS_RUN_DONE, timeout=deadline.ms(timeout_s), polling=200)
-    return time.perf_counter() - start
 
 
 def cells(page, deadline: Deadline) -> list[dict]:

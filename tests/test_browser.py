@@ -31,6 +31,8 @@ import contextlib
 import hashlib
 import io
 import json
+import os
+import re
 import shutil
 import subprocess
 import sys
@@ -193,6 +195,7 @@ class TreeRun:
     notebooks: dict[str, NotebookRun] = field(default_factory=dict)
     seconds: float = 0.0
     problem: str | None = None
+    leftover: list[str] = field(default_factory=list)  # kernels of its server alive after stop
 
 
 def _sha(paths) -> dict[str, str]:
@@ -275,9 +278,9 @@ def _run_tree(tree: TreeRun, chromium: str, deadline: lab.Deadline, env: dict, s
             browser_ = lab.launch_chromium(pw, chromium)
             try:
                 server.start(timeout=min(60, deadline.ms(60) / 1000))
-                page = browser_.new_page(viewport={"width": 1400, "height": 1000})
-                page.set_default_timeout(deadline.ms(30))
-                _run_notebooks(tree, server, page, deadline, shots)
+                context = browser_.new_context(viewport={"width": 1400, "height": 1000})
+                context.set_default_timeout(deadline.ms(30))
+                _run_notebooks(tree, server, context, deadline, shots)
             finally:
                 with contextlib.suppress(Exception):
                     browser_.close()
@@ -287,37 +290,77 @@ def _run_tree(tree: TreeRun, chromium: str, deadline: lab.Deadline, env: dict, s
     finally:
         if server is not None:
             server.stop()
+            tree.leftover = [str(pid) for pid in server.kernel_pids() if lab._alive(pid)]
         tree.seconds = time.perf_counter() - start
 
 
-def _run_notebooks(tree: TreeRun, server: lab.LabServer, page, deadline: lab.Deadline,
+def _writes_files(path: Path) -> bool:
+    """Does the notebook save a file that later notebooks read (``course.save_...``)?"""
+    return any("course.save_" in c.source for c in _committed(path).cells if c.cell_type == "code")
+
+
+def _run_notebooks(tree: TreeRun, server: lab.LabServer, context, deadline: lab.Deadline,
                    shots: Path) -> None:
-    for k, path in enumerate(NOTEBOOKS):
-        nb_run = NotebookRun(path.name)
-        tree.notebooks[path.name] = nb_run
-        stem = path.stem
-        clock = _Clock(nb_run.phases)
-        try:
-            lab.open_notebook(page, server, f"notebooks/{path.name}", first=(k == 0),
-                              deadline=deadline)
-            clock("open")
-            nb_run.seconds = lab.restart_and_run_all(page, deadline)
-            clock("run all")
-            nb_run.cells = lab.cells(page, deadline)
-            nb_run.labkit_file = lab.kernel_exec(
+    """Notebooks up to the last one that saves a file (01, 02) run in order in one page; the
+    later ones only read those files and run side by side, each in a page of its own.  Panels
+    are moved only once every kernel is idle, so the timings are not those of a busy machine."""
+    last_writer = max((k for k, p in enumerate(NOTEBOOKS) if _writes_files(p)), default=-1)
+    in_order, side_by_side = NOTEBOOKS[:last_writer + 1], NOTEBOOKS[last_writer + 1:]
+    runs = {p.name: NotebookRun(p.name) for p in NOTEBOOKS}
+    tree.notebooks.update(runs)
+    clocks = {name: _Clock(run.phases) for name, run in runs.items()}
+
+    def attempt(run: NotebookRun, page, step):
+        if run.problem is None:
+            try:
+                step()
+            except Exception as exc:
+                run.problem = f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}"
+                with contextlib.suppress(Exception):
+                    page.screenshot(path=str(shots / f"{run.name[:-6]}-FAILED.png"))
+
+    def run_all(run: NotebookRun, page, path: Path, started: list[float]):
+        def step():
+            lab.wait_ready(page, f"notebooks/{path.name}", deadline)
+            clocks[run.name]("open")
+            started.append(lab.start_restart_and_run_all(page, deadline))
+        attempt(run, page, step)
+
+    def finish(run: NotebookRun, page, path: Path, started: list[float]):
+        def step():
+            lab.wait_run_done(page, deadline)
+            run.seconds = time.perf_counter() - started[0]
+            clocks[run.name]("run all")
+            page.bring_to_front()
+            run.cells = lab.cells(page, deadline)
+            run.labkit_file = lab.kernel_exec(
                 page, "import labkit as _lk; print(_lk.__file__); del _lk").strip()
-            clock("inspect")
-            lab.screenshot_notebook(page, shots / f"{stem}.png")
-            clock("screenshot")
-            _exercise_panels(page, nb_run, shots, deadline)
-            clock("panels")
-        except Exception as exc:
-            nb_run.problem = f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}"
-            with contextlib.suppress(Exception):
-                page.screenshot(path=str(shots / f"{stem}-FAILED.png"))
-        finally:
-            with contextlib.suppress(Exception):
-                lab.close_notebook(page)
+            clocks[run.name]("inspect")
+            lab.screenshot_notebook(page, shots / f"{path.stem}.png")
+            clocks[run.name]("screenshot")
+            _exercise_panels(page, run, shots, deadline)
+            clocks[run.name]("panels")
+        attempt(run, page, step)
+        with contextlib.suppress(Exception):
+            lab.close_notebook(page)
+
+    page = context.new_page()
+    for k, path in enumerate(in_order):
+        run, started = runs[path.name], []
+        clocks[path.name] = _Clock(run.phases)
+        lab.load_notebook(page, server, f"notebooks/{path.name}", deadline, first=(k == 0))
+        run_all(run, page, path, started)
+        finish(run, page, path, started)
+    pages = {}
+    for path in side_by_side:  # JupyterLab loads in each page at once
+        pages[path.name] = (context.new_page(), [])
+        clocks[path.name] = _Clock(runs[path.name].phases)
+        lab.load_notebook(pages[path.name][0], server, f"notebooks/{path.name}", deadline,
+                          workspace=path.stem)
+    for path in side_by_side:
+        run_all(runs[path.name], pages[path.name][0], path, pages[path.name][1])
+    for path in side_by_side:
+        finish(runs[path.name], pages[path.name][0], path, pages[path.name][1])
 
 
 @pytest.fixture(scope="module")
@@ -375,6 +418,8 @@ def lab_runs(tmp_path_factory) -> dict:
         if release.poll() is None:
             release.kill()
             release.wait()
+    runs["leftover"] = {pid: cmd for pid, cmd in lab.live_descendants(os.getpid()).items()
+                        if re.search(r"chrom|jupyter|ipykernel|playwright|node", cmd)}
     runs["committed_after"] = _sha(NOTEBOOKS)
     runs["seconds"] = time.perf_counter() - t0
     _write_timings(runs)
@@ -531,6 +576,13 @@ def test_slider_to_figure_latency(lab_runs, capsys):
     with capsys.disabled():
         print("\n" + "\n".join(lines))
     assert all(m.ms is not None and m.ms > 0 for _, m in rows), [m.problem for _, m in rows]
+
+
+@browser
+def test_no_process_left_behind(lab_runs):
+    assert lab_runs["leftover"] == {}
+    for tree in TREES:
+        assert lab_runs["trees"][tree].leftover == []
 
 
 @browser
