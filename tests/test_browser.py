@@ -105,31 +105,72 @@ def _widget_cells(nb) -> list[int]:
 # what the core computes for a panel's slider values (one entry per panel class)
 
 
-def _trailer_explorer_readout(values: dict[str, float]) -> str:
+def _trailer_explorer_readout(values: dict[str, float], readout: str) -> str | None:
     """The critical speed of Table 1 with the trailer's CoM at ``l2t`` and its mass scaled."""
     params = labkit.load_params().with_trailer_com(values["l2t"]).scale_trailer(values["trailer_scale"])
     crit = labkit.critical_speed(reference.model(), params)
-    return "stable up to 100 m/s" if crit is None else str(crit)
+    expected = "stable up to 100 m/s" if crit is None else str(crit)
+    return None if readout == expected else f"readout {readout!r}, the core: {expected!r}"
 
 
-def _trailer_explorer_figure(values: dict[str, float]) -> bytes:
+def _trailer_explorer_figure(values: dict[str, float], readout: str) -> bytes:
     """The figure a TrailerExplorer built afresh here draws for these slider values."""
     from labkit.widgets import TrailerExplorer
 
-    panel = TrailerExplorer(reference.model(), labkit.load_params())
+    return _fresh_png(TrailerExplorer(reference.model(), labkit.load_params()), values)
+
+
+_LQR_COLUMN = {"delta_t": 1, "DeltaM": 2}  # inputs [delta_f, delta_t, DeltaM]
+
+
+def _lqr_actuator(readout: str) -> str:
+    found = re.match(r"\s*(delta_t|DeltaM) = -\[", readout)
+    assert found, f"no gains in the readout {readout!r}"
+    return found.group(1)
+
+
+def _lqr_tuner_readout(values: dict[str, float], readout: str) -> str | None:
+    """The gains shown are python-control's LQR gains for the sliders' Q, R and speed (computed
+    here from the reference model, not through labkit.lqr)."""
+    import control
+    import numpy as np
+
+    actuator = _lqr_actuator(readout)
+    A, B = reference.model().state_space(labkit.load_params(), values["vx"])
+    Q = np.diag([values[f"q{k}"] for k in range(1, 5)])
+    K, _, _ = control.lqr(A, B[:, [_LQR_COLUMN[actuator]]], Q, np.array([[values["R"]]]),
+                          method="scipy")
+    shown = [float(g.split()[0]) for g in re.search(r"-\[(.*?)\]", readout).group(1).split(", ")]
+    # the readout shows 4 significant digits: a relative rounding error of at most 5e-4
+    ok = len(shown) == 4 and np.allclose(shown, np.ravel(K), rtol=5.001e-4, atol=0)
+    return None if ok else f"gains shown {shown}, python-control: {np.ravel(K).tolist()}"
+
+
+def _lqr_tuner_figure(values: dict[str, float], readout: str) -> bytes:
+    """The figure an LQRTuner for the same actuator built afresh here draws for these values."""
+    from labkit.widgets import LQRTuner
+
+    panel = LQRTuner(reference.model(), labkit.load_params(), _lqr_actuator(readout))
+    return _fresh_png(panel, values)
+
+
+def _fresh_png(panel, values: dict[str, float]) -> bytes:
     for key, value in values.items():
         panel.sliders[key].value = value
-    assert panel.errors == [] and panel.values == values
+    assert panel.errors == [] and panel.values == values, (panel.errors, panel.values)
     return panel.png()
 
 
+#: panel class → check of the readout shown against the core, for the kernel's slider values
 EXPECTED_READOUT = {
     "labkit-trailer-explorer": _trailer_explorer_readout,
+    "labkit-lqr-tuner": _lqr_tuner_readout,
 }
 #: built from scratch in this process: the page's figure after a move must be the same picture
 #: (an update in place that leaves a stale artist behind shows up as a difference)
 EXPECTED_FIGURE = {
     "labkit-trailer-explorer": _trailer_explorer_figure,
+    "labkit-lqr-tuner": _lqr_tuner_figure,
 }
 
 
@@ -541,12 +582,14 @@ def test_panel_sliders_update_readout_and_figure(lab_runs, tree):
         assert m.kernel_after["readout"] is not None
         expected = EXPECTED_READOUT.get(m.kind)
         assert expected is not None, f"no expected readout for panel {m.kind}: add it to EXPECTED_READOUT"
-        assert m.after["readout"].strip() == expected(m.kernel_after["sliders"]), where
+        readout = m.after["readout"].strip()
+        assert expected(m.kernel_after["sliders"], readout) is None, \
+            f"{where}: {expected(m.kernel_after['sliders'], readout)}"
         # the page shows the kernel's current figure, and that is the core's picture for the values
         assert hashlib.sha256(m.png_after).hexdigest() == m.kernel_after["figure_sha256"], where
         figure = EXPECTED_FIGURE.get(m.kind)
         assert figure is not None, f"no expected figure for panel {m.kind}: add it to EXPECTED_FIGURE"
-        shown, drawn = _pixels(m.png_after), _pixels(figure(m.kernel_after["sliders"]))
+        shown, drawn = _pixels(m.png_after), _pixels(figure(m.kernel_after["sliders"], readout))
         assert shown.shape == drawn.shape, where
         differ = (shown != drawn).any(axis=-1).mean()
         assert differ == 0.0, f"{where}: {differ:.2%} of the pixels differ from a fresh panel's figure"
