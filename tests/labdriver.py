@@ -268,7 +268,9 @@ JS_CELLS = f"""() => {{
 JS_IMAGES_LOADED = f"""() => {{
     const w = {_CURRENT};
     return [...w.node.querySelectorAll('.jp-OutputArea-output img')].every(
-        im => im.complete && im.naturalWidth > 0);
+        im => im.complete && im.naturalWidth > 0) &&
+        ![...w.node.querySelectorAll('.jp-OutputArea-output')].some(
+            o => o.textContent.includes('Loading widget'));
 }}"""
 
 JS_KERNEL_EXEC = f"""async (code) => {{

@@ -546,8 +546,7 @@ def test_every_figure_and_widget_renders(lab_runs, tree, name):
         assert player["frame"] and player["slider"] and player["buttons"] >= 5, (i, player)
     for i in widgets:
         assert by_index[i]["widgets"] > 0 and by_index[i]["widgetErrors"] == 0, (i, by_index[i])
-    panel_notebook = any(i in widgets for i in _widget_cells(committed))
-    if panel_notebook and widgets:
+    if widgets:  # the notebooks' widgets are labkit panels
         assert run.panels, "a widget notebook without a labkit panel in the page"
         assert all(p["figureOk"] and p["error"] == "" for p in run.panels), run.panels
 
