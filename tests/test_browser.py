@@ -56,7 +56,13 @@ NOTEBOOKS = sorted((ROOT / "notebooks").glob("[0-9][0-9]-*.ipynb"))
 ARTIFACTS = ROOT / "test-artifacts" / "browser"
 #: time budget of the whole browser run [s]: both trees, the release, start-up and teardown.
 #: Every wait takes what is left of it, so a hanging page fails the run instead of blocking CI.
-BUDGET_S = 170.0
+BUDGET_S = 290.0
+#: what the whole run should take on an otherwise idle 2-core machine [s] (printed, not asserted:
+#: on a machine shared with other jobs everything is slower, and the budget above is the bound)
+TARGET_S = 180.0
+#: notebooks that only read the hand-off files run this many at a time per tree: the two trees
+#: already run side by side, so on 2 cores one at a time (more would only add page loads)
+SIDE_BY_SIDE = min(3, max(1, (os.cpu_count() or 1) - 1))
 TREES = ("instructor", "student")
 WIDGET_MIME = "application/vnd.jupyter.widget-view+json"
 #: the aim for slider keydown → new figure on screen [ms] (printed, not asserted)
@@ -343,8 +349,8 @@ def _writes_files(path: Path) -> bool:
 def _run_notebooks(tree: TreeRun, server: lab.LabServer, context, deadline: lab.Deadline,
                    shots: Path) -> None:
     """Notebooks up to the last one that saves a file (01, 02) run in order in one page; the
-    later ones only read those files and run side by side, each in a page of its own.  Panels
-    are moved only once every kernel is idle, so the timings are not those of a busy machine."""
+    later ones only read those files and run :data:`SIDE_BY_SIDE` at a time, each in a page of
+    its own.  Panels are moved only once those kernels are idle."""
     last_writer = max((k for k, p in enumerate(NOTEBOOKS) if _writes_files(p)), default=-1)
     in_order, side_by_side = NOTEBOOKS[:last_writer + 1], NOTEBOOKS[last_writer + 1:]
     runs = {p.name: NotebookRun(p.name) for p in NOTEBOOKS}
@@ -385,23 +391,35 @@ def _run_notebooks(tree: TreeRun, server: lab.LabServer, context, deadline: lab.
         with contextlib.suppress(Exception):
             lab.close_notebook(page)
 
-    page = context.new_page()
-    for k, path in enumerate(in_order):
+    page, loaded = context.new_page(), []
+
+    def in_one_page(path: Path):
         run, started = runs[path.name], []
         clocks[path.name] = _Clock(run.phases)
-        lab.load_notebook(page, server, f"notebooks/{path.name}", deadline, first=(k == 0))
+        lab.load_notebook(page, server, f"notebooks/{path.name}", deadline, first=not loaded)
+        loaded.append(path)
         run_all(run, page, path, started)
         finish(run, page, path, started)
-    pages = {}
-    for path in side_by_side:  # JupyterLab loads in each page at once
-        pages[path.name] = (context.new_page(), [])
-        clocks[path.name] = _Clock(runs[path.name].phases)
-        lab.load_notebook(pages[path.name][0], server, f"notebooks/{path.name}", deadline,
-                          workspace=path.stem)
-    for path in side_by_side:
-        run_all(runs[path.name], pages[path.name][0], path, pages[path.name][1])
-    for path in side_by_side:
-        finish(runs[path.name], pages[path.name][0], path, pages[path.name][1])
+
+    for path in in_order:
+        in_one_page(path)
+    if SIDE_BY_SIDE <= 1:
+        for path in side_by_side:
+            in_one_page(path)
+        return
+    for k in range(0, len(side_by_side), SIDE_BY_SIDE):
+        group = side_by_side[k:k + SIDE_BY_SIDE]
+        pages = {}
+        for path in group:  # JupyterLab loads in each page at once
+            pages[path.name] = (context.new_page(), [])
+            clocks[path.name] = _Clock(runs[path.name].phases)
+            lab.load_notebook(pages[path.name][0], server, f"notebooks/{path.name}", deadline,
+                              workspace=path.stem)
+        for path in group:
+            run_all(runs[path.name], pages[path.name][0], path, pages[path.name][1])
+        for path in group:
+            finish(runs[path.name], pages[path.name][0], path, pages[path.name][1])
+            pages[path.name][0].close()
 
 
 @pytest.fixture(scope="module")
@@ -605,7 +623,9 @@ def test_slider_to_figure_latency(lab_runs, capsys):
     """Printed: keydown → new figure on screen for every slider of every panel (aim ≤ 150 ms)."""
     rows = [(tree, m) for tree in TREES for r in _tree(lab_runs, tree).notebooks.values()
             for m in r.moves]
-    lines = [f"browser run: {lab_runs['seconds']:.1f} s in all (budget {BUDGET_S:.0f} s)"]
+    lines = [f"browser run: {lab_runs['seconds']:.1f} s in all (target {TARGET_S:.0f} s on an idle "
+             f"machine, bound {BUDGET_S:.0f} s; {os.cpu_count()} cores, load "
+             f"{os.getloadavg()[0]:.1f} at the end; {SIDE_BY_SIDE} notebook(s) at a time per tree)"]
     for tree in TREES:
         t = lab_runs["trees"][tree]
         steps = ", ".join(f"{n[:2]} {r.seconds:.1f} s" for n, r in t.notebooks.items()
