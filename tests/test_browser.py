@@ -28,6 +28,8 @@ the reference solution (as a student who finished 01 and 02 would have them).
 from __future__ import annotations
 
 import contextlib
+import copy
+import functools
 import hashlib
 import io
 import json
@@ -75,7 +77,16 @@ browser = pytest.mark.browser
 # what the committed notebooks lead us to expect
 
 
+@functools.cache
+def _model() -> labkit.LinearModel:
+    """The reference model, built once (its first critical speed compiles a polynomial)."""
+    return reference.model()
+
+
+@functools.cache
 def _committed(path: Path):
+    """The committed notebook (read once: reading and validating a notebook full of figures
+    takes a while)."""
     return nbformat.read(path, as_version=4)
 
 
@@ -114,7 +125,7 @@ def _widget_cells(nb) -> list[int]:
 def _trailer_explorer_readout(values: dict[str, float], readout: str) -> str | None:
     """The critical speed of Table 1 with the trailer's CoM at ``l2t`` and its mass scaled."""
     params = labkit.load_params().with_trailer_com(values["l2t"]).scale_trailer(values["trailer_scale"])
-    crit = labkit.critical_speed(reference.model(), params)
+    crit = labkit.critical_speed(_model(), params)
     expected = "stable up to 100 m/s" if crit is None else str(crit)
     return None if readout == expected else f"readout {readout!r}, the core: {expected!r}"
 
@@ -123,7 +134,7 @@ def _trailer_explorer_figure(values: dict[str, float], readout: str) -> bytes:
     """The figure a TrailerExplorer built afresh here draws for these slider values."""
     from labkit.widgets import TrailerExplorer
 
-    return _fresh_png(TrailerExplorer(reference.model(), labkit.load_params()), values)
+    return _fresh_png(TrailerExplorer(_model(), labkit.load_params()), values)
 
 
 _LQR_COLUMN = {"delta_t": 1, "DeltaM": 2}  # inputs [delta_f, delta_t, DeltaM]
@@ -142,7 +153,7 @@ def _lqr_tuner_readout(values: dict[str, float], readout: str) -> str | None:
     import numpy as np
 
     actuator = _lqr_actuator(readout)
-    A, B = reference.model().state_space(labkit.load_params(), values["vx"])
+    A, B = _model().state_space(labkit.load_params(), values["vx"])
     Q = np.diag([values[f"q{k}"] for k in range(1, 5)])
     K, _, _ = control.lqr(A, B[:, [_LQR_COLUMN[actuator]]], Q, np.array([[values["R"]]]),
                           method="scipy")
@@ -156,7 +167,7 @@ def _lqr_tuner_figure(values: dict[str, float], readout: str) -> bytes:
     """The figure an LQRTuner for the same actuator built afresh here draws for these values."""
     from labkit.widgets import LQRTuner
 
-    panel = LQRTuner(reference.model(), labkit.load_params(), _lqr_actuator(readout))
+    panel = LQRTuner(_model(), labkit.load_params(), _lqr_actuator(readout))
     return _fresh_png(panel, values)
 
 
@@ -445,7 +456,7 @@ def lab_runs(tmp_path_factory) -> dict:
         instructor = base / "instructor"
         (instructor / "notebooks").mkdir(parents=True)
         for path in NOTEBOOKS:  # without their stored outputs: what the page shows is this run's
-            nb = nbformat.read(path, as_version=4)
+            nb = copy.deepcopy(_committed(path))
             for cell in nb.cells:
                 if cell.cell_type == "code":
                     cell.outputs, cell.execution_count = [], None
@@ -530,7 +541,7 @@ def test_run_all_shows_no_error(lab_runs, tree, name):
     stderr = [(c["index"], o["text"]) for c in code for o in c["outputs"]
               if o["type"] == "stream" and o["name"] == "stderr"]
     assert stderr == []
-    first = _first_answer(_committed(ROOT / "notebooks" / name))
+    first = _first_answer(committed)
     if tree == "instructor" or first is None:
         assert errors == []
         assert all(c["count"] is not None for c in code), "a cell did not run"
