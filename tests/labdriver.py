@@ -366,7 +366,8 @@ def screenshot_notebook(page, path: Path, width: int = 1400, height: int = 1000)
     page.wait_for_timeout(300)  # JupyterLab lays the taller window out
     page.evaluate(JS_TO_TOP)
     page.wait_for_timeout(200)
-    page.screenshot(path=str(path))
+    # JPEG: encoding a 1400 × 10000 px page as PNG costs chromium seconds of CPU per notebook
+    page.screenshot(path=str(path), type="jpeg", quality=80)
     page.set_viewport_size({"width": width, "height": height})
     page.wait_for_timeout(200)
 

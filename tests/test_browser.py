@@ -394,7 +394,7 @@ def _run_notebooks(tree: TreeRun, server: lab.LabServer, context, deadline: lab.
             run.labkit_file = lab.kernel_exec(
                 page, "import labkit as _lk; print(_lk.__file__); del _lk").strip()
             clocks[run.name]("inspect")
-            lab.screenshot_notebook(page, shots / f"{path.stem}.png")
+            lab.screenshot_notebook(page, shots / f"{path.stem}.jpg")
             clocks[run.name]("screenshot")
             _exercise_panels(page, run, shots, deadline)
             clocks[run.name]("panels")
@@ -663,8 +663,14 @@ def test_committed_notebooks_untouched_and_screenshots_saved(lab_runs):
     assert lab_runs["committed_after"] == lab_runs["committed_before"]
     for tree in TREES:
         for path in NOTEBOOKS:
-            shot = ARTIFACTS / tree / f"{path.stem}.png"
+            shot = ARTIFACTS / tree / f"{path.stem}.jpg"
             assert shot.is_file() and shot.stat().st_size > 10_000, shot
+        for run in lab_runs["trees"][tree].notebooks.values():
+            for panel in run.panels:
+                stem = f"{run.name[:-6]}-panel{panel['index']}-{_panel_kind(panel['classes'])}"
+                assert (ARTIFACTS / tree / f"{stem}-before.png").is_file()
+                for key in panel["sliders"]:
+                    assert (ARTIFACTS / tree / f"{stem}-after-{key}.png").is_file()
     assert (ARTIFACTS / "timings.json").is_file()
 
 
