@@ -8,13 +8,13 @@ symbols with a message), evaluate coefficients exactly, and hash values for the 
 
 from __future__ import annotations
 
-import difflib
 import functools
 import hashlib
 import json
 from collections.abc import Iterable, Mapping, Sequence
 from fractions import Fraction
 from importlib import resources
+from pathlib import Path
 from typing import Any
 
 import sympy as sp
@@ -22,11 +22,13 @@ import sympy as sp
 from .. import symbols as S
 from ..linear_model import as_expression as _as_expression
 from ..linear_model import linear_terms as _linear_terms
+from .findings import unknown_name
 
 __all__ = [
     "AnswerError", "FINGERPRINT_FORMAT", "POINT_SYMBOLS", "CODE_NAME", "SYMBOL",
-    "as_expression", "rationalize", "split_linear", "evaluate", "fingerprints", "point_values",
-    "value_hash", "canonical_rows",
+    "as_expression", "rationalize", "split_linear", "evaluate", "fingerprints", "use_fingerprints",
+    "point_values",
+    "value_hash", "canonical_rows", "same_spelling", "code_text",
 ]
 
 FINGERPRINT_FORMAT = "labkit-fingerprints"
@@ -35,6 +37,7 @@ POINT_SYMBOLS: dict[str, sp.Symbol] = {**S.PARAMETERS, "vx": S.vx}
 #: sympy symbol -> the name it has in labkit.symbols (what a student types)
 CODE_NAME: dict[sp.Symbol, str] = {sym: name for name, (sym, _, _) in S.NOTATION.items()}
 SYMBOL: dict[str, sp.Symbol] = {name: sym for sym, name in CODE_NAME.items()}
+_LATEX_NAMES = {str(sym) for sym in CODE_NAME}
 
 
 class AnswerError(ValueError):
@@ -50,6 +53,17 @@ def as_expression(item: Any, what: str) -> sp.Expr:
     if item is None:
         raise AnswerError(f"{what} is None: no answer yet")
     return rationalize(_as_expression(item, what, AnswerError))
+
+
+def same_spelling(expr: sp.Expr) -> sp.Expr:
+    """Replace the other accepted spellings of a quantity (``labkit.symbols.SPELLINGS``) by its name."""
+    swap = {SYMBOL[alias]: SYMBOL[name] for name, aliases in S.SPELLINGS.items() for alias in aliases}
+    return expr.xreplace(swap)
+
+
+def code_text(expr: sp.Expr) -> str:
+    """``expr`` written with the code names a student types (``vx - 10``, not ``v_x - 10``)."""
+    return sp.sstr(expr.xreplace({sym: sp.Symbol(name) for sym, name in CODE_NAME.items()}))
 
 
 def rationalize(expr: sp.Expr) -> sp.Expr:
@@ -98,6 +112,11 @@ def split_linear(
     if funcs:
         raise AnswerError(f"{what} uses undefined function(s) {', '.join(funcs)}; use plain symbols")
     unknown = sorted(expr.free_symbols - allowed, key=str)
+    strangers = [s for s in unknown if s not in CODE_NAME and str(s) not in SYMBOL
+                 and str(s) not in _LATEX_NAMES]
+    if strangers:  # a name not in the notation table: a naming slip, not physics
+        known = [CODE_NAME[s] for s in allowed if s in CODE_NAME]
+        raise AnswerError(f"{what}: " + "; ".join(unknown_name(str(s), known) for s in strangers))
     if unknown:
         described = "; ".join(_describe(s, allowed, symbol_hints or {}) for s in unknown)
         raise AnswerError(f"{what} contains symbol(s) that do not belong here: {described}")
@@ -118,13 +137,34 @@ def evaluate(coefficient: sp.Expr, point: Mapping[sp.Symbol, sp.Rational]) -> Fr
 # fingerprint data
 
 
+#: None: the fingerprint file shipped in ``labkit/data``; else the path of another one (the
+#: instructor's set for the hidden tests, see :func:`use_fingerprints`)
+_FILE: Path | None = None
+
+
+def use_fingerprints(path: str | Path | None) -> None:
+    """Judge answers against the fingerprint file at ``path`` from now on (None: the shipped one).
+
+    :func:`labkit.instructor.grading.regrade` uses this to run the hidden tests at parameter
+    points that are not in the student release.
+    """
+    global _FILE
+    _FILE = None if path is None else Path(path)
+    fingerprints.cache_clear()
+
+
 @functools.lru_cache(maxsize=1)
 def fingerprints() -> dict[str, Any]:
-    """The fingerprint file shipped in ``labkit/data`` (read once)."""
-    text = (resources.files("labkit") / "data" / "fingerprints.json").read_text(encoding="utf-8")
+    """The fingerprint data in use (read once): see :func:`use_fingerprints`."""
+    if _FILE is None:
+        where = "labkit/data/fingerprints.json"
+        text = (resources.files("labkit") / "data" / "fingerprints.json").read_text(encoding="utf-8")
+    else:
+        where = str(_FILE)
+        text = _FILE.read_text(encoding="utf-8")
     data = json.loads(text)
     if data.get("format") != FINGERPRINT_FORMAT:
-        raise RuntimeError("labkit/data/fingerprints.json is not a labkit fingerprint file")
+        raise RuntimeError(f"{where} is not a labkit fingerprint file")
     return data
 
 
@@ -188,6 +228,4 @@ def _describe(sym: sp.Symbol, allowed: set[sp.Symbol], hints: Mapping[sp.Symbol,
         target = SYMBOL.get(name, by_name.get(name))
         return (f"{name} (a new symbol made with sp.Symbol, not labkit's {CODE_NAME[target]}; "
                 f"import {CODE_NAME[target]} from labkit.symbols)")
-    close = difflib.get_close_matches(name, [CODE_NAME[s] for s in allowed if s in CODE_NAME],
-                                      n=1, cutoff=0.6)
-    return f"{name} (did you mean {close[0]}?)" if close else f"{name} (unknown)"
+    return unknown_name(name, [CODE_NAME[s] for s in allowed if s in CODE_NAME])
