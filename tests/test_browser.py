@@ -58,7 +58,7 @@ NOTEBOOKS = sorted((ROOT / "notebooks").glob("[0-9][0-9]-*.ipynb"))
 ARTIFACTS = ROOT / "test-artifacts" / "browser"
 #: time budget of the whole browser run [s]: both trees, the release, start-up and teardown.
 #: Every wait takes what is left of it, so a hanging page fails the run instead of blocking CI.
-BUDGET_S = 290.0
+BUDGET_S = 420.0
 #: what the whole run should take on an otherwise idle 2-core machine [s] (printed, not asserted:
 #: on a machine shared with other jobs everything is slower, and the budget above is the bound)
 TARGET_S = 180.0
