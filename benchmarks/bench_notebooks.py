@@ -59,6 +59,8 @@ def check_calls() -> dict[str, tuple]:
     A, B = np.linalg.solve(M, D), np.linalg.solve(M, C)
     tp = checks.test_point()
     dx = A @ tp.x + B @ tp.u
+    A1, B1 = LinearModel.from_equations(wrong_f).state_space(load_params(), tp.vx)
+    dx1 = A1 @ tp.x + B1 @ tp.u  # a wrong model's own dx: the check explains it with the equations
     return {
         "check_car_equations": (checks.check_car_equations, (R.car,),
                                 ([R.car[0] - S.mc * S.vx * S.Ozc, R.car[1]],)),
@@ -71,7 +73,7 @@ def check_calls() -> dict[str, tuple]:
                               ([-R.alpha_f, R.alpha_r, R.alpha_t],)),
         "check_linear_system": (checks.check_linear_system, (f,), (wrong_f,)),
         "check_state_matrices": (checks.check_state_matrices, (A, B, M, D, C), (A.T, B, M, D, C)),
-        "check_test_point": (checks.check_test_point, (dx, f), (dx + 1, wrong_f)),
+        "check_test_point": (checks.check_test_point, (dx, A, B, f), (dx1, A1, B1, wrong_f)),
     }
 
 
