@@ -34,6 +34,9 @@ c.CourseDirectory.course_id = {course_id!r}
 c.Execute.timeout = {timeout}
 c.Execute.startup_timeout = 120
 c.Execute.interrupt_on_timeout = True
+# a cell stopped by the limit may still be sending output when it is interrupted; nbgrader's
+# default then gives up on the whole submission (exit 1, nothing graded): grade the rest instead
+c.Execute.raise_on_iopub_timeout = False
 # the files the notebooks hand on to each other are written by the student's own notebooks while
 # autograding; a copy submitted alongside (maybe from someone else) is never used
 c.CourseDirectory.ignore = [".ipynb_checkpoints", "*.pyc", "__pycache__", "feedback", {handoff}]
