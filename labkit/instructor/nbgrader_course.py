@@ -37,6 +37,9 @@ c.Execute.interrupt_on_timeout = True
 # a large output (an animation of a few MB) can take longer than nbclient's default 4 s to
 # arrive on a busy machine; waiting for it is not a failure of the student's cell
 c.Execute.iopub_timeout = 60
+# a cell stopped by the limit may still be sending output when it is interrupted; nbgrader's
+# default then gives up on the whole submission (exit 1, nothing graded): grade the rest instead
+c.Execute.raise_on_iopub_timeout = False
 # the files the notebooks hand on to each other are written by the student's own notebooks while
 # autograding; a copy submitted alongside (maybe from someone else) is never used
 c.CourseDirectory.ignore = [".ipynb_checkpoints", "*.pyc", "__pycache__", "feedback", {handoff}]
