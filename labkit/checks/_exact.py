@@ -13,13 +13,13 @@ import hashlib
 import json
 from collections.abc import Iterable, Mapping, Sequence
 from fractions import Fraction
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import sympy as sp
 
 from .. import symbols as S
+from ..errors import LabSetupError, require_data_file
 from ..linear_model import as_expression as _as_expression
 from ..linear_model import linear_terms as _linear_terms
 from .findings import unknown_name
@@ -158,13 +158,16 @@ def fingerprints() -> dict[str, Any]:
     """The fingerprint data in use (read once): see :func:`use_fingerprints`."""
     if _FILE is None:
         where = "labkit/data/fingerprints.json"
-        text = (resources.files("labkit") / "data" / "fingerprints.json").read_text(encoding="utf-8")
+        text = require_data_file("fingerprints.json").read_text(encoding="utf-8")
     else:
         where = str(_FILE)
+        if not _FILE.is_file():
+            raise LabSetupError(f"the fingerprint file {_FILE} is missing; regenerate it with "
+                                "python -m tests.make_fingerprints")
         text = _FILE.read_text(encoding="utf-8")
     data = json.loads(text)
     if data.get("format") != FINGERPRINT_FORMAT:
-        raise RuntimeError(f"{where} is not a labkit fingerprint file")
+        raise LabSetupError(f"{where} is not a labkit fingerprint file")
     return data
 
 

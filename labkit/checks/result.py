@@ -13,6 +13,8 @@ import functools
 import html
 from collections.abc import Callable
 
+from ..errors import LabSetupError
+
 __all__ = ["CheckResult", "CheckFailed", "never_raises"]
 
 
@@ -94,6 +96,8 @@ def never_raises(task: str) -> Callable[[Callable[..., CheckResult]], Callable[.
         def guarded(*args, **kwargs) -> CheckResult:
             try:
                 return check(*args, **kwargs)
+            except LabSetupError:
+                raise  # the course's set-up is broken: not a verdict on the answer
             except Exception as exc:  # a student must never see a traceback from inside sympy
                 return CheckResult(task, False, "the answer could not be analysed "
                                                 f"({type(exc).__name__}: {exc})")
