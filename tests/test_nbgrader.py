@@ -39,6 +39,8 @@ PLANTED = '{"planted": "a model file from somewhere else"}'
 CELL_TIMEOUT = 20  # s; the slowest honest cell (imports) takes about 2 s here
 RIGHT_TRAILER = "mt * (vyt_dot + vx * Ozt) - (Fyt + Fyht),"
 WRONG_TRAILER = "mt * vyt_dot - (Fyt + Fyht),"
+RIGHT_LOAD = "params_05 = params.with_trailer_com(0.5)"
+WRONG_LOAD = "params_05 = params.replace(l2t=0.5)"  # L_t not kept
 RIGHT_DX = "dx = A @ tp.x + B @ tp.u"
 PASTED_DX = "dx = tp.dx_correct"
 RIGHT_OZT = "Ozt_expr = Ozc + dGamma\n"
@@ -51,8 +53,6 @@ def _tuned_ozt() -> str:
     roots = ["1700", *[p["mc"] for p in fingerprints()["points"]]]
     factor = " * ".join(f"(mc - sp.Rational('{r}'))" for r in roots)
     return f"Ozt_expr = Ozc + dGamma + {factor} * vyc\n"
-RIGHT_LOAD = "params_05 = params.with_trailer_com(0.5)"
-WRONG_LOAD = "params_05 = params.replace(l2t=0.5)"  # L_t not kept
 
 
 def _edit(src: Path, dest: Path, edits: dict[str, str]) -> None:
