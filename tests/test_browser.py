@@ -313,9 +313,29 @@ def _exercise_panels(page, nb_run: NotebookRun, shots: Path, deadline: lab.Deadl
                 move.kernel_after = _matching_kernel_panel(move.after, lab.kernel_panel_states(page))
                 locator.screenshot(path=str(shots / f"{stem}-panel{index}-{kind}-after-{key}.png"))
             except Exception as exc:  # recorded; judged by the tests
-                move.problem = f"{type(exc).__name__}: {exc}"
+                move.problem = f"{type(exc).__name__}: {exc}" + _diagnosis(page, index, key, move)
                 with contextlib.suppress(Exception):
                     page.screenshot(path=str(shots / f"{stem}-panel{index}-{key}-FAILED.png"))
+                break  # a panel that did not answer one slider is not moved further (time)
+
+
+def _diagnosis(page, index: int, key: str, move: Move) -> str:
+    """Say what the kernel has after a move the page did not show: did the value arrive?"""
+    try:
+        now = lab.panel_states(page)[index]
+        kernel = _matching_kernel_panel(now, lab.kernel_panel_states(page))
+    except Exception as exc:
+        return f" (no diagnosis: {type(exc).__name__}: {exc})"
+    if kernel is None or move.kernel_before is None:
+        return " (the page's sliders match no panel in the kernel)"
+    was, got = move.kernel_before["sliders"][key], kernel["sliders"][key]
+    if got == was:
+        return f" (the kernel's {key} is still {was:g}: the key press never reached it)"
+    same = kernel["figure_sha256"] == move.kernel_before["figure_sha256"] and \
+        kernel["readout"] == move.kernel_before["readout"]
+    return (f" (the kernel received {key} = {got:g}, was {was:g}, but its panel "
+            + ("neither redrew nor changed its readout: the update never ran there"
+               if same else "did update: the page never showed it") + ")")
 
 
 def _run_tree(tree: TreeRun, chromium: str, deadline: lab.Deadline, env: dict, shots: Path,
