@@ -666,9 +666,12 @@ def test_slider_to_figure_latency(lab_runs, capsys):
         if m.ms is not None:
             flag = "" if m.ms <= AIM_MS else f"  (above the {AIM_MS:.0f} ms aim)"
             lines.append(f"  {tree} {m.notebook[:2]} {m.kind} {m.key}: {m.ms:.0f} ms{flag}")
+        else:
+            lines.append(f"  {tree} {m.notebook[:2]} {m.kind} {m.key}: no new figure ({m.problem})")
     with capsys.disabled():
         print("\n" + "\n".join(lines))
-    assert all(m.ms is not None and m.ms > 0 for _, m in rows), [m.problem for _, m in rows]
+    # a move that failed is reported by the panel test; every other one was timed
+    assert all(m.ms is not None and m.ms > 0 for _, m in rows if m.problem is None)
 
 
 @browser
@@ -689,8 +692,10 @@ def test_committed_notebooks_untouched_and_screenshots_saved(lab_runs):
             for panel in run.panels:
                 stem = f"{run.name[:-6]}-panel{panel['index']}-{_panel_kind(panel['classes'])}"
                 assert (ARTIFACTS / tree / f"{stem}-before.png").is_file()
-                for key in panel["sliders"]:
-                    assert (ARTIFACTS / tree / f"{stem}-after-{key}.png").is_file()
+            for m in run.moves:  # a move that failed is reported by the panel test
+                if m.problem is None:
+                    stem = f"{run.name[:-6]}-panel{m.panel}-{m.kind}"
+                    assert (ARTIFACTS / tree / f"{stem}-after-{m.key}.png").is_file()
     assert (ARTIFACTS / "timings.json").is_file()
 
 
