@@ -239,5 +239,9 @@ def test_the_notebook_promise_is_made_where_these_checks_are_used():
     tested = {check.__name__ for _, check, _ in MISTAKES} | {"check_state_matrices",
                                                              "check_test_point",
                                                              "check_critical_speed_estimate",
-                                                             "check_lqr_gain"}  # tests/test_checks_control.py
+                                                             # tests/test_checks_control.py
+                                                             "check_lqr_gain",
+                                                             # tests/test_checks_load.py
+                                                             "check_load_moved",
+                                                             "check_heavier_trailer"}
     assert tested == set(name for name in checks.__all__ if name.startswith("check_"))
