@@ -290,9 +290,9 @@ class Panel:
             self._flush()
             return
         if self._handle is None:
-            self._handle = loop.call_later(self._delay, self._scheduled)
+            self._handle = loop.call_later(self._delay, self._on_timer)
 
-    def _scheduled(self) -> None:
+    def _on_timer(self) -> None:
         self._handle = None
         if self._pending:
             self._flush()
@@ -650,7 +650,7 @@ class LQRTuner(Panel):
             s.style.description_width = "9em"
             s.layout.width = "30em"
         self._design = None
-        self._fixed = self._scheduled = None
+        self._fixed = self._sched_sweep = None
         self._run = None
         figure = Figure(figsize=(10.0, 3.4), layout="constrained")
         self._build(figure)
@@ -728,7 +728,7 @@ class LQRTuner(Panel):
     @property
     def scheduled(self):
         self.settle()
-        return self._scheduled
+        return self._sched_sweep
 
     @property
     def run(self):
@@ -745,7 +745,7 @@ class LQRTuner(Panel):
         scheduled = lqr.closed_loop_sweep(self.model, self.params, self._sched_speeds, d, scheduled=True)
         run = self._simulate(self.params, self._run_speed, self._t_end, delta_f=self._steer,
                              feedback=d, limits=self._limits)
-        self._design, self._fixed, self._scheduled, self._run = d, fixed, scheduled, run
+        self._design, self._fixed, self._sched_sweep, self._run = d, fixed, scheduled, run
         self._draw(d, fixed, scheduled, run)
 
     def _draw(self, d, fixed, scheduled, run) -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 import base64
 import html
 
@@ -166,3 +167,25 @@ def test_bad_arguments_are_named(model, params):
         LQRTuner("model", params, "delta_t")
     with pytest.raises(TypeError, match="params must be labkit.Params"):
         LQRTuner(model, {}, "delta_t")
+
+
+def test_a_drag_inside_an_event_loop_is_drawn_once_by_the_timer(tuner, model, params):
+    """In a kernel the update runs from the event loop's timer, not from the slider's observer.
+
+    A subclass attribute once shadowed the base panel's timer callback: the timer then raised in
+    the event loop (where nothing shows it) and the panel never redrew in JupyterLab, while tests
+    that update synchronously passed.  Drive the timer path and watch the loop's errors too.
+    """
+    async def drag():
+        loop_errors = []
+        asyncio.get_running_loop().set_exception_handler(lambda loop, ctx: loop_errors.append(ctx))
+        renders = tuner.renders
+        for factor in (3.0, 10.0, 30.0):  # faster than the panel's delay: one update
+            tuner.sliders["q4"].value = tuner.sliders["q4"].value * factor
+        assert tuner.renders == renders  # nothing drawn yet: the update waits for the timer
+        await asyncio.sleep(1.0)
+        return tuner.renders - renders, loop_errors
+
+    drawn, loop_errors = asyncio.run(drag())
+    assert loop_errors == [] and drawn == 1
+    np.testing.assert_array_equal(tuner.design.L, _expected_design(tuner, model, params).L)
