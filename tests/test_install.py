@@ -35,7 +35,6 @@ from labkit.instructor.nbgrader_course import ASSIGNMENT, run_nbgrader
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGED = "labkit/data/params.yaml"
 CELL_TIMEOUT = 60  # s; the slowest honest cell takes a few seconds on a busy machine
-FULL_MARKS = 16    # the points of Tasks 1-6a (README)
 
 
 def test_the_packaged_table_1_is_the_project_file():
@@ -145,5 +144,14 @@ def test_instructor_solution_gets_full_marks_with_labkit_installed_from_the_whee
         sub = gb.find_submission(ASSIGNMENT, "instructor")
         cells = {g.name: g.score for nb in sub.notebooks for g in nb.grades}
         score, max_score = sub.score, sub.max_score
-    assert max_score == FULL_MARKS
-    assert score == FULL_MARKS, cells
+    assert max_score == _full_marks() > 0
+    assert score == max_score, cells
+
+
+def _full_marks() -> float:
+    """The points of every graded cell of the source notebooks (their nbgrader metadata)."""
+    import nbformat
+
+    return sum(c.metadata.get("nbgrader", {}).get("points", 0) for nb in source_notebooks()
+               for c in nbformat.read(nb, as_version=4).cells
+               if c.metadata.get("nbgrader", {}).get("grade"))
