@@ -11,6 +11,7 @@ crafted file gives a clear :class:`StudentModelFileError`.
 
 from __future__ import annotations
 
+import os
 import warnings
 from pathlib import Path
 from typing import Any
@@ -144,7 +145,7 @@ def load_student_model(folder: str | Path | None = None, *, warn: bool = True) -
 
 
 def _load(path: Path, notebook: str, what: str) -> LinearModel:
-    if not path.is_file():
+    if not os.path.lexists(path):   # anything else there (a folder, a FIFO) is named by load()
         raise NotebookOrderError(
             f"there is no {path.name} in {path.parent}: run notebook {notebook} to the end "
             f"first ({what})"

@@ -30,6 +30,7 @@ import numpy as np
 import sympy as sp
 
 from . import symbols as S
+from ._validate import read_text_file
 from .params import PARAMETER_INFO, Params, ParamsError
 from .params import _check_value as check_value
 
@@ -250,18 +251,12 @@ class LinearModel:
             damaged since it was written (checksum), or holds anything but plain arithmetic on the
             lab's symbols.  Nothing in the file is ever executed.
         """
+        text = read_text_file(path, what="labkit model file", max_bytes=_MAX_FILE_BYTES,
+                              error=ModelFileError, missing="no model file here")
         path = Path(path)
-        if not path.is_file():
-            raise ModelFileError(f"{path}: no model file here")
         try:
-            size = path.stat().st_size
-            if size > _MAX_FILE_BYTES:
-                raise ModelFileError(f"{path}: {size} bytes is far too large for a labkit model "
-                                     f"file (at most {_MAX_FILE_BYTES})")
-            doc = json.loads(path.read_text(encoding="utf-8"))
-        except OSError as exc:
-            raise ModelFileError(f"{path}: cannot be read ({exc.strerror or exc})") from None
-        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+            doc = json.loads(text)
+        except json.JSONDecodeError as exc:
             raise ModelFileError(f"{path}: not a labkit model file (not valid JSON: {exc})") from None
         except RecursionError:
             raise ModelFileError(f"{path}: not a labkit model file (nested too deeply)") from None

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from ._validate import read_text_file
 from .errors import LabSetupError
 
 __all__ = ["Params", "ParamsError", "ParamsSetupError", "load_params", "PARAMETER_INFO",
@@ -262,22 +263,8 @@ def load_params(path: str | Path | None = None) -> Params:
 
 
 def _load_file(path: Path) -> Params:
-    where = str(path)
-    try:
-        if not path.exists():
-            raise ParamsError(f"{where}: no such file")
-        if path.is_dir():
-            raise ParamsError(f"{where}: is a folder, not a parameter file")
-        size = path.stat().st_size
-        if size > MAX_FILE_BYTES:
-            raise ParamsError(f"{where}: {size} bytes is far too large for a parameter file "
-                              f"(at most {MAX_FILE_BYTES} bytes); is it the right file?")
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError, ValueError) as exc:
-        if isinstance(exc, ParamsError):
-            raise
-        raise ParamsError(f"{where}: cannot be read ({exc})") from None
-    return parse_params(text, where)
+    text = read_text_file(path, what="parameter file", max_bytes=MAX_FILE_BYTES, error=ParamsError)
+    return parse_params(text, str(path))
 
 
 def parse_params(text: str, where: str = "<string>") -> Params:

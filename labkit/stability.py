@@ -25,14 +25,19 @@ from typing import Any, Literal
 import numpy as np
 from numpy.polynomial import polynomial as P
 
+from . import _validate as V
 from .linear_model import LinearModel
 from .params import PARAMETER_INFO, Params
 
 __all__ = [
     "StabilitySweep", "CriticalSpeed", "DampingMap",
     "stability_sweep", "critical_speed", "damping_map", "damping_ratio", "track_modes",
-    "charpoly_critical_speed",
+    "charpoly_critical_speed", "MAX_MAP_POINTS",
 ]
+
+#: most grid points of one :func:`damping_map` (each a 4 × 4 eigenvalue problem, about 5 µs and
+#: 256 bytes: 1e6 points are some 5 s and 0.3 GB)
+MAX_MAP_POINTS = 1_000_000
 
 
 @dataclasses.dataclass(frozen=True)
@@ -183,9 +188,7 @@ def stability_sweep(model: LinearModel, params: Params, speeds: Any) -> Stabilit
     StabilitySweep
     """
     _check_model(model)
-    speeds = np.atleast_1d(_speeds(speeds, "speeds"))
-    if speeds.ndim != 1:
-        raise ValueError(f"speeds must be a 1-D array, got shape {speeds.shape}")
+    speeds = V.speeds(speeds, "speeds")
     A, _ = model.state_space(params, speeds)
     eig = track_modes(np.linalg.eigvals(A))
     return StabilitySweep(speeds, eig, damping_ratio(eig))
@@ -207,7 +210,7 @@ def critical_speed(model: LinearModel, params: Params, v_max: float = 100.0) -> 
         None when the system is stable at every speed up to ``v_max``.
     """
     _check_model(model)
-    v_max = _v_max(v_max)
+    v_max = V.road_speed(v_max, "v_max")
     coeffs = model.charpoly_coefficients(params)  # c[i, j]: s^i vx^j
     return charpoly_critical_speed(coeffs, lambda vx: model.state_space(params, vx)[0], v_max)
 
@@ -295,11 +298,12 @@ def damping_map(
     _check_model(model)
     if not isinstance(params, Params):
         raise TypeError(f"params must be a labkit.Params (from load_params), got {type(params).__name__}")
-    speeds = _speeds(speeds, "speeds").ravel()
-    values = _real(values, "values").ravel()
-    if not np.all(np.isfinite(values)):
-        raise ValueError(f"damping_map: values must be finite, got {values[~np.isfinite(values)][0]} "
-                         f"(in the {name!r} values)")
+    speeds = V.speeds(speeds, "speeds")
+    values = V.real_array(values, "values", ndim=1, min_size=1)
+    V.at_most(values.size * speeds.size, MAX_MAP_POINTS,
+              f"a map of {values.size} values × {speeds.size} speeds has {values.size * speeds.size} "
+              "points, one eigenvalue problem each",
+              "use fewer values or speeds (200 × 200 takes a fraction of a second)")
     grid = _vary(params, name, values[:, None])
     A, _ = model.state_space(grid, speeds[None, :])
     zeta = damping_ratio(np.linalg.eigvals(A)).min(axis=-1)
@@ -314,45 +318,6 @@ def _check_model(model: Any) -> None:
         raise TypeError(
             f"model must be a labkit.LinearModel (from LinearModel.from_equations, or the one "
             f"labkit.course.load_student_model() reads), got {type(model).__name__}")
-
-
-def _real(value: Any, name: str) -> np.ndarray:
-    if value is None or isinstance(value, (str, bytes)):
-        raise ValueError(f"{name} must be an array of numbers, got {value!r}")
-    try:
-        arr = np.asarray(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be an array of numbers, got {type(value).__name__}") from None
-    if arr.dtype == bool or arr.dtype.kind not in "iuf":
-        kind = "complex numbers" if arr.dtype.kind == "c" else f"{type(value).__name__} {str(value)[:40]}"
-        raise ValueError(f"{name} must be an array of real numbers, got {kind}")
-    return arr.astype(float)
-
-
-def _speeds(value: Any, name: str) -> np.ndarray:
-    arr = _real(value, f"{name} (forward speeds, m/s)")
-    bad = ~(np.isfinite(arr) & (arr > 0))
-    if bad.any():
-        raise ValueError(f"{name} must be positive and finite (m/s), got {arr[bad].flat[0]!r}")
-    return arr
-
-
-_V_MAX_LIMIT = 1e4  # [m/s]; far above any road speed, well below where the polynomial overflows
-
-
-def _v_max(v_max: Any) -> float:
-    if isinstance(v_max, (bool, np.bool_)) or v_max is None or isinstance(v_max, (str, bytes)) or \
-            np.ndim(v_max) != 0 or isinstance(v_max, (complex, np.complexfloating)):
-        raise ValueError(f"v_max must be one speed in m/s (a positive number), got {v_max!r}")
-    try:
-        v = float(v_max)
-    except (TypeError, ValueError, OverflowError):
-        raise ValueError(f"v_max must be one speed in m/s (a positive number), got {v_max!r}") from None
-    if not (np.isfinite(v) and v > 0):
-        raise ValueError(f"v_max must be positive and finite (m/s), got {v!r}")
-    if v > _V_MAX_LIMIT:
-        raise ValueError(f"v_max = {v:g} m/s is not a road speed; give at most {_V_MAX_LIMIT:g} m/s")
-    return v
 
 
 @functools.cache

@@ -28,6 +28,7 @@ import sympy as sp
 from numpy.polynomial import polynomial as P
 from scipy.optimize import brentq
 
+from . import _validate as V
 from . import symbols as S
 from .linear_model import LinearModel, ModelError
 from .params import PARAMETER_INFO, Params
@@ -46,6 +47,12 @@ _SIDE = 1e-6
 #: points of the scan of (0, v_max] for sign changes; a window narrower than v_max / _SCAN is
 #: not resolved (0.025 m/s at v_max = 100 m/s: far below anything a plot or a driver notices)
 _SCAN = 4001
+#: most parameter values of one :func:`stability_boundaries` (each about 15 ms: 1000 take ~15 s)
+MAX_VALUES = 1000
+#: accepted relative steps of :func:`critical_speed_sensitivities`: below 1e-8 the round-off of
+#: the critical speed (~1e-12 relative) is over 1e-4 of the difference; above 0.1 a central
+#: difference is no longer a derivative (truncation ~h² ≥ 1 %)
+REL_STEP_RANGE = (1e-8, 0.1)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -184,13 +191,12 @@ def vary(params: Params, name: str, value: float) -> Params:
     ValueError
         For an unknown name (``ParamsError`` for a bad value).
     """
+    _check_name(name)
     if name == "l2t":
         return params.with_trailer_com(value)
     if name == "trailer_scale":
         return params.scale_trailer(value)
-    if name in PARAMETER_INFO:
-        return params.replace(**{name: value})
-    raise ValueError(f"cannot vary {name!r}: use a parameter name, 'l2t' or 'trailer_scale'")
+    return params.replace(**{name: value})
 
 
 def stability_boundaries(model: LinearModel, params: Params, name: str, values: Any,
@@ -212,17 +218,28 @@ def stability_boundaries(model: LinearModel, params: Params, name: str, values: 
     name : str
         ``"l2t"`` (CoM moved, L_t kept), ``"trailer_scale"`` (mt and It scaled) or a parameter.
     values : array_like, shape (m,)
+        At least one, at most :data:`MAX_VALUES`.
     v_max : float
-        Highest speed searched [m/s].
+        Highest speed searched [m/s], at most 1e4 (``labkit._validate.SPEED_RANGE``: beyond
+        it the scaled polynomials lose the low speeds).
 
     Returns
     -------
     StabilityBoundaries
+
+    Raises
+    ------
+    ValueError
+        For an unknown ``name``, values that are not finite numbers, too many values or a
+        ``v_max`` outside the road-speed range, each named.
     """
-    values = np.asarray(values, dtype=float).ravel()
-    v_max = float(v_max)
-    if not (np.isfinite(v_max) and v_max > 0):
-        raise ValueError(f"v_max must be positive and finite (m/s), got {v_max!r}")
+    _check_model_and_params(model, params)
+    _check_name(name)
+    values = V.real_array(values, "values", ndim=1, min_size=1)
+    V.at_most(values.size, MAX_VALUES,
+              f"values holds {values.size} parameter values, each a scan of the speed range "
+              "(about 15 ms)", "use fewer values (a smooth plot needs about 200)")
+    v_max = V.road_speed(v_max, "v_max")
     osc, div = np.full(values.shape, np.nan), np.full(values.shape, np.nan)
     for k, value in enumerate(values):
         osc[k], div[k] = _onsets(model, vary(params, name, float(value)), v_max)
@@ -323,19 +340,23 @@ def critical_speed_sensitivities(model: LinearModel, params: Params, rel_step: f
     rel_step : float
         ``h`` [-]; 1e-4 keeps the truncation error (order ``h²`` times the third
         log-derivative) near 1e-6 even on the steep divergent branch, while the round-off of the
-        critical speed (~1e-12 relative) adds only ~1e-8.
-    names : sequence of str, optional
-        Default: all twelve parameters of Table 1.
+        critical speed (~1e-12 relative) adds only ~1e-8.  Accepted: :data:`REL_STEP_RANGE`.
+    names : str or sequence of str, optional
+        Parameters of Table 1 (one name as text is a list of one).  Default: all twelve.
     v_max : float
-        Highest speed searched [m/s].
+        Highest speed searched [m/s], at most 1e4 (``labkit._validate.SPEED_RANGE``).
 
     Raises
     ------
     ValueError
-        If the base parameters are stable up to ``v_max``, unstable at every speed, or the kind
-        of instability changes within the step (no derivative there).
+        For an unknown name (the nearest is suggested), a step outside :data:`REL_STEP_RANGE`
+        or a bad ``v_max``; if the base parameters are stable up to ``v_max``, unstable at
+        every speed, or the kind of instability changes within the step (no derivative there).
     """
-    names = tuple(PARAMETER_INFO) if names is None else tuple(names)
+    _check_model_and_params(model, params)
+    names = tuple(PARAMETER_INFO) if names is None else V.names(names, "names", PARAMETER_INFO)
+    rel_step = V.in_range(rel_step, "rel_step", *REL_STEP_RANGE)
+    v_max = V.road_speed(v_max, "v_max")
     base = critical_speed(model, params, v_max=v_max)
     if base is None or base.vx == 0.0:
         raise ValueError("critical_speed_sensitivities: no critical speed at these parameters "
@@ -358,6 +379,21 @@ def critical_speed_sensitivities(model: LinearModel, params: Params, rel_step: f
 
 
 # ---------------------------------------------------------------------------------------------
+
+
+_VARIABLES = ("l2t", "trailer_scale", *(k for k in PARAMETER_INFO if k != "l2t"))
+
+
+def _check_name(name: Any) -> None:
+    if not isinstance(name, str) or name not in _VARIABLES:
+        raise ValueError(f"cannot vary {V.describe(name)}: use a parameter name, 'l2t' or "
+                         f"'trailer_scale'{V.suggestion(name, _VARIABLES)}")
+
+
+def _check_model_and_params(model: Any, params: Any) -> None:
+    V.instance(model, "model", LinearModel, "a labkit.LinearModel (from LinearModel.from_equations, "
+               "or the one labkit.course.load_student_model() reads)")
+    V.instance(params, "params", Params, "a labkit.Params (from load_params)")
 
 
 def _onsets(model: LinearModel, params: Params, v_max: float) -> tuple[float, float]:

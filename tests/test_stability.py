@@ -202,5 +202,5 @@ def test_damping_map_names_non_finite_values_not_a_singular_m(model, params, bad
     with pytest.raises(ValueError, match="values must be finite") as info:
         damping_map(model, params, [10.0, 20.0], "l2t", [0.0, bad])
     assert "singular" not in str(info.value)
-    with pytest.raises(ValueError, match="speeds must be positive and finite"):
+    with pytest.raises(ValueError, match="speeds must be a positive, finite speed"):
         damping_map(model, params, [10.0, bad], "l2t", [0.0, 0.5])

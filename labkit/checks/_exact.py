@@ -19,6 +19,7 @@ from typing import Any
 import sympy as sp
 
 from .. import symbols as S
+from .._validate import read_text_file
 from ..errors import LabSetupError, require_data_file
 from ..linear_model import as_expression as _as_expression
 from ..linear_model import linear_terms as _linear_terms
@@ -140,6 +141,7 @@ def evaluate(coefficient: sp.Expr, point: Mapping[sp.Symbol, sp.Rational]) -> Fr
 #: None: the fingerprint file shipped in ``labkit/data``; else the path of another one (the
 #: instructor's set for the hidden tests, see :func:`use_fingerprints`)
 _FILE: Path | None = None
+_MAX_FINGERPRINT_BYTES = 16 * 1024 * 1024   # the files are ~50 kB
 
 
 def use_fingerprints(path: str | Path | None) -> None:
@@ -161,10 +163,9 @@ def fingerprints() -> dict[str, Any]:
         text = require_data_file("fingerprints.json").read_text(encoding="utf-8")
     else:
         where = str(_FILE)
-        if not _FILE.is_file():
-            raise LabSetupError(f"the fingerprint file {_FILE} is missing; regenerate it with "
-                                "python -m tests.make_fingerprints")
-        text = _FILE.read_text(encoding="utf-8")
+        text = read_text_file(_FILE, what="fingerprint file", max_bytes=_MAX_FINGERPRINT_BYTES,
+                              error=LabSetupError, missing="the fingerprint file is missing; "
+                              "regenerate it with python -m tests.make_fingerprints")
     data = json.loads(text)
     if data.get("format") != FINGERPRINT_FORMAT:
         raise LabSetupError(f"{where} is not a labkit fingerprint file")

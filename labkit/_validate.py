@@ -1,0 +1,380 @@
+"""Argument validation for the whole package: one helper per kind of argument, one kind of message.
+
+Public functions check their arguments where they enter, with these helpers, so that a bad value
+gives an error that names the argument, shows the value (cut short) and says what is accepted —
+never a traceback from deep inside numpy, sympy or yaml, and never a silently wrong answer.
+
+Every helper takes the exception class to raise as ``error=``, so each module keeps the error
+types its callers rely on (``ParamsError``, ``LQRError``, ``ModelFileError``, plain
+``ValueError`` ...).  Messages have one shape: ``"<name> must be <what is accepted>, got <value>"``.
+
+The limits that hold everywhere are here too: :data:`SPEED_RANGE` is the one range of forward
+speeds every speed argument accepts (the exact critical-speed methods scale their polynomials by
+the highest speed, and overflow or lose their accuracy beyond it; at speeds far below it the
+``1/vx`` terms of the model swamp the eigenvalue solver).
+
+Helpers
+-------
+:func:`real`, :func:`positive`, :func:`in_range`, :func:`road_speed`
+    one real number (a 0-d array or a numpy scalar counts as one);
+:func:`real_array`, :func:`speeds`
+    arrays of numbers, of speeds (sorted, unique, non-empty ... as asked);
+:func:`interval`
+    a pair ``(low, high)`` with ``low < high``;
+:func:`choice`, :func:`names`, :func:`suggestion`
+    one name, or a list of names, from a fixed set (with "did you mean");
+:func:`instance`
+    an object of a given type;
+:func:`at_most`
+    a count (of points, steps, designs ...) within a cost limit, with advice;
+:func:`read_text_file`
+    the text of a regular file of bounded size (a FIFO or a device is refused, never read).
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import os
+import stat
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["SPEED_RANGE", "MAX_SPEEDS", "describe", "real", "positive", "in_range", "road_speed",
+           "real_array", "speeds", "interval", "choice", "names", "suggestion", "instance",
+           "at_most", "read_text_file"]
+
+#: forward speeds accepted by every speed argument [m/s]: from the nonlinear simulation's
+#: low-speed stop (1 mm/s) to far above any road speed (the polynomial methods hold to here)
+SPEED_RANGE = (1e-3, 1e4)
+#: most speeds one sweep may hold (1e6 4 × 4 matrices are 128 MB; the eigenvalues take seconds)
+MAX_SPEEDS = 1_000_000
+
+
+def describe(value: Any, limit: int = 60) -> str:
+    """``repr(value)`` cut to ``limit`` characters (a message never grows with the input)."""
+    if isinstance(value, np.ndarray) and value.size > 8:
+        return f"an array of shape {value.shape}"
+    if isinstance(value, (list, tuple, dict, set)) and len(value) > 8:
+        return f"a {type(value).__name__} of {len(value)} items"
+    try:
+        text = repr(value)
+    except Exception:  # noqa: BLE001 - a repr that fails must not hide the real message
+        text = f"<{type(value).__name__}>"
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def _unit(unit: str) -> str:
+    return f" {unit}" if unit else ""
+
+
+def real(value: Any, name: str, *, unit: str = "", what: str = "a real number",
+         error: type[Exception] = ValueError) -> float:
+    """One finite real number as a float (an int, a float, a numpy scalar or a 0-d array).
+
+    Refused, naming ``name``: None, True/False, text, complex numbers with an imaginary part,
+    arrays of more than one value, numbers too large for a float, NaN and infinities.
+    """
+    shown = describe(value)
+    if value is None or isinstance(value, (bool, np.bool_, str, bytes)):
+        raise error(f"{name} must be {what}{_in(unit)}, got {shown}")
+    if isinstance(value, np.ndarray):
+        if value.ndim != 0:
+            raise error(f"{name} must be {what}{_in(unit)} (one value), got an array of shape "
+                        f"{value.shape}")
+        value = value.item()
+        if isinstance(value, bool):
+            raise error(f"{name} must be {what}{_in(unit)}, got {shown}")
+    if isinstance(value, (complex, np.complexfloating)):
+        if value.imag != 0:
+            raise error(f"{name} must be {what}{_in(unit)}, got the complex number {shown}")
+        value = value.real
+    try:
+        number = float(value)
+    except OverflowError:
+        raise error(f"{name} must be finite, got a number too large for a float") from None
+    except (TypeError, ValueError):
+        raise error(f"{name} must be {what}{_in(unit)}, got {type(value).__name__} {shown}") \
+            from None
+    if not math.isfinite(number):
+        raise error(f"{name} must be finite, got {number}")
+    return number
+
+
+def _in(unit: str) -> str:
+    return f" in {unit}" if unit else ""
+
+
+def positive(value: Any, name: str, *, unit: str = "", error: type[Exception] = ValueError) -> float:
+    """One finite number > 0 (as :func:`real`)."""
+    number = real(value, name, unit=unit, what="a positive number", error=error)
+    if not number > 0:
+        raise error(f"{name} must be positive{_paren(unit)}, got {number:g}")
+    return number
+
+
+def _paren(unit: str) -> str:
+    return f" ({unit})" if unit else ""
+
+
+def in_range(value: Any, name: str, low: float, high: float, *, unit: str = "",
+             low_open: bool = False, high_open: bool = False,
+             error: type[Exception] = ValueError) -> float:
+    """One finite number in ``[low, high]`` (``(`` / ``)`` where ``low_open`` / ``high_open``)."""
+    number = real(value, name, unit=unit, error=error)
+    too_low = number <= low if low_open else number < low
+    too_high = number >= high if high_open else number > high
+    if too_low or too_high:
+        raise error(f"{name} must be {_range_text(low, high, unit, low_open, high_open)}, got "
+                    f"{number:g}")
+    return number
+
+
+def _range_text(low: float, high: float, unit: str, low_open: bool, high_open: bool) -> str:
+    lo = "above" if low_open else "at least"
+    hi = "below" if high_open else "at most"
+    return f"{lo} {low:g} and {hi} {high:g}{_unit(unit)}"
+
+
+def road_speed(value: Any, name: str, *, error: type[Exception] = ValueError) -> float:
+    """One forward speed in :data:`SPEED_RANGE` [m/s]."""
+    lo, hi = SPEED_RANGE
+    number = real(value, name, unit="m/s", what="a speed", error=error)
+    if not lo <= number <= hi:
+        raise error(f"{name} must be a positive, finite speed in m/s, from {lo:g} to {hi:g} m/s "
+                    f"(a road speed: the methods of labkit are exact in that range), got {number:g}")
+    return number
+
+
+def real_array(value: Any, name: str, *, ndim: int | None = None,
+               shape: tuple[int | None, ...] | None = None, finite: bool = True,
+               min_size: int = 0, max_size: int | None = None,
+               error: type[Exception] = ValueError) -> np.ndarray:
+    """An array of real numbers as floats.
+
+    Parameters
+    ----------
+    ndim, shape
+        Required number of dimensions, or shape (``None`` entries match any length); a scalar
+        is taken as a 1-D array of one value when ``ndim == 1``.
+    finite
+        Refuse NaN and infinities (naming the first such entry).
+    min_size, max_size
+        Bounds on the number of values.
+    """
+    if value is None or isinstance(value, (str, bytes, bool, np.bool_)):
+        raise error(f"{name} must be an array of numbers, got {describe(value)}")
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError, OverflowError):
+        raise error(f"{name} must be an array of numbers (a list or numpy array of equal-length "
+                    f"rows), got {type(value).__name__} {describe(value)}") from None
+    if arr.dtype == bool or arr.dtype.kind not in "iufc":
+        raise error(f"{name} must be an array of numbers, got {type(value).__name__} "
+                    f"{describe(value)}")
+    if arr.dtype.kind == "c":
+        if np.any(arr.imag != 0):
+            raise error(f"{name} must be real, got complex entries")
+        arr = arr.real
+    arr = arr.astype(float)
+    if ndim == 1 and arr.ndim == 0:
+        arr = arr.reshape(1)
+    if ndim is not None and arr.ndim != ndim:
+        raise error(f"{name} must be a {ndim}-D array, got shape {arr.shape}")
+    if shape is not None and (arr.ndim != len(shape) or any(
+            want is not None and got != want for got, want in zip(arr.shape, shape, strict=True))):
+        want = "(" + ", ".join("n" if s is None else str(s) for s in shape) + \
+            ("," if len(shape) == 1 else "") + ")"
+        raise error(f"{name} must have shape {want}, got shape {arr.shape}")
+    if arr.size < min_size:
+        raise error(f"{name} must hold at least {min_size} value{'s' if min_size > 1 else ''}, "
+                    f"got {arr.size}")
+    if max_size is not None and arr.size > max_size:
+        raise error(f"{name} holds {arr.size} values; at most {max_size} are allowed")
+    if finite:
+        bad = np.flatnonzero(~np.isfinite(arr.ravel()))
+        if bad.size:
+            k = int(bad[0])
+            where = f"{name}[{k}]" if arr.ndim == 1 else f"an entry of {name}"
+            raise error(f"{name} must be finite: {where} is {arr.ravel()[k]}")
+    return arr
+
+
+def speeds(value: Any, name: str, *, order: str = "any", unique: bool = False, min_size: int = 1,
+           max_size: int = MAX_SPEEDS, error: type[Exception] = ValueError) -> np.ndarray:
+    """A 1-D array of forward speeds, each in :data:`SPEED_RANGE` [m/s].
+
+    Parameters
+    ----------
+    order : {"any", "increasing", "sort"}
+        ``"any"``: as given; ``"increasing"``: refused unless strictly increasing; ``"sort"``:
+        sorted (a plot's speeds given from high to low describe the same plot).
+    unique : bool
+        Drop repeated speeds (with ``order="sort"``).
+    min_size, max_size : int
+        Bounds on the number of speeds (after dropping repeats).
+    """
+    if order not in ("any", "increasing", "sort"):
+        raise ValueError(f"order must be 'any', 'increasing' or 'sort', got {order!r}")
+    arr = real_array(value, name, ndim=1, finite=False, max_size=max_size, error=error)
+    lo, hi = SPEED_RANGE
+    bad = np.flatnonzero(~((arr >= lo) & (arr <= hi)))
+    if bad.size:
+        k = int(bad[0])
+        raise error(f"{name} must be a positive, finite speed in m/s each, from {lo:g} to {hi:g} "
+                    f"m/s (road speeds: the methods of labkit are exact in that range); "
+                    f"{name}[{k}] is {arr[k]:g}")
+    if order == "increasing" and np.any(np.diff(arr) <= 0):
+        k = int(np.flatnonzero(np.diff(arr) <= 0)[0])
+        raise error(f"{name} must increase from one speed to the next; {name}[{k}] = {arr[k]:g} "
+                    f"is followed by {arr[k + 1]:g}")
+    if order == "sort":
+        arr = np.unique(arr) if unique else np.sort(arr)
+    elif unique:
+        arr = arr[np.sort(np.unique(arr, return_index=True)[1])]
+    if arr.size < min_size:
+        some = f"at least {min_size} different speeds" if unique and min_size > 1 else \
+            f"at least {min_size} speed{'s' if min_size > 1 else ''}"
+        raise error(f"{name} must hold {some} [m/s], got {arr.size}")
+    return arr
+
+
+def interval(value: Any, name: str, *, unit: str = "", error: type[Exception] = ValueError
+             ) -> tuple[float, float]:
+    """A pair ``(low, high)`` of finite numbers with ``low < high``."""
+    try:
+        low, high = value
+    except (TypeError, ValueError):
+        raise error(f"{name} must be a pair (low, high){_paren(unit)}, got {describe(value)}") \
+            from None
+    low = real(low, f"{name}[0]", unit=unit, error=error)
+    high = real(high, f"{name}[1]", unit=unit, error=error)
+    if not low < high:
+        raise error(f"{name} must be a pair (low, high) with low < high{_paren(unit)}, got "
+                    f"({low:g}, {high:g})")
+    return low, high
+
+
+def suggestion(value: Any, choices: Iterable[str]) -> str:
+    """``"; did you mean 'x'?"`` for the nearest of ``choices`` (case first), or ``""``."""
+    choices = list(choices)
+    if not isinstance(value, str):
+        return ""
+    lowered = {c.lower(): c for c in choices}
+    if value.lower() in lowered:
+        return f"; did you mean {lowered[value.lower()]!r}? (names are case-sensitive)"
+    near = difflib.get_close_matches(value, choices, n=1, cutoff=0.5)
+    return f"; did you mean {near[0]!r}?" if near else ""
+
+
+def choice(value: Any, name: str, choices: Iterable[str], *,
+           error: type[Exception] = ValueError) -> str:
+    """One of a fixed set of names (the nearest one is suggested)."""
+    choices = list(choices)
+    if isinstance(value, str) and value in choices:
+        return value
+    listed = ", ".join(repr(c) for c in choices)
+    raise error(f"{name} must be one of {listed}, got {describe(value)}{suggestion(value, choices)}")
+
+
+def names(value: Any, name: str, choices: Iterable[str], *,
+          error: type[Exception] = ValueError) -> tuple[str, ...]:
+    """A non-empty list of names from ``choices``; one name given as text is a list of one."""
+    choices = list(choices)
+    if isinstance(value, str):
+        value = [value]
+    try:
+        items = list(value)
+    except TypeError:
+        raise error(f"{name} must be a list of names from {', '.join(choices)}, got "
+                    f"{describe(value)}") from None
+    if not items:
+        raise error(f"{name} must hold at least one name (from {', '.join(choices)}), got none")
+    for k, item in enumerate(items):
+        if not isinstance(item, str) or item not in choices:
+            raise error(f"{name}[{k}] must be one of {', '.join(choices)}, got "
+                        f"{describe(item)}{suggestion(item, choices)}")
+    if len(set(items)) != len(items):
+        twice = next(n for n in items if items.count(n) > 1)
+        raise error(f"{name} holds {twice!r} more than once")
+    return tuple(items)
+
+
+def instance(value: Any, name: str, cls: type | tuple[type, ...], what: str, *,
+             error: type[Exception] = TypeError) -> Any:
+    """``value`` if it is an instance of ``cls``; else ``error`` saying ``what`` is expected."""
+    if not isinstance(value, cls):
+        raise error(f"{name} must be {what}, got {type(value).__name__} {describe(value, 40)}")
+    return value
+
+
+def at_most(count: float, limit: float, what: str, advice: str, *,
+            error: type[Exception] = ValueError) -> None:
+    """Refuse work whose size ``count`` is above ``limit`` before it starts.
+
+    ``what`` says what is counted and why it costs (e.g. ``"2e+06 integrator steps (t_end /
+    max_step)"``); ``advice`` how to stay within the limit.
+    """
+    if count > limit:
+        raise error(f"{what}: that is more than the {limit:.3g} allowed; {advice}")
+
+
+def read_text_file(path: Any, *, what: str, max_bytes: int, error: type[Exception],
+                   missing: str = "no such file") -> str:
+    """The UTF-8 text of a regular file of at most ``max_bytes`` bytes.
+
+    A FIFO, a device (``/dev/zero``), a socket or a folder is refused before it is opened for
+    reading (reading it could block for ever or never end); the size is checked on the open file
+    and at most ``max_bytes + 1`` bytes are read, so a file that grows cannot make reading long.
+    Every problem raises ``error`` with the path.
+    """
+    if isinstance(path, bytes) or not isinstance(path, (str, Path)) and not hasattr(path, "__fspath__"):
+        raise error(f"the path of the {what} must be a file name (str or Path), got "
+                    f"{type(path).__name__} {describe(path)}")
+    path = Path(path)
+    try:
+        info = path.stat()
+    except FileNotFoundError:
+        raise error(f"{path}: {missing}") from None
+    except (OSError, ValueError) as exc:   # ValueError: a NUL character in the name
+        raise error(f"{path}: cannot be read ({getattr(exc, 'strerror', None) or exc})") from None
+    _regular(path, info.st_mode, what, error)
+    try:
+        # O_NONBLOCK: should the path become a FIFO between stat and open, opening does not wait
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except OSError as exc:
+        raise error(f"{path}: cannot be read ({exc.strerror or exc})") from None
+    with os.fdopen(fd, "rb") as handle:
+        info = os.fstat(handle.fileno())
+        _regular(path, info.st_mode, what, error)
+        if info.st_size > max_bytes:
+            raise error(f"{path}: {info.st_size} bytes is far too large for a {what} (at most "
+                        f"{max_bytes} bytes); is it the right file?")
+        try:
+            data = handle.read(max_bytes + 1)
+        except OSError as exc:
+            raise error(f"{path}: cannot be read ({exc.strerror or exc})") from None
+    if len(data) > max_bytes:
+        raise error(f"{path}: more than {max_bytes} bytes is far too large for a {what}; is it "
+                    "the right file?")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise error(f"{path}: cannot be read as UTF-8 text ({exc.reason} at byte {exc.start}); "
+                    f"a {what} is a text file") from None
+
+
+_KINDS = ((stat.S_ISFIFO, "a FIFO (named pipe)"), (stat.S_ISCHR, "a character device"),
+          (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket"))
+
+
+def _regular(path: Path, mode: int, what: str, error: type[Exception]) -> None:
+    if stat.S_ISDIR(mode):
+        raise error(f"{path}: is a folder, not a {what}")
+    if not stat.S_ISREG(mode):
+        kind = next((text for test, text in _KINDS if test(mode)), "not a regular file")
+        raise error(f"{path}: is {kind}, not a regular file; a {what} must be an ordinary file "
+                    "(reading this could wait for ever or never end)")
