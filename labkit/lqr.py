@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from . import _validate as V
 from .linear_model import ModelError
 from .params import Params
 from .stability import CriticalSpeed, StabilitySweep, charpoly_critical_speed, damping_ratio, track_modes
@@ -43,6 +44,15 @@ _B_COLUMN = {"delta_f": 0, "delta_t": 1, "DeltaM": 2}
 _GAIN_UNITS = {"delta_t": ("rad·s/m", "s", "s", "rad/rad"),
                "DeltaM": ("N·s", "N·m·s/rad", "N·m·s/rad", "N·m/rad")}
 _SYMMETRY_RTOL = 1e-10   # |Q - Q^T| allowed relative to max |Q|: roundoff of a computed Q
+#: largest relative residual of the Riccati equation a design may have: accurate solutions here
+#: leave ~1e-15 to 1e-9 of the equation's terms; weights 1e16 or more apart (Q over R) leave
+#: 1e-5 to 0.4, and some of those "solutions" do not even stabilise
+RICCATI_RTOL = 1e-6
+#: most speeds of one scheduled sweep: one Riccati solution each (about 1.3 ms on an idle core,
+#: 4–16 ms on a loaded one), so 1000 speeds take 1–16 s
+MAX_SCHEDULED_SPEEDS = 1000
+#: smallest size Bryson's rule takes: 1 / size² must be a finite float (sqrt(max float) ≈ 1.3e154)
+_SMALLEST_SIZE = 1e-154
 
 
 class LQRError(ValueError):
@@ -183,7 +193,7 @@ def design(model: Any, params: Params, vx: float, actuator: str, Q: Any, R: Any 
         pair (A, B) that is not stabilisable at that speed with that actuator.
     """
     inputs = _check_actuator(actuator)
-    vx = _check_speed(vx, "vx")
+    vx = V.road_speed(vx, "vx", error=LQRError)
     Qm = _check_Q(Q)
     Rm = _check_R(R, len(inputs))
     if not hasattr(model, "state_space"):
@@ -230,11 +240,12 @@ def closed_loop_sweep(model: Any, params: Params, speeds: Any, design: LQRDesign
     """
     if not isinstance(design, LQRDesign):
         raise TypeError(f"design must be an LQRDesign (from labkit.lqr.design), got {type(design).__name__}")
-    speeds = np.atleast_1d(np.asarray(speeds, dtype=float))
-    if speeds.ndim != 1 or speeds.size == 0:
-        raise ValueError(f"speeds must be a non-empty 1-D array, got shape {speeds.shape}")
-    for v in speeds:
-        _check_speed(v, "speeds")
+    speeds = V.speeds(speeds, "speeds", error=LQRError)
+    if scheduled:
+        V.at_most(speeds.size, MAX_SCHEDULED_SPEEDS,
+                  f"a scheduled sweep over {speeds.size} speeds solves {speeds.size} Riccati "
+                  "equations (about 1.3 ms each on an idle core, 4–16 ms on a busy one)",
+                  "use fewer speeds (100 draw a smooth curve)", error=LQRError)
     A, B_all = model.state_space(params, speeds)
     B = B_all[..., [_B_COLUMN[n] for n in design.inputs]]
     if scheduled:
@@ -262,7 +273,7 @@ def fixed_gain_critical_speed(model: Any, params: Params, design: LQRDesign,
     The exact method of :func:`labkit.critical_speed` on the closed loop's characteristic
     polynomial (see the module docstring); None when the closed loop is stable up to ``v_max``.
     """
-    v_max = _check_speed(v_max, "v_max")
+    v_max = V.road_speed(v_max, "v_max", error=LQRError)
     coeffs = _closed_loop_charpoly(model, params, design.L, design.inputs, v_max)
     return charpoly_critical_speed(
         coeffs, lambda v: closed_loop_matrix(model, params, v, design.L, design.inputs), v_max)
@@ -300,6 +311,11 @@ def bryson(x_max: Any, u_max: Any) -> tuple[np.ndarray, float | np.ndarray]:
                 which = f"{name}[{k}]" + (f" ({STATES[k]})" if name == "x_max" else "")
                 extra = "; use numpy.inf to put no weight on a state" if name == "x_max" else ""
                 raise LQRError(f"{which} must be a positive size, got {v}{extra}")
+            if v < _SMALLEST_SIZE:
+                which = f"{name}[{k}]" + (f" ({STATES[k]})" if name == "x_max" else "")
+                raise LQRError(f"{which} = {v:g} is too small: its weight 1/{name}² would be "
+                               f"beyond a float; sizes must be at least {_SMALLEST_SIZE:g} (and "
+                               "for a usable design far larger)")
     Q = np.diag(1.0 / x**2)
     if u.size == 1:
         return Q, float(1.0 / u.ravel()[0] ** 2)
@@ -315,15 +331,59 @@ def _solve(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, vx: float
     import control
 
     _check_stabilisable(A, B, vx, actuator)
+    where = f"no LQR at vx = {vx:g} m/s for actuator {actuator!r} with this Q and R"
     try:
-        K, S, _ = control.lqr(A, B, Q, R, method="scipy")
+        with np.errstate(all="ignore"):
+            K, S, _ = control.lqr(A, B, Q, R, method="scipy")
     except (ValueError, np.linalg.LinAlgError, control.ControlArgument) as exc:
-        raise LQRError(f"no LQR at vx = {vx:g} m/s for actuator {actuator!r} with this Q: "
-                       f"the Riccati equation has no stabilising solution ({exc}); a mode on the "
-                       "imaginary axis that Q does not weight causes this") from None
-    K = np.asarray(K, dtype=float)
+        raise LQRError(f"{where}: the Riccati equation could not be solved ({exc}); "
+                       f"{_why_no_solution(A, Q, R)}") from None
+    K, S = np.asarray(K, dtype=float), np.asarray(S, dtype=float)
+    residual = _riccati_residual(A, B, Q, R, S)
+    if not residual <= RICCATI_RTOL:
+        raise LQRError(f"{where}: the Riccati solution is not accurate (relative residual "
+                       f"{residual:.1e}, at most {RICCATI_RTOL:g} accepted); {_why_no_solution(A, Q, R)}")
     eig = np.sort_complex(np.linalg.eigvals(A - B @ K))
-    return LQRDesign(K, float(vx), actuator, Q, R, np.asarray(S, dtype=float), A, B, eig)
+    worst = eig[np.argmax(eig.real + _axis_tolerance(eig, A - B @ K))]
+    if worst.real + _axis_tolerance(worst, A - B @ K) >= 0:
+        raise LQRError(f"{where}: the Riccati solution does not stabilise the closed loop (its "
+                       f"eigenvalue {_format_complex(worst)} 1/s is not left of the imaginary "
+                       f"axis); {_why_no_solution(A, Q, R)}")
+    return LQRDesign(K, float(vx), actuator, Q, R, S, A, B, eig)
+
+
+def _axis_tolerance(eig: Any, A: np.ndarray) -> Any:
+    """How far left of the imaginary axis an eigenvalue must be to count as stable [1/s]:
+    1e-9 of its size, or 100 roundoffs of the matrix, whichever is larger."""
+    return 1e-9 * np.abs(eig) + 100 * np.finfo(float).eps * np.linalg.norm(A, 2)
+
+
+def _riccati_residual(A, B, Q, R, S) -> float:
+    """|Aᵀ S + S A - S B R⁻¹ Bᵀ S + Q| relative to the size of its terms (max norm)."""
+    terms = [A.T @ S, S @ A, -S @ B @ np.linalg.solve(R, B.T @ S), Q]
+    scale = sum(np.abs(t).max() for t in terms)
+    return float(np.abs(sum(terms)).max() / scale) if scale > 0 else 0.0
+
+
+def _why_no_solution(A: np.ndarray, Q: np.ndarray, R: np.ndarray) -> str:
+    """The likely cause, in words: an unweighted mode on the imaginary axis, or Q and R too far
+    apart for double precision."""
+    lam, vectors = np.linalg.eig(A)
+    on_axis = np.abs(lam.real) <= _axis_tolerance(lam, A)
+    size = max(np.abs(Q).max(), 1e-300)
+    for k in np.flatnonzero(on_axis):
+        v = vectors[:, k]
+        if abs(np.conj(v) @ Q @ v) <= 1e-9 * size * np.vdot(v, v).real:
+            return (f"the open loop has a mode on the imaginary axis (eigenvalue "
+                    f"{_format_complex(lam[k])} 1/s) that Q does not weight, so no optimal "
+                    "feedback moves it: put weight on the states of that mode, or design at "
+                    "another speed")
+    ratio = np.abs(Q).max() / np.linalg.eigvalsh(R).min()
+    if ratio > 1e12:
+        return (f"Q and R are {ratio:.1e} apart (the largest weight of Q over the smallest of R): "
+                "the Riccati equation cannot be solved in double precision with weights that far "
+                "apart; bring them closer together (the course's designs use ratios up to about 1e8)")
+    return "try other weights"
 
 
 def _check_stabilisable(A: np.ndarray, B: np.ndarray, vx: float, actuator: str) -> None:
@@ -332,7 +392,7 @@ def _check_stabilisable(A: np.ndarray, B: np.ndarray, vx: float, actuator: str) 
     Bn = B / np.where(scale > 0, scale, 1.0)      # stabilisability does not depend on input units
     size = max(1.0, np.linalg.norm(A, 2))
     for lam in np.linalg.eigvals(A):
-        if lam.real < -1e-9 * size:
+        if lam.real + _axis_tolerance(lam, A) < 0:   # stable, whatever the input does
             continue
         sigma = np.linalg.svd(np.hstack([A - lam * np.eye(4), Bn]), compute_uv=False)[-1]
         if sigma < 1e-9 * size:
@@ -354,16 +414,6 @@ def _check_actuator(actuator: Any) -> tuple[str, ...]:
     hint = f"; did you mean {near[0]!r}?" if near else ""
     raise LQRError(f"actuator: unknown actuator {actuator!r}{hint} (choose from "
                    f"{', '.join(repr(v) for v in valid)})")
-
-
-def _check_speed(v: Any, name: str) -> float:
-    try:
-        number = float(v)
-    except (TypeError, ValueError):
-        raise LQRError(f"{name} must be a speed in m/s, got {v!r}") from None
-    if not np.isfinite(number) or number <= 0:
-        raise LQRError(f"{name} must be a positive, finite speed (m/s), got {number:g}")
-    return number
 
 
 def _numbers(value: Any, name: str) -> np.ndarray:
