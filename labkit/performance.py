@@ -16,8 +16,11 @@ from typing import Any
 
 import numpy as np
 
+from . import _validate as V
+from .linear_model import LinearModel
 from .lqr import LQRDesign, closed_loop_sweep
 from .params import Params
+from .simulation import SimulationResult
 from .stability import critical_speed, stability_sweep
 
 __all__ = ["ResponseTable", "RobustnessMap", "response_table", "robustness_map"]
@@ -128,12 +131,33 @@ def response_table(runs: Sequence[Any], labels: Sequence[str], t_from: float = 0
     Returns
     -------
     ResponseTable
+
+    Raises
+    ------
+    TypeError, ValueError
+        Naming the run or label that is not a SimulationResult or text, a count of labels that
+        does not match, a ``band`` outside (0, 1) or a ``t_from`` that is not a number.
     """
-    runs, labels = list(runs), tuple(str(s) for s in labels)
+    if isinstance(runs, SimulationResult):
+        runs = [runs]
+    if isinstance(labels, str):
+        labels = [labels]
+    try:
+        runs, labels = list(runs), tuple(labels)
+    except TypeError:
+        raise TypeError(f"runs and labels must be lists (of SimulationResult, of str), got "
+                        f"{type(runs).__name__} and {type(labels).__name__}") from None
+    if not runs:
+        raise ValueError("runs must hold at least one SimulationResult (from labkit.simulate), got none")
+    for k, run in enumerate(runs):
+        V.instance(run, f"runs[{k}]", SimulationResult, "a SimulationResult (from labkit.simulate "
+                   "or labkit.simulate_linear)")
+    for k, label in enumerate(labels):
+        V.instance(label, f"labels[{k}]", str, "text (the name of the run)")
     if len(runs) != len(labels):
         raise ValueError(f"labels: {len(labels)} label(s) for {len(runs)} run(s)")
-    if not 0 < band < 1:
-        raise ValueError(f"band must be between 0 and 1 (a share of the peak), got {band!r}")
+    t_from = V.real(t_from, "t_from", unit="s")
+    band = V.in_range(band, "band", 0.0, 1.0, low_open=True, high_open=True)
     peak = np.zeros((len(runs), 4))
     settling = np.full((len(runs), 4), np.inf)
     for k, run in enumerate(runs):
@@ -171,13 +195,21 @@ def robustness_map(model: Any, params: Params, designs: Mapping[str, LQRDesign |
     Returns
     -------
     RobustnessMap
+
+    Raises
+    ------
+    TypeError, ValueError
+        Naming the argument: ``designs`` not a mapping of labels to LQRDesign or None, an
+        unknown ``name``, no ``values``, ``speeds`` empty or outside the road-speed range.
     """
+    V.instance(model, "model", LinearModel, "a labkit.LinearModel")
+    V.instance(params, "params", Params, "a labkit.Params (from load_params)")
     vary = {"trailer_scale": params.scale_trailer, "l2t": params.with_trailer_com}
-    if name not in vary:
-        raise ValueError(f"name must be 'trailer_scale' or 'l2t', got {name!r}")
-    values = np.asarray(values, dtype=float).ravel()
-    speeds = np.asarray(speeds, dtype=float).ravel()
+    name = V.choice(name, "name", vary)
+    values = V.real_array(values, "values", ndim=1, min_size=1)
+    speeds = V.speeds(speeds, "speeds", order="sort", unique=True)
     v_max = float(speeds.max())
+    _check_designs(designs)
     labels = tuple(designs)
     zeta = np.zeros((len(labels), values.size))
     v_ok = np.zeros_like(zeta)
@@ -195,3 +227,16 @@ def robustness_map(model: Any, params: Params, designs: Mapping[str, LQRDesign |
     nominal = 1.0 if name == "trailer_scale" else params.l2t
     return RobustnessMap(name, values, labels, speeds, zeta, v_ok, nominal)
 
+
+
+def _check_designs(designs: Any) -> None:
+    if not isinstance(designs, Mapping):
+        raise TypeError(f"designs must be a mapping of labels to LQRDesign or None (None: no "
+                        f"control), e.g. {{'no control': None, 'δt': ctrl_t}}, got "
+                        f"{type(designs).__name__} {V.describe(designs, 40)}")
+    if not designs:
+        raise ValueError("designs must hold at least one controller (or None for no control), got none")
+    for label, d in designs.items():
+        if d is not None and not isinstance(d, LQRDesign):
+            raise TypeError(f"designs[{label!r}] must be an LQRDesign (from labkit.lqr.design) or "
+                            f"None (no control), got {type(d).__name__}")

@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from . import _simcore as core
+from . import _validate as V
 from ._simcore import finite as _finite
 from ._simcore import positive as _positive
 from .manoeuvres import course_sine_steer, lane_change, sine_steer, step_steer
@@ -52,6 +53,13 @@ MIN_SPEED = 1e-3                # vx below this [m/s] stops a run ("low_speed")
 #: results and a few minutes of computing; beyond that a run would exhaust memory
 MAX_OUTPUT_POINTS = 5_000_000
 _BYTES_PER_POINT = 8 * (1 + 8 + 4)   # t, the 8 states and the 4 applied inputs, float64
+#: most integrator steps a run may need at the least: t_end / max_step, and at least one per
+#: 0.2 s whatever max_step (the run is integrated in pieces of at most 2 s, each restarting the
+#: integrator with some ten small steps).  Measured here: 1e4 s of the course run at the default
+#: max_step (2e5 steps) took 4.3 s on a lightly loaded machine, so 1e5 steps are a few seconds
+#: even on a busy one, and the 2e6 steps of a 1e5 s run would be minutes
+MAX_INTEGRATOR_STEPS = 100_000
+_STEP_PER_PIECE = 0.2   # [s]
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -250,8 +258,10 @@ def simulate(
     Raises
     ------
     ValueError
-        For a non-positive ``v0``, ``t_end``, ``dt`` or tolerance, a run that would store more
-        than :data:`MAX_OUTPUT_POINTS` output points (``t_end / dt``), a gain of the wrong shape,
+        For a non-positive ``v0``, ``t_end``, ``dt`` or tolerance, a ``v0`` above the road-speed
+        range (1e4 m/s), a run that would store more than :data:`MAX_OUTPUT_POINTS` output
+        points (``t_end / dt``) or need more than :data:`MAX_INTEGRATOR_STEPS` integrator steps
+        (``t_end / max_step``: minutes of computing), a gain of the wrong shape,
         unknown input names, bad limits, or an input that returns a non-finite value (the
         message names the input and the time).  Also for a start the run would stop at: ``v0``
         below 1e-3 m/s, or an initial hitch angle (``Gamma0`` or ``x0[3]``) beyond ±90°; and for
@@ -378,6 +388,15 @@ def _run(rhs, u_fn, y0, params, t_end, dt, rtol, atol, max_step, breaks, stop, k
             f"t_end = {t_end:g} s with outputs every dt = {dt:g} s would store {points:.3g} output "
             f"points (about {size / 1e9:.3g} GB); at most {MAX_OUTPUT_POINTS:.0e} are allowed: "
             f"raise dt (e.g. dt = {t_end / MAX_OUTPUT_POINTS:.2g} s or more) or shorten t_end")
+    per_step = min(max_step, _STEP_PER_PIECE)
+    steps = t_end / per_step
+    raise_it = " or raise max_step" if max_step < _STEP_PER_PIECE else ""
+    V.at_most(steps, MAX_INTEGRATOR_STEPS,
+              f"t_end = {t_end:g} s with max_step = {max_step:g} s needs at least {steps:.3g} "
+              f"integrator steps (t_end / max_step, and one per {_STEP_PER_PIECE:g} s whatever "
+              "max_step; about 10-20 µs each)",
+              f"shorten t_end (the course's runs last 20 s; at this max_step at most "
+              f"{MAX_INTEGRATOR_STEPS * per_step:g} s){raise_it}")
     t_grid = np.arange(0.0, t_end + 0.5 * dt, dt)
     t_grid[-1] = min(t_grid[-1], t_end)
     if t_grid[-1] < t_end:
@@ -415,7 +434,7 @@ def _initial_speed(v0: Any) -> float:
     if v0 < MIN_SPEED:
         raise ValueError(f"v0 = {v0:g} m/s is below the low-speed limit {MIN_SPEED:g} m/s; "
                          "a nonlinear run stops there (status 'low_speed')")
-    return v0
+    return V.road_speed(v0, "v0")
 
 
 def _initial(x0: Any, Gamma0: Any) -> list[float]:
