@@ -75,6 +75,7 @@ import traitlets
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from . import _validate as V
 from .linear_model import LinearModel
 from .params import Params
 from .plots.stability import plot_damping, plot_locus
@@ -384,8 +385,8 @@ class TrailerExplorer(Panel):
     l2t_range : (float, float)
         Range of the ``l2t`` slider [m] (its upper end is kept below L_t).
     speeds : array_like, optional
-        Speeds of the damping sweep [m/s]; the ``vx`` slider spans the same range.
-        Default: 1 … 80 m/s every 0.5 m/s.
+        Speeds of the damping sweep [m/s], at least two (taken sorted, repeats dropped); the
+        ``vx`` slider spans the same range.  Default: 1 … 80 m/s every 0.5 m/s.
     v_max : float
         Highest speed searched for the critical speed [m/s].
 
@@ -418,10 +419,15 @@ class TrailerExplorer(Panel):
         if not isinstance(params, Params):
             raise TypeError(f"TrailerExplorer: params must be labkit.Params, got "
                             f"{type(params).__name__}")
-        self.model, self.base_params, self.v_max = model, params, float(v_max)
+        self.model, self.base_params, self.v_max = model, params, V.road_speed(v_max, "v_max")
         self._speeds = np.arange(1.0, 80.25, 0.5) if speeds is None else \
-            np.asarray(speeds, dtype=float).ravel()
-        lo, hi = float(l2t_range[0]), min(float(l2t_range[1]), 0.9 * params.Lt)
+            V.speeds(speeds, "speeds", order="sort", unique=True, min_size=2)
+        vx = V.real(vx, "vx", unit="m/s", what="a speed")   # then kept within the speeds
+        lo, hi = V.interval(l2t_range, "l2t_range", unit="m")
+        hi = min(hi, 0.9 * params.Lt)   # the CoM stays behind the hitch: l1t = L_t - l2t > 0
+        if not lo < hi:
+            raise ValueError(f"l2t_range must start below 0.9 L_t = {hi:g} m (l2t = L_t puts the "
+                             f"CoM on the hitch), got {tuple(l2t_range)}")
         sliders = {
             "l2t": FloatSlider(value=min(max(params.l2t, lo), hi), min=lo, max=hi, step=0.05,
                                description="l2t [m]", readout_format=".2f"),
@@ -575,7 +581,8 @@ class LQRTuner(Panel):
     vx : float
         Initial design speed [m/s].
     speeds : array_like, optional
-        Speeds of the fixed-gain damping curve [m/s] (default 1 … 50 m/s, 50 points).
+        Speeds of the fixed-gain damping curve [m/s], at least two (taken sorted, repeats
+        dropped; default 1 … 50 m/s, 50 points).
     scheduled_speeds : array_like, optional
         Speeds at which the scheduled gain is designed [m/s] (default every 2 m/s): one LQR
         per speed is the costliest part of an update.
@@ -624,11 +631,18 @@ class LQRTuner(Panel):
             raise ValueError(f"LQRTuner: actuator must be 'delta_t' or 'DeltaM', got {actuator!r}")
         self.model, self.params, self.actuator = model, params, actuator
         self._lqr, self._steer = lqr, course_sine_steer
-        self._speeds = np.linspace(1.0, 50.0, 50) if speeds is None else np.asarray(speeds, float).ravel()
+        self._speeds = np.linspace(1.0, 50.0, 50) if speeds is None else \
+            V.speeds(speeds, "speeds", order="sort", unique=True, min_size=2)
         self._sched_speeds = np.arange(2.0, self._speeds.max() + 1e-9, 2.0) if scheduled_speeds is None \
-            else np.asarray(scheduled_speeds, float).ravel()
+            else V.speeds(scheduled_speeds, "scheduled_speeds", order="sort", unique=True,
+                          max_size=lqr.MAX_SCHEDULED_SPEEDS)
+        if self._sched_speeds.size == 0:   # speeds that all lie below 2 m/s
+            self._sched_speeds = self._speeds
+        q0 = self.DEFAULT_Q[actuator] if Q is None else _weights(Q)
+        R, vx = V.positive(R, "R"), V.road_speed(vx, "vx")
+        run_speed = None if run_speed is None else V.road_speed(run_speed, "run_speed")
         self._limits = dict(self.DEFAULT_LIMITS if limits is None else limits)
-        self._t_end = float(t_end)
+        self._t_end = V.positive(t_end, "t_end", unit="s")
         self._open = stability_sweep(model, params, self._speeds)
         self._open_crit = critical_speed(model, params, v_max=float(self._speeds.max()))
         base = self._open_crit.vx if self._open_crit is not None and self._open_crit.vx > 0 else 30.0
@@ -638,13 +652,14 @@ class LQRTuner(Panel):
         self._simulate = simulate
         self._uncontrolled = simulate(params, self._run_speed, self._t_end, delta_f=course_sine_steer)
         lo, hi = self.Q_RANGE[actuator]
-        q0 = self.DEFAULT_Q[actuator] if Q is None else tuple(float(q) for q in Q)
         sliders = {f"q{k + 1}": FloatLogSlider(value=q0[k], base=10.0, min=lo, max=hi, step=0.25,
                                                description=f"Q[{k}] {name}", readout_format=".3g")
                    for k, name in enumerate(("vyc", "Ozc", "dGamma", "Gamma"))}
         sliders["R"] = FloatLogSlider(value=float(R), base=10.0, min=-3.0, max=3.0, step=0.25,
                                       description="R", readout_format=".3g")
-        sliders["vx"] = FloatSlider(value=float(vx), min=5.0, max=float(self._speeds.max()), step=1.0,
+        top = float(self._speeds.max())
+        sliders["vx"] = FloatSlider(value=float(vx), min=5.0 if top > 5.0 else float(self._speeds[0]),
+                                    max=top, step=1.0,
                                     description="design vx [m/s]", readout_format=".0f")
         for s in sliders.values():
             s.style.description_width = "9em"
@@ -780,6 +795,15 @@ class LQRTuner(Panel):
         gains = ", ".join(f"{g:.4g} {u}" for *_, g, u in d.gain_table())
         self._set_readout(f"{name} = -[{gains}] · [vyc, Ozc, dGamma, Gamma]; {verdict}; "
                           f"scheduled: smallest ζ {scheduled.min_damping.min():.2f}")
+
+
+def _weights(Q: Any) -> tuple[float, ...]:
+    """The four diagonal weights of Q for the logarithmic sliders: positive, finite."""
+    q = V.real_array(Q, "Q", shape=(4,))
+    for k, w in enumerate(q):
+        if not w > 0:
+            raise ValueError(f"Q[{k}] must be positive (the weight sliders are logarithmic), got {w:g}")
+    return tuple(q.tolist())
 
 
 def _nice_ceiling(x: float) -> float:
