@@ -66,7 +66,7 @@ def test_km_per_hour_is_recognised(model, params, v_crit):
 
 @pytest.mark.parametrize(("value", "fragment"), [
     (None, "no answer"), ("fast", "text"), ("32", "text"), (b"32", "text"), (True, "True or False"),
-    (np.array([31.0, 32.0]), "of values"), ([32.0], "of values"), (np.array(32.0), "of values"),
+    (np.array([31.0, 32.0]), "of values"), ([32.0], "of values"),
     (32 + 0j, "real number"), (-3.0, "positive"), (float("nan"), "positive"), (float("inf"), "positive"),
 ])
 def test_only_numbers_are_accepted(model, params, value, fragment):

@@ -15,10 +15,11 @@ from typing import Any
 
 import numpy as np
 
+from .._validate import road_speed
 from ..linear_model import LinearModel
 from ..params import Params
 from .findings import Finding, failed, passed
-from .result import CheckResult, never_raises
+from .result import CheckResult, never_raises, setup_problem
 
 __all__ = ["check_lqr_gain", "SPEED_RANGE", "DESIGN_SPEED", "GAIN_RTOL"]
 
@@ -39,6 +40,7 @@ _INPUT_WORDS = {"delta_f": "front steering δf", "delta_t": "trailer steering δ
                 "DeltaM": "torque vectoring ΔM"}
 
 
+@never_raises("Task 7 (LQR gain)")
 def check_lqr_gain(L: Any, Q: Any, model: LinearModel, params: Params, actuator: str,
                    vx: float = DESIGN_SPEED) -> CheckResult:
     """Task 7: is ``L`` the LQR gain of the weights ``Q`` (R = 1), and does it stabilise 1–50 m/s?
@@ -68,6 +70,13 @@ def _check(task: str, L: Any, Q: Any, model: LinearModel, params: Params, actuat
     if not isinstance(actuator, str) or actuator not in _TITLES:
         return CheckResult(task, False, f"unknown actuator {actuator!r}: this check takes "
                                         "'delta_t' or 'DeltaM'")
+    problem = setup_problem(task, model=model, params=params)
+    if problem is not None:
+        return problem
+    try:
+        vx = road_speed(vx, "vx")
+    except ValueError as exc:
+        return CheckResult(task, False, f"could not be analysed: {exc}")
     if L is None or Q is None:
         missing = " and ".join(n for n, v in (("Q", Q), ("L", L)) if v is None)
         return CheckResult(task, False, f"no answer yet: set {missing}")

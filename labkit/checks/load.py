@@ -21,7 +21,7 @@ from ..linear_model import LinearModel
 from ..params import PARAMETER_INFO, Params
 from ..stability import CriticalSpeed, critical_speed
 from .findings import Finding, failed, passed
-from .result import CheckResult, never_raises
+from .result import CheckResult, never_raises, setup_problem
 
 __all__ = ["check_load_moved", "check_heavier_trailer", "SPEED_TOLERANCE", "KIND_SPELLINGS",
            "LOAD_L2T", "HEAVY_FACTOR"]
@@ -65,6 +65,9 @@ def check_load_moved(params_05: Any, v_crit_05: Any, kind_05: Any, model: Linear
     params : Params
         Table 1.
     """
+    problem = setup_problem(TASK6B, model=model, params=params)
+    if problem is not None:
+        return problem
     right = params.with_trailer_com(LOAD_L2T)
     findings = _params_findings(params_05, "params_05", right, params, {
         "longer": params.replace(l2t=LOAD_L2T),
@@ -103,6 +106,9 @@ def check_heavier_trailer(params_heavy: Any, v_crit_heavy: Any, kind_heavy: Any,
     params : Params
         Table 1.
     """
+    problem = setup_problem(TASK6C, model=model, params=params)
+    if problem is not None:
+        return problem
     moved = params.with_trailer_com(LOAD_L2T)
     right = moved.scale_trailer(HEAVY_FACTOR)
     findings = _params_findings(params_heavy, "params_heavy", right, params, {
@@ -171,9 +177,6 @@ def _same(a: Params, b: Params) -> bool:
 
 def _judge(task: str, model: LinearModel, right: Params, slips: dict, findings: list[Finding],
            v_answer: Any, v_name: str, kind_answer: Any, kind_name: str, what: str) -> CheckResult:
-    if not isinstance(model, LinearModel):
-        return CheckResult(task, False, f"model must be your labkit.LinearModel (from "
-                                        f"course.load_student_model()), got {type(model).__name__}")
     crit = critical_speed(model, right, v_max=_V_MAX)
     if crit is None or crit.vx == 0.0:
         state = "stays stable up to" if crit is None else "is unstable at every speed up to"
@@ -195,6 +198,8 @@ def _judge(task: str, model: LinearModel, right: Params, slips: dict, findings: 
 
 
 def _number(value: Any, name: str) -> float | Finding:
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value.item()   # numpy's one-number array: a number
     if value is None:
         return Finding(name, "no answer")
     if isinstance(value, (str, bytes)):

@@ -11,11 +11,14 @@ from __future__ import annotations
 import dataclasses
 import functools
 import html
+import inspect
 from collections.abc import Callable
+from typing import Any
 
+from .._validate import describe
 from ..errors import LabSetupError
 
-__all__ = ["CheckResult", "CheckFailed", "never_raises"]
+__all__ = ["CheckResult", "CheckFailed", "never_raises", "setup_problem"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -90,10 +93,24 @@ class CheckFailed(AssertionError):
 
 
 def never_raises(task: str) -> Callable[[Callable[..., CheckResult]], Callable[..., CheckResult]]:
-    """Decorator: an unexpected error inside a check becomes a failed result, not a traceback."""
+    """Decorator: an unexpected error inside a check becomes a failed result, not a traceback.
+
+    A call with the wrong arguments (too few, too many, a misspelt keyword) is a failed result
+    too, saying how to call the check.
+    """
     def wrap(check: Callable[..., CheckResult]) -> Callable[..., CheckResult]:
+        signature = inspect.signature(check)
+        usage = f"{check.__name__}(" + ", ".join(
+            p.name if p.default is p.empty else f"{p.name}={p.default!r}"
+            for p in signature.parameters.values()) + ")"
+
         @functools.wraps(check)
         def guarded(*args, **kwargs) -> CheckResult:
+            try:
+                signature.bind(*args, **kwargs)
+            except TypeError as exc:
+                return CheckResult(task, False, f"could not be analysed: the check was called with "
+                                                f"the wrong arguments ({exc}); call it as {usage}")
             try:
                 return check(*args, **kwargs)
             except LabSetupError:
@@ -103,6 +120,26 @@ def never_raises(task: str) -> Callable[[Callable[..., CheckResult]], Callable[.
                                                 f"({type(exc).__name__}: {exc})")
         return guarded
     return wrap
+
+
+def setup_problem(task: str, **arguments: Any) -> CheckResult | None:
+    """A failed result naming the first of ``model``, ``params`` (the set-up a check is given
+    beside the answer) that is not what it must be; None when all are right.
+
+    It says "could not be analysed" and does not blame the answer: the notebook passes these.
+    """
+    from ..linear_model import LinearModel
+    from ..params import Params
+
+    wanted = {"model": (LinearModel, "your labkit.LinearModel (labkit.course.load_student_model() "
+                                      "reads the one notebook 02 saved)"),
+              "params": (Params, "the lab's labkit.Params (params = labkit.load_params())")}
+    for name, value in arguments.items():
+        cls, what = wanted[name]
+        if not isinstance(value, cls):
+            return CheckResult(task, False, f"could not be analysed: {name} must be {what}, got "
+                                            f"{type(value).__name__} {describe(value, 40)}")
+    return None
 
 
 def _html(text: str) -> str:

@@ -8,10 +8,12 @@ from typing import Any
 
 import numpy as np
 
+from .._validate import SPEED_RANGE
+from .._validate import speeds as speeds_of
 from ..linear_model import LinearModel
 from ..params import Params
 from .findings import Finding, failed, passed
-from .result import CheckResult, never_raises
+from .result import CheckResult, never_raises, setup_problem
 
 __all__ = ["check_critical_speed_estimate", "COURSE_SPEEDS", "READING_MARGIN"]
 
@@ -43,7 +45,9 @@ def check_critical_speed_estimate(v_estimate: Any, model: LinearModel, params: P
         The model whose damping ratios were plotted (the student's own).
     params : Params
     speeds : array_like, optional
-        The speeds of the plot [m/s]; default :data:`COURSE_SPEEDS`.
+        The speeds of the plot [m/s], in any order, at least two; default
+        :data:`COURSE_SPEEDS`.  A plot whose speeds do not reach the model's first crossing is
+        said to be too short (or to start too high), not blamed on the model.
 
     Returns
     -------
@@ -51,15 +55,35 @@ def check_critical_speed_estimate(v_estimate: Any, model: LinearModel, params: P
         When the model does not pass the Task 4 check, the result says so (whether or not the
         reading is right): its critical speed is that of a wrong model.
     """
+    problem = setup_problem(TASK6A, model=model, params=params)
+    if problem is not None:
+        return problem
     v = _number(v_estimate)
     if isinstance(v, CheckResult):
         return v
-    from ..stability import stability_sweep
+    from ..stability import critical_speed, stability_sweep
 
-    grid = COURSE_SPEEDS if speeds is None else np.asarray(speeds, dtype=float).ravel()
+    try:   # the same plot whichever way round its speeds were listed
+        grid = COURSE_SPEEDS if speeds is None else \
+            speeds_of(speeds, "speeds", order="sort", unique=True, min_size=2)
+    except ValueError as exc:
+        return CheckResult(TASK6A, False, f"could not be analysed: {exc} (pass the speeds of "
+                                          "your damping plot, or leave speeds out)")
     sweep = stability_sweep(model, params, grid)
     negative = np.flatnonzero(sweep.min_damping < 0)
     warning = _model_warning(model)
+    if negative.size == 0 or negative[0] == 0:
+        crit = critical_speed(model, params, v_max=SPEED_RANGE[1])
+        if crit is not None and crit.vx > grid.max():
+            return CheckResult(TASK6A, False, f"the plot's speeds stop at {grid.max():g} m/s, "
+                               "below the first negative damping ratio of this model, so the "
+                               "crossing is not on the plot: plot up to higher speeds (the "
+                               "course's plot goes to 50 m/s)", warning)
+        if crit is not None and 0 < crit.vx < grid.min():
+            return CheckResult(TASK6A, False, f"the plot's speeds start at {grid.min():g} m/s, "
+                               "where this model is already unstable, so the crossing is not on "
+                               "the plot: start the speeds lower (the course's plot starts at 1 "
+                               "m/s)", warning)
     if negative.size == 0:
         return CheckResult(TASK6A, False, f"on the plot no damping ratio drops below zero up to "
                            f"{grid.max():g} m/s, so this model has no critical speed to read off "
@@ -86,6 +110,8 @@ def check_critical_speed_estimate(v_estimate: Any, model: LinearModel, params: P
 
 def _number(value: Any) -> float | CheckResult:
     """The estimate as a float, or the failed result that says why it is not one."""
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value.item()   # numpy's one-number array: a number
     if value is None:
         return CheckResult(TASK6A, False, "no answer yet: set v_estimate to a speed in m/s")
     if isinstance(value, (str, bytes)):
