@@ -319,7 +319,8 @@ def at_most(count: float, limit: float, what: str, advice: str, *,
     max_step)"``); ``advice`` how to stay within the limit.
     """
     if count > limit:
-        raise error(f"{what}: that is more than the {limit:.3g} allowed; {advice}")
+        shown = f"{int(limit)}" if float(limit).is_integer() else f"{limit:g}"
+        raise error(f"{what}: that is more than the {shown} allowed; {advice}")
 
 
 def read_text_file(path: Any, *, what: str, max_bytes: int, error: type[Exception],

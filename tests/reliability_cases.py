@@ -1,0 +1,435 @@
+"""The bad inputs and faults of issue 18, each with what labkit must do: refuse clearly or answer right.
+
+Shared by ``tests/test_reliability.py`` (one test per case) and ``benchmarks/probe_reliability.py``
+(reruns the list and prints the classification).  A case is a call on an :class:`Env` (the
+reference model, Table 1, a folder holding a FIFO and a saved equations file) and an expectation:
+
+* :class:`Refusal` — an exception of the given type whose message holds every given word (the
+  argument's name, its value, the accepted range);
+* :class:`Verdict` — a failed :class:`labkit.checks.CheckResult` whose text holds the words;
+* :class:`Answer` — a value that a predicate, computed independently, finds right.
+
+:func:`evaluate` classifies what happened: ``clear`` (the expected refusal or verdict),
+``handled`` (the right answer), ``unclear`` (another error, a raw numpy warning, a message
+without the words), ``silently wrong`` (an answer where a refusal was due, or a wrong answer),
+``lost work`` (a file the user wrote was changed); :func:`run` adds ``hang`` (no outcome within
+the time limit, the call is run in a forked process and killed).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import multiprocessing
+import os
+import time
+import warnings
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.optimize import brentq
+
+import labkit
+from labkit import checks, course, lqr, performance, studies
+from labkit.linear_model import ModelFileError
+from labkit.params import ParamsError
+
+from . import reference as R
+
+GOOD = ("clear", "handled")
+VERDICTS = ("clear", "handled", "unclear", "silently wrong", "hang", "lost work")
+
+
+@dataclasses.dataclass(frozen=True)
+class Refusal:
+    error: type[BaseException]
+    words: tuple[str, ...]
+
+
+@dataclasses.dataclass(frozen=True)
+class Verdict:
+    words: tuple[str, ...]
+
+
+@dataclasses.dataclass(frozen=True)
+class Answer:
+    right: Callable[[Any, Env], bool]
+    what: str
+
+
+@dataclasses.dataclass(frozen=True)
+class Case:
+    name: str
+    was: str                      # how the issue's probe classified it
+    call: Callable[[Env], Any]
+    expect: Refusal | Verdict | Answer
+    keeps: Callable[[Env], bool] | None = None   # True while the user's files are intact
+
+
+@dataclasses.dataclass
+class Env:
+    model: labkit.LinearModel
+    params: labkit.Params
+    folder: Path
+    crit: labkit.CriticalSpeed
+    design_t: lqr.LQRDesign
+    design_M: lqr.LQRDesign
+    equations_text: str
+
+
+def make_env(folder: Path) -> Env:
+    """The model, Table 1, designs, and a folder with FIFOs and a saved equations file."""
+    model, params = R.model(), labkit.load_params()
+    folder = Path(folder)
+    (folder / "fifos").mkdir(exist_ok=True)
+    for name in ("fifo.yaml", course.MODEL_FILE, course.EQUATIONS_FILE):
+        path = folder / "fifos" / name
+        if not path.exists():
+            os.mkfifo(path)
+    (folder / "saved").mkdir(exist_ok=True)
+    course.save_equations(R.equations(), folder / "saved")
+    text = (folder / "saved" / course.EQUATIONS_FILE).read_text()
+    crit = labkit.critical_speed(model, params)
+    return Env(model, params, folder, crit,
+               lqr.design(model, params, 30.0, "delta_t", [1.0, 1.0, 1.0, 1.0]),
+               lqr.design(model, params, 30.0, "DeltaM", [1e6, 1e7, 1e7, 1e8]), text)
+
+
+# ---------------------------------------------------------------------------------------------
+# independent answers
+
+
+def _closed_loop_crossing(env: Env, d: lqr.LQRDesign, lo: float, hi: float) -> float:
+    """Speed where the fixed-gain closed loop's largest real part crosses zero, by bisection."""
+    def worst(v: float) -> float:
+        A = lqr.closed_loop_matrix(env.model, env.params, v, d.L, d.inputs)
+        return float(np.linalg.eigvals(A).real.max())
+    return brentq(worst, lo, hi, xtol=1e-10)
+
+
+def _boundaries_right(b, env: Env) -> bool:
+    # both methods are exact to ~1e-11 m/s; 1e-6 m/s leaves room for their different round-off
+    c0 = labkit.critical_speed(env.model, env.params)
+    c5 = labkit.critical_speed(env.model, env.params.with_trailer_com(0.5))
+    return (c0.kind == "oscillatory" and abs(b.oscillatory[0] - c0.vx) < 1e-6
+            and c5.kind == "divergent" and abs(b.divergent[1] - c5.vx) < 1e-6)
+
+
+def _sweep_right(s, env: Env) -> bool:
+    ref = _closed_loop_crossing(env, env.design_M, 100.0, 150.0)
+    return s.critical is not None and abs(s.critical.vx - ref) < 1e-6   # bisection to 1e-10
+
+
+def _stabilising(d, env: Env) -> bool:
+    return isinstance(d, lqr.LQRDesign) and bool(np.all(d.eigenvalues.real < 0))
+
+
+def _passes(result, env: Env) -> bool:
+    return isinstance(result, checks.CheckResult) and result.passed
+
+
+def _sorted_panel(panel, env: Env) -> bool:
+    vx = panel.sliders["vx"]
+    return (vx.min, vx.max) == (1.0, 80.0) and list(panel.sweep.speeds) == [1, 10, 30, 50, 80]
+
+
+def _one_name(s, env: Env) -> bool:
+    alone = studies.critical_speed_sensitivities(env.model, env.params, names=["mt"])
+    return s.names == ("mt",) and s.elasticity.tolist() == alone.elasticity.tolist()
+
+
+def _equations_kept(env: Env) -> bool:
+    return (env.folder / "saved" / course.EQUATIONS_FILE).read_text() == env.equations_text
+
+
+# ---------------------------------------------------------------------------------------------
+# the cases
+
+
+def _tuner(**kw):
+    def call(env: Env):
+        from labkit.widgets import LQRTuner
+
+        return LQRTuner(env.model, env.params, "delta_t", **kw)
+    return call
+
+
+def _explorer(**kw):
+    def call(env: Env):
+        from labkit.widgets import TrailerExplorer
+
+        return TrailerExplorer(env.model, env.params, **kw)
+    return call
+
+
+def _fifo(name: str) -> Callable[[Env], Path]:
+    return lambda env: env.folder / "fifos" / name
+
+
+SW, HANG, UNCLEAR, EXTRA = "silently wrong", "hang", "unclear", "(added)"
+E6a = checks.check_critical_speed_estimate
+
+CASES: list[Case] = [
+    # -- silently wrong -----------------------------------------------------------------------
+    Case("6a_speeds_high_to_low", SW, lambda e: E6a(e.crit.vx, e.model, e.params,
+                                                     speeds=np.linspace(50, 1, 100)),
+         Answer(_passes, "the exact critical speed passes")),
+    Case("6a_speeds_one_point", SW, lambda e: E6a(e.crit.vx, e.model, e.params, speeds=[e.crit.vx]),
+         Verdict(("could not be analysed", "speeds", "at least 2"))),
+    Case("6a_speeds_empty", SW, lambda e: E6a(e.crit.vx, e.model, e.params, speeds=[]),
+         Verdict(("could not be analysed", "speeds", "got 0"))),
+    Case("6a_speeds_stop_below_the_crossing", SW,
+         lambda e: E6a(e.crit.vx, e.model, e.params, speeds=np.linspace(1, 20, 50)),
+         Verdict(("stop at 20 m/s", "higher speeds"))),
+    Case("boundaries_v_max_2e5", SW,
+         lambda e: studies.stability_boundaries(e.model, e.params, "l2t", [0.0, 0.5], v_max=2e5),
+         Refusal(ValueError, ("v_max", "200000", "10000"))),
+    Case("boundaries_v_max_1e4", EXTRA,
+         lambda e: studies.stability_boundaries(e.model, e.params, "l2t", [0.0, 0.5], v_max=1e4),
+         Answer(_boundaries_right, "31.89 m/s oscillatory and 37.16 m/s divergent")),
+    Case("closed_loop_sweep_to_1e6", SW,
+         lambda e: lqr.closed_loop_sweep(e.model, e.params, np.linspace(1, 1e6, 200), e.design_M),
+         Refusal(lqr.LQRError, ("speeds[2]", "10051.2", "10000"))),
+    Case("closed_loop_sweep_to_1e4", EXTRA,
+         lambda e: lqr.closed_loop_sweep(e.model, e.params, np.linspace(1, 1e4, 200), e.design_M),
+         Answer(_sweep_right, "the closed-loop critical speed near 125.9 m/s")),
+    Case("design_unweighted_mode_on_the_axis", SW,
+         lambda e: lqr.design(e.model, e.params, e.crit.vx, "delta_t", [0, 0, 0, 0]),
+         Refusal(lqr.LQRError, ("does not stabilise", "imaginary axis", "Q does not weight"))),
+    Case("design_delta_t_Q_1e22_unstable", EXTRA,
+         lambda e: lqr.design(e.model, e.params, 30.0, "delta_t", [1e22] * 4),
+         Refusal(lqr.LQRError, ("not accurate", "Q and R are", "apart"))),
+    Case("design_DeltaM_Q_1e30_unstable", EXTRA,
+         lambda e: lqr.design(e.model, e.params, 30.0, "DeltaM", [1e30] * 4),
+         Refusal(lqr.LQRError, ("Q and R are", "apart"))),
+    Case("explorer_unsorted_speeds", SW, _explorer(speeds=[50, 1, 30, 10, 80]),
+         Answer(_sorted_panel, "sweep and slider over 1-80 m/s, sorted")),
+    # -- hangs --------------------------------------------------------------------------------
+    Case("load_params_dev_zero", HANG, lambda e: labkit.load_params("/dev/zero"),
+         Refusal(ParamsError, ("/dev/zero", "character device", "regular file"))),
+    Case("load_params_fifo", HANG, lambda e: labkit.load_params(_fifo("fifo.yaml")(e)),
+         Refusal(ParamsError, ("fifo.yaml", "FIFO", "regular file"))),
+    Case("load_params_proc_file", EXTRA, lambda e: labkit.load_params("/proc/self/status"),
+         Refusal(ParamsError, ("/proc/self/status",))),
+    Case("model_load_fifo", HANG, lambda e: labkit.LinearModel.load(_fifo(course.MODEL_FILE)(e)),
+         Refusal(ModelFileError, (course.MODEL_FILE, "FIFO"))),
+    Case("load_student_model_fifo", HANG,
+         lambda e: course.load_student_model(e.folder / "fifos"),
+         Refusal(course.StudentModelFileError, (course.MODEL_FILE, "FIFO", "notebook 02"))),
+    Case("load_equations_fifo", HANG, lambda e: course.load_equations(e.folder / "fifos"),
+         Refusal(course.StudentModelFileError, (course.EQUATIONS_FILE, "FIFO", "notebook 01"))),
+    Case("simulate_1e5_s", HANG,
+         lambda e: labkit.simulate(e.params, 25, 1e5, dt=10, delta_f=labkit.course_sine_steer),
+         Refusal(ValueError, ("t_end = 100000 s", "max_step", "integrator steps", "shorten t_end"))),
+    Case("simulate_1e5_s_large_max_step", EXTRA,
+         lambda e: labkit.simulate(e.params, 25, 1e5, dt=10, max_step=100.0),
+         Refusal(ValueError, ("t_end = 100000 s", "integrator steps"))),
+    Case("scheduled_sweep_10000_speeds", HANG,
+         lambda e: lqr.closed_loop_sweep(e.model, e.params, np.linspace(1, 50, 10_000),
+                                         e.design_t, scheduled=True),
+         Refusal(lqr.LQRError, ("scheduled", "10000 speeds", "1000 allowed"))),
+    Case("damping_map_4e6_points", EXTRA,
+         lambda e: labkit.damping_map(e.model, e.params, np.linspace(1, 60, 2000), "l2t",
+                                      np.linspace(-1, 2, 2000)),
+         Refusal(ValueError, ("2000 values", "2000 speeds", "allowed"))),
+    Case("boundaries_5000_values", EXTRA,
+         lambda e: studies.stability_boundaries(e.model, e.params, "l2t", np.linspace(-1, 2, 5000)),
+         Refusal(ValueError, ("values", "5000", "1000 allowed"))),
+    # -- unclear ------------------------------------------------------------------------------
+    Case("tuner_Q_three_weights", UNCLEAR, _tuner(Q=[1, 1, 1]),
+         Refusal(ValueError, ("Q", "shape (4,)", "(3,)"))),
+    Case("tuner_speeds_empty", UNCLEAR, _tuner(speeds=[]), Refusal(ValueError, ("speeds", "got 0"))),
+    Case("explorer_speeds_empty", UNCLEAR, _explorer(speeds=[]),
+         Refusal(ValueError, ("speeds", "got 0"))),
+    Case("explorer_l2t_range_reversed", UNCLEAR, _explorer(l2t_range=(1, -1)),
+         Refusal(ValueError, ("l2t_range", "low < high", "(1, -1)"))),
+    Case("explorer_vx_nan", UNCLEAR, _explorer(vx=float("nan")), Refusal(ValueError, ("vx", "nan"))),
+    Case("sensitivities_rel_step_0", UNCLEAR,
+         lambda e: studies.critical_speed_sensitivities(e.model, e.params, rel_step=0),
+         Refusal(ValueError, ("rel_step", "1e-08", "0.1", "got 0"))),
+    Case("sensitivities_unknown_name", UNCLEAR,
+         lambda e: studies.critical_speed_sensitivities(e.model, e.params, names=["foo"]),
+         Refusal(ValueError, ("names[0]", "'foo'", "mt"))),
+    Case("sensitivities_one_name_as_text", UNCLEAR,
+         lambda e: studies.critical_speed_sensitivities(e.model, e.params, names="mt"),
+         Answer(_one_name, "the elasticity of mt alone")),
+    Case("robustness_speeds_empty", UNCLEAR,
+         lambda e: performance.robustness_map(e.model, e.params, {"δt": e.design_t}, "l2t",
+                                              [0.0, 0.5], []),
+         Refusal(ValueError, ("speeds", "got 0"))),
+    Case("robustness_designs_list", UNCLEAR,
+         lambda e: performance.robustness_map(e.model, e.params, [None], "l2t", [0.0], [1, 50]),
+         Refusal(TypeError, ("designs", "mapping", "list"))),
+    Case("response_table_array", UNCLEAR,
+         lambda e: performance.response_table([np.zeros((10, 4))], ["a"]),
+         Refusal(TypeError, ("runs[0]", "SimulationResult", "ndarray"))),
+    Case("check_lqr_gain_no_arguments", UNCLEAR, lambda e: checks.check_lqr_gain(),
+         Verdict(("could not be analysed", "wrong arguments", "check_lqr_gain(L, Q, model"))),
+    Case("check_load_moved_params_none", UNCLEAR,
+         lambda e: checks.check_load_moved(e.params.with_trailer_com(0.5), 37.16, "divergent",
+                                           e.model, None),
+         Verdict(("could not be analysed", "params must be", "NoneType"))),
+    Case("check_6a_0d_array", UNCLEAR, lambda e: E6a(np.array(e.crit.vx), e.model, e.params),
+         Answer(_passes, "a one-number array is a number")),
+    Case("check_load_moved_0d_array", UNCLEAR,
+         lambda e: checks.check_load_moved(
+             e.params.with_trailer_com(0.5),
+             np.array(labkit.critical_speed(e.model, e.params.with_trailer_com(0.5), 200).vx),
+             "divergent", e.model, e.params),
+         Answer(_passes, "a one-number array is a number")),
+    Case("design_vx_1e-3", UNCLEAR, lambda e: lqr.design(e.model, e.params, 1e-3, "delta_t", [1] * 4),
+         Answer(_stabilising, "a stabilising design (the slow mode is stable, not unreachable)")),
+    Case("design_vx_1e-4", EXTRA, lambda e: lqr.design(e.model, e.params, 1e-4, "delta_t", [1] * 4),
+         Refusal(lqr.LQRError, ("vx", "0.001", "0.0001"))),
+    Case("design_Q_1e300", UNCLEAR, lambda e: lqr.design(e.model, e.params, 30.0, "delta_t", [1e300] * 4),
+         Refusal(lqr.LQRError, ("Q and R are 1.0e+300 apart", "bring them closer"))),
+    Case("design_R_1e-300", UNCLEAR,
+         lambda e: lqr.design(e.model, e.params, 30.0, "DeltaM", [1e6] * 4, 1e-300),
+         Refusal(lqr.LQRError, ("Q and R are", "apart"))),
+    Case("bryson_x_max_1e-200", UNCLEAR, lambda e: lqr.bryson([1e-200, 1, 1, 1], 1.0),
+         Refusal(lqr.LQRError, ("x_max[0] (vyc)", "1e-200", "too small", "1e-154"))),
+    Case("bryson_u_max_1e-200", EXTRA, lambda e: lqr.bryson([1, 1, 1, 1], 1e-200),
+         Refusal(lqr.LQRError, ("u_max[0]", "too small"))),
+    # -- the same road-speed bound everywhere; nothing the user wrote is lost -----------------
+    Case("critical_speed_v_max_2e5", EXTRA, lambda e: labkit.critical_speed(e.model, e.params, 2e5),
+         Refusal(ValueError, ("v_max", "10000"))),
+    Case("stability_sweep_speed_1e5", EXTRA,
+         lambda e: labkit.stability_sweep(e.model, e.params, [10.0, 1e5]),
+         Refusal(ValueError, ("speeds[1]", "100000", "10000"))),
+    Case("design_vx_2e5", EXTRA, lambda e: lqr.design(e.model, e.params, 2e5, "delta_t", [1] * 4),
+         Refusal(lqr.LQRError, ("vx", "200000", "10000"))),
+    Case("simulate_v0_2e4", EXTRA, lambda e: labkit.simulate(e.params, 2e4, 1.0),
+         Refusal(ValueError, ("v0", "20000", "10000"))),
+    Case("check_lqr_gain_bad_vx", EXTRA,
+         lambda e: checks.check_lqr_gain(e.design_t.L, [1] * 4, e.model, e.params, "delta_t", vx=-1),
+         Verdict(("could not be analysed", "vx", "got -1"))),
+    Case("save_equations_refused_keeps_the_file", EXTRA,
+         lambda e: course.save_equations(None, e.folder / "saved"),
+         Refusal(checks.CheckFailed, ("nothing saved",)), keeps=_equations_kept),
+]
+
+
+# ---------------------------------------------------------------------------------------------
+# the contract of every check: wrong arity, None, wrong types give a failed result, never raise
+
+
+def contract_cases() -> list[Case]:
+    """For every ``check_*`` of ``labkit.checks.__all__``: no arguments, one too many, an unknown
+    keyword, and None or an object in place of each argument (the others right or None)."""
+    import inspect
+
+    out = []
+    for name in sorted(n for n in checks.__all__ if n.startswith("check_")):
+        check = getattr(checks, name)
+        parameters = inspect.signature(check).parameters
+        arguments = list(parameters)
+        out += [
+            Case(f"{name}()", "contract", lambda e, c=check: c(),
+                 Verdict(("could not be analysed", "wrong arguments", name))),
+            Case(f"{name}(one too many)", "contract",
+                 lambda e, c=check, a=arguments: c(*_good(e, a), 1, 2, 3),
+                 Verdict(("could not be analysed", "wrong arguments"))),
+            Case(f"{name}(bogus=1)", "contract",
+                 lambda e, c=check, a=arguments: c(*_good(e, a), bogus=1),
+                 Verdict(("could not be analysed", "bogus"))),
+        ]
+        for k, arg in enumerate(arguments):
+            for bad, label in ((None, "None"), (object(), "object()"), ("text", "'text'")):
+                if bad is None and parameters[arg].default is None:
+                    continue   # None is that argument's default: a right value
+                words = (arg,) if arg in ("model", "params", "speeds", "vx", "actuator") else ()
+                out.append(Case(f"{name}({arg}={label})", "contract",
+                                lambda e, c=check, a=arguments, k=k, b=bad: c(*_replaced(e, a, k, b)),
+                                Verdict(words)))
+    return out
+
+
+def _good(env: Env, arguments: list[str]) -> list[Any]:
+    """Right values for the set-up arguments (model, params ...), a wrong-but-valid answer else."""
+    known = {"model": env.model, "params": env.params, "actuator": "delta_t", "vx": 30.0,
+             "speeds": None, "Q": [1.0, 1.0, 1.0, 1.0]}
+    return [known.get(a, 1.0) for a in arguments]
+
+
+def _replaced(env: Env, arguments: list[str], k: int, bad: Any) -> list[Any]:
+    values = _good(env, arguments)
+    values[k] = bad
+    return values
+
+
+# ---------------------------------------------------------------------------------------------
+# classification
+
+
+def evaluate(case: Case, env: Env) -> tuple[str, str]:
+    """``(verdict, detail)`` for one case, run here."""
+    expect = case.expect
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            value = case.call(env)
+        except Exception as exc:  # noqa: BLE001 - what went wrong is the finding
+            text = f"{type(exc).__name__}: {exc}"
+            ok = isinstance(expect, Refusal) and isinstance(exc, expect.error) and \
+                all(w in str(exc) for w in expect.words)
+            verdict = "clear" if ok else "unclear"
+        else:
+            text = _summary(value)
+            if isinstance(expect, Refusal):
+                verdict = "silently wrong"      # an answer where a refusal was due
+            elif isinstance(expect, Verdict):
+                if not isinstance(value, checks.CheckResult):
+                    verdict = "unclear"
+                elif value.passed:
+                    verdict = "silently wrong"
+                else:
+                    raw = any(f"{e}:" in str(value) for e in ("TypeError", "AttributeError",
+                                                              "IndexError", "KeyError"))
+                    ok = all(w in str(value) for w in expect.words) and not raw
+                    verdict = "clear" if ok else "unclear"
+            else:
+                verdict = "handled" if expect.right(value, env) else "silently wrong"
+    noisy = [str(w.message) for w in caught if issubclass(w.category, RuntimeWarning)]
+    if noisy and verdict in GOOD:
+        verdict, text = "unclear", f"a raw warning: {noisy[0]}; {text}"
+    if case.keeps is not None and not case.keeps(env):
+        verdict = "lost work"
+    return verdict, text
+
+
+def run(case: Case, env: Env, timeout: float = 60.0) -> tuple[str, str, float]:
+    """``(verdict, detail, seconds)``, the case run in a forked process killed after ``timeout``."""
+    ctx = multiprocessing.get_context("fork")
+    receive, send = ctx.Pipe(duplex=False)
+    start = time.perf_counter()
+    child = ctx.Process(target=_child, args=(case, env, send), daemon=True)
+    child.start()
+    send.close()
+    got = receive.poll(timeout)
+    seconds = time.perf_counter() - start
+    if got:
+        try:
+            verdict, text = receive.recv()
+        except EOFError:
+            verdict, text = "unclear", "the process died without an answer"
+    else:
+        verdict, text = "hang", f"no outcome within {timeout:g} s (killed)"
+    if child.is_alive():
+        child.kill()
+    child.join()
+    receive.close()
+    return verdict, text, seconds
+
+
+def _child(case: Case, env: Env, send) -> None:
+    try:
+        send.send(evaluate(case, env))
+    finally:
+        send.close()
+        os._exit(0)   # no atexit handlers of the parent (pytest) in the child
+
+
+def _summary(value: Any) -> str:
+    text = repr(value) if not hasattr(value, "widget") else type(value).__name__
+    return text if len(text) <= 300 else text[:297] + "..."
