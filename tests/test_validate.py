@@ -94,7 +94,8 @@ def test_speeds_sorted_unique_and_bounded():
 
 def test_interval_choice_and_names():
     assert V.interval((-1, 2), "r") == (-1.0, 2.0)
-    with pytest.raises(ValueError, match=r"r must be a pair \(low, high\) with low < high \(m\), got \(1, -1\)"):
+    with pytest.raises(ValueError, match=r"r must be a pair \(low, high\) with low < high \(m\), "
+                                         r"got \(1, -1\)"):
         V.interval((1, -1), "r", unit="m")
     with pytest.raises(ValueError, match=r"r\[1\] must be finite"):
         V.interval((1, np.nan), "r")
