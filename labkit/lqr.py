@@ -189,8 +189,12 @@ def design(model: Any, params: Params, vx: float, actuator: str, Q: Any, R: Any 
     ------
     LQRError
         For a Q or R of the wrong size, not symmetric, negative, non-finite or (R) not positive;
-        an unknown actuator (the nearest valid name is suggested); a non-positive speed; and a
-        pair (A, B) that is not stabilisable at that speed with that actuator.
+        an unknown actuator (the nearest valid name is suggested); a speed outside the
+        road-speed range (0.001–10 000 m/s); a pair (A, B) that is not stabilisable at that
+        speed with that actuator; and a Riccati solution that cannot be had, is not accurate
+        (relative residual above :data:`RICCATI_RTOL`: Q and R too far apart) or does not
+        stabilise the closed loop (a mode on the imaginary axis that Q does not weight) — the
+        message says which.
     """
     inputs = _check_actuator(actuator)
     vx = V.road_speed(vx, "vx", error=LQRError)
@@ -343,19 +347,21 @@ def _solve(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, vx: float
     if not residual <= RICCATI_RTOL:
         raise LQRError(f"{where}: the Riccati solution is not accurate (relative residual "
                        f"{residual:.1e}, at most {RICCATI_RTOL:g} accepted); {_why_no_solution(A, Q, R)}")
-    eig = np.sort_complex(np.linalg.eigvals(A - B @ K))
-    worst = eig[np.argmax(eig.real + _axis_tolerance(eig, A - B @ K))]
-    if worst.real + _axis_tolerance(worst, A - B @ K) >= 0:
+    closed = A - B @ K
+    eig = np.sort_complex(np.linalg.eigvals(closed))
+    margin = eig.real + _axis_tolerance(eig, np.linalg.norm(closed, 2))   # < 0: left of the axis
+    worst = eig[np.argmax(margin)]
+    if margin.max() >= 0:
         raise LQRError(f"{where}: the Riccati solution does not stabilise the closed loop (its "
                        f"eigenvalue {_format_complex(worst)} 1/s is not left of the imaginary "
                        f"axis); {_why_no_solution(A, Q, R)}")
     return LQRDesign(K, float(vx), actuator, Q, R, S, A, B, eig)
 
 
-def _axis_tolerance(eig: Any, A: np.ndarray) -> Any:
+def _axis_tolerance(eig: Any, norm: float) -> Any:
     """How far left of the imaginary axis an eigenvalue must be to count as stable [1/s]:
-    1e-9 of its size, or 100 roundoffs of the matrix, whichever is larger."""
-    return 1e-9 * np.abs(eig) + 100 * np.finfo(float).eps * np.linalg.norm(A, 2)
+    1e-9 of its size plus 100 roundoffs of its matrix (``norm``: the matrix's 2-norm)."""
+    return 1e-9 * np.abs(eig) + 100 * np.finfo(float).eps * norm
 
 
 def _riccati_residual(A, B, Q, R, S) -> float:
@@ -369,7 +375,7 @@ def _why_no_solution(A: np.ndarray, Q: np.ndarray, R: np.ndarray) -> str:
     """The likely cause, in words: an unweighted mode on the imaginary axis, or Q and R too far
     apart for double precision."""
     lam, vectors = np.linalg.eig(A)
-    on_axis = np.abs(lam.real) <= _axis_tolerance(lam, A)
+    on_axis = np.abs(lam.real) <= _axis_tolerance(lam, np.linalg.norm(A, 2))
     size = max(np.abs(Q).max(), 1e-300)
     for k in np.flatnonzero(on_axis):
         v = vectors[:, k]
@@ -383,16 +389,17 @@ def _why_no_solution(A: np.ndarray, Q: np.ndarray, R: np.ndarray) -> str:
         return (f"Q and R are {ratio:.1e} apart (the largest weight of Q over the smallest of R): "
                 "the Riccati equation cannot be solved in double precision with weights that far "
                 "apart; bring them closer together (the course's designs use ratios up to about 1e8)")
-    return "try other weights"
+    return "other weights, or another design speed, may have a solution"
 
 
 def _check_stabilisable(A: np.ndarray, B: np.ndarray, vx: float, actuator: str) -> None:
     """PBH test: every eigenvalue with Re λ >= 0 must be reachable, rank [A - λI, B] = 4."""
     scale = np.linalg.norm(B, axis=0)
     Bn = B / np.where(scale > 0, scale, 1.0)      # stabilisability does not depend on input units
-    size = max(1.0, np.linalg.norm(A, 2))
+    norm = np.linalg.norm(A, 2)
+    size = max(1.0, norm)
     for lam in np.linalg.eigvals(A):
-        if lam.real + _axis_tolerance(lam, A) < 0:   # stable, whatever the input does
+        if lam.real + _axis_tolerance(lam, norm) < 0:   # stable, whatever the input does
             continue
         sigma = np.linalg.svd(np.hstack([A - lam * np.eye(4), Bn]), compute_uv=False)[-1]
         if sigma < 1e-9 * size:
