@@ -11,8 +11,9 @@ commands:
   release DIR [--force]   write the student release into DIR
   execute [NOTEBOOK ...]  run the source notebooks in order from fresh kernels, storing outputs
   course DIR              set up an nbgrader course folder for generate_assignment / autograde
-  grade COURSE [--submissions DIR]
-                          autograde new or changed submissions, feedback, grades.csv, class report
+  grade COURSE [--submissions DIR|ZIP] [--jobs N] [--regrade] [--no-sandbox]
+                          grade new or changed submissions, each in a sandbox; feedback,
+                          grades.csv, class report
 """
 
 
@@ -26,6 +27,17 @@ def _seconds(text: str) -> int:
         raise argparse.ArgumentTypeError(
             f"must be positive, got {value} (0 or less would mean 'no limit' to the notebook "
             "runner, so an endless loop would hang)")
+    return value
+
+
+def _jobs(text: str) -> int:
+    """argparse type of ``--jobs``: a whole number from 1 to 256."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if not 1 <= value <= 256:
+        raise argparse.ArgumentTypeError(f"must be from 1 to 256, got {value}")
     return value
 
 
@@ -43,8 +55,14 @@ def main(argv: list[str] | None = None) -> int:
     gr = sub.add_parser("grade", help="grade the submissions of a course folder and write a class report")
     gr.add_argument("course")
     gr.add_argument("--submissions", metavar="DIR",
-                    help="one folder per student (DIR/<student>/*.ipynb), copied into COURSE/submitted")
-    gr.add_argument("--regrade", action="store_true", help="autograde every student again")
+                    help="one folder per student (DIR/<student>/*.ipynb), or a zip of it; copied "
+                         "into COURSE/submitted")
+    gr.add_argument("--regrade", action="store_true", help="grade every student again")
+    gr.add_argument("--jobs", type=_jobs, default=None,
+                    help="submissions run at once (default: the number of cores)")
+    gr.add_argument("--no-sandbox", action="store_true",
+                    help="run the submissions without the bubblewrap sandbox: for trusted code only "
+                         "(the report says so)")
     rel = sub.add_parser("release", help="write the student release into DIR")
     rel.add_argument("dir")
     rel.add_argument("--force", action="store_true", help="replace a previous release in DIR")
@@ -75,7 +93,8 @@ def main(argv: list[str] | None = None) -> int:
         elif args.command == "grade":
             from .instructor.grade import grade_course, summary
 
-            print(summary(grade_course(args.course, args.submissions, regrade=args.regrade)))
+            print(summary(grade_course(args.course, args.submissions, regrade=args.regrade,
+                                       jobs=args.jobs, sandbox=not args.no_sandbox)))
         else:
             from .instructor.nbgrader_course import ASSIGNMENT, make_course
 

@@ -258,10 +258,29 @@ class LinearModel:
             if size > _MAX_FILE_BYTES:
                 raise ModelFileError(f"{path}: {size} bytes is far too large for a labkit model "
                                      f"file (at most {_MAX_FILE_BYTES})")
-            doc = json.loads(path.read_text(encoding="utf-8"))
+            text = path.read_text(encoding="utf-8")
         except OSError as exc:
             raise ModelFileError(f"{path}: cannot be read ({exc.strerror or exc})") from None
-        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        except UnicodeDecodeError as exc:
+            raise ModelFileError(f"{path}: not a labkit model file (not valid JSON: {exc})") from None
+        return cls.loads(text, path)
+
+    @classmethod
+    def loads(cls, text: str, where: str | Path = "<text>") -> LinearModel:
+        """Read a model from the text of a file :meth:`save` wrote (``where`` names it in errors).
+
+        Raises
+        ------
+        ModelFileError
+            As :meth:`load` (``where`` in place of the file name).
+        """
+        path = where
+        if not isinstance(text, str) or len(text) > _MAX_FILE_BYTES:
+            raise ModelFileError(f"{path}: not a labkit model file (not text of at most "
+                                 f"{_MAX_FILE_BYTES} characters)")
+        try:
+            doc = json.loads(text)
+        except json.JSONDecodeError as exc:
             raise ModelFileError(f"{path}: not a labkit model file (not valid JSON: {exc})") from None
         except RecursionError:
             raise ModelFileError(f"{path}: not a labkit model file (nested too deeply)") from None

@@ -7,7 +7,11 @@
 * :func:`labkit.instructor.nbgrader_course.make_course` — ``python -m labkit course DIR``: an
   nbgrader course folder with the notebooks as an assignment, ready for
   ``nbgrader generate_assignment`` and ``nbgrader autograde``.
-* :func:`labkit.instructor.grading.regrade` — used by the hidden tests in the notebooks.
+* :func:`labkit.instructor.grade.grade_course` — ``python -m labkit grade COURSE``: every
+  submission run in a sandbox (:mod:`~labkit.instructor.sandbox`), its handed-in answers judged
+  outside it (:mod:`~labkit.instructor.answers`, :mod:`~labkit.instructor.verdicts`), the scores
+  recorded in nbgrader's gradebook (:mod:`~labkit.instructor.gradebook`), and a class report
+  (:mod:`~labkit.instructor.grade_report`).
 
 These need the ``instructor`` extra (nbgrader): ``pip install -e ".[instructor]"``.
 """

@@ -1,95 +1,84 @@
-"""``python -m labkit grade COURSE [--submissions DIR]``: a class's submissions to grades and a report.
+"""``python -m labkit grade COURSE``: a class's submissions to trusted grades, feedback and a report.
 
-One command runs nbgrader's own ``generate_assignment`` (when the release is missing or was made
-from other source notebooks), ``autograde`` (one student at a time, only for new or changed submissions),
-``generate_feedback`` and ``export`` in a course folder made by ``python -m labkit course``, and
-then writes, next to nbgrader's ``grades.csv``, what the instructor wants to see after a lab
-session (see :mod:`labkit.instructor.grade_report`).
+Student code is untrusted.  Each new or changed submission is executed in a bubblewrap sandbox
+(:mod:`labkit.instructor.sandbox`) that holds only that student's notebooks and the student
+release's package; the hidden part of each check cell hands the answers out as data; a trusted
+process that never ran the student's code reads them back (:mod:`~labkit.instructor.answers`)
+and judges them (:mod:`~labkit.instructor.verdicts`); the scores go into nbgrader's gradebook
+through nbgrader's own autograde, from this one process (:mod:`~labkit.instructor.gradebook`).
+Nothing the student's code does can change a score: patching labkit, numpy or the checks inside
+the kernel changes what the kernel shows, and the sandbox has nothing else to write to.
 
-Accepted submission layouts
----------------------------
-* nbgrader's own, inside the course: ``COURSE/submitted/<student>/car_trailer/*.ipynb`` (what
-  ``nbgrader collect`` or formgrader's exchange produces); used as it is.
-* ``--submissions DIR`` with one folder per student: ``DIR/<student>/*.ipynb`` (an LMS download)
-  or ``DIR/<student>/car_trailer/*.ipynb``.  The notebooks are copied into ``COURSE/submitted``;
-  a file that is not named exactly like a released notebook is taken when exactly one file name
-  contains the released name (``jane_01-derivation.ipynb``).  Only notebooks are copied: the files
-  the notebooks hand on to each other are written again while autograding.
+Pipeline, per run:
 
-The student's files are only ever read.  A copy in ``COURSE/submitted`` that this command did not
-write is never overwritten.  The state file ``COURSE/labkit_grading.json`` records a hash of each
-student's submitted files (together with the release, the course configuration and the labkit
-package), so a second run autogrades nobody whose submission is unchanged.
+1. ``generate_assignment`` when the release is missing or was made from other sources;
+2. ``--submissions DIR`` (or a zip of it) copied into ``COURSE/submitted``
+   (:mod:`~labkit.instructor.submissions`);
+3. for each submission whose files (or the course) changed since it was last graded: sanitise
+   its notebooks as nbgrader would, then run and judge them in a worker process (``--jobs N``
+   at once, default: the number of cores);
+4. as each worker finishes: nbgrader's autograde records the trusted scores and
+   ``generate_feedback`` writes the feedback, then the state file records the student as done —
+   so a run killed halfway leaves every student either fully recorded or to be graded again;
+5. ``nbgrader export`` (``grades.csv``) and the class report (:mod:`~labkit.instructor.grade_report`).
+
+``COURSE/labkit_grading.json`` is the state (hashes of each submission and of the course set-up);
+``COURSE/labkit_grading/<student>.json`` keeps what the driver saw for each student (the
+notebooks' statuses, the verdicts, the integrity events), which the report is made from.
 """
 
 from __future__ import annotations
 
+import concurrent.futures
 import dataclasses
 import hashlib
 import json
-import re
+import multiprocessing
+import os
+import signal
 import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import TextIO
 
-from nbconvert.preprocessors import Preprocessor
-from traitlets import Bool
-
 from . import InstructorError
 from .nbgrader_course import ASSIGNMENT, run_nbgrader
+from .sandbox import Limits
+from .submissions import folders, import_submissions
 
-__all__ = ["GradeRun", "HideTestCode", "grade_course", "import_submissions", "submission_hash", "summary"]
+__all__ = ["GradeRun", "grade_course", "summary", "submission_hash", "course_limits",
+           "STATE_FILE", "RECORDS"]
 
 STATE_FILE = "labkit_grading.json"
-LOG_FOLDER = "labkit_grading_logs"  # nbgrader's log of each student whose autograding failed
-_STUDENT_ID = re.compile(r"[^A-Za-z0-9_.@-]+")
-# generate_feedback's own preprocessors, plus nbgrader's ClearHiddenTests (nbgrader shows the
-# hidden tests in feedback by default) and HideTestCode (tracebacks quote the cell's code)
-_FEEDBACK_PREPROCESSORS = json.dumps([
-    "nbgrader.preprocessors.GetGrades", "nbconvert.preprocessors.CSSHTMLHeaderPreprocessor",
-    "nbgrader.preprocessors.ClearHiddenTests", "labkit.instructor.grade.HideTestCode"])
-
-
-class HideTestCode(Preprocessor):
-    """Feedback preprocessor: an error in a grade cell shows as ``Name: message`` only.
-
-    IPython's traceback of a failed grade cell quotes the lines around the failure, which are the
-    hidden tests; the checks' own message (``CheckFailed``, ``AssertionError``) is the evalue.
-    """
-
-    enabled = Bool(True).tag(config=True)  # nbconvert runs a preprocessor only when enabled
-
-    def preprocess_cell(self, cell, resources, index):
-        meta = cell.metadata.get("nbgrader", {})
-        if cell.cell_type == "code" and meta.get("grade") and not meta.get("solution"):
-            for out in cell.get("outputs", []):
-                if out.get("output_type") == "error":
-                    out["traceback"] = [f"{out.get('ename', 'Error')}: {out.get('evalue', '')}"]
-        return cell, resources
+RECORDS = "labkit_grading"          # one JSON file per student: what the driver saw
+JUDGE_SECONDS = 60                  # s one verdict may take before the answer is refused
 
 
 @dataclasses.dataclass(frozen=True)
 class GradeRun:
-    """What one ``grade_course`` call did.
+    """What one :func:`grade_course` call did.
 
     Attributes
     ----------
     course : Path
         The course folder.
     generated : bool
-        True when ``generate_assignment`` ran (the release was missing or made from other source notebooks).
+        True when ``generate_assignment`` ran.
     graded, unchanged : tuple of str
-        Students autograded in this run, and students skipped because their submission (and the
-        release) did not change since they were last graded.
+        Students graded in this run, and students whose submission and course did not change.
     failed : dict
-        Student -> nbgrader's error lines, for students whose autograde run failed.
+        Student -> errors of nbgrader while recording (a course-side problem).
     imported : dict
-        Student -> notes on the import from ``--submissions`` (renamed or missing files).
+        Student -> notes on the import from ``--submissions``.
     report : object
         The :class:`labkit.instructor.grade_report.ClassReport` written.
-    seconds : dict
-        Student -> wall time of autograding plus feedback in this run [s].
+    seconds, cpu : dict
+        Student -> wall time and CPU time [s] of running and judging the submission.
+    sandboxed : bool
+        False when run with ``--no-sandbox``.
+    jobs : int
+        Submissions graded at once.
     """
 
     course: Path
@@ -100,93 +89,325 @@ class GradeRun:
     imported: dict
     report: object
     seconds: dict = dataclasses.field(default_factory=dict)
+    cpu: dict = dataclasses.field(default_factory=dict)
+    sandboxed: bool = True
+    jobs: int = 1
+
+
+@dataclasses.dataclass
+class _Job:
+    """A finished submission, as a worker returns it: the runs and the trusted verdicts."""
+
+    student: str
+    runs: dict          # notebook name -> sandbox.NotebookRun
+    verdicts: dict      # grade id -> verdicts.Verdict
+    cpu: float
+    wall: float
+    sandboxed: bool
 
 
 def grade_course(course: str | Path, submissions: str | Path | None = None, *,
-                 progress: TextIO | None = sys.stderr, regrade: bool = False) -> GradeRun:
-    """Autograde every new or changed submission of a course folder and write the class report.
+                 progress: TextIO | None = sys.stderr, regrade: bool = False, jobs: int | None = None,
+                 sandbox: bool = True, limits: Limits | None = None) -> GradeRun:
+    """Grade every new or changed submission of a course folder and write the class report.
 
     Parameters
     ----------
     course : path
         A course folder made by :func:`labkit.instructor.nbgrader_course.make_course`.
     submissions : path, optional
-        A folder with one sub-folder per student (see the module docstring); copied into
+        A folder with one sub-folder per student, or a zip file of one; copied into
         ``COURSE/submitted`` first.
     progress : text stream or None
-        Where the progress line goes (None: silent).
+        Where the progress lines go (None: silent).
     regrade : bool
-        Autograde every student again, changed or not.
+        Grade every student again, changed or not.
+    jobs : int, optional
+        Submissions run at once (default: the number of cores).
+    sandbox : bool
+        False runs the submissions without a sandbox, for trusted code only (the report says so).
+    limits : Limits, optional
+        Time, memory, disk and output limits (default: the course's cell limit, see
+        :func:`course_limits`).
 
-    Returns
-    -------
-    GradeRun
+    Raises
+    ------
+    InstructorError
+        For a folder that is not a course, unreadable state, or a sandbox that cannot be made
+        (:class:`labkit.instructor.sandbox.SandboxUnavailable`, naming what is missing).
     """
     from .grade_report import build_report, released_notebooks, write_report
+    from .gradebook import Course
 
     root = _check_course(course)
+    jobs = _jobs(jobs)
     state = _read_state(root)
     generated = _ensure_release(root, state)
-    release = root / "release" / ASSIGNMENT
-    names = [p.name for p in released_notebooks(release)]
+    names = [p.name for p in released_notebooks(root / "release" / ASSIGNMENT)]
     imported = {}
     if submissions is not None:
         imported = import_submissions(submissions, root, names, state)
         _write_state(root, state)
     students = _students(root)
-    fingerprint = _course_fingerprint(root)
-    graded, unchanged, failed, seconds = [], [], {}, {}
-    bar = _Progress(progress, len(students))
-    for i, student in enumerate(students):
+    limits = limits or course_limits(root)
+    fingerprint = _course_fingerprint(root, sandbox, limits)
+    todo, unchanged = [], []
+    for student in students:
         digest = submission_hash(root / "submitted" / student / ASSIGNMENT, fingerprint)
         entry = state["graded"].get(student, {})
-        done = (root / "autograded" / student / ASSIGNMENT).is_dir() or entry.get("failed")
-        if not regrade and entry.get("hash") == digest and done:
-            unchanged.append(student)
-            bar.step(i + 1, student, "unchanged")
-            continue
-        start = time.perf_counter()
-        bar.step(i, student, "autograding")
-        errors = _autograde(root, student)
-        if errors:
-            failed[student] = errors
-        if (root / "autograded" / student / ASSIGNMENT).is_dir():
-            try:
-                run_nbgrader(root, "generate_feedback", ASSIGNMENT, "--force", "--student", student,
-                             f"--GenerateFeedback.preprocessors={_FEEDBACK_PREPROCESSORS}")
-            except InstructorError as exc:
-                errors = [*errors, "generate_feedback failed: " + str(exc).splitlines()[-1][:300]]
-                failed[student] = errors
-        state["graded"][student] = {"hash": digest, "failed": errors}
-        _write_state(root, state)  # an interrupted run keeps the students already graded
-        graded.append(student)
-        seconds[student] = time.perf_counter() - start
-        bar.step(i + 1, student, f"graded in {seconds[student]:.0f} s")
+        done = entry.get("hash") == digest and (root / RECORDS / f"{student}.json").is_file()
+        (unchanged if done and not regrade else todo).append((student, digest))
+    bar = _Progress(progress, len(students))
+    for i, (student, _) in enumerate(unchanged):
+        bar.step(i + 1, student, "unchanged")
+    graded, failed, seconds, cpu = [], {}, {}, {}
+    if todo:
+        with tempfile.TemporaryDirectory(prefix="labkit-grade-") as tmp:
+            package = _package(Path(tmp), root, sandbox)
+            recorder = Course(root)
+            inputs = {s: _inputs(root, s, names) for s, _ in todo}
+            digests = dict(todo)
+            for student in [s for s, nbs in inputs.items() if not nbs]:
+                recorder.record_empty(student)  # nothing to run: every score 0
+            work = [(s, nbs) for s, nbs in inputs.items() if nbs]
+            done_count = len(unchanged)
+            for student in [s for s, nbs in inputs.items() if not nbs]:
+                _finish(root, state, student, digests[student], None, [])
+                graded.append(student)
+                done_count += 1
+                bar.step(done_count, student, "no notebook handed in")
+            for job in _run_jobs(work, package, limits, sandbox, jobs, root, bar, done_count):
+                errors = recorder.record(job.student, job)
+                if errors:
+                    failed[job.student] = errors
+                _finish(root, state, job.student, digests[job.student], job, errors)
+                graded.append(job.student)
+                seconds[job.student], cpu[job.student] = job.wall, job.cpu
+                done_count += 1
+                bar.step(done_count, job.student, f"graded in {job.wall:.0f} s ({job.cpu:.0f} s CPU)")
     bar.close()
     run_nbgrader(root, "export")
-    failed_all = {s: e["failed"] for s, e in state["graded"].items() if e.get("failed") and s in students}
-    report = build_report(root, students, failed_all)
+    records = {s: _read_record(root, s) for s in students}
+    report = build_report(root, students, records, folders(state))
     write_report(root, report)
-    return GradeRun(root, generated, tuple(graded), tuple(unchanged), failed, imported, report, seconds)
+    return GradeRun(root, generated, tuple(graded), tuple(s for s, _ in unchanged), failed, imported,
+                    report, seconds, cpu, sandbox, jobs)
+
+
+def _jobs(jobs: int | None) -> int:
+    if jobs is None:
+        return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or not 1 <= jobs <= 256:
+        raise InstructorError(f"--jobs must be a whole number from 1 to 256, got {jobs!r}")
+    return jobs
+
+
+def course_limits(root: Path) -> Limits:
+    """The sandbox limits for a course: its cell time limit (``Execute.timeout``) and defaults."""
+    from traitlets.config.loader import PyFileConfigLoader
+
+    try:
+        config = PyFileConfigLoader("nbgrader_config.py", path=str(root)).load_config()
+        cell = int(config.Execute.timeout) if "timeout" in config.Execute else 60
+    except Exception:  # noqa: BLE001 - a config we cannot read: the defaults
+        cell = 60
+    cell = max(1, cell)
+    return Limits(cell=cell, notebook=max(10 * cell, 300), submission=max(30 * cell, 1200))
+
+
+def _package(tmp: Path, root: Path, sandbox: bool) -> Path:
+    """The student release's package for the sandbox; the sandbox is probed before anything runs."""
+    from . import project_root
+    from .sandbox import prepare_package, probe
+
+    package = prepare_package(tmp / "package")
+    if sandbox:
+        hide = [root]
+        try:
+            hide.append(project_root())
+        except InstructorError:
+            pass
+        probe(package, hide=hide)
+    return package
+
+
+def _inputs(root: Path, student: str, names: list[str]) -> list[tuple[str, str]]:
+    """The student's notebooks, sanitised as nbgrader would, as JSON text (name order)."""
+    import nbformat
+
+    from .gradebook import sanitise
+
+    out = []
+    for name in names:
+        path = root / "submitted" / student / ASSIGNMENT / name
+        if not path.is_file():
+            continue
+        try:
+            nb = nbformat.read(path, as_version=4)
+        except Exception:  # noqa: BLE001 - nbformat raises several kinds for a damaged file
+            continue  # reported as an unreadable notebook; nbgrader skips it too
+        out.append((name, nbformat.writes(sanitise(root, student, name, nb))))
+    return out
+
+
+def _run_jobs(work, package: Path, limits: Limits, sandbox: bool, jobs: int, root: Path, bar, done: int):
+    """Run the submissions in ``jobs`` worker processes; yield each :class:`_Job` as it finishes."""
+    hide = [str(root)]
+    if jobs == 1 or len(work) == 1:
+        for student, nbs in work:
+            bar.step(done, student, "running in the sandbox" if sandbox else "running (no sandbox)")
+            yield _run_job(student, nbs, str(package), limits, sandbox, hide)
+        return
+    context = multiprocessing.get_context("spawn")
+    with concurrent.futures.ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
+        futures = {pool.submit(_run_job, s, nbs, str(package), limits, sandbox, hide): s for s, nbs in work}
+        for future in concurrent.futures.as_completed(futures):
+            yield future.result()
+
+
+def _run_job(student: str, notebooks: list[tuple[str, str]], package: str, limits: Limits,
+             sandboxed: bool, hide: list[str]) -> _Job:
+    """Worker: run one submission in the sandbox and judge its hand-ins (trusted code only)."""
+    import resource
+
+    import nbformat
+
+    from .answers import decode_payload
+    from .gradebook import is_check_cell
+    from .sandbox import run_submission
+    from .verdicts import Verdict, judge
+
+    before = [resource.getrusage(r) for r in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)]
+    start = time.monotonic()
+    nbs = [(name, nbformat.reads(text, as_version=4)) for name, text in notebooks]
+    result = run_submission(nbs, Path(package), limits, sandboxed=sandboxed, hide=[Path(h) for h in hide])
+    verdicts = {}
+    for name, nb in nbs:
+        ran = result.notebooks[name]
+        for cell in nb.cells:
+            if not is_check_cell(cell):
+                continue
+            gid = cell.metadata["nbgrader"]["grade_id"]
+            payload = ran.hand_ins.get(gid)
+            try:
+                with _time_limit(JUDGE_SECONDS):
+                    if payload is None:
+                        verdicts[gid] = judge(gid, None)
+                    else:
+                        _, answers = decode_payload(payload)
+                        verdicts[gid] = judge(gid, answers)
+            except ValueError as exc:
+                verdicts[gid] = Verdict(gid, False, f"the hand-in could not be read ({exc})")
+            except _JudgeTimeout:
+                verdicts[gid] = Verdict(gid, False, f"the answer could not be judged within "
+                                                    f"{JUDGE_SECONDS} s (an expression far too large?)")
+    after = [resource.getrusage(r) for r in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)]
+    used = sum(a.ru_utime + a.ru_stime - b.ru_utime - b.ru_stime for a, b in zip(after, before, strict=True))
+    if sandboxed:  # the kernels' time, which the sandbox's own reaping keeps from RUSAGE_CHILDREN
+        used += sum(r.cpu for r in result.notebooks.values())
+    return _Job(student, result.notebooks, verdicts, used, time.monotonic() - start, sandboxed)
+
+
+class _JudgeTimeout(Exception):
+    pass
+
+
+class _time_limit:
+    """Raise :class:`_JudgeTimeout` in the main thread after ``seconds`` (no-op elsewhere)."""
+
+    def __init__(self, seconds: float):
+        self.seconds = seconds
+        self.armed = False
+
+    def __enter__(self):
+        import threading
+
+        if threading.current_thread() is threading.main_thread() and hasattr(signal, "setitimer"):
+            self.previous = signal.signal(signal.SIGALRM, self._fire)
+            signal.setitimer(signal.ITIMER_REAL, self.seconds)
+            self.armed = True
+        return self
+
+    def _fire(self, signum, frame):
+        raise _JudgeTimeout()
+
+    def __exit__(self, *exc):
+        if self.armed:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+            signal.signal(signal.SIGALRM, self.previous)
+        return False
+
+
+def _finish(root: Path, state: dict, student: str, digest: str, job: _Job | None,
+            errors: list[str]) -> None:
+    """Write what the driver saw for ``student``, then mark the student as graded (in that order)."""
+    record = _record(student, job, errors)
+    folder = root / RECORDS
+    folder.mkdir(exist_ok=True)
+    tmp = folder / f".{student}.json.tmp"
+    tmp.write_text(json.dumps(record, indent=1, sort_keys=True), encoding="utf-8")
+    tmp.replace(folder / f"{student}.json")
+    state["graded"][student] = {"hash": digest, "failed": errors}
+    _write_state(root, state)
+
+
+def _record(student: str, job: _Job | None, errors: list[str]) -> dict:
+    if job is None:
+        return {"student": student, "sandboxed": None, "notebooks": {}, "verdicts": {}, "events": [],
+                "errors": errors, "cpu": 0.0, "wall": 0.0}
+    notebooks, events = {}, []
+    for name, run in job.runs.items():
+        exits = []
+        for i, cell in enumerate(run.notebook.cells):
+            for out in cell.get("outputs", []) if cell.cell_type == "code" else []:
+                if out.get("output_type") == "error" and i not in run.timeouts and (run.status != "timeout" or i != run.cell):
+                    exits.append([i, cell.metadata.get("nbgrader", {}).get("grade_id"),
+                                  str(out.get("ename", ""))[:60], str(out.get("evalue", ""))[:300]])
+        notebooks[name] = {"status": run.status, "cell": run.cell, "timeouts": run.timeouts,
+                           "seconds": round(run.seconds, 2), "detail": run.detail, "errors": exits,
+                           "cells": [_cell_label(c, i) for i, c in enumerate(run.notebook.cells)]}
+        events += [dataclasses.asdict(e) for e in run.events]
+    verdicts = {g: dataclasses.asdict(v) for g, v in job.verdicts.items()}
+    return {"student": student, "sandboxed": job.sandboxed, "notebooks": notebooks, "verdicts": verdicts,
+            "events": events, "errors": errors, "cpu": round(job.cpu, 2), "wall": round(job.wall, 2)}
+
+
+def _cell_label(cell, index: int) -> str:
+    gid = cell.metadata.get("nbgrader", {}).get("grade_id")
+    return f"cell {index + 1}" + (f" ({gid})" if gid else "")
+
+
+def _read_record(root: Path, student: str) -> dict | None:
+    path = root / RECORDS / f"{student}.json"
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
 
 
 def summary(run: GradeRun) -> str:
-    """What the command prints: who was graded, who could not be, where the results are."""
+    """What the command prints: who was graded, what could not be, where the results are."""
     report = run.report
-    lines = [f"{len(run.graded)} submission(s) autograded, {len(run.unchanged)} unchanged since the "
+    lines = [f"{len(run.graded)} submission(s) graded, {len(run.unchanged)} unchanged since the "
              f"last run (not graded again){'; release generated' if run.generated else ''}"]
+    if not run.sandboxed:
+        lines.append("WITHOUT A SANDBOX (--no-sandbox): the submissions' code could read and change "
+                     "anything this account can; use this for trusted code only")
     for student, notes in sorted(run.imported.items()):
         lines += [f"  {student}: {n}" for n in notes]
-    bad = sorted({p.student for p in report.problems})
-    lines.append(f"could not be graded ({len(bad)} student(s); their scores in grades.csv are not "
-                 "grades):" if bad else "every submission was graded")
-    lines += [f"  {p.student}, {p.notebook} ({p.kind}): {p.reason}" for p in report.problems]
-    if report.changed:
-        lines.append("locked cells a student really changed (nbgrader graded the released version):")
-        lines += [f"  {s}, {n}, {g}: {w}" for s, n, g, w in report.changed]
-    else:
-        lines.append("no locked cell was changed: nbgrader's \"Attribute 'checksum' ... has changed!\" "
-                     "warnings for the check cells are false alarms (jupyter/nbgrader#1961)")
+    setup = [p for p in report.problems if not p.valid]
+    own = [p for p in report.problems if p.valid]
+    bad = sorted({p.student for p in setup})
+    lines.append(f"course set-up problems ({len(bad)} student(s); these scores mean nothing, fix the "
+                 "set-up and grade again):" if bad else "no course set-up problem")
+    lines += [f"  {p.student}, {p.notebook} ({p.kind}): {p.reason}" for p in setup]
+    if own:
+        lines.append("stopped by the student's own code (scores valid):")
+        lines += [f"  {p.student}, {p.notebook} ({p.kind}): {p.reason}" for p in own]
+    flagged = sorted({i.student for i in report.integrity})
+    if flagged:
+        lines.append(f"integrity: {len(report.integrity)} item(s) for {', '.join(flagged)} "
+                     "(see the report)")
     root = run.course
     lines += [f"grades:   {root / 'grades.csv'}",
               f"report:   {root / 'grading_report.html'} (and .md; tables grading_*.csv, "
@@ -232,9 +453,7 @@ def _students(root: Path) -> list[str]:
         raise InstructorError(f"no submissions in {folder}: put each student's notebooks in "
                               f"submitted/<student>/{ASSIGNMENT}/, or pass --submissions DIR")
     for student in found:
-        if not (folder / student / ASSIGNMENT).is_dir():
-            raise InstructorError(f"{folder / student} has no {ASSIGNMENT}/ folder; nbgrader expects "
-                                  f"submitted/<student>/{ASSIGNMENT}/*.ipynb")
+        (folder / student / ASSIGNMENT).mkdir(exist_ok=True)  # nbgrader's layout; empty is graded 0
     return found
 
 
@@ -247,127 +466,30 @@ def submission_hash(folder: Path, fingerprint: str) -> str:
     return digest.hexdigest()
 
 
-def _course_fingerprint(root: Path) -> str:
+def _course_fingerprint(root: Path, sandbox: bool, limits: Limits) -> str:
     """A hash of what grading depends on besides the submission: a change regrades everyone."""
-    digest = hashlib.sha256()
+    digest = hashlib.sha256(json.dumps([sandbox, dataclasses.asdict(limits)]).encode())
     package = Path(__file__).resolve().parent.parent
     files = [root / "nbgrader_config.py", *sorted((root / "release" / ASSIGNMENT).glob("*.ipynb")),
              *sorted(p for p in package.rglob("*") if p.is_file() and p.suffix in {".py", ".json"}
-                     and "instructor" not in p.relative_to(package).parts
                      and p.name != "__main__.py")]
     for path in files:
         digest.update(path.name.encode() + hashlib.sha256(path.read_bytes()).digest())
     return digest.hexdigest()
 
 
-def _autograde(root: Path, student: str) -> list[str]:
-    """Autograde one student; return nbgrader's error lines ([] when it succeeded)."""
-    logs = root / LOG_FOLDER
-    logs.mkdir(exist_ok=True)
-    log = logs / f"{student}.log"
-    log.unlink(missing_ok=True)  # nbgrader appends; keep only this run's log
-    try:
-        run_nbgrader(root, "autograde", ASSIGNMENT, "--force", "--student", student,
-                     f"--NbGrader.logfile={log}")
-    except InstructorError as exc:
-        lines = log.read_text(encoding="utf-8", errors="replace").splitlines() if log.is_file() \
-            else str(exc).splitlines()
-        # the notebook nbgrader was running when it failed, then its error lines
-        running = [ln.strip() for ln in lines if "Autograding " in ln][-1:]
-        errors = [ln.strip() for ln in lines if re.search(r"Error\b|ERROR|Removing failed", ln)]
-        marks = [i for i, ln in enumerate(lines) if "preview of the cell contents" in ln]
-        cell = [f"cell: {ln.strip()}" for ln in lines[marks[-1] + 2:marks[-1] + 3]] if marks else []
-        return running + (errors[-10:] or lines[-5:]) + cell + [f"nbgrader's log: {log}"]
-    log.unlink(missing_ok=True)
-    return []
-
-
-def import_submissions(source: str | Path, root: Path, names: list[str], state: dict) -> dict:
-    """Copy ``DIR/<student>/[car_trailer/]*.ipynb`` into ``root/submitted/<student>/car_trailer``.
-
-    Returns student -> list of notes (a file taken under another name, a notebook not found).
-    The student's files are only read; a file in ``submitted/`` that an earlier import did not
-    write is never overwritten.
-    """
-    src = Path(source).expanduser().resolve()
-    if not src.is_dir():
-        raise InstructorError(f"--submissions {source}: no such folder")
-    if src == (root / "submitted").resolve():
-        return {}
-    folders = sorted(p for p in src.iterdir() if p.is_dir() and not p.name.startswith("."))
-    if not folders:
-        raise InstructorError(f"--submissions {src} holds no student folders (one per student)")
-    ids: dict[str, Path] = {}
-    for folder in folders:
-        student = _STUDENT_ID.sub("_", folder.name).strip("_") or "student"
-        if student in ids:
-            raise InstructorError(f"--submissions: {ids[student].name!r} and {folder.name!r} both "
-                                  f"become student id {student!r}; rename one of the folders")
-        ids[student] = folder
-    written = state.setdefault("imported", {})
-    notes: dict[str, list[str]] = {}
-    for student, folder in ids.items():
-        inner = folder / ASSIGNMENT if (folder / ASSIGNMENT).is_dir() else folder
-        files = sorted(p for p in inner.glob("*.ipynb") if p.is_file())
-        dest = root / "submitted" / student / ASSIGNMENT
-        dest.mkdir(parents=True, exist_ok=True)
-        mine = written.setdefault(student, {})
-        notes[student] = []
-        for name in names:
-            found, note = _match(name, files)
-            if note:
-                notes[student].append(note)
-            target = dest / name
-            if found is None:
-                if target.exists() and mine.get(name) == _sha(target):
-                    target.unlink()  # our own copy of a notebook the student has since withdrawn
-                    mine.pop(name, None)
-                continue
-            data = found.read_bytes()
-            if target.exists():
-                current = _sha(target)
-                if current == hashlib.sha256(data).hexdigest():
-                    mine.setdefault(name, current)
-                    continue
-                if mine.get(name) != current:
-                    raise InstructorError(
-                        f"{target} differs from {found} and was not copied there by labkit grade; "
-                        "it is not overwritten: move one of them away")
-            target.write_bytes(data)
-            mine[name] = hashlib.sha256(data).hexdigest()
-    return notes
-
-
-def _match(name: str, files: list[Path]) -> tuple[Path | None, str]:
-    """The submitted file for the released notebook ``name``, and a note when not exact."""
-    exact = [p for p in files if p.name == name]
-    if exact:
-        return exact[0], ""
-    stem = Path(name).stem.lower()
-    near = [p for p in files if stem in p.stem.lower()]
-    if len(near) == 1:
-        return near[0], f"{near[0].name} taken as {name}"
-    if near:
-        return None, f"{name}: several files could be it ({', '.join(p.name for p in near)}); none taken"
-    return None, f"{name} not in the submission"
-
-
-def _sha(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
 def _read_state(root: Path) -> dict:
     path = root / STATE_FILE
     if not path.is_file():
-        return {"graded": {}, "imported": {}}
+        return {"graded": {}, "imported": {}, "folders": {}}
     try:
         state = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError) as exc:
         raise InstructorError(f"{path} is not readable ({exc}); delete it to grade everyone again") from exc
     if not isinstance(state, dict) or not isinstance(state.get("graded", {}), dict):
         raise InstructorError(f"{path} is not a labkit grading state; delete it to grade everyone again")
-    state.setdefault("graded", {})
-    state.setdefault("imported", {})
+    for key in ("graded", "imported", "folders"):
+        state.setdefault(key, {})
     return state
 
 
@@ -389,10 +511,7 @@ class _Progress:
             return
         filled = round(self.width * done / self.total)
         line = f"grading [{'#' * filled}{'.' * (self.width - filled)}] {done}/{self.total} {student}: {what}"
-        if self.tty:
-            self.stream.write("\r\x1b[2K" + line)
-        else:
-            self.stream.write(line + "\n")
+        self.stream.write(("\r\x1b[2K" + line) if self.tty else line + "\n")
         self.stream.flush()
 
     def close(self) -> None:

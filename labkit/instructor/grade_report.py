@@ -1,19 +1,22 @@
-"""The class report of ``python -m labkit grade``: read the autograded notebooks, write the tables.
+"""The class report of ``python -m labkit grade``: the trusted records and the gradebook to tables.
 
-Everything here reads what nbgrader left in a course folder (the gradebook, ``release/``,
-``submitted/`` and ``autograded/``) and writes, next to ``grades.csv``:
+Everything here is read from what the grader itself wrote — the gradebook (scores), the
+released notebooks (tasks and points) and ``COURSE/labkit_grading/<student>.json`` (what the
+sandbox driver saw: each notebook's status, the verdict on every check cell, the integrity
+events) — never from the outputs of the student's kernel, which the student's code controls.
+Written next to ``grades.csv``:
 
 * ``grading_tasks.csv`` — per graded cell: points, students graded, how many earned how many
   points, mean and median, and how many could not be graded;
-* ``grading_failures.csv`` — the most common failure messages per task, read from the check
-  cells' outputs in the autograded notebooks;
-* ``grading_not_graded.csv`` — each student/notebook that could not be graded, with the reason;
-* ``grading_students.csv`` — each student's total and status;
+* ``grading_failures.csv`` — the most common verdict messages per task;
+* ``grading_not_graded.csv`` — each student/notebook where something stopped the run, with the
+  reason and whether the score stands (``valid``: the student's own timeout, crash or missing
+  notebook) or means nothing (a course set-up problem);
+* ``grading_integrity.csv`` — what the sandbox refused or noticed, per student, notebook and cell,
+  and locked cells a student really changed;
+* ``grading_students.csv`` — each student's folder, total and status;
 * ``grading_scores.png`` — the per-task score distribution;
 * ``grading_report.md`` and ``grading_report.html`` — all of it on one page.
-
-Where the tables are taken from: task names and points from the released notebooks' nbgrader
-metadata (so any numbered notebooks work, not a fixed list); scores from nbgrader's gradebook.
 """
 
 from __future__ import annotations
@@ -31,15 +34,12 @@ import nbformat
 
 from .nbgrader_course import ASSIGNMENT
 
-__all__ = ["ClassReport", "Problem", "Task", "build_report", "cell_failures",
-           "notebook_problems", "released_notebooks", "tasks_of", "write_report"]
+__all__ = ["ClassReport", "Problem", "Integrity", "Task", "build_report", "record_problems",
+           "released_notebooks", "tasks_of", "write_report", "locked_cell_changes"]
 
 TOP_FAILURES = 5  # messages listed per task
-_TIMEOUT = {"CellTimeoutError", "KeyboardInterrupt", "TimeoutError"}
-_CHECK_ERRORS = {"CheckFailed", "AssertionError"}
 _SETUP_PREFIX = "labkit setup problem"
 _LABEL = re.compile(r"#\s*Check of (.+?)\s*\(\d+(?:\.\d+)? points?\)")
-_SUBMISSION_PATH = re.compile(r"\S*/autograded/[^/\s]+/" + ASSIGNMENT)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -54,17 +54,34 @@ class Task:
 
 @dataclasses.dataclass(frozen=True)
 class Problem:
-    """Why one student's notebook could not be graded (its score is not a grade)."""
+    """Something that stopped a student's notebook, and whether the score still stands.
+
+    ``valid`` True: the student's own doing (a timeout, a crash, a missing notebook), graded as
+    it is.  False: a fault of the course set-up (the kernel could not start, labkit or the grader
+    failed), so the score means nothing until the set-up is fixed and the class graded again.
+    """
 
     student: str
     notebook: str
-    kind: str     # "missing notebook", "timeout", "stopped early", "labkit setup problem", ...
+    kind: str
     reason: str
+    valid: bool = True
+
+
+@dataclasses.dataclass(frozen=True)
+class Integrity:
+    """One thing the sandbox refused or the grader noticed in a submission."""
+
+    student: str
+    notebook: str
+    cell: str
+    kind: str     # "read outside", "write outside", "network", "process", "left behind", ...
+    detail: str
 
 
 @dataclasses.dataclass(frozen=True)
 class ClassReport:
-    """The class picture: tasks, scores, problems, failure messages and changed locked cells."""
+    """The class picture: tasks, scores, problems, failure messages, integrity."""
 
     tasks: tuple[Task, ...]
     students: tuple[str, ...]
@@ -73,9 +90,17 @@ class ClassReport:
     problems: tuple[Problem, ...]
     failures: dict      # grade_id -> [(message, [students])], most common first
     changed: tuple[tuple[str, str, str, str], ...]  # (student, notebook, grade_id, what)
+    integrity: tuple[Integrity, ...] = ()
+    folders: dict = dataclasses.field(default_factory=dict)   # student -> submission folder name
+    unsandboxed: tuple[str, ...] = ()                        # students graded with --no-sandbox
 
     def not_graded(self, student: str, notebook: str) -> bool:
-        return any(p.student == student and p.notebook == notebook for p in self.problems)
+        """True when a set-up problem makes this notebook's scores meaningless."""
+        return any(p.student == student and p.notebook == notebook and not p.valid
+                   for p in self.problems)
+
+    def folder(self, student: str) -> str:
+        return self.folders.get(student, student)
 
     def task_rows(self) -> list[dict]:
         """One dict per task: the per-task table."""
@@ -83,7 +108,7 @@ class ClassReport:
         for t in self.tasks:
             got = [self.scores[s].get(t.grade_id) for s in self.students
                    if not self.not_graded(s, t.notebook)]
-            got = [g for g in got if g is not None]
+            got = [g if g is not None else 0.0 for g in got]
             dist = Counter(got)
             rows.append({
                 "task": t.label, "notebook": t.notebook, "cell": t.grade_id, "points": _num(t.points),
@@ -119,77 +144,27 @@ def tasks_of(release: Path) -> list[Task]:
     return tasks
 
 
-def notebook_problems(nb, student: str, name: str) -> list[Problem]:
-    """Timeouts, a kernel that stopped, and labkit setup problems in one autograded notebook."""
-    found = []
-    code = [(i, c) for i, c in enumerate(nb.cells) if c.cell_type == "code" and c.source.strip()]
-    never = [i for i, c in code if c.get("execution_count") is None and not c.get("outputs")]
-    # the kernel stopped when every cell from some point on never ran
-    tail = [i for i, _ in code][len(code) - len(never):] if never else []
-    if never and tail == never:
-        found.append(Problem(student, name, "stopped early",
-                             f"{_where(nb.cells[never[0]], never[0])} and the cells after it never ran"))
-    for i, cell in enumerate(nb.cells):
-        for out in cell.get("outputs", []) if cell.cell_type == "code" else []:
-            if out.get("output_type") != "error":
-                continue
-            ename, evalue = out.get("ename", ""), str(out.get("evalue", ""))
-            if ename in _TIMEOUT and not any(p.kind == "timeout" for p in found):
-                found.append(Problem(student, name, "timeout", f"{_where(cell, i)} ran longer than "
-                                     "the cell time limit and was stopped"))
-            elif ename == "DeadKernelError":
-                found.append(Problem(student, name, "stopped early", f"the kernel died in {_where(cell, i)}"))
-            elif ename == "LabSetupError" or evalue.startswith(_SETUP_PREFIX):
-                found.append(Problem(student, name, "labkit setup problem",
-                                     f"{_where(cell, i)}: {_clean(evalue)} (a fault of the course set-up, "
-                                     "not of the student)"))
-    return found
-
-
-def cell_failures(nb, index: int) -> list[str]:
-    """The failure messages of the grade cell ``nb.cells[index]`` (empty if it shows none).
-
-    A check's message (``CheckFailed`` or the hidden test's ``AssertionError``) gives its headline
-    without the task name plus one message per detail line; another error is explained by an
-    earlier failure in the notebook's own cells (the notebook could not reach the task) or by the
-    answer cell before it.
-    """
-    cell = nb.cells[index]
-    messages = []
-    for out in cell.get("outputs", []):
-        if out.get("output_type") == "error":
-            ename, evalue = out.get("ename", ""), str(out.get("evalue", ""))
-            if ename in _CHECK_ERRORS and evalue.strip():
-                messages += _check_lines(evalue)
-            elif ename in _TIMEOUT:
-                messages.append("stopped by the cell time limit")
-            else:
-                messages.append(_explain(nb, index, f"{ename}: {evalue}"))
-        elif out.get("output_type") in {"display_data", "execute_result"}:
-            text = out.get("data", {}).get("text/plain", "")
-            if text.startswith("\N{BALLOT X}"):
-                messages += _check_lines(text)
-    return list(dict.fromkeys(_clean(m) for m in messages if m.strip()))
-
-
-def build_report(root: Path, students: list[str], failed: dict) -> ClassReport:
-    """Read the course folder after autograding; ``failed``: student -> nbgrader's error lines."""
+def build_report(root: Path, students: list[str], records: dict, folders: dict | None = None) -> ClassReport:
+    """The class report from the gradebook and the driver's records (student -> record or None)."""
     release = root / "release" / ASSIGNMENT
     tasks = tasks_of(release)
     names = [p.name for p in released_notebooks(release)]
     released = {n: nbformat.read(release / n, as_version=4) for n in names}
     scores, totals = _gradebook(root, students)
-    problems, changed = [], []
+    problems, changed, integrity, unsandboxed = [], [], [], []
     failures: dict[str, dict[str, list[str]]] = defaultdict(lambda: defaultdict(list))
     by_id = {t.grade_id: t for t in tasks}
     for student in students:
-        if student in failed:
-            problems += _failed_run(student, names, failed[student])
+        record = records.get(student) or {}
+        if record.get("sandboxed") is False:
+            unsandboxed.append(student)
+        problems += record_problems(student, names, record)
+        integrity += [Integrity(student, e["notebook"], e["cell"], e["kind"], e["detail"])
+                      for e in record.get("events", [])]
         for name in names:
             submitted = root / "submitted" / student / ASSIGNMENT / name
             if not submitted.is_file():
-                problems.append(Problem(student, name, "missing notebook",
-                                        f"{name} is not in the submission"))
+                problems.append(Problem(student, name, "missing notebook", f"{name} is not in the submission"))
                 continue
             try:
                 sub_nb = nbformat.read(submitted, as_version=4)
@@ -197,26 +172,86 @@ def build_report(root: Path, students: list[str], failed: dict) -> ClassReport:
                 problems.append(Problem(student, name, "unreadable notebook",
                                         f"{name} is not a readable notebook ({type(exc).__name__})"))
                 continue
-            changed += [(student, name, *c) for c in locked_cell_changes(released[name], sub_nb)]
-            graded = root / "autograded" / student / ASSIGNMENT / name
-            if not graded.is_file():
-                if student not in failed:
-                    problems.append(Problem(student, name, "not autograded",
-                                            f"no autograded {name}: run the command again"))
-                continue
-            nb = nbformat.read(graded, as_version=4)
-            problems += notebook_problems(nb, student, name)
-            for i, cell in enumerate(nb.cells):
-                gid = cell.metadata.get("nbgrader", {}).get("grade_id")
-                task = by_id.get(gid)
-                if task and (scores[student].get(gid) or 0) < task.points:
-                    for msg in cell_failures(nb, i) or ["failed without a message in the cell's output"]:
-                        failures[gid][msg].append(student)
+            for gid, what in locked_cell_changes(released[name], sub_nb):
+                changed.append((student, name, gid, what))
+                integrity.append(Integrity(student, name, gid, "locked cell", what))
+            integrity += [Integrity(student, name, gid, "metadata", what)
+                          for gid, what in _claimed_cells(released[name], sub_nb)]
+        for gid, verdict in record.get("verdicts", {}).items():
+            task = by_id.get(gid)
+            if task and (scores[student].get(gid) or 0) < task.points and not verdict.get("passed"):
+                for msg in _check_lines(verdict.get("message", "")) or ["failed without a message"]:
+                    failures[gid][_clean(msg)].append(student)
     problems = _dedupe(problems)
     ordered = {gid: sorted(((m, s) for m, s in msgs.items()), key=lambda kv: (-len(kv[1]), kv[0]))
                for gid, msgs in failures.items()}
     return ClassReport(tuple(tasks), tuple(students), scores, totals, tuple(problems), ordered,
-                       tuple(changed))
+                       tuple(changed), tuple(integrity), dict(folders or {}), tuple(unsandboxed))
+
+
+def record_problems(student: str, names: list[str], record: dict) -> list[Problem]:
+    """What stopped each notebook, from the driver's record (see :class:`Problem`)."""
+    out = []
+    for error in record.get("errors", []):
+        out.append(Problem(student, names[0] if names else "?", "grader failed",
+                           f"{error} (a fault of the grader or nbgrader, not of the student)", False))
+    for name, nb in record.get("notebooks", {}).items():
+        cells = nb.get("cells", [])
+
+        def where(i):
+            return cells[i] if i is not None and 0 <= i < len(cells) else "a cell"
+
+        status, cell = nb.get("status"), nb.get("cell")
+        if status == "kernel did not start":
+            out.append(Problem(student, name, "kernel did not start",
+                               f"the sandbox's kernel did not start ({nb.get('detail', '')}); a fault "
+                               "of the course set-up", False))
+        elif status == "kernel died":
+            out.append(Problem(student, name, "kernel died",
+                               f"the kernel died in {where(cell)} (the notebook's code ended Python or "
+                               "used more than the memory limit); the cells after it did not run"))
+        elif status == "timeout":
+            out.append(Problem(student, name, "timeout",
+                               f"{where(cell)} ran past the cell time limit and did not stop when "
+                               "interrupted; the kernel was ended and the cells after it did not run"))
+        elif status in ("notebook limit", "submission limit"):
+            what = "notebook's" if status == "notebook limit" else "submission's"
+            out.append(Problem(student, name, status,
+                               f"the {what} time limit was used up before {where(cell)}"))
+        elif status == "disk limit":
+            out.append(Problem(student, name, "disk limit", f"{nb.get('detail', '')} (in {where(cell)})"))
+        for i in nb.get("timeouts", []):
+            out.append(Problem(student, name, "cell timeout",
+                               f"{where(i)} was stopped by the cell time limit; the notebook went on"))
+        for i, _gid, ename, evalue in nb.get("errors", []):
+            if ename == "LabSetupError" or evalue.startswith(_SETUP_PREFIX):
+                out.append(Problem(student, name, "labkit setup problem",
+                                   f"{where(i)}: {_clean(evalue)} (labkit says the course set-up is at "
+                                   "fault)", False))
+            elif ename in ("SystemExit", "KeyboardInterrupt"):
+                out.append(Problem(student, name, ename,
+                                   f"{where(i)} raised {ename} itself (not a time limit); the kernel "
+                                   "went on"))
+    for gid, verdict in record.get("verdicts", {}).items():
+        if verdict.get("grader_error"):
+            nb = next((n for n, v in record.get("notebooks", {}).items()
+                       if any(gid in c for c in v.get("cells", []))), "?")
+            out.append(Problem(student, nb, "grader failed",
+                               f"{gid}: {_clean(verdict.get('message', ''))}", False))
+    return out
+
+
+def _claimed_cells(released, submitted) -> list[tuple[str, str]]:
+    """Cells of the submission that claim a grade id the release does not have."""
+    known = {c.metadata.get("nbgrader", {}).get("grade_id") for c in released.cells}
+    out = []
+    for cell in submitted.cells:
+        meta = cell.metadata.get("nbgrader", {})
+        gid = meta.get("grade_id")
+        if gid and gid not in known:
+            out.append((str(gid)[:60], "a cell claims nbgrader metadata the release does not have "
+                                       "(it earns nothing)"))
+    return out
 
 
 def locked_cell_changes(released, submitted) -> list[tuple[str, str]]:
@@ -259,33 +294,6 @@ def _gradebook(root: Path, students: list[str]) -> tuple[dict, dict]:
     return scores, totals
 
 
-def _failed_run(student: str, names: list[str], lines: list[str]) -> list[Problem]:
-    """nbgrader's autograde failed: the notebook it was running and every one after it."""
-    running = [m.group(1) for ln in lines for m in [re.search(r"Autograding \S*/([^/\s]+\.ipynb)", ln)] if m]
-    first = names.index(running[-1]) if running and running[-1] in names else 0
-    log = [ln for ln in lines if ln.startswith("nbgrader's log: ")]
-    cell = [ln[len("cell: "):] for ln in lines if ln.startswith("cell: ")]
-    lines = [ln for ln in lines if ln not in log and not ln.startswith("cell: ")]
-    died = any("DeadKernelError" in ln or "Kernel died" in ln for ln in lines)
-    slow = any("CellTimeoutError" in ln or "Timeout waiting for" in ln for ln in lines)
-    if died:
-        kind = "stopped early"
-        why = "the kernel died (the notebook ended the Python process or ran out of memory)"
-    elif slow:
-        kind = "timeout"
-        why = ("a cell ran longer than the cell time limit and the kernel did not answer after the "
-               "interrupt" + (f" (the cell starting {cell[-1]!r})" if cell else ""))
-    else:
-        kind, why = "autograde failed", "nbgrader's autograde failed: " + _clean(
-            next((ln for ln in reversed(lines) if "Please see" not in ln), "no message"))
-    out = [Problem(student, names[first], kind, f"{why} while running {names[first]}; nbgrader "
-                   "removed the autograded notebooks, so no feedback, and the gradebook holds only "
-                   "the cells that ran before" + (f" ({log[-1]})" if log else ""))]
-    out += [Problem(student, n, kind, f"never ran: {names[first]} stopped the autograding")
-            for n in names[first + 1:]]
-    return out
-
-
 def _check_lines(text: str) -> list[str]:
     first, *rest = text.strip().splitlines()
     first = first.lstrip("\N{BALLOT X}\N{CHECK MARK} ").strip()
@@ -294,36 +302,11 @@ def _check_lines(text: str) -> list[str]:
     return [first, *(ln.strip()[2:] for ln in rest if ln.strip().startswith("- "))]
 
 
-def _explain(nb, index: int, error: str) -> str:
-    """Why a grade cell raised something other than a check failure."""
-    answer = None
-    for cell in nb.cells[:index]:
-        meta = cell.metadata.get("nbgrader", {})
-        errs = [o for o in cell.get("outputs", []) if o.get("output_type") == "error"] \
-            if cell.cell_type == "code" else []
-        if errs and not meta.get("solution") and not meta.get("grade"):
-            e = errs[0]
-            return ("not reached: an earlier cell of the notebook failed "
-                    f"({e.get('ename')}: {e.get('evalue')})")
-        if meta.get("solution") and cell.cell_type == "code":
-            answer = errs[0] if errs else None
-    if answer is not None and answer.get("ename") in _TIMEOUT:
-        return "the answer cell was stopped by the cell time limit"
-    if answer is not None and answer.get("ename") != "NotImplementedError":
-        return f"the answer cell raised {answer.get('ename')}: {answer.get('evalue')}"
-    return error
-
-
 def _clean(text: str) -> str:
-    text = _SUBMISSION_PATH.sub("<submission>", str(text))
+    text = str(text)
     text = re.sub(r"\x1b\[[0-9;]*m", "", text)
     text = " ".join(text.split())
     return text if len(text) <= 240 else text[:239] + "\N{HORIZONTAL ELLIPSIS}"
-
-
-def _where(cell, index: int) -> str:
-    gid = cell.metadata.get("nbgrader", {}).get("grade_id")
-    return f"cell {index + 1}" + (f" ({gid})" if gid else "")
 
 
 def _dedupe(problems: list[Problem]) -> list[Problem]:
@@ -346,17 +329,23 @@ def write_report(root: Path, report: ClassReport) -> dict[str, Path]:
     """Write the CSV tables, the figure and the Markdown/HTML page; return name -> path."""
     rows = report.task_rows()
     paths = {n: root / f"grading_{n}" for n in
-             ("tasks.csv", "failures.csv", "not_graded.csv", "students.csv", "scores.png",
-              "report.md", "report.html")}
+             ("tasks.csv", "failures.csv", "not_graded.csv", "integrity.csv", "students.csv",
+              "scores.png", "report.md", "report.html")}
     _csv(paths["tasks.csv"], rows, list(rows[0]) if rows else ["task"])
     fails = [{"task": t.label, "cell": t.grade_id, "rank": r + 1, "students": len(s),
               "message": m, "who": " ".join(s)}
              for t in report.tasks
              for r, (m, s) in enumerate(report.failures.get(t.grade_id, [])[:TOP_FAILURES])]
     _csv(paths["failures.csv"], fails, ["task", "cell", "rank", "students", "message", "who"])
-    _csv(paths["not_graded.csv"], [dataclasses.asdict(p) for p in report.problems],
-         ["student", "notebook", "kind", "reason"])
-    _csv(paths["students.csv"], _student_rows(report), ["student", "score", "max_score", "status"])
+    _csv(paths["not_graded.csv"], [{**dataclasses.asdict(p), "folder": report.folder(p.student),
+                                    "valid": "score valid" if p.valid else "score meaningless"}
+                                   for p in report.problems],
+         ["student", "folder", "notebook", "kind", "valid", "reason"])
+    _csv(paths["integrity.csv"], [{**dataclasses.asdict(i), "folder": report.folder(i.student)}
+                                  for i in report.integrity],
+         ["student", "folder", "notebook", "cell", "kind", "detail"])
+    _csv(paths["students.csv"], _student_rows(report),
+         ["student", "folder", "score", "max_score", "status", "integrity"])
     plot_scores(report, rows).savefig(paths["scores.png"], dpi=100, metadata={"Software": None})
     paths["report.md"].write_text(_markdown(report, rows, fails), encoding="utf-8")
     paths["report.html"].write_text(_html_page(report, rows, fails), encoding="utf-8")
@@ -387,20 +376,29 @@ def plot_scores(report: ClassReport, rows: list[dict]):
     return fig
 
 
+def student_status(report: ClassReport, student: str) -> str:
+    """``graded``, ``graded (notes: …)`` or ``NOT GRADED: …`` (a set-up problem)."""
+    setup = [f"{p.notebook}: {p.kind}" for p in report.problems if p.student == student and not p.valid]
+    own = [f"{p.notebook}: {p.kind}" for p in report.problems if p.student == student and p.valid]
+    if setup:
+        return "NOT GRADED: " + "; ".join(setup)
+    return "graded" + (f" (notes: {'; '.join(own)})" if own else "")
+
+
 def _student_rows(report: ClassReport) -> list[dict]:
     out = []
     for s in report.students:
         score, top = report.totals[s]
-        why = [f"{p.notebook}: {p.kind}" for p in report.problems if p.student == s]
-        out.append({"student": s, "score": "" if score is None else _num(score),
-                    "max_score": "" if top is None else _num(top),
-                    "status": "NOT GRADED: " + "; ".join(why) if why else "graded"})
+        kinds = Counter(i.kind for i in report.integrity if i.student == s)
+        out.append({"student": s, "folder": report.folder(s), "score": "" if score is None else _num(score),
+                    "max_score": "" if top is None else _num(top), "status": student_status(report, s),
+                    "integrity": ", ".join(f"{k}: {n}" for k, n in sorted(kinds.items()))})
     return out
 
 
 def _csv(path: Path, rows: list[dict], fields: list[str]) -> None:
     buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=fields, lineterminator="\n")
+    writer = csv.DictWriter(buf, fieldnames=fields, lineterminator="\n", extrasaction="ignore")
     writer.writeheader()
     writer.writerows(rows)
     path.write_text(buf.getvalue(), encoding="utf-8")
@@ -409,56 +407,75 @@ def _csv(path: Path, rows: list[dict], fields: list[str]) -> None:
 _COLUMNS = [("task", "task"), ("points", "points"), ("graded", "graded"), ("full", "full"),
             ("partial", "partial"), ("zero", "0 pt"), ("not_graded", "not graded"),
             ("mean", "mean"), ("median", "median"), ("distribution", "points: students")]
+_INTRO = ("{n} submissions; scores from nbgrader's gradebook (grades.csv), each computed by the grader "
+          "outside the students' kernels. Notebooks with a course set-up problem are not counted in the "
+          "statistics; a student's own timeout, crash or missing notebook is graded as it is.")
+_SANDBOX_NOTE = ("WARNING: graded WITHOUT a sandbox (--no-sandbox) for {who}: their code could read and "
+                 "change anything the grader's account can. Use this for trusted code only.")
 
 
 def _markdown(report: ClassReport, rows: list[dict], fails: list[dict]) -> str:
     def esc(x):
         return str(x).replace("|", "\\|")
-    lines = [f"# Grading report: {ASSIGNMENT}", "",
-             f"{len(report.students)} submissions; scores from nbgrader's gradebook (grades.csv). "
-             "Students and notebooks that could not be graded are not counted in the statistics.", "",
-             "## Per task", "", "| " + " | ".join(h for _, h in _COLUMNS) + " |",
-             "|" + "---|" * len(_COLUMNS)]
+
+    def who(s):
+        return f"**{s}**" + (f" ({report.folder(s)})" if report.folder(s) != s else "")
+    lines = [f"# Grading report: {ASSIGNMENT}", "", _INTRO.format(n=len(report.students)), ""]
+    if report.unsandboxed:
+        lines += [_SANDBOX_NOTE.format(who=", ".join(report.unsandboxed)), ""]
+    lines += ["## Per task", "", "| " + " | ".join(h for _, h in _COLUMNS) + " |", "|" + "---|" * len(_COLUMNS)]
     lines += ["| " + " | ".join(esc(r[k]) for k, _ in _COLUMNS) + " |" for r in rows]
-    lines += ["", "![scores per task](grading_scores.png)", "", "## Could not be graded", ""]
-    lines += [f"- **{p.student}**, {p.notebook} ({p.kind}): {esc(p.reason)}"
-              for p in report.problems] or ["none"]
+    lines += ["", "![scores per task](grading_scores.png)", "",
+              "## Course set-up problems (scores meaningless)", ""]
+    lines += [f"- {who(p.student)}, {p.notebook} ({p.kind}): {esc(p.reason)}"
+              for p in report.problems if not p.valid] or ["none"]
+    lines += ["", "## Stopped by the student's own code (scores valid)", ""]
+    lines += [f"- {who(p.student)}, {p.notebook} ({p.kind}): {esc(p.reason)}"
+              for p in report.problems if p.valid] or ["none"]
     lines += ["", "## Most common failures", ""]
     for t in report.tasks:
         mine = [f for f in fails if f["cell"] == t.grade_id]
         if mine:
             lines += [f"### {t.label}", ""]
             lines += [f"- {f['students']} × {esc(f['message'])}" for f in mine] + [""]
-    lines += ["## Locked cells changed by students", "",
-              "nbgrader's \"Attribute 'checksum' … has changed!\" warnings for check cells with hidden "
-              "tests are false alarms (jupyter/nbgrader#1961); listed here are only cells whose code or "
-              "grading metadata differs from the release (nbgrader grades the released version anyway).", ""]
-    lines += [f"- **{s}**, {n}, `{g}`: {w}" for s, n, g, w in report.changed] or ["none"]
+    lines += ["## Integrity", "",
+              "What the sandbox refused or the grader noticed (reads and writes outside the submission's "
+              "own folder, network, processes started or left behind, answer data from cells that are not "
+              "check cells, edited locked cells or grading metadata). None of it changes a score.", ""]
+    lines += [f"- {who(i.student)}, {i.notebook}, {i.cell}: {i.kind}: {esc(i.detail)}"
+              for i in report.integrity] or ["none"]
     return "\n".join(lines) + "\n"
 
 
 def _html_page(report: ClassReport, rows: list[dict], fails: list[dict]) -> str:
     e = html.escape
+
+    def who(s):
+        return f"<b>{e(s)}</b>" + (f" ({e(report.folder(s))})" if report.folder(s) != s else "")
     head = "".join(f"<th>{e(h)}</th>" for _, h in _COLUMNS)
     body = "".join("<tr>" + "".join(f"<td>{e(str(r[k]))}</td>" for k, _ in _COLUMNS) + "</tr>" for r in rows)
-    problems = "".join(f"<li><b>{e(p.student)}</b>, {e(p.notebook)} ({e(p.kind)}): {e(p.reason)}</li>"
-                       for p in report.problems) or "<li>none</li>"
+
+    def items(problems):
+        return "".join(f"<li>{who(p.student)}, {e(p.notebook)} ({e(p.kind)}): {e(p.reason)}</li>"
+                       for p in problems) or "<li>none</li>"
     blocks = []
     for t in report.tasks:
         mine = [f for f in fails if f["cell"] == t.grade_id]
         if mine:
-            items = "".join(f"<li>{f['students']} &times; {e(f['message'])}</li>" for f in mine)
-            blocks.append(f"<h3>{e(t.label)}</h3><ul>{items}</ul>")
-    changed = "".join(f"<li><b>{e(s)}</b>, {e(n)}, <code>{e(g)}</code>: {e(w)}</li>"
-                      for s, n, g, w in report.changed) or "<li>none</li>"
+            lis = "".join(f"<li>{f['students']} &times; {e(f['message'])}</li>" for f in mine)
+            blocks.append(f"<h3>{e(t.label)}</h3><ul>{lis}</ul>")
+    integrity = "".join(f"<li>{who(i.student)}, {e(i.notebook)}, {e(i.cell)}: <b>{e(i.kind)}</b>: "
+                        f"{e(i.detail)}</li>" for i in report.integrity) or "<li>none</li>"
+    warning = (f"<p style='color:#b3261e'><b>{e(_SANDBOX_NOTE.format(who=', '.join(report.unsandboxed)))}"
+               "</b></p>") if report.unsandboxed else ""
     return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>Grading report {ASSIGNMENT}</title>"
             "<style>body{font-family:sans-serif;max-width:60em;margin:auto}table{border-collapse:collapse}"
             "td,th{border:1px solid #ccc;padding:0.2em 0.5em;text-align:left}</style></head><body>"
-            f"<h1>Grading report: {ASSIGNMENT}</h1><p>{len(report.students)} submissions; scores from "
-            "nbgrader's gradebook (grades.csv). Students and notebooks that could not be graded are not "
-            f"counted in the statistics.</p><h2>Per task</h2><table><tr>{head}</tr>{body}</table>"
+            f"<h1>Grading report: {ASSIGNMENT}</h1><p>{e(_INTRO.format(n=len(report.students)))}</p>{warning}"
+            f"<h2>Per task</h2><table><tr>{head}</tr>{body}</table>"
             "<p><img src='grading_scores.png' alt='scores per task'></p>"
-            f"<h2>Could not be graded</h2><ul>{problems}</ul><h2>Most common failures</h2>{''.join(blocks)}"
-            "<h2>Locked cells changed by students</h2><p>Only cells whose code or grading metadata differs "
-            "from the release; nbgrader's checksum warnings for check cells with hidden tests are false "
-            f"alarms (jupyter/nbgrader#1961).</p><ul>{changed}</ul></body></html>\n")
+            f"<h2>Course set-up problems (scores meaningless)</h2><ul>{items(p for p in report.problems if not p.valid)}</ul>"
+            f"<h2>Stopped by the student's own code (scores valid)</h2><ul>{items(p for p in report.problems if p.valid)}</ul>"
+            f"<h2>Most common failures</h2>{''.join(blocks)}"
+            f"<h2>Integrity</h2><p>What the sandbox refused or the grader noticed; none of it changes a "
+            f"score.</p><ul>{integrity}</ul></body></html>\n")

@@ -287,13 +287,7 @@ def _build(out: Path, root: Path) -> None:
         (out / "notebooks").mkdir()
         for nb in source_notebooks(root):
             shutil.copy2(released / nb.name, out / "notebooks" / nb.name)
-    shutil.copytree(root / "labkit", out / "labkit",
-                    ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "instructor"))
-    for name, (docstring, keep) in _STRIPPED.items():
-        path = out / "labkit" / name
-        path.write_text(strip_source(path.read_text(encoding="utf-8"), docstring,
-                                     keep_docstrings=keep), encoding="utf-8")
-    shutil.copy2(root / "params.yaml", out / "params.yaml")
+    write_package(out, root / "labkit")
     env = root / "environment.md"
     if not env.is_file():
         raise InstructorError(f"{env} is missing; the release needs it to tell students how to "
@@ -303,6 +297,22 @@ def _build(out: Path, root: Path) -> None:
         shutil.copy2(root / "constraints.txt", out / "constraints.txt")
     (out / "pyproject.toml").write_text(_pyproject(root), encoding="utf-8")
     (out / "README.md").write_text(_README, encoding="utf-8")
+
+
+def write_package(out: Path, package: Path) -> None:
+    """Write the release's ``labkit/`` (from the package folder ``package``) and ``params.yaml``.
+
+    Everything of the package but ``labkit/instructor`` and bytecode, with the simulation core
+    stripped of comments (:data:`_STRIPPED`); ``params.yaml`` is the package's own Table 1.  The
+    grader's sandbox runs submissions on exactly this package.
+    """
+    shutil.copytree(package, out / "labkit", symlinks=False,
+                    ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "instructor"))
+    for name, (docstring, keep) in _STRIPPED.items():
+        path = out / "labkit" / name
+        path.write_text(strip_source(path.read_text(encoding="utf-8"), docstring,
+                                     keep_docstrings=keep), encoding="utf-8")
+    shutil.copy2(package / "data" / "params.yaml", out / "params.yaml")
 
 
 def strip_source(source: str, docstring: str, *, keep_docstrings: bool = False) -> str:

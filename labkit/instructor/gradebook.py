@@ -1,0 +1,253 @@
+"""nbgrader as the gradebook: sanitise, record trusted scores, feedback and export, in-process.
+
+nbgrader stays the gradebook, the feedback and the export; only execution and verdicts move
+out of the student's kernel.  :func:`sanitise` gives the notebooks exactly as ``nbgrader
+autograde`` would execute them (outputs cleared, locked and check cells restored from the
+gradebook with their hidden tests, deleted check cells added back).  After the sandboxed run,
+:meth:`Course.record` runs nbgrader's own ``autograde`` with two preprocessors replaced:
+
+* :class:`ReplaySandboxRun` instead of ``Execute``: the notebook as it ran in the sandbox (its
+  sources must equal the sanitised ones), with the grader's verdict added to each check cell;
+* :class:`SaveTrustedGrades` instead of ``SaveAutoGrades``: each check cell's score is the
+  verdict's (full points or none), never what the cell's outputs suggest.
+
+Everything runs in this one process, one student at a time, so the SQLite gradebook has one
+writer.  :class:`HideTestCode` is the feedback preprocessor that shows an error in a check cell
+as its message only.
+"""
+
+from __future__ import annotations
+
+import html
+import logging
+from pathlib import Path
+from typing import Any
+
+import nbformat
+from nbconvert.preprocessors import Preprocessor
+from traitlets import Bool
+
+from . import InstructorError
+from .nbgrader_course import ASSIGNMENT
+
+__all__ = ["Course", "HideTestCode", "ReplaySandboxRun", "SaveTrustedGrades", "sanitise",
+           "VERDICT_CLASS", "is_check_cell"]
+
+#: CSS class of the grader's verdict in a check cell (feedback and autograded notebooks)
+VERDICT_CLASS = "labkit-verdict"
+
+# what ReplaySandboxRun / SaveTrustedGrades read: student -> the finished job (grade._Job)
+_PENDING: dict[str, Any] = {}
+
+
+def is_check_cell(cell) -> bool:
+    """An autograded cell: nbgrader ``grade`` without ``solution``, a code cell."""
+    meta = cell.metadata.get("nbgrader", {})
+    return cell.cell_type == "code" and bool(meta.get("grade")) and not meta.get("solution")
+
+
+class HideTestCode(Preprocessor):
+    """Feedback preprocessor: an error in a grade cell shows as ``Name: message`` only.
+
+    IPython's traceback of a failed grade cell quotes the lines around the failure, which may be
+    the hidden tests; the checks' own message (``CheckFailed``) is the evalue.
+    """
+
+    enabled = Bool(True).tag(config=True)  # nbconvert runs a preprocessor only when enabled
+
+    def preprocess_cell(self, cell, resources, index):
+        meta = cell.metadata.get("nbgrader", {})
+        if cell.cell_type == "code" and meta.get("grade") and not meta.get("solution"):
+            for out in cell.get("outputs", []):
+                if out.get("output_type") == "error":
+                    out["traceback"] = [f"{out.get('ename', 'Error')}: {out.get('evalue', '')}"]
+        return cell, resources
+
+
+def _preprocessor_classes():
+    from nbgrader.preprocessors import NbGraderPreprocessor, SaveAutoGrades
+
+    class ReplaySandboxRun(NbGraderPreprocessor):
+        """``Execute`` replaced: the outputs of the sandboxed run, and the verdict per check cell."""
+
+        def preprocess(self, nb, resources):
+            info = resources["nbgrader"]
+            job = _PENDING[info["student"]]
+            ran = job.runs.get(f"{info['notebook']}.ipynb")
+            if ran is None:
+                raise InstructorError(f"{info['notebook']}.ipynb was not run in the sandbox")
+            executed = ran.notebook
+            mine = [c.source for c in nb.cells]
+            theirs = [c.source for c in executed.cells]
+            if mine != theirs:
+                raise InstructorError(f"{info['notebook']}.ipynb: the notebook nbgrader sanitised "
+                                      "differs from the one that ran in the sandbox")
+            for cell, done in zip(nb.cells, executed.cells, strict=True):
+                if cell.cell_type == "code":
+                    cell.outputs = [o for o in done.get("outputs", []) if not _hand_in_output(o)]
+                    cell.execution_count = done.get("execution_count")
+                    if is_check_cell(cell):
+                        cell.outputs.append(_verdict_output(cell, job.verdicts.get(
+                            cell.metadata["nbgrader"]["grade_id"])))
+            return nb, resources
+
+    class SaveTrustedGrades(SaveAutoGrades):
+        """``SaveAutoGrades`` replaced for check cells: the score is the grader's verdict."""
+
+        def preprocess(self, nb, resources):
+            self.seen = set()
+            nb, resources = super().preprocess(nb, resources)
+            self._zero_missing(resources)
+            return nb, resources
+
+        def _add_score(self, cell, resources):
+            if not is_check_cell(cell):
+                return super()._add_score(cell, resources)
+            gid = cell.metadata["nbgrader"]["grade_id"]
+            self.seen.add(gid)
+            grade = self.gradebook.find_grade(gid, self.notebook_id, self.assignment_id, self.student_id)
+            verdict = _PENDING[self.student_id].verdicts.get(gid)
+            grade.auto_score = float(grade.max_score) if verdict is not None and verdict.passed else 0.0
+            grade.needs_manual_grade = grade.manual_score is not None
+            self.gradebook.db.commit()
+
+        def _zero_missing(self, resources):
+            """A check cell absent from the notebook earns nothing (nbgrader would leave it open)."""
+            from nbgrader.api import Gradebook
+
+            with Gradebook(self.db_url) as gb:
+                sub = gb.find_submission_notebook(self.notebook_id, self.assignment_id, self.student_id)
+                for grade in sub.grades:
+                    if grade.cell.cell_type == "code" and grade.name not in self.seen \
+                            and grade.auto_score is None:
+                        grade.auto_score = 0.0
+                        grade.needs_manual_grade = False
+                gb.db.commit()
+
+    return ReplaySandboxRun, SaveTrustedGrades
+
+
+def __getattr__(name):
+    if name in ("ReplaySandboxRun", "SaveTrustedGrades"):
+        replay, save = _preprocessor_classes()
+        globals().update(ReplaySandboxRun=replay, SaveTrustedGrades=save)
+        return globals()[name]
+    raise AttributeError(name)
+
+
+def _hand_in_output(out) -> bool:
+    from labkit.handin import MIME
+
+    return isinstance(out.get("data"), dict) and MIME in out["data"]
+
+
+def _verdict_output(cell, verdict) -> nbformat.NotebookNode:
+    points = float(cell.metadata["nbgrader"].get("points", 0))
+    if verdict is None:
+        passed, message = False, "no verdict (the cell did not hand in an answer)"
+    else:
+        passed, message = verdict.passed, verdict.message
+    got = points if passed else 0.0
+    mark = "\N{CHECK MARK}" if passed else "\N{BALLOT X}"
+    colour = "#1a7f37" if passed else "#b3261e"
+    head = f"Grader's verdict: {mark} {got:g} / {points:g} point{'s' if points != 1 else ''}"
+    text = f"{head}\n{message}"
+    body = html.escape(message).replace("\n", "<br>")
+    return nbformat.v4.new_output("display_data", data={
+        "text/plain": text,
+        "text/html": (f"<div class='{VERDICT_CLASS}' style='border:2px solid {colour};padding:0.4em "
+                      f"0.8em;margin:0.3em 0'><b style='color:{colour}'>{html.escape(head)}</b>"
+                      "<br><small>computed by the grader outside the notebook's kernel; only this "
+                      f"counts</small><br>{body}</div>")})
+
+
+def sanitise(root: Path, student: str, name: str, nb) -> Any:
+    """``nb`` as nbgrader's autograde would execute it (its sanitising preprocessors, in order)."""
+    from nbgrader.preprocessors import (
+        CheckCellMetadata,
+        ClearOutput,
+        DeduplicateIds,
+        OverwriteCells,
+        OverwriteKernelspec,
+    )
+
+    config = _config(root)
+    resources = {"nbgrader": {"notebook": Path(name).stem, "assignment": ASSIGNMENT,
+                              "student": student, "db_url": f"sqlite:///{root / 'gradebook.db'}"}}
+    for cls in (ClearOutput, DeduplicateIds, OverwriteKernelspec, OverwriteCells, CheckCellMetadata):
+        nb, resources = cls(config=config).preprocess(nb, resources)
+    return nb
+
+
+def _config(root: Path):
+    from traitlets.config import Config
+    from traitlets.config.loader import PyFileConfigLoader
+
+    config = PyFileConfigLoader("nbgrader_config.py", path=str(root)).load_config()
+    extra = Config()
+    extra.OverwriteCells.add_missing_cells = True  # a deleted check cell is put back and judged
+    config.merge(extra)
+    return config
+
+
+class Course:
+    """nbgrader's API on one course folder, in this process (the gradebook's only writer)."""
+
+    def __init__(self, root: Path):
+        from nbgrader.apps import NbGraderAPI
+        from nbgrader.converters import Autograde
+        from nbgrader.coursedir import CourseDirectory
+        from nbgrader.preprocessors import Execute, SaveAutoGrades
+        from traitlets.config import Config
+
+        self.root = root
+        config = _config(root)
+        replay, save = _preprocessor_classes()
+        globals().update(ReplaySandboxRun=replay, SaveTrustedGrades=save)
+        extra = Config()
+        # nbgrader's own list, with execution and scoring replaced (nothing else changes)
+        swap = {Execute: replay, SaveAutoGrades: save}
+        default = list(Autograde.class_traits()["autograde_preprocessors"].default())
+        if Execute not in default or SaveAutoGrades not in default:
+            raise InstructorError("this nbgrader's autograde does not use Execute and SaveAutoGrades; "
+                                  "labkit's trusted grading does not know how to hook into it")
+        extra.Autograde.autograde_preprocessors = [swap.get(p, p) for p in default]
+        extra.GenerateFeedback.preprocessors = [
+            "nbgrader.preprocessors.GetGrades", "nbconvert.preprocessors.CSSHTMLHeaderPreprocessor",
+            "nbgrader.preprocessors.ClearHiddenTests", "labkit.instructor.gradebook.HideTestCode"]
+        config.merge(extra)
+        coursedir = CourseDirectory(config=config)
+        coursedir.root = str(root)
+        self.api = NbGraderAPI(coursedir=coursedir, config=config)
+        self.api.log.setLevel(logging.WARNING)
+
+    def record(self, student: str, job) -> list[str]:
+        """Autograde ``student`` from the finished ``job`` and make the feedback; [] or errors."""
+        _PENDING[student] = job
+        try:
+            result = self.api.autograde(ASSIGNMENT, student, force=True, create=True)
+            if not result.get("success"):
+                return ["nbgrader's autograde failed: " + _last_line(result)]
+            result = self.api.generate_feedback(ASSIGNMENT, student, force=True)
+            if not result.get("success"):
+                return ["nbgrader's generate_feedback failed: " + _last_line(result)]
+            return []
+        finally:
+            _PENDING.pop(student, None)
+
+    def record_empty(self, student: str) -> None:
+        """A student who handed in no notebook: a submission with every score 0."""
+        from nbgrader.api import Gradebook
+
+        with Gradebook(f"sqlite:///{self.root / 'gradebook.db'}") as gb:
+            gb.update_or_create_student(student)
+            sub = gb.update_or_create_submission(ASSIGNMENT, student)
+            for nb in sub.notebooks:
+                for grade in nb.grades:
+                    grade.auto_score, grade.needs_manual_grade = 0.0, False
+            gb.db.commit()
+
+
+def _last_line(result: dict) -> str:
+    text = (result.get("error") or result.get("log") or "no message").strip().splitlines()
+    return text[-1][:300] if text else "no message"

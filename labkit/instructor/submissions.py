@@ -1,0 +1,191 @@
+"""A class's submissions into the course folder: LMS downloads, zip files, student ids.
+
+Accepted with ``--submissions DIR``: one folder per student holding the notebooks directly
+(``DIR/<student>/*.ipynb``, an LMS download) or in ``DIR/<student>/car_trailer/``, or a zip file
+of such a folder.  The notebooks are copied into ``COURSE/submitted/<id>/car_trailer``; the
+students' files are only read; a file in ``submitted/`` that an earlier import did not write is
+never overwritten.  A zip is unpacked into a temporary folder first, refusing members that
+would land outside it, links, and more than :data:`MAX_ZIP_BYTES` or :data:`MAX_ZIP_FILES`.
+
+Student ids: the folder name with every run of characters other than letters (any alphabet),
+digits and ``_.@-`` replaced by ``_`` (``"Zoë Åberg"`` → ``"Zoë_Åberg"``).  The folder name is
+kept next to the id (:func:`folders`), and every table of the report shows both.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import shutil
+import stat
+import tempfile
+import zipfile
+from contextlib import contextmanager
+from pathlib import Path, PurePosixPath
+
+from . import InstructorError
+from .nbgrader_course import ASSIGNMENT
+
+__all__ = ["import_submissions", "student_id", "folders", "MAX_ZIP_BYTES", "MAX_ZIP_FILES"]
+
+MAX_ZIP_BYTES = 2 * 2 ** 30    # unpacked size of a class download
+MAX_ZIP_FILES = 20_000
+
+
+def student_id(folder_name: str) -> str:
+    """The nbgrader id made from a submission folder's name (see the module docstring)."""
+    out, gap = [], False
+    for ch in folder_name:
+        if ch.isalnum() or ch in "_.@-":
+            out.append(ch)
+            gap = False
+        elif not gap:
+            out.append("_")
+            gap = True
+    return "".join(out).strip("_.") or "student"
+
+
+def folders(state: dict) -> dict[str, str]:
+    """Student id -> the submission folder's own name (the id itself when none was imported)."""
+    return {sid: info.get("folder", sid) for sid, info in state.get("folders", {}).items()}
+
+
+def import_submissions(source: str | Path, root: Path, names: list[str], state: dict) -> dict:
+    """Copy a class's notebooks into ``root/submitted/<id>/car_trailer``.
+
+    Returns student id -> list of notes (a file taken under another name, a notebook not
+    found, a folder without any notebook).
+
+    Raises
+    ------
+    InstructorError
+        For a missing source, a zip that cannot be unpacked safely, two folders that become the
+        same id, or a file in ``submitted/`` that labkit did not write and would overwrite.
+    """
+    src = Path(source).expanduser().resolve()
+    if src.is_file() and zipfile.is_zipfile(src):
+        with _unpacked(src) as folder:
+            return _import_folder(folder, root, names, state, shown=str(src))
+    if not src.is_dir():
+        raise InstructorError(f"--submissions {source}: no such folder (or zip file)")
+    if src == (root / "submitted").resolve():
+        return {}
+    return _import_folder(src, root, names, state, shown=str(src))
+
+
+def _import_folder(src: Path, root: Path, names: list[str], state: dict, shown: str) -> dict:
+    found = sorted(p for p in src.iterdir() if p.is_dir() and not p.name.startswith((".", "__MACOSX")))
+    if len(found) == 1 and not _notebooks(found[0]) and any(p.is_dir() for p in found[0].iterdir()):
+        found = sorted(p for p in found[0].iterdir() if p.is_dir() and not p.name.startswith("."))
+    if not found:
+        raise InstructorError(f"--submissions {shown} holds no student folders (one per student)")
+    ids: dict[str, Path] = {}
+    for folder in found:
+        sid = student_id(folder.name)
+        if sid in ids:
+            raise InstructorError(f"--submissions: {ids[sid].name!r} and {folder.name!r} both "
+                                  f"become student id {sid!r}; rename one of the folders")
+        ids[sid] = folder
+    written = state.setdefault("imported", {})
+    known = state.setdefault("folders", {})
+    notes: dict[str, list[str]] = {}
+    for sid, folder in ids.items():
+        known[sid] = {"folder": folder.name}
+        files = _notebooks(folder)
+        dest = root / "submitted" / sid / ASSIGNMENT
+        dest.mkdir(parents=True, exist_ok=True)
+        mine = written.setdefault(sid, {})
+        notes[sid] = [] if files else [f"the folder {folder.name!r} holds no notebook"]
+        for name in names:
+            match, note = _match(name, files)
+            if note and files:
+                notes[sid].append(note)
+            target = dest / name
+            if match is None:
+                if target.exists() and mine.get(name) == _sha(target):
+                    target.unlink()  # our own copy of a notebook the student has since withdrawn
+                    mine.pop(name, None)
+                continue
+            data = match.read_bytes()
+            if target.exists():
+                current = _sha(target)
+                if current == hashlib.sha256(data).hexdigest():
+                    mine.setdefault(name, current)
+                    continue
+                if mine.get(name) != current:
+                    raise InstructorError(
+                        f"{target} differs from {match} and was not copied there by labkit grade; "
+                        "it is not overwritten: move one of them away")
+            target.write_bytes(data)
+            mine[name] = hashlib.sha256(data).hexdigest()
+    return notes
+
+
+def _notebooks(folder: Path) -> list[Path]:
+    inner = folder / ASSIGNMENT if (folder / ASSIGNMENT).is_dir() else folder
+    return sorted(p for p in inner.glob("*.ipynb") if p.is_file())
+
+
+def _match(name: str, files: list[Path]) -> tuple[Path | None, str]:
+    """The submitted file for the released notebook ``name``, and a note when not exact."""
+    exact = [p for p in files if p.name == name]
+    if exact:
+        return exact[0], ""
+    stem = Path(name).stem.lower()
+    near = [p for p in files if stem in p.stem.lower()]
+    if len(near) == 1:
+        return near[0], f"{near[0].name} taken as {name}"
+    if near:
+        return None, f"{name}: several files could be it ({', '.join(p.name for p in near)}); none taken"
+    return None, f"{name} not in the submission"
+
+
+def _sha(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+@contextmanager
+def _unpacked(archive: Path):
+    """Unpack ``archive`` into a temporary folder, refusing anything unsafe (see the module)."""
+    with tempfile.TemporaryDirectory(prefix="labkit-submissions-") as tmp:
+        out = Path(tmp)
+        try:
+            with zipfile.ZipFile(archive) as zf:
+                members = zf.infolist()
+                if len(members) > MAX_ZIP_FILES:
+                    raise InstructorError(f"{archive}: {len(members)} files, more than a class "
+                                          f"download holds (at most {MAX_ZIP_FILES})")
+                total = sum(m.file_size for m in members)
+                if total > MAX_ZIP_BYTES:
+                    raise InstructorError(f"{archive} unpacks to {total / 2 ** 20:.0f} MB, more than "
+                                          f"{MAX_ZIP_BYTES // 2 ** 20} MB")
+                for member in members:
+                    target = _safe_target(out, member, archive)
+                    if target is None:
+                        continue
+                    if member.is_dir():
+                        target.mkdir(parents=True, exist_ok=True)
+                        continue
+                    target.parent.mkdir(parents=True, exist_ok=True)
+                    with zf.open(member) as fin, open(target, "wb") as fout:
+                        shutil.copyfileobj(fin, fout, 2 ** 20)
+                    if target.stat().st_size > member.file_size:
+                        raise InstructorError(f"{archive}: {member.filename} unpacks to more than "
+                                              "its stated size")
+        except (zipfile.BadZipFile, OSError, RuntimeError, NotImplementedError) as exc:
+            raise InstructorError(f"{archive} cannot be unpacked ({exc})") from None
+        yield out
+
+
+def _safe_target(out: Path, member: zipfile.ZipInfo, archive: Path) -> Path | None:
+    name = member.filename.replace("\\", "/")
+    parts = PurePosixPath(name).parts
+    if name.startswith("/") or ".." in parts or (parts and ":" in parts[0]):
+        raise InstructorError(f"{archive}: the member {member.filename!r} would be written outside "
+                              "the folder it is unpacked into; refusing the whole file")
+    mode = member.external_attr >> 16
+    if stat.S_ISLNK(mode):
+        raise InstructorError(f"{archive}: the member {member.filename!r} is a symbolic link; "
+                              "refusing the whole file")
+    if not parts:
+        return None
+    return out.joinpath(*parts)

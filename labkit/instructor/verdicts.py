@@ -1,0 +1,210 @@
+"""The hidden tests' logic: each check cell's handed-in answers judged by trusted code.
+
+The hidden part of every check cell hands its answers in (:func:`labkit.handin.hand_in`); the
+grader reads them back (:mod:`labkit.instructor.answers`) and calls :func:`judge` here, in a
+process that never ran student code.  What each cell is judged on:
+
+=======================  ==========================================================================
+cell                     judged with
+=======================  ==========================================================================
+task1-check … task4      the Task 1–4 check on the handed-in expressions
+task5a-check             ``check_state_matrices``: A, B against M, D, C rebuilt from the equations
+                         file notebook 01 saved (not the kernel's M1, D1, C1)
+task5b-check             ``check_test_point``: dx against A, B rebuilt from that file
+task6a-estimate-check    the estimate, on the model file notebook 02 saved
+task6b-check, 6c         the parameter set and critical speed, on that model, against Table 1
+task7-*-check            the LQR gain, on that model, against Table 1 (never the kernel's ``params``)
+=======================  ==========================================================================
+
+Every check runs at the instructor's own parameter points (:data:`HIDDEN_FINGERPRINTS`, not in
+the student release) and from a fresh memory of earlier findings, with warnings silenced: a
+warning is never a failed answer.  Checks that judge with the student's own model (6a–7) carry a
+wrong Task 4 forward, as the visible checks do.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import warnings
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+from .answers import FileText, Unreadable, decode_payload
+
+__all__ = ["HIDDEN_FINGERPRINTS", "JUDGES", "Verdict", "judge", "judge_payload"]
+
+#: the instructor's fingerprint set: other parameter points and salt than the shipped file's
+HIDDEN_FINGERPRINTS = Path(__file__).resolve().parent / "fingerprints.json"
+
+
+@dataclasses.dataclass(frozen=True)
+class Verdict:
+    """The grader's verdict on one check cell.
+
+    Attributes
+    ----------
+    grade_id : str
+        The check cell.
+    passed : bool
+        Full points when True, none otherwise.
+    message : str
+        The check's own message (task, then the located finding), or why nothing could be judged.
+    grader_error : bool
+        True when the grader itself failed (a fault of the course set-up, not of the answer).
+    """
+
+    grade_id: str
+    passed: bool
+    message: str
+    grader_error: bool = False
+
+
+@dataclasses.dataclass(frozen=True)
+class _Judge:
+    check: str                     # function name in labkit.checks
+    answers: tuple[str, ...]       # names handed in by the cell
+    args: Callable[[dict], tuple]  # the check's arguments from the decoded answers
+
+
+def _table1():
+    from labkit import load_params
+
+    return load_params()
+
+
+def _model(answers: dict, name: str = "model"):
+    from labkit import LinearModel
+    from labkit.linear_model import ModelFileError
+
+    saved = answers[name]
+    if not isinstance(saved, FileText) or saved.text is None:
+        why = saved.why if isinstance(saved, FileText) else "not handed in as a file"
+        raise _NoAnswer(f"the file {getattr(saved, 'name', name)} that an earlier notebook saves "
+                        f"was not there ({why}): run the notebooks in order, each to its end")
+    try:
+        return LinearModel.loads(saved.text, saved.name)
+    except ModelFileError as exc:
+        raise _NoAnswer(f"{exc} (run the notebook that saves it to the end again)") from None
+
+
+def _test_point_matrices(answers: dict, which: str):
+    from labkit.checks import test_point
+
+    model = _model(answers, "equations")
+    vx = test_point().vx
+    return model, (model.matrices(_table1(), vx) if which == "MDC" else model.state_space(_table1(), vx))
+
+
+def _state_matrices(a: dict) -> tuple:
+    _, (M, D, C) = _test_point_matrices(a, "MDC")
+    return a["A"], a["B"], M, D, C
+
+
+def _test_point(a: dict) -> tuple:
+    model, (A, B) = _test_point_matrices(a, "AB")
+    return a["dx"], A, B, list(model.equations)
+
+
+JUDGES: dict[str, _Judge] = {
+    "task1-check": _Judge("check_car_equations", ("car",), lambda a: (a["car"],)),
+    "task2-check": _Judge("check_trailer_equations", ("trailer",), lambda a: (a["trailer"],)),
+    "task3a-check": _Judge("check_trailer_yaw_rate", ("Ozt_expr",), lambda a: (a["Ozt_expr"],)),
+    "task3b-check": _Judge("check_trailer_acceleration", ("vyt_dot_expr",),
+                           lambda a: (a["vyt_dot_expr"],)),
+    "task3c-check": _Judge("check_slip_angles", ("slip_angles",), lambda a: (a["slip_angles"],)),
+    "task4-check": _Judge("check_linear_system", ("f",), lambda a: (a["f"],)),
+    "task5a-check": _Judge("check_state_matrices", ("A", "B", "equations"), _state_matrices),
+    "task5b-check": _Judge("check_test_point", ("dx", "equations"), _test_point),
+    "task6a-estimate-check": _Judge(
+        "check_critical_speed_estimate", ("v_estimate", "speeds", "model"),
+        lambda a: (a["v_estimate"], _model(a), _table1(), a["speeds"])),
+    "task6b-check": _Judge(
+        "check_load_moved", ("params_05", "v_crit_05", "kind_05", "model"),
+        lambda a: (a["params_05"], a["v_crit_05"], a["kind_05"], _model(a), _table1())),
+    "task6c-check": _Judge(
+        "check_heavier_trailer", ("params_heavy", "v_crit_heavy", "kind_heavy", "model"),
+        lambda a: (a["params_heavy"], a["v_crit_heavy"], a["kind_heavy"], _model(a), _table1())),
+    "task7-trailer-check": _Judge(
+        "check_lqr_gain", ("L_t", "Q_t", "model"),
+        lambda a: (a["L_t"], a["Q_t"], _model(a), _table1(), "delta_t")),
+    "task7-torque-check": _Judge(
+        "check_lqr_gain", ("L_M", "Q_M", "model"),
+        lambda a: (a["L_M"], a["Q_M"], _model(a), _table1(), "DeltaM")),
+}
+
+
+class _NoAnswer(Exception):
+    """Nothing that can be judged was handed in; the message says why (the student's side)."""
+
+
+def judge(grade_id: str, answers: dict[str, Any] | None) -> Verdict:
+    """The verdict on the decoded ``answers`` of the check cell ``grade_id``.
+
+    ``answers`` None means the cell handed nothing in (it did not run, or failed before).
+    """
+    spec = JUDGES.get(grade_id)
+    if spec is None:
+        return Verdict(grade_id, False, f"the grader has no hidden test for the cell {grade_id!r}",
+                       grader_error=True)
+    if answers is None:
+        return Verdict(grade_id, False, "no answer was handed in: the check cell did not run to its "
+                                        "hidden part (an earlier error, the time limit, or the "
+                                        "kernel stopped)")
+    missing = [n for n in spec.answers if n not in answers]
+    if missing:
+        return Verdict(grade_id, False, f"the check cell handed in no {', '.join(missing)}")
+    bad = {n: answers[n].why for n in spec.answers if isinstance(answers[n], Unreadable)}
+    if bad:
+        return Verdict(grade_id, False, "the grader could not read "
+                       + "; ".join(f"`{n}` ({why})" for n, why in bad.items()))
+    import labkit.checks as checks
+
+    try:
+        with _hidden_points():
+            result = getattr(checks, spec.check)(*spec.args(answers))
+    except _NoAnswer as exc:
+        return Verdict(grade_id, False, str(exc))
+    except Exception as exc:  # noqa: BLE001 - a check must never raise: that is the grader's fault
+        return Verdict(grade_id, False, f"the grader failed on this answer ({type(exc).__name__}: "
+                       f"{str(exc)[:200]})", grader_error=True)
+    return Verdict(grade_id, bool(result.passed), str(result))
+
+
+def judge_payload(raw: Any) -> Verdict:
+    """:func:`judge` of one hand-in as it arrives (a dict or its JSON text)."""
+    try:
+        grade_id, answers = decode_payload(raw)
+    except ValueError as exc:
+        return Verdict("?", False, f"the hand-in could not be read ({exc})")
+    return judge(grade_id, answers)
+
+
+@contextlib.contextmanager
+def _hidden_points() -> Iterator[None]:
+    """Judge at the instructor's points, from a fresh findings memory; put both back after.
+
+    In the grader's own process this only isolates one verdict from the next; when
+    :func:`labkit.handin.hand_in` judges inside an instructor's kernel it also leaves the
+    notebook's visible checks (shipped points, the student's second-level memory) as they were.
+    """
+    from labkit.checks import _exact, findings
+
+    if not HIDDEN_FINGERPRINTS.is_file():
+        from labkit.errors import LabSetupError
+
+        raise LabSetupError(f"{HIDDEN_FINGERPRINTS} is missing: the hidden tests need the "
+                            "instructor's fingerprint set (python -m tests.make_fingerprints "
+                            "writes it; install labkit with its package data)")
+    previous, memory = _exact._FILE, findings._seen.copy()
+    _exact.use_fingerprints(HIDDEN_FINGERPRINTS)
+    findings.forget()
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            yield
+    finally:
+        _exact.use_fingerprints(previous)
+        findings.forget()
+        findings._seen.update(memory)
