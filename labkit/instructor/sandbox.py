@@ -178,7 +178,13 @@ def _labkit_guard():
         p = where(path)
         if p is None:
             return
-        if write and not inside(p, writes):
+        if inside(p, ("/tmp",)):
+            # the sandbox's /tmp is its own: only a path that is not there (a host path tried
+            # by name) reaches for the outside
+            there = os.path.isdir(os.path.dirname(p)) if write else os.path.lexists(p)
+            if not there:
+                report("write outside" if write else "read outside", event, p + " (not in the sandbox)")
+        elif write and not inside(p, writes):
             report("write outside", event, p)
         elif not write and not inside(p, reads):
             report("read outside", event, p)
@@ -561,6 +567,7 @@ def _launch_env(box: _Sandbox, sock: Path) -> dict[str, str]:
 
 async def _execute_cells(client, run: NotebookRun, monitor: _Monitor, stop_at: float,
                          deadline: float) -> None:
+    import nbformat
     from nbclient.exceptions import DeadKernelError
 
     count = 0
@@ -587,7 +594,13 @@ async def _execute_cells(client, run: NotebookRun, monitor: _Monitor, stop_at: f
             run.cell = index
             return
         if client.timed_out:
-            if await client.responsive(_GRACE):
+            stopped = await client.responsive(_GRACE)
+            cell.outputs.append(nbformat.v4.new_output(
+                "error", ename="CellTimeoutError", evalue="",
+                traceback=[f"CellTimeoutError: the cell ran longer than its limit of {client.timeout} s "
+                           + ("and was interrupted" if stopped else
+                              "and did not stop when interrupted; the kernel was ended")]))
+            if stopped:
                 run.timeouts.append(index)
                 continue
             run.status, run.cell = "timeout", index

@@ -1,0 +1,147 @@
+"""labkit.instructor.sandbox: what a submission's code can and cannot do, and what the driver sees.
+
+Each test runs small notebooks in real bubblewrap sandboxes (a kernel starts in about 1.5 s).
+The host files the code reaches for exist (the test writes them), so "not found" inside the
+sandbox proves they are out of its reach, not merely missing.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import sys
+import time
+
+import nbformat
+import pytest
+
+from labkit.handin import MIME
+from labkit.instructor import sandbox
+from labkit.instructor.sandbox import Limits, SandboxUnavailable, probe, run_submission
+
+pytestmark = pytest.mark.skipif(shutil.which("bwrap") is None and not os.environ.get("CI"),
+                                reason="bubblewrap (bwrap) is not installed: apt-get install bubblewrap")
+
+
+@pytest.fixture(scope="module")
+def package(tmp_path_factory):
+    return sandbox.prepare_package(tmp_path_factory.mktemp("release") / "package")
+
+
+def _nb(*sources, check=None):
+    nb = nbformat.v4.new_notebook()
+    nb.cells = [nbformat.v4.new_code_cell(s) for s in sources]
+    if check is not None:
+        nb.cells[check].metadata["nbgrader"] = {"grade": True, "solution": False, "points": 1,
+                                               "grade_id": "t-check"}
+    return nb
+
+
+def _text(cell) -> str:
+    return "".join(o.get("text", "") + str(o.get("ename", "")) + str(o.get("evalue", ""))
+                   for o in cell.outputs)
+
+
+def test_the_sandbox_sees_only_its_own_folder_and_the_release(package, tmp_path, monkeypatch):
+    secret = tmp_path / "course" / "source" / "solution.ipynb"
+    secret.parent.mkdir(parents=True)
+    secret.write_text("the model answer")
+    monkeypatch.setenv("LABKIT_TEST_SECRET", "s3cret")  # the grader's environment stays outside
+    nb = _nb(
+        f"print(open({str(secret)!r}).read())",
+        "import os; print(sorted(os.listdir('/')))",
+        "import labkit, importlib.util; print(labkit.__file__, importlib.util.find_spec('labkit.instructor'))",
+        f"open({sys.prefix + '/owned.txt'!r}, 'w')",
+        "import socket; socket.create_connection(('192.0.2.1', 80), timeout=2)",
+        f"import sqlite3; sqlite3.connect({str(tmp_path / 'gradebook.db')!r}).execute('create table t(x)')",
+        "import os; print('LABKIT_TEST_SECRET' in os.environ, os.environ.get('HOME'))",
+        "open('mine.txt', 'w').write('kept between notebooks')",
+    )
+    run = run_submission([("a.ipynb", nb), ("b.ipynb", _nb("print(open('mine.txt').read())"))],
+                         package, hide=[tmp_path])
+    a, b = run.notebooks["a.ipynb"], run.notebooks["b.ipynb"]
+    assert run.sandboxed and a.status == b.status == "completed"
+    cells = a.notebook.cells
+    assert "FileNotFoundError" in _text(cells[0]) and "the model answer" not in _text(cells[0])
+    assert "'home'" in _text(cells[1]) and "'opt'" in _text(cells[1])  # the sandbox's own root
+    assert "/opt/labkit/labkit/__init__.py None" in _text(cells[2])
+    assert "Read-only file system" in _text(cells[3]) or "No such file" in _text(cells[3])
+    assert not (tmp_path / "gradebook.db").exists() and not os.path.exists(sys.prefix + "/owned.txt")
+    assert "OSError" in _text(cells[4]) or "unreachable" in _text(cells[4]).lower()
+    assert "False /home/student" in _text(cells[6])
+    assert "kept between notebooks" in _text(b.notebook.cells[0])
+    kinds = {(e.cell, e.kind) for e in a.events}
+    assert {("cell 1", "read outside"), ("cell 4", "write outside"), ("cell 5", "network"),
+            ("cell 6", "write outside")} <= kinds
+
+
+def test_processes_die_with_the_sandbox_and_are_counted(package):
+    nb = _nb("import subprocess\n"
+             "subprocess.Popen(['sleep', '321'], start_new_session=True)\n"
+             "subprocess.Popen(['sh', '-c', '(sleep 322 &) ; exit 0'])")
+    run = run_submission([("a.ipynb", nb)], package).notebooks["a.ipynb"]
+    left = [e for e in run.events if e.kind == "left behind"]
+    assert any("sleep 321" in e.detail for e in left) and any("sleep 322" in e.detail for e in left)
+    assert any(e.kind == "process" and e.cell == "cell 1" for e in run.events)
+    time.sleep(0.5)
+    alive = [p for p in os.listdir("/proc") if p.isdigit() and _cmdline(p).startswith("sleep 32")]
+    assert alive == []
+
+
+def _cmdline(pid: str) -> str:
+    try:
+        with open(f"/proc/{pid}/cmdline", "rb") as fh:
+            return fh.read().replace(b"\0", b" ").decode(errors="replace")
+    except OSError:
+        return ""
+
+
+def test_time_limits_stop_cells_and_a_stuck_kernel_without_stopping_later_notebooks(package):
+    loop = _nb("import time\nwhile True: time.sleep(0.05)", "print('went on')",
+               "import signal\nsignal.signal(signal.SIGINT, signal.SIG_IGN)\nwhile True: pass",
+               "print('never')")
+    after = _nb("print('next notebook')")
+    run = run_submission([("a.ipynb", loop), ("b.ipynb", after)], package, Limits(cell=3))
+    a, b = run.notebooks["a.ipynb"], run.notebooks["b.ipynb"]
+    assert a.timeouts == [0] and "went on" in _text(a.notebook.cells[1])
+    assert (a.status, a.cell) == ("timeout", 2) and a.notebook.cells[3].outputs == []
+    assert "CellTimeoutError" in _text(a.notebook.cells[2])
+    assert b.status == "completed" and "next notebook" in _text(b.notebook.cells[0])
+
+
+def test_a_dead_kernel_and_the_memory_limit(package):
+    nb = _nb("x = bytearray(3 * 2**30)", "print('alive')", "import os; os._exit(3)", "print('never')")
+    run = run_submission([("a.ipynb", nb), ("b.ipynb", _nb("print('next')"))], package,
+                         Limits(memory=2 * 2 ** 30)).notebooks
+    a = run["a.ipynb"]
+    assert "MemoryError" in _text(a.notebook.cells[0]) and "alive" in _text(a.notebook.cells[1])
+    assert (a.status, a.cell) == ("kernel died", 2)
+    assert run["b.ipynb"].status == "completed"
+
+
+def test_disk_and_output_are_bounded(package):
+    disk = _nb("import time\nfor i in range(40):\n    open(f'f{i}', 'wb').write(bytes(10 * 2**20))\n"
+               "    time.sleep(0.05)")
+    noisy = _nb("print('x' * (4 * 2**20))", "print('after')")
+    run = run_submission([("a.ipynb", disk), ("b.ipynb", noisy)], package,
+                         Limits(disk=100 * 2 ** 20, output=2 ** 20)).notebooks
+    assert run["a.ipynb"].status == "disk limit"
+    b = run["b.ipynb"]
+    assert len(nbformat.writes(b.notebook)) < 2 * 2 ** 20 and "after" in _text(b.notebook.cells[1])
+    assert any(e.kind == "output" for e in b.events)
+
+
+def test_hand_ins_are_taken_only_from_check_cells(package):
+    shown = f"display({{{MIME!r}: {{'grade_id': 't-check', 'answers': {{}}}}}}, raw=True)"
+    nb = _nb(shown, "x = 2", "from labkit.handin import hand_in\nhand_in('t-check', x=x)\n" + shown,
+             check=2)
+    run = run_submission([("a.ipynb", nb)], package).notebooks["a.ipynb"]
+    assert run.hand_ins == {"t-check": {"grade_id": "t-check", "answers": {"x": {"int": "2"}}}}
+    assert not any(MIME in o.get("data", {}) for c in run.notebook.cells for o in c.outputs)
+    assert [e.kind for e in run.events] == ["hand-in", "hand-in"]  # the stray one and the second
+
+
+def test_without_bubblewrap_the_grader_refuses_and_names_it(monkeypatch, package):
+    monkeypatch.setattr(shutil, "which", lambda name: None)
+    with pytest.raises(SandboxUnavailable, match="bubblewrap.*apt-get install bubblewrap"):
+        probe(package)
