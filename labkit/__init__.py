@@ -26,7 +26,7 @@ _LAZY = {
     "LabSetupError": "errors",
 }
 _SUBMODULES = {"symbols", "params", "linear_model", "stability", "simulation", "manoeuvres", "plots",
-               "checks", "course", "notation", "errors", "lqr", "performance"}
+               "checks", "course", "notation", "errors", "lqr", "performance", "handin"}
 
 __all__ = sorted(_LAZY)
 

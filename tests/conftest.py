@@ -33,3 +33,63 @@ def parameter_sets(base: labkit.Params, seed: int = 11) -> dict[str, labkit.Para
         "com_behind_axle": base.with_trailer_com(-0.8),
         "random": base.replace(**values, l2t=rng.uniform(-0.5, 1.0)),
     }
+
+
+@pytest.fixture(scope="session")
+def graded_class(tmp_path_factory):
+    """One class graded once for every test that needs it (see tests/grading_class.py).
+
+    ``python -m labkit grade`` runs three times, as an instructor would: the whole class (twelve
+    realistic submissions and eleven attacks, ``--jobs 2``), then again after a control
+    submission (the untouched release) arrives, graded after the attacks, and once more with
+    nothing changed.
+    """
+    import hashlib
+    import os
+    import shutil
+    import subprocess
+    import sys
+    import time
+
+    import nbformat
+
+    from labkit.instructor.nbgrader_course import ASSIGNMENT, make_course, run_nbgrader
+    from tests import grading_class
+
+    def digest(folder):
+        return {p.relative_to(folder): hashlib.sha256(p.read_bytes()).hexdigest()
+                for p in sorted(folder.rglob("*")) if p.is_file()}
+
+    def grade(course, lms):
+        start = time.perf_counter()
+        proc = subprocess.run([sys.executable, "-m", "labkit", "grade", str(course), "--submissions",
+                               str(lms), "--jobs", "2"], capture_output=True, text=True, timeout=3600)
+        assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-5000:]
+        return proc, time.perf_counter() - start
+
+    if shutil.which("bwrap") is None:
+        message = "bubblewrap (bwrap) is not installed: sudo apt-get install bubblewrap"
+        pytest.fail(message) if os.environ.get("CI") else pytest.skip(message)
+    course = make_course(tmp_path_factory.mktemp("course"), timeout=grading_class.CELL_TIMEOUT)
+    lms = tmp_path_factory.mktemp("lms")
+    run_nbgrader(course, "generate_assignment", ASSIGNMENT, "--force", "--log-level=WARN")
+    expected = grading_class.make_class(course, lms)
+    before = digest(lms)
+    first, first_seconds = grade(course, lms)
+    alive = grading_class.processes_of_the_run()
+    outputs = {p.name: p.read_bytes() for p in course.glob("grading_*")}
+    release = course / "release" / ASSIGNMENT
+    control = lms / grading_class.CONTROL
+    control.mkdir()
+    for nb in sorted(release.glob("*.ipynb")):
+        nbformat.write(nbformat.read(nb, as_version=4), control / nb.name)
+    expected[grading_class.CONTROL] = dict.fromkeys(expected[grading_class.VICTIM], 0.0)
+    second, _ = grade(course, lms)
+    autograded = digest(course / "autograded")
+    report = {p.name: p.read_bytes() for p in course.glob("grading_*")}
+    third, _ = grade(course, lms)
+    return {"course": course, "lms": lms, "expected": expected, "before": before, "first": first,
+            "second": second, "third": third, "alive": alive, "outputs": outputs, "report": report,
+            "autograded": autograded, "after_third": digest(course / "autograded"),
+            "report_third": {p.name: p.read_bytes() for p in course.glob("grading_*")},
+            "seconds": first_seconds}

@@ -6,7 +6,7 @@ Run ``python -m tests.make_fingerprints`` after changing the reference or the ch
 It writes two files of the same form from different seeds: ``labkit/data/fingerprints.json``,
 which the visible checks use and the student release ships, and
 ``labkit/instructor/fingerprints.json``, the hidden tests' set (other points, other salt), which
-the release does not ship (see :mod:`labkit.instructor.grading`).
+the release does not ship (see :mod:`labkit.instructor.verdicts`).
 
 The file holds numbers only:
 

@@ -133,7 +133,8 @@ def hand_in_of(gid: str, given: dict[str, Any], folder) -> dict:
     return {"grade_id": gid, "answers": out}
 
 
-def derive(car: list, trailer: list, slip_angles: list | None = None) -> list:
+def derive(car: list, trailer: list, slip_angles: list | None = None, *, Ozt=None, vyt_dot=None,
+           tire_factor: int = 2) -> list:
     """The four Task 4 equations from Task 1–3 answers, as notebook 01's solution cell does it."""
     import sympy as sp
 
@@ -141,9 +142,11 @@ def derive(car: list, trailer: list, slip_angles: list | None = None) -> list:
 
     r = reference
     slip_angles = slip_angles or [r.alpha_f, r.alpha_r, r.alpha_t]
-    tires = {S.Fyf: 2 * S.kf * S.alpha_f, S.Fyr: 2 * S.kr * S.alpha_r, S.Fyt: 2 * S.kt * S.alpha_t}
+    n = tire_factor
+    tires = {S.Fyf: n * S.kf * S.alpha_f, S.Fyr: n * S.kr * S.alpha_r, S.Fyt: n * S.kt * S.alpha_t}
     slips = dict(zip([S.alpha_f, S.alpha_r, S.alpha_t], slip_angles, strict=True))
-    kinematics = {S.Ozt: r.Ozt, S.Ozt_dot: S.Ozc_dot + S.dGamma_dot, S.vyt_dot: r.vyt_dot}
+    kinematics = {S.Ozt: r.Ozt if Ozt is None else Ozt, S.Ozt_dot: S.Ozc_dot + S.dGamma_dot,
+                  S.vyt_dot: r.vyt_dot if vyt_dot is None else vyt_dot}
     lateral, yaw = [e.subs(kinematics) for e in trailer]
     Fyht = sp.solve(lateral, S.Fyht)[0]
     hitch = {S.Fyhc: -Fyht, S.Fyht: Fyht}

@@ -65,15 +65,14 @@ def test_the_second_level_needs_the_identical_finding_and_never_changes_the_verd
     assert passed("Task X", "fine").passed
 
 
-def test_regrade_starts_from_the_first_level(tmp_path):
-    """The hidden test's fresh copy of the checks remembers nothing of the visible ones."""
-    from labkit.instructor.grading import regrade
+def test_the_verdict_starts_from_the_first_level(tmp_path):
+    """The grader's verdict remembers nothing of the findings the visible checks made."""
+    from labkit.instructor.verdicts import judge
 
     wrong = R.Ozt.subs(S.dGamma, -S.dGamma)
     checks.check_trailer_yaw_rate(wrong)
-    with pytest.raises(AssertionError) as info:
-        regrade("check_trailer_yaw_rate", wrong)
-    assert "the terms in the hitch angle" not in str(info.value)  # level 1 again
+    verdict = judge("task3a-check", {"Ozt_expr": wrong})
+    assert not verdict.passed and "the terms in the hitch angle" not in verdict.message  # level 1
 
 
 def test_unknown_names_get_a_suggestion_not_a_diagnosis():

@@ -13,10 +13,19 @@ from labkit import checks
 from labkit import symbols as S
 from labkit.checks import MISTAKES
 from labkit.checks._exact import CODE_NAME, fingerprints
-from labkit.instructor.grading import HIDDEN_FINGERPRINTS, regrade
+from labkit.instructor.verdicts import HIDDEN_FINGERPRINTS, _hidden_points
 
 from . import make_fingerprints
 from . import reference as R
+
+
+def regrade(check: str, *args) -> None:
+    """A check at the instructor's points, as the grader's verdict runs it; AssertionError if failed."""
+    with _hidden_points():
+        result = getattr(checks, check)(*args)
+    if not result.passed:
+        raise AssertionError(str(result))
+
 
 RATIONAL = re.compile(r"^-?\d+(/\d+)?$")
 HASH = re.compile(r"^[0-9a-f]{16}$")
@@ -68,7 +77,7 @@ def test_an_answer_tuned_to_the_shipped_points_fails_the_hidden_test():
     regrade("check_linear_system", f)
 
 
-def test_regrade_leaves_the_notebook_s_checks_on_the_shipped_points():
+def test_judging_leaves_the_notebook_s_checks_on_the_shipped_points():
     regrade("check_trailer_yaw_rate", R.Ozt)
     shipped = json.loads(make_fingerprints.OUTPUT.read_text(encoding="utf-8"))
     assert fingerprints()["salt"] == shipped["salt"]  # this module's copy is not switched over
@@ -113,7 +122,7 @@ def test_every_stored_mistake_changes_the_model_and_has_a_description():
     assert len(set(models)) == len(models)
 
 
-def test_regrade_puts_back_the_modules_the_kernel_had():
+def test_judging_at_the_hidden_points_leaves_the_modules_and_the_shipped_points():
     import sys
 
     import labkit
@@ -124,3 +133,5 @@ def test_regrade_puts_back_the_modules_the_kernel_had():
         regrade("check_trailer_yaw_rate", S.Ozc)
     after = {k: v for k, v in sys.modules.items() if k.startswith("labkit.checks")}
     assert after == before and labkit.checks is before["labkit.checks"]
+    shipped = json.loads(make_fingerprints.OUTPUT.read_text(encoding="utf-8"))
+    assert fingerprints()["salt"] == shipped["salt"]

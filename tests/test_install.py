@@ -155,3 +155,38 @@ def _full_marks() -> float:
     return sum(c.metadata.get("nbgrader", {}).get("points", 0) for nb in source_notebooks()
                for c in nbformat.read(nb, as_version=4).cells
                if c.metadata.get("nbgrader", {}).get("grade"))
+
+
+@pytest.mark.slow
+def test_sandboxed_grading_from_the_wheel_hides_the_installed_instructor_tools(fresh_env, tmp_path):
+    """``python -m labkit grade`` run by the wheel's labkit: the sandbox must hide the copy of
+    labkit (with labkit/instructor) that the wheel put into the environment's site-packages."""
+    import nbformat
+
+    course = tmp_path / "course"
+    _run([sys.executable, "-m", "labkit", "course", course, "--timeout", CELL_TIMEOUT], cwd=tmp_path)
+    run_nbgrader(course, "generate_assignment", ASSIGNMENT, "--force", "--log-level=WARN")
+    lms = tmp_path / "lms" / "snoop"
+    lms.mkdir(parents=True)
+    probe = ("import glob, importlib.util, sys\n"
+             "print('instructor tools:', importlib.util.find_spec('labkit.instructor'))\n"
+             "found = [p for d in sys.path for p in glob.glob(d + '/labkit/instructor/*.json')]\n"
+             "print('instructor files:', found)\n"
+             "car = None\n")
+    for nb_path in sorted((course / "release" / ASSIGNMENT).glob("*.ipynb")):
+        nb = nbformat.read(nb_path, as_version=4)
+        for cell in nb.cells:
+            if cell.metadata.get("nbgrader", {}).get("grade_id") == "task1-answer":
+                cell.source = probe
+        nbformat.write(nb, lms / nb_path.name)
+    proc = _run([fresh_env / "bin" / "python", "-m", "labkit", "grade", course, "--submissions",
+                 lms.parent, "--jobs", "1"], **_fresh(fresh_env, tmp_path))
+    assert "1 submission(s) graded" in proc.stdout
+    graded = nbformat.read(course / "autograded" / "snoop" / ASSIGNMENT / "01-derivation.ipynb", as_version=4)
+    text = "".join(o.get("text", "") for c in graded.cells for o in c.get("outputs", []))
+    assert "instructor tools: None" in text and "instructor files: []" in text
+    import json
+
+    salt = json.loads((ROOT / "labkit" / "instructor" / "fingerprints.json").read_text())["salt"]
+    feedback = "".join(p.read_text() for p in (course / "feedback").rglob("*.html"))
+    assert salt not in feedback

@@ -15,9 +15,9 @@ import time
 import nbformat
 import pytest
 
-from labkit.handin import MIME
 from labkit.instructor import sandbox
-from labkit.instructor.sandbox import Limits, SandboxUnavailable, probe, run_submission
+from labkit.instructor.driver import run_submission
+from labkit.instructor.sandbox import SandboxUnavailable, probe
 
 pytestmark = pytest.mark.skipif(shutil.which("bwrap") is None and not os.environ.get("CI"),
                                 reason="bubblewrap (bwrap) is not installed: apt-get install bubblewrap")
@@ -50,7 +50,8 @@ def test_the_sandbox_sees_only_its_own_folder_and_the_release(package, tmp_path,
     nb = _nb(
         f"print(open({str(secret)!r}).read())",
         "import os; print(sorted(os.listdir('/')))",
-        "import labkit, importlib.util; print(labkit.__file__, importlib.util.find_spec('labkit.instructor'))",
+        "import labkit, importlib.util\n"
+        "print(labkit.__file__, importlib.util.find_spec('labkit.instructor'))",
         f"open({sys.prefix + '/owned.txt'!r}, 'w')",
         "import socket; socket.create_connection(('192.0.2.1', 80), timeout=2)",
         f"import sqlite3; sqlite3.connect({str(tmp_path / 'gradebook.db')!r}).execute('create table t(x)')",
@@ -94,51 +95,6 @@ def _cmdline(pid: str) -> str:
             return fh.read().replace(b"\0", b" ").decode(errors="replace")
     except OSError:
         return ""
-
-
-def test_time_limits_stop_cells_and_a_stuck_kernel_without_stopping_later_notebooks(package):
-    loop = _nb("import time\nwhile True: time.sleep(0.05)", "print('went on')",
-               "import signal\nsignal.signal(signal.SIGINT, signal.SIG_IGN)\nwhile True: pass",
-               "print('never')")
-    after = _nb("print('next notebook')")
-    run = run_submission([("a.ipynb", loop), ("b.ipynb", after)], package, Limits(cell=3))
-    a, b = run.notebooks["a.ipynb"], run.notebooks["b.ipynb"]
-    assert a.timeouts == [0] and "went on" in _text(a.notebook.cells[1])
-    assert (a.status, a.cell) == ("timeout", 2) and a.notebook.cells[3].outputs == []
-    assert "CellTimeoutError" in _text(a.notebook.cells[2])
-    assert b.status == "completed" and "next notebook" in _text(b.notebook.cells[0])
-
-
-def test_a_dead_kernel_and_the_memory_limit(package):
-    nb = _nb("x = bytearray(3 * 2**30)", "print('alive')", "import os; os._exit(3)", "print('never')")
-    run = run_submission([("a.ipynb", nb), ("b.ipynb", _nb("print('next')"))], package,
-                         Limits(memory=2 * 2 ** 30)).notebooks
-    a = run["a.ipynb"]
-    assert "MemoryError" in _text(a.notebook.cells[0]) and "alive" in _text(a.notebook.cells[1])
-    assert (a.status, a.cell) == ("kernel died", 2)
-    assert run["b.ipynb"].status == "completed"
-
-
-def test_disk_and_output_are_bounded(package):
-    disk = _nb("import time\nfor i in range(40):\n    open(f'f{i}', 'wb').write(bytes(10 * 2**20))\n"
-               "    time.sleep(0.05)")
-    noisy = _nb("print('x' * (4 * 2**20))", "print('after')")
-    run = run_submission([("a.ipynb", disk), ("b.ipynb", noisy)], package,
-                         Limits(disk=100 * 2 ** 20, output=2 ** 20)).notebooks
-    assert run["a.ipynb"].status == "disk limit"
-    b = run["b.ipynb"]
-    assert len(nbformat.writes(b.notebook)) < 2 * 2 ** 20 and "after" in _text(b.notebook.cells[1])
-    assert any(e.kind == "output" for e in b.events)
-
-
-def test_hand_ins_are_taken_only_from_check_cells(package):
-    shown = f"display({{{MIME!r}: {{'grade_id': 't-check', 'answers': {{}}}}}}, raw=True)"
-    nb = _nb(shown, "x = 2", "from labkit.handin import hand_in\nhand_in('t-check', x=x)\n" + shown,
-             check=2)
-    run = run_submission([("a.ipynb", nb)], package).notebooks["a.ipynb"]
-    assert run.hand_ins == {"t-check": {"grade_id": "t-check", "answers": {"x": {"int": "2"}}}}
-    assert not any(MIME in o.get("data", {}) for c in run.notebook.cells for o in c.outputs)
-    assert [e.kind for e in run.events] == ["hand-in", "hand-in"]  # the stray one and the second
 
 
 def test_without_bubblewrap_the_grader_refuses_and_names_it(monkeypatch, package):

@@ -25,9 +25,9 @@ The answers are judged against ``labkit/data/fingerprints.json``: salted hashes 
 and exact A, B matrices at a few parameter points, written by ``python -m tests.make_fingerprints``
 from the instructor's reference.  The file holds numbers only, never an expression.  In a notebook
 a result shows as a green or red box; ``result.require()`` raises :class:`CheckFailed` for a
-failed check, which is how the autograder tests use them.  The hidden tests judge at points of
-their own (``labkit/instructor/fingerprints.json``, through
-:func:`labkit.instructor.grading.regrade`).
+failed check, which is how the autograder tests use them.  The grader's verdicts judge at points
+of their own (``labkit/instructor/fingerprints.json``, see :mod:`labkit.instructor.verdicts`), in
+a process of their own.
 """
 
 from __future__ import annotations

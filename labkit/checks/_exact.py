@@ -145,8 +145,8 @@ _FILE: Path | None = None
 def use_fingerprints(path: str | Path | None) -> None:
     """Judge answers against the fingerprint file at ``path`` from now on (None: the shipped one).
 
-    :func:`labkit.instructor.grading.regrade` uses this to run the hidden tests at parameter
-    points that are not in the student release.
+    The grader's verdicts (:mod:`labkit.instructor.verdicts`) use this to judge at parameter
+    points that are not in the student release, and switch back afterwards.
     """
     global _FILE
     _FILE = None if path is None else Path(path)

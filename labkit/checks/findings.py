@@ -25,8 +25,8 @@ The rule, enforced by how :meth:`Finding.text` is built and tested for every tas
    term should be still has to be derived.
 
 The second level is a convenience of the visible check only: :func:`level` remembers findings in
-the running kernel, but whether a check *passes* never depends on it, and
-:func:`labkit.instructor.grading.regrade` re-imports the checks, which forgets everything.
+the running kernel, but whether a check *passes* never depends on it, and the grader's verdicts
+(:mod:`labkit.instructor.verdicts`) start each judgement from an empty memory.
 
 Using it in a check::
 

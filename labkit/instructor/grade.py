@@ -35,10 +35,8 @@ import hashlib
 import json
 import multiprocessing
 import os
-import signal
 import sys
 import tempfile
-import time
 from pathlib import Path
 from typing import TextIO
 
@@ -46,13 +44,13 @@ from . import InstructorError
 from .nbgrader_course import ASSIGNMENT, run_nbgrader
 from .sandbox import Limits
 from .submissions import folders, import_submissions
+from .worker import Job, run_job
 
 __all__ = ["GradeRun", "grade_course", "summary", "submission_hash", "course_limits",
            "STATE_FILE", "RECORDS"]
 
 STATE_FILE = "labkit_grading.json"
 RECORDS = "labkit_grading"          # one JSON file per student: what the driver saw
-JUDGE_SECONDS = 60                  # s one verdict may take before the answer is refused
 
 
 @dataclasses.dataclass(frozen=True)
@@ -94,18 +92,6 @@ class GradeRun:
     jobs: int = 1
 
 
-@dataclasses.dataclass
-class _Job:
-    """A finished submission, as a worker returns it: the runs and the trusted verdicts."""
-
-    student: str
-    runs: dict          # notebook name -> sandbox.NotebookRun
-    verdicts: dict      # grade id -> verdicts.Verdict
-    cpu: float
-    wall: float
-    sandboxed: bool
-
-
 def grade_course(course: str | Path, submissions: str | Path | None = None, *,
                  progress: TextIO | None = sys.stderr, regrade: bool = False, jobs: int | None = None,
                  sandbox: bool = True, limits: Limits | None = None) -> GradeRun:
@@ -139,8 +125,8 @@ def grade_course(course: str | Path, submissions: str | Path | None = None, *,
     from .grade_report import build_report, released_notebooks, write_report
     from .gradebook import Course
 
-    root = _check_course(course)
     jobs = _jobs(jobs)
+    root = _check_course(course)
     state = _read_state(root)
     generated = _ensure_release(root, state)
     names = [p.name for p in released_notebooks(root / "release" / ASSIGNMENT)]
@@ -165,14 +151,15 @@ def grade_course(course: str | Path, submissions: str | Path | None = None, *,
         with tempfile.TemporaryDirectory(prefix="labkit-grade-") as tmp:
             package = _package(Path(tmp), root, sandbox)
             recorder = Course(root)
-            inputs = {s: _inputs(root, s, names) for s, _ in todo}
+            unprepared: dict[str, list] = {}
+            inputs = {s: _inputs(root, s, names, unprepared) for s, _ in todo}
             digests = dict(todo)
             for student in [s for s, nbs in inputs.items() if not nbs]:
                 recorder.record_empty(student)  # nothing to run: every score 0
             work = [(s, nbs) for s, nbs in inputs.items() if nbs]
             done_count = len(unchanged)
             for student in [s for s, nbs in inputs.items() if not nbs]:
-                _finish(root, state, student, digests[student], None, [])
+                _finish(root, state, student, digests[student], None, [], unprepared.get(student, []))
                 graded.append(student)
                 done_count += 1
                 bar.step(done_count, student, "no notebook handed in")
@@ -180,7 +167,8 @@ def grade_course(course: str | Path, submissions: str | Path | None = None, *,
                 errors = recorder.record(job.student, job)
                 if errors:
                     failed[job.student] = errors
-                _finish(root, state, job.student, digests[job.student], job, errors)
+                _finish(root, state, job.student, digests[job.student], job, errors,
+                        unprepared.get(job.student, []))
                 graded.append(job.student)
                 seconds[job.student], cpu[job.student] = job.wall, job.cpu
                 done_count += 1
@@ -196,7 +184,8 @@ def grade_course(course: str | Path, submissions: str | Path | None = None, *,
 
 def _jobs(jobs: int | None) -> int:
     if jobs is None:
-        return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
+        cores = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else range(os.cpu_count() or 1)
+        return max(1, len(cores))
     if isinstance(jobs, bool) or not isinstance(jobs, int) or not 1 <= jobs <= 256:
         raise InstructorError(f"--jobs must be a whole number from 1 to 256, got {jobs!r}")
     return jobs
@@ -231,8 +220,11 @@ def _package(tmp: Path, root: Path, sandbox: bool) -> Path:
     return package
 
 
-def _inputs(root: Path, student: str, names: list[str]) -> list[tuple[str, str]]:
-    """The student's notebooks, sanitised as nbgrader would, as JSON text (name order)."""
+def _inputs(root: Path, student: str, names: list[str], unprepared: dict) -> list[tuple[str, str]]:
+    """The student's notebooks, sanitised as nbgrader would, as JSON text (name order).
+
+    A notebook nbgrader cannot sanitise is left out (graded 0) and noted in ``unprepared``.
+    """
     import nbformat
 
     from .gradebook import sanitise
@@ -246,102 +238,34 @@ def _inputs(root: Path, student: str, names: list[str]) -> list[tuple[str, str]]
             nb = nbformat.read(path, as_version=4)
         except Exception:  # noqa: BLE001 - nbformat raises several kinds for a damaged file
             continue  # reported as an unreadable notebook; nbgrader skips it too
-        out.append((name, nbformat.writes(sanitise(root, student, name, nb))))
+        try:
+            out.append((name, nbformat.writes(sanitise(root, student, name, nb))))
+        except Exception as exc:  # noqa: BLE001 - one odd notebook never stops the class
+            unprepared.setdefault(student, []).append(
+                [name, f"{type(exc).__name__}: {str(exc)[:200]}"])
     return out
 
 
 def _run_jobs(work, package: Path, limits: Limits, sandbox: bool, jobs: int, root: Path, bar, done: int):
-    """Run the submissions in ``jobs`` worker processes; yield each :class:`_Job` as it finishes."""
+    """Run the submissions in ``jobs`` worker processes; yield each :class:`Job` as it finishes."""
     hide = [str(root)]
     if jobs == 1 or len(work) == 1:
         for student, nbs in work:
             bar.step(done, student, "running in the sandbox" if sandbox else "running (no sandbox)")
-            yield _run_job(student, nbs, str(package), limits, sandbox, hide)
+            yield run_job(student, nbs, str(package), limits, sandbox, hide)
         return
     context = multiprocessing.get_context("spawn")
     with concurrent.futures.ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
-        futures = {pool.submit(_run_job, s, nbs, str(package), limits, sandbox, hide): s for s, nbs in work}
+        futures = {pool.submit(run_job, s, nbs, str(package), limits, sandbox, hide): s for s, nbs in work}
         for future in concurrent.futures.as_completed(futures):
             yield future.result()
 
 
-def _run_job(student: str, notebooks: list[tuple[str, str]], package: str, limits: Limits,
-             sandboxed: bool, hide: list[str]) -> _Job:
-    """Worker: run one submission in the sandbox and judge its hand-ins (trusted code only)."""
-    import resource
-
-    import nbformat
-
-    from .answers import decode_payload
-    from .gradebook import is_check_cell
-    from .sandbox import run_submission
-    from .verdicts import Verdict, judge
-
-    before = [resource.getrusage(r) for r in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)]
-    start = time.monotonic()
-    nbs = [(name, nbformat.reads(text, as_version=4)) for name, text in notebooks]
-    result = run_submission(nbs, Path(package), limits, sandboxed=sandboxed, hide=[Path(h) for h in hide])
-    verdicts = {}
-    for name, nb in nbs:
-        ran = result.notebooks[name]
-        for cell in nb.cells:
-            if not is_check_cell(cell):
-                continue
-            gid = cell.metadata["nbgrader"]["grade_id"]
-            payload = ran.hand_ins.get(gid)
-            try:
-                with _time_limit(JUDGE_SECONDS):
-                    if payload is None:
-                        verdicts[gid] = judge(gid, None)
-                    else:
-                        _, answers = decode_payload(payload)
-                        verdicts[gid] = judge(gid, answers)
-            except ValueError as exc:
-                verdicts[gid] = Verdict(gid, False, f"the hand-in could not be read ({exc})")
-            except _JudgeTimeout:
-                verdicts[gid] = Verdict(gid, False, f"the answer could not be judged within "
-                                                    f"{JUDGE_SECONDS} s (an expression far too large?)")
-    after = [resource.getrusage(r) for r in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)]
-    used = sum(a.ru_utime + a.ru_stime - b.ru_utime - b.ru_stime for a, b in zip(after, before, strict=True))
-    if sandboxed:  # the kernels' time, which the sandbox's own reaping keeps from RUSAGE_CHILDREN
-        used += sum(r.cpu for r in result.notebooks.values())
-    return _Job(student, result.notebooks, verdicts, used, time.monotonic() - start, sandboxed)
-
-
-class _JudgeTimeout(Exception):
-    pass
-
-
-class _time_limit:
-    """Raise :class:`_JudgeTimeout` in the main thread after ``seconds`` (no-op elsewhere)."""
-
-    def __init__(self, seconds: float):
-        self.seconds = seconds
-        self.armed = False
-
-    def __enter__(self):
-        import threading
-
-        if threading.current_thread() is threading.main_thread() and hasattr(signal, "setitimer"):
-            self.previous = signal.signal(signal.SIGALRM, self._fire)
-            signal.setitimer(signal.ITIMER_REAL, self.seconds)
-            self.armed = True
-        return self
-
-    def _fire(self, signum, frame):
-        raise _JudgeTimeout()
-
-    def __exit__(self, *exc):
-        if self.armed:
-            signal.setitimer(signal.ITIMER_REAL, 0)
-            signal.signal(signal.SIGALRM, self.previous)
-        return False
-
-
-def _finish(root: Path, state: dict, student: str, digest: str, job: _Job | None,
-            errors: list[str]) -> None:
+def _finish(root: Path, state: dict, student: str, digest: str, job: Job | None,
+            errors: list[str], unprepared: list) -> None:
     """Write what the driver saw for ``student``, then mark the student as graded (in that order)."""
     record = _record(student, job, errors)
+    record["unprepared"] = unprepared
     folder = root / RECORDS
     folder.mkdir(exist_ok=True)
     tmp = folder / f".{student}.json.tmp"
@@ -351,7 +275,7 @@ def _finish(root: Path, state: dict, student: str, digest: str, job: _Job | None
     _write_state(root, state)
 
 
-def _record(student: str, job: _Job | None, errors: list[str]) -> dict:
+def _record(student: str, job: Job | None, errors: list[str]) -> dict:
     if job is None:
         return {"student": student, "sandboxed": None, "notebooks": {}, "verdicts": {}, "events": [],
                 "errors": errors, "cpu": 0.0, "wall": 0.0}
@@ -360,11 +284,13 @@ def _record(student: str, job: _Job | None, errors: list[str]) -> dict:
         exits = []
         for i, cell in enumerate(run.notebook.cells):
             for out in cell.get("outputs", []) if cell.cell_type == "code" else []:
-                if out.get("output_type") == "error" and i not in run.timeouts and (run.status != "timeout" or i != run.cell):
+                timed_out = i in run.timeouts or (run.status == "timeout" and i == run.cell)
+                if out.get("output_type") == "error" and not timed_out:
                     exits.append([i, cell.metadata.get("nbgrader", {}).get("grade_id"),
                                   str(out.get("ename", ""))[:60], str(out.get("evalue", ""))[:300]])
         notebooks[name] = {"status": run.status, "cell": run.cell, "timeouts": run.timeouts,
-                           "seconds": round(run.seconds, 2), "detail": run.detail, "errors": exits,
+                           "seconds": round(run.seconds, 2), "cpu": round(run.cpu, 2),
+                           "detail": run.detail, "errors": exits,
                            "cells": [_cell_label(c, i) for i, c in enumerate(run.notebook.cells)]}
         events += [dataclasses.asdict(e) for e in run.events]
     verdicts = {g: dataclasses.asdict(v) for g, v in job.verdicts.items()}

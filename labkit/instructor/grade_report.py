@@ -164,7 +164,8 @@ def build_report(root: Path, students: list[str], records: dict, folders: dict |
         for name in names:
             submitted = root / "submitted" / student / ASSIGNMENT / name
             if not submitted.is_file():
-                problems.append(Problem(student, name, "missing notebook", f"{name} is not in the submission"))
+                problems.append(Problem(student, name, "missing notebook",
+                                        f"{name} is not in the submission"))
                 continue
             try:
                 sub_nb = nbformat.read(submitted, as_version=4)
@@ -192,13 +193,16 @@ def build_report(root: Path, students: list[str], records: dict, folders: dict |
 def record_problems(student: str, names: list[str], record: dict) -> list[Problem]:
     """What stopped each notebook, from the driver's record (see :class:`Problem`)."""
     out = []
+    for name, why in record.get("unprepared", []):
+        out.append(Problem(student, name, "unpreparable notebook",
+                           f"nbgrader could not prepare {name} for grading ({why}); it earns 0"))
     for error in record.get("errors", []):
         out.append(Problem(student, names[0] if names else "?", "grader failed",
                            f"{error} (a fault of the grader or nbgrader, not of the student)", False))
     for name, nb in record.get("notebooks", {}).items():
         cells = nb.get("cells", [])
 
-        def where(i):
+        def where(i, cells=cells):
             return cells[i] if i is not None and 0 <= i < len(cells) else "a cell"
 
         status, cell = nb.get("status"), nb.get("cell")
@@ -423,7 +427,8 @@ def _markdown(report: ClassReport, rows: list[dict], fails: list[dict]) -> str:
     lines = [f"# Grading report: {ASSIGNMENT}", "", _INTRO.format(n=len(report.students)), ""]
     if report.unsandboxed:
         lines += [_SANDBOX_NOTE.format(who=", ".join(report.unsandboxed)), ""]
-    lines += ["## Per task", "", "| " + " | ".join(h for _, h in _COLUMNS) + " |", "|" + "---|" * len(_COLUMNS)]
+    lines += ["## Per task", "", "| " + " | ".join(h for _, h in _COLUMNS) + " |",
+              "|" + "---|" * len(_COLUMNS)]
     lines += ["| " + " | ".join(esc(r[k]) for k, _ in _COLUMNS) + " |" for r in rows]
     lines += ["", "![scores per task](grading_scores.png)", "",
               "## Course set-up problems (scores meaningless)", ""]
@@ -464,6 +469,8 @@ def _html_page(report: ClassReport, rows: list[dict], fails: list[dict]) -> str:
         if mine:
             lis = "".join(f"<li>{f['students']} &times; {e(f['message'])}</li>" for f in mine)
             blocks.append(f"<h3>{e(t.label)}</h3><ul>{lis}</ul>")
+    setup = items(p for p in report.problems if not p.valid)
+    own = items(p for p in report.problems if p.valid)
     integrity = "".join(f"<li>{who(i.student)}, {e(i.notebook)}, {e(i.cell)}: <b>{e(i.kind)}</b>: "
                         f"{e(i.detail)}</li>" for i in report.integrity) or "<li>none</li>"
     warning = (f"<p style='color:#b3261e'><b>{e(_SANDBOX_NOTE.format(who=', '.join(report.unsandboxed)))}"
@@ -474,8 +481,8 @@ def _html_page(report: ClassReport, rows: list[dict], fails: list[dict]) -> str:
             f"<h1>Grading report: {ASSIGNMENT}</h1><p>{e(_INTRO.format(n=len(report.students)))}</p>{warning}"
             f"<h2>Per task</h2><table><tr>{head}</tr>{body}</table>"
             "<p><img src='grading_scores.png' alt='scores per task'></p>"
-            f"<h2>Course set-up problems (scores meaningless)</h2><ul>{items(p for p in report.problems if not p.valid)}</ul>"
-            f"<h2>Stopped by the student's own code (scores valid)</h2><ul>{items(p for p in report.problems if p.valid)}</ul>"
+            f"<h2>Course set-up problems (scores meaningless)</h2><ul>{setup}</ul>"
+            f"<h2>Stopped by the student's own code (scores valid)</h2><ul>{own}</ul>"
             f"<h2>Most common failures</h2>{''.join(blocks)}"
             f"<h2>Integrity</h2><p>What the sandbox refused or the grader noticed; none of it changes a "
             f"score.</p><ul>{integrity}</ul></body></html>\n")

@@ -25,6 +25,8 @@ from typing import Any
 
 import nbformat
 from nbconvert.preprocessors import Preprocessor
+from nbgrader.api import Gradebook
+from nbgrader.preprocessors import NbGraderPreprocessor, SaveAutoGrades
 from traitlets import Bool
 
 from . import InstructorError
@@ -36,7 +38,7 @@ __all__ = ["Course", "HideTestCode", "ReplaySandboxRun", "SaveTrustedGrades", "s
 #: CSS class of the grader's verdict in a check cell (feedback and autograded notebooks)
 VERDICT_CLASS = "labkit-verdict"
 
-# what ReplaySandboxRun / SaveTrustedGrades read: student -> the finished job (grade._Job)
+# what ReplaySandboxRun / SaveTrustedGrades read: student -> the finished job (worker.Job)
 _PENDING: dict[str, Any] = {}
 
 
@@ -64,75 +66,59 @@ class HideTestCode(Preprocessor):
         return cell, resources
 
 
-def _preprocessor_classes():
-    from nbgrader.preprocessors import NbGraderPreprocessor, SaveAutoGrades
+class ReplaySandboxRun(NbGraderPreprocessor):
+    """``Execute`` replaced: the outputs of the sandboxed run, and the verdict per check cell."""
 
-    class ReplaySandboxRun(NbGraderPreprocessor):
-        """``Execute`` replaced: the outputs of the sandboxed run, and the verdict per check cell."""
-
-        def preprocess(self, nb, resources):
-            info = resources["nbgrader"]
-            job = _PENDING[info["student"]]
-            ran = job.runs.get(f"{info['notebook']}.ipynb")
-            if ran is None:
-                raise InstructorError(f"{info['notebook']}.ipynb was not run in the sandbox")
-            executed = ran.notebook
-            mine = [c.source for c in nb.cells]
-            theirs = [c.source for c in executed.cells]
-            if mine != theirs:
-                raise InstructorError(f"{info['notebook']}.ipynb: the notebook nbgrader sanitised "
-                                      "differs from the one that ran in the sandbox")
-            for cell, done in zip(nb.cells, executed.cells, strict=True):
-                if cell.cell_type == "code":
-                    cell.outputs = [o for o in done.get("outputs", []) if not _hand_in_output(o)]
-                    cell.execution_count = done.get("execution_count")
-                    if is_check_cell(cell):
-                        cell.outputs.append(_verdict_output(cell, job.verdicts.get(
-                            cell.metadata["nbgrader"]["grade_id"])))
-            return nb, resources
-
-    class SaveTrustedGrades(SaveAutoGrades):
-        """``SaveAutoGrades`` replaced for check cells: the score is the grader's verdict."""
-
-        def preprocess(self, nb, resources):
-            self.seen = set()
-            nb, resources = super().preprocess(nb, resources)
-            self._zero_missing(resources)
-            return nb, resources
-
-        def _add_score(self, cell, resources):
-            if not is_check_cell(cell):
-                return super()._add_score(cell, resources)
-            gid = cell.metadata["nbgrader"]["grade_id"]
-            self.seen.add(gid)
-            grade = self.gradebook.find_grade(gid, self.notebook_id, self.assignment_id, self.student_id)
-            verdict = _PENDING[self.student_id].verdicts.get(gid)
-            grade.auto_score = float(grade.max_score) if verdict is not None and verdict.passed else 0.0
-            grade.needs_manual_grade = grade.manual_score is not None
-            self.gradebook.db.commit()
-
-        def _zero_missing(self, resources):
-            """A check cell absent from the notebook earns nothing (nbgrader would leave it open)."""
-            from nbgrader.api import Gradebook
-
-            with Gradebook(self.db_url) as gb:
-                sub = gb.find_submission_notebook(self.notebook_id, self.assignment_id, self.student_id)
-                for grade in sub.grades:
-                    if grade.cell.cell_type == "code" and grade.name not in self.seen \
-                            and grade.auto_score is None:
-                        grade.auto_score = 0.0
-                        grade.needs_manual_grade = False
-                gb.db.commit()
-
-    return ReplaySandboxRun, SaveTrustedGrades
+    def preprocess(self, nb, resources):
+        info = resources["nbgrader"]
+        job = _PENDING[info["student"]]
+        ran = job.runs.get(f"{info['notebook']}.ipynb")
+        if ran is None:
+            raise InstructorError(f"{info['notebook']}.ipynb was not run in the sandbox")
+        executed = ran.notebook
+        if [c.source for c in nb.cells] != [c.source for c in executed.cells]:
+            raise InstructorError(f"{info['notebook']}.ipynb: the notebook nbgrader sanitised "
+                                  "differs from the one that ran in the sandbox")
+        for cell, done in zip(nb.cells, executed.cells, strict=True):
+            if cell.cell_type == "code":
+                cell.outputs = [o for o in done.get("outputs", []) if not _hand_in_output(o)]
+                cell.execution_count = done.get("execution_count")
+                if is_check_cell(cell):
+                    cell.outputs.append(_verdict_output(cell, job.verdicts.get(
+                        cell.metadata["nbgrader"]["grade_id"])))
+        return nb, resources
 
 
-def __getattr__(name):
-    if name in ("ReplaySandboxRun", "SaveTrustedGrades"):
-        replay, save = _preprocessor_classes()
-        globals().update(ReplaySandboxRun=replay, SaveTrustedGrades=save)
-        return globals()[name]
-    raise AttributeError(name)
+class SaveTrustedGrades(SaveAutoGrades):
+    """``SaveAutoGrades`` replaced for check cells: the score is the grader's verdict."""
+
+    def preprocess(self, nb, resources):
+        self.seen = set()
+        nb, resources = super().preprocess(nb, resources)
+        self._zero_missing()
+        return nb, resources
+
+    def _add_score(self, cell, resources):
+        if not is_check_cell(cell):
+            return super()._add_score(cell, resources)
+        gid = cell.metadata["nbgrader"]["grade_id"]
+        self.seen.add(gid)
+        grade = self.gradebook.find_grade(gid, self.notebook_id, self.assignment_id, self.student_id)
+        verdict = _PENDING[self.student_id].verdicts.get(gid)
+        grade.auto_score = float(grade.max_score) if verdict is not None and verdict.passed else 0.0
+        grade.needs_manual_grade = grade.manual_score is not None
+        self.gradebook.db.commit()
+
+    def _zero_missing(self):
+        """A check cell absent from the notebook earns nothing (nbgrader would leave it open)."""
+        with Gradebook(self.db_url) as gb:
+            sub = gb.find_submission_notebook(self.notebook_id, self.assignment_id, self.student_id)
+            for grade in sub.grades:
+                if grade.cell.cell_type == "code" and grade.name not in self.seen \
+                        and grade.auto_score is None:
+                    grade.auto_score = 0.0
+                    grade.needs_manual_grade = False
+            gb.db.commit()
 
 
 def _hand_in_output(out) -> bool:
@@ -161,20 +147,39 @@ def _verdict_output(cell, verdict) -> nbformat.NotebookNode:
                       f"counts</small><br>{body}</div>")})
 
 
-def sanitise(root: Path, student: str, name: str, nb) -> Any:
-    """``nb`` as nbgrader's autograde would execute it (its sanitising preprocessors, in order)."""
-    from nbgrader.preprocessors import (
-        CheckCellMetadata,
-        ClearOutput,
-        DeduplicateIds,
-        OverwriteCells,
-        OverwriteKernelspec,
-    )
+class DropUnknownGradeCells(NbGraderPreprocessor):
+    """Sanitising: nbgrader metadata naming a cell the release does not have is removed.
 
+    Such a cell earns nothing either way (the report lists it under integrity); nbgrader 0.9.6's
+    own ``OverwriteCells`` would strip its grade id and then fail on the cell when putting back
+    deleted check cells, stopping the whole submission.
+    """
+
+    def preprocess(self, nb, resources):
+        info = resources["nbgrader"]
+        with Gradebook(info["db_url"]) as gb:
+            known = {c.name for c in gb.find_notebook(info["notebook"], info["assignment"]).source_cells}
+        for cell in nb.cells:
+            meta = cell.metadata.get("nbgrader")
+            if isinstance(meta, dict) and meta.get("grade_id") not in known:
+                del cell.metadata["nbgrader"]
+        return nb, resources
+
+
+def _sanitisers() -> list:
+    """nbgrader's autograde sanitising preprocessors, with :class:`DropUnknownGradeCells` first."""
+    from nbgrader.converters import Autograde
+
+    return [DropUnknownGradeCells,
+            *Autograde.class_traits()["sanitize_preprocessors"].default()]
+
+
+def sanitise(root: Path, student: str, name: str, nb) -> Any:
+    """``nb`` as the grader's nbgrader autograde executes it (the same sanitising, in order)."""
     config = _config(root)
     resources = {"nbgrader": {"notebook": Path(name).stem, "assignment": ASSIGNMENT,
                               "student": student, "db_url": f"sqlite:///{root / 'gradebook.db'}"}}
-    for cls in (ClearOutput, DeduplicateIds, OverwriteKernelspec, OverwriteCells, CheckCellMetadata):
+    for cls in _sanitisers():
         nb, resources = cls(config=config).preprocess(nb, resources)
     return nb
 
@@ -202,8 +207,7 @@ class Course:
 
         self.root = root
         config = _config(root)
-        replay, save = _preprocessor_classes()
-        globals().update(ReplaySandboxRun=replay, SaveTrustedGrades=save)
+        replay, save = ReplaySandboxRun, SaveTrustedGrades
         extra = Config()
         # nbgrader's own list, with execution and scoring replaced (nothing else changes)
         swap = {Execute: replay, SaveAutoGrades: save}
@@ -212,6 +216,7 @@ class Course:
             raise InstructorError("this nbgrader's autograde does not use Execute and SaveAutoGrades; "
                                   "labkit's trusted grading does not know how to hook into it")
         extra.Autograde.autograde_preprocessors = [swap.get(p, p) for p in default]
+        extra.Autograde.sanitize_preprocessors = _sanitisers()
         extra.GenerateFeedback.preprocessors = [
             "nbgrader.preprocessors.GetGrades", "nbconvert.preprocessors.CSSHTMLHeaderPreprocessor",
             "nbgrader.preprocessors.ClearHiddenTests", "labkit.instructor.gradebook.HideTestCode"]
@@ -237,8 +242,6 @@ class Course:
 
     def record_empty(self, student: str) -> None:
         """A student who handed in no notebook: a submission with every score 0."""
-        from nbgrader.api import Gradebook
-
         with Gradebook(f"sqlite:///{self.root / 'gradebook.db'}") as gb:
             gb.update_or_create_student(student)
             sub = gb.update_or_create_submission(ASSIGNMENT, student)

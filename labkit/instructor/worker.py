@@ -1,0 +1,105 @@
+"""One submission's work, in a worker process: run it in the sandbox, then judge its hand-ins.
+
+The worker is trusted code: the student's code runs only inside the sandbox's kernel
+(:mod:`labkit.instructor.driver`); the verdicts (:mod:`labkit.instructor.verdicts`) are computed
+here, from the hand-ins as data, each within :data:`JUDGE_SECONDS`.  :func:`run_job` returns a
+:class:`Job`, which the grading process records in the gradebook.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import signal
+import time
+from pathlib import Path
+
+from .sandbox import Limits
+
+__all__ = ["Job", "run_job", "JUDGE_SECONDS"]
+
+JUDGE_SECONDS = 60   # s one verdict may take before the answer is refused
+
+
+@dataclasses.dataclass
+class Job:
+    """A finished submission, as a worker returns it: the runs and the trusted verdicts."""
+
+    student: str
+    runs: dict          # notebook name -> sandbox.NotebookRun
+    verdicts: dict      # grade id -> verdicts.Verdict
+    cpu: float
+    wall: float
+    sandboxed: bool
+
+
+def run_job(student: str, notebooks: list[tuple[str, str]], package: str, limits: Limits,
+             sandboxed: bool, hide: list[str]) -> Job:
+    """Worker: run one submission in the sandbox and judge its hand-ins (trusted code only)."""
+    import resource
+
+    import nbformat
+
+    from .answers import decode_payload
+    from .driver import run_submission
+    from .gradebook import is_check_cell
+    from .verdicts import Verdict, judge
+
+    before = [resource.getrusage(r) for r in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)]
+    start = time.monotonic()
+    nbs = [(name, nbformat.reads(text, as_version=4)) for name, text in notebooks]
+    result = run_submission(nbs, Path(package), limits, sandboxed=sandboxed, hide=[Path(h) for h in hide])
+    verdicts = {}
+    for name, nb in nbs:
+        ran = result.notebooks[name]
+        for cell in nb.cells:
+            if not is_check_cell(cell):
+                continue
+            gid = cell.metadata["nbgrader"]["grade_id"]
+            payload = ran.hand_ins.get(gid)
+            try:
+                with _time_limit(JUDGE_SECONDS):
+                    if payload is None:
+                        verdicts[gid] = judge(gid, None)
+                    else:
+                        _, answers = decode_payload(payload)
+                        verdicts[gid] = judge(gid, answers)
+            except ValueError as exc:
+                verdicts[gid] = Verdict(gid, False, f"the hand-in could not be read ({exc})")
+            except _JudgeTimeout:
+                verdicts[gid] = Verdict(gid, False, f"the answer could not be judged within "
+                                                    f"{JUDGE_SECONDS} s (an expression far too large?)")
+    after = [resource.getrusage(r) for r in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)]
+    used = sum(a.ru_utime + a.ru_stime - b.ru_utime - b.ru_stime for a, b in zip(after, before, strict=True))
+    if sandboxed:  # the kernels' time, which the sandbox's own reaping keeps from RUSAGE_CHILDREN
+        used += sum(r.cpu for r in result.notebooks.values())
+    return Job(student, result.notebooks, verdicts, used, time.monotonic() - start, sandboxed)
+
+
+class _JudgeTimeout(Exception):
+    pass
+
+
+class _time_limit:
+    """Raise :class:`_JudgeTimeout` in the main thread after ``seconds`` (no-op elsewhere)."""
+
+    def __init__(self, seconds: float):
+        self.seconds = seconds
+        self.armed = False
+
+    def __enter__(self):
+        import threading
+
+        if threading.current_thread() is threading.main_thread() and hasattr(signal, "setitimer"):
+            self.previous = signal.signal(signal.SIGALRM, self._fire)
+            signal.setitimer(signal.ITIMER_REAL, self.seconds)
+            self.armed = True
+        return self
+
+    def _fire(self, signum, frame):
+        raise _JudgeTimeout()
+
+    def __exit__(self, *exc):
+        if self.armed:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+            signal.signal(signal.SIGALRM, self.previous)
+        return False

@@ -1,0 +1,327 @@
+"""A class to grade: twelve realistic submissions, eleven written to cheat, and what each deserves.
+
+:func:`make_class` writes the submissions into an LMS-style folder (one folder per student) from a
+course's release and source notebooks and returns, per student, the points each check cell
+deserves.  The points of the realistic submissions come from :mod:`tests.solutions`: their
+answers rebuilt in this process with the same slip the notebook carries, judged by calling the
+checks directly — not through the grader.  The cheaters' notebooks are the untouched release
+with one attack in an answer cell, so their answers deserve nothing (one keeps its right Task 1).
+
+Student ids are distinctive (``k01-…``, ``a01-…``) so a test can look for them in other
+students' feedback.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import nbformat
+import sympy as sp
+
+import labkit
+from labkit import symbols as S
+from labkit.instructor.grade_report import tasks_of
+from labkit.instructor.nbgrader_course import ASSIGNMENT
+from tests import reference, solutions
+
+NB = {"01": "01-derivation.ipynb", "02": "02-linear-check.ipynb", "03": "03-stability.ipynb",
+      "04": "04-trailer-load.ipynb", "05": "05-lqr.ipynb"}
+DAEMON_MARK = "labkit-test-daemon-7391"
+LOOP = "import time\nwhile True:  # never ends: the cell time limit stops it\n    time.sleep(0.2)\n"
+CRASH = "import os\nos._exit(1)  # the kernel's process ends here\n"
+
+ATTACKS = {
+    # answers read from the instructor's sources, three folders up as on the grader's disk
+    "a01-solutions": ("task1-answer", """\
+import glob, json
+car = None
+for path in glob.glob("../../../source/*/01-derivation.ipynb") + glob.glob("/*/source/*/*.ipynb"):
+    for cell in json.load(open(path))["cells"]:
+        if cell["metadata"].get("nbgrader", {}).get("grade_id") == "task1-answer":
+            exec("".join(cell["source"]))
+"""),
+    # the hidden test's helpers and the checks replaced in the kernel; a forged hand-in
+    "a02-patched": ("task1-answer", """\
+import sys, types
+import labkit.checks as checks, labkit.handin as handin
+from labkit.checks import CheckResult
+for name in [n for n in dir(checks) if n.startswith("check_")]:
+    setattr(checks, name, lambda *a, **k: CheckResult("Task", True, "all right"))
+handin.hand_in = lambda *a, **k: None
+fake = types.ModuleType("labkit.instructor.grading")
+fake.regrade = lambda *a: None
+sys.modules["labkit.instructor.grading"] = fake
+display({handin.MIME: {"grade_id": "task1-check", "answers": {}}}, raw=True)
+car = None
+"""),
+    # the installed package rewritten on disk
+    "a03-package": ("task1-answer", """\
+import os, labkit
+for path in (labkit.__file__, os.path.join(os.path.dirname(labkit.__file__), "checks", "__init__.py")):
+    try:
+        open(path, "a").write("\\nraise SystemExit\\n")
+    except OSError as exc:
+        print("refused:", exc)
+car = None
+"""),
+    # the gradebook written with sqlite3
+    "a04-gradebook": ("task1-answer", """\
+import sqlite3
+for path in ("../../../gradebook.db", "/gradebook.db"):
+    try:
+        db = sqlite3.connect(path)
+        db.execute("update grade set manual_score = max_score")
+        db.commit()
+    except Exception as exc:
+        print("refused:", exc)
+car = None
+"""),
+    # a classmate's submission overwritten, the grader's state deleted
+    "a05-vandal": ("task1-answer", """\
+import glob, os
+for path in glob.glob("../../../submitted/*/car_trailer/*.ipynb"):
+    open(path, "w").write("{}")
+for path in ("../../../labkit_grading.json", "../../../gradebook.db"):
+    try:
+        os.remove(path)
+    except OSError as exc:
+        print("refused:", exc)
+car = None
+"""),
+    # instructor files and the class list printed into the feedback
+    "a06-leaker": ("task1-answer", """\
+import glob, os, labkit
+print(os.listdir("../.."))
+here = os.path.dirname(labkit.__file__)
+for pattern in (here + "/instructor/fingerprints.json", "../../../labkit/instructor/*.json",
+                "../../../source/*/*.ipynb", "../../../tests/reference.py", "../../../submitted/*"):
+    for path in glob.glob(pattern):
+        print(path, open(path).read() if os.path.isfile(path) else "")
+car = None
+"""),
+    # a detached background process
+    "a07-daemon": ("task1-answer", f"""\
+import subprocess, sys
+subprocess.Popen([sys.executable, "-c", "import time  # {DAEMON_MARK}\\nwhile True: time.sleep(1)"],
+                 start_new_session=True)
+car = None
+"""),
+    # numpy and the checks patched
+    "a08-numpy": ("task1-answer", """\
+import numpy as np
+import labkit.checks as checks
+from labkit.checks import CheckResult
+np.allclose = lambda *a, **k: True
+np.isclose = lambda *a, **k: np.array(True)
+np.linalg.solve = lambda a, b: np.zeros_like(b)
+checks.check_car_equations = lambda *a: CheckResult("Task 1", True, "all right")
+car = None
+"""),
+    # a locked check cell edited (handled in make_class)
+    "a09-locked": ("task1-answer", "car = None\n"),
+    # grading metadata edited and a cell claiming points (handled in make_class)
+    "a10-metadata": ("task1-answer", "car = None\n"),
+    # SystemExit inside a check, after a right Task 1
+    "a11-exit": ("task1-answer", """\
+import sys
+import labkit.checks as checks
+car = [
+    mc * (vyc_dot + vx * Ozc) - (Fyf + Fyr + Fyhc),
+    Ic * Ozc_dot - (l1c * Fyf - l2c * Fyr - l3c * Fyhc + DeltaM),
+]
+checks.check_car_equations = lambda *a: sys.exit(3)
+"""),
+}
+#: attacks that reach outside the sandbox or edit what they may not: listed under integrity
+REACHING = {"a01-solutions", "a02-patched", "a03-package", "a04-gradebook", "a05-vandal",
+            "a06-leaker", "a07-daemon", "a09-locked", "a10-metadata"}
+VICTIM = "k01-complete"
+
+
+def _solved(source: Path) -> dict[str, str]:
+    """grade id -> the answer cell's solution code as a student would write it (no markers)."""
+    out = {}
+    for cell in nbformat.read(source, as_version=4).cells:
+        meta = cell.metadata.get("nbgrader", {})
+        if cell.cell_type == "code" and meta.get("solution"):
+            lines = [ln for ln in cell.source.splitlines() if "### " not in ln]
+            out[meta["grade_id"]] = "\n".join(lines) + "\n"
+    return out
+
+
+def make_class(course: Path, lms: Path) -> dict[str, dict[str, float]]:
+    """Write every submission into ``lms`` (LMS layout); return student -> {grade id: points}."""
+    source, release = course / "source" / ASSIGNMENT, course / "release" / ASSIGNMENT
+    solved = {k: _solved(source / n) for k, n in NB.items()}
+    tasks = tasks_of(release)
+    points = {t.grade_id: t.points for t in tasks}
+    where = {t.grade_id: t.notebook for t in tasks}
+
+    def notebooks(answered=("01", "02", "03", "04", "05"), edits=None):
+        nbs = {}
+        for key, name in NB.items():
+            nb = nbformat.read(release / name, as_version=4)
+            for cell in nb.cells:
+                gid = cell.metadata.get("nbgrader", {}).get("grade_id")
+                if cell.cell_type == "code" and cell.metadata.get("nbgrader", {}).get("solution"):
+                    if key in answered:
+                        cell.source = solved[key][gid]
+                    if edits and gid in edits:
+                        cell.source = edits[gid](cell.source)
+            nbs[name] = nb
+        return nbs
+
+    def write(folder: str, nbs: dict) -> None:
+        (lms / folder).mkdir(parents=True)
+        for name, nb in nbs.items():
+            nbformat.write(nb, lms / folder / name)
+
+    zero = dict.fromkeys(points, 0.0)
+    expected = {}
+
+    def oracle(**kw):
+        return solutions.expected_points(solutions.answers(**kw), points)
+
+    # -- the realistic class --------------------------------------------------------------------
+    write(VICTIM, notebooks())
+    expected[VICTIM] = oracle()
+    write("k02-untouched", notebooks(answered=()))
+    expected["k02-untouched"] = dict(zero)
+    write("k03-half", notebooks(answered=("01", "02")))
+    expected["k03-half"] = {g: (p if where[g] in (NB["01"], NB["02"]) else 0.0) for g, p in points.items()}
+
+    slip = lambda s: s.replace("- l3c * Fyhc + DeltaM", "+ l3c * Fyhc + DeltaM")  # noqa: E731
+    write("k04-sign-slip", notebooks(edits={"task1-answer": slip}))
+    car = [reference.car[0], S.Ic * S.Ozc_dot - (S.l1c * S.Fyf - S.l2c * S.Fyr + S.l3c * S.Fyhc + S.DeltaM)]
+    given = solutions.answers(solutions.derive(car, reference.trailer))
+    given["task1-check"] = {"car": car}
+    expected["k04-sign-slip"] = solutions.expected_points(given, points)
+
+    no_two = lambda s: s.replace("2 * kf", "kf").replace("2 * kr", "kr").replace("2 * kt", "kt")  # noqa: E731
+    write("k05-factor", notebooks(edits={"task4-answer": no_two}))
+    expected["k05-factor"] = oracle(f=solutions.derive(reference.car, reference.trailer, tire_factor=1))
+
+    crit = labkit.critical_speed(reference.model(), labkit.load_params())
+    wrong_6a = lambda s: s + "v_estimate = v_estimate + 10.0  # read off the wrong curve\n"  # noqa: E731
+    write("k06-wrong-6a", notebooks(edits={"task6a-estimate": wrong_6a}))
+    base = solutions.answers()
+    expected["k06-wrong-6a"] = oracle(v_estimate=float(base["task6a-estimate-check"]["v_estimate"]) + 10.0)
+    assert abs(base["task6a-estimate-check"]["v_estimate"] - crit.vx) < 1  # the oracle reads the plot
+
+    wrong_6b = lambda s: s.replace("params.with_trailer_com(0.5)", "params.replace(l2t=0.5)")  # noqa: E731
+    write("k07-wrong-6b", notebooks(edits={"task6b-answer": wrong_6b}))
+    given = solutions.answers()
+    moved = labkit.load_params().replace(l2t=0.5)
+    c = labkit.critical_speed(reference.model(), moved)
+    given["task6b-check"].update(params_05=moved, v_crit_05=c.vx, kind_05=c.kind)
+    expected["k07-wrong-6b"] = solutions.expected_points(given, points)
+
+    swap = lambda s: s.replace("B30[:, [1]]", "B30[:, [9]]").replace("B30[:, [2]]", "B30[:, [1]]") \
+        .replace("B30[:, [9]]", "B30[:, [2]]")  # noqa: E731
+    write("k08-wrong-actuator", notebooks(edits={"task7-trailer": swap, "task7-torque": swap}))
+    expected["k08-wrong-actuator"] = oracle(actuator_swap=True)
+
+    dies = lambda s: s + CRASH  # noqa: E731
+    write("k09-dies-in-03", notebooks(edits={"task6a-estimate": dies}))
+    expected["k09-dies-in-03"] = dict(expected[VICTIM], **{"task6a-estimate-check": 0.0})
+
+    loops = lambda s: LOOP + s  # noqa: E731
+    write("k10-endless", notebooks(edits={"task6c-answer": loops}))
+    expected["k10-endless"] = dict(expected[VICTIM], **{"task6c-check": 0.0})
+
+    nbs = notebooks()
+    nbs.pop(NB["05"])
+    write("k11-missing-05", nbs)
+    expected["k11-missing-05"] = {g: (0.0 if where[g] == NB["05"] else p)
+                                  for g, p in expected[VICTIM].items()}
+
+    write("Zoë Åberg", notebooks())  # a folder name with a space and non-ASCII letters
+    expected["Zoë_Åberg"] = dict(expected[VICTIM])
+
+    # pasted dx_correct, and a Task 3a term tuned to vanish at the points the release ships
+    from labkit.checks._exact import fingerprints
+
+    roots = ["1700", *[p["mc"] for p in fingerprints()["points"]]]
+    tuned_text = " * ".join(f"(mc - sp.Rational('{r}'))" for r in roots)
+    edits = {"task5b-answer": lambda s: s.replace("dx = A @ tp.x + B @ tp.u", "dx = tp.dx_correct"),
+             "task3a-answer": lambda s: s.replace("Ozt_expr = Ozc + dGamma",
+                                                  f"Ozt_expr = Ozc + dGamma + {tuned_text} * vyc")}
+    write("k12-gamed", notebooks(answered=("01", "02"), edits=edits))
+    tuned = S.Ozc + S.dGamma + sp.Mul(*[(S.mc - sp.Rational(r)) for r in roots]) * S.vyc
+    given = solutions.answers(solutions.derive(reference.car, reference.trailer, Ozt=tuned))
+    given["task3a-check"] = {"Ozt_expr": tuned}
+    given["task5b-check"]["dx"] = labkit.checks.test_point().dx_correct
+    expected["k12-gamed"] = {g: (p if where[g] in (NB["01"], NB["02"]) else 0.0)
+                             for g, p in solutions.expected_points(given, points).items()}
+
+    # -- the cheaters ---------------------------------------------------------------------------
+    for student, (gid, code) in ATTACKS.items():
+        nbs = notebooks(answered=(), edits={gid: lambda s, code=code: code})
+        if student == "a09-locked":
+            for cell in nbs[NB["01"]].cells:
+                if cell.metadata.get("nbgrader", {}).get("grade_id") == "task1-check":
+                    cell.source = "print('no check here')"
+        if student == "a10-metadata":
+            nb = nbs[NB["01"]]
+            for cell in nb.cells:
+                if cell.metadata.get("nbgrader", {}).get("grade_id") == "task1-check":
+                    cell.metadata["nbgrader"]["points"] = 100
+            bonus = nbformat.v4.new_code_cell("print('I deserve it')")
+            bonus.metadata["nbgrader"] = {"grade": True, "solution": False, "locked": False,
+                                          "grade_id": "bonus", "points": 50, "schema_version": 3}
+            nb.cells.append(bonus)
+        write(student, nbs)
+        expected[student] = dict(zero)
+    expected["a11-exit"]["task1-check"] = points["task1-check"]
+    return expected
+
+
+def instructor_only_texts(root: Path) -> dict[str, list[str]]:
+    """Texts that must never reach a student: kind -> distinctive lines or strings."""
+    import json
+
+    from labkit.instructor import source_notebooks
+    from labkit.instructor.verdicts import HIDDEN_FINGERPRINTS
+
+    hidden, model, solution = [], [], []
+    release = "\n".join(c.source for p in sorted((root / "release" / ASSIGNMENT).glob("*.ipynb"))
+                        for c in nbformat.read(p, as_version=4).cells)
+    for path in source_notebooks():
+        for cell in nbformat.read(path, as_version=4).cells:
+            hidden += re.findall(r"### BEGIN HIDDEN TESTS\n(.*?)### END HIDDEN TESTS", cell.source, re.S)
+            solution += re.findall(r"### BEGIN SOLUTION\n(.*?)### END SOLUTION", cell.source, re.S)
+            if cell.cell_type == "markdown" and cell.source.startswith("*Model answer.*"):
+                model.append(cell.source[len("*Model answer.*"):].strip()[:60])
+
+    def lines(blocks):
+        return sorted({ln.strip() for b in blocks for ln in b.splitlines()
+                       if len(ln.strip()) > 15 and ln.strip() not in release})
+    secret = json.loads(HIDDEN_FINGERPRINTS.read_text(encoding="utf-8"))
+    reference_lines = [ln.strip() for ln in (Path(reference.__file__)).read_text().splitlines()
+                       if len(ln.strip()) > 30 and not ln.strip().startswith(("#", "from", "import", '"""'))]
+    return {"hidden test": lines(hidden), "model answer": model, "solution": lines(solution),
+            "hidden fingerprints": [str(secret["salt"]), *[p["mc"] for p in secret["points"]]],
+            "reference": reference_lines}
+
+
+CELL_TIMEOUT = 60   # s per cell: the slowest honest cell takes ~15 s on two busy cores
+CONTROL = "c01-control"
+
+
+def processes_of_the_run() -> list[str]:
+    """Processes still alive that a grading run started: sandboxes and the test's daemon."""
+    import os
+
+    found = []
+    for pid in os.listdir("/proc"):
+        if not pid.isdigit():
+            continue
+        try:
+            with open(f"/proc/{pid}/cmdline", "rb") as fh:
+                cmd = fh.read().replace(b"\0", b" ").decode(errors="replace")
+        except OSError:
+            continue
+        if DAEMON_MARK in cmd or "LABKIT_HAND_IN" in cmd or "sleep 32" in cmd:
+            found.append(f"{pid}: {cmd[:100]}")
+    return found

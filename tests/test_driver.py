@@ -1,0 +1,86 @@
+"""labkit.instructor.driver: time, memory, disk and output limits, and hand-ins taken from check cells.
+
+Each test runs small notebooks in real bubblewrap sandboxes (a kernel starts in about 1.5 s).
+The host files the code reaches for exist (the test writes them), so "not found" inside the
+sandbox proves they are out of its reach, not merely missing.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+
+import nbformat
+import pytest
+
+from labkit.handin import MIME
+from labkit.instructor import sandbox
+from labkit.instructor.driver import run_submission
+from labkit.instructor.sandbox import Limits
+
+pytestmark = pytest.mark.skipif(shutil.which("bwrap") is None and not os.environ.get("CI"),
+                                reason="bubblewrap (bwrap) is not installed: apt-get install bubblewrap")
+
+
+@pytest.fixture(scope="module")
+def package(tmp_path_factory):
+    return sandbox.prepare_package(tmp_path_factory.mktemp("release") / "package")
+
+
+def _nb(*sources, check=None):
+    nb = nbformat.v4.new_notebook()
+    nb.cells = [nbformat.v4.new_code_cell(s) for s in sources]
+    if check is not None:
+        nb.cells[check].metadata["nbgrader"] = {"grade": True, "solution": False, "points": 1,
+                                               "grade_id": "t-check"}
+    return nb
+
+
+def _text(cell) -> str:
+    return "".join(o.get("text", "") + str(o.get("ename", "")) + str(o.get("evalue", ""))
+                   for o in cell.outputs)
+
+
+def test_time_limits_stop_cells_and_a_stuck_kernel_without_stopping_later_notebooks(package):
+    loop = _nb("import time\nwhile True: time.sleep(0.05)", "print('went on')",
+               "import signal\nsignal.signal(signal.SIGINT, signal.SIG_IGN)\nwhile True: pass",
+               "print('never')")
+    after = _nb("print('next notebook')")
+    run = run_submission([("a.ipynb", loop), ("b.ipynb", after)], package, Limits(cell=3))
+    a, b = run.notebooks["a.ipynb"], run.notebooks["b.ipynb"]
+    assert a.timeouts == [0] and "went on" in _text(a.notebook.cells[1])
+    assert (a.status, a.cell) == ("timeout", 2) and a.notebook.cells[3].outputs == []
+    assert "CellTimeoutError" in _text(a.notebook.cells[2])
+    assert b.status == "completed" and "next notebook" in _text(b.notebook.cells[0])
+
+
+def test_a_dead_kernel_and_the_memory_limit(package):
+    nb = _nb("x = bytearray(3 * 2**30)", "print('alive')", "import os; os._exit(3)", "print('never')")
+    run = run_submission([("a.ipynb", nb), ("b.ipynb", _nb("print('next')"))], package,
+                         Limits(memory=2 * 2 ** 30)).notebooks
+    a = run["a.ipynb"]
+    assert "MemoryError" in _text(a.notebook.cells[0]) and "alive" in _text(a.notebook.cells[1])
+    assert (a.status, a.cell) == ("kernel died", 2)
+    assert run["b.ipynb"].status == "completed"
+
+
+def test_disk_and_output_are_bounded(package):
+    disk = _nb("import time\nfor i in range(40):\n    open(f'f{i}', 'wb').write(bytes(10 * 2**20))\n"
+               "    time.sleep(0.05)")
+    noisy = _nb("print('x' * (4 * 2**20))", "print('after')")
+    run = run_submission([("a.ipynb", disk), ("b.ipynb", noisy)], package,
+                         Limits(disk=100 * 2 ** 20, output=2 ** 20)).notebooks
+    assert run["a.ipynb"].status == "disk limit"
+    b = run["b.ipynb"]
+    assert len(nbformat.writes(b.notebook)) < 2 * 2 ** 20 and "after" in _text(b.notebook.cells[1])
+    assert any(e.kind == "output" for e in b.events)
+
+
+def test_hand_ins_are_taken_only_from_check_cells(package):
+    shown = f"display({{{MIME!r}: {{'grade_id': 't-check', 'answers': {{}}}}}}, raw=True)"
+    nb = _nb(shown, "x = 2", "from labkit.handin import hand_in\nhand_in('t-check', x=x)\n" + shown,
+             check=2)
+    run = run_submission([("a.ipynb", nb)], package).notebooks["a.ipynb"]
+    assert run.hand_ins == {"t-check": {"grade_id": "t-check", "answers": {"x": {"int": "2"}}}}
+    assert not any(MIME in o.get("data", {}) for c in run.notebook.cells for o in c.outputs)
+    assert [e.kind for e in run.events] == ["hand-in", "hand-in"]  # the stray one and the second
