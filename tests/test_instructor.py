@@ -73,13 +73,42 @@ def test_execute_writes_outputs_without_timing_metadata(tmp_path):
 
 def test_course_folder(tmp_path):
     root = make_course(tmp_path / "course", timeout=33)
-    names = sorted(p.name for p in (root / "source" / ASSIGNMENT).iterdir())
+    names = sorted(p.name for p in (root / "source" / ASSIGNMENT).glob("*.ipynb"))
     assert names == [p.name for p in source_notebooks()]
     assert names[:2] == ["01-derivation.ipynb", "02-linear-check.ipynb"]
     assert "c.Execute.timeout = 33" in (root / "nbgrader_config.py").read_text()
     with pytest.raises(InstructorError, match="--force"):
         make_course(root)
     make_course(root, force=True)
+
+
+def test_course_force_keeps_what_labkit_did_not_write(tmp_path):
+    root = make_course(tmp_path / "course")
+    source = root / "source" / ASSIGNMENT
+    (source / "my-notes.md").write_text("mine")
+    (source / "06-extra.ipynb").write_text("{}")
+    first = sorted(source.glob("*.ipynb"))[0]
+    first.write_text(first.read_text() + " ")  # an edited copy
+    with pytest.raises(InstructorError) as info:
+        make_course(root, force=True)
+    text = str(info.value)
+    assert "my-notes.md" in text and "06-extra.ipynb" in text and first.name in text
+    assert (source / "my-notes.md").read_text() == "mine" and (source / "06-extra.ipynb").exists()
+    for extra in ("my-notes.md", "06-extra.ipynb"):
+        (source / extra).unlink()
+    first.write_text(first.read_text()[:-1])
+    make_course(root, force=True)  # only labkit's own, unchanged notebooks: replaced
+
+
+def test_a_course_that_cannot_be_made_leaves_nothing_behind(tmp_path, monkeypatch):
+    import labkit.instructor.nbgrader_course as nc
+
+    def refuse(*_):
+        raise OSError(28, "No space left on device")
+    monkeypatch.setattr(nc.shutil, "copy2", refuse)
+    with pytest.raises(InstructorError, match="No space left"):
+        make_course(tmp_path / "course")
+    assert not (tmp_path / "course").exists()
 
 
 # ---------------------------------------------------------------------------------------------

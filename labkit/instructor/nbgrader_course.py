@@ -11,6 +11,8 @@ them under ``source/<assignment>/``.  Then the usual commands work in that folde
 from __future__ import annotations
 
 import difflib
+import hashlib
+import json
 import os
 import shutil
 import subprocess
@@ -42,7 +44,8 @@ c.Execute.iopub_timeout = 60
 c.Execute.raise_on_iopub_timeout = False
 # the files the notebooks hand on to each other are written by the student's own notebooks while
 # autograding; a copy submitted alongside (maybe from someone else) is never used
-c.CourseDirectory.ignore = [".ipynb_checkpoints", "*.pyc", "__pycache__", "feedback", {handoff}]
+c.CourseDirectory.ignore = [".ipynb_checkpoints", "*.pyc", "__pycache__", "feedback", ".labkit-course",
+                            {handoff}]
 '''
 
 
@@ -56,8 +59,10 @@ def make_course(root: str | Path, *, timeout: int = 60, force: bool = False, log
     timeout : int
         Per-cell time limit for autograding [s], positive.
     force : bool
-        Replace an existing ``source/<ASSIGNMENT>`` folder, and an ``nbgrader_config.py`` that
-        differs from the one labkit writes (the old one is kept as ``nbgrader_config.py.bak``).
+        Replace the notebooks of an earlier ``source/<ASSIGNMENT>`` (only those labkit copied
+        there, unchanged: anything else is listed and nothing is touched), and an
+        ``nbgrader_config.py`` that differs from the one labkit writes (the old one is kept as
+        ``nbgrader_config.py.bak``).
     log : callable, optional
         Called with a sentence for each thing replaced (the command line prints them).
 
@@ -76,6 +81,7 @@ def make_course(root: str | Path, *, timeout: int = 60, force: bool = False, log
     timeout = check_timeout(timeout, "the autograding timeout")
     root = Path(root).expanduser().resolve()
     outside_project(root, "course")
+    notebooks = source_notebooks()  # before anything is written: no half-made course folder
     if root.exists() and not root.is_dir():
         raise InstructorError(f"{root} exists and is not a folder; give a folder for the course")
     config = root / "nbgrader_config.py"
@@ -88,15 +94,23 @@ def make_course(root: str | Path, *, timeout: int = 60, force: bool = False, log
             "Move it away, or pass --force to replace it (the old one is kept as "
             "nbgrader_config.py.bak)")
     source = root / "source" / ASSIGNMENT
-    if source.exists() and (not source.is_dir() or any(source.iterdir())) and not force:
-        raise InstructorError(f"{source} already exists; pass force=True (--force) to replace it")
+    if source.exists() and (not source.is_dir() or any(source.iterdir())):
+        if not force:
+            raise InstructorError(f"{source} already exists; pass force=True (--force) to replace it")
+        _check_replaceable(source)
+    created = [] if root.exists() else [root]
     try:
-        if source.exists():
-            shutil.rmtree(source) if source.is_dir() else source.unlink()
-            _say(log, f"replaced {source}")
-        source.mkdir(parents=True)
-        for nb in source_notebooks():
+        if source.is_dir():
+            for path in sorted(source.iterdir()):
+                path.unlink()  # only files labkit wrote, unchanged (checked above)
+            _say(log, f"replaced the notebooks in {source}")
+        source.mkdir(parents=True, exist_ok=True)
+        written = {}
+        for nb in notebooks:
             shutil.copy2(nb, source / nb.name)
+            written[nb.name] = _sha(source / nb.name)
+        (source / _MARKER).write_text(json.dumps({"format": "labkit-course", "files": written},
+                                                 indent=1) + "\n", encoding="utf-8")
         if old is not None and old != text:
             backup = config.with_name(config.name + ".bak")
             shutil.copy2(config, backup)
@@ -105,9 +119,49 @@ def make_course(root: str | Path, *, timeout: int = 60, force: bool = False, log
         if old != text:
             config.write_text(text, encoding="utf-8")
     except OSError as exc:
+        for path in created:  # a folder this call made is removed again: nothing half-made is left
+            shutil.rmtree(path, ignore_errors=True)
         raise InstructorError(f"cannot write the course folder {root}: "
                               f"{exc.strerror or exc} ({exc.filename or root})") from None
     return root
+
+
+#: written into source/<ASSIGNMENT>/ with the name and checksum of each notebook labkit copied
+_MARKER = ".labkit-course"
+
+
+def _sha(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _check_replaceable(source: Path) -> None:
+    """``--force`` replaces only notebooks labkit copied there, unchanged; anything else is listed."""
+    try:
+        doc = json.loads((source / _MARKER).read_text(encoding="utf-8"))
+        written = doc["files"] if doc.get("format") == "labkit-course" else {}
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        written = {}
+    if not isinstance(written, dict):
+        written = {}
+    extra, changed = [], []
+    for path in sorted(source.iterdir()):
+        if path.name == _MARKER:
+            continue
+        if path.is_dir() or path.name not in written:
+            extra.append(path.name + ("/" if path.is_dir() else ""))
+        elif _sha(path) != written[path.name]:
+            changed.append(path.name)
+    if extra or changed:
+        parts = []
+        if changed:
+            parts.append("changed since labkit copied them: " + ", ".join(changed))
+        if extra:
+            parts.append("not written by labkit: " + ", ".join(extra))
+        raise InstructorError(
+            f"{source} holds files that --force would destroy; nothing was changed. Files "
+            + "; files ".join(parts) + ". Move them out (keep your own notes outside "
+            f"source/{ASSIGNMENT}: nbgrader makes every notebook there part of the assignment) "
+            "and try again")
 
 
 def _read(path: Path) -> str | None:
