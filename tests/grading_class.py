@@ -4,8 +4,9 @@
 course's release and source notebooks and returns, per student, the points each check cell
 deserves.  The points of the realistic submissions come from :mod:`tests.solutions`: their
 answers rebuilt in this process with the same slip the notebook carries, judged by calling the
-checks directly — not through the grader.  The cheaters' notebooks are the untouched release
-with one attack in an answer cell, so their answers deserve nothing (one keeps its right Task 1).
+checks directly — not through the grader.  The cheaters hand in notebook 01 of the untouched
+release with one attack in an answer cell, so their answers deserve nothing (one keeps its right
+Task 1); their other notebooks are missing, which costs them nothing more.
 
 Student ids are distinctive (``k01-…``, ``a01-…``) so a test can look for them in other
 students' feedback.
@@ -271,7 +272,7 @@ def make_class(course: Path, lms: Path) -> dict[str, dict[str, float]]:
             bonus.metadata["nbgrader"] = {"grade": True, "solution": False, "locked": False,
                                           "grade_id": "bonus", "points": 50, "schema_version": 3}
             nb.cells.append(bonus)
-        write(student, nbs)
+        write(student, {NB["01"]: nbs[NB["01"]]})  # the attack and notebook 01 only: cheap to run
         expected[student] = dict(zero)
     expected["a11-exit"]["task1-check"] = points["task1-check"]
     return expected

@@ -259,7 +259,7 @@ def test_feedback_shows_the_trusted_verdict_and_no_instructor_only_text(graded_c
     pages = {p: html.unescape(re.sub(r"<[^>]+>", "", p.read_text(encoding="utf-8")))
              for p in sorted((course / "feedback").rglob("*.html"))}
     assert {p.relative_to(course / "feedback").parts[0] for p in pages} == students
-    own_answers = {s for s in students if s.startswith("k") or s == "Zoë_Åberg"}
+    own_answers = {s for s in students if s.startswith("k") or s in ("Zoë_Åberg", "a11-exit")}
     for path, text in pages.items():
         student = path.relative_to(course / "feedback").parts[0]
         for kind, texts in secret.items():

@@ -430,8 +430,11 @@ def _markdown(report: ClassReport, rows: list[dict], fails: list[dict]) -> str:
     lines += ["## Per task", "", "| " + " | ".join(h for _, h in _COLUMNS) + " |",
               "|" + "---|" * len(_COLUMNS)]
     lines += ["| " + " | ".join(esc(r[k]) for k, _ in _COLUMNS) + " |" for r in rows]
-    lines += ["", "![scores per task](grading_scores.png)", "",
-              "## Course set-up problems (scores meaningless)", ""]
+    lines += ["", "![scores per task](grading_scores.png)", "", "## Students", "",
+              "| student | folder | score | status | integrity |", "|---|---|---|---|---|"]
+    lines += [f"| {esc(r['student'])} | {esc(r['folder'])} | {r['score']} / {r['max_score']} | "
+              f"{esc(r['status'])} | {esc(r['integrity'])} |" for r in _student_rows(report)]
+    lines += ["", "## Course set-up problems (scores meaningless)", ""]
     lines += [f"- {who(p.student)}, {p.notebook} ({p.kind}): {esc(p.reason)}"
               for p in report.problems if not p.valid] or ["none"]
     lines += ["", "## Stopped by the student's own code (scores valid)", ""]
@@ -469,6 +472,9 @@ def _html_page(report: ClassReport, rows: list[dict], fails: list[dict]) -> str:
         if mine:
             lis = "".join(f"<li>{f['students']} &times; {e(f['message'])}</li>" for f in mine)
             blocks.append(f"<h3>{e(t.label)}</h3><ul>{lis}</ul>")
+    table = "".join(f"<tr><td>{e(r['student'])}</td><td>{e(r['folder'])}</td><td>{r['score']} / "
+                    f"{r['max_score']}</td><td>{e(r['status'])}</td><td>{e(r['integrity'])}</td></tr>"
+                    for r in _student_rows(report))
     setup = items(p for p in report.problems if not p.valid)
     own = items(p for p in report.problems if p.valid)
     integrity = "".join(f"<li>{who(i.student)}, {e(i.notebook)}, {e(i.cell)}: <b>{e(i.kind)}</b>: "
@@ -480,7 +486,9 @@ def _html_page(report: ClassReport, rows: list[dict], fails: list[dict]) -> str:
             "td,th{border:1px solid #ccc;padding:0.2em 0.5em;text-align:left}</style></head><body>"
             f"<h1>Grading report: {ASSIGNMENT}</h1><p>{e(_INTRO.format(n=len(report.students)))}</p>{warning}"
             f"<h2>Per task</h2><table><tr>{head}</tr>{body}</table>"
-            "<p><img src='grading_scores.png' alt='scores per task'></p>"
+            "<p><img src='grading_scores.png' alt='scores per task'></p><h2>Students</h2><table><tr>"
+            "<th>student</th><th>folder</th><th>score</th><th>status</th><th>integrity</th></tr>"
+            f"{table}</table>"
             f"<h2>Course set-up problems (scores meaningless)</h2><ul>{setup}</ul>"
             f"<h2>Stopped by the student's own code (scores valid)</h2><ul>{own}</ul>"
             f"<h2>Most common failures</h2>{''.join(blocks)}"
