@@ -253,7 +253,21 @@ class LinearModel:
         """
         text = read_text_file(path, what="labkit model file", max_bytes=_MAX_FILE_BYTES,
                               error=ModelFileError, missing="no model file here")
-        path = Path(path)
+        return cls.loads(text, Path(path))
+
+    @classmethod
+    def loads(cls, text: str, where: str | Path = "<text>") -> LinearModel:
+        """Read a model from the text of a file :meth:`save` wrote (``where`` names it in errors).
+
+        Raises
+        ------
+        ModelFileError
+            As :meth:`load` (``where`` in place of the file name).
+        """
+        path = where
+        if not isinstance(text, str) or len(text) > _MAX_FILE_BYTES:
+            raise ModelFileError(f"{path}: not a labkit model file (not text of at most "
+                                 f"{_MAX_FILE_BYTES} characters)")
         try:
             doc = json.loads(text)
         except json.JSONDecodeError as exc:
