@@ -27,7 +27,7 @@ from sympy.core.cache import clear_cache  # noqa: E402
 
 from labkit import LinearModel, checks, critical_speed, load_params  # noqa: E402
 from labkit import symbols as S  # noqa: E402
-from labkit.checks import load as load_checks  # noqa: E402
+from labkit.checks import wrong_model  # noqa: E402
 from labkit.instructor import source_notebooks  # noqa: E402
 from labkit.instructor.execute import execute_notebook  # noqa: E402
 from tests import reference as R  # noqa: E402
@@ -37,7 +37,7 @@ def median_time(fn, repeats: int) -> float:
     times = []
     for _ in range(repeats):
         clear_cache()
-        load_checks._passes_task4.cache_clear()  # the Task 4 verdict the 6b/6c checks keep per model
+        wrong_model.passes_task4.cache_clear()  # the Task 4 verdict the model checks keep per model
         t0 = time.perf_counter()
         fn()
         times.append(time.perf_counter() - t0)

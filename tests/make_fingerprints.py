@@ -175,9 +175,9 @@ def _check_distinct(data: dict[str, Any]) -> None:
             raise RuntimeError(f"mutant {name!r} gives the same model as {seen[key]!r}: the "
                                "mutation did not take effect or duplicates another")
         seen[key] = name
-    missing = set(MUTANTS) - set(linear_system.MISTAKES)
+    missing = set(MUTANTS) - set(linear_system._MISTAKES)
     if missing:
-        raise RuntimeError(f"labkit.checks.MISTAKES has no description for {sorted(missing)}")
+        raise RuntimeError(f"labkit.checks.linear_system._MISTAKES has no description for {sorted(missing)}")
 
 
 def render(doc: dict[str, Any]) -> str:

@@ -17,7 +17,7 @@ import sympy as sp
 
 from labkit import checks, load_params
 from labkit import symbols as S
-from labkit.checks import CheckFailed, CheckResult, findings
+from labkit.checks import CheckFailed, CheckResult, findings, linear_system
 
 from . import reference as R
 
@@ -35,7 +35,7 @@ def first_time():
 
 def said(mistake: str) -> str:
     """What a Task 4 message says about a recognised mistake the first time it is made."""
-    return checks.MISTAKES[mistake].text()
+    return linear_system._MISTAKES[mistake].text()
 
 
 def assemble(car=None, trailer=None, Ozt=None, vyt_dot=None, slips=None, tire=2, eliminate="lateral"):
@@ -90,10 +90,19 @@ def test_car_equations_accepts_every_correct_form(answer):
     assert result.passed, str(result)
 
 
-def test_car_equations_missing_rotation_term_names_equation_and_term():
+def test_car_equations_missing_rotation_term_names_the_equation_and_where_the_term_comes_from():
     text = failed(checks.check_car_equations([R.car[0] - S.mc * S.vx * S.Ozc, R.car[1]]),
-                  "equation 1", "lateral", "a missing term", "Ozc", "equation 2 is right")
+                  "equation 1", "lateral", "a missing term", "frame turns", "equation 2 is right")
     assert "yaw moment balance): " not in text and "v_x Ω_zc" not in text
+    assert "Ozc" not in text  # the student did not write that term: its variable is not named
+
+
+def test_car_equations_missing_speed_factor_is_a_units_slip():
+    """m_c Ω_zc without v_x: the term is there, its units are not those of an acceleration."""
+    text = failed(checks.check_car_equations([R.car[0] - S.mc * S.vx * S.Ozc + S.mc * S.Ozc,
+                                              R.car[1]]),
+                  "equation 1 is not right yet (a units slip)", "units", "the term in Ozc")
+    assert "frame turns" not in text and "vx Ozc" not in text
 
 
 def test_car_equations_wrong_hitch_moment_sign():
@@ -110,7 +119,8 @@ def test_car_equations_swapped_lever_arms_flag_both_axle_forces():
 
 def test_car_equations_mistake_in_combined_equations_is_still_found():
     wrong = R.car[0] - S.mc * S.vx * S.Ozc
-    failed(checks.check_car_equations([wrong + R.car[1], R.car[1]]), "mix", "Ozc")
+    failed(checks.check_car_equations([wrong + R.car[1], R.car[1]]), "mix", "a missing term",
+           "frame turns")
 
 
 @pytest.mark.parametrize("answer, words", [
@@ -139,7 +149,7 @@ def test_trailer_equations():
     failed(checks.check_trailer_equations([R.trailer[0], R.trailer[1] + 3 * S.l2t * S.Fyt]),
            "equation 2", "Fyt", "l2t", "do not fit")
     failed(checks.check_trailer_equations([R.trailer[0] - S.mt * S.vx * S.Ozt, R.trailer[1]]),
-           "equation 1", "Ozt", "a missing term")
+           "equation 1", "frame turns", "a missing term")
     failed(checks.check_trailer_equations([R.trailer[0] + S.Fyhc, R.trailer[1]]), "Fyht")
 
 
@@ -158,7 +168,9 @@ def test_trailer_yaw_rate():
 
 def test_trailer_acceleration():
     assert checks.check_trailer_acceleration(R.vyt_dot).passed
-    failed(checks.check_trailer_acceleration(R.vyt_dot + S.vx * S.dGamma), "dGamma", "frame")
+    text = failed(checks.check_trailer_acceleration(R.vyt_dot + S.vx * S.dGamma),
+                  "a missing term", "trailer's axes")
+    assert "dGamma" not in text and "the term in" not in text
     failed(checks.check_trailer_acceleration(R.vyt_dot.xreplace(FLIP)), "sign convention")
     failed(checks.check_trailer_acceleration(R.vyt_dot + S.l3c * S.Ozc_dot), "Ozc_dot")
 
@@ -167,7 +179,8 @@ def test_trailer_acceleration_frame_term_says_what_is_wrong_with_it():
     """A missing, a flipped and a wrong frame-change term get their own messages."""
     frame_term = R.vyt_dot - R.vyt_dot.subs(S.dGamma, 0)  # the reference's term in dGamma
     missing = failed(checks.check_trailer_acceleration(R.vyt_dot - frame_term),
-                     "a missing term", "dGamma", "trailer's axes", "Γ = 0")
+                     "a missing term", "trailer's axes", "Γ = 0")
+    assert "dGamma" not in missing
     flipped = failed(checks.check_trailer_acceleration(R.vyt_dot - 2 * frame_term), "sign slip")
     assert "dGamma" not in flipped  # a sign slip is located to its term only on a repeat
     again = failed(checks.check_trailer_acceleration(R.vyt_dot - 2 * frame_term),
@@ -185,7 +198,8 @@ def test_slip_angles():
     assert checks.check_slip_angles([sp.together(a) for a in right]).passed
     failed(checks.check_slip_angles([-R.alpha_f, R.alpha_r, R.alpha_t]),
            "α_f", "sign slip", "α_r, α_t are right")
-    failed(checks.check_slip_angles([R.alpha_f, R.alpha_r, R.alpha_t - S.Gamma]), "α_t", "Gamma")
+    failed(checks.check_slip_angles([R.alpha_f, R.alpha_r, R.alpha_t - S.Gamma]), "α_t",
+           "a missing term", "turned by the hitch angle")
     # −Γ in α_t (the reference has +Γ... or the other way): a sign problem, called so
     gamma_term = R.alpha_t - R.alpha_t.subs(S.Gamma, 0)
     text = failed(checks.check_slip_angles([R.alpha_f, R.alpha_r, R.alpha_t - 2 * gamma_term]),
@@ -281,7 +295,9 @@ def test_linear_system_points_at_the_wrong_term():
     text = failed(checks.check_linear_system([f[0], f[1] + 3 * S.kt * S.Gamma, f[2], f[3]]),
                   "f_2 does not hold", "Gamma", "f_1, f_3 and f_4 are fine")
     assert "Ozc" not in text.split("f_2:")[1]
-    failed(checks.check_linear_system([f[0], f[1], f[2], S.Ozc - S.Gamma_dot]), "f_4", "Ozc", "dGamma")
+    text = failed(checks.check_linear_system([f[0], f[1], f[2], S.Ozc - S.Gamma_dot]), "f_4",
+                  "its term in Ozc", "a term is not there at all")
+    assert "dGamma" not in text.split("f_4:")[1]  # the term the student did not write is not named
     # a wrong derivative coefficient is found even though the check pivots on derivatives
     failed(checks.check_linear_system([f[0] + S.mt * S.dGamma_dot, *f[1:]]), "f_1", "dGamma_dot")
 
@@ -419,6 +435,105 @@ def test_test_point_cannot_see_l2t_mistakes_but_the_strict_check_can():
     f = assemble(**MISTAKE_CASES["l2t_sign"])
     assert checks.check_test_point(*_dx(f)).passed
     failed(checks.check_linear_system(f), said("l2t_sign"))
+
+
+def _degrees(v, which):
+    """``v`` with the entries ``which`` turned from rad into degrees (a student's units slip)."""
+    v = np.array(v, float)
+    v[which] = np.rad2deg(v[which])
+    return v
+
+
+# dx computed from one's own A and B, with a slip: (how, words the message must hold)
+DX_SLIPS = {
+    "forgot B u": (lambda A, B, x, u: A @ x, ["dx: a missing term", "A x alone"]),
+    "forgot A x": (lambda A, B, x, u: B @ u, ["dx: a missing term", "B u alone"]),
+    "inputs in degrees": (lambda A, B, x, u: A @ x + B @ _degrees(u, [0, 1]),
+                          ["dx: a units slip", "degrees and radians"]),
+    "states in degrees": (lambda A, B, x, u: A @ _degrees(x, [1, 2, 3]) + B @ u,
+                          ["dx: a units slip", "degrees and radians"]),
+    "inputs in the wrong order": (lambda A, B, x, u: A @ x + B @ u[::-1],
+                                  ["dx: the entries in the wrong order", "the inputs"]),
+    "states in the wrong order": (lambda A, B, x, u: A @ x[[1, 0, 2, 3]] + B @ u,
+                                  ["dx: the entries in the wrong order", "the states"]),
+    "x A": (lambda A, B, x, u: x @ A + B @ u, ["dx: the factors in the wrong order"]),
+    "minus B u": (lambda A, B, x, u: A @ x - B @ u, ["dx: a sign slip"]),
+}
+
+
+@pytest.mark.parametrize("slip", sorted(DX_SLIPS))
+def test_test_point_slips_with_ones_own_A_and_B_are_named_not_called_copied(slip):
+    """A dx computed from the student's own A and B, but wrongly, is told what kind of slip it
+    is, never "not computed from your own model ... copied from dx_correct"."""
+    how, words = DX_SLIPS[slip]
+    tp = checks.test_point()
+    for f in (R.equations(), assemble(tire=1)):  # a right and a wrong model: the same slip
+        _, A, B = _dx(f)
+        text = failed(checks.check_test_point(how(A, B, tp.x, tp.u), A, B, f), *words)
+        assert "copied" not in text and "not computed from your own model" not in text, text
+        assert "dx_correct" not in text, text
+
+
+def test_test_point_calls_numbers_typed_in_only_when_they_match_dx_correct():
+    tp = checks.test_point()
+    _, A, B = _dx(R.equations())
+    for typed in (tp.dx_correct, np.round(tp.dx_correct, 2)):
+        failed(checks.check_test_point(typed, A, B), "dx: typed in or copied", "match dx_correct")
+    other = failed(checks.check_test_point([1.0, 2.0, 3.0, 4.0], A, B),
+                   "dx: not what its definition gives", "not A x + B u of the A and B you passed")
+    assert "copied" not in other and "typed" not in other
+
+
+def test_test_point_of_equations_that_fail_task_4_passes_with_the_wrong_model_note():
+    """The l2t slip is invisible at Table 1 (l2t = 0), so dx agrees; the note says the model is wrong."""
+    f = assemble(**MISTAKE_CASES["l2t_sign"])
+    result = checks.check_test_point(*_dx(f), f)
+    assert result.passed and "does not pass the Task 4 check" in result.details[-1], result
+    right = checks.check_test_point(*_dx(R.equations()), R.equations())
+    assert right.passed and not right.details
+
+
+def test_test_point_note_does_not_count_as_a_second_try_of_task_4():
+    """The internal Task 4 verdict behind the note leaves the student's levels alone."""
+    f = assemble(tire=1)
+    text = str(checks.check_test_point(*_dx(f), f))
+    assert findings.AGAIN in text  # the Task 4 verdict quoted at its first level
+
+
+def test_checking_again_at_the_first_level_is_announced_and_the_second_level_keeps_the_factor_hidden():
+    """A repeated missing factor 2 points closer (to the task's tire model) but never counts tires."""
+    f = assemble(tire=1)
+    first, second = str(checks.check_linear_system(f)), str(checks.check_linear_system(f))
+    assert findings.AGAIN in first and findings.AGAIN not in second
+    assert "compare each of your axle forces" in second and second != first
+    for text in (first, second):
+        for word in ("count", "tires an axle carries", "two", " 2 "):
+            assert word not in text, (word, text)
+
+
+def test_missing_division_by_the_speed_is_a_units_slip_not_a_lever_arm():
+    for wrong in ([S.delta_f - (S.vyc + S.l1c * S.Ozc), R.alpha_r, R.alpha_t],
+                  [R.alpha_f * S.vx, R.alpha_r, R.alpha_t],
+                  [R.alpha_f, R.alpha_r * S.vx, R.alpha_t]):
+        text = failed(checks.check_slip_angles(wrong), "(a units slip)", "a units slip",
+                      "is an angle, in rad")
+        for word in ("lever", "ahead of the CoM", "behind the CoM", "do not fit"):
+            assert word not in text, (word, text)
+
+
+def test_an_answer_of_zero_names_none_of_the_terms_of_the_answer():
+    for answer in (0, sp.S.Zero):
+        text = failed(checks.check_trailer_yaw_rate(answer), "a missing term",
+                      "none of the terms it is made of", "definition of the hitch angle")
+        for name in ("Ozc", "dGamma", "Ω_zc", "Γ̇", "the term in", "heading"):
+            assert name not in text, (name, text)
+    text = failed(checks.check_slip_angles([R.alpha_f, R.alpha_r, 0]), "α_t", "none of the terms")
+    assert "Gamma" not in text and "delta_t" not in text
+
+
+def test_the_catalogue_of_mistakes_is_private():
+    assert not hasattr(checks, "MISTAKES") and "MISTAKES" not in dir(checks)
+    assert "MISTAKES" not in checks.__all__ and "MISTAKES" not in linear_system.__all__
 
 
 def test_test_point_table():

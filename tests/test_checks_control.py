@@ -69,8 +69,10 @@ def test_a_gain_that_loses_stability_at_high_speed_names_the_speed(model, params
     (lambda L, m, p: np.vstack([L, L, L]), "3 rows"),
     (lambda L, m, p: L[:, :3], "it has shape (1, 3)"),
     (lambda L, m, p: _gain(m, p, "delta_t", GOOD["delta_t"], column=0), "front steering δf (column 0 of B)"),
-    (lambda L, m, p: _gain(m, p, "delta_t", GOOD["delta_t"], R=10.0), "another input weight R"),
-    (lambda L, m, p: _gain(m, p, "delta_t", GOOD["delta_t"], vx=20.0), "at about 20 m/s"),
+    (lambda L, m, p: _gain(m, p, "delta_t", GOOD["delta_t"], R=10.0),
+     "the input weight R: another value than the task sets"),
+    (lambda L, m, p: _gain(m, p, "delta_t", GOOD["delta_t"], vx=20.0),
+     "the design speed: another value than the task sets (L is the LQR gain of your Q at about 20 m/s"),
     (lambda L, m, p: L * 1.01, "not the LQR gain of your Q = diag(1, 10, 10, 100)"),
     (lambda L, m, p: "gain", "array of numbers"),
     (lambda L, m, p: L * (1 + 1j), "complex"),
@@ -150,3 +152,68 @@ def test_no_message_hands_over_a_gain_or_weights(model, params, actuator, Q, cha
                                                    "must be positive", "use Q", "try Q"]
                   if t in text]
         assert not leaked, f"{leaked}:\n{text}"
+
+
+@pytest.mark.parametrize("actuator, Q", [("delta_t", GOOD["delta_t"]),
+                                         ("DeltaM", [1e-6, 1e-5, 1e-5, 1e-4])])
+@pytest.mark.parametrize("R", [1e-6, 0.5, 3e3])
+def test_a_gain_designed_with_another_R_is_named_as_the_input_weight(model, params, actuator, Q, R):
+    """R = 1e-6 instead of R = 1 is the input weight, not "not computed from your own model":
+    the search finds any R, not only decades (0.5, 3e3)."""
+    L = _gain(model, params, actuator, Q, R=R)
+    result = checks.check_lqr_gain(L, Q, model, params, actuator)
+    assert not result.passed
+    assert result.message.startswith("the input weight R: another value than the task sets"), result
+    assert f"R = {R:.3g}" in result.message  # the student's own R, so they recognise it
+    assert "not computed from your own model" not in str(result)
+
+
+def _wrong(change):
+    from labkit import LinearModel
+    from labkit import symbols as S
+    from tests import reference
+
+    return LinearModel.from_equations([e.xreplace(change(S)) for e in reference.equations()])
+
+
+def test_a_gain_of_a_model_that_fails_task_4_carries_the_wrong_model_note(params):
+    """As 6b/6c: a gain that is right for a wrong model passes, with the note; so does a failure."""
+    halved = _wrong(lambda S: {S.kf: S.kf / 2, S.kr: S.kr / 2, S.kt: S.kt / 2})  # factor 2 missing
+    Q = GOOD["delta_t"]
+    result = checks.check_lqr_gain(_gain(halved, params, "delta_t", Q), Q, halved, params, "delta_t")
+    assert result.passed
+    assert any("does not pass the Task 4 check" in d for d in result.details), result
+    wrong_gain = checks.check_lqr_gain(1.5 * _gain(halved, params, "delta_t", Q), Q, halved, params,
+                                       "delta_t")
+    assert not wrong_gain.passed and "Task 4 check" in str(wrong_gain)
+
+
+def test_right_model_gets_no_wrong_model_note(model, params):
+    for actuator in ("delta_t", "DeltaM"):
+        Q = GOOD[actuator]
+        result = checks.check_lqr_gain(_gain(model, params, actuator, Q), Q, model, params, actuator)
+        assert result.passed and not result.details, result
+
+
+def test_unstable_below_the_range_on_a_wrong_model_points_at_the_model(params):
+    """The trailer tire force with the wrong sign: unstable at every speed, control or not.  The
+    message must not send the student to the highest speeds or the weights."""
+    unstable = _wrong(lambda S: {S.kt: -S.kt})
+    Q = GOOD["delta_t"]
+    result = checks.check_lqr_gain(_gain(unstable, params, "delta_t", Q), Q, unstable, params,
+                                   "delta_t")
+    text = str(result)
+    assert not result.passed
+    assert "unstable already at the slowest speeds, below 1 m/s" in result.message
+    assert "without control too" in result.message and "model is the likelier cause" in text
+    assert "highest speeds" not in text and "weights decide" not in text
+    assert "does not pass the Task 4 check" in result.details[-1]
+
+
+def test_a_fixed_gain_losing_stability_inside_the_range_names_where_to_look(model, params):
+    Q = [1e6, 1e6, 1e6, 1e6]
+    L = _gain(model, params, "DeltaM", Q)
+    result = checks.check_lqr_gain(L, Q, model, params, "DeltaM")
+    crit = lqr.fixed_gain_critical_speed(model, params, lqr.design(model, params, 30.0, "DeltaM", Q), 50)
+    assert f"around {crit.vx:.0f} m/s" in result.message
+    assert "highest speeds" not in result.message and not result.details

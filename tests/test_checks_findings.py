@@ -11,6 +11,7 @@ corrected sign, factor or value spelled out.
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -20,7 +21,7 @@ import sympy as sp
 from labkit import LinearModel, checks, load_params, stability_sweep
 from labkit import symbols as S
 from labkit.checks import findings
-from labkit.checks._exact import code_text
+from labkit.checks._exact import CODE_NAME, code_text
 from labkit.checks.findings import KINDS, MECHANICAL, Finding, failed, passed
 from labkit.checks.stability import COURSE_SPEEDS
 
@@ -28,6 +29,8 @@ from . import reference as R
 from .test_checks import FLIP, MISTAKE_CASES, assemble
 
 ROOT = Path(__file__).resolve().parent.parent
+# a quantity's other spellings count as written (Gamma_dot for dGamma)
+S_ALIAS = {alias: name for name, aliases in S.SPELLINGS.items() for alias in aliases}
 
 
 @pytest.fixture(autouse=True)
@@ -235,7 +238,11 @@ def test_the_notebook_promise_is_made_where_these_checks_are_used():
     """Notebook 01 promises that a check never shows the answer; the tests above hold it to that."""
     nb = json.loads((ROOT / "notebooks" / "01-derivation.ipynb").read_text(encoding="utf-8"))
     text = " ".join("".join(c["source"]) for c in nb["cells"] if c["cell_type"] == "markdown")
-    assert "never shows the answer" in " ".join(text.split())
+    prose = " ".join(text.split())
+    assert "never shows the answer" in prose
+    # and it promises what the checks do: the kind of mistake, and a closer pointer on a repeat
+    assert "what kind of mistake it is" in prose and "check the same answer again" in prose
+    assert "names the equation and the term" not in prose
     tested = {check.__name__ for _, check, _ in MISTAKES} | {"check_state_matrices",
                                                              "check_test_point",
                                                              "check_critical_speed_estimate",
@@ -245,3 +252,84 @@ def test_the_notebook_promise_is_made_where_these_checks_are_used():
                                                              "check_load_moved",
                                                              "check_heavier_trailer"}
     assert tested == set(name for name in checks.__all__ if name.startswith("check_"))
+
+
+# ---------------------------------------------------------------------------------------------
+# every task: the headline says the kind, the first level announces the second, no unwritten term
+
+
+def _all_failures():
+    """(id, check, answer) for the recognised mistakes of Tasks 1–4 and answers of Tasks 5–7."""
+    for i, (task, check, answer) in enumerate(MISTAKES):
+        yield f"{task}-{i}", check, (answer,)
+    yield "task3-zero", checks.check_trailer_yaw_rate, (0,)
+    yield "task3-units", checks.check_slip_angles, ([R.alpha_f * S.vx, R.alpha_r, R.alpha_t],)
+    yield "task1-units", checks.check_car_equations, ([R.car[0] - S.mc * (S.vx - 1) * S.Ozc,
+                                                       R.car[1]],)
+    params = load_params()
+    M, D, C = LinearModel.from_equations(R.equations()).matrices(params, 1.0)
+    A, B = np.linalg.solve(M, D), np.linalg.solve(M, C)
+    tp = checks.test_point()
+    yield "task5a-order", checks.check_state_matrices, (D @ np.linalg.inv(M), B, M, D, C)
+    yield "task5a-both", checks.check_state_matrices, (A.T, C, M, D, C)
+    yield "task5b-missing", checks.check_test_point, (A @ tp.x, A, B)
+    yield "task5b-copied", checks.check_test_point, (tp.dx_correct, A, B)
+    yield "task5b-sign", checks.check_test_point, (A @ tp.x - B @ tp.u, A, B)
+    sweep = stability_sweep(R.model(), params, COURSE_SPEEDS)
+    high = COURSE_SPEEDS[int(np.argmax(sweep.min_damping < 0))]
+    for off in (2.5, 10.0):
+        yield f"task6a-{off}", checks.check_critical_speed_estimate, (high + off, R.model(), params)
+    yield "task6b", checks.check_load_moved, (params, 1.0, "snaking", R.model(), params)
+    import control
+
+    Ac, Bc = R.model().state_space(params, 30.0)
+    Q = [1, 10, 10, 100]
+    L = control.lqr(Ac, Bc[:, [1]], np.diag(Q), 1e-6)[0]
+    yield "task7-R", checks.check_lqr_gain, (L, Q, R.model(), params, "delta_t")
+    yield "task7-sign", checks.check_lqr_gain, (-control.lqr(Ac, Bc[:, [1]], np.diag(Q), 1.0)[0], Q,
+                                                R.model(), params, "delta_t")
+
+
+FAILURES = list(_all_failures())
+# what a headline may say instead of a finding's kind: the verdicts that are no finding
+OTHER_KINDS = ("does not stabilise", "differs from dx_correct")
+
+
+@pytest.mark.parametrize("check, args", [f[1:] for f in FAILURES], ids=[f[0] for f in FAILURES])
+def test_every_headline_says_what_kind_of_problem_it_is(check, args):
+    result = check(*args)
+    assert not result.passed
+    kinds = [text for text in KINDS.values() if text in result.message]
+    assert kinds or any(k in result.message for k in OTHER_KINDS), str(result)
+
+
+@pytest.mark.parametrize("check, args", [f[1:] for f in FAILURES], ids=[f[0] for f in FAILURES])
+def test_the_first_level_says_when_checking_again_points_closer(check, args):
+    """The line is there exactly when the second message says more; never a false promise."""
+    first, second = str(check(*args)), str(check(*args))
+    promised = findings.AGAIN in first
+    assert findings.AGAIN not in second
+    assert promised == (first.replace(f"\n  - {findings.AGAIN}", "") != second), (first, second)
+
+
+_NAMED = re.compile(r"(?:the|its) terms? in ((?:[A-Za-z_]+(?:, )?)+)")
+
+
+WRITTEN_CASES = MISTAKES + [("task3", checks.check_trailer_yaw_rate, 0),
+                            ("task3", checks.check_slip_angles, [R.alpha_f, R.alpha_r, 0])]
+
+
+@pytest.mark.parametrize("task, check, answer", WRITTEN_CASES,
+                         ids=[f"{t}-{i}" for i, (t, _, _) in enumerate(WRITTEN_CASES)])
+def test_no_message_names_a_term_the_student_did_not_write(task, check, answer):
+    """Every variable a message names as "the term in X" is in the student's own answer."""
+    items = answer if isinstance(answer, list) else [answer]
+    written = {CODE_NAME[sym] for e in items for sym in sp.sympify(e).free_symbols
+               if sym in CODE_NAME}
+    written |= {S_ALIAS.get(name, name) for name in written}
+    for _ in (1, 2):
+        text = str(check(answer))
+        for group in _NAMED.findall(text):
+            # code names only: "the terms in the hitch angle" is prose, not a variable
+            names = {n.strip() for n in group.split(",")} & set(CODE_NAME.values())
+            assert names <= written, f"{sorted(names - written)} not written by the student:\n{text}"

@@ -102,3 +102,22 @@ def test_a_model_that_fails_task_4_is_named_even_when_the_reading_is_right(param
     assert "does not pass the Task 4 check" in str(result)  # ... and the model is named as wrong
     right = check_critical_speed_estimate(critical_speed(R.model(), params).vx, R.model(), params)
     assert "Task 4" not in str(right)
+
+
+def test_a_near_miss_and_a_far_miss_read_differently_and_both_state_the_margin(model, params,
+                                                                                bracket):
+    """2 m/s off is a misreading of the right place; 10 m/s off is another place: different words,
+    the same stated margin, and still neither says which side."""
+    from labkit.checks.stability import NEAR_MISS
+
+    low, high = bracket
+    near = str(check_critical_speed_estimate(high + READING_MARGIN + 1.0, model, params))
+    far = str(check_critical_speed_estimate(high + 10.0, model, params))
+    assert READING_MARGIN + 1.0 <= NEAR_MISS < 10.0
+    assert "close, but more than 1 m/s" in near and "far from" not in near
+    assert "far from the first damping ratio below zero" in far and "close" not in far
+    for text in (near, far):
+        assert "within 1 m/s" in text  # the margin is stated
+        assert f"{low:.1f}" not in text and f"{high:.1f}" not in text
+    ok = check_critical_speed_estimate(high, model, params)
+    assert ok.passed and "within 1 m/s" in ok.message

@@ -11,8 +11,8 @@ import sympy as sp
 
 from labkit import checks
 from labkit import symbols as S
-from labkit.checks import MISTAKES
 from labkit.checks._exact import CODE_NAME, fingerprints
+from labkit.checks.linear_system import _MISTAKES as MISTAKES
 from labkit.instructor.grading import HIDDEN_FINGERPRINTS, regrade
 
 from . import make_fingerprints

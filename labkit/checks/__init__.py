@@ -42,7 +42,6 @@ from .derivation import (
 )
 from .findings import Finding
 from .linear_system import (
-    MISTAKES,
     TestPoint,
     check_linear_system,
     check_state_matrices,
@@ -55,7 +54,7 @@ from .result import CheckFailed, CheckResult
 from .stability import check_critical_speed_estimate
 
 __all__ = [
-    "CheckResult", "CheckFailed", "Finding", "MISTAKES", "TestPoint",
+    "CheckResult", "CheckFailed", "Finding", "TestPoint",
     "check_car_equations", "check_trailer_equations", "check_trailer_yaw_rate",
     "check_trailer_acceleration", "check_slip_angles", "check_linear_system",
     "check_state_matrices", "check_test_point", "test_point", "test_point_table",

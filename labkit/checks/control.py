@@ -19,6 +19,7 @@ from ..linear_model import LinearModel
 from ..params import Params
 from .findings import Finding, failed, passed
 from .result import CheckResult, never_raises
+from .wrong_model import wrong_model_note
 
 __all__ = ["check_lqr_gain", "SPEED_RANGE", "DESIGN_SPEED", "GAIN_RTOL"]
 
@@ -81,15 +82,17 @@ def _check(task: str, L: Any, Q: Any, model: LinearModel, params: Params, actuat
         mine = lqr.design(model, params, vx, actuator, weights, 1.0)
     except lqr.LQRError as exc:
         return failed(task, [Finding("Q", "wrong", why=f"no LQR can be designed with it: {exc}")])
+    note = wrong_model_note(model, "this gain and its closed loop are")
     if not _close(gain, mine.L):
-        return failed(task, [_which_gain(gain, mine, model, params, vx, weights, actuator)])
+        return failed(task, [_which_gain(gain, mine, model, params, vx, weights, actuator)],
+                      details=note)
     crit = lqr.fixed_gain_critical_speed(model, params, mine, SPEED_RANGE[1])
     if crit is None:
         zeta = lqr.closed_loop_sweep(model, params, np.linspace(*SPEED_RANGE, 100), mine).min_damping
         return passed(task, f"the LQR gain of your Q; held fixed, it keeps the closed loop stable "
                             f"from {SPEED_RANGE[0]:g} to {SPEED_RANGE[1]:g} m/s (smallest damping "
-                            f"ratio {zeta.min():.2f})")
-    return CheckResult(task, False, _unstable(crit, model, params, mine))
+                            f"ratio {zeta.min():.2f})", note)
+    return CheckResult(task, False, _unstable(crit, model, params, bool(note)), note)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -150,7 +153,6 @@ def _which_gain(gain, mine, model, params, vx, weights, actuator) -> Finding:
     """Name the kind of mistake: sign, input column, R, speed; or say it is not the LQR of Q."""
     import control
 
-    from .. import lqr
 
     if _close(-gain, mine.L):
         return Finding("L", "sign", why="labkit applies u = -L x, the convention of control.lqr")
@@ -166,22 +168,58 @@ def _which_gain(gain, mine, model, params, vx, weights, actuator) -> Finding:
         if _close(gain, other) or _close(-gain, other):
             return Finding("L", "misfit", why=f"it is the LQR gain for {_INPUT_WORDS[name]} "
                                               f"(column {col} of B), not for {_INPUT_WORDS[actuator]}")
-    for R in (1e-4, 1e-3, 1e-2, 0.1, 10.0, 100.0, 1e3, 1e4):
-        try:
-            other = lqr.design(model, params, vx, actuator, weights, R)
-        except lqr.LQRError:
-            continue
-        if _close(gain, other.L):
-            return Finding("L", "wrong", why="it is the LQR gain of your Q with another input "
-                                             "weight R than the task's")
+    R = _input_weight_of(gain, model, params, vx, actuator, weights)
+    if R is not None:
+        return Finding("the input weight R", "setting", why=(
+            f"L is the LQR gain of your Q with R = {R:.3g}; the task sets R, only Q is yours to "
+            "choose"))
     speed = _design_speed_of(gain, model, params, actuator, weights)
     if speed is not None:
-        return Finding("L", "wrong", why=f"it is the LQR gain of your Q at about {speed:.3g} m/s, "
-                                         f"not at the design speed {vx:g} m/s")
+        return Finding("the design speed", "setting", why=(
+            f"L is the LQR gain of your Q at about {speed:.3g} m/s, not at the design speed "
+            f"{vx:g} m/s"))
     listed = ", ".join(f"{w:g}" for w in weights)
     return Finding("L", "not own", why=f"it is not the LQR gain of your Q = diag({listed}) with "
                                         f"R = 1 for your model at {vx:g} m/s; compute it from A and "
                                         "B of your model at that speed")
+
+
+def _input_weight_of(gain, model, params, vx, actuator, weights) -> float | None:
+    """The input weight R ≠ 1 whose LQR gain (with the student's Q) is ``gain``, or None.
+
+    The decades 1e-12 … 1e12 bracket it (a gain changes by orders of magnitude with R), then a
+    bounded search on log10 R finds it to the check's tolerance, so any R a student may have
+    typed (1e-6, 0.5, 1e3) is recognised, not only the decades.
+    """
+    from scipy.optimize import minimize_scalar
+
+    from .. import lqr
+
+    scale = np.abs(gain).max()
+
+    def mismatch(log_r: float) -> float:
+        try:
+            other = lqr.design(model, params, vx, actuator, weights, 10.0 ** log_r)
+        except lqr.LQRError:
+            return np.inf
+        return float(np.abs(other.L - gain).max() / scale)
+
+    decades = np.arange(-12.0, 13.0)
+    errors = [mismatch(d) for d in decades]
+    best = float(decades[int(np.argmin(errors))])
+    if not np.isfinite(min(errors)):
+        return None
+    # xatol 1e-9 in log10 R is a relative 2e-9 in R, far inside GAIN_RTOL on the gain
+    found = minimize_scalar(mismatch, bounds=(best - 1.0, best + 1.0), method="bounded",
+                            options={"xatol": 1e-9})
+    R = 10.0 ** float(found.x)
+    if abs(R - 1.0) < 1e-6:
+        return None  # R = 1 is the task's; the gain differs for another reason
+    try:
+        other = lqr.design(model, params, vx, actuator, weights, R)
+    except lqr.LQRError:
+        return None
+    return R if _close(gain, other.L) else None
 
 
 def _design_speed_of(gain, model, params, actuator, weights) -> float | None:
@@ -197,22 +235,33 @@ def _design_speed_of(gain, model, params, actuator, weights) -> float | None:
     return None
 
 
-def _unstable(crit, model, params, design) -> str:
+def _unstable(crit, model, params, wrong_model: bool) -> str:
+    """Why a fixed gain fails: where the closed loop is unstable, and what that points to."""
     from ..stability import critical_speed
 
     lo, hi = SPEED_RANGE
-    where = (f"already below {lo:g} m/s" if crit.vx < lo else f"from {crit.vx:.1f} m/s "
-             f"({crit.kmh:.0f} km/h) on")
     kind = ("a complex pair of eigenvalues crosses into the right half-plane (growing oscillation)"
             if crit.kind == "oscillatory" else "a real eigenvalue passes through zero (divergence)")
-    text = (f"this is the LQR gain of your Q, but held fixed it does not stabilise the whole range "
-            f"{lo:g}–{hi:g} m/s: the closed loop is unstable {where}; {kind}")
+    head = (f"this is the LQR gain of your Q, but held fixed it does not stabilise the whole range "
+            f"{lo:g}–{hi:g} m/s")
     open_loop = critical_speed(model, params, v_max=hi)
+    if crit.vx < lo:
+        text = f"{head}: the closed loop is unstable already at the slowest speeds, below {lo:g} m/s"
+        if open_loop is not None and open_loop.vx < lo:
+            text += (f"; {kind}. Your model is unstable there without control too, which a "
+                     "car–trailer at walking pace is not")
+            text += (": the model is the likelier cause (see the note below)" if wrong_model else
+                     ": look at the open-loop damping at the slowest speeds")
+        else:
+            text += (f"; {kind}. Without control your model is stable there: the gain, held "
+                     "fixed, destabilises the slow speeds; look at the closed-loop damping at the "
+                     "slowest speeds")
+        return text
+    text = (f"{head}: the closed loop is unstable from {crit.vx:.1f} m/s ({crit.kmh:.0f} km/h) "
+            f"on; {kind}")
     if open_loop is not None and abs(open_loop.vx - crit.vx) < 0.01 * open_loop.vx:
-        text += (". That is where the car–trailer becomes unstable without control: the gain is "
-                 "too weak to change the dynamics; compare the size of your weights with the "
-                 "units of the input")
-    else:
-        text += ". The weights decide how hard the controller acts; look at the closed-loop damping "
-        text += "at the highest speeds"
-    return text
+        return text + (". That is where the car–trailer becomes unstable without control: the gain "
+                       "is too weak to change the dynamics; compare the size of your weights with "
+                       "the units of the input")
+    return text + (f". The weights decide how hard the controller acts; look at the closed-loop "
+                   f"damping with the gain held fixed around {crit.vx:.0f} m/s")

@@ -31,7 +31,7 @@ from ._exact import (
     value_hash,
 )
 from .factors import vanishing_factor
-from .findings import MECHANICAL, Finding, failed, passed
+from .findings import MECHANICAL, Finding, failed, passed, summary
 from .result import CheckResult, never_raises
 
 __all__ = [
@@ -51,6 +51,7 @@ class _Balance:
     coefficients: tuple[str, ...]       # symbols allowed in coefficients
     hints: Mapping[tuple[str, str], str]
     symbol_hints: Mapping[str, str]
+    start: str                          # where to begin when an equation holds none of its terms
 
     @property
     def pivots(self) -> tuple[str, str]:
@@ -66,6 +67,8 @@ class _Items:
     items: tuple[str, ...]              # names of the expected expressions
     labels: tuple[str, ...]             # how to call them in messages
     hints: Mapping[tuple[str, str], str]
+    units: tuple[str, ...]              # what each expression is, with its unit (units slips)
+    start: str                          # where to begin when an answer holds none of its terms
     flips: tuple[str, ...] = ("gamma",)  # mistaken conventions to recognise
 
 
@@ -101,6 +104,7 @@ TASK1 = _Balance(
         **dict.fromkeys(("mt", "It", "l1t", "l2t", "Fyt", "Fyht", "vyt", "Ozt", "vyt_dot",
                          "Ozt_dot", "dGamma", "Gamma", "dGamma_dot", "Gamma_dot"), _CAR_OUTSIDE),
     },
+    start="draw the car alone with every force on it and the moment of each about its CoM",
 )
 
 _TRAILER_OWN = "write Task 2 in the trailer's own quantities (vyt, Ozt, ...); Task 3 links them to the car"
@@ -130,13 +134,14 @@ TASK2 = _Balance(
         **dict.fromkeys(("vyc", "Ozc", "vyc_dot", "Ozc_dot", "dGamma", "Gamma", "dGamma_dot",
                          "Gamma_dot", "mc", "Ic", "l1c", "l2c", "l3c", "Fyf", "Fyr"), _TRAILER_OWN),
     },
+    start="draw the trailer alone with every force on it and the moment of each about its CoM",
 )
 
 # Task 3b, the frame-change term: v_yt is measured along the trailer's axes, which turn relative to
 # the car's at the rate Γ̇.  Where the term comes from, without saying what it is:
 _FRAME = ("v_yt is measured along the trailer's axes, which turn relative to the car's at the "
-          "rate Γ̇: the car's forward speed v_x, seen in the trailer frame, gives v_yt a term with "
-          "Γ, and differentiating that term before setting Γ = 0 leaves a term in Γ̇")
+          "rate Γ̇: the car's forward speed v_x, seen in the trailer frame, has a sideways part "
+          "that depends on Γ; differentiate it before you set Γ = 0")
 _FRAME_SIGN = ("work out which way the sideways part of the car's forward speed v_x points in the "
                "trailer frame when Γ > 0, that is with the trailer turned to the left of the car, "
                "and keep that sign when you differentiate")
@@ -147,6 +152,8 @@ TASK3A = _Items(
         ("Ozt", "Ozc"): "the trailer's heading is the car's heading plus the hitch angle",
         ("Ozt", "dGamma"): "differentiate the definition Γ = ψ_t − ψ_c",
     },
+    units=("a yaw rate, in rad/s",),
+    start="start from the definition of the hitch angle in the sign conventions at the top",
 )
 TASK3B = _Items(
     key="task3b", task="Task 3b (trailer lateral acceleration v̇_yt)", items=("vyt_dot",),
@@ -161,6 +168,8 @@ TASK3B = _Items(
         ("vyt_dot", "Ozc"): "the answer is wanted in the accelerations v̇_yc, Ω̇_zc, Γ̈ (and the "
                             "frame term)",
     },
+    units=("an acceleration, in m/s²",),
+    start="start from the lateral velocity of the hitch point and follow it to the trailer's CoM",
 )
 TASK3C = _Items(
     key="task3c", task="Task 3c (slip angles)", items=("alpha_f", "alpha_r", "alpha_t"),
@@ -168,9 +177,9 @@ TASK3C = _Items(
     flips=("gamma", "sign"),
     hints={
         ("alpha_f", "delta_f"): "the front wheels are steered by δf",
-        ("alpha_f", "vyc"): "the lateral velocity at the front axle combines v_yc and l1c Ω_zc",
+        ("alpha_f", "vyc"): "the slip angle is set by how the front axle moves, not the CoM",
         ("alpha_f", "Ozc"): "the front axle is l1c ahead of the CoM",
-        ("alpha_r", "vyc"): "the lateral velocity at the rear axle combines v_yc and l2c Ω_zc",
+        ("alpha_r", "vyc"): "the slip angle is set by how the rear axle moves, not the CoM",
         ("alpha_r", "Ozc"): "the rear axle is l2c behind the CoM: mind the sign",
         ("alpha_r", "delta_f"): "the rear wheels are not steered",
         ("alpha_t", "delta_t"): "the trailer wheels are steered by δt",
@@ -184,6 +193,8 @@ TASK3C = _Items(
                             "with the car",
         ("alpha_t", "delta_f"): "the front steering does not reach the trailer wheel",
     },
+    units=("an angle, in rad",) * 3,
+    start="start from how a slip angle is defined in the sign conventions at the top",
 )
 
 # states, their derivatives and inputs: what kinematic answers are written in
@@ -391,25 +402,33 @@ def _balance_report(spec: _Balance, rows: list[list[Fraction]], canons: list, mi
             owner[present[0]] = i
     separate = len(owner) == 2
     findings = []
+    speeds = _speeds(data)
     for r, (pivot, role) in enumerate(zip(spec.pivots, spec.roles, strict=True)):
         bad = sorted(mismatch[pivot], key=order.index)
         if not bad:
             continue
         where = f"equation {owner[pivot]} ({role})" if separate else f"the {role} ({pivot} part)"
+        stored = data["derivation"][spec.key][pivot]
         by_kind: dict[str, list[str]] = {}
         for var in bad:
             values = [canon[r][order.index(var)] for canon in canons]
-            kind = _kind(values, data["derivation"][spec.key][pivot][var],
-                         f"{spec.key}/{pivot}/{var}", data["salt"])
+            kind = _kind(values, stored[var], f"{spec.key}/{pivot}/{var}", data["salt"], speeds)
             by_kind.setdefault(kind, []).append(var)
+        needed = _needed(stored, spec.variables[2:], f"{spec.key}/{pivot}", data["salt"])
         for kind, names in by_kind.items():
+            if kind == "missing" and set(names) >= needed:
+                findings.append(Finding(where, kind, why=f"none of its terms besides the "
+                                                         f"derivative is there yet: {spec.start}"))
+                continue
             hints = "; ".join(dict.fromkeys(spec.hints[(pivot, v)] for v in names
                                             if (pivot, v) in spec.hints))
-            findings.append(_term_finding(where, kind, names, hints))
+            units = f"every term of the {role} has the same units as its derivative term"
+            findings.append(_term_finding(where, kind, names, hints, units))
     wrong = [f"equation {owner[p]}" if separate else f"the {r}"
              for p, r in zip(spec.pivots, spec.roles, strict=True) if mismatch[p]]
     ok = [f"equation {owner[p]}" for p in spec.pivots if separate and not mismatch[p]]
-    message = f"{' and '.join(wrong)} {'is' if len(wrong) == 1 else 'are'} not right yet"
+    message = (f"{' and '.join(wrong)} {'is' if len(wrong) == 1 else 'are'} not right yet "
+               f"({summary(findings)})")
     if ok:
         message += f"; {ok[0]} is right"
     if not separate:
@@ -417,24 +436,63 @@ def _balance_report(spec: _Balance, rows: list[list[Fraction]], canons: list, mi
     return failed(spec.task, findings, message)
 
 
-def _term_finding(where: str, kind: str, names: Sequence[str], hints: str) -> Finding:
-    """A finding for the wrong terms of one kind: the physics pointer only where it is no fix."""
+def _term_finding(where: str, kind: str, names: Sequence[str], hints: str,
+                  units: str = "") -> Finding:
+    """A finding for the wrong terms of one kind: the physics pointer only where it is no fix.
+
+    A missing term is not named (the student did not write it, and its variable would say what
+    to add): only the physics pointer says where it comes from.  A units slip gets the units of
+    the quantity, not the pointers of the terms (those are about lever arms and signs).
+    """
+    if kind == "missing":
+        return Finding(where, kind, why=hints)
     term = f"the term{'s' if len(names) > 1 else ''} in {', '.join(names)}"
+    if kind == "units":
+        return Finding(where, kind, term=term, why=f"{units}: check the units of these terms")
     if kind in MECHANICAL:
         return Finding(where, kind, term=term, hint=hints)
     return Finding(where, kind, term=term, why=hints)
 
 
-def _kind(values: Sequence[Fraction | None], stored: Sequence[str], key: str, salt: str) -> str:
-    """How a wrong coefficient differs from the reference's: missing, extra, sign or misfit."""
+def _kind(values: Sequence[Fraction | None], stored: Sequence[str], key: str, salt: str,
+          speeds: Sequence[Fraction] = ()) -> str:
+    """How a wrong coefficient differs from the reference's: missing, extra, sign, units or misfit.
+
+    A units slip is a coefficient off by a power of the speed vx (a slip angle not divided by
+    vx, a frame term without it), whatever its sign: the units are the first thing to put right.
+    """
     if all(v == 0 for v in values):
         return "missing"
     if all(value_hash(salt, key, k, Fraction(0)) == h for k, h in enumerate(stored)):
         return "extra"
-    if all(v is not None and value_hash(salt, key, k, -v) == h
-           for k, (v, h) in enumerate(zip(values, stored, strict=True))):
+    if _matches(values, stored, key, salt, [Fraction(-1)] * len(values)):
         return "sign"
+    for power in (-1, 1, -2, 2):
+        for sign in (1, -1):
+            if speeds and _matches(values, stored, key, salt,
+                                   [sign * Fraction(vx) ** power for vx in speeds]):
+                return "units"
     return "misfit"
+
+
+def _matches(values: Sequence[Fraction | None], stored: Sequence[str], key: str, salt: str,
+             factors: Sequence[Fraction]) -> bool:
+    """True when ``factor * value`` hashes to the reference at every point."""
+    return all(v is not None and value_hash(salt, key, k, f * v) == h
+               for k, (v, h, f) in enumerate(zip(values, stored, factors, strict=True)))
+
+
+def _speeds(data: Mapping) -> list[Fraction]:
+    """The speed vx of each fingerprint point (exact)."""
+    return [Fraction(point["vx"]) for point in data["points"]]
+
+
+def _needed(stored: Mapping[str, Sequence[str]], variables: Sequence[str], prefix: str,
+            salt: str) -> set[str]:
+    """The variables whose reference coefficient is not zero (what a whole answer holds)."""
+    return {var for var in variables
+            if not all(value_hash(salt, f"{prefix}/{var}", k, Fraction(0)) == h
+                       for k, h in enumerate(stored[var]))}
 
 
 def _factor_text(how: str, factor: sp.Expr) -> str:
@@ -471,21 +529,29 @@ def _check_items(spec: _Items, answer: Any) -> CheckResult:
             findings.append(flip)
             continue
         by_kind: dict[str, list[str]] = {}
+        stored = data["derivation"][spec.key][name]
         for var in bad:
             key = f"{spec.key}/{name}/{var}"
-            kind = _kind(vals[var], data["derivation"][spec.key][name][var], key, data["salt"])
+            kind = _kind(vals[var], stored[var], key, data["salt"], _speeds(data))
             by_kind.setdefault(kind, []).append(var)
+        needed = _needed(stored, _STATE_VARS, f"{spec.key}/{name}", data["salt"])
         for kind, names in by_kind.items():
+            if kind == "missing" and set(names) >= needed:
+                findings.append(Finding(label, kind, why=f"none of the terms it is made of is "
+                                                         f"there yet: {spec.start}"))
+                continue
             hints = "; ".join(dict.fromkeys(spec.hints[(name, v)] for v in names
                                             if (name, v) in spec.hints))
             if spec.key == "task3b" and names == ["dGamma"] and kind == "sign":
                 hints = f"{hints}; {_FRAME_SIGN}"
-            findings.append(_term_finding(label, kind, names, hints))
+            units = f"{label} is {spec.units[spec.items.index(name)]}"
+            findings.append(_term_finding(label, kind, names, hints, units))
     if not wrong:
         what = "the expression is right" if n == 1 else f"all {n} expressions are right"
         return passed(spec.task, what)
     right = [label for label in spec.labels if label not in wrong]
-    message = f"{', '.join(wrong)} {'is' if len(wrong) == 1 else 'are'} not right yet"
+    message = (f"{', '.join(wrong)} {'is' if len(wrong) == 1 else 'are'} not right yet "
+               f"({summary(findings)})")
     if right and n > 1:
         message += f"; {', '.join(right)} {'is' if len(right) == 1 else 'are'} right"
     return failed(spec.task, findings, message)

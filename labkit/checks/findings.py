@@ -12,6 +12,11 @@ Every check in labkit (Tasks 1–7) reports a failed answer through :class:`Find
 * ``hint`` — optionally, a more specific pointer shown only when the *identical* mistake comes
   back (the second level).
 
+A failed result's headline (its message) says what kind of problem it is: a single finding is the
+headline itself, several are summed up by their kinds (:func:`summary`).  When a finding has more
+to say on the second level, the first-level result says so in a last line (:data:`AGAIN`), so a
+student knows that checking the same answer again points closer.
+
 The rule, enforced by how :meth:`Finding.text` is built and tested for every task in
 ``tests/test_checks_findings.py``:
 
@@ -21,8 +26,11 @@ The rule, enforced by how :meth:`Finding.text` is built and tested for every tas
    (:data:`MECHANICAL`) — is located at first only down to the equation or quantity; the term
    is named only when the same mistake is checked again (level 2).  "The term in Γ̇ has the
    wrong sign" would be the fix itself.
-3. Other kinds (a missing term, a lever arm, a frame term) may name the term at once: what the
-   term should be still has to be derived.
+3. Other kinds (a lever arm, a frame term, units) may name the term at once: what the term
+   should be still has to be derived.
+4. No message names a term the student did not write: a missing term is described by where in
+   the physics it comes from (``why``), never by the variable it holds, and an answer that holds
+   none of the terms gets no list of them.
 
 The second level is a convenience of the visible check only: :func:`level` remembers findings in
 the running kernel, but whether a check *passes* never depends on it, and
@@ -39,15 +47,16 @@ Using it in a check::
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import difflib
 from collections import Counter
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 
 from .result import CheckResult
 
-__all__ = ["KINDS", "MECHANICAL", "Finding", "failed", "passed", "level", "forget",
-           "unknown_name"]
+__all__ = ["KINDS", "MECHANICAL", "AGAIN", "Finding", "failed", "passed", "level", "forget",
+           "unseen", "summary", "unknown_name"]
 
 #: the kinds of slip a check may name, and how a message spells each
 KINDS: dict[str, str] = {
@@ -65,16 +74,22 @@ KINDS: dict[str, str] = {
     "inverse": "a matrix applied the wrong way round",
     "vanishing factor": "a factor that can be zero",
     "not own": "not computed from your own model",
+    "copied": "typed in or copied, not computed from your own model",
+    "entry order": "the entries in the wrong order",
+    "setting": "another value than the task sets",
     "shape": "the wrong shape",
     "type": "the wrong kind of answer",
     "name": "a name that is not in the notation table",
     "value": "not what the plot shows",
+    "unstable": "not stable over the whole speed range",
     "wrong": "not what its definition gives",
     "no answer": "no answer yet",
 }
 #: kinds that one mechanical edit of one term would repair (flip it, scale it, delete it): the
 #: term is named only on a repeat
 MECHANICAL = frozenset({"sign", "factor", "convention", "extra"})
+#: the last line of a first-level result whose findings say more on the second level
+AGAIN = "run this check again on the same answer and it points closer to the slip"
 
 _seen: Counter = Counter()
 
@@ -116,6 +131,11 @@ class Finding:
             extra.append(self.hint)
         return line + (f" ({'; '.join(extra)})" if extra else "")
 
+    @property
+    def closer(self) -> bool:
+        """True when the second level says more than the first (a hidden term or a hint)."""
+        return bool(self.hint) or bool(self.term and self.kind in MECHANICAL)
+
 
 def level(task: str, finding: Finding) -> int:
     """1 the first time ``finding`` is made for ``task`` in this kernel, 2 afterwards."""
@@ -129,18 +149,41 @@ def forget() -> None:
     _seen.clear()
 
 
+@contextlib.contextmanager
+def unseen() -> Iterator[None]:
+    """Checks run inside this block leave the levels as they were (a verdict asked internally,
+    such as the Task 4 verdict behind a wrong-model note, is not a student's second try)."""
+    saved = Counter(_seen)
+    try:
+        yield
+    finally:
+        _seen.clear()
+        _seen.update(saved)
+
+
 def failed(task: str, findings: Sequence[Finding], message: str | None = None,
            details: Iterable[str] = ()) -> CheckResult:
     """A failed :class:`CheckResult` built from findings.
 
     With one finding and no ``message``, the finding is the message; otherwise ``message`` (or
-    "not right yet") heads the findings, one per detail line.  ``details`` are further plain
-    lines (for instance the verdict of a check this one relies on).
+    "not right yet" and the :func:`summary` of the kinds) heads the findings, one per detail
+    line.  A caller's ``message`` should name the kinds itself (with :func:`summary`).
+    ``details`` are further plain lines (for instance the verdict of a check this one relies on).
+    If a finding says more on a second try, the line :data:`AGAIN` follows the findings.
     """
-    lines = [f.text(level(task, f)) for f in findings]
+    levels = [level(task, f) for f in findings]
+    lines = [f.text(n) for f, n in zip(findings, levels, strict=True)]
+    again = (AGAIN,) if any(n == 1 and f.closer for f, n in zip(findings, levels, strict=True)) else ()
     if message is None and len(lines) == 1:
-        return CheckResult(task, False, lines[0], tuple(details))
-    return CheckResult(task, False, message or "not right yet", (*lines, *details))
+        return CheckResult(task, False, lines[0], (*again, *details))
+    head = message or f"not right yet: {summary(findings)}"
+    return CheckResult(task, False, head, (*lines, *again, *details))
+
+
+def summary(findings: Sequence[Finding]) -> str:
+    """The kinds of slip among ``findings``, each once: ``"a sign slip and a missing term"``."""
+    kinds = list(dict.fromkeys(KINDS[f.kind] for f in findings))
+    return kinds[0] if len(kinds) == 1 else ", ".join(kinds[:-1]) + " and " + kinds[-1]
 
 
 def passed(task: str, message: str, details: Iterable[str] = ()) -> CheckResult:

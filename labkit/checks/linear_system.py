@@ -34,11 +34,12 @@ from ._exact import (
     split_linear,
 )
 from .factors import can_vanish, vanishing_factor
-from .findings import Finding, failed, passed
+from .findings import Finding, failed, passed, summary
 from .result import CheckResult, never_raises
+from .wrong_model import wrong_model_note
 
 __all__ = ["check_linear_system", "check_state_matrices", "check_test_point", "test_point",
-           "test_point_table", "TestPoint", "MISTAKES"]
+           "test_point_table", "TestPoint"]
 
 TASK4 = "Task 4 (the four linear equations)"
 TASK5_AB = "Task 5a (A and B from M, D and C)"
@@ -49,16 +50,20 @@ _STATE_LABELS = ("x1 = vyc", "x2 = Ozc", "x3 = dGamma", "x4 = Gamma")
 
 _ACCELERATION = "check the acceleration of a CoM measured along axes that turn with the body"
 _TIRES = "check the tire model of an axle"
-_COUNT = "count the tires an axle carries"
+_TIRE_MODEL = ("compare each of your axle forces, symbol for symbol, with the tire model the task "
+               "text gives")
 _MOMENT = "the moment of the hitch force"
-#: mistakes recognised by name: id -> where the slip is and what kind it is (never what is right)
-MISTAKES: dict[str, Finding] = {
+_ABSENT = ("a term is not there at all: check which terms of your Tasks 1–3 did not make it into "
+           "this equation")
+# mistakes recognised by name: id -> where the slip is and what kind it is (never what is right).
+# Private: the catalogue of expected mistakes is not for tab completion.
+_MISTAKES: dict[str, Finding] = {
     "gamma_flip": Finding("the hitch angle", "convention",
                           why="the course measures Γ = ψ_t − ψ_c, trailer yaw minus car yaw"),
-    "factor2_all": Finding("the tire forces", "factor", why=_TIRES, hint=_COUNT),
-    "factor2_front": Finding("the front axle force", "factor", why=_TIRES, hint=_COUNT),
-    "factor2_rear": Finding("the rear axle force", "factor", why=_TIRES, hint=_COUNT),
-    "factor2_trailer": Finding("the trailer axle force", "factor", why=_TIRES, hint=_COUNT),
+    "factor2_all": Finding("the tire forces", "factor", why=_TIRES, hint=_TIRE_MODEL),
+    "factor2_front": Finding("the front axle force", "factor", why=_TIRES, hint=_TIRE_MODEL),
+    "factor2_rear": Finding("the rear axle force", "factor", why=_TIRES, hint=_TIRE_MODEL),
+    "factor2_trailer": Finding("the trailer axle force", "factor", why=_TIRES, hint=_TIRE_MODEL),
     "l2t_sign": Finding("the trailer's equations and slip angle", "sign", term="the terms with l2t",
                         hint="l2t is measured from the trailer CoM back to its axle, positive "
                              "when the CoM is ahead of the axle"),
@@ -66,7 +71,9 @@ MISTAKES: dict[str, Finding] = {
                             hint="which axle each of l1c and l2c belongs to"),
     "car_vx_omega": Finding("the car's lateral force balance", "missing", why=_ACCELERATION),
     "trailer_vx_omega": Finding("the trailer's lateral force balance", "missing", why=_ACCELERATION),
-    "car_hitch_moment_missing": Finding("the car's yaw moment balance", "missing", term=_MOMENT),
+    "car_hitch_moment_missing": Finding("the car's yaw moment balance", "missing",
+                                        why="every force on the car with a lever arm about its "
+                                            "CoM has a moment there"),
     "car_hitch_moment_sign": Finding("the car's yaw moment balance", "sign", term=_MOMENT),
     "trailer_hitch_moment_sign": Finding("the trailer's yaw moment balance", "sign", term=_MOMENT),
     "hitch_force_sign": Finding("the hitch forces", "sign",
@@ -169,17 +176,18 @@ def check_linear_system(f: Any) -> CheckResult:
     common = explained.pop("all", None)
     if common:
         verb = "it fits" if len(bad) == 1 else "they fit"
-        return failed(TASK4, [MISTAKES[common]], f"{message}; {verb} a model with this one slip")
+        one = _MISTAKES[common]
+        return failed(TASK4, [one], f"{message}: {verb} a model with one slip, {summary([one])}")
     findings = []
     for i in bad:
         mistake, misfit = explained[i]
         if mistake:
-            m = MISTAKES[mistake]
+            m = _MISTAKES[mistake]
             findings.append(dataclasses.replace(m, place=f"f_{i + 1} fits a model with one slip, "
                                                           f"in {m.place}"))
         else:
             findings.append(misfit(f"f_{i + 1}"))
-    return failed(TASK4, findings, message)
+    return failed(TASK4, findings, f"{message}: {summary(findings)}")
 
 
 @never_raises(TASK5_AB)
@@ -224,7 +232,8 @@ def check_state_matrices(A: Any, B: Any, M: Any, D: Any, C: Any) -> CheckResult:
             findings.append(Finding(name, "wrong", why=f"M {name} differs from {label}"))
     if not findings:
         return passed(TASK5_AB, "M A = D and M B = C hold (to rounding)")
-    return failed(TASK5_AB, findings, "A and B are not right yet" if len(findings) > 1 else None)
+    return failed(TASK5_AB, findings,
+                  f"A and B are not right yet: {summary(findings)}" if len(findings) > 1 else None)
 
 
 @never_raises(TASK5_DX)
@@ -258,31 +267,83 @@ def check_test_point(dx: Any, A: Any = None, B: Any = None, equations: Any = Non
         return CheckResult(TASK5_DX, False, str(exc))
     own = A @ tp.x + B @ tp.u
     if not _close(dx, own):
-        return failed(TASK5_DX, [Finding("dx", "not own", why=(
-            "dx is to be computed as A x + B u from your own A and B at the test point (tp.x, "
-            "tp.u), not typed in or copied from dx_correct"))])
+        return failed(TASK5_DX, [_dx_slip(dx, A, B, tp)])
+    note: tuple[str, ...] = ()
     if equations is not None:
         mine = _state_space_at_test_point(equations, tp.vx)
         if mine is not None and not (_close(A, mine[0]) and _close(B, mine[1])):
             return failed(TASK5_DX, [Finding("A and B", "not own", why=(
                 "they are not what your equations give at the Table 1 values and vx = 1 m/s; "
                 "compute them as in Task 5a"))])
+        if mine is not None:
+            note = wrong_model_note(list(equations), "this dx is")
     # dx_correct has four decimals: a right answer is within half a unit of the last one
     # (5e-5); 1e-9 relative covers floating-point rounding of numbers of order 400.
     off = np.abs(dx - tp.dx_correct) > 5e-5 + 1e-9 * np.abs(tp.dx_correct)
     if not off.any():
         return passed(TASK5_DX, "dx = A x + B u of your A and B, and it agrees with dx_correct to "
-                                "the four decimals given")
+                                "the four decimals given", note)
     which = ", ".join(_STATE_LABELS[i] for i in np.flatnonzero(off))
-    message = f"dx differs from dx_correct in the derivative of {which}"
+    message = (f"dx is A x + B u of your A and B, but it differs from dx_correct in the "
+               f"derivative of {which}: A and B are not those of the car–trailer model yet")
     if equations is None:
-        return CheckResult(TASK5_DX, False, message)
+        return CheckResult(TASK5_DX, False, message, (
+            "pass your equations f as well (check_test_point(dx, A, B, f)) to find out where",))
     verdict = check_linear_system(equations)
     if verdict.passed:
         return CheckResult(TASK5_DX, False, message, (
             "your equations are right, so the difference comes from the numbers: use the Table 1 "
             "parameters, vx = 1 m/s and the test point's x and u, with A = M⁻¹D and B = M⁻¹C",))
     return CheckResult(TASK5_DX, False, message, (verdict.message, *verdict.details))
+
+
+def _dx_slip(dx: np.ndarray, A: np.ndarray, B: np.ndarray, tp: TestPoint) -> Finding:
+    """Why ``dx`` is not ``A x + B u``: a recognised slip in computing it, numbers typed in, or
+    neither.  Only numbers that match ``dx_correct`` and no slip of the student's own A and B
+    are called typed in or copied."""
+    x, u = tp.x, tp.u
+    own = "of the A and B you passed"
+    candidates = [
+        (A @ x, Finding("dx", "missing", why="your dx is A x alone: the part of the inputs is not "
+                                             "there")),
+        (B @ u, Finding("dx", "missing", why="your dx is B u alone: the part of the states is not "
+                                             "there")),
+        (A @ x - B @ u, Finding("dx", "sign", term="the part of the inputs")),
+        (B @ u - A @ x, Finding("dx", "sign", term="the part of the states")),
+        (-(A @ x + B @ u), Finding("dx", "sign", term="dx as a whole")),
+        (x @ A + B @ u, Finding("dx", "order", term="x and A",
+                                why="matrix products do not commute: A x is not x A")),
+    ]
+    # angles converted between degrees and radians: δf, δt (u) and Ω_zc, Γ̇, Γ (x)
+    angle_u, angle_x = np.array([1.0, 1.0, 0.0]), np.array([0.0, 1.0, 1.0, 1.0])
+    units = Finding("dx", "units", term="the angles", why=(
+        "your dx is A x + B u with angles converted between degrees and radians; A, B and the "
+        "test point all use rad and rad/s"))
+    for c in (np.pi / 180, 180 / np.pi):
+        xs, us = np.where(angle_x > 0, c * x, x), np.where(angle_u > 0, c * u, u)
+        candidates += [(A @ xs + B @ u, units), (A @ x + B @ us, units), (A @ xs + B @ us, units)]
+    for perm in itertools.permutations(range(3)):
+        if perm != (0, 1, 2):
+            candidates.append((A @ x + B @ u[list(perm)], Finding("dx", "entry order",
+                               term="the inputs", why="your dx is A x + B u with the inputs "
+                               "in another order than u = [δf, δt, ΔM]")))
+    for perm in itertools.permutations(range(4)):
+        if perm != (0, 1, 2, 3):
+            candidates.append((A @ x[list(perm)] + B @ u, Finding("dx", "entry order",
+                               term="the states", why="your dx is A x + B u with the states "
+                               "in another order than x = [v_yc, Ω_zc, Γ̇, Γ]")))
+    for value, finding in candidates:
+        if _close(dx, value):
+            return finding
+    # typed in from dx_correct or from a printout: the two or more decimals a person copies
+    # (0.01 relative, 0.01 absolute for the entry 1.0) but not A x + B u of any slip above
+    if np.all(np.abs(dx - tp.dx_correct) <= 0.01 * np.abs(tp.dx_correct) + 0.01):
+        return Finding("dx", "copied", why=(
+            f"these numbers match dx_correct, but they are not A x + B u {own} at the test point "
+            "(tp.x, tp.u); compute dx from them in the cell"))
+    return Finding("dx", "wrong", why=(
+        f"it is not A x + B u {own} at the test point (tp.x, tp.u), nor a slip in computing it "
+        "that this check knows; compute dx from the A and B you pass"))
 
 
 def _state_space_at_test_point(equations: Any, vx: float):
@@ -514,12 +575,18 @@ def _misfit(rows: list, i: int, reference: Sequence[_AB]) -> Callable[[str], Fin
     off: set[int] = set()
     for rows_k, ab in zip(rows, reference, strict=True):
         off |= _sparsest_residual(rows_k[i], ab.basis())
-    names = [_COLUMNS[c] for c in sorted(off)]
-    if len(names) > 5:
+    if len(off) > 5:
         return lambda place: Finding(place, "misfit", why="most of its terms do not fit together; "
                                                           "check the equation as a whole")
+    # only terms the student wrote are named (rule 4 of labkit.checks.findings)
+    written = [c for c in sorted(off) if any(rows_k[i][c] != 0 for rows_k in rows)]
+    absent = len(written) < len(off)
+    if not written:
+        return lambda place: Finding(place, "missing", why=_ABSENT)
+    names = [_COLUMNS[c] for c in written]
     term = f"its term{'s' if len(names) > 1 else ''} in {', '.join(names)}"
-    return lambda place: Finding(place, "misfit", term=term)
+    why = f"and {_ABSENT}" if absent else ""
+    return lambda place: Finding(place, "misfit", term=term, why=why)
 
 
 def _sparsest_residual(w: list[Fraction], basis: list[list[Fraction]]) -> set[int]:

@@ -10,7 +10,6 @@ longer instead of its load moved, the load moved backwards, the inertia left out
 
 from __future__ import annotations
 
-import functools
 import math
 import numbers
 from typing import Any
@@ -22,6 +21,7 @@ from ..params import PARAMETER_INFO, Params
 from ..stability import CriticalSpeed, critical_speed
 from .findings import Finding, failed, passed
 from .result import CheckResult, never_raises
+from .wrong_model import wrong_model_note
 
 __all__ = ["check_load_moved", "check_heavier_trailer", "SPEED_TOLERANCE", "KIND_SPELLINGS",
            "LOAD_L2T", "HEAVY_FACTOR"]
@@ -175,12 +175,13 @@ def _judge(task: str, model: LinearModel, right: Params, slips: dict, findings: 
         return CheckResult(task, False, f"model must be your labkit.LinearModel (from "
                                         f"course.load_student_model()), got {type(model).__name__}")
     crit = critical_speed(model, right, v_max=_V_MAX)
+    warning = wrong_model_note(model, "these results are")
     if crit is None or crit.vx == 0.0:
         state = "stays stable up to" if crit is None else "is unstable at every speed up to"
         return CheckResult(task, False, f"your model {state} {_V_MAX:g} m/s {what}, so it has no "
                                         "critical speed there; revisit your equations in "
                                         "notebooks 01 and 02 and their checks",
-                           tuple(f.text() for f in findings))
+                           (*(f.text() for f in findings), *warning))
     findings = list(findings)
     v = _number(v_answer, v_name)
     if isinstance(v, Finding):
@@ -188,7 +189,6 @@ def _judge(task: str, model: LinearModel, right: Params, slips: dict, findings: 
     else:
         findings += _speed_findings(v, v_name, crit, model, slips)
     findings += _kind_findings(kind_answer, kind_name, crit)
-    warning = _model_warning(model)
     if not findings:
         return passed(task, f"the critical speed and its kind {what}, from your model", warning)
     return failed(task, findings, details=warning)
@@ -246,20 +246,3 @@ def _kind_findings(value: Any, name: str, crit: CriticalSpeed) -> list[Finding]:
             "the kind does not match the eigenvalue that crosses at the critical speed: is it "
             "real, or one of a complex pair?"))]
     return []
-
-
-def _model_warning(model: LinearModel) -> tuple[str, ...]:
-    """A note when the model does not pass the Task 4 check (its results are of a wrong model)."""
-    if _passes_task4(tuple(model.equations)):
-        return ()
-    return ("note: this model does not pass the Task 4 check of notebook 01, so these are the "
-            "results of a wrong model; correct the equations there and run notebooks 01 and 02 "
-            "again",)
-
-
-@functools.lru_cache(maxsize=4)
-def _passes_task4(equations: tuple) -> bool:
-    """The Task 4 verdict on a model's equations, once per model (both checks of notebook 04 ask)."""
-    from .linear_system import check_linear_system
-
-    return check_linear_system(list(equations)).passed

@@ -12,8 +12,9 @@ from ..linear_model import LinearModel
 from ..params import Params
 from .findings import Finding, failed, passed
 from .result import CheckResult, never_raises
+from .wrong_model import wrong_model_note
 
-__all__ = ["check_critical_speed_estimate", "COURSE_SPEEDS", "READING_MARGIN"]
+__all__ = ["check_critical_speed_estimate", "COURSE_SPEEDS", "READING_MARGIN", "NEAR_MISS"]
 
 TASK6A = "Task 6a (critical speed read off the plot)"
 #: the course's sweep: 100 speeds over 1–50 m/s (0.49 m/s apart), the dots of the damping plot
@@ -22,6 +23,10 @@ COURSE_SPEEDS = np.linspace(1.0, 50.0, 100)
 #: estimate may lie: the axis spans 50 m/s with ticks every 10 m/s, and reading a position on it by
 #: eye is good to about 1 m/s (two grid steps)
 READING_MARGIN = 1.0  # [m/s]
+#: beyond this distance from the bracket an estimate is "far off", not a near miss: half the 10 m/s
+#: between the axis ticks, so a near miss is a misreading of the right place on the axis and a far
+#: one is a different feature of the plot (or no reading at all)
+NEAR_MISS = 5.0  # [m/s]
 _EQUATIONS = "the equations of notebook 01 (Task 4)"
 
 
@@ -59,7 +64,7 @@ def check_critical_speed_estimate(v_estimate: Any, model: LinearModel, params: P
     grid = COURSE_SPEEDS if speeds is None else np.asarray(speeds, dtype=float).ravel()
     sweep = stability_sweep(model, params, grid)
     negative = np.flatnonzero(sweep.min_damping < 0)
-    warning = _model_warning(model)
+    warning = wrong_model_note(model, "this critical speed is")
     if negative.size == 0:
         return CheckResult(TASK6A, False, f"on the plot no damping ratio drops below zero up to "
                            f"{grid.max():g} m/s, so this model has no critical speed to read off "
@@ -71,17 +76,27 @@ def check_critical_speed_estimate(v_estimate: Any, model: LinearModel, params: P
                            f"critical speed to read off; the error is in {_EQUATIONS}: "
                            "revisit them and their check", warning)
     low, high = grid[first - 1], grid[first]
+    margin = f"{READING_MARGIN:g} m/s"
     if low - READING_MARGIN <= v <= high + READING_MARGIN:
-        return passed(TASK6A, "that is where the plot shows the first negative damping ratio",
-                      warning)
+        return passed(TASK6A, f"that is where the plot shows the first negative damping ratio "
+                              f"(a reading within {margin} of it passes)", warning)
     if low <= v / 3.6 <= high or 3.0 < v / high < 4.0:
         return failed(TASK6A, [Finding("v_estimate", "units",
                                        why="the bottom axis of the plot and v_estimate are in m/s")],
                       details=warning)
-    return failed(TASK6A, [Finding("v_estimate", "value", why=(
-        f"at {v:g} m/s the plot does not show the first damping ratio below zero; follow the "
-        "lowest dots from left to right and read the speed on the bottom axis where the first "
-        "one lies below the line ζ = 0"))], details=warning)
+    read = ("follow the lowest dots from left to right and read the speed on the bottom axis where "
+            "the first one lies below the line ζ = 0")
+    distance = low - v if v < low else v - high
+    if distance <= NEAR_MISS:
+        finding = Finding("v_estimate", "value", term=(
+            f"close, but more than {margin} from the first damping ratio below zero"), why=(
+            f"{v:g} m/s is less than {NEAR_MISS:g} m/s from it, and a reading within {margin} "
+            f"passes; {read}, more carefully"))
+    else:
+        finding = Finding("v_estimate", "value", term=(
+            f"far from the first damping ratio below zero, more than {NEAR_MISS:g} m/s"), why=(
+            f"a reading within {margin} of it passes; {read}"))
+    return failed(TASK6A, [finding], details=warning)
 
 
 def _number(value: Any) -> float | CheckResult:
@@ -104,15 +119,3 @@ def _number(value: Any) -> float | CheckResult:
     if not math.isfinite(v) or v <= 0:
         return CheckResult(TASK6A, False, f"v_estimate must be a positive speed in m/s, got {v:g}")
     return v
-
-
-def _model_warning(model: LinearModel) -> tuple[str, ...]:
-    """A note when the model does not pass the Task 4 check (its results are of a wrong model)."""
-    from .linear_system import check_linear_system
-
-    verdict = check_linear_system(list(model.equations))
-    if verdict.passed:
-        return ()
-    return ("note: this model does not pass the Task 4 check of notebook 01, so this is the "
-            "critical speed of a wrong model; correct the equations there and run notebooks 01 "
-            "and 02 again",)
