@@ -2,8 +2,9 @@
 
 Layers, importing one way only: :mod:`labkit.params` (Table 1) → :mod:`labkit.symbols`
 (notation) → numeric core (:mod:`labkit.linear_model`, :mod:`labkit.stability`,
-:mod:`labkit.simulation`, :mod:`labkit.lqr`) → :mod:`labkit.checks` and :mod:`labkit.plots`.  The
-core never imports matplotlib or ipywidgets.  Names are loaded on first use, so ``import labkit`` stays fast.
+:mod:`labkit.simulation`, :mod:`labkit.studies`, :mod:`labkit.lqr`) → :mod:`labkit.checks` and
+:mod:`labkit.plots` → :mod:`labkit.widgets`.  The core never imports matplotlib or ipywidgets.
+Names are loaded on first use, so ``import labkit`` stays fast.
 """
 
 from __future__ import annotations
@@ -25,8 +26,10 @@ _LAZY = {
     "simulate_linear": "simulation", "sine_steer": "simulation",
     "LabSetupError": "errors",
 }
+# every public module and subpackage, so ``labkit.widgets.LQRTuner(...)`` works after a plain
+# ``import labkit`` (tests/test_package.py compares this set with the files of the package)
 _SUBMODULES = {"symbols", "params", "linear_model", "stability", "simulation", "manoeuvres", "plots",
-               "checks", "course", "notation", "errors", "lqr", "performance"}
+               "checks", "course", "notation", "errors", "lqr", "performance", "studies", "widgets"}
 
 __all__ = sorted(_LAZY)
 
