@@ -1,4 +1,5 @@
-"""Command line: ``python -m labkit release DIR``, ``execute``, ``course DIR`` (instructor only)."""
+"""Command line: ``python -m labkit release DIR``, ``execute``, ``explore``, ``course DIR``, ``grade``
+(instructor only)."""
 
 from __future__ import annotations
 
@@ -10,6 +11,8 @@ _EPILOG = """\
 commands:
   release DIR [--force]   write the student release into DIR
   execute [NOTEBOOK ...]  run the source notebooks in order from fresh kernels, storing outputs
+  explore [--fresh] [-- JUPYTER-LAB-ARGS]
+                          copy the notebooks into explore/ (git-ignored) and start JupyterLab there
   course DIR              set up an nbgrader course folder for generate_assignment / autograde
   grade COURSE [--submissions DIR]
                           autograde new or changed submissions, feedback, grades.csv, class report
@@ -51,6 +54,14 @@ def main(argv: list[str] | None = None) -> int:
     ex = sub.add_parser("execute", help="execute the source notebooks in order, in place")
     ex.add_argument("notebooks", nargs="*", help="notebooks to run (default: all, in order)")
     ex.add_argument("--timeout", type=_seconds, default=120, help="seconds per cell (default 120)")
+    xp = sub.add_parser("explore", help="JupyterLab on copies of the notebooks in explore/ "
+                                        "(the committed sources stay untouched)")
+    xp.add_argument("--dir", help="folder of the copies (default: explore/ in the project)")
+    xp.add_argument("--fresh", action="store_true",
+                    help="start again from the sources; earlier copies move to explore/previous-*/")
+    xp.add_argument("--no-lab", action="store_true", help="only make the copies")
+    xp.add_argument("lab_args", nargs="*", metavar="JUPYTER-LAB-ARGS",
+                    help="after --: passed on to jupyter lab (--allow-root is added as root)")
     co = sub.add_parser("course", help="set up an nbgrader course folder in DIR")
     co.add_argument("dir")
     co.add_argument("--timeout", type=_seconds, default=60,
@@ -72,6 +83,10 @@ def main(argv: list[str] | None = None) -> int:
             from .instructor.execute import execute_notebooks
 
             execute_notebooks(args.notebooks or None, timeout=args.timeout)
+        elif args.command == "explore":
+            from .instructor.explore import explore
+
+            return explore(args.dir, fresh=args.fresh, lab=not args.no_lab, lab_args=args.lab_args)
         elif args.command == "grade":
             from .instructor.grade import grade_course, summary
 

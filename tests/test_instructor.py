@@ -90,6 +90,29 @@ def test_execute_writes_outputs_without_timing_metadata(tmp_path):
     assert cell.outputs[0]["text"] == "42\n" and "execution" not in cell.metadata
 
 
+def test_execute_stamps_its_outputs_and_a_later_save_breaks_the_stamp(tmp_path):
+    """What tests/test_notebooks.py relies on: the stamp matches the written file and nothing
+    saved over it: another output, another execution count, saved widget state."""
+    from labkit.instructor.execute import STAMP_KEY, output_stamp
+
+    nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell("print(6 * 7)"),
+                                         nbformat.v4.new_markdown_cell("text")])
+    nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
+    path = tmp_path / "ok.ipynb"
+    nbformat.write(nb, path)
+    execute_notebook(path, timeout=60)
+    done = nbformat.read(path, as_version=4)
+    assert done.metadata[STAMP_KEY]["outputs"] == output_stamp(done)
+    done.cells[1].source = "edited text"  # a text edit needs no new run
+    assert output_stamp(done) == done.metadata[STAMP_KEY]["outputs"]
+    for change in (lambda n: n.cells[0].outputs[0].__setitem__("text", "41\n"),
+                   lambda n: n.cells[0].__setitem__("execution_count", 7),
+                   lambda n: n.metadata.__setitem__("widgets", {"state": {}})):
+        explored = nbformat.read(path, as_version=4)
+        change(explored)
+        assert output_stamp(explored) != explored.metadata[STAMP_KEY]["outputs"]
+
+
 def test_course_folder(tmp_path):
     root = make_course(tmp_path / "course", timeout=33)
     names = sorted(p.name for p in (root / "source" / ASSIGNMENT).iterdir())

@@ -2,7 +2,8 @@
 
 nbval (run on ``notebooks/`` by the same ``python -m pytest``) re-executes them and compares the
 outputs; these tests check what nbval does not: that outputs are there at all, came from one
-fresh kernel in order, show passing checks, and that the nbgrader markup is complete.
+fresh kernel in order (and from ``labkit execute``, not a JupyterLab session saved over them),
+show passing checks, and that the nbgrader markup is complete.
 """
 
 from __future__ import annotations
@@ -28,6 +29,24 @@ def test_executed_in_order_from_a_fresh_kernel_without_errors(path):
     errors = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs
               if o.output_type == "error" or o.get("name") == "stderr"]
     assert errors == []
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
+def test_outputs_are_the_ones_labkit_execute_stored(path):
+    """A source notebook saved after ``labkit execute`` with other outputs (JupyterLab autosaves a
+    session's outputs and widget state) is named here, before nbval compares its outputs."""
+    from labkit.instructor.execute import STAMP_KEY, output_stamp
+
+    nb = nbformat.read(path, as_version=4)
+    stamp = nb.metadata.get(STAMP_KEY, {}).get("outputs")
+    rel = f"notebooks/{path.name}"
+    assert stamp == output_stamp(nb), (
+        f"{rel}: its outputs are not the ones `python -m labkit execute` stored"
+        + (" (it has no stamp)" if stamp is None else " (saved afterwards, e.g. by JupyterLab "
+                                                      "while exploring)")
+        + f"; restore it with `git checkout -- {rel}` or store fresh outputs with "
+        "`.venv/bin/python -m labkit execute`, and explore in a copy: "
+        "`.venv/bin/python -m labkit explore`")
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)

@@ -4,6 +4,8 @@
   release (solutions stubbed and hidden tests removed by nbgrader, outputs cleared).
 * :func:`labkit.instructor.execute.execute_notebooks` — ``python -m labkit execute``: run the
   source notebooks in order, each in a fresh kernel, and store their outputs.
+* :func:`labkit.instructor.explore.explore` — ``python -m labkit explore``: JupyterLab on copies
+  of the notebooks in ``explore/``, so exploring never changes the committed sources.
 * :func:`labkit.instructor.nbgrader_course.make_course` — ``python -m labkit course DIR``: an
   nbgrader course folder with the notebooks as an assignment, ready for
   ``nbgrader generate_assignment`` and ``nbgrader autograde``.

@@ -5,17 +5,28 @@ Each notebook runs from a new kernel in ``notebooks/`` (so files written by one 
 for the next), with a time limit per cell; the first error stops everything and the notebook
 that failed is left as it was on disk.  Before a full run the files that notebooks hand on to
 each other are deleted, so a stale one cannot hide a failure.
+
+Each notebook it writes carries a stamp of its outputs (:func:`output_stamp`, in the notebook
+metadata under ``labkit``).  A notebook saved afterwards with other outputs — JupyterLab autosaves
+the outputs and widget state of a session — no longer matches its stamp, and
+``tests/test_notebooks.py`` says so, naming the notebook, before nbval compares any output.
+Exploring belongs in a copy (``python -m labkit explore``).
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import time
 from collections.abc import Sequence
 from pathlib import Path
 
 from . import InstructorError, check_timeout, source_notebooks
 
-__all__ = ["execute_notebooks", "execute_notebook"]
+__all__ = ["execute_notebooks", "execute_notebook", "output_stamp", "STAMP_KEY"]
+
+#: notebook metadata key of the stamp
+STAMP_KEY = "labkit"
 
 # a notebook cell here takes well under a second; a minute means something hangs
 DEFAULT_TIMEOUT = 120
@@ -49,8 +60,26 @@ def execute_notebook(path: str | Path, *, timeout: int = DEFAULT_TIMEOUT, write:
         raise InstructorError(f"{path.name}, cell {_failed_cell(nb)}: {type(exc).__name__} "
                               f"(limit {timeout} s per cell)") from None
     if write:
+        nb.metadata[STAMP_KEY] = {"outputs": output_stamp(nb)}
         nbformat.write(nb, path)
     return nb
+
+
+def output_stamp(nb) -> str:
+    """A hash of what running a notebook stores: each code cell's execution count and outputs, and
+    the notebook's widget state.
+
+    Sources and markdown are left out (a text edit needs no new run).  The notebook is taken as
+    it reads back from disk, so the stamp of an unchanged file is the stamp its writer computed.
+    """
+    import nbformat
+
+    nb = nbformat.reads(nbformat.writes(nb), as_version=4)
+    stored = [[c.get("execution_count"), c.get("outputs", [])] for c in nb.cells
+              if c.cell_type == "code"]
+    stored.append(nb.metadata.get("widgets"))
+    text = json.dumps(stored, sort_keys=True, ensure_ascii=False, separators=(",", ":"))
+    return "sha256:" + hashlib.sha256(text.encode()).hexdigest()
 
 
 def execute_notebooks(paths: Sequence[str | Path] | None = None, *, timeout: int = DEFAULT_TIMEOUT,
