@@ -40,7 +40,8 @@ def test_outputs_are_the_ones_labkit_execute_stored(path):
     nb = nbformat.read(path, as_version=4)
     stamp = nb.metadata.get(STAMP_KEY, {}).get("outputs")
     rel = f"notebooks/{path.name}"
-    assert stamp == output_stamp(nb), (
+    now = output_stamp(nb)
+    assert stamp == now, (
         f"{rel}: its outputs are not the ones `python -m labkit execute` stored"
         + (" (it has no stamp)" if stamp is None else " (saved afterwards, e.g. by JupyterLab "
                                                       "while exploring)")

@@ -63,18 +63,37 @@ _README = """\
 # Car–trailer lab: student notebooks
 
 These notebooks go with the computer exercise *Stability and control of a car–trailer
-system*.  Work through them in order; each one starts with its goals and what it builds on.
+system*.  Work through them in order, 01 to 05; each one starts with its goals and what it
+builds on.  This folder is your own copy: your answers are saved in the notebooks, and the
+notebooks are what you hand in.
 
-1. Set up Python as described in `environment.md`, then, in this folder, run
-   `pip install -c constraints.txt -e .` so that the notebooks find the `labkit` package.
-2. Start JupyterLab in this folder (`jupyter lab`) and open `notebooks/01-derivation.ipynb`.
-3. Write your answers where a cell says `# YOUR CODE HERE` (delete the line
-   `raise NotImplementedError()`) and explain your reasoning where it says
-   `YOUR ANSWER HERE`.  The cell after each answer checks it: a green box means right, a red
-   message says which equation or term to look at again.
-4. The last cell of notebook 01 saves your equations for notebook 02, and the last cell of
+## Getting started
+
+With Python 3.11 or newer, in this folder (see `environment.md` for conda, a JupyterHub or
+Windows):
+
+```bash
+python3 -m venv .venv && .venv/bin/pip install -c constraints.txt -e . && .venv/bin/jupyter lab notebooks
+```
+
+This installs the `labkit` package and JupyterLab at the versions the lab is tested with, and
+opens JupyterLab on the notebooks; start with `01-derivation.ipynb`.  Later, start JupyterLab
+again with `.venv/bin/jupyter lab notebooks`.  As root (in some containers) add `--allow-root`.
+
+## Working through the notebooks
+
+1. Write your answers where a cell says `# YOUR CODE HERE` (delete the line
+   `raise NotImplementedError()`) and explain your reasoning where it says `YOUR ANSWER HERE`.
+2. The cell after each answer checks it.  A green box means right.  A red message says where
+   the mistake is and what kind it is (a sign, a lever arm, units, a missing term, ...), never
+   the answer itself.  For a slip that one edit would fix, such as a sign, it first names only
+   the equation: run the check again on the same answer and it points closer, to the term.
+3. The last cell of notebook 01 saves your equations for notebook 02, and the last cell of
    notebook 02 saves your model for the notebooks after it, so run each one to the end before
-   opening the next.
+   opening the next (*Run → Run All Cells*).  If you change an answer, run that notebook and
+   the later ones again.
+4. If the figures or sliders look stuck, *Kernel → Restart Kernel and Run All Cells* starts
+   the notebook afresh; your answers stay.
 
 `params.yaml` holds the parameters of Table 1; `labkit/` is the Python package the notebooks use.
 
