@@ -10,7 +10,6 @@ longer instead of its load moved, the load moved backwards, the inertia left out
 
 from __future__ import annotations
 
-import functools
 import math
 import numbers
 from typing import Any
@@ -22,6 +21,7 @@ from ..params import PARAMETER_INFO, Params
 from ..stability import CriticalSpeed, critical_speed
 from .findings import Finding, failed, passed
 from .result import CheckResult, never_raises, setup_problem
+from .wrong_model import wrong_model_note
 
 __all__ = ["check_load_moved", "check_heavier_trailer", "SPEED_TOLERANCE", "KIND_SPELLINGS",
            "LOAD_L2T", "HEAVY_FACTOR"]
@@ -178,12 +178,13 @@ def _same(a: Params, b: Params) -> bool:
 def _judge(task: str, model: LinearModel, right: Params, slips: dict, findings: list[Finding],
            v_answer: Any, v_name: str, kind_answer: Any, kind_name: str, what: str) -> CheckResult:
     crit = critical_speed(model, right, v_max=_V_MAX)
+    warning = wrong_model_note(model, "these results are")
     if crit is None or crit.vx == 0.0:
         state = "stays stable up to" if crit is None else "is unstable at every speed up to"
         return CheckResult(task, False, f"your model {state} {_V_MAX:g} m/s {what}, so it has no "
                                         "critical speed there; revisit your equations in "
                                         "notebooks 01 and 02 and their checks",
-                           tuple(f.text() for f in findings))
+                           (*(f.text() for f in findings), *warning))
     findings = list(findings)
     v = _number(v_answer, v_name)
     if isinstance(v, Finding):
@@ -191,7 +192,6 @@ def _judge(task: str, model: LinearModel, right: Params, slips: dict, findings: 
     else:
         findings += _speed_findings(v, v_name, crit, model, slips)
     findings += _kind_findings(kind_answer, kind_name, crit)
-    warning = _model_warning(model)
     if not findings:
         return passed(task, f"the critical speed and its kind {what}, from your model", warning)
     return failed(task, findings, details=warning)
@@ -251,20 +251,3 @@ def _kind_findings(value: Any, name: str, crit: CriticalSpeed) -> list[Finding]:
             "the kind does not match the eigenvalue that crosses at the critical speed: is it "
             "real, or one of a complex pair?"))]
     return []
-
-
-def _model_warning(model: LinearModel) -> tuple[str, ...]:
-    """A note when the model does not pass the Task 4 check (its results are of a wrong model)."""
-    if _passes_task4(tuple(model.equations)):
-        return ()
-    return ("note: this model does not pass the Task 4 check of notebook 01, so these are the "
-            "results of a wrong model; correct the equations there and run notebooks 01 and 02 "
-            "again",)
-
-
-@functools.lru_cache(maxsize=4)
-def _passes_task4(equations: tuple) -> bool:
-    """The Task 4 verdict on a model's equations, once per model (both checks of notebook 04 ask)."""
-    from .linear_system import check_linear_system
-
-    return check_linear_system(list(equations)).passed

@@ -299,11 +299,19 @@ def _gradebook(root: Path, students: list[str]) -> tuple[dict, dict]:
 
 
 def _check_lines(text: str) -> list[str]:
-    first, *rest = text.strip().splitlines()
+    """A check's message as its headline (without the task) and one line per detail.
+
+    The first-level hint that checking again points closer (:data:`labkit.checks.findings.AGAIN`)
+    is the same for everyone, so it is no failure message of its own.
+    """
+    from labkit.checks.findings import AGAIN
+
+    first, *rest = text.strip().splitlines() or [""]
     first = first.lstrip("\N{BALLOT X}\N{CHECK MARK} ").strip()
     if re.match(r"Task [^:]*: ", first):
         first = first.split(": ", 1)[1]
-    return [first, *(ln.strip()[2:] for ln in rest if ln.strip().startswith("- "))]
+    details = [ln.strip()[2:] for ln in rest if ln.strip().startswith("- ")]
+    return [m for m in [first.replace(AGAIN, "").strip(), *details] if m and AGAIN not in m]
 
 
 def _clean(text: str) -> str:
