@@ -1,8 +1,6 @@
-"""Tests of labkit.plots.simulation: artists, labels and units, overlays, top view, animation size."""
+"""Tests of labkit.plots.simulation: artists, labels and units, overlays, top view."""
 
 from __future__ import annotations
-
-import math
 
 import matplotlib
 
@@ -11,7 +9,6 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
-from matplotlib.animation import FuncAnimation  # noqa: E402
 from matplotlib.path import Path  # noqa: E402
 
 import labkit  # noqa: E402
@@ -140,40 +137,3 @@ def test_linear_vs_nonlinear_single_pair_legend_names_the_models(params):
     lin = simulate_linear(model, params, 30.0, 4.0, delta_f=course_sine_steer)
     legend = [t.get_text() for t in lp.plot_linear_vs_nonlinear(nl, lin)["legend"].get_texts()]
     assert legend == ["nonlinear model", "linear model"]
-
-
-def test_animation_is_small_and_has_a_clock(runs):
-    anim = lp.animate_top_view(runs[1])
-    assert isinstance(anim, FuncAnimation)
-    width, height = anim._fig.get_size_inches() * anim._fig.dpi
-    assert width >= 900 and height >= 300                 # large enough to watch the swing
-    ax = anim._fig.axes[0]
-    anim.draw_frame(anim.frame_indices[10])
-    # true scale: one metre is as long on the screen along X as along Y
-    bbox = ax.get_window_extent()
-    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
-    assert bbox.width / (x1 - x0) == pytest.approx(bbox.height / (y1 - y0), rel=0.02)
-    html = anim.to_jshtml()
-    assert len(html.encode()) <= 2 * 1024**2            # stored in an executed notebook
-    # notebook 03's run, 2 m/s above the critical speed, swings the most: it must fit too
-    params = labkit.load_params()
-    above = simulate(params, labkit.critical_speed(reference.model(), params).vx + 2.0, 20.0,
-                     delta_f=course_sine_steer)
-    assert len(lp.animate_top_view(above).to_jshtml().encode()) <= 2 * 1024**2
-    assert "<img" in html and "anim" in html
-    frames = anim.frame_indices
-    assert len(frames) > 50
-    artists = anim.draw_frame(frames[20])
-    clock = artists[-1]
-    t = runs[1].t[frames[20]]
-    assert clock.get_text().startswith(f"t = {t:5.2f} s")
-    assert not plt.get_fignums()                          # closed: no duplicate still image
-
-
-def test_animation_of_a_jackknife_ends_at_the_stop(runs):
-    anim = lp.animate_top_view(runs[2], fps=5)
-    frames = anim.frame_indices
-    assert frames[-1] == len(runs[2].t) - 1
-    text = anim.draw_frame(frames[-1])[-1].get_text()
-    assert f"{math.degrees(runs[2].Gamma[-1]):+.1f}" in text
-    assert len(anim.to_jshtml()) < len(lp.animate_top_view(runs[2], fps=10).to_jshtml())

@@ -13,7 +13,7 @@ from typing import Any
 _LAZY = {
     "plot_damping": "stability", "plot_locus": "stability", "plot_damping_map": "stability",
     "plot_time_series": "simulation", "plot_linear_vs_nonlinear": "simulation",
-    "plot_top_view": "simulation", "animate_top_view": "simulation",
+    "plot_top_view": "simulation", "animate_top_view": "animation",
     "plot_min_damping": "control", "plot_control_runs": "control", "plot_robustness": "control",
     "plot_stability_boundaries": "maps", "plot_sensitivities": "maps",
     "car_schematic": "schematics", "trailer_schematic": "schematics", "hitch_schematic": "schematics",

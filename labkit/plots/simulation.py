@@ -12,12 +12,11 @@ from typing import Any
 
 import matplotlib.pyplot as plt
 import numpy as np
-from matplotlib.animation import FuncAnimation
 from matplotlib.patches import Polygon
 
 from ..simulation import SimulationResult
 
-__all__ = ["plot_time_series", "plot_linear_vs_nonlinear", "plot_top_view", "animate_top_view"]
+__all__ = ["plot_time_series", "plot_linear_vs_nonlinear", "plot_top_view"]
 
 # (attribute, label, unit, factor to the unit): the eight panels of the course's simulation.m
 PANELS = (
@@ -187,7 +186,7 @@ def plot_top_view(
     idx = sorted({*np.searchsorted(result.t, times).tolist(), len(result.t) - 1})
     outlines = []
     for n, k in enumerate(idx):
-        shapes = _outline_points(result, k)
+        shapes = outline_points(result, k)
         dx = np.array([sx[k], sy[k]])
         # in the co-moving frame later outlines are drawn darker, so the fan reads in time
         alpha = 0.25 + 0.75 * n / max(len(idx) - 1, 1) if co_moving else 1.0
@@ -206,105 +205,15 @@ def plot_top_view(
     return {"ax": ax, "car_path": car_path, "trailer_path": trailer_path, "outlines": outlines}
 
 
-def animate_top_view(
-    result: SimulationResult,
-    fps: float = 10.0,
-    speedup: float = 2.0,
-    window: float = 24.0,
-    figsize: tuple[float, float] = (9.0, 3.2),
-    dpi: float = 100.0,
-) -> FuncAnimation:
-    """An animation of the top view at true scale that follows the car, with a time readout.
-
-    The view moves with the car; dashed lane markings, fixed to the road, move past it, so the
-    forward motion and the sideways swing of the trailer can both be seen.  Show it in a notebook
-    with ``IPython.display.HTML(anim.to_jshtml())`` (an interactive player stored in the
-    notebook).  The defaults give frames 900 pixels wide and keep a 20 s run below 2 MB of HTML:
-    10 frames per second of animation at twice real time (100 frames).  The figure is closed so
-    that the notebook does not also show it as a still picture.
-
-    Parameters
-    ----------
-    result : SimulationResult
-    fps : float
-        Frames per second of the animation.
-    speedup : float
-        Simulated seconds per second of animation.
-    window : float
-        Width of the visible road section [m].
-    figsize, dpi
-        Figure size [inch] and resolution; frames cost size roughly as their pixel count.
-
-    Returns
-    -------
-    matplotlib.animation.FuncAnimation
-        With two extra attributes: ``frame_indices`` (the output indices of ``result`` shown
-        as frames) and ``draw_frame(k)`` (draws output index ``k``, returns the artists; the
-        last one is the time readout).
-    """
-    if not (fps > 0 and speedup > 0 and window > 0):
-        raise ValueError("fps, speedup and window must be positive")
-    fig, ax = plt.subplots(figsize=figsize, dpi=dpi)
-    frames = np.unique(np.searchsorted(result.t, np.arange(0.0, result.t_stop, speedup / fps)))
-    frames = np.append(frames[frames < len(result.t) - 1], len(result.t) - 1)
-    _lane_markings(ax, result)
-    (car_path,) = ax.plot([], [], color=CAR_COLOR, lw=0.8)
-    (trailer_path,) = ax.plot([], [], color=TRAILER_COLOR, lw=0.8)
-    car = ax.add_patch(Polygon(np.zeros((4, 2)), closed=True, fc=CAR_COLOR, alpha=0.7))
-    trailer = ax.add_patch(Polygon(np.zeros((4, 2)), closed=True, fc=TRAILER_COLOR, alpha=0.7))
-    (bar,) = ax.plot([], [], color="0.2", lw=1.2)
-    clock = ax.text(0.01, 0.95, "", transform=ax.transAxes, va="top", fontsize=10)
-    ax.set_aspect("equal", adjustable="box")
-    ax.set_xlabel("$X$ [m]", fontsize=9)
-    ax.set_ylabel("$Y$ [m]", fontsize=9)
-    ax.tick_params(labelsize=8)
-    box = (0.06, 0.99, 0.16, 0.98)  # left, right, bottom, top of the axes [figure fraction]
-    fig.subplots_adjust(left=box[0], right=box[1], bottom=box[2], top=box[3])
-    height = window * (box[3] - box[2]) * figsize[1] / ((box[1] - box[0]) * figsize[0])  # true scale
-    y_mid = 0.5 * (min(result.Y.min(), result.Y_t.min()) + max(result.Y.max(), result.Y_t.max()))
-
-    def draw(k):
-        shapes = _outline_points(result, k)
-        car.set_xy(shapes["car"])
-        trailer.set_xy(shapes["trailer"])
-        bar.set_data(*shapes["drawbar"].T)
-        car_path.set_data(result.X[: k + 1], result.Y[: k + 1])
-        trailer_path.set_data(result.X_t[: k + 1], result.Y_t[: k + 1])
-        hx = result.hitch[0][k]
-        ax.set_xlim(hx - 0.55 * window, hx + 0.45 * window)
-        ax.set_ylim(y_mid - 0.5 * height, y_mid + 0.5 * height)
-        clock.set_text(f"t = {result.t[k]:5.2f} s   Γ = {np.degrees(result.Gamma[k]):+.1f}°   "
-                       f"v = {result.vx[k]:.1f} m/s")
-        return car, trailer, bar, car_path, trailer_path, clock
-
-    anim = FuncAnimation(fig, draw, frames=frames, interval=1000.0 / fps, blit=False)
-    anim.frame_indices = frames      # documented extras, for tests and widgets
-    anim.draw_frame = draw
-    plt.close(fig)
-    return anim
-
-
-LANE_HALF_WIDTH = 1.75  # [m], half of a 3.5 m lane
-_DASH, _GAP = 3.0, 6.0  # [m], lane-marking dashes (a common road layout)
-
-
-def _lane_markings(ax: plt.Axes, result: SimulationResult) -> Any:
-    """Dashed lane edges fixed to the road, drawn once over the whole run (one Line2D)."""
-    x0 = np.floor((min(result.X.min(), result.X_t.min()) - 30.0) / (_DASH + _GAP)) * (_DASH + _GAP)
-    starts = np.arange(x0, max(result.X.max(), result.X_t.max()) + 30.0, _DASH + _GAP)
-    xs, ys = [], []
-    for y in (-LANE_HALF_WIDTH, LANE_HALF_WIDTH):
-        for a in starts:
-            xs += [a, a + _DASH, np.nan]
-            ys += [y, y, np.nan]
-    return ax.plot(xs, ys, color="0.55", lw=2.0, solid_capstyle="butt")[0]
-
-
 # ---------------------------------------------------------------------------------------------
 
 
-def _outline_points(result: SimulationResult, k: int) -> dict[str, np.ndarray]:
-    """Car and trailer rectangles and the drawbar in ground coordinates at output index ``k``."""
+def outline_points(result: SimulationResult, k: Any) -> dict[str, np.ndarray]:
+    """Car and trailer rectangles and the drawbar in ground coordinates at output index ``k``.
+
+    ``k`` is one index (corners of shape (4, 2), drawbar ends (2, 2)) or an array of n indices
+    (shapes (n, 4, 2) and (n, 2, 2)) [m].
+    """
     p = result.params
     X, Y, psi, Gam = result.X[k], result.Y[k], result.psi_c[k], result.Gamma[k]
     car = _box(X, Y, psi, p.l1c + 0.9, -(p.l2c + 0.9), 0.9)
@@ -314,14 +223,17 @@ def _outline_points(result: SimulationResult, k: int) -> dict[str, np.ndarray]:
     front, rear = p.l1t - 1.2, -(p.l2t + 1.0)
     xt, yt = hx - p.l1t * np.cos(psi_t), hy - p.l1t * np.sin(psi_t)
     trailer = _box(xt, yt, psi_t, front, rear, 1.0)
-    bar_end = np.array([xt + front * np.cos(psi_t), yt + front * np.sin(psi_t)])
-    return {"car": car, "trailer": trailer, "drawbar": np.array([[hx, hy], bar_end])}
+    bar_end = np.stack([xt + front * np.cos(psi_t), yt + front * np.sin(psi_t)], axis=-1)
+    return {"car": car, "trailer": trailer,
+            "drawbar": np.stack([np.stack([hx, hy], axis=-1), bar_end], axis=-2)}
 
 
 def _box(x, y, psi, front, rear, half):
-    c, s = np.cos(psi), np.sin(psi)
-    local = np.array([[front, half], [front, -half], [rear, -half], [rear, half]])
-    return np.column_stack([x + c * local[:, 0] - s * local[:, 1], y + s * local[:, 0] + c * local[:, 1]])
+    """Corners of a rectangle (front, rear along the heading ``psi``, half-width ``half``)."""
+    c, s = np.cos(psi)[..., None], np.sin(psi)[..., None]
+    along, across = np.array([front, front, rear, rear]), np.array([half, -half, -half, half])
+    return np.stack([np.asarray(x)[..., None] + c * along - s * across,
+                     np.asarray(y)[..., None] + s * along + c * across], axis=-1)
 
 
 def _as_list(results: Any) -> list[SimulationResult]:
