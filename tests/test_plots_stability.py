@@ -12,6 +12,7 @@ import pytest  # noqa: E402
 
 import labkit  # noqa: E402
 from labkit.plots import plot_damping, plot_damping_map, plot_locus  # noqa: E402
+from labkit.plots.stability import mode_colors  # noqa: E402
 from tests import reference  # noqa: E402
 
 
@@ -28,9 +29,13 @@ def test_plot_damping_draws_every_mode_and_the_critical_speed(setup):
     fig, ax = plt.subplots()
     art = plot_damping(sweep, crit, ax=ax)
     assert len(art["modes"]) == 4
-    for k, line in enumerate(art["modes"]):
-        np.testing.assert_array_equal(line.get_xdata(), sweep.speeds)
-        np.testing.assert_array_equal(line.get_ydata(), sweep.damping[:, k])
+    for group in art["groups"]:  # each group drawn once, by its first mode, with its damping
+        first, *hidden = (art["modes"][k] for k in group)
+        np.testing.assert_array_equal(first.get_xdata(), sweep.speeds)
+        for k in group:
+            np.testing.assert_allclose(first.get_ydata(), sweep.damping[:, k], atol=1e-9)
+        assert all(len(line.get_xdata()) == 0 for line in hidden)
+    assert sorted(k for g in art["groups"] for k in g) == [0, 1, 2, 3]
     vline, text = art["critical"]
     assert vline.get_xdata()[0] == crit.vx
     assert f"{crit.vx:.1f}" in text.get_text() and "oscillatory" in text.get_text()
@@ -45,13 +50,23 @@ def test_plot_damping_legend_names_modes_hidden_under_others(setup):
     art = plot_damping(sweep)
     legend = [t.get_text() for t in art["modes"][0].axes.get_legend().get_texts()]
     assert len(legend) == 2, legend
-    assert all(text.startswith("modes ") and "same ζ" in text for text in legend)
+    assert all(text.startswith("modes ") and "same ζ, one curve" in text for text in legend)
     named = sorted(int(n) for text in legend for n in text.split("(")[0][6:].split(","))
     assert named == [1, 2, 3, 4]
     for text in legend:  # the modes an entry names really coincide
         a, b = (int(n) - 1 for n in text.split("(")[0][6:].split(","))
         np.testing.assert_allclose(sweep.damping[:, a], sweep.damping[:, b], atol=1e-9)
     plt.close("all")
+
+
+def test_mode_colours_do_not_depend_on_the_order_of_the_eigenvalues(setup):
+    """The same sweep with its columns permuted gets every mode the same colour."""
+    _, _, sweep = setup
+    perm = [2, 0, 3, 1]
+    shuffled = labkit.StabilitySweep(sweep.speeds, sweep.eigenvalues[:, perm], sweep.damping[:, perm])
+    colors, again = mode_colors(sweep), mode_colors(shuffled)
+    assert [colors[k] for k in perm] == again
+    assert len(set(colors)) == 4
 
 
 def test_plot_damping_without_ax_or_critical(setup):

@@ -16,6 +16,7 @@ import numpy as np
 
 from ..performance import RobustnessMap
 from ..stability import CriticalSpeed, StabilitySweep
+from .legend import place_legend
 from .simulation import plot_time_series
 
 __all__ = ["plot_min_damping", "plot_control_runs", "plot_robustness", "KNM"]
@@ -65,7 +66,7 @@ def plot_min_damping(
     ax.grid(True, alpha=0.3)
     kmh = ax.secondary_xaxis("top", functions=(lambda v: v * 3.6, lambda k: k / 3.6))
     kmh.set_xlabel("speed [km/h]")
-    legend = ax.legend(loc="upper right", fontsize=8)
+    legend = place_legend(ax, fontsize=8)
     return {"lines": lines, "critical": marks, "zero": zero, "legend": legend, "kmh_axis": kmh}
 
 
@@ -152,7 +153,7 @@ def plot_robustness(rmap: RobustnessMap, axes: Any = None,
             ax.minorticks_off()
     axes[0].axhline(0.0, color="k", lw=0.8)
     axes[0].set_ylabel(r"$\zeta_{min}$ over " + f"{rmap.speeds.min():g}–{v_top:g} m/s [-]")
-    axes[0].legend(fontsize=8)
+    place_legend(axes[0], fontsize=8)
     axes[1].set_ylabel("stable up to [m/s]")
     axes[1].set_ylim(0, v_top * 1.08)
     axes[1].set_xlabel(_XLABELS.get(rmap.name, rmap.name))

@@ -14,6 +14,7 @@ import numpy as np
 
 from ..params import PARAMETER_INFO
 from ..studies import Sensitivities, StabilityBoundaries
+from .legend import place_legend
 
 __all__ = ["plot_stability_boundaries", "plot_sensitivities"]
 
@@ -69,18 +70,21 @@ def plot_stability_boundaries(
     out: dict[str, Any] = {}
     for kind, v in branches.items():
         first = (kinds == kind) | (kinds == "both")
-        (solid,) = ax.plot(x, np.where(first, v, np.nan), color=BRANCH_COLORS[kind], lw=2.2,
-                           label=f"{kind} (the critical speed)")
+        shown = np.where(first, v, np.nan)
+        (solid,) = ax.plot(x, shown, color=BRANCH_COLORS[kind], lw=2.2,
+                           label=_label(f"{kind} (the critical speed)", shown, top))
         other = ~first | (kinds == "both")
-        (dashed,) = ax.plot(x, np.where(other, v, np.nan), color=BRANCH_COLORS[kind], lw=1.2,
-                            ls="--", label=f"{kind}, above the other")
+        shown = np.where(other, v, np.nan)
+        (dashed,) = ax.plot(x, shown, color=BRANCH_COLORS[kind], lw=1.2, ls="--",
+                            label=_label(f"{kind}, above the other", shown, top))
         out[kind] = (solid, dashed)
     out["unstable"] = ax.fill_between(x, np.where(np.isfinite(crit), crit, top), top,
                                       where=np.isfinite(crit), color="0.92", zorder=0,
                                       label="unstable")
     out["handover"] = []
-    for value, speed in bounds.handover:
-        (dot,) = ax.plot([value], [speed], "kD", ms=7, zorder=4)
+    for n, (value, speed) in enumerate(bounds.handover):
+        (dot,) = ax.plot([value], [speed], "kD", ms=7, zorder=4,
+                         label="hand-over (the kind changes)" if n == 0 else "_hand-over")
         ax.annotate(f"hand-over\n{bounds.name} = {value:.3g}, {speed:.0f} m/s", (value, speed),
                     xytext=(10, -4), textcoords="offset points", fontsize=8, va="top")
         out["handover"].append(dot)
@@ -103,7 +107,7 @@ def plot_stability_boundaries(
     ax.grid(True, alpha=0.3)
     kmh = ax.secondary_yaxis("right", functions=(lambda v: v * 3.6, lambda k: k / 3.6))
     kmh.set_ylabel("[km/h]")
-    ax.legend(fontsize=8, loc="upper right")
+    place_legend(ax, fontsize=8)
     out["kmh_axis"] = kmh
     return out
 
@@ -148,8 +152,13 @@ def plot_sensitivities(
     ax.set_xticks(pos, ticks)
     ax.set_ylabel("% change of $v_{crit}$ per % change [-]")
     ax.grid(True, axis="y", alpha=0.3)
-    ax.legend(fontsize=8)
+    place_legend(ax, fontsize=8)
     return {"bars": bars, "zero": zero}
+
+
+def _label(text: str, speeds: np.ndarray, top: float) -> str:
+    """The legend label of a branch, or a hidden one when nothing of it is inside the plot."""
+    return text if np.any(np.isfinite(speeds) & (speeds <= top)) else f"_{text}"
 
 
 _TEX = {"mc": "m_c", "Ic": "I_c", "l1c": "l_{1,c}", "l2c": "l_{2,c}", "l3c": "l_{3,c}",

@@ -12,9 +12,11 @@ from typing import Any
 
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.layout_engine import ConstrainedLayoutEngine
 from matplotlib.patches import Polygon
 
 from ..simulation import SimulationResult
+from .legend import place_legend
 
 __all__ = ["plot_time_series", "plot_linear_vs_nonlinear", "plot_top_view"]
 
@@ -51,20 +53,24 @@ def plot_time_series(
         Where to draw (any shape with 8 axes, in the panel order above); a new 4 × 2 figure
         with a shared time axis when ``None``.
     **line_kw
-        Passed to every ``Axes.plot`` call (e.g. ``lw=1``).
+        Passed to every ``Axes.plot`` call (e.g. ``lw=1``).  With several runs each carries
+        its own marker every tenth of its length, staggered, so that runs whose curves
+        coincide (the same input, a limit never reached) can all still be seen.
 
     Returns
     -------
     dict
         ``"axes"``: the 8 Axes (flat array), ``"lines"``: per run a list of its 8 Line2D,
-        ``"legend"``: the Legend.
+        ``"legend"``: the Legend: above the panels in a new figure (runs often share a panel's
+        curve, the δf input for one, so a panel's legend could name a colour hidden there);
+        with ``axes`` given, in the panel where the runs differ most, where it hides no data.
     """
     runs = _as_list(results)
     labels = _labels(runs, labels)
     axes = _axes(axes, 8, (4, 2), (10, 9))
     lines = []
     for k, (run, label) in enumerate(zip(runs, labels, strict=True)):
-        kw = {"color": f"C{k % 10}", **line_kw}
+        kw = {"color": f"C{k % 10}", **_run_marks(k, len(runs)), **line_kw}
         row = []
         for ax, (name, _, _, conv) in zip(axes, PANELS, strict=True):
             values = getattr(run, name)
@@ -78,8 +84,7 @@ def plot_time_series(
         ax.grid(True, alpha=0.3)
     for ax in axes[-2:]:
         ax.set_xlabel("time $t$ [s]")
-    legend = axes[0].legend(fontsize=8, loc="best")
-    return {"axes": axes, "lines": lines, "legend": legend}
+    return {"axes": axes, "lines": lines, "legend": _legend_for_runs(axes, lines)}
 
 
 def plot_linear_vs_nonlinear(
@@ -136,7 +141,7 @@ def plot_linear_vs_nonlinear(
                          fontsize=8)
     for ax in axes[-2:]:
         ax.set_xlabel("time $t$ [s]")
-    legend = axes[0].legend(fontsize=8, loc="best")
+    legend = place_legend(axes[0], fontsize=8)
     return {"axes": axes, "nonlinear": nl_lines, "linear": lin_lines, "legend": legend}
 
 
@@ -195,13 +200,14 @@ def plot_top_view(
                           alpha=alpha)
         ax.add_patch(car)
         ax.add_patch(trailer)
-        (bar,) = ax.plot(*(shapes["drawbar"] - dx).T, color="0.3", lw=0.9, alpha=alpha)
+        (bar,) = ax.plot(*(shapes["drawbar"] - dx).T, color="0.3", lw=0.9, alpha=alpha,
+                         label="drawbar" if n == 0 else "_drawbar")
         outlines.append((car, trailer, bar))
     ax.set_aspect(aspect, adjustable="datalim")
     ax.set_xlabel("$X - X_c(t)$ [m] (a frame moving with the car's CoM)" if co_moving else "$X$ [m]")
     ax.set_ylabel("$Y - Y_c(t)$ [m] (left)" if co_moving else "$Y$ [m] (left)")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8, loc="best")
+    place_legend(ax, fontsize=8)
     return {"ax": ax, "car_path": car_path, "trailer_path": trailer_path, "outlines": outlines}
 
 
@@ -234,6 +240,37 @@ def _box(x, y, psi, front, rear, half):
     along, across = np.array([front, front, rear, rear]), np.array([half, -half, -half, half])
     return np.stack([np.asarray(x)[..., None] + c * along - s * across,
                      np.asarray(y)[..., None] + s * along + c * across], axis=-1)
+
+
+_RUN_MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*", "<", ">")
+
+
+def _run_marks(k: int, n: int) -> dict[str, Any]:
+    """Line style of run ``k`` of ``n``: plain for one run, else a marker of its own every tenth
+    of the line's length, staggered so that the markers of coinciding runs do not overlap."""
+    if n < 2:
+        return {}
+    return {"marker": _RUN_MARKERS[k % len(_RUN_MARKERS)], "ms": 4.0,
+            "markevery": (0.1 * (k + 0.5) / n, 0.1)}
+
+
+def _legend_for_runs(axes: np.ndarray, lines: list[list[Any]]) -> Any:
+    """One legend entry per run: above the figure's panels, or in the panel where they differ."""
+    fig = axes[0].figure
+    handles = [row[0] for row in lines]
+    if isinstance(fig.get_layout_engine(), ConstrainedLayoutEngine):
+        return fig.legend(handles=handles, loc="outside upper center", ncol=min(len(handles), 4),
+                          fontsize=8)
+
+    def spread(k: int) -> float:  # the smallest difference between two runs in panel k
+        ys = [np.asarray(row[k].get_ydata(), float) for row in lines]
+        n = min(len(y) for y in ys)
+        scale = max(np.ptp(np.concatenate([y[:n] for y in ys])), 1e-300)
+        return min((np.abs(a[:n] - b[:n]).max() / scale for i, a in enumerate(ys) for b in ys[i + 1:]),
+                   default=1.0)
+
+    best = max(range(len(axes)), key=spread) if len(lines) > 1 else 0
+    return place_legend(axes[best], handles=handles, fontsize=8)
 
 
 def _as_list(results: Any) -> list[SimulationResult]:

@@ -12,8 +12,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from ..stability import CriticalSpeed, DampingMap, StabilitySweep
+from .legend import place_legend
 
-__all__ = ["plot_damping", "plot_locus", "plot_damping_map", "coinciding_modes"]
+__all__ = ["plot_damping", "plot_locus", "plot_damping_map", "coinciding_modes", "mode_colors"]
 
 MODE_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red")
 
@@ -24,8 +25,17 @@ def plot_damping(
     ax: plt.Axes | None = None,
     label: str | None = None,
     style: str = "o",
+    legend: bool = True,
 ) -> dict[str, Any]:
     """Damping ratio of every eigenvalue against speed (m/s, with a km/h axis on top).
+
+    Modes whose damping ratios agree at every speed (the two eigenvalues of a complex pair, or
+    two real ones that both have ζ = 1) would be drawn on top of each other, so only the
+    colour drawn last would show: they are drawn as one curve, in one colour, with one legend
+    entry naming all of them ("modes 2, 3 (same ζ, one curve)").  Colours follow the modes'
+    order at the lowest speed (see :func:`mode_colors`), so they do not depend on the order in
+    which the eigenvalue solver returns them.  The legend sits where it hides no data point
+    (:func:`labkit.plots.legend.place_legend`), outside the axes if need be.
 
     Parameters
     ----------
@@ -38,29 +48,34 @@ def plot_damping(
         Legend label prefix (useful when several sweeps share an axes).
     style : str
         Marker/line style for the modes; the course plots points (``"o"``).
+    legend : bool
+        Draw the legend (False when the caller draws one for several plots).
 
     Returns
     -------
     dict
-        ``"modes"``: list of four Line2D (one per tracked mode), ``"zero"``: the ζ = 0 line,
-        ``"critical"``: (Line2D, Text) or None, ``"kmh_axis"``: the secondary axis.
+        ``"modes"``: list of four Line2D (one per tracked mode; a mode drawn by another of its
+        group has no data), ``"groups"``: the coinciding modes (:func:`coinciding_modes`),
+        ``"zero"``: the ζ = 0 line, ``"critical"``: (Line2D, Text) or None, ``"kmh_axis"``:
+        the secondary axis, ``"legend"``: the Legend or None.
     """
     if ax is None:
         _, ax = plt.subplots(figsize=(8, 4.5))
-    modes = []
     groups = coinciding_modes(sweep.damping)
-    for k in range(sweep.damping.shape[1]):
-        group = next(g for g in groups if k in g)
-        if len(group) == 1:
-            name = f"mode {k + 1}"
-        else:  # the others of the group are hidden under its first: one legend entry says so
-            name = (f"modes {', '.join(str(j + 1) for j in group)} (same ζ at every speed, "
-                    "drawn on top of each other)") if k == group[0] else f"_mode {k + 1}"
-        if label and not name.startswith("_"):
+    colors = mode_colors(sweep)
+    modes = [None] * sweep.damping.shape[1]
+    for group in groups:
+        first = group[0]
+        name = (f"mode {first + 1}" if len(group) == 1 else
+                f"modes {', '.join(str(j + 1) for j in group)} (same ζ, one curve)")
+        if label:
             name = f"{label}: {name}"
-        (line,) = ax.plot(sweep.speeds, sweep.damping[:, k], style, ms=3,
-                          color=MODE_COLORS[k % 4] if label is None else None, label=name)
-        modes.append(line)
+        for k in group:
+            shown = k == first
+            (line,) = ax.plot(sweep.speeds if shown else [], sweep.damping[:, k] if shown else [],
+                              style, ms=3, color=colors[first] if label is None else None,
+                              label=name if shown else f"_mode {k + 1}")
+            modes[k] = line
     zero = ax.axhline(0.0, color="k", lw=0.8)
     marks = None
     if critical is not None:
@@ -77,8 +92,24 @@ def plot_damping(
     ax.grid(True, alpha=0.3)
     kmh = ax.secondary_xaxis("top", functions=(lambda v: v * 3.6, lambda k: k / 3.6))
     kmh.set_xlabel("speed [km/h]")
-    ax.legend(loc="lower left", fontsize=8, ncol=1 if len(groups) < 4 else 2)
-    return {"modes": modes, "zero": zero, "critical": marks, "kmh_axis": kmh}
+    drawn = place_legend(ax, fontsize=8) if legend else None
+    return {"modes": modes, "groups": groups, "zero": zero, "critical": marks, "kmh_axis": kmh,
+            "legend": drawn}
+
+
+def mode_colors(sweep: StabilitySweep) -> list[str]:
+    """A colour per tracked mode (column of ``sweep``), by the modes' order at the lowest speed.
+
+    The columns come in the order the eigenvalue solver happens to return them at the first
+    speed; ranking the modes by their eigenvalue there (real part, then imaginary part) gives
+    every mode the same colour whatever that order was.
+    """
+    first = sweep.eigenvalues[0]
+    rank = np.lexsort((first.imag, first.real))  # rank[i]: column of the i-th mode
+    colors = [""] * len(first)
+    for i, k in enumerate(rank):
+        colors[k] = MODE_COLORS[i % len(MODE_COLORS)]
+    return colors
 
 
 def coinciding_modes(damping: np.ndarray) -> list[list[int]]:
