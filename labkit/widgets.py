@@ -64,6 +64,7 @@ import asyncio
 import base64
 import html
 import io
+import itertools
 import math
 from collections.abc import Mapping
 from typing import Any
@@ -77,7 +78,8 @@ from matplotlib.figure import Figure
 
 from .linear_model import LinearModel
 from .params import Params
-from .plots.stability import plot_damping, plot_locus
+from .plots.legend import legend_covers, place_legend
+from .plots.stability import coinciding_modes, mode_colors, plot_damping, plot_locus
 from .stability import CriticalSpeed, StabilitySweep, critical_speed, damping_ratio, stability_sweep
 
 __all__ = ["Panel", "FloatSlider", "FloatLogSlider", "TrailerExplorer", "LQRTuner"]
@@ -122,8 +124,28 @@ class _Screened:
 
     labkit_key: str = ""
 
-    def labkit_note(self, text: str) -> None:  # replaced by the owning panel
-        pass
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        # ipywidgets sets the value before the range and then clamps it silently when min or
+        # max arrive: say so when the value asked for is not the value the slider took
+        if "value" in kwargs and not self.__dict__.get("labkit_early_notes"):
+            try:
+                wanted = float(kwargs["value"])
+            except (TypeError, ValueError, OverflowError):
+                return
+            low, high = self.labkit_range()
+            if math.isfinite(wanted) and wanted != self.value:
+                self.labkit_note(f"{self.labkit_key or self.description}: {wanted:g} is outside the "
+                                 f"slider's range {low:g} … {high:g}; set to {self.value:g}")
+
+    def labkit_range(self) -> tuple[float, float]:
+        """The lowest and highest value the slider takes."""
+        raise NotImplementedError
+
+    def labkit_note(self, text: str) -> None:
+        """Until a panel takes the slider over (and replaces this), keep the note: a value given
+        to the constructor that had to be clamped is reported when the panel is built."""
+        self.__dict__.setdefault("labkit_early_notes", []).append(text)
 
 
 class FloatSlider(_Screened, widgets.FloatSlider):
@@ -131,9 +153,12 @@ class FloatSlider(_Screened, widgets.FloatSlider):
 
     value = _AnyValue(0.0, help="Float value").tag(sync=True)
 
+    def labkit_range(self) -> tuple[float, float]:
+        return float(self.min), float(self.max)
+
     @traitlets.validate("value")
     def _validate_value(self, proposal):
-        return _screen(self, proposal, self.min, self.max)
+        return _screen(self, proposal, *self.labkit_range())
 
 
 class FloatLogSlider(_Screened, widgets.FloatLogSlider):
@@ -141,13 +166,23 @@ class FloatLogSlider(_Screened, widgets.FloatLogSlider):
 
     value = _AnyValue(1.0, help="Float value").tag(sync=True)
 
+    def labkit_range(self) -> tuple[float, float]:
+        return float(self.base**self.min), float(self.base**self.max)
+
     @traitlets.validate("value")
     def _validate_value(self, proposal):
-        return _screen(self, proposal, self.base**self.min, self.base**self.max)
+        return _screen(self, proposal, *self.labkit_range())
 
 
 # ---------------------------------------------------------------------------------------------
 # the reusable panel
+
+#: figure resolution of a panel [dots per inch]: one figure inch is one CSS inch (96 CSS px),
+#: so a 9 pt label is as large as the notebook's own text and the PNG is shown 1 : 1
+DPI = 96.0
+#: the picture dims while an update is pending (one rule, kept in the status box)
+_STYLE = ("<style>.labkit-panel.labkit-updating .labkit-figure {opacity: 0.55; "
+          "transition: opacity 0.1s}</style>")
 
 
 class Panel:
@@ -176,8 +211,17 @@ class Panel:
         Bold label shown before the readout.
     extra : sequence of widgets
         More widgets for the control column, below the readout.
+    legends : sequence of Axes
+        Axes whose legend must never hide the moving data: after each update the legend is
+        checked against the axes' data and, where it would cover some, moved to a free place
+        (:func:`labkit.plots.legend.place_legend`; the static picture is then redrawn once).
     dpi : float
-        Resolution of the PNG [dots per inch]; modest keeps an update fast.
+        Resolution of the PNG [dots per inch] (default :data:`DPI`: a figure inch is a CSS
+        inch, and the picture is shown at the size it is rendered at, never stretched).
+    pixel_ratio : float
+        The screen's device pixels per CSS pixel (``window.devicePixelRatio``; 2 on most
+        high-resolution screens): the figure is rendered that much finer and shown at the
+        same size, so it is as crisp there as at 1 on an ordinary screen.
     delay : float
         Coalescing delay inside a running event loop [s].
 
@@ -196,14 +240,20 @@ class Panel:
     """
 
     def __init__(self, sliders: Mapping[str, Any], figure: Figure, *, css_class: str,
-                 dynamic: Any = (), readout_label: str = "", dpi: float = 72.0,
-                 delay: float = 0.03, extra: Any = ()) -> None:
+                 dynamic: Any = (), readout_label: str = "", dpi: float = DPI,
+                 pixel_ratio: float = 1.0, delay: float = 0.03, extra: Any = (),
+                 legends: Any = ()) -> None:
         self.sliders = dict(sliders)
         self.figure = figure
         self.errors: list[str] = []
         self.notices: list[str] = []
         self.renders = 0
-        self._dpi, self._delay = float(dpi), float(delay)
+        if not (isinstance(pixel_ratio, (int, float)) and 0.5 <= pixel_ratio <= 4):
+            raise ValueError(f"{type(self).__name__}: pixel_ratio must be a number from 0.5 to 4 "
+                             f"(the screen's device pixels per CSS pixel), got {pixel_ratio!r}")
+        self._dpi, self._delay = float(dpi) * float(pixel_ratio), float(delay)
+        self._pixel_ratio = float(pixel_ratio)
+        self._legend_axes = list(legends)
         self._canvas = FigureCanvasAgg(figure)
         layers = list(dynamic)
         if layers and not isinstance(layers[0], (list, tuple)):
@@ -213,23 +263,34 @@ class Panel:
         self._cache: list = []
         self._lowest = 0
         figure.set_dpi(self._dpi)
-        self._noted = False
+        self._noted: list[str] = []
         self._pending: set[str] = set()
         self._handle: asyncio.TimerHandle | None = None
         self._readout = ""
         self._readout_box = widgets.HTML("").add_class("labkit-readout")
         self._error_box = widgets.HTML("").add_class("labkit-error")
         self._notice_box = widgets.HTML("").add_class("labkit-notice")
+        # "updating…" while an update is scheduled or running (the kernel may look idle then)
+        self._status = widgets.HTML(_STYLE).add_class("labkit-status")
         self._image = widgets.Image(format="png").add_class("labkit-figure")
+        # shown at the size it is rendered at (in CSS pixels), not stretched to the output's
+        # width: stretching a PNG is what blurs it; narrower outputs shrink it (max-width)
+        width, height = (round(v / self._pixel_ratio) for v in self._canvas.get_width_height())
+        self._image.layout = widgets.Layout(width=f"{width}px", max_width="100%", height="auto",
+                                            align_self="flex-start")
         for key, slider in self.sliders.items():
             slider.add_class(f"labkit-slider-{key}")
             slider.labkit_key = key
+            early = slider.__dict__.pop("labkit_early_notes", [])
             slider.labkit_note = self._note
+            for text in early:  # clamped or refused before the panel took the slider over
+                self._note(text)
             slider.observe(lambda change, key=key: self._changed(key), names="value")
         controls = widgets.VBox([*self.sliders.values(),
                                  widgets.HBox([widgets.HTML(f"<b>{html.escape(readout_label)}</b>"),
                                                self._readout_box]), *extra])
-        self.widget = widgets.VBox([controls, self._error_box, self._notice_box, self._image])
+        self.widget = widgets.VBox([controls, self._error_box, self._notice_box, self._status,
+                                    self._image])
         self.widget.add_class("labkit-panel")
         self.widget.add_class(css_class)
         self._pending = set(self.sliders)
@@ -241,6 +302,11 @@ class Panel:
         """The text shown in the readout box (after any pending update)."""
         self.settle()
         return self._readout
+
+    @property
+    def updating(self) -> bool:
+        """True while an update is scheduled or running (the panel shows "updating…")."""
+        return "labkit-updating" in self.widget._dom_classes
 
     @property
     def values(self) -> dict[str, float]:
@@ -290,7 +356,18 @@ class Panel:
             self._flush()
             return
         if self._handle is None:
+            self._show_updating(True)  # sent now, before the computation holds the kernel
             self._handle = loop.call_later(self._delay, self._on_timer)
+
+    def _show_updating(self, on: bool) -> None:
+        if on == self.updating:
+            return
+        if on:
+            self.widget.add_class("labkit-updating")
+            self._status.value = _STYLE + "<i>updating…</i>"
+        else:
+            self.widget.remove_class("labkit-updating")
+            self._status.value = _STYLE
 
     def _on_timer(self) -> None:
         self._handle = None
@@ -301,6 +378,7 @@ class Panel:
         changed, self._pending = frozenset(self._pending), set()
         try:
             self._update(changed)
+            self._clear_legends()
             self._render()
         except Exception as exc:  # shown in the panel and kept: never lost in widget state
             text = f"could not update the panel ({', '.join(sorted(changed))} changed): " \
@@ -309,9 +387,9 @@ class Panel:
             self._error_box.value = html.escape(text)
         else:
             self._error_box.value = ""
-        if not self._noted:
-            self._notice_box.value = ""
-        self._noted = False
+        self._notice_box.value = "<br>".join(html.escape(t) for t in self._noted)
+        self._noted = []
+        self._show_updating(False)
 
     def _render(self) -> None:
         """Blit in layers: the static part (axes, ticks, labels) is drawn once; each layer of
@@ -345,6 +423,18 @@ class Panel:
         self._image.value = buf.getvalue()
         self.renders += 1
 
+    def _clear_legends(self) -> None:
+        """Move a legend that would now hide data of its axes (see ``legends``)."""
+        for ax in self._legend_axes:
+            legend = ax.get_legend()
+            if legend is None:
+                continue
+            box = legend.get_window_extent()
+            if legend_covers(box, ax):
+                kw = {"fontsize": legend.prop.get_size_in_points(), "ncol": legend._ncols}
+                place_legend(ax, **kw)
+                self._redraw_background()
+
     def _touch(self, layer: int) -> None:
         """For subclasses: the artists of ``layer`` (and so all above it) changed."""
         self._lowest = min(self._lowest, layer)
@@ -355,8 +445,8 @@ class Panel:
 
     def _note(self, text: str) -> None:
         self.notices.append(text)
-        self._noted = True
-        self._notice_box.value = html.escape(text)
+        self._noted.append(text)  # shown with the update it belongs to, all of them
+        self._notice_box.value = "<br>".join(html.escape(t) for t in self._noted)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -411,7 +501,8 @@ class TrailerExplorer(Panel):
 
     def __init__(self, model: LinearModel, params: Params, *, vx: float = 25.0,
                  l2t_range: tuple[float, float] = (-1.0, 2.0), speeds: Any = None,
-                 v_max: float = 100.0, dpi: float = 72.0, delay: float = 0.03) -> None:
+                 v_max: float = 100.0, dpi: float = DPI, pixel_ratio: float = 1.0,
+                 delay: float = 0.03) -> None:
         if not isinstance(model, LinearModel):
             raise TypeError(f"TrailerExplorer: model must be a labkit.LinearModel, got "
                             f"{type(model).__name__}")
@@ -422,14 +513,14 @@ class TrailerExplorer(Panel):
         self._speeds = np.arange(1.0, 80.25, 0.5) if speeds is None else \
             np.asarray(speeds, dtype=float).ravel()
         lo, hi = float(l2t_range[0]), min(float(l2t_range[1]), 0.9 * params.Lt)
+        # values outside a slider's range are clamped by the slider, with a note in the panel
         sliders = {
-            "l2t": FloatSlider(value=min(max(params.l2t, lo), hi), min=lo, max=hi, step=0.05,
+            "l2t": FloatSlider(value=params.l2t, min=lo, max=hi, step=0.05,
                                description="l2t [m]", readout_format=".2f"),
             "trailer_scale": FloatLogSlider(value=1.0, base=2.0, min=-2.0, max=2.0, step=0.125,
                                             description="mt, It ×", readout_format=".2f"),
-            "vx": FloatSlider(value=min(max(vx, self._speeds[0]), self._speeds[-1]),
-                              min=float(self._speeds[0]), max=float(self._speeds[-1]), step=0.5,
-                              description="vx [m/s]", readout_format=".1f"),
+            "vx": FloatSlider(value=vx, min=float(self._speeds[0]), max=float(self._speeds[-1]),
+                              step=0.5, description="vx [m/s]", readout_format=".1f"),
         }
         for s in sliders.values():
             s.style.description_width = "5em"
@@ -449,15 +540,19 @@ class TrailerExplorer(Panel):
         super().__init__(sliders, figure, css_class="labkit-trailer-explorer",
                          dynamic=[[*self._modes, self._crit_line, self._crit_text, self._locus],
                                   [self._vx_line, self._vx_dots, self._marks]],
-                         readout_label="critical speed:", dpi=dpi, delay=delay)
+                         readout_label="critical speed:", dpi=dpi, pixel_ratio=pixel_ratio,
+                         delay=delay)
 
     def _build(self, figure: Figure) -> None:
         ax_d, ax_l = figure.subplots(1, 2, width_ratios=(1.25, 1.0))
-        d = plot_damping(self._sweep, None, ax=ax_d, style="-")
+        # four lines, in the colours the static plots give the modes; from then on an update
+        # puts each curve on the line whose curve it continues (see _draw_sweep)
+        d = plot_damping(self._sweep, None, ax=ax_d, style="-", legend=False)
         self._modes = d["modes"]
+        for line, color in zip(self._modes, mode_colors(self._sweep), strict=True):
+            line.set_color(color)
         ax_d.set_xlim(self._speeds[0], self._speeds[-1])
         self._crit_line = ax_d.axvline(np.nan, color="crimson", ls="--", lw=1.2)
-        ax_d.get_legend().remove()  # a pair's two modes overlap anyway; the title says more
         self._crit_text = ax_d.set_title("", color="crimson", fontsize=9)
         self._vx_line = ax_d.axvline(np.nan, color="0.3", lw=0.8, ls=":")
         self._vx_dots = ax_d.scatter(np.full(4, np.nan), np.full(4, np.nan), s=30,
@@ -515,8 +610,13 @@ class TrailerExplorer(Panel):
 
     def _draw_sweep(self) -> None:
         sweep, crit = self._sweep, self._critical
-        for k, line in enumerate(self._modes):
-            line.set_data(sweep.speeds, sweep.damping[:, k])
+        # one line per visible curve (modes with the same ζ at every speed are one curve), each
+        # on the line (and so in the colour) whose curve it continues
+        curves = [sweep.damping[:, group[0]] for group in coinciding_modes(sweep.damping)]
+        drawn = [np.asarray(line.get_ydata(), float) for line in self._modes]
+        nan = np.full(len(sweep.speeds), np.nan)
+        for line, curve in zip(self._modes, _continue_curves(drawn, curves), strict=True):
+            line.set_data(sweep.speeds, nan if curve is None else curve)
         if crit is None:
             text = f"stable up to {self.v_max:g} m/s"
             self._crit_line.set_xdata([np.nan, np.nan])
@@ -536,6 +636,27 @@ class TrailerExplorer(Panel):
         self._vx_line.set_xdata([vx, vx])
         self._vx_dots.set_offsets(np.column_stack([np.full(4, vx), damping_ratio(eig)]))
         self._marks.set_offsets(np.column_stack([eig.real, eig.imag]))
+
+
+def _continue_curves(drawn: list[np.ndarray], curves: list[np.ndarray]) -> list[np.ndarray | None]:
+    """Put each new curve on the line whose drawn curve it continues (None: a line left empty).
+
+    Of all ways to give the new curves distinct lines, the one with the smallest sum of mean
+    distances to what those lines showed; a line that showed nothing costs 2, the largest
+    possible mean distance of two damping ratios, so it is taken only for a curve that is new.
+    """
+    n = len(drawn)
+    cost = np.full((len(curves), n), 2.0)
+    for j, old in enumerate(drawn):
+        if old.shape == curves[0].shape and np.isfinite(old).all():
+            for i, new in enumerate(curves):
+                cost[i, j] = np.abs(new - old).mean()
+    best = min(itertools.permutations(range(n), len(curves)),
+               key=lambda lines: sum(cost[i, j] for i, j in enumerate(lines)))
+    out: list[np.ndarray | None] = [None] * n
+    for i, j in enumerate(best):
+        out[j] = curves[i]
+    return out
 
 
 def _locus_height(eigenvalues: list[np.ndarray], xlim: tuple[float, float]) -> float:
@@ -611,8 +732,8 @@ class LQRTuner(Panel):
     def __init__(self, model: LinearModel, params: Params, actuator: str, *, Q: Any = None,
                  R: float = 1.0, vx: float = 30.0, speeds: Any = None, scheduled_speeds: Any = None,
                  run_speed: float | None = None, t_end: float = 8.0,
-                 limits: Mapping[str, float] | None = None, dpi: float = 72.0,
-                 delay: float = 0.03) -> None:
+                 limits: Mapping[str, float] | None = None, dpi: float = DPI,
+                 pixel_ratio: float = 1.0, delay: float = 0.03) -> None:
         from . import lqr
         from .simulation import course_sine_steer
 
@@ -659,7 +780,8 @@ class LQRTuner(Panel):
                                   self._design_line, self._gamma_line, self._effort_line,
                                   *self._limit_lines, self._title_damping, self._title_run,
                                   self._title_effort],
-                         readout_label="gain:", dpi=dpi, delay=delay)
+                         readout_label="gain:", dpi=dpi, pixel_ratio=pixel_ratio, delay=delay,
+                         legends=self._legend_axes_lqr)
 
     # -- figure --------------------------------------------------------------------------------
     def _build(self, figure: Figure) -> None:
@@ -679,7 +801,7 @@ class LQRTuner(Panel):
         ax_d.set_xlabel("speed $v_x$ [m/s]")
         ax_d.set_ylabel(r"smallest $\zeta$ [-]")
         ax_d.grid(True, alpha=0.3)
-        ax_d.legend(loc="lower left", fontsize=7)
+        ax_d.legend(loc="lower left", fontsize=8)  # moved by the panel should it hide data
         self._title_damping = ax_d.set_title("", fontsize=9)
         run = self._uncontrolled
         ax_g.plot(run.t, np.degrees(run.Gamma), color="0.6", lw=1.0, label="no control")
@@ -690,7 +812,8 @@ class LQRTuner(Panel):
         ax_g.set_xlabel("time $t$ [s]")
         ax_g.set_ylabel(r"hitch angle $\Gamma$ [deg]")
         ax_g.grid(True, alpha=0.3)
-        ax_g.legend(loc="lower left", fontsize=7)
+        ax_g.legend(loc="lower left", fontsize=8)
+        self._legend_axes_lqr = (ax_d, ax_g)
         self._title_run = ax_g.set_title("", fontsize=9)
         # the effort is drawn as a share of a "nice" full scale on fixed axes, so a change of
         # scale moves artists only (a new axis scale would mean redrawing the whole figure)

@@ -99,11 +99,15 @@ def test_l2t_and_trailer_scale_recompute_everything_as_the_core_says(explorer, m
     assert _same(explorer.critical, crit) and crit.kind == "divergent"
     assert explorer.readout == str(crit)
     sweep = labkit.stability_sweep(model, p, explorer.sweep.speeds)
-    for k, line in enumerate(explorer._modes):  # the damping curves drawn
+    drawn = explorer.sweep
+    np.testing.assert_allclose(drawn.eigenvalues, sweep.eigenvalues, atol=1e-12)
+    curves = [line.get_ydata() for line in explorer._modes if np.isfinite(line.get_ydata()).all()]
+    for k in range(4):  # every mode's damping is drawn (by itself or by its pair)
+        assert any(np.allclose(c, drawn.damping[:, k], atol=1e-12) for c in curves), k
+    for line in explorer._modes:
         np.testing.assert_array_equal(line.get_xdata(), sweep.speeds)
-        np.testing.assert_allclose(line.get_ydata(), sweep.damping[:, k], atol=1e-12)
     offsets = explorer._locus.get_offsets()  # the locus drawn
-    np.testing.assert_allclose(offsets[:, 0] + 1j * offsets[:, 1], sweep.eigenvalues.ravel(),
+    np.testing.assert_allclose(offsets[:, 0] + 1j * offsets[:, 1], drawn.eigenvalues.ravel(),
                                atol=1e-9)
     assert explorer._crit_line.get_xdata()[0] == crit.vx
     marks = explorer._marks.get_offsets()
@@ -169,6 +173,68 @@ def test_values_set_from_code_are_clamped_or_refused_with_a_note(explorer):
     assert explorer.sliders["trailer_scale"].value == 4.0
     l2t.value = 0.5  # a good value clears the note
     assert notice.value == ""
+
+
+def test_values_given_to_the_constructor_that_are_clamped_get_a_note(model, params):
+    panel = TrailerExplorer(model, params, vx=100.0)
+    assert panel.sliders["vx"].value == 80.0
+    assert panel.notices == ["vx [m/s]: 100 is outside the slider's range 1 … 80; set to 80"]
+    (notice,) = _find(panel.widget, "labkit-notice")
+    assert "100 is outside" in notice.value
+    panel = TrailerExplorer(model, params.with_trailer_com(1.9), l2t_range=(-1.0, 1.0))
+    assert panel.sliders["l2t"].value == 1.0 and "1.9 is outside" in panel.notices[0]
+    assert TrailerExplorer(model, params).notices == []
+
+
+def test_a_mode_keeps_its_colour_and_a_pair_is_one_curve_as_the_sliders_move(explorer):
+    """Across a sweep of l2t the line of each colour continues its own curve of the step before
+    (it is nearer to it than to any other colour's curve), and each visible curve is one colour."""
+    colors = [line.get_color() for line in explorer._modes]
+    assert len(set(colors)) == 4
+    before = {c: line.get_ydata().copy() for c, line in zip(colors, explorer._modes, strict=True)}
+    for l2t in np.arange(-1.0, 2.01, 0.1):
+        explorer.sliders["l2t"].value = float(l2t)
+        assert [line.get_color() for line in explorer._modes] == colors
+        now = {c: line.get_ydata().copy() for c, line in zip(colors, explorer._modes, strict=True)}
+        shown = [c for c in colors if np.isfinite(now[c]).all() and np.isfinite(before[c]).all()]
+        for c in shown:
+            dist = {o: np.abs(now[c] - before[o]).mean() for o in shown}  # over the whole curve
+            assert min(dist, key=dist.get) == c or dist[c] <= min(dist.values()) + 1e-9, (l2t, c, dist)
+        visible = [now[c] for c in colors if np.isfinite(now[c]).all()]
+        for i, a in enumerate(visible):  # no two drawn lines lie on top of each other
+            assert all(not np.allclose(a, b, atol=1e-9) for b in visible[i + 1:]), l2t
+        before = now
+
+
+def test_the_picture_is_shown_at_the_size_it_is_rendered(model, params):
+    panel = TrailerExplorer(model, params)
+    (image,) = _find(panel.widget, "labkit-figure")
+    width, height = panel.figure.canvas.get_width_height()
+    assert width >= 900  # the figure inch is a CSS inch at the default resolution
+    assert image.layout.width == f"{width}px" and image.layout.max_width == "100%"
+    sharp = TrailerExplorer(model, params, pixel_ratio=2.0)
+    w2, _ = sharp.figure.canvas.get_width_height()
+    (image2,) = _find(sharp.widget, "labkit-figure")
+    assert w2 == 2 * width and image2.layout.width == f"{width}px"  # twice the pixels, same size
+    with pytest.raises(ValueError, match="pixel_ratio"):
+        TrailerExplorer(model, params, pixel_ratio=0)
+
+
+def test_a_pending_update_shows_updating_until_it_is_drawn(explorer):
+    (status,) = _find(explorer.widget, "labkit-status")
+
+    async def move():
+        explorer.sliders["l2t"].value = 0.3
+        seen = (explorer.updating, "updating…" in status.value,
+                "labkit-updating" in _classes(explorer.widget))
+        await asyncio.sleep(0.3)
+        return seen
+
+    assert asyncio.run(move()) == (True, True, True)
+    assert not explorer.updating and "updating…" not in status.value
+    assert "labkit-updating" not in _classes(explorer.widget)
+    explorer.sliders["l2t"].value = 0.4  # outside an event loop: drawn at once, never pending
+    assert not explorer.updating
 
 
 def test_an_error_inside_an_update_is_shown_and_kept(explorer, monkeypatch):

@@ -189,3 +189,35 @@ def test_a_drag_inside_an_event_loop_is_drawn_once_by_the_timer(tuner, model, pa
     drawn, loop_errors = asyncio.run(drag())
     assert loop_errors == [] and drawn == 1
     np.testing.assert_array_equal(tuner.design.L, _expected_design(tuner, model, params).L)
+
+
+def test_constructor_values_outside_the_sliders_get_a_note(model, params):
+    panel = LQRTuner(model, params, "DeltaM", Q=[-1.0, 1e7, 1e7, 1e8], R=1e6, vx=100.0, **FAST)
+    notes = "\n".join(panel.notices)
+    assert "-1 is outside the slider's range" in notes and "set to 100" in notes
+    assert "1e+06 is outside" in notes and "100 is outside the slider's range 5 … 50" in notes
+    (notice,) = _find(panel.widget, "labkit-notice")
+    assert notice.value.count("outside the slider") == 3
+    assert LQRTuner(model, params, "DeltaM", Q=[1e6, 1e7, 1e7, 1e8], **FAST).notices == []
+
+
+def test_the_legends_never_hide_the_curves_as_the_weights_change(model, params, monkeypatch):
+    """Tiny weights let the hitch angle swing through the lower left of its plot, where the
+    legend starts: the panel moves it (at least once here), and no legend ever covers a curve."""
+    from labkit import widgets
+    from labkit.plots.legend import legend_covers
+
+    moved = []
+    real = widgets.place_legend
+    monkeypatch.setattr(widgets, "place_legend", lambda ax, **kw: moved.append(ax) or real(ax, **kw))
+    panel = LQRTuner(model, params, "delta_t", **FAST)
+    axes = panel._legend_axes_lqr
+    for q4 in (1e-3, 1e5, 1.0):
+        for key in ("q1", "q2", "q3"):
+            panel.sliders[key].value = 1e-3 if q4 < 1 else 1.0
+        panel.sliders["q4"].value = q4
+        panel.settle()
+        for ax in axes:
+            legend = ax.get_legend()
+            assert not legend_covers(legend.get_window_extent(), ax), (q4, ax.get_ylabel())
+    assert moved and panel.errors == []

@@ -16,7 +16,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Rectangle
 from matplotlib.transforms import Bbox
 
-__all__ = ["place_legend", "data_points"]
+__all__ = ["place_legend", "legend_covers", "data_points"]
 
 #: tried in this order: corners first (they hide least), then the sides
 LOCATIONS = ("lower left", "lower right", "upper right", "upper left", "center left", "center right",
@@ -50,12 +50,16 @@ def place_legend(ax: Any, *, locations: tuple[str, ...] = LOCATIONS, outside: st
         legend = ax.legend(loc=loc, **kw)
         if obstacles is None:
             obstacles = data_points(ax)
-        box = legend.get_window_extent().padded(_PAD_PX)
-        if not _covers(box, obstacles):
+        if not _covers(legend.get_window_extent().padded(_PAD_PX), obstacles):
             return legend
     if outside == "below":
         return ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), **kw)
     return ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, **kw)
+
+
+def legend_covers(box: Bbox, ax: Any) -> bool:
+    """Does the box (display coordinates [px]) cover any of the axes' data (see :func:`data_points`)?"""
+    return _covers(box.padded(_PAD_PX), data_points(ax))
 
 
 def data_points(ax: Any) -> np.ndarray:
