@@ -2,7 +2,9 @@
 
 :func:`response_table` condenses runs (no control, trailer steering, torque vectoring) into the
 largest excursion of every state and the time it takes to settle, so "which states does each
-controller control best?" is answered with numbers.  :func:`robustness_map` applies gains designed
+controller control best?" is answered with numbers.  :func:`effort_report` says of each
+controlled run how hard its actuator worked, how long it sat at its limit, what is left of the
+hitch angle later, and for a run that ended early when and why.  :func:`robustness_map` applies gains designed
 for the nominal trailer to trailers with another mass and inertia or another centre of mass: the
 smallest closed-loop damping over speed and the speed up to which each stays stable.
 """
@@ -20,7 +22,8 @@ from .lqr import LQRDesign, closed_loop_sweep
 from .params import Params
 from .stability import critical_speed, stability_sweep
 
-__all__ = ["ResponseTable", "RobustnessMap", "response_table", "robustness_map"]
+__all__ = ["ResponseTable", "RobustnessMap", "EffortReport", "response_table", "robustness_map",
+           "effort_report"]
 
 _STATES = ("vy", "Ozc", "dGamma", "Gamma")
 # shown as: (heading, unit, factor from SI)
@@ -195,3 +198,122 @@ def robustness_map(model: Any, params: Params, designs: Mapping[str, LQRDesign |
     nominal = 1.0 if name == "trailer_scale" else params.l2t
     return RobustnessMap(name, values, labels, speeds, zeta, v_ok, nominal)
 
+
+
+#: shown as: (what the actuator is, unit, factor from SI)
+_EFFORT = {"delta_t": ("trailer steering", "°", math.degrees(1.0)),
+           "DeltaM": ("yaw moment", " kN·m", 1e-3)}
+_STOPPED = {"jackknife": "the hitch angle passed 90° (jackknife)",
+            "low_speed": "the speed fell below 1 mm/s",
+            "solver_failure": "the integrator gave up"}
+
+
+@dataclasses.dataclass(frozen=True)
+class EffortReport:
+    """How hard each run's actuator worked, and what it achieved (see :func:`effort_report`).
+
+    Attributes
+    ----------
+    labels : tuple of str
+    actuators : tuple of str or None
+        ``"delta_t"`` or ``"DeltaM"``: the input each run's feedback drove (None: no control).
+    peak : ndarray, shape (n,)
+        Largest ``|u|`` of that input [rad or N·m].
+    at_limit : ndarray, shape (n,)
+        Time the input spent at its limit [s] (NaN for a run without a limit).
+    residual : ndarray, shape (n,)
+        Largest ``|Γ|`` from ``t_after`` on [rad] (NaN when the run ended before).
+    status, t_stop : tuple
+        Why and when each run ended (as :class:`labkit.SimulationResult`).
+    t_after : float
+    """
+
+    labels: tuple[str, ...]
+    actuators: tuple[str | None, ...]
+    peak: np.ndarray
+    at_limit: np.ndarray
+    residual: np.ndarray
+    status: tuple[str, ...]
+    t_stop: tuple[float, ...]
+    t_after: float
+
+    @property
+    def stopped(self) -> tuple[str, ...]:
+        """Labels of the runs that ended before their end time."""
+        return tuple(lab for lab, st in zip(self.labels, self.status, strict=True) if st != "end_time")
+
+    def lines(self) -> list[str]:
+        """One sentence per run."""
+        width = max(len(lab) for lab in self.labels)
+        out = []
+        for k, label in enumerate(self.labels):
+            name = self.actuators[k]
+            what, unit, factor = _EFFORT.get(name, ("", "", 1.0))
+            effort = f"{_number(self.peak[k] * factor)}{unit} of {what}" if name else "no control"
+            if self.status[k] != "end_time":
+                verb = "the command needed" if np.isnan(self.at_limit[k]) else "the actuator gave"
+                need = f": {verb} up to {effort}" if name else ""
+                out.append(f"{label:<{width}}  stopped at {self.t_stop[k]:.2f} s "
+                           f"({_STOPPED.get(self.status[k], self.status[k])}){need}")
+                continue
+            limit = "" if np.isnan(self.at_limit[k]) else f", at its limit for {self.at_limit[k]:.2f} s"
+            left = ("" if np.isnan(self.residual[k]) else
+                    f"; |Γ| after {self.t_after:g} s: up to {math.degrees(self.residual[k]):.2f}°")
+            out.append(f"{label:<{width}}  up to {effort}{limit}{left}")
+        return out
+
+    def __repr__(self) -> str:
+        return "\n".join(self.lines())
+
+
+def effort_report(runs: Sequence[Any], labels: Sequence[str], limits: Sequence[Any] | None = None,
+                  t_after: float = 4.0) -> EffortReport:
+    """The actuator effort of controlled runs, whether the limit bit, and how they ended.
+
+    Parameters
+    ----------
+    runs : sequence of SimulationResult
+        Controlled runs (trailer steering or torque vectoring; a run without feedback is
+        reported as "no control").
+    labels : sequence of str
+        One per run.
+    limits : sequence of (dict or None), optional
+        The ``limits`` each run was simulated with (None: unlimited), one per run.
+    t_after : float
+        From when on the hitch angle left is measured [s].
+
+    Returns
+    -------
+    EffortReport
+        Its ``repr`` is one sentence per run, e.g. ``"δt unlimited  stopped at 0.18 s (the speed
+        fell below 1 mm/s): the command needed up to 1485° of trailer steering"``.
+    """
+    runs, labels = list(runs), tuple(str(s) for s in labels)
+    limits = [None] * len(runs) if limits is None else list(limits)
+    if not len(runs) == len(labels) == len(limits):
+        raise ValueError(f"effort_report: {len(runs)} run(s), {len(labels)} label(s) and "
+                         f"{len(limits)} limit(s): give one of each per run")
+    actuators, peak, at_limit, residual = [], [], [], []
+    for run, lim in zip(runs, limits, strict=True):
+        name = next((n for n in ("delta_t", "DeltaM") if np.any(getattr(run, n) != 0)), None)
+        u = np.abs(getattr(run, name)) if name else np.zeros(1)
+        actuators.append(name)
+        peak.append(float(u.max()))
+        bound = (lim or {}).get(name) if name else None
+        if bound is None:
+            at_limit.append(np.nan)
+        else:
+            # the applied input sits at the bound (to rounding) while the limit holds it
+            held = u >= float(bound) * (1 - 1e-9)
+            at_limit.append(float(np.sum(np.diff(run.t)[held[:-1]])))
+        late = run.t >= t_after
+        residual.append(float(np.abs(run.Gamma[late]).max()) if late.any() and run.status == "end_time"
+                        else np.nan)
+    return EffortReport(labels, tuple(actuators), np.array(peak), np.array(at_limit),
+                        np.array(residual), tuple(r.status for r in runs),
+                        tuple(r.t_stop for r in runs), float(t_after))
+
+
+def _number(x: float) -> str:
+    """Three significant digits, without an exponent up to 1e6."""
+    return f"{x:.0f}" if 100 <= abs(x) < 1e6 else f"{x:.3g}"

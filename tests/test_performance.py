@@ -72,3 +72,34 @@ def test_trailer_steering_inherits_the_divergence_speed(model, params):
         closed = lqr.fixed_gain_critical_speed(model, p, d, 100.0)
         assert open_loop.kind == closed.kind == "divergent"
         assert closed.vx == pytest.approx(open_loop.vx, rel=1e-9)
+
+
+def test_effort_report_says_how_hard_each_actuator_worked_and_when_a_run_stopped(model, params):
+    """The unlimited 15° release with Q_t = [1, 100, 100, 1e4] (issue 16) stops at 0.18 s; the
+    report says so with the steering it needed, and for the others their peak, time at the
+    limit and hitch angle left, each computed here directly from the runs."""
+    v = critical_speed(model, params).vx + 3.0
+    limits = {"delta_t": np.radians(5.0), "DeltaM": 3000.0}
+    designs = [lqr.design(model, params, v, "delta_t", [1, 100, 100, 1e4]),
+               lqr.design(model, params, v, "DeltaM", [1e6, 1e7, 1e7, 1e8])]
+    lims = [None, limits, None, limits]
+    runs = [labkit.simulate(params, v, 8.0, feedback=d, limits=lim, Gamma0=np.radians(15.0))
+            for d, lim in zip([designs[0], designs[0], designs[1], designs[1]], lims)]
+    labels = ["t free", "t held", "M free", "M held"]
+    report = performance.effort_report(runs, labels, lims, t_after=4.0)
+    assert report.stopped == ("t free",) and runs[0].status == "low_speed"
+    assert report.actuators == ("delta_t", "delta_t", "DeltaM", "DeltaM")
+    np.testing.assert_array_equal(report.peak, [np.abs(runs[0].delta_t).max(), np.abs(runs[1].delta_t).max(),
+                                                np.abs(runs[2].DeltaM).max(), np.abs(runs[3].DeltaM).max()])
+    assert np.isnan(report.at_limit[0]) and np.isnan(report.residual[0])  # stopped before 4 s
+    held = np.abs(runs[3].DeltaM) >= 3000.0 * (1 - 1e-9)
+    assert report.at_limit[3] == pytest.approx(np.sum(np.diff(runs[3].t)[held[:-1]]))
+    assert 0 < report.at_limit[3] < 1.0 and report.peak[3] == pytest.approx(3000.0)
+    assert report.residual[2] == np.abs(runs[2].Gamma[runs[2].t >= 4.0]).max()
+    lines = repr(report).splitlines()
+    assert lines[0].startswith("t free  stopped at 0.18 s (the speed fell below 1 mm/s): the command "
+                               f"needed up to {np.degrees(report.peak[0]):.0f}° of trailer steering")
+    assert "at its limit for" in lines[1] and "|Γ| after 4 s" in lines[1]
+    assert "kN·m of yaw moment" in lines[2] and "at its limit" not in lines[2]
+    with pytest.raises(ValueError, match="one of each per run"):
+        performance.effort_report(runs, labels[:2])

@@ -52,9 +52,15 @@ def test_trailer_scale_axis_is_logarithmic(model, params):
     b = studies.stability_boundaries(model, params.with_trailer_com(0.5), "trailer_scale",
                                      np.geomspace(0.25, 4, 9))
     fig, ax = plt.subplots()
-    h = plots.plot_stability_boundaries(b, ax=ax, marks=(1.0,))
+    h = plots.plot_stability_boundaries(b, ax=ax, marks=(1.0, (2.0, "Task 6c: ×2")))
     assert ax.get_xscale() == "log" and "m_t" in ax.get_xlabel()
     assert h["marks"][0][1].get_text().startswith("trailer_scale = 1\n")
+    line, text = h["marks"][1]  # a named mark: its line at the value, its name, no speed
+    assert line.get_xdata()[0] == 2.0 and text.get_text() == "Task 6c: ×2"
+    # only the divergent branch is ever the critical speed here: no legend entry for the other
+    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert "divergent (the critical speed)" in legend
+    assert "oscillatory (the critical speed)" not in legend
     plt.close(fig)
 
 

@@ -43,8 +43,9 @@ def plot_stability_boundaries(
     bounds : StabilityBoundaries
         From :func:`labkit.studies.stability_boundaries`.
     ax : Axes, optional
-    marks : sequence of float
-        Parameter values to mark, each labelled with its critical speed.
+    marks : sequence of float or of (float, str)
+        Parameter values to mark, each labelled with its critical speed; a (value, text) pair
+        is labelled with the text only (a value whose speed the reader is to find).
     v_top : float, optional
         Upper speed limit of the plot [m/s] (default: ``bounds.v_max``).
 
@@ -89,13 +90,17 @@ def plot_stability_boundaries(
                     xytext=(10, -4), textcoords="offset points", fontsize=8, va="top")
         out["handover"].append(dot)
     out["marks"] = []
-    for value in marks:
+    for mark in marks:
+        value, label = (mark, None) if np.isscalar(mark) else (float(mark[0]), str(mark[1]))
         k = int(np.argmin(np.abs(x - value)))
         line = ax.axvline(value, color="0.4", lw=0.9, ls=":")
         v = crit[k]
-        label = f"{bounds.name} = {value:g}\n" + (f"{v:.1f} m/s" if np.isfinite(v) else "stable")
-        text = ax.annotate(label, (value, min(v, top) if np.isfinite(v) else top),
-                           xytext=(4, 6), textcoords="offset points", fontsize=8)
+        if label is None:
+            label = f"{bounds.name} = {value:g}\n" + (f"{v:.1f} m/s" if np.isfinite(v) else "stable")
+            where = (value, min(v, top) if np.isfinite(v) else top)
+        else:  # a name only, at the top: the speed there is for the reader to find
+            where = (value, 0.93 * top)
+        text = ax.annotate(label, where, xytext=(4, 6), textcoords="offset points", fontsize=8)
         out["marks"].append((line, text))
     if bounds.name == "trailer_scale":
         ax.set_xscale("log", base=2)
