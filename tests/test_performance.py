@@ -84,7 +84,7 @@ def test_effort_report_says_how_hard_each_actuator_worked_and_when_a_run_stopped
                lqr.design(model, params, v, "DeltaM", [1e6, 1e7, 1e7, 1e8])]
     lims = [None, limits, None, limits]
     runs = [labkit.simulate(params, v, 8.0, feedback=d, limits=lim, Gamma0=np.radians(15.0))
-            for d, lim in zip([designs[0], designs[0], designs[1], designs[1]], lims)]
+            for d, lim in zip([designs[0], designs[0], designs[1], designs[1]], lims, strict=True)]
     labels = ["t free", "t held", "M free", "M held"]
     report = performance.effort_report(runs, labels, lims, t_after=4.0)
     assert report.stopped == ("t free",) and runs[0].status == "low_speed"
