@@ -24,6 +24,12 @@ text) and renders the figure with Agg into an :class:`ipywidgets.Image` as a PNG
   Nothing raises.
 * **A static picture.**  Displaying a panel gives the widget view and, beside it, a PNG of the
   current figure, so an executed notebook reads well where widgets do not run.
+* **Crisp.**  The figure is rendered at :data:`DPI` (a figure inch is a CSS inch) and shown at
+  exactly that size, never stretched to the output's width; ``pixel_ratio=2`` renders twice as
+  many pixels for a high-resolution screen and shows them at the same size.
+* **Never stuck without a sign.**  From the slider change until its update is drawn, the panel
+  carries the CSS class ``labkit-updating``, its status box says "updating…" and the figure is
+  dimmed (a kernel busy with a timer-scheduled update looks idle in JupyterLab).
 * **Fast redraws.**  The static part of the figure (axes, ticks, labels) is drawn once and
   cached; the artists an update moves are drawn over it in layers (blitting), and an update
   redraws only the layers it touched.  Keep texts out of fast layers (glyphs are costly) and no
@@ -52,8 +58,9 @@ A new panel, in outline (see :class:`TrailerExplorer` for a full one)::
             self._set_readout(str(result))
 
 CSS classes (stable locators for browser tests): the root widget has ``labkit-panel`` and the
-panel's own class; each slider ``labkit-slider-<key>``; the readout ``labkit-readout``; the
-figure ``labkit-figure``; the error box ``labkit-error``; the notice box ``labkit-notice``.
+panel's own class (and ``labkit-updating`` while an update is pending); each slider
+``labkit-slider-<key>``; the readout ``labkit-readout``; the figure ``labkit-figure``; the error
+box ``labkit-error``; the notice box ``labkit-notice``; the status box ``labkit-status``.
 
 :class:`TrailerExplorer` (notebook 04) moves the trailer's centre of mass and scales its mass.
 """
@@ -478,6 +485,12 @@ class TrailerExplorer(Panel):
         Default: 1 … 80 m/s every 0.5 m/s.
     v_max : float
         Highest speed searched for the critical speed [m/s].
+    dpi, pixel_ratio, delay
+        As for :class:`Panel`.
+
+    The four damping curves keep their colours as the sliders move: each update puts every
+    curve on the line whose curve it continues, and modes with the same ζ at every speed (a
+    complex pair) are drawn as one curve.
 
     Attributes
     ----------
@@ -706,6 +719,8 @@ class LQRTuner(Panel):
         Length of the run [s].
     limits : dict, optional
         Actuator limits (default ±5° for δt, ±3 kN·m for ΔM, as notebook 05 argues).
+    dpi, pixel_ratio, delay
+        As for :class:`Panel`.
 
     Attributes
     ----------

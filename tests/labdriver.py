@@ -238,6 +238,32 @@ JS_RUN_DONE = f"""() => {{
     return ![...w.node.querySelectorAll('.jp-InputPrompt')].some(p => p.textContent.includes('*'));
 }}"""
 
+# The animation's frames (matplotlib's player keeps them as Image objects in anim<id>.frames):
+# per frame, how many pixels have the car's and the trailer's fill colour (labkit's top view:
+# tab:blue and tab:orange at alpha 0.75 over the road's 0.97 grey), so a test can see that both
+# bodies are in every frame.  Frames not yet decoded are counted as null.
+_CAR_FILL, _TRAILER_FILL = (85, 151, 197), (253, 157, 72)
+JS_BODIES = f"""(img) => {{
+    const a = img && window['anim' + img.id.replace('_anim_img', '')];
+    if (!a || !a.frames) return null;
+    const canvas = document.createElement('canvas');
+    const g = canvas.getContext('2d', {{willReadFrequently: true}});
+    const near = (d, i, c) => Math.abs(d[i] - c[0]) <= 6 && Math.abs(d[i + 1] - c[1]) <= 6
+                              && Math.abs(d[i + 2] - c[2]) <= 6;
+    return a.frames.map(f => {{
+        if (!f.complete || !f.naturalWidth) return null;
+        canvas.width = f.naturalWidth; canvas.height = f.naturalHeight;
+        g.drawImage(f, 0, 0);
+        const d = g.getImageData(0, 0, canvas.width, canvas.height).data;
+        let car = 0, trailer = 0;
+        for (let i = 0; i < d.length; i += 4) {{
+            if (near(d, i, {list(_CAR_FILL)})) car++;
+            else if (near(d, i, {list(_TRAILER_FILL)})) trailer++;
+        }}
+        return [car, trailer];
+    }});
+}}"""
+
 # what each cell holds and shows after the run
 JS_CELLS = f"""() => {{
     const w = {_CURRENT};
@@ -257,7 +283,8 @@ JS_CELLS = f"""() => {{
                 buttons: node.querySelectorAll('.animation button').length,
                 slider: !!node.querySelector('.animation input[type=range]'),
                 frame: [...node.querySelectorAll('.animation img')].some(
-                    im => im.complete && im.naturalWidth > 0)}} : null,
+                    im => im.complete && im.naturalWidth > 0),
+                bodies: ({JS_BODIES})(node.querySelector('.animation img'))}} : null,
             widgets: node.querySelectorAll('.jp-OutputArea-output .jupyter-widgets').length,
             widgetErrors: [...node.querySelectorAll('.jp-OutputArea-output')].filter(
                 o => /Error displaying widget|Loading widget/.test(o.textContent)).length,
@@ -399,8 +426,12 @@ JS_PANEL_STATES = f"""() => {_PANELS}.map((p, index) => {{
         index, classes: [...p.classList].filter(c => c.startsWith('labkit-')).sort(), sliders,
         readout: (p.querySelector('.labkit-readout') || {{}}).textContent || null,
         error: (p.querySelector('.labkit-error') || {{}}).textContent || '',
+        status: (p.querySelector('.labkit-status') || {{}}).textContent || '',
         src: figure ? figure.src : null,
-        figureOk: !!(figure && figure.complete && figure.naturalWidth > 0)}};
+        figureOk: !!(figure && figure.complete && figure.naturalWidth > 0),
+        // the picture's size on screen in device pixels, and its own size
+        shownWidth: figure ? figure.getBoundingClientRect().width * window.devicePixelRatio : null,
+        naturalWidth: figure ? figure.naturalWidth : null}};
 }})"""
 
 # Arm a measurement: keydown (capture, page-wide) → the panel's figure gets a new src, is decoded
@@ -408,10 +439,11 @@ JS_PANEL_STATES = f"""() => {_PANELS}.map((p, index) => {{
 JS_ARM = f"""(index) => {{
     const p = {_PANELS}[index];
     const figureOf = {_FIGURE};
-    const m = window.__labkitMove = {{start: null, end: null, src0: figureOf(p).src}};
+    const m = window.__labkitMove = {{start: null, end: null, src0: figureOf(p).src, updating: false}};
     document.addEventListener('keydown', e => {{ if (m.start === null) m.start = e.timeStamp; }},
                               {{capture: true, once: true}});
     const observer = new MutationObserver(() => {{
+        if (p.classList.contains('labkit-updating')) m.updating = true;  // the "updating…" state
         const f = figureOf(p);
         if (!f || f.src === m.src0 || m.seen) return;
         m.seen = true;
@@ -420,12 +452,13 @@ JS_ARM = f"""(index) => {{
             m.end = performance.now(); }}));
     }});
     observer.observe(p, {{subtree: true, childList: true, attributes: true,
-                         attributeFilter: ['src']}});
+                         attributeFilter: ['src', 'class']}});
 }}"""
 
 JS_MOVED = ("() => window.__labkitMove && window.__labkitMove.end !== null "
             "&& window.__labkitMove.start !== null")
 JS_MOVE_MS = "() => window.__labkitMove.end - window.__labkitMove.start"
+JS_MOVE_UPDATING = "() => window.__labkitMove.updating"
 
 # Run in the kernel: every labkit panel's exact slider values and readout, as JSON.
 PY_PANEL_STATES = r'''
@@ -482,6 +515,12 @@ def panel_states(page) -> list[dict]:
 def kernel_panel_states(page) -> list[dict]:
     """Every labkit panel the kernel holds: exact slider values and readout."""
     return json.loads(kernel_exec(page, PY_PANEL_STATES))
+
+
+def showed_updating(page) -> bool:
+    """Did the panel of the last :func:`move_slider` show its "updating…" state before its new
+    figure (the class ``labkit-updating`` on the panel while the update was pending)?"""
+    return bool(page.evaluate(JS_MOVE_UPDATING))
 
 
 def move_slider(page, index: int, key: str, deadline: Deadline, direction: str = "ArrowRight") -> float:

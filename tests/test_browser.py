@@ -219,6 +219,7 @@ class Move:
     kernel_before: dict | None = None            # the kernel's panel (exact values) before
     kernel_after: dict | None = None
     png_after: bytes = b""                       # the figure the page shows after the move
+    updating: bool | None = None                 # "updating…" shown while the update was pending
     problem: str | None = None
 
 
@@ -308,6 +309,7 @@ def _exercise_panels(page, nb_run: NotebookRun, shots: Path, deadline: lab.Deadl
                     and slider["now"] >= slider["max"]
                 move.ms = lab.move_slider(page, index, key, deadline,
                                           "ArrowLeft" if at_max else "ArrowRight")
+                move.updating = lab.showed_updating(page)
                 move.after = lab.panel_states(page)[index]
                 move.png_after = lab.figure_png(page, index)
                 move.kernel_after = _matching_kernel_panel(move.after, lab.kernel_panel_states(page))
@@ -592,12 +594,23 @@ def test_every_figure_and_widget_renders(lab_runs, tree, name):
     for i in players:
         player = by_index[i]["player"]
         assert player is not None, f"cell {i}: no animation player"
-        assert player["frame"] and player["slider"] and player["buttons"] >= 5, (i, player)
+        assert player["frame"] and player["slider"] and player["buttons"] >= 5, \
+            (i, {k: v for k, v in player.items() if k != "bodies"})
+        # both bodies in every frame: each frame has car- and trailer-coloured pixels, at least
+        # a tenth of what the first (true-scale) frame has (the view zooms out by at most ~2)
+        bodies = player["bodies"]
+        assert bodies and all(b is not None for b in bodies), f"cell {i}: frames not decoded"
+        car0, trailer0 = bodies[0]
+        lost = [k for k, (car, trailer) in enumerate(bodies) if car < 0.1 * car0 or trailer < 0.1 * trailer0]
+        assert car0 > 1000 and trailer0 > 1000 and not lost, f"cell {i}: a body leaves frames {lost}"
     for i in widgets:
         assert by_index[i]["widgets"] > 0 and by_index[i]["widgetErrors"] == 0, (i, by_index[i])
     if widgets:  # the notebooks' widgets are labkit panels
         assert run.panels, "a widget notebook without a labkit panel in the page"
         assert all(p["figureOk"] and p["error"] == "" for p in run.panels), run.panels
+        for p in run.panels:  # crisp: shown at the size it was rendered at, pixel for pixel
+            assert abs(p["shownWidth"] - p["naturalWidth"]) <= 1, \
+                (p["classes"], p["shownWidth"], p["naturalWidth"])
 
 
 @browser
@@ -624,6 +637,8 @@ def test_panel_sliders_update_readout_and_figure(lab_runs, tree):
         assert m.problem is None, f"{where}: {m.problem}"
         assert m.after["src"] != m.before["src"] and m.after["figureOk"], f"{where}: no new figure"
         assert m.after["error"] == "", f"{where}: {m.after['error']}"
+        assert m.updating, f"{where}: no 'updating…' state while the update was pending"
+        assert "updating" not in m.after["status"], f"{where}: still 'updating…' after the update"
         assert m.kernel_before and m.kernel_after, f"{where}: page and kernel disagree on the sliders"
         assert m.kernel_after["sliders"][m.key] != m.kernel_before["sliders"][m.key], \
             f"{where}: the key press did not move the slider"
