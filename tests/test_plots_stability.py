@@ -67,6 +67,12 @@ def test_mode_colours_do_not_depend_on_the_order_of_the_eigenvalues(setup):
     colors, again = mode_colors(sweep), mode_colors(shuffled)
     assert [colors[k] for k in perm] == again
     assert len(set(colors)) == 4
+    # and each curve of the plot keeps its colour: compare (ζ curve, colour) of both plots
+    drawn = [{(tuple(np.round(line.get_ydata(), 12)), line.get_color())
+              for line in plot_damping(s)["modes"] if len(line.get_ydata())} for s in (sweep, shuffled)]
+    assert drawn[0] == drawn[1] and len(drawn[0]) == 2
+    assert {color for _, color in drawn[0]} == {"tab:blue", "tab:orange"}  # the first colours
+    plt.close("all")
 
 
 def test_plot_damping_without_ax_or_critical(setup):

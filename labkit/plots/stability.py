@@ -32,10 +32,11 @@ def plot_damping(
     Modes whose damping ratios agree at every speed (the two eigenvalues of a complex pair, or
     two real ones that both have ζ = 1) would be drawn on top of each other, so only the
     colour drawn last would show: they are drawn as one curve, in one colour, with one legend
-    entry naming all of them ("modes 2, 3 (same ζ, one curve)").  Colours follow the modes'
-    order at the lowest speed (see :func:`mode_colors`), so they do not depend on the order in
-    which the eigenvalue solver returns them.  The legend sits where it hides no data point
-    (:func:`labkit.plots.legend.place_legend`), outside the axes if need be.
+    entry naming all of them ("modes 2, 3 (same ζ, one curve)").  The curves are coloured in
+    the modes' order at the lowest speed (see :func:`mode_colors`), blue first, so the colours
+    do not depend on the order in which the eigenvalue solver returns the eigenvalues.  The
+    legend sits where it hides no data point (:func:`labkit.plots.legend.place_legend`),
+    outside the axes if need be.
 
     Parameters
     ----------
@@ -62,7 +63,9 @@ def plot_damping(
     if ax is None:
         _, ax = plt.subplots(figsize=(8, 4.5))
     groups = coinciding_modes(sweep.damping)
-    colors = mode_colors(sweep)
+    rank = [MODE_COLORS.index(c) for c in mode_colors(sweep)]  # each column's place in line
+    by_rank = sorted(groups, key=lambda g: min(rank[k] for k in g))
+    colors = {g[0]: MODE_COLORS[i % len(MODE_COLORS)] for i, g in enumerate(by_rank)}
     modes = [None] * sweep.damping.shape[1]
     for group in groups:
         first = group[0]
