@@ -10,6 +10,8 @@ sampled).
 
 from __future__ import annotations
 
+import io
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -17,6 +19,7 @@ matplotlib.use("Agg")
 import matplotlib.colors as mcolors  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+import PIL.Image  # noqa: E402
 import pytest  # noqa: E402
 from matplotlib.collections import PathCollection  # noqa: E402
 from matplotlib.patches import Rectangle  # noqa: E402
@@ -130,10 +133,12 @@ def _rows_cols(fig, bbox):
             int(np.ceil(bbox.x1)))
 
 
-def assert_legend_tells_the_truth(ax, data_colors=None):
-    """The checks of this module, on the axes ``ax`` as rendered."""
+def assert_legend_tells_the_truth(ax, data_colors=None, picture=None):
+    """The checks of this module, on the axes ``ax`` as rendered (or as ``picture`` shows it:
+    the PNG of a panel, whose moving artists only its own renderer draws)."""
     fig = ax.figure
-    fig.canvas.draw()
+    if picture is None:
+        fig.canvas.draw()
     legend = ax.get_legend()
     if legend is None and fig.legends:  # a figure legend: outside every panel, seen anywhere
         legend = fig.legends[0]
@@ -143,7 +148,10 @@ def assert_legend_tells_the_truth(ax, data_colors=None):
         assert legend is not None, "no legend"
         assert not _covered(ax, legend), _covered(ax, legend)
         region = ax.get_window_extent()
-    rgb = np.asarray(fig.canvas.buffer_rgba())[:, :, :3] / 255.0
+    if picture is None:
+        rgb = np.asarray(fig.canvas.buffer_rgba())[:, :, :3] / 255.0
+    else:
+        rgb = np.asarray(PIL.Image.open(io.BytesIO(picture)).convert("RGB")) / 255.0
     axes_px = _rows_cols(fig, region)
     legend_px = _rows_cols(fig, legend.get_window_extent())
     entries = _entry_colors(legend)
@@ -241,6 +249,16 @@ def test_05_control_figures(lab):
     rmap = performance.robustness_map(model, params, controllers, "l2t", np.linspace(0, 0.5, 6), SPEEDS)
     art = plots.plot_robustness(rmap, colors=["k", "C0", "C1"])
     assert_legend_tells_the_truth(art["axes"][0])
+
+
+@pytest.mark.parametrize("actuator", ["delta_t", "DeltaM"])
+def test_05_the_lqr_panel(lab, actuator):
+    from labkit.widgets import LQRTuner
+
+    panel = LQRTuner(lab["model"], lab["params"], actuator, speeds=np.linspace(1, 50, 25),
+                     scheduled_speeds=np.arange(5.0, 50.1, 5.0), t_end=5.0)
+    for ax in panel._legend_axes_lqr:
+        assert_legend_tells_the_truth(ax, picture=panel.png())
 
 
 # -- the checks themselves can fail ----------------------------------------------------------------
