@@ -86,7 +86,7 @@ from matplotlib.figure import Figure
 from .linear_model import LinearModel
 from .params import Params
 from .plots.legend import legend_covers, place_legend
-from .plots.stability import coinciding_modes, mode_colors, plot_damping, plot_locus
+from .plots.stability import MODE_COLORS, coinciding_modes, plot_damping, plot_locus
 from .stability import CriticalSpeed, StabilitySweep, critical_speed, damping_ratio, stability_sweep
 
 __all__ = ["Panel", "FloatSlider", "FloatLogSlider", "TrailerExplorer", "LQRTuner"]
@@ -558,12 +558,15 @@ class TrailerExplorer(Panel):
 
     def _build(self, figure: Figure) -> None:
         ax_d, ax_l = figure.subplots(1, 2, width_ratios=(1.25, 1.0))
-        # four lines, in the colours the static plots give the modes; from then on an update
-        # puts each curve on the line whose curve it continues (see _draw_sweep)
+        # four lines of four colours, the curves drawn as the static plot draws them; from then
+        # on an update puts each curve on the line whose curve it continues (see _draw_sweep)
         d = plot_damping(self._sweep, None, ax=ax_d, style="-", legend=False)
         self._modes = d["modes"]
-        for line, color in zip(self._modes, mode_colors(self._sweep), strict=True):
-            line.set_color(color)
+        used = {line.get_color() for line in self._modes if len(line.get_xdata())}
+        spare = iter(c for c in MODE_COLORS if c not in used)  # a hidden pair member's own colour
+        for line in self._modes:
+            if not len(line.get_xdata()):
+                line.set_color(next(spare))
         ax_d.set_xlim(self._speeds[0], self._speeds[-1])
         self._crit_line = ax_d.axvline(np.nan, color="crimson", ls="--", lw=1.2)
         self._crit_text = ax_d.set_title("", color="crimson", fontsize=9)

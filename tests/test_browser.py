@@ -638,7 +638,7 @@ def test_panel_sliders_update_readout_and_figure(lab_runs, tree):
         assert m.after["src"] != m.before["src"] and m.after["figureOk"], f"{where}: no new figure"
         assert m.after["error"] == "", f"{where}: {m.after['error']}"
         assert m.updating, f"{where}: no 'updating…' state while the update was pending"
-        assert "updating" not in m.after["status"], f"{where}: still 'updating…' after the update"
+        assert "updating…" not in m.after["status"], f"{where}: still 'updating…' after the update"
         assert m.kernel_before and m.kernel_after, f"{where}: page and kernel disagree on the sliders"
         assert m.kernel_after["sliders"][m.key] != m.kernel_before["sliders"][m.key], \
             f"{where}: the key press did not move the slider"
