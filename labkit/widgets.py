@@ -939,12 +939,12 @@ class LQRTuner(Panel):
 
 
 def _weights(Q: Any) -> tuple[float, ...]:
-    """The four diagonal weights of Q for the logarithmic sliders: positive, finite."""
-    q = V.real_array(Q, "Q", shape=(4,))
-    for k, w in enumerate(q):
-        if not w > 0:
-            raise ValueError(f"Q[{k}] must be positive (the weight sliders are logarithmic), got {w:g}")
-    return tuple(q.tolist())
+    """The four diagonal weights of Q for the sliders: four finite numbers.
+
+    A weight outside a slider's range (zero or negative included) is clamped by the slider with
+    a note in the panel, like every other constructor value.
+    """
+    return tuple(V.real_array(Q, "Q", shape=(4,)).tolist())
 
 
 def _nice_ceiling(x: float) -> float:

@@ -294,3 +294,41 @@ def test_later_runs_grade_only_what_is_new_and_change_nothing_else(graded_class)
     assert second.startswith("1 submission(s) graded,") and "0 submission(s) graded" in third
     assert graded_class["after_third"] == graded_class["autograded"]
     assert graded_class["report_third"] == graded_class["report"]
+
+
+@pytest.mark.slow
+def test_a_run_killed_halfway_leaves_a_consistent_gradebook_and_the_next_run_resumes(tmp_path):
+    """SIGKILL the command while it grades; then every student is either fully recorded or graded
+    by the next run, which grades nobody twice."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from labkit.instructor.nbgrader_course import make_course, run_nbgrader
+
+    course = make_course(tmp_path / "course")
+    run_nbgrader(course, "generate_assignment", ASSIGNMENT, "--force", "--log-level=WARN")
+    lms = tmp_path / "lms"
+    first = course / "release" / ASSIGNMENT / grading_class.NB["01"]
+    for i in range(4):
+        (lms / f"s{i}").mkdir(parents=True)
+        (lms / f"s{i}" / first.name).write_bytes(first.read_bytes())
+    cmd = [sys.executable, "-m", "labkit", "grade", str(course), "--submissions", str(lms), "--jobs", "1"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    records = course / "labkit_grading"
+    deadline = time.monotonic() + 600
+    while time.monotonic() < deadline and not (records.is_dir() and list(records.glob("s*.json"))):
+        time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    done = sorted(p.stem for p in records.glob("s*.json"))
+    assert 1 <= len(done) < 4, done
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
+    assert again.returncode == 0, again.stderr[-3000:]
+    assert again.stdout.startswith(f"{4 - len(done)} submission(s) graded, {len(done)} unchanged")
+    scores = _scores(course)
+    assert sorted(scores) == ["s0", "s1", "s2", "s3"] and all(sum(v.values()) == 0 for v in scores.values())
+    status = {r["student"]: r["status"] for r in _rows(course / "grading_students.csv")}
+    assert all(v.startswith("graded") for v in status.values()), status
