@@ -101,3 +101,12 @@ def test_without_bubblewrap_the_grader_refuses_and_names_it(monkeypatch, package
     monkeypatch.setattr(shutil, "which", lambda name: None)
     with pytest.raises(SandboxUnavailable, match="bubblewrap.*apt-get install bubblewrap"):
         probe(package)
+
+
+def test_the_hosts_accounts_and_the_users_name_stay_outside(package):
+    nb = _nb("import getpass, os\nprint(getpass.getuser(), os.path.exists('/etc/passwd'))",
+             "import IPython, matplotlib.pyplot as plt\nplt.plot([1, 2])\nprint('drawn')")
+    run = run_submission([("a.ipynb", nb)], package).notebooks["a.ipynb"]
+    assert run.status == "completed"
+    assert "student False" in _text(run.notebook.cells[0]) and "drawn" in _text(run.notebook.cells[1])
+    assert not [o for c in run.notebook.cells for o in c.outputs if o.get("name") == "stderr"]

@@ -214,8 +214,10 @@ def _system_binds() -> list[str]:
             args += ["--symlink", os.readlink(top), str(top)]
         elif top.is_dir():
             args += ["--ro-bind", str(top), str(top)]
-    for name in ("ld.so.cache", "ld.so.conf", "ld.so.conf.d", "localtime", "passwd", "group",
-                 "nsswitch.conf", "hosts", "alternatives", "fonts", "mime.types", "timezone"):
+    # not /etc/passwd or /etc/group: the host's accounts are none of the sandbox's business
+    # (USER and LOGNAME are set instead, which is all getpass and IPython look for)
+    for name in ("ld.so.cache", "ld.so.conf", "ld.so.conf.d", "localtime", "nsswitch.conf", "hosts",
+                 "alternatives", "fonts", "mime.types", "timezone"):
         path = Path("/etc") / name
         if path.exists():
             args += ["--ro-bind", str(path), str(path)]
@@ -274,7 +276,8 @@ class Sandbox:
         from labkit.handin import SANDBOX_VARIABLE
 
         home = self.inner("home")
-        env = {"HOME": home, "PATH": f"{Path(sys.executable).parent}:/usr/bin:/bin",
+        env = {"HOME": home, "USER": "student", "LOGNAME": "student",
+               "PATH": f"{Path(sys.executable).parent}:/usr/bin:/bin",
                "LANG": "C.UTF-8", "LC_ALL": "C.UTF-8", "PYTHONPATH": self.inner("package"),
                "PYTHONNOUSERSITE": "1", "PYTHONDONTWRITEBYTECODE": "1",
                "MPLBACKEND": "module://matplotlib_inline.backend_inline",
