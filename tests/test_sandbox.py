@@ -8,9 +8,11 @@ sandbox proves they are out of its reach, not merely missing.
 from __future__ import annotations
 
 import os
+import subprocess
 import shutil
 import sys
 import time
+from pathlib import Path
 
 import nbformat
 import pytest
@@ -110,3 +112,29 @@ def test_the_hosts_accounts_and_the_users_name_stay_outside(package):
     assert run.status == "completed"
     assert "student False" in _text(run.notebook.cells[0]) and "drawn" in _text(run.notebook.cells[1])
     assert not [o for c in run.notebook.cells for o in c.outputs if o.get("name") == "stderr"]
+
+
+def test_a_python_environment_under_tmp_is_seen_inside_the_sandbox(tmp_path):
+    """The sandbox's /tmp is private; an environment living under the host's /tmp (a CI runner's
+    throw-away venv) must still be bound on top of it, or the kernel's Python is not found."""
+    import sysconfig
+    import tempfile
+
+    import labkit
+
+    where = Path(tempfile.mkdtemp(prefix="labkit-venv-", dir="/tmp"))
+    try:
+        venv = where / "venv"
+        subprocess.run([sys.executable, "-m", "venv", "--without-pip", venv], check=True)
+        python = venv / "bin" / "python"
+        site = subprocess.run([python, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                              capture_output=True, text=True, check=True).stdout.strip()
+        # this environment's packages, and this labkit, borrowed by a line of a .pth file
+        Path(site, "borrowed.pth").write_text(
+            f"{sysconfig.get_paths()['purelib']}\n{Path(labkit.__file__).parent.parent}\n")
+        proc = subprocess.run([python, "-c", "from labkit.instructor.sandbox import probe; probe(); "
+                               "print('probe passed')"], capture_output=True, text=True, timeout=300,
+                              env={k: v for k, v in os.environ.items() if k != "PYTHONPATH"})
+        assert "probe passed" in proc.stdout, proc.stderr[-2000:]
+    finally:
+        shutil.rmtree(where, ignore_errors=True)

@@ -299,11 +299,12 @@ class Sandbox:
         for key, value in self.env(monitor).items():
             args += ["--setenv", key, value]
         args += _system_binds()
+        # the private /tmp first: a Python environment that lives under /tmp (a CI runner's
+        # throw-away venv) is bound on top of it, not covered by it
+        args += ["--proc", "/proc", "--dev", "/dev", "--size", str(256 * 2 ** 20), "--tmpfs", "/tmp"]
         for root in _python_roots():
             args += ["--ro-bind", root, root]
-        args += ["--proc", "/proc", "--dev", "/dev",
-                 "--size", str(256 * 2 ** 20), "--tmpfs", "/tmp",
-                 "--bind", str(self.home), HOME, "--bind", str(self.work), WORK,
+        args += ["--bind", str(self.home), HOME, "--bind", str(self.work), WORK,
                  "--ro-bind", str(self.package), PACKAGE, "--bind", str(self.run), str(self.run)]
         for path in self.hidden:  # a labkit with instructor tools inside a bound folder
             args += ["--tmpfs", str(path)]
