@@ -227,6 +227,13 @@ def closed_loop_sweep(model: Any, params: Params, speeds: Any, design: LQRDesign
     ------
     LQRError
         When scheduled and the LQR cannot be designed at one of the speeds (the speed is named).
+
+    Notes
+    -----
+    A scheduled sweep solves all speeds at once (:mod:`labkit.riccati`: the stable invariant
+    subspace of the stacked Hamiltonian matrices, polished by Newton steps), equal to
+    :func:`control.lqr` speed by speed to 1e-8 relative, and falls back to :func:`control.lqr` at
+    the speeds where that solve is ill-conditioned.
     """
     if not isinstance(design, LQRDesign):
         raise TypeError(f"design must be an LQRDesign (from labkit.lqr.design), got {type(design).__name__}")
@@ -238,11 +245,11 @@ def closed_loop_sweep(model: Any, params: Params, speeds: Any, design: LQRDesign
     A, B_all = model.state_space(params, speeds)
     B = B_all[..., [_B_COLUMN[n] for n in design.inputs]]
     if scheduled:
-        gains = np.array([_solve(A[k], B[k], design.Q, design.R, float(v), design.actuator).L
-                          for k, v in enumerate(speeds)])
+        gains, eig = _scheduled(A, B, design, speeds)
     else:
         gains = np.broadcast_to(design.L, (speeds.size, *design.L.shape))
-    eig = track_modes(np.linalg.eigvals(A - B @ gains))
+        eig = np.linalg.eigvals(A - B @ gains)
+    eig = track_modes(eig)
     critical = None
     if scheduled:
         worst = eig.real.max(axis=1)
@@ -324,6 +331,21 @@ def _solve(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, vx: float
     K = np.asarray(K, dtype=float)
     eig = np.sort_complex(np.linalg.eigvals(A - B @ K))
     return LQRDesign(K, float(vx), actuator, Q, R, np.asarray(S, dtype=float), A, B, eig)
+
+
+def _scheduled(A: np.ndarray, B: np.ndarray, design: LQRDesign,
+               speeds: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Gains and closed-loop eigenvalues of an LQR re-designed at every speed: all speeds in one
+    batched solve (:func:`labkit.riccati.lqr_batch`), :func:`control.lqr` where that solve is
+    ill-conditioned (which also names the speed where no LQR exists)."""
+    from .riccati import lqr_batch
+
+    batch = lqr_batch(A, B, design.Q, design.R)
+    gains, eig = batch.L, batch.eigenvalues
+    for k in np.flatnonzero(~batch.accepted):
+        gains[k] = _solve(A[k], B[k], design.Q, design.R, float(speeds[k]), design.actuator).L
+        eig[k] = np.linalg.eigvals(A[k] - B[k] @ gains[k])
+    return gains, eig
 
 
 def _check_stabilisable(A: np.ndarray, B: np.ndarray, vx: float, actuator: str) -> None:

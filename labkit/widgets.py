@@ -62,6 +62,7 @@ from __future__ import annotations
 
 import asyncio
 import base64
+import dataclasses
 import html
 import io
 import math
@@ -77,6 +78,7 @@ from matplotlib.figure import Figure
 
 from .linear_model import LinearModel
 from .params import Params
+from .plots.cached_text import CachedText
 from .plots.stability import plot_damping, plot_locus
 from .stability import CriticalSpeed, StabilitySweep, critical_speed, damping_ratio, stability_sweep
 
@@ -652,6 +654,7 @@ class LQRTuner(Panel):
         self._design = None
         self._fixed = self._sched_sweep = None
         self._run = None
+        self._weights: tuple[float, ...] = ()
         figure = Figure(figsize=(10.0, 3.4), layout="constrained")
         self._build(figure)
         super().__init__(sliders, figure, css_class="labkit-lqr-tuner",
@@ -713,6 +716,11 @@ class LQRTuner(Panel):
         self._title_run.set_text("nonlinear run at 00.0 m/s, gain from 00 m/s")
         figure.draw_without_rendering()
         figure.set_layout_engine("none")
+        # the titles change with the sliders but return to earlier strings often (the run's title
+        # changes only with vx, the effort's with its 1-2-5 scale): drawn from kept bitmaps, a
+        # title costs ~0.05 ms instead of ~5 ms of glyphs
+        self._title_damping, self._title_run, self._title_effort = (
+            CachedText.replacing(t) for t in (self._title_damping, self._title_run, self._title_effort))
 
     # -- state ---------------------------------------------------------------------------------
     @property
@@ -741,11 +749,22 @@ class LQRTuner(Panel):
         v = {key: float(s.value) for key, s in self.sliders.items()}
         Q = [v["q1"], v["q2"], v["q3"], v["q4"]]
         d = lqr.design(self.model, self.params, v["vx"], self.actuator, Q, v["R"])
-        fixed = lqr.closed_loop_sweep(self.model, self.params, self._speeds, d)
-        scheduled = lqr.closed_loop_sweep(self.model, self.params, self._sched_speeds, d, scheduled=True)
-        run = self._simulate(self.params, self._run_speed, self._t_end, delta_f=self._steer,
-                             feedback=d, limits=self._limits)
+        weights = (*Q, v["R"])
+        if self._sched_sweep is not None and weights == self._weights:
+            # the scheduled gain depends on Q and R only, not on the design speed
+            scheduled = dataclasses.replace(self._sched_sweep, design=d)
+        else:
+            scheduled = lqr.closed_loop_sweep(self.model, self.params, self._sched_speeds, d,
+                                              scheduled=True)
+        if self._design is not None and np.array_equal(d.L, self._design.L):
+            # the same gain: the same fixed-gain curve and nonlinear run
+            fixed, run = dataclasses.replace(self._fixed, design=d), self._run
+        else:
+            fixed = lqr.closed_loop_sweep(self.model, self.params, self._speeds, d)
+            run = self._simulate(self.params, self._run_speed, self._t_end, delta_f=self._steer,
+                                 feedback=d, limits=self._limits)
         self._design, self._fixed, self._sched_sweep, self._run = d, fixed, scheduled, run
+        self._weights = weights
         self._draw(d, fixed, scheduled, run)
 
     def _draw(self, d, fixed, scheduled, run) -> None:

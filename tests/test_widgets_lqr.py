@@ -189,3 +189,32 @@ def test_a_drag_inside_an_event_loop_is_drawn_once_by_the_timer(tuner, model, pa
     drawn, loop_errors = asyncio.run(drag())
     assert loop_errors == [] and drawn == 1
     np.testing.assert_array_equal(tuner.design.L, _expected_design(tuner, model, params).L)
+
+
+def test_the_design_speed_slider_reuses_the_scheduled_curve(tuner, model, params, monkeypatch):
+    """The scheduled gain depends on Q and R only: moving the design speed redraws the fixed
+    gain and the run but solves no LQR over the speeds again."""
+    calls = []
+    sweep = lqr.closed_loop_sweep
+    monkeypatch.setattr(lqr, "closed_loop_sweep",
+                        lambda *a, scheduled=False: calls.append(scheduled) or sweep(*a, scheduled=scheduled))
+    before = tuner.scheduled
+    tuner.sliders["vx"].value = 40.0
+    assert calls == [False]                     # the fixed-gain sweep only
+    assert tuner.scheduled.design is tuner.design and tuner.design.vx == 40.0
+    np.testing.assert_array_equal(tuner.scheduled.gains, before.gains)
+    tuner.sliders["q2"].value = tuner.sliders["q2"].value * 10
+    assert calls == [False, True, False]     # scheduled first, then fixed
+    d = _expected_design(tuner, model, params)
+    np.testing.assert_allclose(tuner._sched_line.get_ydata(),
+                               sweep(model, params, tuner.scheduled.speeds, d, scheduled=True).min_damping,
+                               rtol=1e-12)
+
+
+def test_an_update_that_leaves_the_gain_unchanged_reuses_the_run(tuner, monkeypatch):
+    run, fixed = tuner.run, tuner.fixed
+    monkeypatch.setattr(tuner, "_simulate", lambda *a, **k: pytest.fail("the run was simulated again"))
+    tuner._pending = {"q1"}      # an update with the same slider values (as after a clamped move)
+    tuner.settle()
+    assert tuner.run is run and tuner.fixed.critical == fixed.critical
+    assert tuner.renders > 1 and tuner.errors == []
