@@ -585,6 +585,9 @@ class LQRTuner(Panel):
         Speed of the nonlinear run [m/s] (default 3 m/s above the open-loop critical speed).
     t_end : float
         Length of the run [s].
+    dt : float
+        Output interval of the run [s]: 0.02 s draws an 8 s run with 400 points, more than the
+        panel has pixels across (a finer interval costs time and shows nothing more).
     limits : dict, optional
         Actuator limits (default ±5° for δt, ±3 kN·m for ΔM, as notebook 05 argues).
 
@@ -612,7 +615,7 @@ class LQRTuner(Panel):
 
     def __init__(self, model: LinearModel, params: Params, actuator: str, *, Q: Any = None,
                  R: float = 1.0, vx: float = 30.0, speeds: Any = None, scheduled_speeds: Any = None,
-                 run_speed: float | None = None, t_end: float = 8.0,
+                 run_speed: float | None = None, t_end: float = 8.0, dt: float = 0.02,
                  limits: Mapping[str, float] | None = None, dpi: float = 72.0,
                  delay: float = 0.03) -> None:
         from . import lqr
@@ -630,7 +633,7 @@ class LQRTuner(Panel):
         self._sched_speeds = np.arange(2.0, self._speeds.max() + 1e-9, 2.0) if scheduled_speeds is None \
             else np.asarray(scheduled_speeds, float).ravel()
         self._limits = dict(self.DEFAULT_LIMITS if limits is None else limits)
-        self._t_end = float(t_end)
+        self._t_end, self._dt = float(t_end), float(dt)
         self._open = stability_sweep(model, params, self._speeds)
         self._open_crit = critical_speed(model, params, v_max=float(self._speeds.max()))
         base = self._open_crit.vx if self._open_crit is not None and self._open_crit.vx > 0 else 30.0
@@ -638,7 +641,8 @@ class LQRTuner(Panel):
         from .simulation import simulate
 
         self._simulate = simulate
-        self._uncontrolled = simulate(params, self._run_speed, self._t_end, delta_f=course_sine_steer)
+        self._uncontrolled = simulate(params, self._run_speed, self._t_end, delta_f=course_sine_steer,
+                                      dt=self._dt)
         lo, hi = self.Q_RANGE[actuator]
         q0 = self.DEFAULT_Q[actuator] if Q is None else tuple(float(q) for q in Q)
         sliders = {f"q{k + 1}": FloatLogSlider(value=q0[k], base=10.0, min=lo, max=hi, step=0.25,
@@ -712,8 +716,8 @@ class LQRTuner(Panel):
         ax_u.grid(True, alpha=0.3)
         self._title_effort = ax_u.set_title("", fontsize=9)
         self._title_effort.set_text("full scale ±0000 kN·m (limit ±0000 kN·m)")
-        self._title_damping.set_text("fixed gain: unstable from 00.0 m/s (000 km/h), oscillatory")
-        self._title_run.set_text("nonlinear run at 00.0 m/s, gain from 00 m/s")
+        self._title_damping.set_text("fixed gain unstable at the lowest speeds")
+        self._title_run.set_text("nonlinear run at 00.0 m/s, fixed gain (jackknife)")
         figure.draw_without_rendering()
         figure.set_layout_engine("none")
         # the titles change with the sliders but return to earlier strings often (the run's title
@@ -762,7 +766,7 @@ class LQRTuner(Panel):
         else:
             fixed = lqr.closed_loop_sweep(self.model, self.params, self._speeds, d)
             run = self._simulate(self.params, self._run_speed, self._t_end, delta_f=self._steer,
-                                 feedback=d, limits=self._limits)
+                                 feedback=d, limits=self._limits, dt=self._dt)
         self._design, self._fixed, self._sched_sweep, self._run = d, fixed, scheduled, run
         self._weights = weights
         self._draw(d, fixed, scheduled, run)
@@ -773,14 +777,20 @@ class LQRTuner(Panel):
         self._design_line.set_xdata([d.vx, d.vx])
         top = float(self._speeds.max())
         crit = fixed.critical
+        # the titles say the verdict in short (a new string costs ~0.1 ms a glyph to draw; a
+        # string drawn before is pasted); the readout says it in full
         if crit is None:
             verdict = f"fixed gain stable up to {top:g} m/s, smallest ζ {fixed.min_damping.min():.2f}"
+            title = f"fixed gain stable up to {top:g} m/s"
             self._crit_line.set_xdata([np.nan, np.nan])
-        else:
-            verdict = (f"fixed gain unstable from {crit.vx:.1f} m/s ({crit.kmh:.0f} km/h), {crit.kind}"
-                       if crit.vx > 0 else "fixed gain unstable at the lowest speeds")
+        elif crit.vx > 0:
+            verdict = f"fixed gain unstable from {crit.vx:.1f} m/s ({crit.kmh:.0f} km/h), {crit.kind}"
+            title = f"fixed gain unstable from {crit.vx:.1f} m/s"
             self._crit_line.set_xdata([crit.vx, crit.vx])
-        self._title_damping.set_text(verdict)
+        else:
+            verdict = title = "fixed gain unstable at the lowest speeds"
+            self._crit_line.set_xdata([crit.vx, crit.vx])
+        self._title_damping.set_text(title)
         self._gamma_line.set_data(run.t, np.degrees(run.Gamma))
         effort = getattr(run, self.actuator) * self._factor
         scale = _nice_ceiling(1.15 * float(np.abs(effort).max(initial=0.0)))
@@ -793,11 +803,12 @@ class LQRTuner(Panel):
                 line.set_ydata([sign * level] * 2)
             text += f" (limit ±{limit * self._factor:.3g}{self._unit})"
         self._title_effort.set_text(text)
-        self._title_run.set_text(f"nonlinear run at {self._run_speed:.1f} m/s, gain from {d.vx:g} m/s"
+        self._title_run.set_text(f"nonlinear run at {self._run_speed:.1f} m/s, fixed gain"
                                  + ("" if run.status == "end_time" else f" ({run.status})"))
         name = self.actuator
         gains = ", ".join(f"{g:.4g} {u}" for *_, g, u in d.gain_table())
-        self._set_readout(f"{name} = -[{gains}] · [vyc, Ozc, dGamma, Gamma]; {verdict}; "
+        self._set_readout(f"{name} = -[{gains}] · [vyc, Ozc, dGamma, Gamma] (designed at {d.vx:g} m/s); "
+                          f"{verdict}; "
                           f"scheduled: smallest ζ {scheduled.min_damping.min():.2f}")
 
 

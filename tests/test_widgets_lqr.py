@@ -70,7 +70,7 @@ def test_initial_state_is_the_core(tuner, model, params):
     np.testing.assert_allclose(tuner._sched_line.get_ydata(), sched.min_damping, rtol=1e-12)
     crit = labkit.critical_speed(model, params)
     run = labkit.simulate(params, crit.vx + 3.0, 5.0, delta_f=labkit.course_sine_steer, feedback=d,
-                          limits=LQRTuner.DEFAULT_LIMITS)
+                          limits=LQRTuner.DEFAULT_LIMITS, dt=0.02)   # the panel's output interval
     np.testing.assert_array_equal(tuner.run.Gamma, run.Gamma)
     np.testing.assert_allclose(tuner._gamma_line.get_ydata(), np.degrees(run.Gamma))
     # the readout: every gain with its unit, and the fixed gain's verdict
@@ -104,7 +104,7 @@ def test_r_and_design_speed_sliders(tuner, model, params):
     assert tuner.design.vx == 40.0 and np.allclose(np.atleast_2d(tuner.design.R), 10.0)
     np.testing.assert_array_equal(tuner.design.L, d.L)
     assert tuner._design_line.get_xdata()[0] == 40.0
-    assert "gain from 40 m/s" in tuner._title_run.get_text()
+    assert "(designed at 40 m/s)" in tuner.readout and "fixed gain" in tuner._title_run.get_text()
 
 
 def test_a_weak_fixed_gain_shows_its_critical_speed(model, params):
