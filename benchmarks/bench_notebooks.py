@@ -1,10 +1,12 @@
-"""Benchmark of notebooks 01, 02 and 04 and of every check (issues 3 and 9).
+"""Benchmark of the notebooks and of every check (issues 3, 9 and 17).
 
-Run from the project root:  python benchmarks/bench_notebooks.py [--repeats N]
+Run from the project root:  python benchmarks/bench_notebooks.py [--repeats N] [--no-checks]
 
-* Notebooks: each is executed from a fresh kernel (kernel start included), in order, without
-  writing it back; the figure is the median over the repeats.  Target: 01 and 02 together
-  ≤ 20 s; notebook 04 (which starts from the model 02 saves) ≤ 30 s.
+* Notebooks: 01 to 05, each executed from a fresh kernel (kernel start included), in order (each
+  reads the files the one before wrote), without writing it back, as ``python -m labkit execute``
+  runs them; the figure is the median over the repeats, the load average is printed before each
+  notebook.  Targets: 01–05 together ≤ 40 s at a load average ≤ 2 (issue 17; the load is
+  printed, on a busier machine the times scale with it); 01 and 02 together ≤ 20 s; 04 ≤ 30 s.
 * Checks: wall time of one call on a right answer and on a wrong one (the wrong one is the
   slower path: it also tests every recognised mistake); median of 5 calls, each with sympy's
   cache cleared first, so every call does all its sympy work as a first call would.  Target:
@@ -14,6 +16,7 @@ Run from the project root:  python benchmarks/bench_notebooks.py [--repeats N]
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import sys
 import time
@@ -44,14 +47,17 @@ def median_time(fn, repeats: int) -> float:
     return statistics.median(times)
 
 
-def notebook_times(repeats: int) -> dict[str, float]:
+def notebook_times(repeats: int) -> dict[str, list[float]]:
     runs: dict[str, list[float]] = {}
     for _ in range(repeats):
-        for path in [p for p in source_notebooks() if p.name[:2] in ("01", "02", "04")]:
+        for path in source_notebooks():
+            load = os.getloadavg()[0]
             t0 = time.perf_counter()
             execute_notebook(path, write=False)
             runs.setdefault(path.name, []).append(time.perf_counter() - t0)
-    return {name: statistics.median(t) for name, t in runs.items()}
+            print(f"  {path.name:<28}{runs[path.name][-1]:6.1f} s   (load average {load:.1f} before)",
+                  flush=True)
+    return runs
 
 
 def check_calls() -> dict[str, tuple]:
@@ -87,18 +93,32 @@ def check_calls() -> dict[str, tuple]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=3, help="notebook runs (default 3)")
+    parser.add_argument("--repeats", type=int, default=1, help="runs of 01-05 (default 1)")
+    parser.add_argument("--no-checks", action="store_true", help="notebooks only")
     args = parser.parse_args()
 
-    print(f"Notebooks (fresh kernel each, in order, median of {args.repeats} runs)")
-    nb = notebook_times(args.repeats)
+    print(f"Notebooks (fresh kernel each, in order; load average {os.getloadavg()[0]:.1f} "
+          f"on {os.cpu_count()} cores, OPENBLAS_NUM_THREADS="
+          f"{os.environ.get('OPENBLAS_NUM_THREADS', 'unset')})")
+    start_load = os.getloadavg()[0]
+    runs = notebook_times(args.repeats)
+    nb = {name: statistics.median(t) for name, t in runs.items()}
+    print(f"medians of {args.repeats} run(s):")
     for name, t in nb.items():
         print(f"  {name:<28}{t:6.1f} s")
-    total = sum(t for name, t in nb.items() if name[:2] in ("01", "02"))
-    print(f"  {'01 and 02 together':<28}{total:6.1f} s   (target <= 20 s: "
-          f"{'ok' if total <= 20 else 'MISSED'})")
+    load = os.getloadavg()[0]
+    total = sum(nb.values())
+    verdict = ("ok" if total <= 40 else "MISSED") if max(load, start_load) <= 2 else \
+        f"not judged at load {max(load, start_load):.1f}"
+    print(f"  {'01-05 together':<28}{total:6.1f} s   (target <= 40 s at load <= 2: {verdict})")
+    first = sum(t for name, t in nb.items() if name[:2] in ("01", "02"))
+    print(f"  {'01 and 02 together':<28}{first:6.1f} s   (target <= 20 s: "
+          f"{'ok' if first <= 20 else 'MISSED'})")
     nb04 = next(t for name, t in nb.items() if name.startswith("04"))
     print(f"  {'04 alone':<28}{nb04:6.1f} s   (target <= 30 s: {'ok' if nb04 <= 30 else 'MISSED'})")
+    print(f"  load average at the end {load:.1f}")
+    if args.no_checks:
+        return
 
     print("\nChecks (median of 5 calls, sympy cache cleared before each; right / wrong answer)")
     worst = 0.0
