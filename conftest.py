@@ -13,3 +13,69 @@ select one themselves (``matplotlib.use("Agg")``).
 import os
 
 os.environ.pop("MPLBACKEND", None)
+
+
+# ---------------------------------------------------------------------------------------------
+# parallel runs (pytest-xdist), the quick run, and what tests print
+
+import pytest  # noqa: E402
+
+#: tests that share the notebook folder with nbval: tests/test_environment.py runs notebook 01
+#: under nbval too, and 01 writes notebooks/car_trailer_equations.json, which nbval's 02 reads
+_NOTEBOOK_GROUP = {"tests/test_environment.py"}
+#: the longest work units, measured (seconds of one serial run on the shared 2-core machine at a
+#: load of about 6: test_grade 1061, test_nbgrader 601, test_install 279, test_browser 266,
+#: notebooks 248 with test_environment, test_release 96, everything else under 45 each).  They
+#: start first, longest first, so that the two workers finish at about the same time.
+_LONGEST_FIRST = ("tests/test_grade.py", "tests/test_nbgrader.py", "tests/test_install.py",
+                  "tests/test_browser.py", "notebooks", "tests/test_release.py")
+
+
+def _group(item: pytest.Item) -> str:
+    path = item.nodeid.split("::")[0]
+    if path.endswith(".ipynb") or path in _NOTEBOOK_GROUP:
+        return "notebooks"
+    return path
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """One xdist work unit per test file and one for all the notebooks (``--dist loadgroup``):
+    nbval runs the notebooks in order in one worker, since 02 reads what 01 writes and 03–05
+    what 02 writes.  An xdist worker also puts the longest units first (its order is the
+    scheduler's queue; without xdist the order stays as collected).  The notebooks and the
+    browser test are ``slow`` (left out of the quick run, ``-m "not slow"``)."""
+    for item in items:
+        group = _group(item)
+        item.add_marker(pytest.mark.xdist_group(group))
+        if group == "notebooks" or item.get_closest_marker("browser"):
+            item.add_marker(pytest.mark.slow)
+    if hasattr(config, "workerinput"):
+        rank = {name: k for k, name in enumerate(_LONGEST_FIRST)}
+        items.sort(key=lambda item: rank.get(_group(item), len(rank)))   # stable: order kept
+
+
+_NOTEBOOK_SECONDS: dict[str, float] = {}
+_PRINTED: list[tuple[str, str]] = []
+
+
+def pytest_runtest_logreport(report: pytest.TestReport) -> None:
+    """Collects, in the process that prints (under xdist the controller, which receives every
+    worker's reports): the seconds of each notebook under nbval, and the text tests hand over
+    with ``record_property("printed", text)`` (a worker's own output is not shown)."""
+    path = report.nodeid.split("::")[0]
+    if path.endswith(".ipynb"):   # the first cell's setup starts the kernel: it counts
+        _NOTEBOOK_SECONDS[path] = _NOTEBOOK_SECONDS.get(path, 0.0) + report.duration
+    if report.when == "call":
+        _PRINTED.extend((report.nodeid, str(value)) for name, value in report.user_properties
+                        if name == "printed")
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config) -> None:
+    for nodeid, text in _PRINTED:
+        terminalreporter.write_sep("=", nodeid)
+        terminalreporter.write_line(text)
+    if _NOTEBOOK_SECONDS:
+        terminalreporter.write_sep("=", "notebooks under nbval: seconds each (kernel start included)")
+        for path, seconds in sorted(_NOTEBOOK_SECONDS.items()):
+            terminalreporter.write_line(f"{seconds:8.2f}s  {path}")
+        terminalreporter.write_line(f"{sum(_NOTEBOOK_SECONDS.values()):8.2f}s  all notebooks")

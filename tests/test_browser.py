@@ -36,6 +36,7 @@ import json
 import os
 import re
 import shutil
+import statistics
 import subprocess
 import sys
 import threading
@@ -650,7 +651,7 @@ def test_panel_sliders_update_readout_and_figure(lab_runs, tree):
 
 
 @browser
-def test_slider_to_figure_latency(lab_runs, capsys):
+def test_slider_to_figure_latency(lab_runs, record_property):
     """Printed: keydown → new figure on screen for every slider of every panel (aim ≤ 150 ms)."""
     rows = [(tree, m) for tree in TREES for r in _tree(lab_runs, tree).notebooks.values()
             for m in r.moves]
@@ -668,8 +669,15 @@ def test_slider_to_figure_latency(lab_runs, capsys):
             lines.append(f"  {tree} {m.notebook[:2]} {m.kind} {m.key}: {m.ms:.0f} ms{flag}")
         else:
             lines.append(f"  {tree} {m.notebook[:2]} {m.kind} {m.key}: no new figure ({m.problem})")
-    with capsys.disabled():
-        print("\n" + "\n".join(lines))
+    for tree in TREES:   # the figure the aim is about: the median over a panel's sliders
+        for kind in sorted({m.kind for t, m in rows if t == tree}):
+            ms = [m.ms for t, m in rows if t == tree and m.kind == kind and m.ms is not None]
+            if ms:
+                lines.append(f"  {tree} {kind}: median {statistics.median(ms):.0f} ms over {len(ms)} "
+                             f"sliders, slowest {max(ms):.0f} ms (aim: median <= {AIM_MS:.0f} ms at load "
+                             f"<= 3; load {os.getloadavg()[0]:.1f} now)")
+    # shown in the terminal summary of the run (conftest.py), also from an xdist worker
+    record_property("printed", "\n".join(lines))
     # a move that failed is reported by the panel test; every other one was timed
     assert all(m.ms is not None and m.ms > 0 for _, m in rows if m.problem is None)
 

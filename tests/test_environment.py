@@ -4,10 +4,12 @@ With ``MPLBACKEND=Agg`` in the environment a kernel draws no figure, and nbval u
 figure cell ("Missing output fields from running code: {'text/plain'}").  The top-level
 ``conftest.py`` removes the variable before nbval starts its kernels, and the notebooks select
 ``%matplotlib inline`` themselves.  These tests run pytest in a subprocess: nbval on notebook 01
-without the variable, with ``Agg`` through the README's test command, and with ``Agg`` but
-without the conftest, which must give the same outcome cell by cell; and on a small notebook
-without ``%matplotlib inline``, with and without the conftest (``--noconftest``), which shows
-that the failure is real and that the conftest is what fixes it.
+with ``Agg`` through the README's test command, and with ``Agg`` but without the conftest: every
+cell passes in both, as in the test command's own nbval run of the notebook without the
+variable; and on a small notebook without ``%matplotlib inline``, with and without the conftest
+(``--noconftest``), which shows that the failure is real and that the conftest is what fixes it.
+The runs are in one process each (``-n 0``), and this file shares the notebooks' xdist work unit
+(``conftest.py``): notebook 01 writes the file nbval's run of 02 reads.
 """
 
 from __future__ import annotations
@@ -20,16 +22,18 @@ import sys
 from pathlib import Path
 
 import nbformat
+import pytest
 from nbclient import NotebookClient
 
 ROOT = Path(__file__).resolve().parent.parent
+pytestmark = pytest.mark.slow   # three notebook runs in subprocesses, about a minute
 
 
 def _pytest(*args: str, cwd: Path, backend: str | None = "Agg") -> subprocess.CompletedProcess:
     env = {k: v for k, v in os.environ.items() if k != "MPLBACKEND"}
     if backend is not None:
         env["MPLBACKEND"] = backend
-    return subprocess.run([sys.executable, "-m", "pytest", "-p", "no:cacheprovider", *args],
+    return subprocess.run([sys.executable, "-m", "pytest", "-p", "no:cacheprovider", "-n", "0", *args],
                           cwd=cwd, env=env, capture_output=True, text=True, timeout=300)
 
 
@@ -40,19 +44,18 @@ def _outcomes(proc: subprocess.CompletedProcess) -> dict[str, str]:
 
 
 def test_notebook_01_gives_the_same_result_whatever_mplbackend():
-    """nbval on notebook 01: without MPLBACKEND, with ``Agg`` through the test command (the
-    conftest removes it) and with ``Agg`` without the conftest (the notebook's own
-    ``%matplotlib inline``): the same outcome for every cell, and no cell misses its figure.
-    (Whether the cells pass is nbval's own test of the notebook, in the same test command.)"""
+    """nbval on notebook 01 with ``Agg`` through the test command (the conftest removes it) and
+    with ``Agg`` without the conftest (the notebook's own ``%matplotlib inline``): every cell
+    passes in both, and no cell misses its figure.  Without the variable every cell passes too:
+    that is the test command's own nbval run of the notebook (a third run here would repeat it)."""
     args = ("notebooks/01-derivation.ipynb", "-q", "-rA")
-    unset = _pytest(*args, cwd=ROOT, backend=None)
+    cells = sum(c.cell_type == "code" for c in nbformat.read(ROOT / args[0], as_version=4).cells)
     agg = _pytest(*args, cwd=ROOT)
     agg_alone = _pytest(*args, "--noconftest", cwd=ROOT)
-    reference = _outcomes(unset)
-    assert len(reference) > 10, unset.stdout[-2000:]  # the cells were collected and reported
-    assert _outcomes(agg) == reference, agg.stdout[-3000:]
-    assert _outcomes(agg_alone) == reference, agg_alone.stdout[-3000:]
-    for proc in (unset, agg, agg_alone):
+    for proc in (agg, agg_alone):
+        outcomes = _outcomes(proc)
+        assert len(outcomes) == cells > 10, proc.stdout[-2000:]   # every code cell was reported
+        assert set(outcomes.values()) == {"PASSED"}, proc.stdout[-3000:]
         assert "Missing output fields" not in proc.stdout, proc.stdout[-3000:]
 
 

@@ -41,6 +41,7 @@ SOURCES = sorted((ROOT / "notebooks").glob("[0-9][0-9]-*.ipynb"))
 BEGIN, END = "### BEGIN SOLUTION", "### END SOLUTION"
 HIDDEN_BEGIN, HIDDEN_END = "### BEGIN HIDDEN TESTS", "### END HIDDEN TESTS"
 EXPECTED_ERRORS = {"NotImplementedError", "CheckFailed"}
+pytestmark = pytest.mark.slow   # a release with nbgrader and six notebook runs: over a minute
 
 
 def labkit_cli(*args: str, cwd: Path = ROOT, env: dict | None = None) -> subprocess.CompletedProcess:
@@ -326,13 +327,18 @@ def test_instructor_commands_are_not_in_the_release(release, tmp_path):
 # the student notebooks run with the release's own labkit
 
 
-def _run(path: Path, release: Path):
+def _run(path: Path, release: Path, *, to_first_answer: bool = False):
+    """Run a release notebook with the release's labkit (all cells, errors and all; or only up
+    to its first answer cell, for a test that looks no further)."""
     nb = nbformat.read(path, as_version=4)
+    if to_first_answer:
+        nb.cells = nb.cells[:_first_answer(nb) + 1]
     nb.cells.append(nbformat.v4.new_code_cell("import labkit; print(labkit.__file__)"))
     client = NotebookClient(nb, timeout=120, startup_timeout=120, kernel_name="python3",
                             allow_errors=True, resources={"metadata": {"path": str(path.parent)}})
     client.execute(env={**os.environ, "PYTHONPATH": str(release)})
-    nbformat.write(nb, path)
+    if not to_first_answer:   # a cut notebook is not written over the whole one
+        nbformat.write(nb, path)
     errors = [(i, o["ename"]) for i, c in enumerate(nb.cells) if c.cell_type == "code"
               for o in c.outputs if o["output_type"] == "error"]
     used = nb.cells[-1].outputs[0]["text"].strip()
@@ -368,7 +374,7 @@ def student_runs(release, tmp_path_factory):
     R.model().save(notebooks / MODEL_FILE)
     runs["04-untouched"] = _run(notebooks / "04-trailer-load.ipynb", release)
     # notebook 05 starts from the same saved model
-    runs["05-untouched"] = _run(notebooks / "05-lqr.ipynb", release)
+    runs["05-untouched"] = _run(notebooks / "05-lqr.ipynb", release, to_first_answer=True)
     filled = nbformat.read(notebooks / "05-lqr.ipynb", as_version=4)
     source05 = next(p for p in SOURCES if p.name.startswith("05-"))
     answers = {c.metadata["nbgrader"]["grade_id"]: c.source

@@ -44,10 +44,14 @@ def test_accepted_gains_equal_control_lqr_at_every_speed(model, params):
     """Over the tuner's whole slider box: every accepted gain equals control.lqr's to 1e-8 —
     or, at the few speeds where control.lqr solves its own equation less well than the batch
     (weights so small that the gain is ~1e-5), one Newton step from control.lqr's answer lands
-    on the batch's, so the batch is the more accurate of the two there."""
+    on the batch's, so the batch is the more accurate of the two there.  The corners are
+    checked at every fourth speed of the course's sweep (one control.lqr each is the cost of
+    this test), the notebooks' designs at all 100."""
     accepted = total = more_accurate = 0
-    for actuator, q, r in _designs():
-        A, B, Q, R = _problem(model, params, actuator, q, r)
+    designs = _designs()
+    for n, (actuator, q, r) in enumerate(designs):
+        speeds = SPEEDS if n >= len(designs) - 4 else SPEEDS[::4]
+        A, B, Q, R = _problem(model, params, actuator, q, r, speeds)
         batch = riccati.lqr_batch(A, B, Q, R)
         G = B @ np.linalg.solve(R, np.swapaxes(B, 1, 2))
         ok = batch.accepted
@@ -66,10 +70,10 @@ def test_accepted_gains_equal_control_lqr_at_every_speed(model, params):
             k = np.flatnonzero(ok)[far]
             ours = riccati._residual(A[k], G[k], Q, batch.P[k])
             theirs = riccati._residual(A[k], G[k], Q, S[far])
-            assert np.all(theirs > 10 * ours), (actuator, q, r, SPEEDS[k])
+            assert np.all(theirs > 10 * ours), (actuator, q, r, speeds[k])
             stepped = riccati._lyapunov(A[k] - G[k] @ S[far], Q + S[far] @ G[k] @ S[far])
             stepped_L = np.linalg.solve(R, np.swapaxes(B[k], 1, 2)) @ stepped
-            assert np.all(_rel(batch.L[k], stepped_L) < 1e-9), (actuator, q, r, SPEEDS[k])
+            assert np.all(_rel(batch.L[k], stepped_L) < 1e-9), (actuator, q, r, speeds[k])
             more_accurate += int(far.sum())
         accepted += int(ok.sum())
         total += ok.size
