@@ -23,27 +23,32 @@ import pytest  # noqa: E402
 #: tests that share the notebook folder with nbval: tests/test_environment.py runs notebook 01
 #: under nbval too, and 01 writes notebooks/car_trailer_equations.json, which nbval's 02 reads
 _NOTEBOOK_GROUP = {"tests/test_environment.py"}
+#: the two tests that autograde whole classes with nbgrader run one after the other: side by side
+#: on a shared 2-core machine at a load of 5-7 each took more than twice as long, and
+#: test_nbgrader's autograde ran into its 900 s limit
+_GRADING_GROUP = {"tests/test_grade.py", "tests/test_nbgrader.py"}
 #: the longest work units, measured (seconds of one serial run on the shared 2-core machine at a
-#: load of about 6: test_grade 1061, test_nbgrader 601, test_install 279, test_browser 266,
+#: load of about 6: test_grade 1061 and test_nbgrader 601, test_install 279, test_browser 266,
 #: notebooks 248 with test_environment, test_release 96, everything else under 45 each).  They
 #: start first, longest first, so that the two workers finish at about the same time.
-_LONGEST_FIRST = ("tests/test_grade.py", "tests/test_nbgrader.py", "tests/test_install.py",
-                  "tests/test_browser.py", "notebooks", "tests/test_release.py")
+_LONGEST_FIRST = ("grading", "tests/test_install.py", "tests/test_browser.py", "notebooks",
+                  "tests/test_release.py")
 
 
 def _group(item: pytest.Item) -> str:
     path = item.nodeid.split("::")[0]
     if path.endswith(".ipynb") or path in _NOTEBOOK_GROUP:
         return "notebooks"
-    return path
+    return "grading" if path in _GRADING_GROUP else path
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """One xdist work unit per test file and one for all the notebooks (``--dist loadgroup``):
-    nbval runs the notebooks in order in one worker, since 02 reads what 01 writes and 03–05
-    what 02 writes.  An xdist worker also puts the longest units first (its order is the
-    scheduler's queue; without xdist the order stays as collected).  The notebooks and the
-    browser test are ``slow`` (left out of the quick run, ``-m "not slow"``)."""
+    """One xdist work unit per test file, one for all the notebooks and one for the two class
+    autograding tests (``--dist loadgroup``): nbval runs the notebooks in order in one worker,
+    since 02 reads what 01 writes and 03–05 what 02 writes.  An xdist worker also puts the
+    longest units first (its order is the scheduler's queue; without xdist the order stays as
+    collected).  The notebooks and the browser test are ``slow`` (left out of the quick run,
+    ``-m "not slow"``)."""
     for item in items:
         group = _group(item)
         item.add_marker(pytest.mark.xdist_group(group))

@@ -585,9 +585,10 @@ class LQRTuner(Panel):
         Speed of the nonlinear run [m/s] (default 3 m/s above the open-loop critical speed).
     t_end : float
         Length of the run [s].
-    dt : float
-        Output interval of the run [s]: 0.02 s draws an 8 s run with 400 points, more than the
-        panel has pixels across (a finer interval costs time and shows nothing more).
+    dt, rtol : float
+        Output interval [s] and relative tolerance of the run: 0.02 s draws an 8 s run with 400
+        points, more than the panel has pixels across, and 1e-6 is a thousandth of a pixel (the
+        notebooks' own runs use 0.01 s and 1e-8; finer costs time and shows nothing more).
     limits : dict, optional
         Actuator limits (default ±5° for δt, ±3 kN·m for ΔM, as notebook 05 argues).
 
@@ -615,7 +616,7 @@ class LQRTuner(Panel):
 
     def __init__(self, model: LinearModel, params: Params, actuator: str, *, Q: Any = None,
                  R: float = 1.0, vx: float = 30.0, speeds: Any = None, scheduled_speeds: Any = None,
-                 run_speed: float | None = None, t_end: float = 8.0, dt: float = 0.02,
+                 run_speed: float | None = None, t_end: float = 8.0, dt: float = 0.02, rtol: float = 1e-6,
                  limits: Mapping[str, float] | None = None, dpi: float = 72.0,
                  delay: float = 0.03) -> None:
         from . import lqr
@@ -633,7 +634,7 @@ class LQRTuner(Panel):
         self._sched_speeds = np.arange(2.0, self._speeds.max() + 1e-9, 2.0) if scheduled_speeds is None \
             else np.asarray(scheduled_speeds, float).ravel()
         self._limits = dict(self.DEFAULT_LIMITS if limits is None else limits)
-        self._t_end, self._dt = float(t_end), float(dt)
+        self._t_end, self._dt, self._rtol = float(t_end), float(dt), float(rtol)
         self._open = stability_sweep(model, params, self._speeds)
         self._open_crit = critical_speed(model, params, v_max=float(self._speeds.max()))
         base = self._open_crit.vx if self._open_crit is not None and self._open_crit.vx > 0 else 30.0
@@ -642,7 +643,7 @@ class LQRTuner(Panel):
 
         self._simulate = simulate
         self._uncontrolled = simulate(params, self._run_speed, self._t_end, delta_f=course_sine_steer,
-                                      dt=self._dt)
+                                      dt=self._dt, rtol=self._rtol)
         lo, hi = self.Q_RANGE[actuator]
         q0 = self.DEFAULT_Q[actuator] if Q is None else tuple(float(q) for q in Q)
         sliders = {f"q{k + 1}": FloatLogSlider(value=q0[k], base=10.0, min=lo, max=hi, step=0.25,
@@ -766,7 +767,7 @@ class LQRTuner(Panel):
         else:
             fixed = lqr.closed_loop_sweep(self.model, self.params, self._speeds, d)
             run = self._simulate(self.params, self._run_speed, self._t_end, delta_f=self._steer,
-                                 feedback=d, limits=self._limits, dt=self._dt)
+                                 feedback=d, limits=self._limits, dt=self._dt, rtol=self._rtol)
         self._design, self._fixed, self._sched_sweep, self._run = d, fixed, scheduled, run
         self._weights = weights
         self._draw(d, fixed, scheduled, run)
@@ -777,15 +778,15 @@ class LQRTuner(Panel):
         self._design_line.set_xdata([d.vx, d.vx])
         top = float(self._speeds.max())
         crit = fixed.critical
-        # the titles say the verdict in short (a new string costs ~0.1 ms a glyph to draw; a
-        # string drawn before is pasted); the readout says it in full
+        # the titles say the verdict in short and round (a new string costs ~0.1 ms a glyph to
+        # draw; a string drawn before is pasted); the readout says it in full
         if crit is None:
             verdict = f"fixed gain stable up to {top:g} m/s, smallest ζ {fixed.min_damping.min():.2f}"
             title = f"fixed gain stable up to {top:g} m/s"
             self._crit_line.set_xdata([np.nan, np.nan])
         elif crit.vx > 0:
             verdict = f"fixed gain unstable from {crit.vx:.1f} m/s ({crit.kmh:.0f} km/h), {crit.kind}"
-            title = f"fixed gain unstable from {crit.vx:.1f} m/s"
+            title = f"fixed gain unstable from {crit.vx:.0f} m/s"   # the line marks it exactly
             self._crit_line.set_xdata([crit.vx, crit.vx])
         else:
             verdict = title = "fixed gain unstable at the lowest speeds"

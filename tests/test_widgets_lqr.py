@@ -70,7 +70,7 @@ def test_initial_state_is_the_core(tuner, model, params):
     np.testing.assert_allclose(tuner._sched_line.get_ydata(), sched.min_damping, rtol=1e-12)
     crit = labkit.critical_speed(model, params)
     run = labkit.simulate(params, crit.vx + 3.0, 5.0, delta_f=labkit.course_sine_steer, feedback=d,
-                          limits=LQRTuner.DEFAULT_LIMITS, dt=0.02)   # the panel's output interval
+                          limits=LQRTuner.DEFAULT_LIMITS, dt=0.02, rtol=1e-6)   # the panel's run
     np.testing.assert_array_equal(tuner.run.Gamma, run.Gamma)
     np.testing.assert_allclose(tuner._gamma_line.get_ydata(), np.degrees(run.Gamma))
     # the readout: every gain with its unit, and the fixed gain's verdict
