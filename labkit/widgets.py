@@ -69,6 +69,7 @@ from __future__ import annotations
 
 import asyncio
 import base64
+import dataclasses
 import html
 import io
 import itertools
@@ -86,6 +87,7 @@ from matplotlib.figure import Figure
 from . import _validate as V
 from .linear_model import LinearModel
 from .params import Params
+from .plots.cached_text import CachedText
 from .plots.legend import legend_covers, place_legend
 from .plots.stability import MODE_COLORS, coinciding_modes, plot_damping, plot_locus
 from .stability import CriticalSpeed, StabilitySweep, critical_speed, damping_ratio, stability_sweep
@@ -727,6 +729,10 @@ class LQRTuner(Panel):
         Speed of the nonlinear run [m/s] (default 3 m/s above the open-loop critical speed).
     t_end : float
         Length of the run [s].
+    dt, rtol : float
+        Output interval [s] and relative tolerance of the run: 0.02 s draws an 8 s run with 400
+        points, more than the panel has pixels across, and 1e-6 is a thousandth of a pixel (the
+        notebooks' own runs use 0.01 s and 1e-8; finer costs time and shows nothing more).
     limits : dict, optional
         Actuator limits (default ±5° for δt, ±3 kN·m for ΔM, as notebook 05 argues).
     dpi, pixel_ratio, delay
@@ -756,8 +762,8 @@ class LQRTuner(Panel):
 
     def __init__(self, model: LinearModel, params: Params, actuator: str, *, Q: Any = None,
                  R: float = 1.0, vx: float = 30.0, speeds: Any = None, scheduled_speeds: Any = None,
-                 run_speed: float | None = None, t_end: float = 8.0,
-                 limits: Mapping[str, float] | None = None, dpi: float = DPI,
+                 run_speed: float | None = None, t_end: float = 8.0, dt: float = 0.02,
+                 rtol: float = 1e-6, limits: Mapping[str, float] | None = None, dpi: float = DPI,
                  pixel_ratio: float = 1.0, delay: float = 0.03) -> None:
         from . import lqr
         from .simulation import course_sine_steer
@@ -782,6 +788,7 @@ class LQRTuner(Panel):
         run_speed = None if run_speed is None else V.road_speed(run_speed, "run_speed")
         self._limits = dict(self.DEFAULT_LIMITS if limits is None else limits)
         self._t_end = V.positive(t_end, "t_end", unit="s")
+        self._dt, self._rtol = V.positive(dt, "dt", unit="s"), V.positive(rtol, "rtol")
         self._open = stability_sweep(model, params, self._speeds)
         self._open_crit = critical_speed(model, params, v_max=float(self._speeds.max()))
         base = self._open_crit.vx if self._open_crit is not None and self._open_crit.vx > 0 else 30.0
@@ -789,7 +796,8 @@ class LQRTuner(Panel):
         from .simulation import simulate
 
         self._simulate = simulate
-        self._uncontrolled = simulate(params, self._run_speed, self._t_end, delta_f=course_sine_steer)
+        self._uncontrolled = simulate(params, self._run_speed, self._t_end, delta_f=course_sine_steer,
+                                      dt=self._dt, rtol=self._rtol)
         lo, hi = self.Q_RANGE[actuator]
         sliders = {f"q{k + 1}": FloatLogSlider(value=q0[k], base=10.0, min=lo, max=hi, step=0.25,
                                                description=f"Q[{k}] {name}", readout_format=".3g")
@@ -806,6 +814,7 @@ class LQRTuner(Panel):
         self._design = None
         self._fixed = self._sched_sweep = None
         self._run = None
+        self._weights: tuple[float, ...] = ()
         figure = Figure(figsize=(10.0, 3.4), layout="constrained")
         self._build(figure)
         super().__init__(sliders, figure, css_class="labkit-lqr-tuner",
@@ -865,10 +874,15 @@ class LQRTuner(Panel):
         ax_u.grid(True, alpha=0.3)
         self._title_effort = ax_u.set_title("", fontsize=9)
         self._title_effort.set_text("full scale ±0000 kN·m (limit ±0000 kN·m)")
-        self._title_damping.set_text("fixed gain: unstable from 00.0 m/s (000 km/h), oscillatory")
-        self._title_run.set_text("nonlinear run at 00.0 m/s, gain from 00 m/s")
+        self._title_damping.set_text("fixed gain unstable at the lowest speeds")
+        self._title_run.set_text("nonlinear run at 00.0 m/s, fixed gain (jackknife)")
         figure.draw_without_rendering()
         figure.set_layout_engine("none")
+        # the titles change with the sliders but return to earlier strings often (the run's title
+        # changes only with vx, the effort's with its 1-2-5 scale): drawn from kept bitmaps, a
+        # title costs ~0.05 ms instead of ~5 ms of glyphs
+        self._title_damping, self._title_run, self._title_effort = (
+            CachedText.replacing(t) for t in (self._title_damping, self._title_run, self._title_effort))
 
     # -- state ---------------------------------------------------------------------------------
     @property
@@ -897,11 +911,22 @@ class LQRTuner(Panel):
         v = {key: float(s.value) for key, s in self.sliders.items()}
         Q = [v["q1"], v["q2"], v["q3"], v["q4"]]
         d = lqr.design(self.model, self.params, v["vx"], self.actuator, Q, v["R"])
-        fixed = lqr.closed_loop_sweep(self.model, self.params, self._speeds, d)
-        scheduled = lqr.closed_loop_sweep(self.model, self.params, self._sched_speeds, d, scheduled=True)
-        run = self._simulate(self.params, self._run_speed, self._t_end, delta_f=self._steer,
-                             feedback=d, limits=self._limits)
+        weights = (*Q, v["R"])
+        if self._sched_sweep is not None and weights == self._weights:
+            # the scheduled gain depends on Q and R only, not on the design speed
+            scheduled = dataclasses.replace(self._sched_sweep, design=d)
+        else:
+            scheduled = lqr.closed_loop_sweep(self.model, self.params, self._sched_speeds, d,
+                                              scheduled=True)
+        if self._design is not None and np.array_equal(d.L, self._design.L):
+            # the same gain: the same fixed-gain curve and nonlinear run
+            fixed, run = dataclasses.replace(self._fixed, design=d), self._run
+        else:
+            fixed = lqr.closed_loop_sweep(self.model, self.params, self._speeds, d)
+            run = self._simulate(self.params, self._run_speed, self._t_end, delta_f=self._steer,
+                                 feedback=d, limits=self._limits, dt=self._dt, rtol=self._rtol)
         self._design, self._fixed, self._sched_sweep, self._run = d, fixed, scheduled, run
+        self._weights = weights
         self._draw(d, fixed, scheduled, run)
 
     def _draw(self, d, fixed, scheduled, run) -> None:
@@ -910,14 +935,20 @@ class LQRTuner(Panel):
         self._design_line.set_xdata([d.vx, d.vx])
         top = float(self._speeds.max())
         crit = fixed.critical
+        # the titles say the verdict in short and round (a new string costs ~0.1 ms a glyph to
+        # draw; a string drawn before is pasted); the readout says it in full
         if crit is None:
             verdict = f"fixed gain stable up to {top:g} m/s, smallest ζ {fixed.min_damping.min():.2f}"
+            title = f"fixed gain stable up to {top:g} m/s"
             self._crit_line.set_xdata([np.nan, np.nan])
-        else:
-            verdict = (f"fixed gain unstable from {crit.vx:.1f} m/s ({crit.kmh:.0f} km/h), {crit.kind}"
-                       if crit.vx > 0 else "fixed gain unstable at the lowest speeds")
+        elif crit.vx > 0:
+            verdict = f"fixed gain unstable from {crit.vx:.1f} m/s ({crit.kmh:.0f} km/h), {crit.kind}"
+            title = f"fixed gain unstable from {crit.vx:.0f} m/s"   # the line marks it exactly
             self._crit_line.set_xdata([crit.vx, crit.vx])
-        self._title_damping.set_text(verdict)
+        else:
+            verdict = title = "fixed gain unstable at the lowest speeds"
+            self._crit_line.set_xdata([crit.vx, crit.vx])
+        self._title_damping.set_text(title)
         self._gamma_line.set_data(run.t, np.degrees(run.Gamma))
         effort = getattr(run, self.actuator) * self._factor
         scale = _nice_ceiling(1.15 * float(np.abs(effort).max(initial=0.0)))
@@ -930,11 +961,12 @@ class LQRTuner(Panel):
                 line.set_ydata([sign * level] * 2)
             text += f" (limit ±{limit * self._factor:.3g}{self._unit})"
         self._title_effort.set_text(text)
-        self._title_run.set_text(f"nonlinear run at {self._run_speed:.1f} m/s, gain from {d.vx:g} m/s"
+        self._title_run.set_text(f"nonlinear run at {self._run_speed:.1f} m/s, fixed gain"
                                  + ("" if run.status == "end_time" else f" ({run.status})"))
         name = self.actuator
         gains = ", ".join(f"{g:.4g} {u}" for *_, g, u in d.gain_table())
-        self._set_readout(f"{name} = -[{gains}] · [vyc, Ozc, dGamma, Gamma]; {verdict}; "
+        self._set_readout(f"{name} = -[{gains}] · [vyc, Ozc, dGamma, Gamma] (designed at {d.vx:g} m/s); "
+                          f"{verdict}; "
                           f"scheduled: smallest ζ {scheduled.min_damping.min():.2f}")
 
 

@@ -70,7 +70,7 @@ def test_initial_state_is_the_core(tuner, model, params):
     np.testing.assert_allclose(tuner._sched_line.get_ydata(), sched.min_damping, rtol=1e-12)
     crit = labkit.critical_speed(model, params)
     run = labkit.simulate(params, crit.vx + 3.0, 5.0, delta_f=labkit.course_sine_steer, feedback=d,
-                          limits=LQRTuner.DEFAULT_LIMITS)
+                          limits=LQRTuner.DEFAULT_LIMITS, dt=0.02, rtol=1e-6)   # the panel's run
     np.testing.assert_array_equal(tuner.run.Gamma, run.Gamma)
     np.testing.assert_allclose(tuner._gamma_line.get_ydata(), np.degrees(run.Gamma))
     # the readout: every gain with its unit, and the fixed gain's verdict
@@ -104,7 +104,7 @@ def test_r_and_design_speed_sliders(tuner, model, params):
     assert tuner.design.vx == 40.0 and np.allclose(np.atleast_2d(tuner.design.R), 10.0)
     np.testing.assert_array_equal(tuner.design.L, d.L)
     assert tuner._design_line.get_xdata()[0] == 40.0
-    assert "gain from 40 m/s" in tuner._title_run.get_text()
+    assert "(designed at 40 m/s)" in tuner.readout and "fixed gain" in tuner._title_run.get_text()
 
 
 def test_a_weak_fixed_gain_shows_its_critical_speed(model, params):
@@ -221,3 +221,32 @@ def test_the_legends_never_hide_the_curves_as_the_weights_change(model, params, 
             legend = ax.get_legend()
             assert not legend_covers(legend.get_window_extent(), ax), (q4, ax.get_ylabel())
     assert moved and panel.errors == []
+
+
+def test_the_design_speed_slider_reuses_the_scheduled_curve(tuner, model, params, monkeypatch):
+    """The scheduled gain depends on Q and R only: moving the design speed redraws the fixed
+    gain and the run but solves no LQR over the speeds again."""
+    calls = []
+    sweep = lqr.closed_loop_sweep
+    monkeypatch.setattr(lqr, "closed_loop_sweep",
+                        lambda *a, scheduled=False: calls.append(scheduled) or sweep(*a, scheduled=scheduled))
+    before = tuner.scheduled
+    tuner.sliders["vx"].value = 40.0
+    assert calls == [False]                     # the fixed-gain sweep only
+    assert tuner.scheduled.design is tuner.design and tuner.design.vx == 40.0
+    np.testing.assert_array_equal(tuner.scheduled.gains, before.gains)
+    tuner.sliders["q2"].value = tuner.sliders["q2"].value * 10
+    assert calls == [False, True, False]     # scheduled first, then fixed
+    d = _expected_design(tuner, model, params)
+    np.testing.assert_allclose(tuner._sched_line.get_ydata(),
+                               sweep(model, params, tuner.scheduled.speeds, d, scheduled=True).min_damping,
+                               rtol=1e-12)
+
+
+def test_an_update_that_leaves_the_gain_unchanged_reuses_the_run(tuner, monkeypatch):
+    run, fixed = tuner.run, tuner.fixed
+    monkeypatch.setattr(tuner, "_simulate", lambda *a, **k: pytest.fail("the run was simulated again"))
+    tuner._pending = {"q1"}      # an update with the same slider values (as after a clamped move)
+    tuner.settle()
+    assert tuner.run is run and tuner.fixed.critical == fixed.critical
+    assert tuner.renders > 1 and tuner.errors == []
