@@ -8,8 +8,8 @@ sandbox proves they are out of its reach, not merely missing.
 from __future__ import annotations
 
 import os
-import subprocess
 import shutil
+import subprocess
 import sys
 import time
 from pathlib import Path
