@@ -228,7 +228,8 @@ def check_state_matrices(A: Any, B: Any, M: Any, D: Any, C: Any) -> CheckResult:
 
 
 @never_raises(TASK5_DX)
-def check_test_point(dx: Any, A: Any = None, B: Any = None, equations: Any = None) -> CheckResult:
+def check_test_point(dx: Any, A: Any = None, B: Any = None, equations: Any = None, *,
+                     variant: Any = None) -> CheckResult:
     """Task 5b: ẋ at the course's test point, computed from the student's own A and B.
 
     Parameters
@@ -240,15 +241,19 @@ def check_test_point(dx: Any, A: Any = None, B: Any = None, equations: Any = Non
         these, so that numbers copied from ``dx_correct`` do not pass.
     equations : sequence of four expressions, optional
         The equations behind ``A`` and ``B``; if given, ``A`` and ``B`` must be what they give
-        at the Table 1 values and the test speed, and a mismatch is explained by
-        :func:`check_linear_system`.
+        at the parameter values (Table 1, or the student's variant) and the test speed, and a
+        mismatch is explained by :func:`check_linear_system`.
+    variant : labkit.variants.Variant, optional
+        Whose parameters and ``dx_correct`` (default: the session's, :func:`labkit.variants.current`).
 
     Returns
     -------
     CheckResult
         Passed when ``dx`` is ``A x + B u`` and agrees with ``dx_correct`` to its four decimals.
     """
-    tp = test_point()
+    variant = _variant(variant)
+    tp = test_point(variant)
+    values = "the Table 1 values" if variant.number == 0 else "the values of your variant"
     if A is None or B is None:
         return CheckResult(TASK5_DX, False, "pass your A and B too: check_test_point(dx, A, B, f)")
     try:
@@ -262,10 +267,10 @@ def check_test_point(dx: Any, A: Any = None, B: Any = None, equations: Any = Non
             "dx is to be computed as A x + B u from your own A and B at the test point (tp.x, "
             "tp.u), not typed in or copied from dx_correct"))])
     if equations is not None:
-        mine = _state_space_at_test_point(equations, tp.vx)
+        mine = _state_space_at_test_point(equations, tp.vx, variant.params)
         if mine is not None and not (_close(A, mine[0]) and _close(B, mine[1])):
             return failed(TASK5_DX, [Finding("A and B", "not own", why=(
-                "they are not what your equations give at the Table 1 values and vx = 1 m/s; "
+                f"they are not what your equations give at {values} and vx = 1 m/s; "
                 "compute them as in Task 5a"))])
     # dx_correct has four decimals: a right answer is within half a unit of the last one
     # (5e-5); 1e-9 relative covers floating-point rounding of numbers of order 400.
@@ -280,34 +285,48 @@ def check_test_point(dx: Any, A: Any = None, B: Any = None, equations: Any = Non
     verdict = check_linear_system(equations)
     if verdict.passed:
         return CheckResult(TASK5_DX, False, message, (
-            "your equations are right, so the difference comes from the numbers: use the Table 1 "
-            "parameters, vx = 1 m/s and the test point's x and u, with A = M⁻¹D and B = M⁻¹C",))
+            "your equations are right, so the difference comes from the numbers: use "
+            f"{'the Table 1 parameters' if variant.number == 0 else 'your variant (params)'}, "
+            "vx = 1 m/s and the test point's x and u, with A = M⁻¹D and B = M⁻¹C",))
     return CheckResult(TASK5_DX, False, message, (verdict.message, *verdict.details))
 
 
-def _state_space_at_test_point(equations: Any, vx: float):
-    """A and B of the equations at the Table 1 values and ``vx``, or None if that cannot be had."""
-    from ..params import ParamsError, load_params
-
+def _state_space_at_test_point(equations: Any, vx: float, params):
+    """A and B of the equations at ``params`` and ``vx``, or None if that cannot be had."""
     try:
-        return _model(equations).state_space(load_params(), vx)
-    except (AnswerError, ModelError, ParamsError):
+        return _model(equations).state_space(params, vx)
+    except (AnswerError, ModelError):
         return None  # the equations' own problems are reported where dx differs
 
 
-def test_point() -> TestPoint:
-    """The course's test point (speed, state, inputs) and its expected derivative."""
+def _variant(variant: Any):
+    """``variant``, or the session's (a variant, or Table 1 in a course without variants)."""
+    from .. import variants
+
+    if variant is None:
+        return variants.current()
+    if not isinstance(variant, variants.Variant):
+        raise TypeError(f"variant must be a labkit.variants.Variant, got {type(variant).__name__}")
+    return variant
+
+
+def test_point(variant: Any = None) -> TestPoint:
+    """The course's test point (speed, state, inputs) and its expected derivative.
+
+    ``dx_correct`` is that of ``variant`` (default: the session's, see :mod:`labkit.variants`):
+    the course's four-decimal one for Table 1, the reference model's for a student's variant.
+    """
     tp = fingerprints()["test_point"]
     return TestPoint(float(tp["vx"]), np.array(tp["x"], float), np.array(tp["u"], float),
-                     np.array(tp["dx_correct"], float))
+                     np.array(_variant(variant).dx_correct, float))
 
 
 test_point.__test__ = False  # a function, not a pytest test
 
 
-def test_point_table(dx: Any) -> str:
+def test_point_table(dx: Any, variant: Any = None) -> str:
     """A small text table of ``dx`` next to ``dx_correct`` (four decimals, columns aligned)."""
-    tp = test_point()
+    tp = test_point(variant)
     try:
         mine = [f"{v:.4f}" for v in _array(dx, "dx", (4,))]
     except AnswerError:

@@ -1,7 +1,9 @@
 """Checks for Tasks 6b and 6c: the trailer's load moved forward, and a heavier trailer.
 
 Each check takes what the student built (the parameter set) and found (the critical speed and its
-kind) and judges both against the student's *own* model at the right parameters, so the answer
+kind) and judges both against the student's *own* model at the right parameters (Table 1, or the
+student's own variant of it, whose Task 6b load position may differ from 0.5 m:
+:func:`labkit.variants.load_l2t_for`), so the answer
 cannot be a number pasted from somewhere: a speed passes only if it is that model's critical
 speed at parameters that were varied the right way.  Recognised slips are named by place and
 kind (:mod:`labkit.checks.findings`): the speed of the unloaded case, km/h for m/s, a trailer made
@@ -20,6 +22,7 @@ import numpy as np
 from ..linear_model import LinearModel
 from ..params import PARAMETER_INFO, Params
 from ..stability import CriticalSpeed, critical_speed
+from ..variants import LOAD_L2T, load_l2t_for, number_of
 from .findings import Finding, failed, passed
 from .result import CheckResult, never_raises, setup_problem
 
@@ -28,8 +31,7 @@ __all__ = ["check_load_moved", "check_heavier_trailer", "SPEED_TOLERANCE", "KIND
 
 TASK6B = "Task 6b (critical speed with the load moved forward)"
 TASK6C = "Task 6c (critical speed of a heavier trailer)"
-#: the exercise's load position for Task 6b [m] (CoM ahead of the trailer axle, L_t kept)
-LOAD_L2T = 0.5
+# LOAD_L2T (from labkit.variants): the exercise's load position for Task 6b with Table 1 [m]
 #: the factor on mt and It in Task 6c
 HEAVY_FACTOR = 2.0
 #: accepted distance from the exact critical speed [m/s]: an exact computation lands within
@@ -49,13 +51,13 @@ _V_MAX = 200.0  # m/s, highest speed searched (well above both tasks' answers)
 @never_raises(TASK6B)
 def check_load_moved(params_05: Any, v_crit_05: Any, kind_05: Any, model: LinearModel,
                      params: Params) -> CheckResult:
-    """Task 6b: parameters with the CoM 0.5 m ahead of the axle, their critical speed and kind.
+    """Task 6b: parameters with the CoM moved forward, their critical speed and kind.
 
     Parameters
     ----------
     params_05 : Params
-        The student's parameters: Table 1 with the trailer's CoM moved to ``l2t = 0.5`` m,
-        ``L_t`` kept.
+        The student's parameters: ``params`` with the trailer's CoM moved to the load position
+        (``l2t = 0.5`` m for Table 1, the variant's ``load_l2t`` for a variant), ``L_t`` kept.
     v_crit_05 : int or float
         The critical speed the student found for them [m/s].
     kind_05 : str
@@ -63,40 +65,41 @@ def check_load_moved(params_05: Any, v_crit_05: Any, kind_05: Any, model: Linear
     model : LinearModel
         The student's own model.
     params : Params
-        Table 1.
+        Table 1, or the student's variant.
     """
     problem = setup_problem(TASK6B, model=model, params=params)
     if problem is not None:
         return problem
-    right = params.with_trailer_com(LOAD_L2T)
+    load = load_l2t_for(params)
+    right = params.with_trailer_com(load)
     findings = _params_findings(params_05, "params_05", right, params, {
-        "longer": params.replace(l2t=LOAD_L2T),
-        "backwards": params.with_trailer_com(-LOAD_L2T),
+        "longer": params.replace(l2t=load),
+        "backwards": params.with_trailer_com(-load),
         "unmoved": params,
     })
     slips = {
         "unmoved": (params, Finding("v_crit_05", "wrong", why=(
-            "this is the critical speed with the CoM over the axle (l2t = 0), not of l2t = 0.5 m"))),
-        "longer": (params.replace(l2t=LOAD_L2T), Finding("v_crit_05", "wrong", why=(
+            f"this is the critical speed with the CoM over the axle (l2t = 0), not of l2t = {load:g} m"))),
+        "longer": (params.replace(l2t=load), Finding("v_crit_05", "wrong", why=(
             "this is the critical speed of a longer trailer (l1t kept): moving the load keeps "
             "L_t = l1t + l2t"))),
-        "backwards": (params.with_trailer_com(-LOAD_L2T), Finding("v_crit_05", "sign", why=(
+        "backwards": (params.with_trailer_com(-load), Finding("v_crit_05", "sign", why=(
             "this is the critical speed with the load moved backwards; l2t is positive when the "
             "CoM is ahead of the axle"))),
     }
     return _judge(TASK6B, model, right, slips, findings, v_crit_05, "v_crit_05", kind_05,
-                  "kind_05", "with the CoM 0.5 m ahead of the axle")
+                  "kind_05", f"with the CoM {load:g} m ahead of the axle")
 
 
 @never_raises(TASK6C)
 def check_heavier_trailer(params_heavy: Any, v_crit_heavy: Any, kind_heavy: Any,
                           model: LinearModel, params: Params) -> CheckResult:
-    """Task 6c: the load of 6b (``l2t = 0.5`` m) with mt and It doubled; critical speed and kind.
+    """Task 6c: the load of 6b (``l2t = 0.5`` m for Table 1) with mt and It doubled; speed and kind.
 
     Parameters
     ----------
     params_heavy : Params
-        Table 1 with the CoM at ``l2t = 0.5`` m (L_t kept) and mt, It multiplied by 2.
+        ``params`` with the CoM at the load position of 6b (L_t kept) and mt, It multiplied by 2.
     v_crit_heavy : int or float
         Its critical speed [m/s].
     kind_heavy : str
@@ -104,12 +107,13 @@ def check_heavier_trailer(params_heavy: Any, v_crit_heavy: Any, kind_heavy: Any,
     model : LinearModel
         The student's own model.
     params : Params
-        Table 1.
+        Table 1, or the student's variant.
     """
     problem = setup_problem(TASK6C, model=model, params=params)
     if problem is not None:
         return problem
-    moved = params.with_trailer_com(LOAD_L2T)
+    load = load_l2t_for(params)
+    moved = params.with_trailer_com(load)
     right = moved.scale_trailer(HEAVY_FACTOR)
     findings = _params_findings(params_heavy, "params_heavy", right, params, {
         "mass only": moved.replace(mt=moved.mt * HEAVY_FACTOR),
@@ -123,7 +127,7 @@ def check_heavier_trailer(params_heavy: Any, v_crit_heavy: Any, kind_heavy: Any,
             "this is the critical speed of 6b, before the trailer's mass was changed"))),
         "not moved": (params.scale_trailer(HEAVY_FACTOR), Finding("v_crit_heavy", "wrong", why=(
             "this is the critical speed of the heavier trailer with its CoM over the axle; the "
-            "load of 6b stays 0.5 m ahead of the axle"))),
+            f"load of 6b stays {load:g} m ahead of the axle"))),
         "inverse": (moved.scale_trailer(1 / HEAVY_FACTOR), Finding("v_crit_heavy", "factor", why=(
             "this is the critical speed of a lighter trailer: the factor multiplies mt and It"))),
     }
@@ -159,15 +163,16 @@ def _params_findings(given: Any, name: str, right: Params, table1: Params,
             "scale_trailer"))]
     if _same(given, right):
         return []
+    base = "Table 1" if number_of(table1) is None else "your variant"
     for key, candidate in known.items():
         if _same(given, candidate):
             kind, why = _PARAM_SLIPS[key]
-            return [Finding(name, kind, why=why)]
+            return [Finding(name, kind, why=why.replace("Table 1", base))]
     changed = [k for k in PARAMETER_INFO if not math.isclose(getattr(given, k), getattr(right, k),
                                                             rel_tol=1e-12, abs_tol=1e-12)]
     verb = "differs" if len(changed) == 1 else "differ"
     return [Finding(name, "wrong", why=f"{', '.join(changed)} {verb} from what the task asks "
-                                       "(start from params, Table 1)")]
+                                       f"(start from params, {base})")]
 
 
 def _same(a: Params, b: Params) -> bool:
