@@ -1,6 +1,7 @@
 """labkit: the car–trailer stability lab (TSFS02 computer exercise 5) in Python.
 
-Layers, importing one way only: :mod:`labkit.params` (Table 1) → :mod:`labkit.symbols`
+Layers, importing one way only: :mod:`labkit.params` (Table 1, and :mod:`labkit.variants`,
+each student's own variant of it) → :mod:`labkit.symbols`
 (notation) → numeric core (:mod:`labkit.linear_model`, :mod:`labkit.stability`,
 :mod:`labkit.simulation`, :mod:`labkit.lqr`) → :mod:`labkit.checks` and :mod:`labkit.plots`.  The
 core never imports matplotlib or ipywidgets.  Names are loaded on first use, so ``import labkit`` stays fast.
@@ -24,9 +25,11 @@ _LAZY = {
     "course_sine_steer": "simulation", "step_steer": "simulation", "lane_change": "simulation",
     "simulate_linear": "simulation", "sine_steer": "simulation",
     "LabSetupError": "errors",
+    "my_variant": "variants",
 }
 _SUBMODULES = {"symbols", "params", "linear_model", "stability", "simulation", "manoeuvres", "plots",
-               "checks", "course", "notation", "errors", "lqr", "performance", "handin"}
+               "checks", "course", "notation", "errors", "lqr", "performance", "handin",
+               "variants"}
 
 __all__ = sorted(_LAZY)
 

@@ -1,4 +1,5 @@
-"""Command line: ``python -m labkit release DIR``, ``execute``, ``course DIR`` (instructor only)."""
+"""Command line: ``python -m labkit release DIR``, ``execute``, ``course DIR``, ``grade COURSE``,
+``variants`` (instructor only)."""
 
 from __future__ import annotations
 
@@ -8,12 +9,17 @@ from pathlib import Path
 
 _EPILOG = """\
 commands:
-  release DIR [--force]   write the student release into DIR
+  release DIR [--force] [--variants SEED]
+                          write the student release into DIR (with SEED: every student their
+                          own parameter variant)
   execute [NOTEBOOK ...]  run the source notebooks in order from fresh kernels, storing outputs
-  course DIR              set up an nbgrader course folder for generate_assignment / autograde
+  course DIR [--variants SEED]
+                          set up an nbgrader course folder for generate_assignment / autograde
   grade COURSE [--submissions DIR|ZIP] [--jobs N] [--regrade] [--no-sandbox]
                           grade new or changed submissions, each in a sandbox; feedback,
                           grades.csv, class report
+  variants (--seed SEED | --course COURSE) [ID ...] [--ids FILE] [-o CSV]
+                          each student's variant with its expected answers, as CSV
 """
 
 
@@ -66,6 +72,9 @@ def main(argv: list[str] | None = None) -> int:
     rel = sub.add_parser("release", help="write the student release into DIR")
     rel.add_argument("dir")
     rel.add_argument("--force", action="store_true", help="replace a previous release in DIR")
+    rel.add_argument("--variants", metavar="SEED",
+                     help="give every student their own parameter variant, chosen from SEED and "
+                          "their student id (use the same SEED for `course --variants`)")
     ex = sub.add_parser("execute", help="execute the source notebooks in order, in place")
     ex.add_argument("notebooks", nargs="*", help="notebooks to run (default: all, in order)")
     ex.add_argument("--timeout", type=_seconds, default=120, help="seconds per cell (default 120)")
@@ -76,6 +85,17 @@ def main(argv: list[str] | None = None) -> int:
     co.add_argument("--force", action="store_true",
                     help="replace the assignment's source copy and a different nbgrader_config.py "
                          "(kept as nbgrader_config.py.bak)")
+    co.add_argument("--variants", metavar="SEED",
+                    help="grade every student on their own parameter variant (the SEED the release "
+                         "was made with); kept by later runs without this option")
+    va = sub.add_parser("variants", help="each student's variant and its expected answers, as CSV")
+    where = va.add_mutually_exclusive_group(required=True)
+    where.add_argument("--seed", help="the course's variant seed")
+    where.add_argument("--course", help="a course folder made with `course --variants SEED`")
+    va.add_argument("ids", nargs="*", metavar="ID", help="student ids (default with --course: "
+                                                         "every student in COURSE/submitted)")
+    va.add_argument("--ids", dest="id_file", metavar="FILE", help="a file of student ids, one a line")
+    va.add_argument("-o", "--output", metavar="CSV", help="write the table here (default: print it)")
     args = parser.parse_args(argv)
 
     from .instructor import InstructorError
@@ -84,12 +104,18 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "release":
             from .instructor.release import make_release
 
-            out = make_release(args.dir, force=args.force, log=lambda m: print(m, file=sys.stderr))
-            print(f"student release written to {out}")
+            out = make_release(args.dir, force=args.force, log=lambda m: print(m, file=sys.stderr),
+                               variants=args.variants)
+            print(f"student release written to {out}"
+                  + (f" (every student their own variant, seed {args.variants!r})" if args.variants else ""))
         elif args.command == "execute":
             from .instructor.execute import execute_notebooks
 
             execute_notebooks(args.notebooks or None, timeout=args.timeout)
+        elif args.command == "variants":
+            from .instructor.course_variants import variants_command
+
+            print(variants_command(args.seed, args.course, args.ids, args.id_file, args.output), end="")
         elif args.command == "grade":
             from .instructor.grade import grade_course, summary
 
@@ -98,7 +124,8 @@ def main(argv: list[str] | None = None) -> int:
         else:
             from .instructor.nbgrader_course import ASSIGNMENT, make_course
 
-            root = make_course(args.dir, timeout=args.timeout, force=args.force, log=print)
+            root = make_course(args.dir, timeout=args.timeout, force=args.force, log=print,
+                               variants=args.variants)
             print(f"nbgrader course folder: {root}\n  cd {root}\n"
                   f"  nbgrader generate_assignment {ASSIGNMENT}\n"
                   f"  nbgrader autograde {ASSIGNMENT}")

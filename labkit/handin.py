@@ -9,11 +9,16 @@ of the MIME type :data:`MIME`, which the grader collects from that cell and remo
 notebook.  Nothing here judges anything, and nothing of the data is ever executed by the grader:
 it is parsed with a bounded whitelist parser (:mod:`labkit.instructor.answers`).
 
+Each hand-in also declares the parameter variant the kernel worked on (``"variant"``: the
+student id and the variant's number, :mod:`labkit.variants`).  The grader judges on the variant
+of the submission's own student id whatever is declared, and lists a declaration that differs
+under integrity.
+
 Outside the sandbox (the instructor's own notebooks, or ``nbgrader autograde`` run by hand, where
 the instructor tools are installed) :func:`hand_in` also judges the answer right away with the
-grader's verdict (:mod:`labkit.instructor.verdicts`) and raises ``AssertionError`` when it fails,
-as nbgrader expects of a hidden test.  That path runs in the student's kernel and is only as
-trustworthy as that kernel.
+grader's verdict (:mod:`labkit.instructor.verdicts`), at the kernel's own variant, and raises
+``AssertionError`` when it fails, as nbgrader expects of a hidden test.  That path runs in the
+student's kernel and is only as trustworthy as that kernel.
 """
 
 from __future__ import annotations
@@ -23,7 +28,8 @@ import os
 from pathlib import Path
 from typing import Any
 
-__all__ = ["MIME", "SANDBOX_VARIABLE", "hand_in", "saved_model", "saved_equations", "encode"]
+__all__ = ["MIME", "SANDBOX_VARIABLE", "hand_in", "saved_model", "saved_equations", "encode",
+           "declared_variant"]
 
 #: the MIME type of a hand-in output
 MIME = "application/vnd.labkit.hand-in+json"
@@ -63,7 +69,8 @@ def hand_in(grade_id: str, **answers: Any) -> None:
     Never raises for an answer it cannot encode: that answer is handed in as "not readable" with
     its type, and the grader judges it as such.
     """
-    payload = {"grade_id": str(grade_id), "answers": {k: encode(v) for k, v in answers.items()}}
+    payload = {"grade_id": str(grade_id), "answers": {k: encode(v) for k, v in answers.items()},
+               "variant": declared_variant()}
     if os.environ.get(SANDBOX_VARIABLE):
         from IPython.display import display
 
@@ -73,9 +80,22 @@ def hand_in(grade_id: str, **answers: Any) -> None:
         from .instructor.verdicts import judge_payload
     except ImportError:  # a student release: nothing to judge with, and nobody collects it
         return
-    verdict = judge_payload(payload)
+    from .variants import current
+
+    verdict = judge_payload(payload, current())
     if not verdict.passed:
         raise AssertionError(verdict.message)
+
+
+def declared_variant() -> dict:
+    """The variant this kernel works on, as a hand-in declares it: student id and number."""
+    try:
+        from .variants import current
+
+        chosen = current()
+        return {"student": chosen.student, "number": chosen.number}
+    except Exception as exc:  # noqa: BLE001 - a hand-in must go out whatever the set-up
+        return {"student": None, "number": None, "why": f"{type(exc).__name__}: {str(exc)[:100]}"}
 
 
 def encode(value: Any) -> dict:

@@ -210,7 +210,8 @@ def make_class(course: Path, lms: Path) -> dict[str, dict[str, float]]:
     expected["k06-wrong-6a"] = oracle(v_estimate=float(base["task6a-estimate-check"]["v_estimate"]) + 10.0)
     assert abs(base["task6a-estimate-check"]["v_estimate"] - crit.vx) < 1  # the oracle reads the plot
 
-    wrong_6b = lambda s: s.replace("params.with_trailer_com(0.5)", "params.replace(l2t=0.5)")  # noqa: E731
+    wrong_6b = lambda s: s.replace("params.with_trailer_com(variant.load_l2t)",  # noqa: E731
+                                 "params.replace(l2t=variant.load_l2t)")
     write("k07-wrong-6b", notebooks(edits={"task6b-answer": wrong_6b}))
     given = solutions.answers()
     moved = labkit.load_params().replace(l2t=0.5)

@@ -79,17 +79,19 @@ class SubmissionRun:
 
 def run_submission(notebooks: list[tuple[str, Any]], package: Path, limits: Limits | None = None, *,
                    sandboxed: bool = True, scratch: Path | None = None,
-                   hide: list[Path] = ()) -> SubmissionRun:
+                   hide: list[Path] = (), env: dict[str, str] | None = None) -> SubmissionRun:
     """Execute ``notebooks`` (name, sanitised nbformat notebook) in order, each in a fresh kernel.
 
     A notebook that stops early (time limit, a dead kernel) does not stop the ones after it: they
-    depend only on the files the earlier notebooks saved, which are still there.
+    depend only on the files the earlier notebooks saved, which are still there.  ``env`` is
+    added to the kernels' environment (the student id and variant seed of a course with
+    variants).
     """
     limits = Limits() if limits is None else limits
     own = scratch is None
     scratch = Path(tempfile.mkdtemp(prefix="lkg-")) if own else scratch
     try:
-        box = Sandbox(scratch, package, limits, sandboxed, hidden_paths(hide) if sandboxed else [])
+        box = Sandbox(scratch, package, limits, sandboxed, hidden_paths(hide) if sandboxed else [], env)
         return asyncio.run(_run_all(box, notebooks))
     finally:
         if own:

@@ -22,6 +22,12 @@ Pipeline, per run:
    so a run killed halfway leaves every student either fully recorded or to be graded again;
 5. ``nbgrader export`` (``grades.csv``) and the class report (:mod:`~labkit.instructor.grade_report`).
 
+A course with per-student variants (``COURSE/labkit_variants.json``, made by ``python -m labkit
+course COURSE --variants SEED``) runs each submission's kernels on its folder's student id and
+judges every answer on that student's variant (:mod:`~labkit.instructor.course_variants`); a
+notebook declaring another variant is listed under integrity, and ``grading_variants.csv``
+lists each student's variant with its expected answers.
+
 ``COURSE/labkit_grading.json`` is the state (hashes of each submission and of the course set-up);
 ``COURSE/labkit_grading/<student>.json`` keeps what the driver saw for each student (the
 notebooks' statuses, the verdicts, the integrity events), which the report is made from.
@@ -41,6 +47,7 @@ from pathlib import Path
 from typing import TextIO
 
 from . import InstructorError
+from .course_variants import course_seed, student_table, write_table
 from .nbgrader_course import ASSIGNMENT, run_nbgrader
 from .sandbox import Limits
 from .submissions import folders, import_submissions
@@ -136,6 +143,7 @@ def grade_course(course: str | Path, submissions: str | Path | None = None, *,
         _write_state(root, state)
     students = _students(root)
     limits = limits or course_limits(root)
+    seed = course_seed(root)
     fingerprint = _course_fingerprint(root, sandbox, limits)
     todo, unchanged = [], []
     for student in students:
@@ -163,7 +171,7 @@ def grade_course(course: str | Path, submissions: str | Path | None = None, *,
                 graded.append(student)
                 done_count += 1
                 bar.step(done_count, student, "no notebook handed in")
-            for job in _run_jobs(work, package, limits, sandbox, jobs, root, bar, done_count):
+            for job in _run_jobs(work, package, limits, sandbox, jobs, root, bar, done_count, seed):
                 errors = recorder.record(job.student, job)
                 if errors:
                     failed[job.student] = errors
@@ -178,6 +186,12 @@ def grade_course(course: str | Path, submissions: str | Path | None = None, *,
     records = {s: _read_record(root, s) for s in students}
     report = build_report(root, students, records, folders(state))
     write_report(root, report)
+    table = root / "grading_variants.csv"
+    if seed is not None:
+        names = folders(state)
+        write_table(table, student_table([(s, names.get(s, s)) for s in students], seed))
+    else:
+        table.unlink(missing_ok=True)  # a course that no longer has variants
     return GradeRun(root, generated, tuple(graded), tuple(s for s, _ in unchanged), failed, imported,
                     report, seconds, cpu, sandbox, jobs)
 
@@ -246,17 +260,19 @@ def _inputs(root: Path, student: str, names: list[str], unprepared: dict) -> lis
     return out
 
 
-def _run_jobs(work, package: Path, limits: Limits, sandbox: bool, jobs: int, root: Path, bar, done: int):
+def _run_jobs(work, package: Path, limits: Limits, sandbox: bool, jobs: int, root: Path, bar, done: int,
+              seed: str | None = None):
     """Run the submissions in ``jobs`` worker processes; yield each :class:`Job` as it finishes."""
     hide = [str(root)]
     if jobs == 1 or len(work) == 1:
         for student, nbs in work:
             bar.step(done, student, "running in the sandbox" if sandbox else "running (no sandbox)")
-            yield run_job(student, nbs, str(package), limits, sandbox, hide)
+            yield run_job(student, nbs, str(package), limits, sandbox, hide, seed)
         return
     context = multiprocessing.get_context("spawn")
     with concurrent.futures.ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
-        futures = {pool.submit(run_job, s, nbs, str(package), limits, sandbox, hide): s for s, nbs in work}
+        futures = {pool.submit(run_job, s, nbs, str(package), limits, sandbox, hide, seed): s
+                   for s, nbs in work}
         for future in concurrent.futures.as_completed(futures):
             yield future.result()
 
@@ -295,7 +311,8 @@ def _record(student: str, job: Job | None, errors: list[str]) -> dict:
         events += [dataclasses.asdict(e) for e in run.events]
     verdicts = {g: dataclasses.asdict(v) for g, v in job.verdicts.items()}
     return {"student": student, "sandboxed": job.sandboxed, "notebooks": notebooks, "verdicts": verdicts,
-            "events": events, "errors": errors, "cpu": round(job.cpu, 2), "wall": round(job.wall, 2)}
+            "events": events, "errors": errors, "cpu": round(job.cpu, 2), "wall": round(job.wall, 2),
+            **({} if job.variant is None else {"variant": job.variant})}
 
 
 def _cell_label(cell, index: int) -> str:
@@ -335,6 +352,9 @@ def summary(run: GradeRun) -> str:
         lines.append(f"integrity: {len(report.integrity)} item(s) for {', '.join(flagged)} "
                      "(see the report)")
     root = run.course
+    if (root / "grading_variants.csv").is_file():
+        lines.append(f"variants: {root / 'grading_variants.csv'} (each student's parameters and "
+                     "expected answers)")
     lines += [f"grades:   {root / 'grades.csv'}",
               f"report:   {root / 'grading_report.html'} (and .md; tables grading_*.csv, "
               "figure grading_scores.png)",
@@ -396,7 +416,10 @@ def _course_fingerprint(root: Path, sandbox: bool, limits: Limits) -> str:
     """A hash of what grading depends on besides the submission: a change regrades everyone."""
     digest = hashlib.sha256(json.dumps([sandbox, dataclasses.asdict(limits)]).encode())
     package = Path(__file__).resolve().parent.parent
-    files = [root / "nbgrader_config.py", *sorted((root / "release" / ASSIGNMENT).glob("*.ipynb")),
+    from .course_variants import COURSE_VARIANTS
+
+    variants = [root / COURSE_VARIANTS] if (root / COURSE_VARIANTS).is_file() else []
+    files = [root / "nbgrader_config.py", *variants, *sorted((root / "release" / ASSIGNMENT).glob("*.ipynb")),
              *sorted(p for p in package.rglob("*") if p.is_file() and p.suffix in {".py", ".json"}
                      and p.name != "__main__.py")]
     for path in files:

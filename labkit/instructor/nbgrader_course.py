@@ -49,7 +49,8 @@ c.CourseDirectory.ignore = [".ipynb_checkpoints", "*.pyc", "__pycache__", "feedb
 '''
 
 
-def make_course(root: str | Path, *, timeout: int = 60, force: bool = False, log=None) -> Path:
+def make_course(root: str | Path, *, timeout: int = 60, force: bool = False, log=None,
+                variants: str | None = None) -> Path:
     """Write ``nbgrader_config.py`` and ``source/<ASSIGNMENT>/`` (the notebooks) into ``root``.
 
     Parameters
@@ -65,6 +66,11 @@ def make_course(root: str | Path, *, timeout: int = 60, force: bool = False, log
         ``nbgrader_config.py.bak``).
     log : callable, optional
         Called with a sentence for each thing replaced (the command line prints them).
+    variants : str, optional
+        A seed: the course gives each student their own parameter variant
+        (:mod:`labkit.instructor.course_variants`; the release must get the same seed).  None
+        leaves the course as it is (with or without variants); a different seed than the one
+        stored needs ``force``.
 
     Returns
     -------
@@ -79,6 +85,13 @@ def make_course(root: str | Path, *, timeout: int = 60, force: bool = False, log
         message lists what differs), or a folder that cannot be written.
     """
     timeout = check_timeout(timeout, "the autograding timeout")
+    if variants is not None:
+        from labkit.variants import check_seed
+
+        try:
+            check_seed(variants, "--variants")
+        except ValueError as exc:
+            raise InstructorError(str(exc)) from None
     root = Path(root).expanduser().resolve()
     outside_project(root, "course")
     notebooks = source_notebooks()  # before anything is written: no half-made course folder
@@ -98,6 +111,14 @@ def make_course(root: str | Path, *, timeout: int = 60, force: bool = False, log
         if not force:
             raise InstructorError(f"{source} already exists; pass force=True (--force) to replace it")
         _check_replaceable(source)
+    if variants is not None and root.is_dir():  # before anything is written
+        from .course_variants import course_seed
+
+        stored = course_seed(root)
+        if stored is not None and stored != variants.strip() and not force:
+            raise InstructorError(f"{root} already gives its students variants of another seed "
+                                  f"({stored!r}); a new seed gives every student other parameters: "
+                                  "pass --force to change it")
     created = [] if root.exists() else [root]
     try:
         if source.is_dir():
@@ -118,6 +139,10 @@ def make_course(root: str | Path, *, timeout: int = 60, force: bool = False, log
                       f"{_diff(old, text)}")
         if old != text:
             config.write_text(text, encoding="utf-8")
+        if variants is not None:
+            from .course_variants import write_course_seed
+
+            write_course_seed(root, variants, force=force, log=log)
     except OSError as exc:
         for path in created:  # a folder this call made is removed again: nothing half-made is left
             shutil.rmtree(path, ignore_errors=True)

@@ -14,13 +14,19 @@ this module runs it in a temporary course folder and adds what students need to 
       .labkit-release   marks DIR as a release and lists the files it wrote, with checksums
                         (so --force replaces only those, and only if unchanged)
 
+With ``variants=SEED`` (``--variants SEED``) the release gives each student their own parameter
+set: ``labkit/data/course_variants.json`` holds the seed, and the notebooks ask once for the
+student's id (:mod:`labkit.variants`).  The course folder that grades it needs the same seed
+(``python -m labkit course COURSE --variants SEED``).
+
 Never included: ``tests/`` (the reference answers), saved model or equation files, notebook
-outputs.  The nonlinear simulation ships (the notebooks run it, as the course's MATLAB hand-out
-shipped its nonlinear model), but without its comments and docstrings: ``labkit/_simcore.py``
-(the equations of motion) is written back from its syntax tree with no comment or docstring left
-but a one-line module docstring, and ``labkit/simulation.py`` keeps the docstrings of its public
-functions (what ``help()`` shows) but gets a short module docstring and no comments.  The code is
-the same statement for statement, so it simulates exactly as the source does.
+outputs, the variants' expected answers (they live in ``labkit/instructor``). The nonlinear
+simulation ships (the notebooks run it, as the course's MATLAB hand-out shipped its nonlinear
+model), but without its comments and docstrings: ``labkit/_simcore.py`` (the equations of
+motion) is written back from its syntax tree with no comment or docstring left but a one-line
+module docstring, and ``labkit/simulation.py`` keeps the docstrings of its public functions
+(what ``help()`` shows) but gets a short module docstring and no comments. The code is the same
+statement for statement, so it simulates exactly as the source does.
 
 An existing non-empty DIR is only replaced with ``force=True``, only if it is a previous
 release, and only if it holds nothing but the files that release wrote, unchanged (anything else
@@ -95,6 +101,20 @@ The exercise text names MATLAB files that this release does not have; each has a
 - `params.mat`: `params.yaml`, read with `labkit.load_params()`
 """
 
+_README_VARIANTS = """
+## Your own parameters
+
+In this course every student works on their own variant of Table 1: the masses, lengths and
+tire stiffnesses differ a little from student to student, and so do the critical speeds and
+gains you will find.  The first notebook that needs the parameters (notebook 02) asks once for
+your student id — the one you submit under (on JupyterHub your user name is taken without
+asking) — and keeps it in `notebooks/car_trailer_student.txt` for the other notebooks.  Notebook
+02 shows your values next to Table 1; every check in every notebook uses them, and so does the
+grading.  Without an id the notebooks run on Table 1 and say so: then your answers are checked
+against Table 1 here but graded against your own variant.  A typo in your id? Delete
+`notebooks/car_trailer_student.txt` and run notebook 02 again.
+"""
+
 _PYPROJECT = """\
 [build-system]
 requires = ["setuptools>=68"]
@@ -117,7 +137,7 @@ labkit = ["data/*.json", "data/params.yaml"]
 """
 
 
-def make_release(dest: str | Path, *, force: bool = False, log=None) -> Path:
+def make_release(dest: str | Path, *, force: bool = False, log=None, variants: str | None = None) -> Path:
     """Write the student release into ``dest`` and return its path.
 
     The release is built in a new folder next to ``dest`` and only then swapped in, so a build
@@ -133,6 +153,9 @@ def make_release(dest: str | Path, *, force: bool = False, log=None) -> Path:
         Replace ``dest`` if it holds a previous release and nothing else.
     log : callable, optional
         Called with a sentence about anything left to clean up by hand.
+    variants : str, optional
+        The course's variant seed: each student works on their own parameter set (the same seed
+        must go to ``python -m labkit course COURSE --variants SEED``).  None: Table 1 for all.
 
     Raises
     ------
@@ -144,12 +167,24 @@ def make_release(dest: str | Path, *, force: bool = False, log=None) -> Path:
     """
     root = project_root()
     dest = Path(dest).expanduser().resolve()
+    if variants is not None:
+        from labkit.variants import check_seed
+
+        try:
+            variants = check_seed(variants, "--variants")
+        except ValueError as exc:
+            raise InstructorError(str(exc)) from None
     _check_target(dest, root, force)
     build = None
     try:
         dest.parent.mkdir(parents=True, exist_ok=True)
         build = Path(tempfile.mkdtemp(prefix=f".{dest.name}-building-", dir=dest.parent))
         _build(build, root)
+        if variants is not None:
+            from .course_variants import write_release_seed
+
+            write_release_seed(build / "labkit", variants)
+            (build / "README.md").write_text(_README + _README_VARIANTS, encoding="utf-8")
         _write_marker(build)
         os.chmod(build, 0o777 & ~_umask())  # mkdtemp makes it 0700: use the usual permissions
         _swap(build, dest, log)

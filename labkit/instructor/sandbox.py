@@ -242,8 +242,9 @@ class Sandbox:
     """Paths and commands for one submission's sandboxes (one per notebook)."""
 
     def __init__(self, scratch: Path, package: Path, limits: Limits, sandboxed: bool,
-                 hidden: list[Path]):
+                 hidden: list[Path], extra_env: dict[str, str] | None = None):
         self.scratch, self.package, self.limits, self.sandboxed = scratch, package, limits, sandboxed
+        self.extra_env = dict(extra_env or {})  # the submission's student id and variant seed
         self.work, self.home, self.run = scratch / "work", scratch / "home", scratch / "run"
         for d in (self.work, self.home, self.run):
             d.mkdir(parents=True, exist_ok=True)
@@ -285,7 +286,7 @@ class Sandbox:
                "LABKIT_GUARD": self.guard_config(monitor)}
         if "TZ" in os.environ:
             env["TZ"] = os.environ["TZ"]
-        return env
+        return {**env, **self.extra_env}
 
     def kernel_argv(self, monitor: Path) -> list[str]:
         python = [sys.executable, "-c", _GUARD, "-f", "{connection_file}"]

@@ -12,9 +12,16 @@ task5a-check             ``check_state_matrices``: A, B against M, D, C rebuilt 
                          file notebook 01 saved (not the kernel's M1, D1, C1)
 task5b-check             ``check_test_point``: dx against A, B rebuilt from that file
 task6a-estimate-check    the estimate, on the model file notebook 02 saved
-task6b-check, 6c         the parameter set and critical speed, on that model, against Table 1
-task7-*-check            the LQR gain, on that model, against Table 1 (never the kernel's ``params``)
+task6b-check, 6c         the parameter set and critical speed, on that model, against the
+                         student's parameters
+task7-*-check            the LQR gain, on that model, at the student's parameters (never the
+                         kernel's ``params``)
 =======================  ==========================================================================
+
+"The student's parameters" are those of the variant :func:`judge` is given: the variant of the
+submission's student id in a course with variants (:mod:`labkit.variants`), else Table 1.  They
+never come from the notebook: what a hand-in declares about its variant is only compared with
+it (:mod:`labkit.instructor.variant_grading`).
 
 Every check runs at the instructor's own parameter points (:data:`HIDDEN_FINGERPRINTS`, not in
 the student release) and from a fresh memory of earlier findings, with warnings silenced: a
@@ -65,13 +72,7 @@ class Verdict:
 class _Judge:
     check: str                     # function name in labkit.checks
     answers: tuple[str, ...]       # names handed in by the cell
-    args: Callable[[dict], tuple]  # the check's arguments from the decoded answers
-
-
-def _table1():
-    from labkit import load_params
-
-    return load_params()
+    args: Callable[[dict, Any], tuple]  # (args, kwargs) of the check: answers, the variant
 
 
 def _model(answers: dict, name: str = "model"):
@@ -89,49 +90,55 @@ def _model(answers: dict, name: str = "model"):
         raise _NoAnswer(f"{exc} (run the notebook that saves it to the end again)") from None
 
 
-def _test_point_matrices(answers: dict, which: str):
+def _test_point_matrices(answers: dict, which: str, variant):
     from labkit.checks import test_point
 
     model = _model(answers, "equations")
-    vx = test_point().vx
-    return model, (model.matrices(_table1(), vx) if which == "MDC" else model.state_space(_table1(), vx))
+    vx, p = test_point(variant).vx, variant.params
+    return model, (model.matrices(p, vx) if which == "MDC" else model.state_space(p, vx))
 
 
-def _state_matrices(a: dict) -> tuple:
-    _, (M, D, C) = _test_point_matrices(a, "MDC")
-    return a["A"], a["B"], M, D, C
+def _state_matrices(a: dict, v) -> tuple:
+    _, (M, D, C) = _test_point_matrices(a, "MDC", v)
+    return (a["A"], a["B"], M, D, C), {}
 
 
-def _test_point(a: dict) -> tuple:
-    model, (A, B) = _test_point_matrices(a, "AB")
-    return a["dx"], A, B, list(model.equations)
+def _test_point(a: dict, v) -> tuple:
+    model, (A, B) = _test_point_matrices(a, "AB", v)
+    return (a["dx"], A, B, list(model.equations)), {"variant": v}
+
+
+def _plain(args: Callable[[dict], tuple]) -> Callable[[dict, Any], tuple]:
+    """A judge's arguments that do not depend on the variant."""
+    return lambda a, v: (args(a), {})
 
 
 JUDGES: dict[str, _Judge] = {
-    "task1-check": _Judge("check_car_equations", ("car",), lambda a: (a["car"],)),
-    "task2-check": _Judge("check_trailer_equations", ("trailer",), lambda a: (a["trailer"],)),
-    "task3a-check": _Judge("check_trailer_yaw_rate", ("Ozt_expr",), lambda a: (a["Ozt_expr"],)),
+    "task1-check": _Judge("check_car_equations", ("car",), _plain(lambda a: (a["car"],))),
+    "task2-check": _Judge("check_trailer_equations", ("trailer",), _plain(lambda a: (a["trailer"],))),
+    "task3a-check": _Judge("check_trailer_yaw_rate", ("Ozt_expr",),
+                           _plain(lambda a: (a["Ozt_expr"],))),
     "task3b-check": _Judge("check_trailer_acceleration", ("vyt_dot_expr",),
-                           lambda a: (a["vyt_dot_expr"],)),
-    "task3c-check": _Judge("check_slip_angles", ("slip_angles",), lambda a: (a["slip_angles"],)),
-    "task4-check": _Judge("check_linear_system", ("f",), lambda a: (a["f"],)),
+                           _plain(lambda a: (a["vyt_dot_expr"],))),
+    "task3c-check": _Judge("check_slip_angles", ("slip_angles",), _plain(lambda a: (a["slip_angles"],))),
+    "task4-check": _Judge("check_linear_system", ("f",), _plain(lambda a: (a["f"],))),
     "task5a-check": _Judge("check_state_matrices", ("A", "B", "equations"), _state_matrices),
     "task5b-check": _Judge("check_test_point", ("dx", "equations"), _test_point),
     "task6a-estimate-check": _Judge(
         "check_critical_speed_estimate", ("v_estimate", "speeds", "model"),
-        lambda a: (a["v_estimate"], _model(a), _table1(), a["speeds"])),
+        lambda a, v: ((a["v_estimate"], _model(a), v.params, a["speeds"]), {})),
     "task6b-check": _Judge(
         "check_load_moved", ("params_05", "v_crit_05", "kind_05", "model"),
-        lambda a: (a["params_05"], a["v_crit_05"], a["kind_05"], _model(a), _table1())),
+        lambda a, v: ((a["params_05"], a["v_crit_05"], a["kind_05"], _model(a), v.params), {})),
     "task6c-check": _Judge(
         "check_heavier_trailer", ("params_heavy", "v_crit_heavy", "kind_heavy", "model"),
-        lambda a: (a["params_heavy"], a["v_crit_heavy"], a["kind_heavy"], _model(a), _table1())),
+        lambda a, v: ((a["params_heavy"], a["v_crit_heavy"], a["kind_heavy"], _model(a), v.params), {})),
     "task7-trailer-check": _Judge(
         "check_lqr_gain", ("L_t", "Q_t", "model"),
-        lambda a: (a["L_t"], a["Q_t"], _model(a), _table1(), "delta_t")),
+        lambda a, v: ((a["L_t"], a["Q_t"], _model(a), v.params, "delta_t"), {})),
     "task7-torque-check": _Judge(
         "check_lqr_gain", ("L_M", "Q_M", "model"),
-        lambda a: (a["L_M"], a["Q_M"], _model(a), _table1(), "DeltaM")),
+        lambda a, v: ((a["L_M"], a["Q_M"], _model(a), v.params, "DeltaM"), {})),
 }
 
 
@@ -139,10 +146,12 @@ class _NoAnswer(Exception):
     """Nothing that can be judged was handed in; the message says why (the student's side)."""
 
 
-def judge(grade_id: str, answers: dict[str, Any] | None) -> Verdict:
+def judge(grade_id: str, answers: dict[str, Any] | None, variant: Any = None) -> Verdict:
     """The verdict on the decoded ``answers`` of the check cell ``grade_id``.
 
     ``answers`` None means the cell handed nothing in (it did not run, or failed before).
+    ``variant`` (a :class:`labkit.variants.Variant`) holds the parameters the answers are judged
+    at: the submission's student's, never the notebook's; None is Table 1 (variant 0).
     """
     spec = JUDGES.get(grade_id)
     if spec is None:
@@ -160,10 +169,14 @@ def judge(grade_id: str, answers: dict[str, Any] | None) -> Verdict:
         return Verdict(grade_id, False, "the grader could not read "
                        + "; ".join(f"`{n}` ({why})" for n, why in bad.items()))
     import labkit.checks as checks
+    from labkit import variants
 
     try:
+        if variant is None:
+            variant = variants.variant(0)
         with _hidden_points():
-            result = getattr(checks, spec.check)(*spec.args(answers))
+            args, kwargs = spec.args(answers, variant)
+            result = getattr(checks, spec.check)(*args, **kwargs)
     except _NoAnswer as exc:
         return Verdict(grade_id, False, str(exc))
     except Exception as exc:  # noqa: BLE001 - a check must never raise: that is the grader's fault
@@ -172,13 +185,13 @@ def judge(grade_id: str, answers: dict[str, Any] | None) -> Verdict:
     return Verdict(grade_id, bool(result.passed), str(result))
 
 
-def judge_payload(raw: Any) -> Verdict:
-    """:func:`judge` of one hand-in as it arrives (a dict or its JSON text)."""
+def judge_payload(raw: Any, variant: Any = None) -> Verdict:
+    """:func:`judge` of one hand-in as it arrives (a dict or its JSON text), at ``variant``."""
     try:
         grade_id, answers = decode_payload(raw)
     except ValueError as exc:
         return Verdict("?", False, f"the hand-in could not be read ({exc})")
-    return judge(grade_id, answers)
+    return judge(grade_id, answers, variant)
 
 
 @contextlib.contextmanager

@@ -2,7 +2,9 @@
 
 The worker is trusted code: the student's code runs only inside the sandbox's kernel
 (:mod:`labkit.instructor.driver`); the verdicts (:mod:`labkit.instructor.verdicts`) are computed
-here, from the hand-ins as data, each within :data:`JUDGE_SECONDS`.  :func:`run_job` returns a
+here, from the hand-ins as data, each within :data:`JUDGE_SECONDS`, at the parameters of the
+submission's own student (its variant in a course with variants, else Table 1; never what the
+notebook declares, :mod:`labkit.instructor.course_variants`).  :func:`run_job` returns a
 :class:`Job`, which the grading process records in the gradebook.
 """
 
@@ -30,24 +32,34 @@ class Job:
     cpu: float
     wall: float
     sandboxed: bool
+    variant: int | None = None  # the variant the answers were judged on (None: no variants)
 
 
 def run_job(student: str, notebooks: list[tuple[str, str]], package: str, limits: Limits,
-             sandboxed: bool, hide: list[str]) -> Job:
-    """Worker: run one submission in the sandbox and judge its hand-ins (trusted code only)."""
+             sandboxed: bool, hide: list[str], seed: str | None = None) -> Job:
+    """Worker: run one submission in the sandbox and judge its hand-ins (trusted code only).
+
+    ``seed``: the course's variant seed (None: a course without variants, judged on Table 1).
+    """
     import resource
 
     import nbformat
 
+    from labkit import variants
+
     from .answers import decode_payload
+    from .course_variants import declaration_events
     from .driver import run_submission
     from .gradebook import is_check_cell
     from .verdicts import Verdict, judge
 
     before = [resource.getrusage(r) for r in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)]
     start = time.monotonic()
+    chosen = variants.for_student(student, seed) if seed else variants.variant(0)
+    env = {variants.STUDENT_VARIABLE: student, variants.SEED_VARIABLE: seed} if seed else None
     nbs = [(name, nbformat.reads(text, as_version=4)) for name, text in notebooks]
-    result = run_submission(nbs, Path(package), limits, sandboxed=sandboxed, hide=[Path(h) for h in hide])
+    result = run_submission(nbs, Path(package), limits, sandboxed=sandboxed, hide=[Path(h) for h in hide],
+                            env=env)
     verdicts = {}
     for name, nb in nbs:
         ran = result.notebooks[name]
@@ -59,20 +71,24 @@ def run_job(student: str, notebooks: list[tuple[str, str]], package: str, limits
             try:
                 with _time_limit(JUDGE_SECONDS):
                     if payload is None:
-                        verdicts[gid] = judge(gid, None)
+                        verdicts[gid] = judge(gid, None, chosen)
                     else:
                         _, answers = decode_payload(payload)
-                        verdicts[gid] = judge(gid, answers)
+                        verdicts[gid] = judge(gid, answers, chosen)
             except ValueError as exc:
                 verdicts[gid] = Verdict(gid, False, f"the hand-in could not be read ({exc})")
             except _JudgeTimeout:
                 verdicts[gid] = Verdict(gid, False, f"the answer could not be judged within "
                                                     f"{JUDGE_SECONDS} s (an expression far too large?)")
+    if seed:
+        for event in declaration_events(result.notebooks, student, chosen):
+            result.notebooks[event.notebook].events.append(event)
     after = [resource.getrusage(r) for r in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)]
     used = sum(a.ru_utime + a.ru_stime - b.ru_utime - b.ru_stime for a, b in zip(after, before, strict=True))
     if sandboxed:  # the kernels' time, which the sandbox's own reaping keeps from RUSAGE_CHILDREN
         used += sum(r.cpu for r in result.notebooks.values())
-    return Job(student, result.notebooks, verdicts, used, time.monotonic() - start, sandboxed)
+    return Job(student, result.notebooks, verdicts, used, time.monotonic() - start, sandboxed,
+               chosen.number if seed else None)
 
 
 class _JudgeTimeout(Exception):
