@@ -8,8 +8,13 @@ test or kernel starts: ``python -m pytest`` gives the same result whatever ``MPL
 caller has.  (The notebooks also select ``%matplotlib inline`` themselves, for JupyterLab
 users with the variable set.)  Tests that need a non-interactive backend in this process
 select one themselves (``matplotlib.use("Agg")``).
+
+For the same reason ``LABKIT_VARIANTS_SEED`` (an instructor previewing a student's parameter
+variant, see ``labkit.variants``) is removed: the committed notebooks hold Table 1's outputs.
+Tests that need a variant set it themselves.
 """
 
 import os
 
 os.environ.pop("MPLBACKEND", None)
+os.environ.pop("LABKIT_VARIANTS_SEED", None)

@@ -4,11 +4,14 @@
 Each notebook runs from a new kernel in ``notebooks/`` (so files written by one notebook are there
 for the next), with a time limit per cell; the first error stops everything and the notebook
 that failed is left as it was on disk.  Before a full run the files that notebooks hand on to
-each other are deleted, so a stale one cannot hide a failure.
+each other are deleted, so a stale one cannot hide a failure.  The outputs are always those of
+Table 1: a variant seed in the environment (``LABKIT_VARIANTS_SEED``) is not passed on.
 """
 
 from __future__ import annotations
 
+import contextlib
+import os
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -41,7 +44,8 @@ def execute_notebook(path: str | Path, *, timeout: int = DEFAULT_TIMEOUT, write:
         record_timing=False, resources={"metadata": {"path": str(path.parent)}},
     )
     try:
-        client.execute()
+        with _table1():
+            client.execute()
     except CellExecutionError as exc:
         cell = _failed_cell(nb)
         raise InstructorError(f"{path.name}, cell {cell}: {exc.ename}: {exc.evalue}") from None
@@ -78,6 +82,19 @@ def execute_notebooks(paths: Sequence[str | Path] | None = None, *, timeout: int
         times.append((Path(path), time.perf_counter() - start))
         log(f"executed {Path(path).name} in {times[-1][1]:.1f} s")
     return times
+
+
+@contextlib.contextmanager
+def _table1():
+    """The committed outputs are Table 1's: a variant seed in the caller's environment is ignored."""
+    from ..variants import SEED_VARIABLE
+
+    seed = os.environ.pop(SEED_VARIABLE, None)
+    try:
+        yield
+    finally:
+        if seed is not None:
+            os.environ[SEED_VARIABLE] = seed
 
 
 def _check_path(path: Path) -> None:
