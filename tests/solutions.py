@@ -27,19 +27,28 @@ Q_T, Q_M = [1, 10, 10, 100], [1e6, 1e7, 1e7, 1e8]  # the solution cells' weights
 
 
 def answers(f: list | None = None, *, actuator_swap: bool = False, v_estimate: float | None = None,
-            l2t: float = 0.5, scale: float = 2.0) -> dict[str, dict[str, Any]]:
-    """grade id -> {name: value} as the solution cells compute them from the equations ``f``."""
+            l2t: float | None = None, scale: float = 2.0, variant=None) -> dict[str, dict[str, Any]]:
+    """grade id -> {name: value} as the solution cells compute them from the equations ``f``.
+
+    At the parameters of ``variant`` (a :class:`labkit.variants.Variant`; default Table 1), with
+    the trailer's CoM moved to ``l2t`` in Task 6b (default: the variant's load position).
+    """
+    from labkit import variants
+
+    variant = variants.variant(0) if variant is None else variant
     f = reference.equations() if f is None else f
-    params = labkit.load_params()
+    params = variant.params
+    load = variant.load_l2t
+    l2t = load if l2t is None else l2t
     model = labkit.LinearModel.from_equations(f)
-    tp = checks.test_point()
+    tp = checks.test_point(variant)
     M1, D1, C1 = model.matrices(params, tp.vx)
     A, B = np.linalg.solve(M1, D1), np.linalg.solve(M1, C1)
     sweep = labkit.stability_sweep(model, params, SPEEDS)
     if v_estimate is None:
         v_estimate = float(sweep.speeds[np.argmax(sweep.min_damping < 0)])
     moved = params.with_trailer_com(l2t)
-    heavy = params.with_trailer_com(0.5).scale_trailer(scale)
+    heavy = params.with_trailer_com(load).scale_trailer(scale)
     crit_05, crit_heavy = labkit.critical_speed(model, moved), labkit.critical_speed(model, heavy)
     A30, B30 = model.state_space(params, 30.0)
     cols = (2, 1) if actuator_swap else (1, 2)
@@ -64,9 +73,14 @@ def answers(f: list | None = None, *, actuator_swap: bool = False, v_estimate: f
     }
 
 
-def expected_points(given: dict[str, dict[str, Any]], points: dict[str, float]) -> dict[str, float]:
-    """grade id -> points, judging ``given`` with ``labkit.checks`` at the instructor's points."""
-    params = labkit.load_params()
+def expected_points(given: dict[str, dict[str, Any]], points: dict[str, float],
+                    variant=None) -> dict[str, float]:
+    """grade id -> points, judging ``given`` with ``labkit.checks`` at the instructor's points,
+    at the parameters of ``variant`` (default Table 1)."""
+    from labkit import variants
+
+    variant = variants.variant(0) if variant is None else variant
+    params, vx = variant.params, checks.test_point(variant).vx
     calls = {
         "task1-check": lambda a: checks.check_car_equations(a["car"]),
         "task2-check": lambda a: checks.check_trailer_equations(a["trailer"]),
@@ -74,8 +88,11 @@ def expected_points(given: dict[str, dict[str, Any]], points: dict[str, float]) 
         "task3b-check": lambda a: checks.check_trailer_acceleration(a["vyt_dot_expr"]),
         "task3c-check": lambda a: checks.check_slip_angles(a["slip_angles"]),
         "task4-check": lambda a: checks.check_linear_system(a["f"]),
-        "task5a-check": lambda a: checks.check_state_matrices(a["A"], a["B"], a["M"], a["D"], a["C"]),
-        "task5b-check": lambda a: checks.check_test_point(a["dx"], a["A"], a["B"], a["f"]),
+        # M, D, C of the student's own equations at the judged parameters (as the grader rebuilds them)
+        "task5a-check": lambda a: checks.check_state_matrices(
+            a["A"], a["B"], *labkit.LinearModel.from_equations(a["f"]).matrices(params, vx)),
+        "task5b-check": lambda a: checks.check_test_point(a["dx"], a["A"], a["B"], a["f"],
+                                                          variant=variant),
         "task6a-estimate-check": lambda a: checks.check_critical_speed_estimate(
             a["v_estimate"], a["model"], params, a["speeds"]),
         "task6b-check": lambda a: checks.check_load_moved(a["params_05"], a["v_crit_05"], a["kind_05"],

@@ -84,3 +84,21 @@ def test_outside_the_sandbox_hand_in_judges_with_the_instructor_verdict(monkeypa
     hand_in("task3a-check", Ozt_expr=reference.Ozt)  # right: no error
     with pytest.raises(AssertionError, match="Task 3a"):
         hand_in("task3a-check", Ozt_expr=S.Ozc - S.dGamma)
+
+
+def test_a_hand_in_declares_the_variant_its_kernel_works_on(monkeypatch, capsys, tmp_path):
+    from labkit import variants
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(variants, "_session", None)
+    monkeypatch.setenv(SANDBOX_VARIABLE, "1")
+    monkeypatch.delenv(variants.SEED_VARIABLE, raising=False)
+    shown = []
+    monkeypatch.setattr("IPython.display.display", lambda data, raw=False: shown.append(data))
+    hand_in("task1-check", car=None)
+    assert shown[-1][MIME]["variant"] == {"student": None, "number": 0}  # no variants: Table 1
+    monkeypatch.setenv(variants.SEED_VARIABLE, "a course")
+    labkit.my_variant("Ann Lee")
+    hand_in("task1-check", car=None)
+    number = variants.number_for("ann_lee", "a course")
+    assert shown[-1][MIME]["variant"] == {"student": "Ann_Lee", "number": number}

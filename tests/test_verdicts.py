@@ -114,3 +114,21 @@ def test_judging_leaves_the_kernels_visible_checks_as_they_were(tmp_path):
     memory = findings._seen.copy()
     judge("task3a-check", {"Ozt_expr": wrong})
     assert _exact._FILE == before_file and findings._seen == memory
+
+
+def test_answers_are_judged_at_the_variant_given_never_at_another(tmp_path):
+    from labkit import variants
+
+    seed = "verdict-test"
+    ann, bob = variants.for_student("ann", seed), variants.for_student("bob", seed)
+    assert ann.number != bob.number
+    own = solutions.answers(variant=ann)
+    numeric = ("task5a-check", "task5b-check", "task6b-check", "task6c-check",
+               "task7-trailer-check", "task7-torque-check")
+    for gid in numeric + ("task1-check", "task6a-estimate-check"):
+        payload = json.dumps(solutions.hand_in_of(gid, own[gid], tmp_path))
+        assert judge_payload(payload, ann).passed, gid
+        if gid in numeric:  # ann's numbers judged as bob's, or as Table 1's, fail
+            assert not judge_payload(payload, bob).passed, gid
+            assert not judge_payload(payload).passed, gid
+    assert solutions.expected_points(own, POINTS, ann) == dict.fromkeys(JUDGES, 1.0)
