@@ -135,7 +135,8 @@ def test_release_layout(release):
         assert required in names
     assert not any(n.startswith(("tests/", "labkit/instructor")) for n in names)
     assert not any("__pycache__" in n or n.endswith((".pyc", ".db")) for n in names)
-    assert [n for n in names if n.endswith(".json")] == ["labkit/data/fingerprints.json"]
+    assert sorted(n for n in names if n.endswith(".json")) == ["labkit/data/fingerprints.json",
+                                                               "labkit/data/variants.json"]
     # the README installs as environment.md does, with the tested versions
     assert "constraints.txt" in names
     assert "pip install -c constraints.txt -e ." in (release / "README.md").read_text()
@@ -326,12 +327,12 @@ def test_instructor_commands_are_not_in_the_release(release, tmp_path):
 # the student notebooks run with the release's own labkit
 
 
-def _run(path: Path, release: Path):
+def _run(path: Path, release: Path, env: dict | None = None):
     nb = nbformat.read(path, as_version=4)
     nb.cells.append(nbformat.v4.new_code_cell("import labkit; print(labkit.__file__)"))
     client = NotebookClient(nb, timeout=120, startup_timeout=120, kernel_name="python3",
                             allow_errors=True, resources={"metadata": {"path": str(path.parent)}})
-    client.execute(env={**os.environ, "PYTHONPATH": str(release)})
+    client.execute(env={**os.environ, "PYTHONPATH": str(release), **(env or {})})
     nbformat.write(nb, path)
     errors = [(i, o["ename"]) for i, c in enumerate(nb.cells) if c.cell_type == "code"
               for o in c.outputs if o["output_type"] == "error"]
@@ -540,3 +541,35 @@ def test_answered_lqr_notebook_runs_with_the_release_and_passes_its_checks(stude
     assert sum(t.startswith("✓ Task 7") for t in texts) == 2
     widget = [c for c in nb.cells if c.cell_type == "code" and "LQRTuner(" in c.source]
     assert widget and any("image/png" in o.get("data", {}) for o in widget[0].outputs)
+
+
+# ---------------------------------------------------------------------------------------------
+# a release with per-student variants (issue 19)
+
+
+def test_a_release_with_variants_gives_each_student_their_own_parameters(tmp_path):
+    from labkit import variants
+    from labkit.course import EQUATIONS_FILE
+
+    dest = tmp_path / "student"
+    proc = labkit_cli("release", str(dest), "--variants", "ht2025")
+    assert proc.returncode == 0, proc.stderr
+    assert "every student their own variant" in proc.stdout
+    doc = json.loads((dest / "labkit" / "data" / "course_variants.json").read_text(encoding="utf-8"))
+    assert doc == {"format": "labkit-course-variants", "seed": "ht2025"}
+    assert "## Your own parameters" in (dest / "README.md").read_text(encoding="utf-8")
+    assert not list(dest.rglob("*expected*"))
+    env = {k: v for k, v in os.environ.items() if k not in ("JUPYTERHUB_USER", "LABKIT_STUDENT")}
+    env["PYTHONPATH"] = str(dest)
+    none = subprocess.run([sys.executable, "-c", "import labkit; labkit.my_variant(ask=False)"],
+                          cwd=dest / "notebooks", env=env, capture_output=True, text=True, timeout=120)
+    assert none.stdout.startswith("No student id given: these notebooks use Table 1"), none.stderr
+    R.model().save(dest / "notebooks" / EQUATIONS_FILE)  # notebook 02 starts from 01's equations
+    nb, errors = _run(dest / "notebooks" / "02-linear-check.ipynb", dest, {"JUPYTERHUB_USER": "Ann Lee"})
+    assert errors and {e for _, e in errors} <= EXPECTED_ERRORS  # it stops at the first stub
+    (shown,) = [c for c in nb.cells if c.get("id") == "variant"]
+    text = shown.outputs[0]["data"]["text/plain"]
+    number = variants.number_for("ann lee", "ht2025")
+    assert text.startswith(f"Parameters of student Ann_Lee: variant {number} of 500")
+    mc = variants.variant(number).params.mc
+    assert any(line.split()[:4] == ["mc", "kg", "1700", f"{mc:g}"] for line in text.splitlines())
