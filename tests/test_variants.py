@@ -120,8 +120,8 @@ def test_a_students_variant_is_fixed_by_seed_and_id_never_table_1_and_ignores_ca
     assert 1 <= n <= V.pool_size() == 500
     assert V.number_for("zoë_åberg", SEED) == V.number_for("ZOË ÅBERG", SEED) == n
     assert V.for_student("Zoë Åberg", SEED).student == "Zoë_Åberg"  # as the grader names the folder
-    other_seed = [V.number_for(s, "another course") for s in IDS]
-    assert sum(a != b for a, b in zip(other_seed, [V.number_for(s, SEED) for s in IDS])) >= 190
+    moved = sum(V.number_for(s, "another course") != V.number_for(s, SEED) for s in IDS)
+    assert moved >= 190  # another course's seed gives (nearly) everyone another variant
     with pytest.raises(ValueError, match="seed"):
         V.number_for("ann", "")
     with pytest.raises(ValueError, match="student id"):
