@@ -224,7 +224,7 @@ def graded_variants(tmp_path_factory):
     submit("carol", everything, _copy_edits(own["bob"]))
     declare = 'labkit.my_variant("alice")'
     submit("dave", everything[:2], first_cell=lambda s: s.replace("labkit.my_variant()", declare))
-    assert declare in (lms / "dave" / everything[1]).read_text(encoding="utf-8")
+    assert declare in nbformat.read(lms / "dave" / everything[1], as_version=4).cells[1].source
     proc = subprocess.run([sys.executable, "-m", "labkit", "grade", str(course), "--submissions",
                            str(lms), "--jobs", "2"], capture_output=True, text=True, timeout=3600)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-5000:]

@@ -95,3 +95,41 @@ def test_figure_cells_of_notebook_03_name_the_run_they_draw():
     for source in cells:
         if "plot_top_view(" in source or "animate_top_view(" in source:
             assert "runs[1]" in source and "above the critical speed" in source, source
+
+
+@pytest.mark.slow
+def test_the_notebooks_run_clean_on_a_random_variant(tmp_path):
+    """Notebooks 01-05 executed on a variant drawn at random from the pool (``LABKIT_TEST_VARIANT=N``
+    picks one): no error and nothing on stderr, every check and hidden test passes at that
+    variant, and what they show is that variant's."""
+    import itertools
+    import os
+    import random
+    import shutil
+
+    from nbclient import NotebookClient
+
+    from labkit import variants as V
+    from labkit.instructor.course_variants import expected
+
+    number = int(os.environ.get("LABKIT_TEST_VARIANT") or random.SystemRandom().randint(1, V.pool_size()))
+    seed = "random-variant-test"
+    student = next(f"s{i}" for i in itertools.count() if V.number_for(f"s{i}", seed) == number)
+    env = {**os.environ, V.SEED_VARIABLE: seed, V.STUDENT_VARIABLE: student}
+    where = f"variant {number} (LABKIT_TEST_VARIANT={number} repeats this run)"
+    shown = {}
+    for path in NOTEBOOKS:
+        shutil.copy2(path, tmp_path / path.name)
+        nb = nbformat.read(tmp_path / path.name, as_version=4)
+        NotebookClient(nb, timeout=300, startup_timeout=120, kernel_name="python3", allow_errors=True,
+                       resources={"metadata": {"path": str(tmp_path)}}).execute(env=env)
+        for cell in (c for c in nb.cells if c.cell_type == "code"):
+            bad = [o for o in cell.outputs if o.output_type == "error" or o.get("name") == "stderr"]
+            assert not bad, (where, path.name, cell.source[:80], bad[0].get("evalue") or bad[0].get("text"))
+            texts = [o.get("text") or o.get("data", {}).get("text/plain", "") for o in cell.outputs]
+            shown[cell.get("id")] = "".join(texts)
+            if _grader(cell).get("grade"):
+                assert any(t.startswith("✓") for t in texts), (where, _grader(cell)["grade_id"], texts)
+    assert shown["variant"].startswith(f"Parameters of student {student}: variant {number} of"), where
+    crit = expected(number)["crit_0"][0]
+    assert f"{crit:.2f} m/s" in shown["6568522d"], (where, shown["6568522d"])  # 03: print(crit)
