@@ -66,7 +66,7 @@ LOAD_L2T = 0.5
 POOL_FORMAT = "labkit-variants"
 COURSE_FORMAT = "labkit-course-variants"
 _MAX_SEED = 200          # characters of a seed
-_MAX_ID = 200            # characters of a student id
+_MAX_ID = 255            # characters of a student id (a folder name's limit)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -102,8 +102,9 @@ class Variant:
             return "Parameters: Table 1, the same for everyone (this course has no per-student variants)"
         if self.student is None:
             return ("No student id given: these notebooks use Table 1, not your own parameters. "
-                    "Run labkit.my_variant(\"your-id\") with the id you submit under (or delete "
-                    f"{STUDENT_FILE} and run this cell again to be asked), then restart the kernel")
+                    "Run this cell again and give the id you submit under when asked, or write it "
+                    "into the cell, labkit.my_variant(\"your-id\"), and run the notebook again "
+                    "(the id is kept for the other notebooks)")
         return (f"Parameters of student {self.student}: variant {self.number} of {pool_size()} "
                 "(your own values in the table next to Table 1; every check uses them)")
 
@@ -298,21 +299,22 @@ def _key(student: str) -> str:
 def _resolve(student: str | None, *, ask: bool) -> str | None:
     """The student id from the argument, the grader, the saved file, the hub, or the student."""
     if student is not None and student.strip():
+        _key(student)  # a usable id, or a ValueError saying why
         _save(student.strip())
-        return student.strip()[:_MAX_ID]
+        return student.strip()
     for value in (os.environ.get(STUDENT_VARIABLE), _saved(), os.environ.get(HUB_VARIABLE)):
         if value and value.strip():
-            return value.strip()[:_MAX_ID]
+            return value.strip()
     if not ask:
         return None
     try:
         typed = input("Your student id (the one you submit under): ")
     except Exception:  # noqa: BLE001 - no way to ask (a batch run: StdinNotImplementedError, EOF)
         return None
-    typed = typed.strip()
+    typed = typed.strip()[:_MAX_ID]
     if typed:
         _save(typed)
-    return typed[:_MAX_ID] or None
+    return typed or None
 
 
 def _saved() -> str | None:

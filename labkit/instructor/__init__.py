@@ -11,7 +11,8 @@
   submission run in a sandbox (:mod:`~labkit.instructor.sandbox`), its handed-in answers judged
   outside it (:mod:`~labkit.instructor.answers`, :mod:`~labkit.instructor.verdicts`), the scores
   recorded in nbgrader's gradebook (:mod:`~labkit.instructor.gradebook`), and a class report
-  (:mod:`~labkit.instructor.grade_report`).
+  (:mod:`~labkit.instructor.grade_report`); in a course with per-student parameter variants,
+  each submission judged at its own student's variant (:mod:`~labkit.instructor.course_variants`).
 
 These need the ``instructor`` extra (nbgrader): ``pip install -e ".[instructor]"``.
 """

@@ -187,9 +187,9 @@ def variants_command(seed: str | None, course: str | None, ids: list[str], id_fi
             names = {}
     if not students:
         raise InstructorError("no student ids: give them as arguments or with --ids FILE")
-    bad = [s for s in students if len(s) > 200]
+    bad = [s for s in students if len(s) > 255]
     if bad:
-        raise InstructorError(f"a student id has at most 200 characters: {bad[0][:40]!r}...")
+        raise InstructorError(f"a student id has at most 255 characters: {bad[0][:40]!r}...")
     rows = student_table([(V.student_id(s), names.get(s, s)) for s in students], seed)
     if output is None:
         return table_text(rows)
@@ -224,7 +224,7 @@ def _declared(payload: Any) -> tuple[str | None, int | None] | None:
     if not isinstance(info, dict):
         return None
     who, number = info.get("student"), info.get("number")
-    if who is not None and not (isinstance(who, str) and 0 < len(who) <= 200):
+    if who is not None and not (isinstance(who, str) and 0 < len(who) <= 255):
         return None
     if isinstance(number, bool) or not isinstance(number, int) or not 0 <= number <= V.pool_size():
         return None
