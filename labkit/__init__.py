@@ -1,6 +1,7 @@
 """labkit: the car–trailer stability lab (TSFS02 computer exercise 5) in Python.
 
-Layers, importing one way only: :mod:`labkit.params` (Table 1) → :mod:`labkit.symbols`
+Layers, importing one way only: :mod:`labkit.params` (Table 1, and :mod:`labkit.variants`,
+each student's own variant of it) → :mod:`labkit.symbols`
 (notation) → numeric core (:mod:`labkit.linear_model`, :mod:`labkit.stability`,
 :mod:`labkit.simulation`, :mod:`labkit.studies`, :mod:`labkit.lqr`) → :mod:`labkit.checks` and
 :mod:`labkit.plots` → :mod:`labkit.widgets`.  The core never imports matplotlib or ipywidgets.
@@ -25,12 +26,13 @@ _LAZY = {
     "course_sine_steer": "simulation", "step_steer": "simulation", "lane_change": "simulation",
     "simulate_linear": "simulation", "sine_steer": "simulation",
     "LabSetupError": "errors",
+    "my_variant": "variants",
 }
 # every public module and subpackage, so ``labkit.widgets.LQRTuner(...)`` works after a plain
 # ``import labkit`` (tests/test_package.py compares this set with the files of the package)
 _SUBMODULES = {"symbols", "params", "linear_model", "stability", "simulation", "manoeuvres", "plots",
                "checks", "course", "notation", "errors", "lqr", "performance", "studies", "widgets",
-               "handin"}
+               "handin", "variants"}
 
 __all__ = sorted(_LAZY)
 
