@@ -32,7 +32,7 @@ _LAZY = {
 # ``import labkit`` (tests/test_package.py compares this set with the files of the package)
 _SUBMODULES = {"symbols", "params", "linear_model", "stability", "simulation", "manoeuvres", "plots",
                "checks", "course", "notation", "errors", "lqr", "performance", "studies", "widgets",
-               "handin", "variants"}
+               "handin", "variants", "riccati"}
 
 __all__ = sorted(_LAZY)
 
