@@ -9,6 +9,8 @@ generator), and each variant's ``dx_correct`` against the independent derivation
 from __future__ import annotations
 
 import json
+import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -216,3 +218,51 @@ def test_a_damaged_course_file_is_a_set_up_problem_naming_the_file(monkeypatch, 
     monkeypatch.setenv(V.SEED_VARIABLE, "x" * 300)
     with pytest.raises(ValueError, match="LABKIT_VARIANTS_SEED"):
         V.course_seed()
+
+
+# -- the notebooks on a variant ---------------------------------------------------------------
+
+def _id_for(number: int, seed: str) -> str:
+    """A student id that the seed gives variant ``number`` (found by trying ids in turn)."""
+    for k in range(200 * V.pool_size()):
+        if V.number_for(f"walker{k}", seed) == number:
+            return f"walker{k}"
+    raise AssertionError(f"no id up to walker{k} gets variant {number}")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("extreme", ["lowest", "highest"])
+def test_the_source_notebooks_run_clean_on_the_variants_with_the_lowest_and_highest_critical_speed(
+        extreme, tmp_path):
+    """Notebooks 01–05 with the instructor's solutions, in order from fresh kernels, on the two
+    variants of the pool furthest from Table 1 in the story's speed (the critical speed of 6a):
+    no cell raises, and notebook 02 says whose parameters these are."""
+    import shutil
+
+    import nbformat
+    from nbclient import NotebookClient
+
+    from labkit.instructor import source_notebooks
+
+    expected = json.loads((Path(labkit.__file__).parent / "instructor" / "variants_expected.json")
+                          .read_text())["variants"]
+    ranked = sorted((v["crit_0"][0], int(n)) for n, v in expected.items() if n != "0")
+    number = ranked[0][1] if extreme == "lowest" else ranked[-1][1]
+    student = _id_for(number, SEED)
+    folder = tmp_path / "notebooks"
+    folder.mkdir()
+    env = {k: v for k, v in os.environ.items() if k not in ("MPLBACKEND", V.HUB_VARIABLE)}
+    env.update({V.SEED_VARIABLE: SEED, V.STUDENT_VARIABLE: student, "OPENBLAS_NUM_THREADS": "1"})
+    printed = {}
+    for source in source_notebooks():
+        path = folder / source.name
+        shutil.copy2(source, path)
+        nb = nbformat.read(path, as_version=4)
+        NotebookClient(nb, timeout=300, kernel_name="python3", allow_errors=True,
+                       resources={"metadata": {"path": str(folder)}}).execute(env=env)
+        errors = [(k, o.get("ename"), o.get("evalue")) for k, c in enumerate(nb.cells)
+                  for o in c.get("outputs", []) if o.get("output_type") == "error"]
+        assert errors == [], f"{source.name} on variant {number} ({student}): {errors}"
+        printed[source.name[:2]] = "".join(o.get("text", "") for c in nb.cells
+                                           for o in c.get("outputs", []))
+    assert f"Parameters of student {student}: variant {number}" in printed["02"]
