@@ -323,7 +323,10 @@ def contract_cases() -> list[Case]:
     for name in sorted(n for n in checks.__all__ if n.startswith("check_")):
         check = getattr(checks, name)
         parameters = inspect.signature(check).parameters
-        arguments = list(parameters)
+        # the arguments a call can give by position (keyword-only ones, such as variant, keep
+        # their defaults)
+        arguments = [a for a, p in parameters.items() if p.kind in (p.POSITIONAL_ONLY,
+                                                                     p.POSITIONAL_OR_KEYWORD)]
         out += [
             Case(f"{name}()", "contract", lambda e, c=check: c(),
                  Verdict(("could not be analysed", "wrong arguments", name))),

@@ -81,6 +81,8 @@ def test_hand_ins_are_taken_only_from_check_cells(package):
     nb = _nb(shown, "x = 2", "from labkit.handin import hand_in\nhand_in('t-check', x=x)\n" + shown,
              check=2)
     run = run_submission([("a.ipynb", nb)], package).notebooks["a.ipynb"]
-    assert run.hand_ins == {"t-check": {"grade_id": "t-check", "answers": {"x": {"int": "2"}}}}
+    # each hand-in declares the variant its kernel worked on (none chosen here: Table 1)
+    assert run.hand_ins == {"t-check": {"grade_id": "t-check", "answers": {"x": {"int": "2"}},
+                                        "variant": {"student": None, "number": 0}}}
     assert not any(MIME in o.get("data", {}) for c in run.notebook.cells for o in c.outputs)
     assert [e.kind for e in run.events] == ["hand-in", "hand-in"]  # the stray one and the second

@@ -278,7 +278,7 @@ def pytest_run(shell: Shell, argv: list[str]) -> None:
 
 def takes_minutes(shell: Shell, argv: list[str]) -> None:
     """``nbgrader …`` and ``labkit grade``: grading takes minutes per submission and needs
-    submissions (``tests/test_nbgrader.py`` and ``tests/test_grade.py`` run them end to end).
+    submissions (``tests/test_grade.py`` grades a whole class end to end).
     Checked: the command and its subcommand answer ``--help``."""
     words = [argv[0]]
     rest = argv[1:]
@@ -295,7 +295,7 @@ RULES: list[tuple[str, Callable[[Shell, list[str]], None]]] = [
     (r"^\S*pip install\b", pip_install),
     (r"^\S*jupyter lab\b", jupyter_lab),
     (r"^\S*python3? -m labkit explore\b", labkit_explore),
-    (r"^\S*python3? -m labkit (release|course)\b", run_as_written),
+    (r"^\S*python3? -m labkit (release|course|variants)\b", run_as_written),
     (r"^\S*python3? -m labkit grade\b", takes_minutes),
     (r"^nbgrader \w+", takes_minutes),
     (r"^\S*python3? -m pytest\b", pytest_run),
