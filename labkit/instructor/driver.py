@@ -131,6 +131,10 @@ class _Monitor:
                     self.add(str(item["kind"])[:40], f"{item['event']}: {item['detail']}"[:400])
                 except (ValueError, KeyError, TypeError):
                     self.add("monitor", "the sandbox monitor received something it could not read")
+        except asyncio.CancelledError:
+            # the run is over while a kernel still holds its end open (a slow shutdown): end
+            # quietly, or asyncio prints a traceback of the cancelled task on the grader's terminal
+            pass
         finally:
             writer.close()
 
