@@ -86,3 +86,28 @@ def test_hand_ins_are_taken_only_from_check_cells(package):
                                         "variant": {"student": None, "number": 0}}}
     assert not any(MIME in o.get("data", {}) for c in run.notebook.cells for o in c.outputs)
     assert [e.kind for e in run.events] == ["hand-in", "hand-in"]  # the stray one and the second
+
+
+def test_a_monitor_connection_still_open_when_the_run_ends_closes_quietly(tmp_path, caplog):
+    """A kernel slow to shut down still holds its end of the monitor socket when the driver's
+    event loop ends; asyncio then cancels the connection's task, which must not log a traceback
+    on the grader's terminal."""
+    import asyncio
+    import logging
+
+    from labkit.instructor.driver import NotebookRun, _Monitor
+
+    async def main():
+        monitor = _Monitor(NotebookRun("a.ipynb", nbformat.v4.new_notebook()))
+        await monitor.start(tmp_path / "monitor.sock")
+        _, writer = await asyncio.open_unix_connection(str(tmp_path / "monitor.sock"))
+        writer.write(b'{"kind": "network", "event": "socket.connect", "detail": "x"}\n')
+        await writer.drain()
+        await asyncio.sleep(0.2)
+        monitor.close()
+        return monitor.run.events
+
+    with caplog.at_level(logging.DEBUG, logger="asyncio"):
+        events = asyncio.run(main())
+    assert [e.kind for e in events] == ["network"]   # the connection did work
+    assert [r.getMessage() for r in caplog.records if r.levelno >= logging.ERROR] == []
