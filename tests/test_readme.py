@@ -371,3 +371,24 @@ def test_the_student_start_installs_no_instructor_extra_and_opens_the_release():
         assert "jupyter lab notebooks" in text
     prose = " ".join(README.read_text(encoding="utf-8").split())
     assert "students work in a *release*" in prose and "Students never work in this repository" in prose
+
+
+def test_the_api_table_lists_every_public_module_and_its_all():
+    """The README's API section has one row per public module (``tests/make_api_table.py``
+    says which) with that module's ``__all__``, in order: a name added to or dropped from an
+    ``__all__`` without the README fails here, naming the module."""
+    from tests.make_api_table import rows
+
+    text = README.read_text(encoding="utf-8")
+    assert "\n### API: what each module exports\n" in text, "the README has no API section"
+    section = text.split("\n### API: what each module exports\n", 1)[1].split("\n#", 1)[0]
+    listed = {}
+    for line in section.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) == 3 and cells[0].startswith("`labkit"):
+            listed[cells[0].strip("`")] = re.findall(r"`([^`]+)`", cells[2])
+    for name, _, names in rows():
+        assert name in listed, f"README API table: no row for {name}"
+        assert listed.pop(name) == names, (f"README API table: the row of {name} is not its __all__ "
+                                           "(python -m tests.make_api_table prints the table)")
+    assert listed == {}, f"README API table: rows for modules that are not public: {sorted(listed)}"
