@@ -328,7 +328,7 @@ def test_instructor_commands_are_not_in_the_release(release, tmp_path):
 # the student notebooks run with the release's own labkit
 
 
-def _run(path: Path, release: Path, *, to_first_answer: bool = False, env: dict | None = None):
+def _run(path: Path, release: Path, env: dict | None = None, *, to_first_answer: bool = False):
     """Run a release notebook with the release's labkit (all cells, errors and all; or only up
     to its first answer cell, for a test that looks no further), with ``env`` added to this
     process's environment."""
