@@ -1,4 +1,14 @@
-"""Private numeric kernel of :mod:`labkit.simulation`: equations of motion, inputs, integration.
+r"""Private numeric kernel of :mod:`labkit.simulation`: equations of motion, inputs, integration.
+
+The equations of motion: the generalized speeds are :math:`w = [v_x, v_{y,c}, \Omega_{z,c},
+\dot\Gamma]` (car-frame velocity of the car CoM, car yaw rate, hitch-angle rate).  Velocities of
+every body CoM and tire contact point are written as :math:`v_P = J_P(\Gamma)\, w` (partial
+velocities), which gives the mass matrix :math:`\sum m J^T J + I\, \omega_w^T \omega_w` and the
+generalized forces :math:`\sum J^T F` minus velocity-product (centripetal/Coriolis) terms —
+Kane's method done with numbers.  Slip angles are :math:`\alpha = \delta -
+\arctan(v_{lat}/v_{long})` in each axle's body frame; tire forces are :math:`2 k \alpha` (default)
+or a friction-limited brush tire, resolved with the cosine and sine of the steering and hitch
+angles.
 
 Everything on the integrator's hot path works on plain Python floats (no numpy scalars, no
 arrays): at ~10 µs per right-hand side a 20 s run takes a few thousand evaluations.
@@ -13,10 +23,14 @@ from typing import Any
 
 import numpy as np
 
+from . import _names
+from . import _validate as V
 from .params import Params
 
-STATE_NAMES = ("vx", "vy", "Ozc", "dGamma", "Gamma", "X", "Y", "psi_c")
-INPUT_NAMES = ("delta_f", "delta_t", "DeltaM", "Fx")
+#: the nonlinear state: vx, then the linear model's four states, then the car's ground pose
+STATE_NAMES = ("vx", *_names.STATE_NAMES, "X", "Y", "psi_c")
+#: the linear model's three inputs and the longitudinal force on the car
+INPUT_NAMES = (*_names.INPUT_NAMES, "Fx")
 GRAVITY = 9.81  # [m/s^2], for the static axle loads of the saturating tire
 
 _atan2, _cos, _sin, _isfinite = math.atan2, math.cos, math.sin, math.isfinite
@@ -66,8 +80,10 @@ def make_dynamics(p: Params, tire: str = "linear", mu: float = 1.0):
     Partial velocities (columns: vx, vy, r, dg):  car CoM [[1,0,0,0],[0,1,0,0]]; front and rear
     axle [[1,0,0,0],[0,1,±l,0]]; a trailer point at distance ``l`` behind the hitch
     [[1,0,l s,l s],[0,1,-l3c-l c,-l c]] with c, s = cos Γ, sin Γ.  Mass matrix
-    Σ m JᵀJ + I ωᵀω, forcing Σ Jᵀ F − Σ m Jᵀ(J̇ w + r ẑ×v).
+    Σ m JᵀJ + I ωᵀω, forcing Σ Jᵀ F − Σ m Jᵀ(J̇ w + r ẑ×v).  ``tire`` and ``mu`` are checked here.
     """
+    tire = V.choice(tire, "tire", ("linear", "saturating"))
+    mu = positive(mu, "mu", "")
     mc, Ic, l1c, l2c, l3c = p.mc, p.Ic, p.l1c, p.l2c, p.l3c
     mt, It, l1t, l2t = p.mt, p.It, p.l1t, p.l2t
     Lt = l1t + l2t
@@ -219,11 +235,13 @@ def make_inputs(specs: dict[str, Any], feedback: Any, feedback_inputs: Any, limi
                 fixed: dict[str, str] | None = None):
     """Return ``u_fn(t, y) -> [delta_f, delta_t, DeltaM, Fx]`` and the inputs' breakpoints.
 
-    ``fixed`` maps input names held at their open-loop value (the linear model's ``Fx``) to the
-    reason: feedback on them is refused with that reason, limits on them are checked but not
-    applied (so the reported input is the one applied).
+    ``feedback`` is a gain ``L`` or an LQRDesign (duck-typed: ``L`` and ``inputs``, the inputs
+    its ``L`` drives).  ``fixed`` maps input names held at their open-loop value (the linear
+    model's ``Fx``) to the reason: feedback on them is refused with that reason, limits on them
+    are checked but not applied (so the reported input is the one applied).
     """
     fixed = fixed or {}
+    feedback, feedback_inputs = _design_gain(feedback, feedback_inputs)
     const = [0.0] * 4
     funcs: list[tuple[int, Any, bool]] = []   # (index, function, takes_state)
     breaks: list[float] = []
@@ -292,6 +310,16 @@ def _number(value: Any, name: str) -> float:
     return finite(value, name, "a number or a function of t (or of t and y)")
 
 
+def _design_gain(feedback: Any, names: Any) -> tuple[Any, Any]:
+    """An LQRDesign gives its gain and the inputs it drives; a gain is passed on as it is."""
+    if hasattr(feedback, "L") and hasattr(feedback, "inputs"):
+        if names is not None and tuple([names] if isinstance(names, str) else names) != feedback.inputs:
+            raise ValueError(f"feedback_inputs={names!r} contradicts the design, which drives "
+                             f"{feedback.inputs}; leave feedback_inputs out")
+        return feedback.L, feedback.inputs
+    return feedback, names
+
+
 def _feedback(L: Any, names: Any, fixed: dict[str, str]) -> list[tuple]:
     if L is None:
         if names is not None:
@@ -301,9 +329,9 @@ def _feedback(L: Any, names: Any, fixed: dict[str, str]) -> list[tuple]:
     if L.ndim == 1:
         L = L[None, :]
     if L.ndim != 2 or L.shape[1] != 4:
-        raise ValueError(
-            f"feedback gain L must have shape (n_inputs, 4) for x = [vy, Ozc, dGamma, Gamma], "
-            f"got shape {L.shape}")
+        x = ", ".join(_names.STATE_NAMES)
+        raise ValueError(f"feedback gain L must have shape (n_inputs, 4) for x = [{x}], got shape "
+                         f"{L.shape}")
     if not np.all(np.isfinite(L)):
         i, j = np.argwhere(~np.isfinite(L))[0]
         raise ValueError(f"feedback gain L must be finite, got {L[i, j]} in row {i}, column {j}")

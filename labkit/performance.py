@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from . import _validate as V
+from ._names import STATE_NAMES
 from .linear_model import LinearModel
 from .lqr import LQRDesign, closed_loop_sweep
 from .params import Params
@@ -28,9 +29,8 @@ from .stability import critical_speed, stability_sweep
 __all__ = ["ResponseTable", "RobustnessMap", "EffortReport", "response_table", "robustness_map",
            "effort_report"]
 
-_STATES = ("vy", "Ozc", "dGamma", "Gamma")
 # shown as: (heading, unit, factor from SI)
-_SHOWN = {"vy": ("v_yc", "m/s", 1.0), "Ozc": ("Ω_zc", "deg/s", math.degrees(1.0)),
+_SHOWN = {"vyc": ("v_yc", "m/s", 1.0), "Ozc": ("Ω_zc", "deg/s", math.degrees(1.0)),
           "dGamma": ("Γ̇", "deg/s", math.degrees(1.0)), "Gamma": ("Γ", "deg", math.degrees(1.0))}
 
 
@@ -61,11 +61,11 @@ class ResponseTable:
     band: float
 
     def _cells(self) -> tuple[list[str], list[list[str]]]:
-        head = ["run"] + [f"peak {_SHOWN[s][0]} [{_SHOWN[s][1]}]" for s in _STATES] + \
-               [f"settling {_SHOWN[s][0]} [s]" for s in _STATES]
+        head = ["run"] + [f"peak {_SHOWN[s][0]} [{_SHOWN[s][1]}]" for s in STATE_NAMES] + \
+               [f"settling {_SHOWN[s][0]} [s]" for s in STATE_NAMES]
         rows = []
         for k, label in enumerate(self.labels):
-            peaks = [f"{self.peak[k, i] * _SHOWN[s][2]:.3g}" for i, s in enumerate(_STATES)]
+            peaks = [f"{self.peak[k, i] * _SHOWN[s][2]:.3g}" for i, s in enumerate(STATE_NAMES)]
             settle = [f"{v:.1f}" if np.isfinite(v) else "never" for v in self.settling[k]]
             rows.append([label, *peaks, *settle])
         return head, rows

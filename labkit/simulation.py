@@ -1,25 +1,18 @@
 r"""Nonlinear simulation of the car–trailer system, plus its linear counterpart for comparison.
 
-The nonlinear model is planar rigid-body mechanics with no small-angle approximation.  Its
-generalized speeds are :math:`w = [v_x, v_y, \Omega_{z,c}, \dot\Gamma]` (car-frame velocity of
-the car CoM, car yaw rate, hitch-angle rate); the full state is
+The nonlinear model is planar rigid-body mechanics with no small-angle approximation (its
+equations of motion, and how they are derived, are in :mod:`labkit._simcore`); its state is
 
-    ``y = [vx, vy, Ozc, dGamma, Gamma, X, Y, psi_c]``
+    ``y = [vx, vyc, Ozc, dGamma, Gamma, X, Y, psi_c]``
 
-with the hitch angle :math:`\Gamma = \psi_t - \psi_c` and the car position and heading in the
-ground frame.  Velocities of every body CoM and tire contact point are written as
-:math:`v_P = J_P(\Gamma)\, w` (partial velocities), which gives the mass matrix
-:math:`\sum m J^T J + I\, \omega_w^T \omega_w` and the generalized forces
-:math:`\sum J^T F` minus velocity-product (centripetal/Coriolis) terms — Kane's method done with
-numbers, in plain Python floats for speed.  Slip angles are :math:`\alpha = \delta -
-\arctan(v_{lat}/v_{long})` in each axle's body frame; tire forces are :math:`2 k \alpha` (default)
-or a friction-limited brush tire, resolved with the cosine and sine of the steering and hitch
-angles.  :math:`v_x` is a free state, optionally driven by a longitudinal force.
+(:data:`STATE_NAMES`): the car-frame velocity of the car CoM, the car yaw rate, the hitch-angle
+rate, the hitch angle :math:`\Gamma = \psi_t - \psi_c`, and the car position and heading in the
+ground frame.  :math:`v_x` is a free state, optionally driven by a longitudinal force.
 
 Inputs, each a constant or a function of ``t`` or of ``(t, y)``: front steering ``delta_f`` [rad],
 trailer steering ``delta_t`` [rad], torque-vectoring yaw moment ``DeltaM`` [N m] and a
 longitudinal force ``Fx`` [N] on the car.  A linear state feedback ``u = -L x`` on
-``x = [vy, Ozc, dGamma, Gamma]`` and per-input actuator limits are built in.  :func:`simulate`
+``x = [vyc, Ozc, dGamma, Gamma]`` and per-input actuator limits are built in.  :func:`simulate`
 integrates with LSODA (``scipy.integrate.odeint``: automatic switching between non-stiff Adams and
 stiff BDF), so aggressive feedback with closed-loop poles near -1e5 still runs.
 """
@@ -27,6 +20,7 @@ stiff BDF), so aggressive feedback with closed-loop poles near -1e5 still runs.
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import math
 from typing import Any
 
@@ -71,8 +65,8 @@ class SimulationResult:
     t : ndarray, shape (n,)
         Output times [s].
     y : ndarray, shape (n, 8)
-        States ``[vx, vy, Ozc, dGamma, Gamma, X, Y, psi_c]`` (m/s, m/s, rad/s, rad/s, rad, m, m,
-        rad); named views below.
+        States ``[vx, vyc, Ozc, dGamma, Gamma, X, Y, psi_c]`` (:data:`STATE_NAMES`; m/s, m/s,
+        rad/s, rad/s, rad, m, m, rad); named views below (``vy`` is another name of ``vyc``).
     delta_f, delta_t, DeltaM, Fx : ndarray, shape (n,)
         Applied inputs [rad, rad, N m, N], after feedback and actuator limits.
     status : {"end_time", "jackknife", "low_speed", "solver_failure"}
@@ -100,7 +94,9 @@ class SimulationResult:
 
     # named views of the states ---------------------------------------------------------------
     vx = property(lambda self: self.y[:, 0], doc="Car longitudinal velocity [m/s].")
-    vy = property(lambda self: self.y[:, 1], doc="Car lateral velocity at its CoM [m/s].")
+    vyc = property(lambda self: self.y[:, 1], doc="Car lateral velocity at its CoM [m/s].")
+    vy = property(lambda self: self.y[:, 1], doc="The same as ``vyc`` (its name before the state "
+                  "names were made one; kept so that code using ``run.vy`` still works) [m/s].")
     Ozc = property(lambda self: self.y[:, 2], doc="Car yaw rate [rad/s].")
     dGamma = property(lambda self: self.y[:, 3], doc="Hitch-angle rate [rad/s].")
     Gamma = property(lambda self: self.y[:, 4], doc="Hitch angle Γ = ψ_t − ψ_c [rad].")
@@ -110,7 +106,7 @@ class SimulationResult:
 
     @property
     def x(self) -> np.ndarray:
-        """The linear model's states ``[vy, Ozc, dGamma, Gamma]``, shape (n, 4)."""
+        """The linear model's states ``[vyc, Ozc, dGamma, Gamma]``, shape (n, 4)."""
         return self.y[:, 1:5]
 
     @property
@@ -160,7 +156,7 @@ def nonlinear_rhs(params: Params, y: Any, u: Any, *, tire: str = "linear", mu: f
     ----------
     params : Params
     y : array_like, shape (8,)
-        ``[vx, vy, Ozc, dGamma, Gamma, X, Y, psi_c]`` in m/s, m/s, rad/s, rad/s, rad, m, m, rad.
+        ``[vx, vyc, Ozc, dGamma, Gamma, X, Y, psi_c]`` in m/s, m/s, rad/s, rad/s, rad, m, m, rad.
     u : array_like, shape (4,) or (3,)
         ``[delta_f, delta_t, DeltaM, Fx]`` in rad, rad, N m, N (``Fx`` 0 if left out).
     tire : {"linear", "saturating"}
@@ -177,32 +173,51 @@ def nonlinear_rhs(params: Params, y: Any, u: Any, *, tire: str = "linear", mu: f
     y = _vector(y, 8, "y")
     u = _vector(u, (3, 4), "u")
     u = np.append(u, 0.0) if u.size == 3 else u
-    dyn = core.make_dynamics(_check_params(params), *_check_tire(tire, mu, params))
+    dyn = core.make_dynamics(_check_params(params), tire, mu)
     vx, vy, r, dg, G, _, _, psi = y.tolist()
     return np.array(dyn(vx, vy, r, dg, G, *u.tolist()) + core.kinematics(vx, vy, r, dg, psi))
 
 
-def simulate(
-    params: Params,
-    v0: float,
-    t_end: float,
-    *,
-    delta_f: Any = 0.0,
-    delta_t: Any = 0.0,
-    DeltaM: Any = 0.0,
-    Fx: Any = 0.0,
-    feedback: Any = None,
-    feedback_inputs: Any = None,
-    limits: dict[str, Any] | None = None,
-    x0: Any = None,
-    Gamma0: float = 0.0,
-    tire: str = "linear",
-    mu: float = 1.0,
-    dt: float = 0.01,
-    rtol: float = 1e-8,
-    atol: float | None = None,
-    max_step: float = 0.05,
-) -> SimulationResult:
+@dataclasses.dataclass(frozen=True)
+class _RunOptions:
+    """The keyword options of :func:`simulate` and :func:`simulate_linear`, defined once.
+
+    Each field is a keyword of both simulators with its default; what each means is written once,
+    under "Other Parameters" in :func:`simulate`.  The fields in :data:`_NONLINEAR_ONLY` are
+    keywords of :func:`simulate` only.
+    """
+
+    # open-loop inputs: constants or functions of t or (t, y)
+    delta_f: Any = 0.0
+    delta_t: Any = 0.0
+    DeltaM: Any = 0.0
+    Fx: Any = 0.0
+    # state feedback u = -L x and actuator limits
+    feedback: Any = None
+    feedback_inputs: Any = None
+    limits: dict[str, Any] | None = None
+    # the start
+    x0: Any = None
+    Gamma0: float = 0.0
+    # the tire model
+    tire: str = "linear"
+    mu: float = 1.0
+    # outputs and integrator
+    dt: float = 0.01
+    rtol: float = 1e-8
+    atol: float | None = None
+    max_step: float = 0.05
+
+
+#: keywords of :func:`simulate` that :func:`simulate_linear` refuses, and why
+_NONLINEAR_ONLY = {
+    "Fx": "the linear model has no longitudinal dynamics (its speed stays v0)",
+    "tire": "the linear model's tires are linear (F = 2 k alpha)",
+    "mu": "the linear model's tires are linear (F = 2 k alpha), with no friction limit",
+}
+
+
+def simulate(params: Params, v0: float, t_end: float, **options: Any) -> SimulationResult:
     r"""Simulate the nonlinear car–trailer model from straight driving at speed ``v0``.
 
     Parameters
@@ -212,14 +227,17 @@ def simulate(
         Initial speed [m/s], positive.
     t_end : float
         End time [s], positive.
+
+    Other Parameters
+    ----------------
     delta_f, delta_t, DeltaM, Fx : float or callable, optional
         Front steering [rad], trailer steering [rad], yaw moment on the car [N m] and
-        longitudinal force on the car [N].  Each is a constant, a function ``f(t)`` or a
-        function ``f(t, y)`` of time [s] and the state ``y`` (shape (8,), order as in
+        longitudinal force on the car [N] (default 0).  Each is a constant, a function ``f(t)``
+        or a function ``f(t, y)`` of time [s] and the state ``y`` (shape (8,), order as in
         :class:`SimulationResult`).  Manoeuvres: :data:`course_sine_steer`, :func:`sine_steer`,
         :func:`step_steer`, :func:`lane_change`.
     feedback : array_like, shape (n_inputs, 4) or (4,), or LQRDesign, optional
-        Gain ``L`` of a state feedback ``u = -L x`` on ``x = [vy, Ozc, dGamma, Gamma]`` (SI,
+        Gain ``L`` of a state feedback ``u = -L x`` on ``x = [vyc, Ozc, dGamma, Gamma]`` (SI,
         rad), added to the open-loop inputs above; for example the ``K`` of
         ``control.lqr(A, B[:, [1]], Q, R)`` for trailer steering, or a
         :class:`labkit.lqr.LQRDesign`, whose ``inputs`` say which inputs its ``L`` drives.
@@ -231,23 +249,24 @@ def simulate(
         Actuator limits per input name: a number ``a`` (the range ``[-a, a]``) or a pair
         ``(low, high)``, in the input's units.  Applied to the total input.
     x0 : array_like, shape (4,), optional
-        Initial ``[vy, Ozc, dGamma, Gamma]`` (default straight driving).
+        Initial ``[vyc, Ozc, dGamma, Gamma]`` (default straight driving).
     Gamma0 : float
-        Initial hitch angle [rad], a shortcut for ``x0 = [0, 0, 0, Gamma0]`` (a disturbance).
+        Initial hitch angle [rad] (default 0), a shortcut for ``x0 = [0, 0, 0, Gamma0]`` (a
+        disturbance).
     tire : {"linear", "saturating"}, optional
         Tire model; see :func:`nonlinear_rhs`.
     mu : float
-        Friction coefficient of the saturating tire [-].
+        Friction coefficient of the saturating tire [-] (default 1).
     dt : float
-        Output interval [s].
+        Output interval [s] (default 0.01).
     rtol : float
-        Relative tolerance of the integrator.
+        Relative tolerance of the integrator (default 1e-8).
     atol : float, optional
         Absolute tolerance in SI units (default ``1e-3 * rtol``).
     max_step : float
-        Largest integrator step [s], so that an input starting later is never stepped over.
-        Inputs that carry a ``breakpoints`` attribute (the manoeuvre helpers) also restart the
-        integrator at their corners.
+        Largest integrator step [s] (default 0.05), so that an input starting later is never
+        stepped over.  Inputs that carry a ``breakpoints`` attribute (the manoeuvre helpers)
+        also restart the integrator at their corners.
 
     Returns
     -------
@@ -257,6 +276,8 @@ def simulate(
 
     Raises
     ------
+    TypeError
+        For a keyword that is none of the options above.
     ValueError
         For a non-positive ``v0``, ``t_end``, ``dt`` or tolerance, a ``v0`` above the road-speed
         range (1e4 m/s), a run that would store more than :data:`MAX_OUTPUT_POINTS` output
@@ -267,15 +288,9 @@ def simulate(
         below 1e-3 m/s, or an initial hitch angle (``Gamma0`` or ``x0[3]``) beyond ±90°; and for
         a complex or non-finite gain ``L``.
     """
-    params = _check_params(params)
-    v0 = _initial_speed(v0)
-    t_end = _positive(t_end, "t_end", "s")
-    dyn = core.make_dynamics(params, *_check_tire(tire, mu, params))
-    feedback, feedback_inputs = _design_gain(feedback, feedback_inputs)
-    u_fn, breaks = core.make_inputs(
-        {"delta_f": delta_f, "delta_t": delta_t, "DeltaM": DeltaM, "Fx": Fx},
-        feedback, feedback_inputs, limits)
-    y0 = [v0, *_initial(x0, Gamma0), 0.0, 0.0, 0.0]
+    params, v0, t_end, opts = _prepare("simulate", params, v0, t_end, options)
+    dyn = core.make_dynamics(params, opts.tire, opts.mu)
+    u_fn, breaks, y0 = _controls(opts, v0)
     kin = core.kinematics
 
     def rhs(y, t):
@@ -290,35 +305,25 @@ def simulate(
         k = int(np.argmax(bad))
         return k, "jackknife" if jack[k] else "low_speed"
 
-    return _run(rhs, u_fn, y0, params, t_end, dt, rtol, atol, max_step, breaks, stop, "nonlinear")
+    return _run(rhs, u_fn, breaks, y0, params=params, t_end=t_end, options=opts, stop=stop,
+                kind="nonlinear")
 
 
-def simulate_linear(
-    model: Any,
-    params: Params,
-    v0: float,
-    t_end: float,
-    *,
-    delta_f: Any = 0.0,
-    delta_t: Any = 0.0,
-    DeltaM: Any = 0.0,
-    feedback: Any = None,
-    feedback_inputs: Any = None,
-    limits: dict[str, Any] | None = None,
-    x0: Any = None,
-    Gamma0: float = 0.0,
-    dt: float = 0.01,
-    rtol: float = 1e-8,
-    atol: float | None = None,
-    max_step: float = 0.05,
-) -> SimulationResult:
+def simulate_linear(model: Any, params: Params, v0: float, t_end: float,
+                    **options: Any) -> SimulationResult:
     r"""Simulate the linear model :math:`\dot x = A x + B u` at the constant speed ``v0``.
 
-    Same inputs, feedback, limits and output as :func:`simulate` (without ``Fx``: the linear
-    model has no longitudinal dynamics), so the two runs can be overlaid.  ``vx`` stays ``v0``;
-    X, Y and ψ_c are integrated from the linear states with the exact planar kinematics, for
-    top views.  The run always goes to ``t_end`` (no jackknife stop: the linear model has no
-    notion of large angles).
+    Takes the keyword options of :func:`simulate` (documented there, with the same defaults and
+    meaning) except ``Fx``, ``tire`` and ``mu``: the linear model has no longitudinal dynamics
+    and linear tires.  So the two runs can be overlaid.  ``vx`` stays ``v0``; X, Y and ψ_c are
+    integrated from the linear states with the exact planar kinematics, for top views.  The run
+    always goes to ``t_end`` (no jackknife stop: the linear model has no notion of large angles).
+
+    The model comes first, unlike in :func:`simulate`, because here it is an argument: the
+    linear model (a student's own, or :class:`labkit.LinearModel`) is evaluated at ``params``
+    and ``v0``, in the order of ``model.state_space(params, vx)`` and of
+    :func:`labkit.stability_sweep`; the nonlinear model is labkit's own, so :func:`simulate`
+    has none to take.
 
     Parameters
     ----------
@@ -329,6 +334,9 @@ def simulate_linear(
         Speed [m/s].
     t_end : float
         End time [s].
+    **options
+        ``delta_f, delta_t, DeltaM, feedback, feedback_inputs, limits, x0, Gamma0, dt, rtol,
+        atol, max_step``, as in :func:`simulate`.
 
     Returns
     -------
@@ -337,13 +345,14 @@ def simulate_linear(
 
     Raises
     ------
+    TypeError
+        For a keyword that is not an option of this function (``Fx``, ``tire``, ``mu`` among them).
     ValueError
         As :func:`simulate` (the same ``v0`` and initial hitch-angle limits, so the two runs
         always start alike), and for feedback rows that drive ``"Fx"``.
     """
-    params = _check_params(params)
-    v0 = _initial_speed(v0)
-    t_end = _positive(t_end, "t_end", "s")
+    params, v0, t_end, opts = _prepare("simulate_linear", params, v0, t_end, options,
+                                       refused=_NONLINEAR_ONLY)
     if isinstance(model, tuple):
         A, B = (np.asarray(m, dtype=float) for m in model)
     elif hasattr(model, "state_space"):
@@ -352,12 +361,9 @@ def simulate_linear(
         raise TypeError(f"model must be a LinearModel or a tuple (A, B), got {type(model).__name__}")
     if A.shape != (4, 4) or B.shape != (4, 3):
         raise ValueError(f"model: A must be 4x4 and B 4x3, got {A.shape} and {B.shape}")
-    feedback, feedback_inputs = _design_gain(feedback, feedback_inputs)
-    u_fn, breaks = core.make_inputs(
-        {"delta_f": delta_f, "delta_t": delta_t, "DeltaM": DeltaM, "Fx": 0.0},
-        feedback, feedback_inputs, limits,
-        fixed={"Fx": "the linear model has no longitudinal dynamics, so Fx cannot be fed back "
-                     "there; drop that row of L (or use simulate)"})
+    u_fn, breaks, y0 = _controls(opts, v0, fixed={
+        "Fx": "the linear model has no longitudinal dynamics, so Fx cannot be fed back there; "
+              "drop that row of L (or use simulate)"})
     AB = np.hstack([A, B]).tolist()
     kin = core.kinematics
 
@@ -367,20 +373,64 @@ def simulate_linear(
         xdot = [sum(a * b for a, b in zip(row, z, strict=True)) for row in AB]
         return [0.0, *xdot] + kin(v0, vy, r, dg, psi)[1:]
 
-    y0 = [v0, *_initial(x0, Gamma0), 0.0, 0.0, 0.0]
-    return _run(rhs, u_fn, y0, params, t_end, dt, rtol, atol, max_step, breaks,
-                lambda ys: None, "linear")
+    return _run(rhs, u_fn, breaks, y0, params=params, t_end=t_end, options=opts,
+                stop=lambda ys: None, kind="linear")
+
+
+def _with_options(func: Any, refused: dict[str, str] | None = None) -> Any:
+    """Give ``func`` (which takes ``**options``) the signature ``help()`` shows: the options
+    of :class:`_RunOptions` as keyword-only parameters, with their defaults."""
+    sig = inspect.signature(func)
+    fixed = [q for q in sig.parameters.values() if q.kind is not q.VAR_KEYWORD]
+    keywords = [inspect.Parameter(f.name, inspect.Parameter.KEYWORD_ONLY, default=f.default,
+                                  annotation=f.type)
+                for f in dataclasses.fields(_RunOptions) if f.name not in (refused or {})]
+    func.__signature__ = sig.replace(parameters=fixed + keywords)
+    return func
+
+
+_with_options(simulate)
+_with_options(simulate_linear, _NONLINEAR_ONLY)
 
 
 # ---------------------------------------------------------------------------------------------
 # private helpers
 
 
-def _run(rhs, u_fn, y0, params, t_end, dt, rtol, atol, max_step, breaks, stop, kind):
-    dt = _positive(dt, "dt", "s")
-    rtol = _positive(rtol, "rtol", "")
-    atol = 1e-3 * rtol if atol is None else _positive(atol, "atol", "")
-    max_step = _positive(max_step, "max_step", "s")
+def _prepare(caller: str, params: Any, v0: Any, t_end: Any, options: dict[str, Any],
+             refused: dict[str, str] | None = None) -> tuple[Params, float, float, _RunOptions]:
+    """The checks both simulators make first: the keywords, ``params``, ``v0`` and ``t_end``."""
+    refused = refused or {}
+    known = [f.name for f in dataclasses.fields(_RunOptions) if f.name not in refused]
+    for name in options:
+        if name in refused:
+            raise TypeError(f"{caller}() got an unexpected keyword argument {name!r}: "
+                            f"{refused[name]}; use simulate for it")
+        if name not in known:
+            raise TypeError(f"{caller}() got an unexpected keyword argument {name!r}"
+                            f"{V.suggestion(name, known)}")
+    opts = _RunOptions(**options)
+    params = _check_params(params)
+    v0 = _initial_speed(v0)
+    t_end = _positive(t_end, "t_end", "s")
+    return params, v0, t_end, opts
+
+
+def _controls(opts: _RunOptions, v0: float, fixed: dict[str, str] | None = None):
+    """The input function ``u_fn(t, y)``, its breakpoints and the initial state ``y0``."""
+    u_fn, breaks = core.make_inputs({name: getattr(opts, name) for name in INPUT_NAMES},
+                                    opts.feedback, opts.feedback_inputs, opts.limits, fixed=fixed)
+    y0 = [v0, *_initial(opts.x0, opts.Gamma0), 0.0, 0.0, 0.0]
+    return u_fn, breaks, y0
+
+
+def _run(rhs, u_fn, breaks, y0, *, params: Params, t_end: float, options: _RunOptions, stop,
+         kind: str) -> SimulationResult:
+    """Integrate ``rhs`` from ``y0`` to ``t_end`` with the output and integrator ``options``."""
+    dt = _positive(options.dt, "dt", "s")
+    rtol = _positive(options.rtol, "rtol", "")
+    atol = 1e-3 * rtol if options.atol is None else _positive(options.atol, "atol", "")
+    max_step = _positive(options.max_step, "max_step", "s")
     points = t_end / dt + 1
     if points > MAX_OUTPUT_POINTS:
         size = points * _BYTES_PER_POINT
@@ -406,27 +456,8 @@ def _run(rhs, u_fn, y0, params, t_end, dt, rtol, atol, max_step, breaks, stop, k
     return SimulationResult(t, y, *u.T, status=status, message=msg, params=params, kind=kind)
 
 
-def _design_gain(feedback: Any, names: Any) -> tuple[Any, Any]:
-    """An LQRDesign (duck-typed: ``L`` and ``inputs``) gives its gain and the inputs it drives."""
-    if hasattr(feedback, "L") and hasattr(feedback, "inputs"):
-        if names is not None and tuple([names] if isinstance(names, str) else names) != feedback.inputs:
-            raise ValueError(f"feedback_inputs={names!r} contradicts the design, which drives "
-                             f"{feedback.inputs}; leave feedback_inputs out")
-        return feedback.L, feedback.inputs
-    return feedback, names
-
-
 def _check_params(params: Any) -> Params:
-    if not isinstance(params, Params):
-        raise TypeError(f"params must be a labkit.Params (from load_params), got {type(params).__name__}")
-    return params
-
-
-def _check_tire(tire: Any, mu: Any, params: Params) -> tuple[str, float]:
-    if tire not in ("linear", "saturating"):
-        raise ValueError(f"tire must be 'linear' or 'saturating', got {tire!r}")
-    mu = _positive(mu, "mu", "")
-    return tire, mu
+    return V.instance(params, "params", Params, "a labkit.Params (from load_params)")
 
 
 def _initial_speed(v0: Any) -> float:

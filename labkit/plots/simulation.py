@@ -15,6 +15,7 @@ import numpy as np
 from matplotlib.layout_engine import ConstrainedLayoutEngine
 from matplotlib.patches import Polygon
 
+from .._names import STATE_NAMES
 from ..simulation import SimulationResult
 from .legend import place_legend
 
@@ -26,7 +27,7 @@ PANELS = (
     ("delta_t", r"trailer steering $\delta_t$", "deg", np.degrees),
     ("DeltaM", r"yaw moment $\Delta M$", "N m", None),
     ("vx", r"speed $v_x$", "m/s", None),
-    ("vy", r"lateral velocity $v_{y,c}$", "m/s", None),
+    ("vyc", r"lateral velocity $v_{y,c}$", "m/s", None),
     ("Ozc", r"yaw rate $\Omega_{z,c}$", "deg/s", np.degrees),
     ("dGamma", r"hitch-angle rate $\dot\Gamma$", "deg/s", np.degrees),
     ("Gamma", r"hitch angle $\Gamma$", "deg", np.degrees),
@@ -40,7 +41,7 @@ def plot_time_series(
     axes: Any = None,
     **line_kw: Any,
 ) -> dict[str, Any]:
-    r"""The course's eight panels: δf, δt, ΔM, vx, vy, Ω_zc, Γ̇, Γ against time, runs overlaid.
+    r"""The course's eight panels: δf, δt, ΔM, vx, v_yc, Ω_zc, Γ̇, Γ against time, runs overlaid.
 
     Parameters
     ----------
@@ -95,7 +96,7 @@ def plot_linear_vs_nonlinear(
 ) -> dict[str, Any]:
     r"""Overlay nonlinear (solid) and linear (dashed) runs of the same manoeuvre.
 
-    Six panels: δf, vx and the four lateral states vy, Ω_zc, Γ̇, Γ.  With one pair of runs each
+    Six panels: δf, vx and the four lateral states v_yc, Ω_zc, Γ̇, Γ.  With one pair of runs each
     lateral panel's title gives the difference measure used by the tests: the largest
     |nonlinear − linear| as a percentage of the linear run's peak.
 
@@ -136,7 +137,7 @@ def plot_linear_vs_nonlinear(
     for ax, (name, text, unit, _) in zip(axes, panels, strict=True):
         ax.set_ylabel(f"{text} [{unit}]", fontsize=9)
         ax.grid(True, alpha=0.3)
-        if len(nl) == 1 and name in ("vy", "Ozc", "dGamma", "Gamma"):
+        if len(nl) == 1 and name in STATE_NAMES:
             ax.set_title(f"max difference {_difference(nl[0], lin[0], name):.2g} % of peak",
                          fontsize=8)
     for ax in axes[-2:]:
