@@ -52,7 +52,7 @@ def test_time_series_eight_panels_several_runs(runs):
     assert legend[2].startswith("unstable (jackknife at")
     # angles and angular rates in degrees, every other quantity in SI
     r = runs[1]
-    expected = [np.degrees(r.delta_f), np.degrees(r.delta_t), r.DeltaM, r.vx, r.vy,
+    expected = [np.degrees(r.delta_f), np.degrees(r.delta_t), r.DeltaM, r.vx, r.vyc,
                 np.degrees(r.Ozc), np.degrees(r.dGamma), np.degrees(r.Gamma)]
     for line, values in zip(out["lines"][1], expected, strict=True):
         np.testing.assert_allclose(line.get_xdata(), r.t)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import inspect
 import math
 import re
 import warnings
@@ -11,7 +12,7 @@ import numpy as np
 import pytest
 
 import labkit
-from labkit import _simcore
+from labkit import _names, _simcore
 from labkit.simulation import (
     SimulationResult,
     course_sine_steer,
@@ -286,16 +287,21 @@ def test_stiff_closed_loop_finishes(params, model):
     speed_loss = (30.0 - r.vx.min()) / 30.0
     peaks = np.abs(lin.x).max(axis=0)
     assert speed_loss < 2e-5
-    assert np.abs(r.Gamma).max() < 5e-3 and np.abs(r.vy / r.vx).max() < 5e-3
+    assert np.abs(r.Gamma).max() < 5e-3 and np.abs(r.vyc / r.vx).max() < 5e-3
     error = np.abs(r.x - lin.x).max(axis=0) / peaks
     assert np.all(error < 1e-4), error
 
 
-def test_linear_run_refuses_feedback_on_fx(params, model):
+def test_linear_run_refuses_feedback_on_fx_and_the_nonlinear_only_keywords(params, model):
     for L, names in ((np.ones((1, 4)), "Fx"), (np.ones((2, 4)), ["delta_t", "Fx"])):
         with pytest.raises(ValueError, match="'Fx': the linear model has no longitudinal "
                                              "dynamics, so Fx cannot be fed back"):
             simulate_linear(model, params, 20.0, 1.0, feedback=L, feedback_inputs=names)
+    for keyword, value, why in (("Fx", 100.0, "no longitudinal dynamics"),
+                                ("tire", "saturating", "tires are linear"), ("mu", 0.5, "linear")):
+        with pytest.raises(TypeError, match=f"simulate_linear.. got an unexpected keyword "
+                                            f"argument '{keyword}': the linear model.*{why}"):
+            simulate_linear(model, params, 20.0, 1.0, **{keyword: value})
 
 
 def test_linear_run_reports_the_fx_it_applies(params, model):
@@ -369,8 +375,13 @@ def test_lane_change_moves_the_car_sideways(params):
 def test_result_views_and_trailer_geometry(params):
     r = simulate(params, 20.0, 3.0, delta_f=step_steer(1.0), Gamma0=0.1)
     assert isinstance(r, SimulationResult)
-    for k, name in enumerate(("vx", "vy", "Ozc", "dGamma", "Gamma", "X", "Y", "psi_c")):
+    # the linear model's state names (those of labkit.symbols) inside the nonlinear state
+    assert labkit.simulation.STATE_NAMES == ("vx", *_names.STATE_NAMES, "X", "Y", "psi_c")
+    for k, name in enumerate(labkit.simulation.STATE_NAMES):
         np.testing.assert_array_equal(getattr(r, name), r.y[:, k])
+    for k, name in enumerate(_names.STATE_NAMES):
+        np.testing.assert_array_equal(getattr(r, name), r.x[:, k])
+    np.testing.assert_array_equal(r.vy, r.vyc)       # the name used before, kept as an alias
     np.testing.assert_allclose(r.psi_t, r.psi_c + r.Gamma)
     # the hitch is l3c behind the car CoM and l1t ahead of the trailer CoM
     hx, hy = r.hitch
@@ -523,9 +534,22 @@ def test_input_returning_non_number(params):
         simulate(params, 20.0, 1.0, DeltaM=lambda t: [1, 2])
 
 
-def test_params_type_is_checked():
+def test_params_type_and_keyword_names_are_checked(params):
     with pytest.raises(TypeError, match="labkit.Params"):
         simulate({"mc": 1}, 20.0, 1.0)
+    with pytest.raises(TypeError, match="unexpected keyword argument 'gamma0'; did you mean 'Gamma0'"):
+        simulate(params, 20.0, 1.0, gamma0=0.1)
+    # every keyword the two simulators had when each spelt out its own, with its default; the
+    # signature help() shows is the shared one
+    before = dict(delta_f=0.0, delta_t=0.0, DeltaM=0.0, Fx=0.0, feedback=None, feedback_inputs=None,
+                  limits=None, x0=None, Gamma0=0.0, tire="linear", mu=1.0, dt=0.01, rtol=1e-8,
+                  atol=None, max_step=0.05)
+    linear = {k: v for k, v in before.items() if k not in ("Fx", "tire", "mu")}
+    for func, first, keywords in ((simulate, ["params", "v0", "t_end"], before),
+                                  (simulate_linear, ["model", "params", "v0", "t_end"], linear)):
+        sig = inspect.signature(func).parameters
+        assert list(sig) == first + list(keywords)
+        assert {k: q.default for k, q in sig.items() if q.kind is q.KEYWORD_ONLY} == keywords
 
 
 def test_nonlinear_rhs_checks_shapes(params):
