@@ -24,11 +24,6 @@ from tests import reference  # noqa: E402
 
 
 @pytest.fixture(scope="module")
-def params():
-    return labkit.load_params()
-
-
-@pytest.fixture(scope="module")
 def snaking(params):
     """Notebook 03's run: 2 m/s above the critical speed, the trailer swings the most."""
     crit = labkit.critical_speed(reference.model(), params)

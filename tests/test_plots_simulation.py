@@ -11,15 +11,9 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from matplotlib.path import Path  # noqa: E402
 
-import labkit  # noqa: E402
 import labkit.plots as lp  # noqa: E402
 from labkit.simulation import course_sine_steer, simulate, simulate_linear, sine_steer  # noqa: E402
 from tests import reference  # noqa: E402
-
-
-@pytest.fixture(scope="module")
-def params():
-    return labkit.load_params()
 
 
 @pytest.fixture(scope="module")
