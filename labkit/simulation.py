@@ -174,8 +174,9 @@ def nonlinear_rhs(params: Params, y: Any, u: Any, *, tire: str = "linear", mu: f
     u = _vector(u, (3, 4), "u")
     u = np.append(u, 0.0) if u.size == 3 else u
     dyn = core.make_dynamics(_check_params(params), tire, mu)
-    vx, vy, r, dg, G, _, _, psi = y.tolist()
-    return np.array(dyn(vx, vy, r, dg, G, *u.tolist()) + core.kinematics(vx, vy, r, dg, psi))
+    vx, vyc, Ozc, dGamma, Gamma, _, _, psi_c = y.tolist()
+    return np.array(dyn(vx, vyc, Ozc, dGamma, Gamma, *u.tolist())
+                    + core.kinematics(vx, vyc, Ozc, dGamma, psi_c))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -294,8 +295,8 @@ def simulate(params: Params, v0: float, t_end: float, **options: Any) -> Simulat
     kin = core.kinematics
 
     def rhs(y, t):
-        vx, vy, r, dg, G, _, _, psi = y.tolist()
-        return dyn(vx, vy, r, dg, G, *u_fn(t, y)) + kin(vx, vy, r, dg, psi)
+        vx, vyc, Ozc, dGamma, Gamma, _, _, psi_c = y.tolist()
+        return dyn(vx, vyc, Ozc, dGamma, Gamma, *u_fn(t, y)) + kin(vx, vyc, Ozc, dGamma, psi_c)
 
     def stop(ys):
         jack = np.abs(ys[:, 4]) > JACKKNIFE_ANGLE
@@ -368,10 +369,10 @@ def simulate_linear(model: Any, params: Params, v0: float, t_end: float,
     kin = core.kinematics
 
     def rhs(y, t):
-        _, vy, r, dg, G, _, _, psi = y.tolist()
-        z = [vy, r, dg, G, *u_fn(t, y)[:3]]
+        _, vyc, Ozc, dGamma, Gamma, _, _, psi_c = y.tolist()
+        z = [vyc, Ozc, dGamma, Gamma, *u_fn(t, y)[:3]]
         xdot = [sum(a * b for a, b in zip(row, z, strict=True)) for row in AB]
-        return [0.0, *xdot] + kin(v0, vy, r, dg, psi)[1:]
+        return [0.0, *xdot] + kin(v0, vyc, Ozc, dGamma, psi_c)[1:]
 
     return _run(rhs, u_fn, breaks, y0, params=params, t_end=t_end, options=opts,
                 stop=lambda ys: None, kind="linear")
