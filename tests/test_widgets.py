@@ -17,8 +17,7 @@ import numpy as np
 import pytest
 
 import labkit
-from labkit import widgets
-from labkit.widgets import TrailerExplorer
+from labkit.widgets import TrailerExplorer, trailer_explorer
 
 
 @pytest.fixture
@@ -117,8 +116,8 @@ def test_l2t_and_trailer_scale_recompute_everything_as_the_core_says(explorer, m
 
 def test_vx_slider_only_re_marks_the_eigenvalues(explorer, model, params, monkeypatch):
     calls = []
-    real = widgets.critical_speed
-    monkeypatch.setattr(widgets, "critical_speed", lambda *a, **k: calls.append(a) or real(*a, **k))
+    real = trailer_explorer.critical_speed
+    monkeypatch.setattr(trailer_explorer, "critical_speed", lambda *a, **k: calls.append(a) or real(*a, **k))
     before = [line.get_ydata().copy() for line in explorer._modes]
     renders = explorer.renders
     explorer.sliders["vx"].value = 40.0
@@ -241,7 +240,7 @@ def test_an_error_inside_an_update_is_shown_and_kept(explorer, monkeypatch):
     def broken(*args, **kwargs):
         raise RuntimeError("core exploded")
 
-    monkeypatch.setattr(widgets, "critical_speed", broken)
+    monkeypatch.setattr(trailer_explorer, "critical_speed", broken)
     explorer.sliders["l2t"].value = 0.4  # must not raise
     (error,) = _find(explorer.widget, "labkit-error")
     assert explorer.errors and "RuntimeError: core exploded" in explorer.errors[0]

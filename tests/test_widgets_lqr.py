@@ -12,7 +12,7 @@ import pytest
 
 import labkit
 from labkit import lqr
-from labkit.widgets import LQRTuner
+from labkit.widgets import LQRTuner, lqr_tuner
 
 # coarser than the defaults, so the tests run quickly; what is shown must still be the core's
 FAST = dict(speeds=np.linspace(1, 50, 25), scheduled_speeds=np.arange(5.0, 50.1, 5.0), t_end=5.0)
@@ -204,12 +204,12 @@ def test_constructor_values_outside_the_sliders_get_a_note(model, params):
 def test_the_legends_never_hide_the_curves_as_the_weights_change(model, params, monkeypatch):
     """Tiny weights let the hitch angle swing through the lower left of its plot, where the
     legend starts: the panel moves it (at least once here), and no legend ever covers a curve."""
-    from labkit import widgets
     from labkit.plots.legend import legend_covers
+    from labkit.widgets import panel as engine
 
     moved = []
-    real = widgets.place_legend
-    monkeypatch.setattr(widgets, "place_legend", lambda ax, **kw: moved.append(ax) or real(ax, **kw))
+    real = engine.place_legend
+    monkeypatch.setattr(engine, "place_legend", lambda ax, **kw: moved.append(ax) or real(ax, **kw))
     panel = LQRTuner(model, params, "delta_t", **FAST)
     axes = panel._legend_axes_lqr
     for q4 in (1e-3, 1e5, 1.0):
@@ -245,7 +245,7 @@ def test_the_design_speed_slider_reuses_the_scheduled_curve(tuner, model, params
 
 def test_an_update_that_leaves_the_gain_unchanged_reuses_the_run(tuner, monkeypatch):
     run, fixed = tuner.run, tuner.fixed
-    monkeypatch.setattr(tuner, "_simulate", lambda *a, **k: pytest.fail("the run was simulated again"))
+    monkeypatch.setattr(lqr_tuner, "simulate", lambda *a, **k: pytest.fail("the run was simulated again"))
     tuner._pending = {"q1"}      # an update with the same slider values (as after a clamped move)
     tuner.settle()
     assert tuner.run is run and tuner.fixed.critical == fixed.critical
