@@ -18,7 +18,7 @@ from ..params import Params
 from ..plots.cached_text import CachedText
 from ..simulation import course_sine_steer, simulate
 from ..stability import critical_speed, stability_sweep
-from .panel import DPI, FloatLogSlider, FloatSlider, Panel, settled
+from .panel import DPI, FloatLogSlider, FloatSlider, Panel, freeze_layout, settled
 
 __all__ = ["LQRTuner"]
 
@@ -94,6 +94,12 @@ class LQRTuner(Panel):
     #: slider ranges of the weights, log10 (ΔM is in N·m: its useful weights are ~1e6 larger)
     Q_RANGE = {"delta_t": (-3.0, 5.0), "DeltaM": (2.0, 11.0)}
     DEFAULT_LIMITS = {"delta_t": math.radians(5.0), "DeltaM": 3000.0}
+
+    # state, read after any pending update (see the Attributes above)
+    design = settled("_design", "The current design.")
+    fixed = settled("_fixed", "The fixed-gain closed-loop sweep drawn.")
+    scheduled = settled("_sched_sweep", "The scheduled closed-loop sweep drawn.")
+    run = settled("_run", "The nonlinear run drawn.")
 
     def __init__(self, model: LinearModel, params: Params, actuator: str, *, Q: Any = None,
                  R: float = 1.0, vx: float = 30.0, speeds: Any = None, scheduled_speeds: Any = None,
@@ -204,23 +210,16 @@ class LQRTuner(Panel):
         self._title_effort.set_text("full scale ±0000 kN·m (limit ±0000 kN·m)")
         self._title_damping.set_text("fixed gain unstable at the lowest speeds")
         self._title_run.set_text("nonlinear run at 00.0 m/s, fixed gain (jackknife)")
-        figure.draw_without_rendering()
-        figure.set_layout_engine("none")
+        freeze_layout(figure)
         # the titles change with the sliders but return to earlier strings often (the run's title
         # changes only with vx, the effort's with its 1-2-5 scale): drawn from kept bitmaps, a
         # title costs ~0.05 ms instead of ~5 ms of glyphs
         self._title_damping, self._title_run, self._title_effort = (
             CachedText.replacing(t) for t in (self._title_damping, self._title_run, self._title_effort))
 
-    # -- state, always after any pending update ------------------------------------------------
-    design = settled("_design", "The current design.")
-    fixed = settled("_fixed", "The fixed-gain closed-loop sweep drawn.")
-    scheduled = settled("_sched_sweep", "The scheduled closed-loop sweep drawn.")
-    run = settled("_run", "The nonlinear run drawn.")
-
     # -- update --------------------------------------------------------------------------------
     def _update(self, changed: frozenset[str]) -> None:
-        v = {key: float(s.value) for key, s in self.sliders.items()}
+        v = self.values
         Q = [v["q1"], v["q2"], v["q3"], v["q4"]]
         d = lqr.design(self.model, self.params, v["vx"], self.actuator, Q, v["R"])
         weights = (*Q, v["R"])

@@ -42,8 +42,7 @@ A new panel, in outline (see :class:`labkit.widgets.TrailerExplorer` for a full 
             ax = figure.subplots()
             (self._line,) = ax.plot([], [])
             ...                                  # static parts: labels, limits
-            figure.draw_without_rendering()      # lay out once,
-            figure.set_layout_engine("none")     # then freeze the layout
+            freeze_layout(figure)                # lay out once, then keep that layout
             super().__init__(sliders, figure, css_class="labkit-my-panel",
                              dynamic=[[self._line]], readout_label="result:")
 
@@ -77,7 +76,7 @@ from matplotlib.figure import Figure
 
 from ..plots.legend import legend_covers, place_legend
 
-__all__ = ["Panel", "FloatSlider", "FloatLogSlider", "DPI", "settled"]
+__all__ = ["Panel", "FloatSlider", "FloatLogSlider", "DPI", "settled", "freeze_layout"]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -455,3 +454,13 @@ def settled(name: str, doc: str) -> property:
         return getattr(panel, name)
 
     return property(get, doc=doc)
+
+
+def freeze_layout(figure: Figure) -> None:
+    """Lay ``figure`` out once (with its longest texts set), then keep that layout.
+
+    Constrained layout on every draw would cost as much as the drawing itself, and a layout that
+    moved with the texts would make the cached static picture of :class:`Panel` wrong.
+    """
+    figure.draw_without_rendering()
+    figure.set_layout_engine("none")

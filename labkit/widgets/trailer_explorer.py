@@ -14,7 +14,7 @@ from ..linear_model import LinearModel
 from ..params import Params
 from ..plots.stability import MODE_COLORS, coinciding_modes, plot_damping, plot_locus
 from ..stability import CriticalSpeed, critical_speed, damping_ratio, stability_sweep
-from .panel import DPI, FloatLogSlider, FloatSlider, Panel, settled
+from .panel import DPI, FloatLogSlider, FloatSlider, Panel, freeze_layout, settled
 
 __all__ = ["TrailerExplorer"]
 
@@ -74,6 +74,12 @@ class TrailerExplorer(Panel):
 
     #: the locus is zoomed on the slow modes, as in notebook 03 [1/s]
     LOCUS_XLIM = (-10.0, 2.0)
+
+    # state, read after any pending update (see the Attributes above)
+    params = settled("_params", "The current parameters, as the sliders modify ``base_params``.")
+    critical = settled("_critical", "Their critical speed (None: stable up to ``v_max``).")
+    sweep = settled("_sweep", "The damping sweep drawn.")
+    marked = settled("_marked", "The eigenvalues at the ``vx`` slider [1/s], sorted.")
 
     def __init__(self, model: LinearModel, params: Params, *, vx: float = 25.0,
                  l2t_range: tuple[float, float] = (-1.0, 2.0), speeds: Any = None,
@@ -151,20 +157,12 @@ class TrailerExplorer(Panel):
         # static title: text is costly to render, and the vx slider shows its value
         ax_l.set_title("eigenvalues over speed (circled: at the vx slider)", fontsize=9)
         self._ax_locus = ax_l
-        # lay the figure out once for the longest texts, then freeze it: constrained layout on
-        # every draw would cost as much as the drawing itself
+        # the layout, made once, is made for the longest texts
         self._crit_text.set_text("critical speed: 00.00 m/s (000.0 km/h), oscillatory at 0.00 Hz")
-        figure.draw_without_rendering()
-        figure.set_layout_engine("none")
-
-    # -- state, always after any pending update ------------------------------------------------
-    params = settled("_params", "The current parameters, as the sliders modify ``base_params``.")
-    critical = settled("_critical", "Their critical speed (None: stable up to ``v_max``).")
-    sweep = settled("_sweep", "The damping sweep drawn.")
-    marked = settled("_marked", "The eigenvalues at the ``vx`` slider [1/s], sorted.")
+        freeze_layout(figure)
 
     def _update(self, changed: frozenset[str]) -> None:
-        values = {key: float(s.value) for key, s in self.sliders.items()}
+        values = self.values
         if changed & {"l2t", "trailer_scale"}:
             params = self.base_params.with_trailer_com(values["l2t"]) \
                 .scale_trailer(values["trailer_scale"])
