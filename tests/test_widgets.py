@@ -236,19 +236,28 @@ def test_a_pending_update_shows_updating_until_it_is_drawn(explorer):
     assert not explorer.updating
 
 
-def test_an_error_inside_an_update_is_shown_and_kept(explorer, monkeypatch):
+def error_is_shown_and_kept(panel, monkeypatch, core, name: str, error: Exception, key: str,
+                            moves: tuple[float, float]) -> None:
+    """Break ``core.name`` (it raises ``error``) and move slider ``key`` to ``moves[0]``: the
+    error is shown in the error box, naming the slider, and kept in ``panel.errors``; mend it and
+    move to ``moves[1]``: the box is empty again."""
     def broken(*args, **kwargs):
-        raise RuntimeError("core exploded")
+        raise error
 
-    monkeypatch.setattr(trailer_explorer, "critical_speed", broken)
-    explorer.sliders["l2t"].value = 0.4  # must not raise
-    (error,) = _find(explorer.widget, "labkit-error")
-    assert explorer.errors and "RuntimeError: core exploded" in explorer.errors[0]
-    assert "l2t changed" in error.value
+    monkeypatch.setattr(core, name, broken)
+    panel.sliders[key].value = moves[0]  # must not raise
+    (box,) = _find(panel.widget, "labkit-error")
+    assert panel.errors and f"{type(error).__name__}: {error}" in panel.errors[0]
+    assert f"{key} changed" in box.value
     monkeypatch.undo()
-    explorer.sliders["l2t"].value = 0.45
-    assert error.value == ""  # fine again
-    explorer.errors.clear()  # expected here; the fixture checks for any other
+    panel.sliders[key].value = moves[1]
+    assert box.value == ""  # fine again
+    panel.errors.clear()  # expected here; the fixture checks for any other
+
+
+def test_an_error_inside_an_update_is_shown_and_kept(explorer, monkeypatch):
+    error_is_shown_and_kept(explorer, monkeypatch, trailer_explorer, "critical_speed",
+                            RuntimeError("core exploded"), "l2t", (0.4, 0.45))
 
 
 def test_display_gives_the_widget_and_a_static_picture(explorer):

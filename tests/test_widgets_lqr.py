@@ -14,6 +14,8 @@ import labkit
 from labkit import lqr
 from labkit.widgets import LQRTuner, lqr_tuner
 
+from .test_widgets import _find, error_is_shown_and_kept
+
 # coarser than the defaults, so the tests run quickly; what is shown must still be the core's
 FAST = dict(speeds=np.linspace(1, 50, 25), scheduled_speeds=np.arange(5.0, 50.1, 5.0), t_end=5.0)
 
@@ -23,16 +25,6 @@ def tuner(request, model, params):
     panel = LQRTuner(model, params, request.param, **FAST)
     yield panel
     assert panel.errors == [], panel.errors  # an error inside a callback fails the test
-
-
-def _find(root, css: str):
-    found, stack = [], [root]
-    while stack:
-        w = stack.pop()
-        if css in set(w._dom_classes):
-            found.append(w)
-        stack.extend(getattr(w, "children", ()))
-    return found
 
 
 def _q(panel):
@@ -140,17 +132,9 @@ def test_values_set_from_code_are_clamped_or_refused(tuner):
 
 
 def test_an_error_inside_an_update_is_shown_and_kept(tuner, monkeypatch):
-    def broken(*args, **kwargs):
-        raise lqr.LQRError("(A, B) is not stabilisable at vx = 30 m/s")
-
-    monkeypatch.setattr(lqr, "design", broken)
-    tuner.sliders["q2"].value = tuner.sliders["q2"].value * 10   # must not raise
-    (error,) = _find(tuner.widget, "labkit-error")
-    assert "LQRError: (A, B) is not stabilisable" in tuner.errors[0] and "q2 changed" in error.value
-    monkeypatch.undo()
-    tuner.sliders["q2"].value = tuner.sliders["q2"].value / 10
-    assert error.value == ""
-    tuner.errors.clear()  # expected here; the fixture checks for any other
+    q2 = tuner.sliders["q2"].value
+    error_is_shown_and_kept(tuner, monkeypatch, lqr, "design",
+                            lqr.LQRError("(A, B) is not stabilisable at vx = 30 m/s"), "q2", (q2 * 10, q2))
 
 
 def test_display_gives_the_widget_and_a_static_picture(tuner):
