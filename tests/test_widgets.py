@@ -260,11 +260,16 @@ def test_an_error_inside_an_update_is_shown_and_kept(explorer, monkeypatch):
                             RuntimeError("core exploded"), "l2t", (0.4, 0.45))
 
 
-def test_display_gives_the_widget_and_a_static_picture(explorer):
-    bundle = explorer._repr_mimebundle_()
+def display_gives_the_widget_and_a_static_picture(panel, text: str) -> None:
+    """Displaying ``panel`` gives the widget view, its PNG and a text starting with ``text``."""
+    bundle = panel._repr_mimebundle_()
     assert "application/vnd.jupyter.widget-view+json" in bundle
-    assert base64.b64decode(bundle["image/png"]) == explorer.png()
-    assert bundle["text/plain"].startswith("TrailerExplorer(l2t=0, trailer_scale=1, vx=25)")
+    assert base64.b64decode(bundle["image/png"]) == panel.png()
+    assert bundle["text/plain"].startswith(text)
+
+
+def test_display_gives_the_widget_and_a_static_picture(explorer):
+    display_gives_the_widget_and_a_static_picture(explorer, "TrailerExplorer(l2t=0, trailer_scale=1, vx=25)")
 
 
 def test_the_figure_does_not_go_through_pyplot(model, params):

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import asyncio
-import base64
 import html
 
 import ipywidgets
@@ -14,7 +13,7 @@ import labkit
 from labkit import lqr
 from labkit.widgets import LQRTuner, lqr_tuner
 
-from .test_widgets import _find, error_is_shown_and_kept
+from .test_widgets import _find, display_gives_the_widget_and_a_static_picture, error_is_shown_and_kept
 
 # coarser than the defaults, so the tests run quickly; what is shown must still be the core's
 FAST = dict(speeds=np.linspace(1, 50, 25), scheduled_speeds=np.arange(5.0, 50.1, 5.0), t_end=5.0)
@@ -138,10 +137,7 @@ def test_an_error_inside_an_update_is_shown_and_kept(tuner, monkeypatch):
 
 
 def test_display_gives_the_widget_and_a_static_picture(tuner):
-    bundle = tuner._repr_mimebundle_()
-    assert "application/vnd.jupyter.widget-view+json" in bundle
-    assert base64.b64decode(bundle["image/png"]) == tuner.png()
-    assert bundle["text/plain"].startswith("LQRTuner(q1=")
+    display_gives_the_widget_and_a_static_picture(tuner, "LQRTuner(q1=")
 
 
 def test_bad_arguments_are_named(model, params):
