@@ -3,9 +3,9 @@
 A panel is a thin adapter between sliders and the numeric core: it holds no physics.  It owns
 ipywidgets sliders, one :class:`matplotlib.figure.Figure` built once (not through pyplot, so the
 panel draws the same whatever ``MPLBACKEND`` or ``%matplotlib`` mode is active), and a few HTML
-boxes.  When a slider moves, the panel asks the
-core for new numbers, moves its artists (``set_data``, ``set_offsets``, text) and renders the
-figure with Agg into an :class:`ipywidgets.Image` as a PNG.  Every update can be driven and
+boxes.  When a slider moves, the panel asks the core for new numbers, moves its artists
+(``set_data``, ``set_offsets``, text) and renders the figure with Agg into an
+:class:`ipywidgets.Image` as a PNG.  Every update can be driven and
 checked without a browser: set a slider's ``.value``, read the panel's state.
 
 * :mod:`labkit.widgets.panel`: the engine (:class:`Panel`: coalescing, errors shown, blitting,
