@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import asyncio
-import base64
 import html
 
 import ipywidgets
@@ -12,7 +11,9 @@ import pytest
 
 import labkit
 from labkit import lqr
-from labkit.widgets import LQRTuner
+from labkit.widgets import LQRTuner, lqr_tuner
+
+from .test_widgets import _find, display_gives_the_widget_and_a_static_picture, error_is_shown_and_kept
 
 # coarser than the defaults, so the tests run quickly; what is shown must still be the core's
 FAST = dict(speeds=np.linspace(1, 50, 25), scheduled_speeds=np.arange(5.0, 50.1, 5.0), t_end=5.0)
@@ -23,16 +24,6 @@ def tuner(request, model, params):
     panel = LQRTuner(model, params, request.param, **FAST)
     yield panel
     assert panel.errors == [], panel.errors  # an error inside a callback fails the test
-
-
-def _find(root, css: str):
-    found, stack = [], [root]
-    while stack:
-        w = stack.pop()
-        if css in set(w._dom_classes):
-            found.append(w)
-        stack.extend(getattr(w, "children", ()))
-    return found
 
 
 def _q(panel):
@@ -140,24 +131,13 @@ def test_values_set_from_code_are_clamped_or_refused(tuner):
 
 
 def test_an_error_inside_an_update_is_shown_and_kept(tuner, monkeypatch):
-    def broken(*args, **kwargs):
-        raise lqr.LQRError("(A, B) is not stabilisable at vx = 30 m/s")
-
-    monkeypatch.setattr(lqr, "design", broken)
-    tuner.sliders["q2"].value = tuner.sliders["q2"].value * 10   # must not raise
-    (error,) = _find(tuner.widget, "labkit-error")
-    assert "LQRError: (A, B) is not stabilisable" in tuner.errors[0] and "q2 changed" in error.value
-    monkeypatch.undo()
-    tuner.sliders["q2"].value = tuner.sliders["q2"].value / 10
-    assert error.value == ""
-    tuner.errors.clear()  # expected here; the fixture checks for any other
+    q2 = tuner.sliders["q2"].value
+    error_is_shown_and_kept(tuner, monkeypatch, lqr, "design",
+                            lqr.LQRError("(A, B) is not stabilisable at vx = 30 m/s"), "q2", (q2 * 10, q2))
 
 
 def test_display_gives_the_widget_and_a_static_picture(tuner):
-    bundle = tuner._repr_mimebundle_()
-    assert "application/vnd.jupyter.widget-view+json" in bundle
-    assert base64.b64decode(bundle["image/png"]) == tuner.png()
-    assert bundle["text/plain"].startswith("LQRTuner(q1=")
+    display_gives_the_widget_and_a_static_picture(tuner, "LQRTuner(q1=")
 
 
 def test_bad_arguments_are_named(model, params):
@@ -204,12 +184,12 @@ def test_constructor_values_outside_the_sliders_get_a_note(model, params):
 def test_the_legends_never_hide_the_curves_as_the_weights_change(model, params, monkeypatch):
     """Tiny weights let the hitch angle swing through the lower left of its plot, where the
     legend starts: the panel moves it (at least once here), and no legend ever covers a curve."""
-    from labkit import widgets
     from labkit.plots.legend import legend_covers
+    from labkit.widgets import panel as engine
 
     moved = []
-    real = widgets.place_legend
-    monkeypatch.setattr(widgets, "place_legend", lambda ax, **kw: moved.append(ax) or real(ax, **kw))
+    real = engine.place_legend
+    monkeypatch.setattr(engine, "place_legend", lambda ax, **kw: moved.append(ax) or real(ax, **kw))
     panel = LQRTuner(model, params, "delta_t", **FAST)
     axes = panel._legend_axes_lqr
     for q4 in (1e-3, 1e5, 1.0):
@@ -245,7 +225,7 @@ def test_the_design_speed_slider_reuses_the_scheduled_curve(tuner, model, params
 
 def test_an_update_that_leaves_the_gain_unchanged_reuses_the_run(tuner, monkeypatch):
     run, fixed = tuner.run, tuner.fixed
-    monkeypatch.setattr(tuner, "_simulate", lambda *a, **k: pytest.fail("the run was simulated again"))
+    monkeypatch.setattr(lqr_tuner, "simulate", lambda *a, **k: pytest.fail("the run was simulated again"))
     tuner._pending = {"q1"}      # an update with the same slider values (as after a clamped move)
     tuner.settle()
     assert tuner.run is run and tuner.fixed.critical == fixed.critical
