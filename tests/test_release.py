@@ -127,9 +127,9 @@ def _reference_texts() -> list[str]:
 def test_release_layout(release):
     names = {p.relative_to(release).as_posix() for p in _files(release)}
     for required in ("notebooks/01-derivation.ipynb", "notebooks/02-linear-check.ipynb",
-                     "notebooks/04-trailer-load.ipynb", "labkit/widgets.py", "labkit/studies.py",
+                     "notebooks/04-trailer-load.ipynb", "labkit/widgets/__init__.py", "labkit/studies.py",
                      "params.yaml", "environment.md", "README.md", "pyproject.toml",
-                     "notebooks/05-lqr.ipynb", "labkit/lqr.py", "labkit/widgets.py",
+                     "notebooks/05-lqr.ipynb", "labkit/lqr.py", "labkit/widgets/lqr_tuner.py",
                      "labkit/__init__.py", "labkit/checks/__init__.py",
                      "labkit/data/fingerprints.json", "labkit/plots/schematics.py",
                      "labkit/data/params.yaml"):
