@@ -18,13 +18,14 @@ which reproduces a polynomial of that degree to roundoff (and is checked to).
 from __future__ import annotations
 
 import dataclasses
-import difflib
-import weakref
 from typing import Any
 
 import numpy as np
 
 from . import _validate as V
+from ._charpoly import charpoly_from_eigenvalues, vx_structure
+from ._lqr_checks import ACTUATORS, LQRError, check_actuator, check_Q, check_R, numbers
+from ._names import STATE_NAMES
 from .linear_model import ModelError
 from .params import Params
 from .stability import CriticalSpeed, StabilitySweep, charpoly_critical_speed, damping_ratio, track_modes
@@ -32,10 +33,8 @@ from .stability import CriticalSpeed, StabilitySweep, charpoly_critical_speed, d
 __all__ = ["LQRDesign", "ClosedLoopSweep", "LQRError", "ACTUATORS", "STATES",
            "design", "closed_loop_sweep", "closed_loop_matrix", "bryson"]
 
-#: actuator name -> the inputs it drives (names of labkit.simulate)
-ACTUATORS = {"delta_t": ("delta_t",), "DeltaM": ("DeltaM",), "both": ("delta_t", "DeltaM")}
-#: the state x of the linear model, in order (code names of labkit.symbols)
-STATES = ("vyc", "Ozc", "dGamma", "Gamma")
+#: the state x of the linear model, in order (code names of labkit.symbols; labkit._names)
+STATES = STATE_NAMES
 _STATE_UNITS = ("m/s", "rad/s", "rad/s", "rad")
 _INPUT_UNITS = {"delta_t": "rad", "DeltaM": "N·m"}
 _INPUT_TITLES = {"delta_t": "trailer steering δt", "DeltaM": "torque vectoring ΔM"}
@@ -43,7 +42,6 @@ _B_COLUMN = {"delta_f": 0, "delta_t": 1, "DeltaM": 2}
 # gain units, input unit / state unit, simplified
 _GAIN_UNITS = {"delta_t": ("rad·s/m", "s", "s", "rad/rad"),
                "DeltaM": ("N·s", "N·m·s/rad", "N·m·s/rad", "N·m/rad")}
-_SYMMETRY_RTOL = 1e-10   # |Q - Q^T| allowed relative to max |Q|: roundoff of a computed Q
 #: largest relative residual of the Riccati equation a design may have: accurate solutions here
 #: leave ~1e-15 to 1e-9 of the equation's terms; weights 1e16 or more apart (Q over R) leave
 #: 1e-5 to 0.4, and some of those "solutions" do not even stabilise
@@ -53,10 +51,6 @@ RICCATI_RTOL = 1e-6
 MAX_SCHEDULED_SPEEDS = 1000
 #: smallest size Bryson's rule takes: 1 / size² must be a finite float (sqrt(max float) ≈ 1.3e154)
 _SMALLEST_SIZE = 1e-154
-
-
-class LQRError(ValueError):
-    """A design that cannot be made: bad Q or R, unknown actuator, (A, B) not stabilisable."""
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -196,10 +190,10 @@ def design(model: Any, params: Params, vx: float, actuator: str, Q: Any, R: Any 
         stabilise the closed loop (a mode on the imaginary axis that Q does not weight) — the
         message says which.
     """
-    inputs = _check_actuator(actuator)
+    inputs = check_actuator(actuator)
     vx = V.road_speed(vx, "vx", error=LQRError)
-    Qm = _check_Q(Q)
-    Rm = _check_R(R, len(inputs))
+    Qm = check_Q(Q)
+    Rm = check_R(R, len(inputs))
     if not hasattr(model, "state_space"):
         raise TypeError(f"model must be a labkit.LinearModel, got {type(model).__name__}")
     A, B_all = model.state_space(params, vx)
@@ -310,10 +304,10 @@ def bryson(x_max: Any, u_max: Any) -> tuple[np.ndarray, float | np.ndarray]:
     Q : ndarray, shape (4, 4)
     R : float (one input) or ndarray, shape (2, 2)
     """
-    x = _numbers(x_max, "x_max")
+    x = numbers(x_max, "x_max")
     if x.shape != (4,):
         raise LQRError(f"x_max must hold 4 sizes, one per state {STATES}, got shape {x.shape}")
-    u = _numbers(u_max, "u_max")
+    u = numbers(u_max, "u_max")
     if u.ndim > 1 or u.size not in (1, 2):
         raise LQRError(f"u_max must be one size (one input) or two (δt and ΔM), got shape {u.shape}")
     for name, values, allow_inf in (("x_max", x, True), ("u_max", u.ravel(), False)):
@@ -431,143 +425,20 @@ def _check_stabilisable(A: np.ndarray, B: np.ndarray, vx: float, actuator: str) 
                 "input, so no feedback can stabilise it")
 
 
-def _check_actuator(actuator: Any) -> tuple[str, ...]:
-    if isinstance(actuator, str) and actuator in ACTUATORS:
-        return ACTUATORS[actuator]
-    valid = list(ACTUATORS)
-    text = actuator if isinstance(actuator, str) else ""
-    near = difflib.get_close_matches(text, valid, n=1, cutoff=0.5)
-    lowered = {v.lower(): v for v in valid}
-    if isinstance(actuator, str) and actuator.lower() in lowered:
-        near = [lowered[actuator.lower()]]
-    hint = f"; did you mean {near[0]!r}?" if near else ""
-    raise LQRError(f"actuator: unknown actuator {actuator!r}{hint} (choose from "
-                   f"{', '.join(repr(v) for v in valid)})")
-
-
-def _numbers(value: Any, name: str) -> np.ndarray:
-    try:
-        arr = np.asarray(value)
-        if np.iscomplexobj(arr):
-            raise LQRError(f"{name} must be real, got complex entries")
-        return arr.astype(float)
-    except (TypeError, ValueError, OverflowError) as exc:
-        if isinstance(exc, LQRError):
-            raise
-        raise LQRError(f"{name} must be numbers, got {value!r}") from None
-
-
-def _check_Q(Q: Any) -> np.ndarray:
-    q = _numbers(Q, "Q")
-    if q.shape == (4,):
-        q = np.diag(q)
-        diagonal = True
-    elif q.shape == (4, 4):
-        diagonal = False
-    else:
-        raise LQRError(f"Q must be the 4 diagonal weights (one per state {', '.join(STATES)}) or a "
-                       f"4 × 4 matrix, got shape {q.shape}")
-    bad = np.argwhere(~np.isfinite(q))
-    if bad.size:
-        i, j = bad[0]
-        where = f"Q[{i}] (weight on {STATES[i]})" if diagonal else f"Q[{i}, {j}]"
-        raise LQRError(f"{where} must be finite, got {q[i, j]}")
-    for i in range(4):
-        if q[i, i] < 0:
-            where = f"Q[{i}]" if diagonal else f"Q[{i}, {i}]"
-            raise LQRError(f"{where} (weight on {STATES[i]}) is negative ({q[i, i]:g}); weights "
-                           "must be zero or positive")
-    size = np.abs(q).max()
-    asym = np.abs(q - q.T)
-    if asym.max() > _SYMMETRY_RTOL * size:
-        i, j = np.unravel_index(np.argmax(asym), asym.shape)
-        raise LQRError(f"Q must be symmetric: Q[{i}, {j}] = {q[i, j]:g} but Q[{j}, {i}] = "
-                       f"{q[j, i]:g}")
-    q = 0.5 * (q + q.T)   # exactly symmetric: python-control checks symmetry with an absolute tolerance
-    if not diagonal and size > 0:
-        smallest = np.linalg.eigvalsh(q).min()
-        if smallest < -1e-12 * size:
-            raise LQRError(f"Q must be positive semi-definite (xᵀQx ≥ 0 for every x); its smallest "
-                           f"eigenvalue is {smallest:.3g}")
-    return q
-
-
-def _check_R(R: Any, m: int) -> np.ndarray:
-    r = _numbers(R, "R")
-    if r.size == 1 and r.ndim <= 2:
-        r = float(r.ravel()[0]) * np.eye(m)
-    elif m == 2 and r.shape == (2,):
-        r = np.diag(r)
-    elif r.shape != (m, m):
-        want = "a number" if m == 1 else "a number, 2 diagonal entries or a 2 × 2 matrix"
-        raise LQRError(f"R must be {want} for {m} input(s), got shape {r.shape}")
-    if not np.all(np.isfinite(r)):
-        raise LQRError(f"R must be finite, got {r.tolist()}")
-    if m == 1 or np.count_nonzero(r - np.diag(np.diag(r))) == 0:
-        for k, v in enumerate(np.diag(r)):
-            if v <= 0:
-                where = "R" if m == 1 else f"R[{k}, {k}]"
-                raise LQRError(f"{where} must be positive (R > 0: every input must cost something), "
-                               f"got {v:g}")
-        return r
-    if np.abs(r - r.T).max() > _SYMMETRY_RTOL * np.abs(r).max():
-        raise LQRError(f"R must be symmetric, got {r.tolist()}")
-    r = 0.5 * (r + r.T)
-    if np.linalg.eigvalsh(r).min() <= 0:
-        raise LQRError(f"R must be positive definite (uᵀRu > 0 for every u ≠ 0), got {r.tolist()}")
-    return r
-
-
 # closed-loop characteristic polynomial ---------------------------------------------------------
-
-_STRUCTURE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-
-
-def _vx_structure(model: Any) -> tuple[int, int]:
-    """``(P, J)``: ``vx**P det(s M - D + C L)`` is a polynomial in vx of degree <= J for any L.
-
-    Row r of ``s M - D + C L`` times ``vx**p_r`` (p_r clears the row's powers of 1/vx) is a
-    polynomial in vx of degree d_r whatever the numbers in L; the determinant takes one entry
-    from every row, so P = Σ p_r and J = Σ d_r.
-    """
-    if model in _STRUCTURE:
-        return _STRUCTURE[model]
-    import sympy as sp
-
-    from . import symbols as S
-
-    P = J = 0
-    for r in range(4):
-        row = [*model.M.row(r), *model.D.row(r), *model.C.row(r)]
-        fractions = [sp.fraction(sp.together(e)) for e in row]
-        power = 0
-        for _, den in fractions:
-            if den.has(S.vx):
-                power = max(power, sp.Poly(den, S.vx).degree())
-        degree = 0
-        for e in row:
-            try:
-                poly = sp.Poly(sp.cancel(e * S.vx**power), S.vx)
-            except sp.PolynomialError:
-                raise ModelError("the closed-loop critical speed needs M, D and C to depend on vx "
-                                 "only through powers of vx") from None
-            degree = max(degree, poly.degree())
-        P, J = P + power, J + degree
-    _STRUCTURE[model] = (P, J)
-    return P, J
 
 
 def _closed_loop_charpoly(model: Any, params: Params, L: np.ndarray, inputs: tuple[str, ...],
                           v_max: float) -> np.ndarray:
     """``c[i, j]``: coefficient of ``s**i vx**j`` of ``vx**P det(s M - D(vx) + C(vx) L)``."""
-    P, J = _vx_structure(model)
+    P, J = vx_structure(model)
     n = J + 6                                   # more speeds than unknowns: the fit is checked
     t = 0.5 * (1 - np.cos(np.pi * (np.arange(n) + 0.5) / n))   # Chebyshev nodes on (0, 1)
     speeds = t * v_max
     M = model.matrices(params, speeds)[0]
     Acl = closed_loop_matrix(model, params, speeds, L, inputs)
     detM = np.linalg.det(M) if M.ndim == 3 else np.full(n, np.linalg.det(M))
-    values = _charpoly_from_eigenvalues(np.linalg.eigvals(Acl)) * (detM * speeds**P)[:, None]
+    values = charpoly_from_eigenvalues(np.linalg.eigvals(Acl)) * (detM * speeds**P)[:, None]
     V = np.vander(t, J + 1, increasing=True)    # columns t^0 .. t^J
     fit, *_ = np.linalg.lstsq(V, values, rcond=None)      # (J + 1, 5): t-power x s-power
     # J is an upper bound: the coefficients that are really zero come out at roundoff (~1e-15 to
@@ -581,15 +452,6 @@ def _closed_loop_charpoly(model: Any, params: Params, L: np.ndarray, inputs: tup
                          f"{J} in vx (fit residual {residual:.1e}); the model's vx dependence is "
                          "not what its equations say")
     return (fit / v_max ** np.arange(J + 1)[:, None]).T
-
-
-def _charpoly_from_eigenvalues(eig: np.ndarray) -> np.ndarray:
-    """Monic characteristic polynomials, coefficients low to high, shape (n, 5), from (n, 4) roots."""
-    coef = np.zeros((eig.shape[0], 5), dtype=complex)
-    coef[:, 0] = 1.0                              # built high to low, then reversed
-    for k in range(eig.shape[1]):
-        coef[:, 1:k + 2] = coef[:, 1:k + 2] - eig[:, k:k + 1] * coef[:, 0:k + 1]
-    return coef.real[:, ::-1]
 
 
 def _format_weight(W: np.ndarray) -> str:

@@ -8,6 +8,7 @@ The YAML is read with YAML 1.2 rules for scalars, not PyYAML's YAML 1.1 defaults
 number 40000 (PyYAML would give the string ``'4e4'``), ``010`` is ten (not octal eight), ``1:30``
 and ``no`` are strings (so they are rejected as non-numbers rather than silently read as 90 and
 False), and a key written twice is an error (PyYAML would keep the last one without a word).
+That loader, bounded so that no file can make loading slow, is :mod:`labkit._yaml_loader`.
 """
 
 from __future__ import annotations
@@ -20,9 +21,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from ._validate import read_text_file
+from ._yaml_loader import MAX_NESTING, MAX_NUMBER_CHARS, LongNumber, read_yaml  # noqa: F401
 from .errors import LabSetupError
 
 __all__ = ["Params", "ParamsError", "ParamsSetupError", "load_params", "PARAMETER_INFO",
@@ -30,8 +31,6 @@ __all__ = ["Params", "ParamsError", "ParamsSetupError", "load_params", "PARAMETE
 
 #: bounds on a parameter file, so that no file can make loading slow (the real one is ~1.5 kB)
 MAX_FILE_BYTES = 64 * 1024
-MAX_NESTING = 8          # a parameter file is two levels deep
-MAX_NUMBER_CHARS = 64    # digits, sign, point and exponent of one number
 
 
 class ParamsError(ValueError):
@@ -274,28 +273,7 @@ def parse_params(text: str, where: str = "<string>") -> Params:
     if len(text) > MAX_FILE_BYTES:
         raise ParamsError(f"{where}: {len(text)} characters is far too large for a parameter file "
                           f"(at most {MAX_FILE_BYTES})")
-    loader = _StrictLoader(text)
-    try:
-        node = loader.get_single_node()
-        lines = {}
-        if isinstance(node, yaml.MappingNode):
-            for key_node, _ in node.value:
-                lines[str(key_node.value)] = key_node.start_mark.line + 1
-        data = loader.construct_document(node) if node is not None else None
-    except _DuplicateKey as exc:
-        raise ParamsError(f"{where}, line {exc.line}: key {exc.key!r} is given twice") from None
-    except _Refused as exc:
-        line = f", line {exc.line}" if exc.line else ""
-        raise ParamsError(f"{where}{line}: {exc}") from None
-    except RecursionError:
-        raise ParamsError(f"{where}: nested too deeply to be a parameter file") from None
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        line = f", line {mark.line + 1}" if mark is not None else ""
-        problem = getattr(exc, "problem", None) or str(exc)
-        raise ParamsError(f"{where}{line}: not valid YAML ({problem})") from None
-    finally:
-        loader.dispose()
+    data, lines = read_yaml(text, where, ParamsError)
     if data is None:
         raise ParamsError(f"{where}: the file is empty; expected the twelve parameters {_names()}")
     if not isinstance(data, dict):
@@ -378,7 +356,7 @@ def _check_value(value: Any, key: str, loc: str) -> float:
     where = f"{loc}: " if loc else ""
     if isinstance(value, (bool, np.bool_)) or value is None:
         raise ParamsError(f"{where}{key!r} must be a number, got {value!r}")
-    if isinstance(value, _LongNumber):
+    if isinstance(value, LongNumber):
         raise ParamsError(f"{where}{key!r} is too large for a number ({value.chars} characters; "
                           f"write values with an exponent, e.g. 4e4, at most {MAX_NUMBER_CHARS} "
                           "characters)")
@@ -408,105 +386,3 @@ def _check_value(value: Any, key: str, loc: str) -> float:
 
 
 _PLAIN_NUMBER = re.compile(r"^[-+]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][-+]?\d+)?$")
-
-
-class _Refused(Exception):
-    """Something the bounded loader does not accept (message and YAML position)."""
-
-    def __init__(self, message: str, mark: Any) -> None:
-        super().__init__(message)
-        self.line = mark.line + 1 if mark is not None else None
-
-
-class _DuplicateKey(Exception):
-    def __init__(self, key: object, line: int) -> None:
-        super().__init__(key, line)
-        self.key, self.line = key, line
-
-
-class _StrictLoader(yaml.SafeLoader):
-    """SafeLoader with YAML 1.2 core-schema scalars and duplicate-key detection.
-
-    Bounded: anchors and aliases (``&a``, ``*a``, the stuff of "billion laughs" files) and the
-    merge key ``<<`` are refused, nesting is limited to :data:`MAX_NESTING` levels and numbers
-    to :data:`MAX_NUMBER_CHARS` characters, so loading any file is quick.
-    """
-
-    _depth = 0
-
-    def compose_node(self, parent, index):  # noqa: ANN001 - PyYAML's signature
-        event = self.peek_event()
-        if isinstance(event, yaml.AliasEvent) or getattr(event, "anchor", None) is not None:
-            raise _Refused("anchors and aliases (&name, *name, as used by the merge key <<) are "
-                           "not allowed in a parameter file; write each entry out in full",
-                           event.start_mark)
-        self._depth += 1
-        try:
-            if self._depth > MAX_NESTING:
-                raise _Refused(f"nested more than {MAX_NESTING} levels deep; a parameter file "
-                               "has two (name: value, unit, description)", event.start_mark)
-            return super().compose_node(parent, index)
-        finally:
-            self._depth -= 1
-
-    def construct_mapping(self, node, deep=False):  # noqa: ANN001 - PyYAML's signature
-        seen: dict[Any, int] = {}
-        for key_node, _ in node.value:
-            if key_node.tag == "tag:yaml.org,2002:merge":
-                raise _Refused("the YAML merge key '<<' is not supported in a parameter file; "
-                               "write each parameter's value, unit and description in full",
-                               key_node.start_mark)
-            key = self.construct_object(key_node, deep=deep)
-            if not isinstance(key, (str, int, float)):
-                raise yaml.constructor.ConstructorError(
-                    None, None, "a key must be a plain name, not a list or mapping", key_node.start_mark)
-            if key in seen:
-                raise _DuplicateKey(key, key_node.start_mark.line + 1)
-            seen[key] = key_node.start_mark.line + 1
-        return super().construct_mapping(node, deep=True)
-
-
-# Replace YAML 1.1 implicit resolvers (sexagesimal, octal, yes/no, ...) by YAML 1.2 core ones.
-_StrictLoader.yaml_implicit_resolvers = {
-    first: [(tag, rx) for tag, rx in resolvers if tag not in {
-        "tag:yaml.org,2002:bool", "tag:yaml.org,2002:int", "tag:yaml.org,2002:float"}]
-    for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.copy().items()
-}
-_StrictLoader.add_implicit_resolver(
-    "tag:yaml.org,2002:bool", re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"), list("tTfF")
-)
-_StrictLoader.add_implicit_resolver(
-    "tag:yaml.org,2002:int", re.compile(r"^[-+]?[0-9]+$"), list("-+0123456789")
-)
-_StrictLoader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"^(?:[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?"
-               r"|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$"),
-    list("-+0123456789."),
-)
-
-
-class _LongNumber:
-    """A number written with more than MAX_NUMBER_CHARS characters (never converted: bounded)."""
-
-    def __init__(self, text: str) -> None:
-        self.chars = len(text)
-
-    def __repr__(self) -> str:
-        return f"<a number of {self.chars} characters>"
-
-
-def _construct_int(loader: yaml.SafeLoader, node: yaml.Node) -> int | _LongNumber:
-    text = loader.construct_scalar(node)
-    return _LongNumber(text) if len(text) > MAX_NUMBER_CHARS else int(text)  # '010' is ten
-
-
-def _construct_float(loader: yaml.SafeLoader, node: yaml.Node) -> float | _LongNumber:
-    text = loader.construct_scalar(node)
-    if len(text) > MAX_NUMBER_CHARS:
-        return _LongNumber(text)
-    return float(text.lower().replace(".inf", "inf").replace(".nan", "nan"))
-
-
-_StrictLoader.add_constructor("tag:yaml.org,2002:int", _construct_int)
-_StrictLoader.add_constructor("tag:yaml.org,2002:float", _construct_float)

@@ -19,15 +19,16 @@ from __future__ import annotations
 import dataclasses
 import functools
 import itertools
-from collections.abc import Mapping
 from typing import Any, Literal
 
 import numpy as np
 from numpy.polynomial import polynomial as P
 
+from . import _charpoly as CP
 from . import _validate as V
+from . import _variations
 from .linear_model import LinearModel
-from .params import PARAMETER_INFO, Params
+from .params import Params
 
 __all__ = [
     "StabilitySweep", "CriticalSpeed", "DampingMap",
@@ -231,27 +232,21 @@ def charpoly_critical_speed(coeffs: np.ndarray, state_matrix, v_max: float) -> C
         Highest speed considered [m/s], positive.
     """
     # work in t = vx / v_max on (0, 1], with coefficients scaled to order one
-    with np.errstate(over="ignore", invalid="ignore"):
-        c = coeffs * v_max ** np.arange(coeffs.shape[1])
-        c = c / np.abs(c).max()
-    if not np.all(np.isfinite(c)):
+    a = CP.scaled(coeffs, v_max)
+    if not all(np.all(np.isfinite(ai)) for ai in a):
         raise ValueError(f"v_max = {v_max:g} m/s is too large: the characteristic polynomial "
                          "overflows at that speed; use a realistic highest speed (e.g. 100)")
-    a = [c[i] if i < c.shape[0] else np.zeros(1) for i in range(5)]
     hurwitz = P.polysub(P.polymul(P.polymul(a[1], a[2]), a[3]),
                         P.polyadd(P.polymul(a[0], P.polymul(a[3], a[3])),
                                   P.polymul(a[4], P.polymul(a[1], a[1]))))
-    def delta3(t):
-        a0, a1, a2, a3, a4 = (P.polyval(t, a[i]) for i in range(5))
-        return a1 * a2 * a3 - a0 * a3 * a3 - a4 * a1 * a1
-
-    funcs = {"divergent": (a[0], None), "oscillatory": (hurwitz, delta3), "singular": (a[4], None)}
+    funcs = {"divergent": (a[0], None), "oscillatory": (hurwitz, lambda t: CP.delta3(a, t)),
+             "singular": (a[4], None)}
     candidates = sorted(
         (t, kind) for kind, (poly, fn) in funcs.items() for t in _real_roots(poly, fn) if 0 < t <= 1
     )
 
     def stable(t: float) -> bool:
-        return _is_stable([P.polyval(t, a[i]) for i in range(5)])
+        return _is_stable(CP.at(a, t))
 
     edges = [0.0] + [t for t, _ in candidates] + [1.0]
     for k in range(len(edges) - 1):
@@ -304,7 +299,7 @@ def damping_map(
               f"a map of {values.size} values × {speeds.size} speeds has {values.size * speeds.size} "
               "points, one eigenvalue problem each",
               "use fewer values or speeds (200 × 200 takes a fraction of a second)")
-    grid = _vary(params, name, values[:, None])
+    grid = _variations.grid(params, name, values)
     A, _ = model.state_space(grid, speeds[None, :])
     zeta = damping_ratio(np.linalg.eigvals(A)).min(axis=-1)
     return DampingMap(name, values, speeds, zeta)
@@ -331,27 +326,6 @@ def _composition_table(m: int) -> list[list[int]]:
     perms = [tuple(p) for p in _permutations(m)]
     index = {p: k for k, p in enumerate(perms)}
     return [[index[tuple(p[q[i]] for i in range(m))] for q in perms] for p in perms]
-
-
-def _vary(params: Params, name: str, values: np.ndarray) -> Mapping[str, Any]:
-    base: dict[str, Any] = params.to_dict()
-    if name == "l2t":
-        if np.any(params.Lt - values <= 0):
-            raise ValueError(f"l2t values must stay below L_t = {params.Lt:g} m")
-        base.update(l2t=values, l1t=params.Lt - values)
-    elif name == "trailer_scale":
-        if np.any(values <= 0):
-            raise ValueError("trailer_scale values must be positive")
-        base.update(mt=params.mt * values, It=params.It * values)
-    elif name in PARAMETER_INFO:
-        if name != "l2t" and np.any(values <= 0):
-            raise ValueError(f"{name} values must be positive")
-        base[name] = values
-    else:
-        raise ValueError(
-            f"cannot vary {name!r}: use a parameter name, 'l2t' or 'trailer_scale'"
-        )
-    return base
 
 
 def _real_roots(poly: np.ndarray, evaluate=None) -> list[float]:
@@ -425,7 +399,7 @@ def _is_stable(a: list[float]) -> bool:
 
 
 def _kind_at(a: list[np.ndarray], t: float) -> str:
-    vals = np.array([P.polyval(t, a[i]) for i in range(5)])
+    vals = np.array(CP.at(a, t))
     roots = np.roots(vals[::-1])
     worst = roots[np.argmax(roots.real)]
     return "oscillatory" if abs(worst.imag) > 1e-9 * max(1.0, abs(worst)) else "divergent"

@@ -28,8 +28,10 @@ import sympy as sp
 from numpy.polynomial import polynomial as P
 from scipy.optimize import brentq
 
+from . import _charpoly as CP
 from . import _validate as V
 from . import symbols as S
+from ._variations import check_name, vary
 from .linear_model import LinearModel, ModelError
 from .params import PARAMETER_INFO, Params
 from .stability import critical_speed
@@ -183,22 +185,6 @@ class Sensitivities:
 # ---------------------------------------------------------------------------------------------
 
 
-def vary(params: Params, name: str, value: float) -> Params:
-    """One parameter variation: ``"l2t"`` (L_t kept), ``"trailer_scale"`` or a parameter name.
-
-    Raises
-    ------
-    ValueError
-        For an unknown name (``ParamsError`` for a bad value).
-    """
-    _check_name(name)
-    if name == "l2t":
-        return params.with_trailer_com(value)
-    if name == "trailer_scale":
-        return params.scale_trailer(value)
-    return params.replace(**{name: value})
-
-
 def stability_boundaries(model: LinearModel, params: Params, name: str, values: Any,
                          v_max: float = 100.0) -> StabilityBoundaries:
     """The oscillatory and the divergent stability boundary over a range of one parameter.
@@ -234,7 +220,7 @@ def stability_boundaries(model: LinearModel, params: Params, name: str, values: 
         ``v_max`` outside the road-speed range, each named.
     """
     _check_model_and_params(model, params)
-    _check_name(name)
+    check_name(name)
     values = V.real_array(values, "values", ndim=1, min_size=1)
     V.at_most(values.size, MAX_VALUES,
               f"values holds {values.size} parameter values, each a scan of the speed range "
@@ -381,15 +367,6 @@ def critical_speed_sensitivities(model: LinearModel, params: Params, rel_step: f
 # ---------------------------------------------------------------------------------------------
 
 
-_VARIABLES = ("l2t", "trailer_scale", *(k for k in PARAMETER_INFO if k != "l2t"))
-
-
-def _check_name(name: Any) -> None:
-    if not isinstance(name, str) or name not in _VARIABLES:
-        raise ValueError(f"cannot vary {V.describe(name)}: use a parameter name, 'l2t' or "
-                         f"'trailer_scale'{V.suggestion(name, _VARIABLES)}")
-
-
 def _check_model_and_params(model: Any, params: Any) -> None:
     V.instance(model, "model", LinearModel, "a labkit.LinearModel (from LinearModel.from_equations, "
                "or the one labkit.course.load_student_model() reads)")
@@ -398,21 +375,13 @@ def _check_model_and_params(model: Any, params: Any) -> None:
 
 def _onsets(model: LinearModel, params: Params, v_max: float) -> tuple[float, float]:
     """(oscillatory onset, divergent onset) [m/s] for one parameter set; NaN for none."""
-    c = model.charpoly_coefficients(params)  # c[i, j]: s^i vx^j
-    scale = v_max ** np.arange(c.shape[1])
-    c = c * scale
-    c = c / np.abs(c).max()
-    a = [c[i] if i < c.shape[0] else np.zeros(1) for i in range(5)]
-
-    def coeffs(t):
-        return [P.polyval(t, a[i]) for i in range(5)]
+    a = CP.scaled(model.charpoly_coefficients(params), v_max)  # a[i]: s^i, polynomial in vx/v_max
 
     def a0(t):
         return P.polyval(t, a[0])
 
     def delta3(t):
-        q0, q1, q2, q3, q4 = coeffs(t)
-        return q1 * q2 * q3 - q0 * q3 * q3 - q4 * q1 * q1
+        return CP.delta3(a, t)
 
     def unstable(v):  # numbers of unstable (complex, real) eigenvalues at speed v
         eig = np.linalg.eigvals(model.state_space(params, v)[0])

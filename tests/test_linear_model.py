@@ -216,7 +216,7 @@ def test_load_refuses_bad_files(tmp_path, model):
 
 def test_crafted_file_cannot_run_code(tmp_path, model):
     """A file whose checksum is right but whose content tries to smuggle code in."""
-    from labkit.linear_model import _digest
+    from labkit._model_json import _digest
 
     marker = tmp_path / "pwned"
     payloads = [
@@ -235,7 +235,7 @@ def test_crafted_file_cannot_run_code(tmp_path, model):
 
 
 def test_deeply_nested_file_is_refused(tmp_path):
-    from labkit.linear_model import _digest
+    from labkit._model_json import _digest
 
     tree: dict = {"sym": "m_c"}
     for _ in range(300):  # deeper than labkit's limit, shallow enough for json itself
@@ -304,7 +304,7 @@ def test_complex_and_matrix_input():
     ({"pow": [{"sym": "m_c"}, {"sym": "m_t"}]}, "unexpected power"),
 ])
 def test_checksummed_but_malformed_files(tmp_path, payload, fragment):
-    from labkit.linear_model import _digest
+    from labkit._model_json import _digest
 
     body = [payload, {"sym": "m_c"}, {"sym": "m_c"}, {"sym": "m_c"}]
     doc = {"format": "labkit-linear-model", "version": 1, "equations": body, "sha256": _digest(body)}
@@ -319,7 +319,7 @@ def test_checksummed_but_malformed_files(tmp_path, payload, fragment):
 
 
 def _write_model_file(path, body):
-    from labkit.linear_model import _digest
+    from labkit._model_json import _digest
 
     doc = {"format": "labkit-linear-model", "version": 1, "equations": body, "sha256": _digest(body)}
     path.write_text(json.dumps(doc))
@@ -348,7 +348,7 @@ _TWELVE = {"add": [{"sym": str(s)} for s in S.PARAMETERS.values()]}
 def test_crafted_model_files_are_refused_quickly(tmp_path, model, payload, fragment):
     import time
 
-    from labkit.linear_model import _to_tree
+    from labkit._model_json import _to_tree
 
     body = [{"add": [_to_tree(model.equations[0]), payload]}] + \
         [_to_tree(e) for e in model.equations[1:]]
