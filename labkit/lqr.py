@@ -153,7 +153,6 @@ class ClosedLoopSweep(StabilitySweep):
     gains: np.ndarray
     design: LQRDesign
     scheduled: bool
-    critical: CriticalSpeed | None
 
 
 def design(model: Any, params: Params, vx: float, actuator: str, Q: Any, R: Any = 1.0) -> LQRDesign:
@@ -268,7 +267,8 @@ def closed_loop_sweep(model: Any, params: Params, speeds: Any, design: LQRDesign
                            f"(eigenvalue {_format_complex(eig[k][np.argmax(eig[k].real)])} 1/s)")
     else:
         critical = fixed_gain_critical_speed(model, params, design, float(speeds.max()))
-    return ClosedLoopSweep(speeds, eig, damping_ratio(eig), np.array(gains), design, scheduled, critical)
+    return ClosedLoopSweep(speeds, eig, damping_ratio(eig), np.array(gains), design, scheduled,
+                           critical_from=lambda: critical)
 
 
 def fixed_gain_critical_speed(model: Any, params: Params, design: LQRDesign,

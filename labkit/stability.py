@@ -19,6 +19,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import itertools
+from collections.abc import Callable
 from typing import Any, Literal
 
 import numpy as np
@@ -53,16 +54,31 @@ class StabilitySweep:
         Eigenvalues [1/s]; column k follows one mode from speed to speed.
     damping : ndarray, shape (n, 4)
         Damping ratios ζ = -Re λ / |λ| [-], same order as ``eigenvalues``.
+    critical : CriticalSpeed or None
+        The lowest speed up to the top of the sweep at which the system is unstable
+        (:func:`critical_speed` with ``v_max = speeds.max()``); None when it is stable up to
+        there, or when the sweep was made without a way to find it (``critical_from``).
+    critical_from : callable, optional
+        A function of no arguments that returns ``critical``, called once, the first time
+        ``critical`` is read (:func:`stability_sweep` passes :func:`critical_speed`: an exact
+        critical speed costs about as much as the sweep itself, and most sweeps never need it).
     """
 
     speeds: np.ndarray
     eigenvalues: np.ndarray
     damping: np.ndarray
+    critical_from: Callable[[], CriticalSpeed | None] | None = dataclasses.field(
+        default=None, kw_only=True, repr=False, compare=False)
 
     @property
     def min_damping(self) -> np.ndarray:
         """Smallest damping ratio at each speed, shape (n,)."""
         return self.damping.min(axis=1)
+
+    @functools.cached_property
+    def critical(self) -> CriticalSpeed | None:
+        """The critical speed up to the top of the sweep, or None (see the class docstring)."""
+        return self.critical_from() if self.critical_from is not None else None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -187,12 +203,14 @@ def stability_sweep(model: LinearModel, params: Params, speeds: Any) -> Stabilit
     Returns
     -------
     StabilitySweep
+        Its ``critical`` (the critical speed up to the top of the sweep) is found when first read.
     """
     _check_model(model)
     speeds = V.speeds(speeds, "speeds")
     A, _ = model.state_space(params, speeds)
     eig = track_modes(np.linalg.eigvals(A))
-    return StabilitySweep(speeds, eig, damping_ratio(eig))
+    return StabilitySweep(speeds, eig, damping_ratio(eig), critical_from=functools.partial(
+        critical_speed, model, params, v_max=float(speeds.max())))
 
 
 def critical_speed(model: LinearModel, params: Params, v_max: float = 100.0) -> CriticalSpeed | None:

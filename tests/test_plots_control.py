@@ -40,9 +40,11 @@ def test_min_damping_lines_and_critical_marks(model, params, designs):
     assert art["critical"][0].get_xdata()[0] == crit.vx
     assert fixed.critical is not None and art["critical"][1].get_xdata()[0] == fixed.critical.vx
     assert art["critical"][2] is None
-    # a closed-loop sweep's own critical speed is used when none is given
-    art = plots.plot_min_damping([fixed], ["fixed"])
+    # a sweep's own critical speed is used when none is given, open loop and closed loop alike
+    art = plots.plot_min_damping([fixed, open_loop], ["fixed", "open"])
     assert art["critical"][0].get_xdata()[0] == fixed.critical.vx
+    assert art["critical"][1].get_xdata()[0] == open_loop.critical.vx
+    assert open_loop.critical.vx == pytest.approx(crit.vx, rel=1e-12)   # v_max 50, not 100: roundoff
     with pytest.raises(ValueError, match="label"):
         plots.plot_min_damping([fixed], ["a", "b"])
 

@@ -93,6 +93,11 @@ def test_moving_the_com_forward_changes_the_kind(model, params, l2t):
 def test_stable_up_to_v_max(model, params):
     crit = critical_speed(model, params)
     assert critical_speed(model, params, v_max=crit.vx - 0.1) is None
+    # a sweep's own critical speed is the one up to its top speed, like a closed loop's
+    assert stability_sweep(model, params, [1.0, crit.vx - 0.1]).critical is None
+    own = stability_sweep(model, params, [crit.vx + 1.0, 1.0]).critical
+    # another v_max scales the polynomial differently: the root moves by a few roundoffs
+    assert own is not None and own.vx == pytest.approx(crit.vx, rel=1e-12) and own.kind == crit.kind
     with pytest.raises(ValueError, match="v_max"):
         critical_speed(model, params, v_max=-1)
 

@@ -34,9 +34,9 @@ def plot_min_damping(
     """The smallest damping ratio at each speed, one line per sweep, critical speeds marked.
 
     Open loop and closed loops on one plot: a scheduled sweep (``sweep.scheduled``) is drawn
-    dashed, a fixed-gain one solid.  A sweep's critical speed is ``criticals[k]`` or, for a
-    :class:`labkit.lqr.ClosedLoopSweep`, its own ``critical``; it is marked by a vertical line
-    in the sweep's colour.
+    dashed, a fixed-gain one solid.  A sweep's critical speed is ``criticals[k]`` or, without
+    ``criticals``, the sweep's own ``critical`` (open loop: up to the top of the sweep; see
+    :class:`labkit.StabilitySweep`); it is marked by a vertical line in the sweep's colour.
 
     Returns
     -------
@@ -48,7 +48,7 @@ def plot_min_damping(
         _, ax = plt.subplots(figsize=(8, 4.5))
     if len(labels) != len(sweeps):
         raise ValueError(f"labels: {len(labels)} label(s) for {len(sweeps)} sweep(s)")
-    criticals = list(criticals) if criticals is not None else [getattr(s, "critical", None) for s in sweeps]
+    criticals = list(criticals) if criticals is not None else [s.critical for s in sweeps]
     colors = list(colors) if colors is not None else [f"C{k % 10}" for k in range(len(sweeps))]
     lines, marks = [], []
     for sweep, label, crit, color in zip(sweeps, labels, criticals, colors, strict=True):
