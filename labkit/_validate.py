@@ -151,12 +151,14 @@ def road_speed(value: Any, name: str, *, error: type[Exception] = ValueError) ->
 
 def real_array(value: Any, name: str, *, ndim: int | None = None,
                shape: tuple[int | None, ...] | None = None, finite: bool = True,
-               min_size: int = 0, max_size: int | None = None,
+               min_size: int = 0, max_size: int | None = None, what: str = "an array of numbers",
                error: type[Exception] = ValueError) -> np.ndarray:
     """An array of real numbers as floats.
 
     Parameters
     ----------
+    what
+        What messages say is expected (e.g. ``"a number or an array of numbers"``).
     ndim, shape
         Required number of dimensions, or shape (``None`` entries match any length); a scalar
         is taken as a 1-D array of one value when ``ndim == 1``.
@@ -166,15 +168,14 @@ def real_array(value: Any, name: str, *, ndim: int | None = None,
         Bounds on the number of values.
     """
     if value is None or isinstance(value, (str, bytes, bool, np.bool_)):
-        raise error(f"{name} must be an array of numbers, got {describe(value)}")
+        raise error(f"{name} must be {what}, got {describe(value)}")
     try:
         arr = np.asarray(value)
     except (TypeError, ValueError, OverflowError):
-        raise error(f"{name} must be an array of numbers (a list or numpy array of equal-length "
+        raise error(f"{name} must be {what} (a list or numpy array of equal-length "
                     f"rows), got {type(value).__name__} {describe(value)}") from None
     if arr.dtype == bool or arr.dtype.kind not in "iufc":
-        raise error(f"{name} must be an array of numbers, got {type(value).__name__} "
-                    f"{describe(value)}")
+        raise error(f"{name} must be {what}, got {type(value).__name__} {describe(value)}")
     if arr.dtype.kind == "c":
         if np.any(arr.imag != 0):
             raise error(f"{name} must be real, got complex entries")

@@ -19,7 +19,6 @@ the model file in :mod:`labkit._model_json`, the characteristic polynomial in
 
 from __future__ import annotations
 
-import difflib
 import functools
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -29,6 +28,7 @@ import numpy as np
 import sympy as sp
 
 from . import _model_json
+from . import _validate as V
 from . import symbols as S
 from ._charpoly import compile_charpoly
 from ._model_equations import (  # as_expression, linear_terms: labkit.checks uses them from here
@@ -44,8 +44,7 @@ from ._model_equations import (  # as_expression, linear_terms: labkit.checks us
 from ._model_equations import check_zero_l2t as _check_zero_l2t  # a name tests can replace
 from ._model_json import ModelFileError
 from ._validate import read_text_file
-from .params import PARAMETER_INFO, Params, ParamsError
-from .params import _check_value as check_value
+from .params import PARAMETER_INFO, Params, parameter_values
 
 __all__ = ["LinearModel", "ModelError", "ModelFileError"]
 
@@ -159,7 +158,7 @@ class LinearModel:
         return AB[..., :4], AB[..., 4:]
 
     def _evaluate(self, params, vx):
-        values = _param_values(params)
+        values = parameter_values(params)
         vx = _check_speed(vx)
         shapes = {name: np.shape(v) for name, v in zip(PARAMETER_INFO, values, strict=True)}
         try:
@@ -248,7 +247,7 @@ class LinearModel:
         a polynomial in s and vx whose roots in s are the eigenvalues of A for every vx > 0.
         """
         fn, shape = self._charpoly
-        values = _param_values(params)
+        values = parameter_values(params)
         out = np.zeros(shape)
         for (i, j), val in zip(fn.keys, fn(*values), strict=True):
             out[i, j] = val
@@ -257,64 +256,6 @@ class LinearModel:
 
 # ---------------------------------------------------------------------------------------------
 # numbers
-
-
-def _param_values(params: Params | Mapping[str, Any]) -> list[Any]:
-    """The twelve values in PARAMETER_INFO order; a mapping is validated as :class:`Params` is.
-
-    A mapping may hold arrays (they broadcast with ``vx``); each entry must be a real, finite
-    number (or array of them), positive except ``l2t``, with ``l1t + l2t > 0``.
-    """
-    if isinstance(params, Params):
-        return [getattr(params, name) for name in PARAMETER_INFO]
-    if not isinstance(params, Mapping):
-        raise TypeError(f"params must be a labkit.Params or a mapping, got {type(params).__name__}")
-    missing = [k for k in PARAMETER_INFO if k not in params]
-    if missing:
-        raise ParamsError(f"params: parameter values missing: {', '.join(missing)}")
-    unknown = [str(k) for k in params if k not in PARAMETER_INFO]
-    if unknown:
-        close = difflib.get_close_matches(unknown[0], PARAMETER_INFO, n=1, cutoff=0.5)
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
-        raise ParamsError(f"params: unknown parameter(s) {', '.join(unknown)}{hint}; valid names: "
-                          f"{', '.join(PARAMETER_INFO)}")
-    values = []
-    for name in PARAMETER_INFO:
-        value = params[name]
-        if np.ndim(value) == 0 and not isinstance(value, np.ndarray):
-            values.append(check_value(value, name, "params"))
-            continue
-        arr = _real_array(value, f"params[{name!r}]")
-        if not np.all(np.isfinite(arr)):
-            raise ParamsError(f"params: {name!r} must be finite, got {arr[~np.isfinite(arr)].flat[0]}")
-        if name != "l2t" and np.any(arr <= 0):
-            raise ParamsError(f"params: {name!r} ({PARAMETER_INFO[name][1]}) must be positive, got "
-                              f"{arr[arr <= 0].flat[0]:g}")
-        values.append(arr)
-    named = dict(zip(PARAMETER_INFO, values, strict=True))
-    try:
-        Lt = np.asarray(named["l1t"]) + np.asarray(named["l2t"])
-    except ValueError:
-        Lt = None  # shapes that do not broadcast: reported by the caller
-    if Lt is not None and np.any(Lt <= 0):
-        raise ParamsError(f"params: l1t + l2t = {Lt[Lt <= 0].flat[0]:g} m puts the trailer axle at "
-                          "or ahead of the hitch (L_t = l1t + l2t must be positive)")
-    return values
-
-
-def _real_array(value: Any, name: str) -> np.ndarray:
-    """``value`` as a float array, with a message naming ``name`` for text, complex or objects."""
-    try:
-        arr = np.asarray(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number or an array of numbers, got "
-                         f"{type(value).__name__}") from None
-    if arr.dtype == bool or arr.dtype.kind not in "iuf":
-        if arr.dtype.kind == "c":
-            raise ValueError(f"{name} must be real, got complex values")
-        what = "True/False" if arr.dtype == bool else f"{type(value).__name__} {str(value)[:40]!r}"
-        raise ValueError(f"{name} must be a number or an array of numbers, got {what}")
-    return arr.astype(float)
 
 
 def _describe_values(params: Params | Mapping[str, Any]) -> str:
@@ -337,9 +278,9 @@ def _check_speed(vx: Any) -> Any:
                          "them), got None")
     if isinstance(vx, (bool, np.bool_)):
         raise ValueError(f"vx must be a forward speed in m/s, got {vx!r} (True/False is not a speed)")
-    arr = _real_array(vx, "vx (the forward speed, m/s)")
+    arr = V.real_array(vx, "vx (the forward speed, m/s)", finite=False,
+                       what="a number or an array of numbers")
     bad = ~(np.isfinite(arr) & (arr > 0))
     if bad.any():
         raise ValueError(f"vx must be positive and finite (m/s), got {arr[bad].flat[0]!r}")
     return float(arr) if arr.ndim == 0 else arr
-

@@ -17,11 +17,13 @@ import dataclasses
 import difflib
 import math
 import re
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from . import _validate as V
 from ._validate import read_text_file
 from ._yaml_loader import MAX_NESTING, MAX_NUMBER_CHARS, LongNumber, read_yaml  # noqa: F401
 from .errors import LabSetupError
@@ -291,6 +293,57 @@ def parse_params(text: str, where: str = "<string>") -> Params:
     if missing:
         raise ParamsError(f"{where}: missing parameter(s) {', '.join(missing)}")
     return Params(**values, source=where)
+
+
+def parameter_values(params: Params | Mapping[str, Any]) -> list[Any]:
+    """The twelve values in PARAMETER_INFO order; a mapping is validated as :class:`Params` is.
+
+    For the numeric core (:meth:`labkit.LinearModel.state_space` takes either).  A mapping may
+    hold arrays (they broadcast with ``vx``); each entry must be a real, finite number (or array
+    of them), positive except ``l2t``, with ``l1t + l2t > 0``.
+
+    Raises
+    ------
+    ParamsError
+        Naming the missing, unknown or invalid parameter (``ValueError`` for an entry that is
+        not numbers at all, ``TypeError`` for ``params`` that is not a mapping).
+    """
+    if isinstance(params, Params):
+        return [getattr(params, name) for name in PARAMETER_INFO]
+    if not isinstance(params, Mapping):
+        raise TypeError(f"params must be a labkit.Params or a mapping, got {type(params).__name__}")
+    missing = [k for k in PARAMETER_INFO if k not in params]
+    if missing:
+        raise ParamsError(f"params: parameter values missing: {', '.join(missing)}")
+    unknown = [str(k) for k in params if k not in PARAMETER_INFO]
+    if unknown:
+        close = difflib.get_close_matches(unknown[0], PARAMETER_INFO, n=1, cutoff=0.5)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise ParamsError(f"params: unknown parameter(s) {', '.join(unknown)}{hint}; valid names: "
+                          f"{', '.join(PARAMETER_INFO)}")
+    values = []
+    for name in PARAMETER_INFO:
+        value = params[name]
+        if np.ndim(value) == 0 and not isinstance(value, np.ndarray):
+            values.append(_check_value(value, name, "params"))
+            continue
+        arr = V.real_array(value, f"params[{name!r}]", finite=False,
+                           what="a number or an array of numbers")
+        if not np.all(np.isfinite(arr)):
+            raise ParamsError(f"params: {name!r} must be finite, got {arr[~np.isfinite(arr)].flat[0]}")
+        if name != "l2t" and np.any(arr <= 0):
+            raise ParamsError(f"params: {name!r} ({PARAMETER_INFO[name][1]}) must be positive, got "
+                              f"{arr[arr <= 0].flat[0]:g}")
+        values.append(arr)
+    named = dict(zip(PARAMETER_INFO, values, strict=True))
+    try:
+        Lt = np.asarray(named["l1t"]) + np.asarray(named["l2t"])
+    except ValueError:
+        Lt = None  # shapes that do not broadcast: reported by the caller
+    if Lt is not None and np.any(Lt <= 0):
+        raise ParamsError(f"params: l1t + l2t = {Lt[Lt <= 0].flat[0]:g} m puts the trailer axle at "
+                          "or ahead of the hitch (L_t = l1t + l2t must be positive)")
+    return values
 
 
 # ---------------------------------------------------------------------------------------------

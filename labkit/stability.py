@@ -205,7 +205,7 @@ def stability_sweep(model: LinearModel, params: Params, speeds: Any) -> Stabilit
     StabilitySweep
         Its ``critical`` (the critical speed up to the top of the sweep) is found when first read.
     """
-    _check_model(model)
+    check_model(model)
     speeds = V.speeds(speeds, "speeds")
     A, _ = model.state_space(params, speeds)
     eig = track_modes(np.linalg.eigvals(A))
@@ -228,7 +228,7 @@ def critical_speed(model: LinearModel, params: Params, v_max: float = 100.0) -> 
     CriticalSpeed or None
         None when the system is stable at every speed up to ``v_max``.
     """
-    _check_model(model)
+    check_model(model)
     v_max = V.road_speed(v_max, "v_max")
     coeffs = model.charpoly_coefficients(params)  # c[i, j]: s^i vx^j
     return charpoly_critical_speed(coeffs, lambda vx: model.state_space(params, vx)[0], v_max)
@@ -308,9 +308,8 @@ def damping_map(
     -------
     DampingMap
     """
-    _check_model(model)
-    if not isinstance(params, Params):
-        raise TypeError(f"params must be a labkit.Params (from load_params), got {type(params).__name__}")
+    check_model(model)
+    V.instance(params, "params", Params, "a labkit.Params (from load_params)")
     speeds = V.speeds(speeds, "speeds")
     values = V.real_array(values, "values", ndim=1, min_size=1)
     V.at_most(values.size * speeds.size, MAX_MAP_POINTS,
@@ -326,11 +325,10 @@ def damping_map(
 # ---------------------------------------------------------------------------------------------
 
 
-def _check_model(model: Any) -> None:
-    if not isinstance(model, LinearModel):
-        raise TypeError(
-            f"model must be a labkit.LinearModel (from LinearModel.from_equations, or the one "
-            f"labkit.course.load_student_model() reads), got {type(model).__name__}")
+def check_model(model: Any) -> None:
+    """Refuse anything but a :class:`LinearModel`, naming ``model`` (for the studies, too)."""
+    V.instance(model, "model", LinearModel, "a labkit.LinearModel (from LinearModel.from_equations, "
+               "or the one labkit.course.load_student_model() reads)")
 
 
 @functools.cache

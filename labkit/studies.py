@@ -34,7 +34,7 @@ from . import symbols as S
 from ._variations import check_name, vary
 from .linear_model import LinearModel, ModelError
 from .params import PARAMETER_INFO, Params
-from .stability import critical_speed
+from .stability import check_model, critical_speed
 
 __all__ = [
     "StabilityBoundaries", "CorneringStatics", "DivergenceBoundary", "Sensitivities",
@@ -368,8 +368,7 @@ def critical_speed_sensitivities(model: LinearModel, params: Params, rel_step: f
 
 
 def _check_model_and_params(model: Any, params: Any) -> None:
-    V.instance(model, "model", LinearModel, "a labkit.LinearModel (from LinearModel.from_equations, "
-               "or the one labkit.course.load_student_model() reads)")
+    check_model(model)
     V.instance(params, "params", Params, "a labkit.Params (from load_params)")
 
 
