@@ -18,6 +18,7 @@ from ..performance import RobustnessMap
 from ..stability import CriticalSpeed, StabilitySweep
 from .legend import place_legend
 from .simulation import plot_time_series
+from .stability import damping_over_speed_axes
 
 __all__ = ["plot_min_damping", "plot_control_runs", "plot_robustness", "KNM"]
 
@@ -60,12 +61,7 @@ def plot_min_damping(
         else:
             marks.append(None)
     zero = ax.axhline(0.0, color="k", lw=0.8)
-    ax.set_xlabel("speed $v_x$ [m/s]")
-    ax.set_ylabel(r"smallest damping ratio $\zeta_{min}$ [-]")
-    ax.set_ylim(-0.3, 1.05)
-    ax.grid(True, alpha=0.3)
-    kmh = ax.secondary_xaxis("top", functions=(lambda v: v * 3.6, lambda k: k / 3.6))
-    kmh.set_xlabel("speed [km/h]")
+    kmh = damping_over_speed_axes(ax, r"smallest damping ratio $\zeta_{min}$ [-]", (-0.3, 1.05))
     legend = place_legend(ax, fontsize=8)
     return {"lines": lines, "critical": marks, "zero": zero, "legend": legend, "kmh_axis": kmh}
 

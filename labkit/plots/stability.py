@@ -89,15 +89,22 @@ def plot_damping(
             fontsize=9,
         )
         marks = (vline, text)
-    ax.set_xlabel("speed $v_x$ [m/s]")
-    ax.set_ylabel(r"damping ratio $\zeta$ [-]")
-    ax.set_ylim(-1.05, 1.05)
-    ax.grid(True, alpha=0.3)
-    kmh = ax.secondary_xaxis("top", functions=(lambda v: v * 3.6, lambda k: k / 3.6))
-    kmh.set_xlabel("speed [km/h]")
+    kmh = damping_over_speed_axes(ax, r"damping ratio $\zeta$ [-]", (-1.05, 1.05))
     drawn = place_legend(ax, fontsize=8) if legend else None
     return {"modes": modes, "groups": groups, "zero": zero, "critical": marks, "kmh_axis": kmh,
             "legend": drawn}
+
+
+def damping_over_speed_axes(ax: plt.Axes, ylabel: str, ylim: tuple[float, float]) -> Any:
+    """Label ``ax`` for a damping ratio over speed (m/s), grid it and add the km/h axis on top,
+    which is returned (as :func:`plot_damping` and ``plots.plot_min_damping`` draw)."""
+    ax.set_xlabel("speed $v_x$ [m/s]")
+    ax.set_ylabel(ylabel)
+    ax.set_ylim(*ylim)
+    ax.grid(True, alpha=0.3)
+    kmh = ax.secondary_xaxis("top", functions=(lambda v: v * 3.6, lambda k: k / 3.6))
+    kmh.set_xlabel("speed [km/h]")
+    return kmh
 
 
 def mode_colors(sweep: StabilitySweep) -> list[str]:
