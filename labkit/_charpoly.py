@@ -6,8 +6,8 @@ For fixed parameters :math:`\det(s M - D(v_x))` (open loop) or :math:`\det(s M -
 (:mod:`labkit.stability`, :mod:`labkit.studies`) and the closed-loop (:mod:`labkit.lqr`)
 methods do alike: clearing the powers of :math:`1/v_x` (:func:`vx_power`), compiling the open-loop
 coefficients from M and D (:func:`compile_charpoly`), scaling them to :math:`t = v_x / v_{max}`
-(:func:`scaled`) and the Hurwitz determinant :math:`\Delta_3` (:func:`delta3`).  Private to
-labkit.
+(:func:`scaled`) and the Hurwitz determinant :math:`\Delta_3` (:func:`delta3`,
+:func:`delta3_polynomial`).  Private to labkit.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from . import symbols as S
 from ._model_equations import ModelError
 
 __all__ = ["vx_power", "compile_charpoly", "vx_structure", "charpoly_from_eigenvalues", "scaled",
-           "at", "delta3"]
+           "at", "delta3", "delta3_polynomial"]
 
 _PARAM_SYMBOLS = tuple(S.PARAMETERS.values())
 
@@ -136,3 +136,11 @@ def delta3(a: list[np.ndarray], t: Any) -> Any:
     zero where a complex pair of roots crosses the imaginary axis."""
     a0, a1, a2, a3, a4 = at(a, t)
     return a1 * a2 * a3 - a0 * a3 * a3 - a4 * a1 * a1
+
+
+def delta3_polynomial(a: list[np.ndarray]) -> np.ndarray:
+    r""":math:`\Delta_3` as a polynomial in t (coefficients low to high; :func:`delta3` evaluates
+    the same function more accurately, from the five coefficients at t)."""
+    return P.polysub(P.polymul(P.polymul(a[1], a[2]), a[3]),
+                     P.polyadd(P.polymul(a[0], P.polymul(a[3], a[3])),
+                               P.polymul(a[4], P.polymul(a[1], a[1]))))

@@ -254,10 +254,8 @@ def charpoly_critical_speed(coeffs: np.ndarray, state_matrix, v_max: float) -> C
     if not all(np.all(np.isfinite(ai)) for ai in a):
         raise ValueError(f"v_max = {v_max:g} m/s is too large: the characteristic polynomial "
                          "overflows at that speed; use a realistic highest speed (e.g. 100)")
-    hurwitz = P.polysub(P.polymul(P.polymul(a[1], a[2]), a[3]),
-                        P.polyadd(P.polymul(a[0], P.polymul(a[3], a[3])),
-                                  P.polymul(a[4], P.polymul(a[1], a[1]))))
-    funcs = {"divergent": (a[0], None), "oscillatory": (hurwitz, lambda t: CP.delta3(a, t)),
+    funcs = {"divergent": (a[0], None),
+             "oscillatory": (CP.delta3_polynomial(a), lambda t: CP.delta3(a, t)),
              "singular": (a[4], None)}
     candidates = sorted(
         (t, kind) for kind, (poly, fn) in funcs.items() for t in _real_roots(poly, fn) if 0 < t <= 1
