@@ -8,6 +8,7 @@ The YAML is read with YAML 1.2 rules for scalars, not PyYAML's YAML 1.1 defaults
 number 40000 (PyYAML would give the string ``'4e4'``), ``010`` is ten (not octal eight), ``1:30``
 and ``no`` are strings (so they are rejected as non-numbers rather than silently read as 90 and
 False), and a key written twice is an error (PyYAML would keep the last one without a word).
+That loader, bounded so that no file can make loading slow, is :mod:`labkit._yaml_loader`.
 """
 
 from __future__ import annotations
@@ -16,13 +17,15 @@ import dataclasses
 import difflib
 import math
 import re
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
+from . import _validate as V
 from ._validate import read_text_file
+from ._yaml_loader import MAX_NESTING, MAX_NUMBER_CHARS, LongNumber, read_yaml  # noqa: F401
 from .errors import LabSetupError
 
 __all__ = ["Params", "ParamsError", "ParamsSetupError", "load_params", "PARAMETER_INFO",
@@ -30,8 +33,6 @@ __all__ = ["Params", "ParamsError", "ParamsSetupError", "load_params", "PARAMETE
 
 #: bounds on a parameter file, so that no file can make loading slow (the real one is ~1.5 kB)
 MAX_FILE_BYTES = 64 * 1024
-MAX_NESTING = 8          # a parameter file is two levels deep
-MAX_NUMBER_CHARS = 64    # digits, sign, point and exponent of one number
 
 
 class ParamsError(ValueError):
@@ -274,28 +275,7 @@ def parse_params(text: str, where: str = "<string>") -> Params:
     if len(text) > MAX_FILE_BYTES:
         raise ParamsError(f"{where}: {len(text)} characters is far too large for a parameter file "
                           f"(at most {MAX_FILE_BYTES})")
-    loader = _StrictLoader(text)
-    try:
-        node = loader.get_single_node()
-        lines = {}
-        if isinstance(node, yaml.MappingNode):
-            for key_node, _ in node.value:
-                lines[str(key_node.value)] = key_node.start_mark.line + 1
-        data = loader.construct_document(node) if node is not None else None
-    except _DuplicateKey as exc:
-        raise ParamsError(f"{where}, line {exc.line}: key {exc.key!r} is given twice") from None
-    except _Refused as exc:
-        line = f", line {exc.line}" if exc.line else ""
-        raise ParamsError(f"{where}{line}: {exc}") from None
-    except RecursionError:
-        raise ParamsError(f"{where}: nested too deeply to be a parameter file") from None
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        line = f", line {mark.line + 1}" if mark is not None else ""
-        problem = getattr(exc, "problem", None) or str(exc)
-        raise ParamsError(f"{where}{line}: not valid YAML ({problem})") from None
-    finally:
-        loader.dispose()
+    data, lines = read_yaml(text, where, ParamsError)
     if data is None:
         raise ParamsError(f"{where}: the file is empty; expected the twelve parameters {_names()}")
     if not isinstance(data, dict):
@@ -313,6 +293,57 @@ def parse_params(text: str, where: str = "<string>") -> Params:
     if missing:
         raise ParamsError(f"{where}: missing parameter(s) {', '.join(missing)}")
     return Params(**values, source=where)
+
+
+def parameter_values(params: Params | Mapping[str, Any]) -> list[Any]:
+    """The twelve values in PARAMETER_INFO order; a mapping is validated as :class:`Params` is.
+
+    For the numeric core (:meth:`labkit.LinearModel.state_space` takes either).  A mapping may
+    hold arrays (they broadcast with ``vx``); each entry must be a real, finite number (or array
+    of them), positive except ``l2t``, with ``l1t + l2t > 0``.
+
+    Raises
+    ------
+    ParamsError
+        Naming the missing, unknown or invalid parameter (``ValueError`` for an entry that is
+        not numbers at all, ``TypeError`` for ``params`` that is not a mapping).
+    """
+    if isinstance(params, Params):
+        return [getattr(params, name) for name in PARAMETER_INFO]
+    if not isinstance(params, Mapping):
+        raise TypeError(f"params must be a labkit.Params or a mapping, got {type(params).__name__}")
+    missing = [k for k in PARAMETER_INFO if k not in params]
+    if missing:
+        raise ParamsError(f"params: parameter values missing: {', '.join(missing)}")
+    unknown = [str(k) for k in params if k not in PARAMETER_INFO]
+    if unknown:
+        close = difflib.get_close_matches(unknown[0], PARAMETER_INFO, n=1, cutoff=0.5)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise ParamsError(f"params: unknown parameter(s) {', '.join(unknown)}{hint}; valid names: "
+                          f"{', '.join(PARAMETER_INFO)}")
+    values = []
+    for name in PARAMETER_INFO:
+        value = params[name]
+        if np.ndim(value) == 0 and not isinstance(value, np.ndarray):
+            values.append(_check_value(value, name, "params"))
+            continue
+        arr = V.real_array(value, f"params[{name!r}]", finite=False,
+                           what="a number or an array of numbers")
+        if not np.all(np.isfinite(arr)):
+            raise ParamsError(f"params: {name!r} must be finite, got {arr[~np.isfinite(arr)].flat[0]}")
+        if name != "l2t" and np.any(arr <= 0):
+            raise ParamsError(f"params: {name!r} ({PARAMETER_INFO[name][1]}) must be positive, got "
+                              f"{arr[arr <= 0].flat[0]:g}")
+        values.append(arr)
+    named = dict(zip(PARAMETER_INFO, values, strict=True))
+    try:
+        Lt = np.asarray(named["l1t"]) + np.asarray(named["l2t"])
+    except ValueError:
+        Lt = None  # shapes that do not broadcast: reported by the caller
+    if Lt is not None and np.any(Lt <= 0):
+        raise ParamsError(f"params: l1t + l2t = {Lt[Lt <= 0].flat[0]:g} m puts the trailer axle at "
+                          "or ahead of the hitch (L_t = l1t + l2t must be positive)")
+    return values
 
 
 # ---------------------------------------------------------------------------------------------
@@ -378,7 +409,7 @@ def _check_value(value: Any, key: str, loc: str) -> float:
     where = f"{loc}: " if loc else ""
     if isinstance(value, (bool, np.bool_)) or value is None:
         raise ParamsError(f"{where}{key!r} must be a number, got {value!r}")
-    if isinstance(value, _LongNumber):
+    if isinstance(value, LongNumber):
         raise ParamsError(f"{where}{key!r} is too large for a number ({value.chars} characters; "
                           f"write values with an exponent, e.g. 4e4, at most {MAX_NUMBER_CHARS} "
                           "characters)")
@@ -408,105 +439,3 @@ def _check_value(value: Any, key: str, loc: str) -> float:
 
 
 _PLAIN_NUMBER = re.compile(r"^[-+]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][-+]?\d+)?$")
-
-
-class _Refused(Exception):
-    """Something the bounded loader does not accept (message and YAML position)."""
-
-    def __init__(self, message: str, mark: Any) -> None:
-        super().__init__(message)
-        self.line = mark.line + 1 if mark is not None else None
-
-
-class _DuplicateKey(Exception):
-    def __init__(self, key: object, line: int) -> None:
-        super().__init__(key, line)
-        self.key, self.line = key, line
-
-
-class _StrictLoader(yaml.SafeLoader):
-    """SafeLoader with YAML 1.2 core-schema scalars and duplicate-key detection.
-
-    Bounded: anchors and aliases (``&a``, ``*a``, the stuff of "billion laughs" files) and the
-    merge key ``<<`` are refused, nesting is limited to :data:`MAX_NESTING` levels and numbers
-    to :data:`MAX_NUMBER_CHARS` characters, so loading any file is quick.
-    """
-
-    _depth = 0
-
-    def compose_node(self, parent, index):  # noqa: ANN001 - PyYAML's signature
-        event = self.peek_event()
-        if isinstance(event, yaml.AliasEvent) or getattr(event, "anchor", None) is not None:
-            raise _Refused("anchors and aliases (&name, *name, as used by the merge key <<) are "
-                           "not allowed in a parameter file; write each entry out in full",
-                           event.start_mark)
-        self._depth += 1
-        try:
-            if self._depth > MAX_NESTING:
-                raise _Refused(f"nested more than {MAX_NESTING} levels deep; a parameter file "
-                               "has two (name: value, unit, description)", event.start_mark)
-            return super().compose_node(parent, index)
-        finally:
-            self._depth -= 1
-
-    def construct_mapping(self, node, deep=False):  # noqa: ANN001 - PyYAML's signature
-        seen: dict[Any, int] = {}
-        for key_node, _ in node.value:
-            if key_node.tag == "tag:yaml.org,2002:merge":
-                raise _Refused("the YAML merge key '<<' is not supported in a parameter file; "
-                               "write each parameter's value, unit and description in full",
-                               key_node.start_mark)
-            key = self.construct_object(key_node, deep=deep)
-            if not isinstance(key, (str, int, float)):
-                raise yaml.constructor.ConstructorError(
-                    None, None, "a key must be a plain name, not a list or mapping", key_node.start_mark)
-            if key in seen:
-                raise _DuplicateKey(key, key_node.start_mark.line + 1)
-            seen[key] = key_node.start_mark.line + 1
-        return super().construct_mapping(node, deep=True)
-
-
-# Replace YAML 1.1 implicit resolvers (sexagesimal, octal, yes/no, ...) by YAML 1.2 core ones.
-_StrictLoader.yaml_implicit_resolvers = {
-    first: [(tag, rx) for tag, rx in resolvers if tag not in {
-        "tag:yaml.org,2002:bool", "tag:yaml.org,2002:int", "tag:yaml.org,2002:float"}]
-    for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.copy().items()
-}
-_StrictLoader.add_implicit_resolver(
-    "tag:yaml.org,2002:bool", re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"), list("tTfF")
-)
-_StrictLoader.add_implicit_resolver(
-    "tag:yaml.org,2002:int", re.compile(r"^[-+]?[0-9]+$"), list("-+0123456789")
-)
-_StrictLoader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"^(?:[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?"
-               r"|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$"),
-    list("-+0123456789."),
-)
-
-
-class _LongNumber:
-    """A number written with more than MAX_NUMBER_CHARS characters (never converted: bounded)."""
-
-    def __init__(self, text: str) -> None:
-        self.chars = len(text)
-
-    def __repr__(self) -> str:
-        return f"<a number of {self.chars} characters>"
-
-
-def _construct_int(loader: yaml.SafeLoader, node: yaml.Node) -> int | _LongNumber:
-    text = loader.construct_scalar(node)
-    return _LongNumber(text) if len(text) > MAX_NUMBER_CHARS else int(text)  # '010' is ten
-
-
-def _construct_float(loader: yaml.SafeLoader, node: yaml.Node) -> float | _LongNumber:
-    text = loader.construct_scalar(node)
-    if len(text) > MAX_NUMBER_CHARS:
-        return _LongNumber(text)
-    return float(text.lower().replace(".inf", "inf").replace(".nan", "nan"))
-
-
-_StrictLoader.add_constructor("tag:yaml.org,2002:int", _construct_int)
-_StrictLoader.add_constructor("tag:yaml.org,2002:float", _construct_float)

@@ -19,15 +19,17 @@ from __future__ import annotations
 import dataclasses
 import functools
 import itertools
-from collections.abc import Mapping
+from collections.abc import Callable
 from typing import Any, Literal
 
 import numpy as np
 from numpy.polynomial import polynomial as P
 
+from . import _charpoly as CP
 from . import _validate as V
+from . import _variations
 from .linear_model import LinearModel
-from .params import PARAMETER_INFO, Params
+from .params import Params
 
 __all__ = [
     "StabilitySweep", "CriticalSpeed", "DampingMap",
@@ -52,16 +54,31 @@ class StabilitySweep:
         Eigenvalues [1/s]; column k follows one mode from speed to speed.
     damping : ndarray, shape (n, 4)
         Damping ratios ζ = -Re λ / |λ| [-], same order as ``eigenvalues``.
+    critical : CriticalSpeed or None
+        The lowest speed up to the top of the sweep at which the system is unstable
+        (:func:`critical_speed` with ``v_max = speeds.max()``); None when it is stable up to
+        there, or when the sweep was made without a way to find it (``critical_from``).
+    critical_from : callable, optional
+        A function of no arguments that returns ``critical``, called once, the first time
+        ``critical`` is read (:func:`stability_sweep` passes :func:`critical_speed`: an exact
+        critical speed costs about as much as the sweep itself, and most sweeps never need it).
     """
 
     speeds: np.ndarray
     eigenvalues: np.ndarray
     damping: np.ndarray
+    critical_from: Callable[[], CriticalSpeed | None] | None = dataclasses.field(
+        default=None, kw_only=True, repr=False, compare=False)
 
     @property
     def min_damping(self) -> np.ndarray:
         """Smallest damping ratio at each speed, shape (n,)."""
         return self.damping.min(axis=1)
+
+    @functools.cached_property
+    def critical(self) -> CriticalSpeed | None:
+        """The critical speed up to the top of the sweep, or None (see the class docstring)."""
+        return self.critical_from() if self.critical_from is not None else None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -186,12 +203,14 @@ def stability_sweep(model: LinearModel, params: Params, speeds: Any) -> Stabilit
     Returns
     -------
     StabilitySweep
+        Its ``critical`` (the critical speed up to the top of the sweep) is found when first read.
     """
-    _check_model(model)
+    check_model(model)
     speeds = V.speeds(speeds, "speeds")
     A, _ = model.state_space(params, speeds)
     eig = track_modes(np.linalg.eigvals(A))
-    return StabilitySweep(speeds, eig, damping_ratio(eig))
+    return StabilitySweep(speeds, eig, damping_ratio(eig), critical_from=functools.partial(
+        critical_speed, model, params, v_max=float(speeds.max())))
 
 
 def critical_speed(model: LinearModel, params: Params, v_max: float = 100.0) -> CriticalSpeed | None:
@@ -209,7 +228,7 @@ def critical_speed(model: LinearModel, params: Params, v_max: float = 100.0) -> 
     CriticalSpeed or None
         None when the system is stable at every speed up to ``v_max``.
     """
-    _check_model(model)
+    check_model(model)
     v_max = V.road_speed(v_max, "v_max")
     coeffs = model.charpoly_coefficients(params)  # c[i, j]: s^i vx^j
     return charpoly_critical_speed(coeffs, lambda vx: model.state_space(params, vx)[0], v_max)
@@ -231,27 +250,19 @@ def charpoly_critical_speed(coeffs: np.ndarray, state_matrix, v_max: float) -> C
         Highest speed considered [m/s], positive.
     """
     # work in t = vx / v_max on (0, 1], with coefficients scaled to order one
-    with np.errstate(over="ignore", invalid="ignore"):
-        c = coeffs * v_max ** np.arange(coeffs.shape[1])
-        c = c / np.abs(c).max()
-    if not np.all(np.isfinite(c)):
+    a = CP.scaled(coeffs, v_max)
+    if not all(np.all(np.isfinite(ai)) for ai in a):
         raise ValueError(f"v_max = {v_max:g} m/s is too large: the characteristic polynomial "
                          "overflows at that speed; use a realistic highest speed (e.g. 100)")
-    a = [c[i] if i < c.shape[0] else np.zeros(1) for i in range(5)]
-    hurwitz = P.polysub(P.polymul(P.polymul(a[1], a[2]), a[3]),
-                        P.polyadd(P.polymul(a[0], P.polymul(a[3], a[3])),
-                                  P.polymul(a[4], P.polymul(a[1], a[1]))))
-    def delta3(t):
-        a0, a1, a2, a3, a4 = (P.polyval(t, a[i]) for i in range(5))
-        return a1 * a2 * a3 - a0 * a3 * a3 - a4 * a1 * a1
-
-    funcs = {"divergent": (a[0], None), "oscillatory": (hurwitz, delta3), "singular": (a[4], None)}
+    funcs = {"divergent": (a[0], None),
+             "oscillatory": (CP.delta3_polynomial(a), lambda t: CP.delta3(a, t)),
+             "singular": (a[4], None)}
     candidates = sorted(
         (t, kind) for kind, (poly, fn) in funcs.items() for t in _real_roots(poly, fn) if 0 < t <= 1
     )
 
     def stable(t: float) -> bool:
-        return _is_stable([P.polyval(t, a[i]) for i in range(5)])
+        return _is_stable(CP.at(a, t))
 
     edges = [0.0] + [t for t, _ in candidates] + [1.0]
     for k in range(len(edges) - 1):
@@ -295,16 +306,15 @@ def damping_map(
     -------
     DampingMap
     """
-    _check_model(model)
-    if not isinstance(params, Params):
-        raise TypeError(f"params must be a labkit.Params (from load_params), got {type(params).__name__}")
+    check_model(model)
+    V.instance(params, "params", Params, "a labkit.Params (from load_params)")
     speeds = V.speeds(speeds, "speeds")
     values = V.real_array(values, "values", ndim=1, min_size=1)
     V.at_most(values.size * speeds.size, MAX_MAP_POINTS,
               f"a map of {values.size} values × {speeds.size} speeds has {values.size * speeds.size} "
               "points, one eigenvalue problem each",
               "use fewer values or speeds (200 × 200 takes a fraction of a second)")
-    grid = _vary(params, name, values[:, None])
+    grid = _variations.grid(params, name, values)
     A, _ = model.state_space(grid, speeds[None, :])
     zeta = damping_ratio(np.linalg.eigvals(A)).min(axis=-1)
     return DampingMap(name, values, speeds, zeta)
@@ -313,11 +323,10 @@ def damping_map(
 # ---------------------------------------------------------------------------------------------
 
 
-def _check_model(model: Any) -> None:
-    if not isinstance(model, LinearModel):
-        raise TypeError(
-            f"model must be a labkit.LinearModel (from LinearModel.from_equations, or the one "
-            f"labkit.course.load_student_model() reads), got {type(model).__name__}")
+def check_model(model: Any) -> None:
+    """Refuse anything but a :class:`LinearModel`, naming ``model`` (for the studies, too)."""
+    V.instance(model, "model", LinearModel, "a labkit.LinearModel (from LinearModel.from_equations, "
+               "or the one labkit.course.load_student_model() reads)")
 
 
 @functools.cache
@@ -331,27 +340,6 @@ def _composition_table(m: int) -> list[list[int]]:
     perms = [tuple(p) for p in _permutations(m)]
     index = {p: k for k, p in enumerate(perms)}
     return [[index[tuple(p[q[i]] for i in range(m))] for q in perms] for p in perms]
-
-
-def _vary(params: Params, name: str, values: np.ndarray) -> Mapping[str, Any]:
-    base: dict[str, Any] = params.to_dict()
-    if name == "l2t":
-        if np.any(params.Lt - values <= 0):
-            raise ValueError(f"l2t values must stay below L_t = {params.Lt:g} m")
-        base.update(l2t=values, l1t=params.Lt - values)
-    elif name == "trailer_scale":
-        if np.any(values <= 0):
-            raise ValueError("trailer_scale values must be positive")
-        base.update(mt=params.mt * values, It=params.It * values)
-    elif name in PARAMETER_INFO:
-        if name != "l2t" and np.any(values <= 0):
-            raise ValueError(f"{name} values must be positive")
-        base[name] = values
-    else:
-        raise ValueError(
-            f"cannot vary {name!r}: use a parameter name, 'l2t' or 'trailer_scale'"
-        )
-    return base
 
 
 def _real_roots(poly: np.ndarray, evaluate=None) -> list[float]:
@@ -425,7 +413,7 @@ def _is_stable(a: list[float]) -> bool:
 
 
 def _kind_at(a: list[np.ndarray], t: float) -> str:
-    vals = np.array([P.polyval(t, a[i]) for i in range(5)])
+    vals = np.array(CP.at(a, t))
     roots = np.roots(vals[::-1])
     worst = roots[np.argmax(roots.real)]
     return "oscillatory" if abs(worst.imag) > 1e-9 * max(1.0, abs(worst)) else "divergent"

@@ -18,6 +18,7 @@ from ..performance import RobustnessMap
 from ..stability import CriticalSpeed, StabilitySweep
 from .legend import place_legend
 from .simulation import plot_time_series
+from .stability import damping_over_speed_axes
 
 __all__ = ["plot_min_damping", "plot_control_runs", "plot_robustness", "KNM"]
 
@@ -34,9 +35,9 @@ def plot_min_damping(
     """The smallest damping ratio at each speed, one line per sweep, critical speeds marked.
 
     Open loop and closed loops on one plot: a scheduled sweep (``sweep.scheduled``) is drawn
-    dashed, a fixed-gain one solid.  A sweep's critical speed is ``criticals[k]`` or, for a
-    :class:`labkit.lqr.ClosedLoopSweep`, its own ``critical``; it is marked by a vertical line
-    in the sweep's colour.
+    dashed, a fixed-gain one solid.  A sweep's critical speed is ``criticals[k]`` or, without
+    ``criticals``, the sweep's own ``critical`` (open loop: up to the top of the sweep; see
+    :class:`labkit.StabilitySweep`); it is marked by a vertical line in the sweep's colour.
 
     Returns
     -------
@@ -48,7 +49,7 @@ def plot_min_damping(
         _, ax = plt.subplots(figsize=(8, 4.5))
     if len(labels) != len(sweeps):
         raise ValueError(f"labels: {len(labels)} label(s) for {len(sweeps)} sweep(s)")
-    criticals = list(criticals) if criticals is not None else [getattr(s, "critical", None) for s in sweeps]
+    criticals = list(criticals) if criticals is not None else [s.critical for s in sweeps]
     colors = list(colors) if colors is not None else [f"C{k % 10}" for k in range(len(sweeps))]
     lines, marks = [], []
     for sweep, label, crit, color in zip(sweeps, labels, criticals, colors, strict=True):
@@ -60,12 +61,7 @@ def plot_min_damping(
         else:
             marks.append(None)
     zero = ax.axhline(0.0, color="k", lw=0.8)
-    ax.set_xlabel("speed $v_x$ [m/s]")
-    ax.set_ylabel(r"smallest damping ratio $\zeta_{min}$ [-]")
-    ax.set_ylim(-0.3, 1.05)
-    ax.grid(True, alpha=0.3)
-    kmh = ax.secondary_xaxis("top", functions=(lambda v: v * 3.6, lambda k: k / 3.6))
-    kmh.set_xlabel("speed [km/h]")
+    kmh = damping_over_speed_axes(ax, r"smallest damping ratio $\zeta_{min}$ [-]", (-0.3, 1.05))
     legend = place_legend(ax, fontsize=8)
     return {"lines": lines, "critical": marks, "zero": zero, "legend": legend, "kmh_axis": kmh}
 
