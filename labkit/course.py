@@ -74,11 +74,11 @@ def save_equations(f: Any, folder: str | Path | None = None) -> Path:
         If ``f`` is missing or is not four linear equations (nothing is saved then).
     """
     from .checks._exact import AnswerError
-    from .checks.linear_system import TASK4, _model  # checks import sympy work; load on use
+    from .checks.linear_system import TASK4, equations_model  # checks import sympy work; load on use
     from .checks.result import CheckFailed, CheckResult
 
     try:
-        model = _model(f)
+        model = equations_model(f)
     except (AnswerError, ModelError) as exc:
         raise CheckFailed(CheckResult(f"{TASK4}, saving for notebook 02", False,
                                       f"nothing saved: {exc}")) from None

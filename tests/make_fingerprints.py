@@ -38,7 +38,7 @@ import sympy as sp
 
 from labkit import load_params
 from labkit import symbols as S
-from labkit.checks import derivation, linear_system
+from labkit.checks import derivation, equation_terms
 from labkit.checks._exact import FINGERPRINT_FORMAT, POINT_SYMBOLS
 from labkit.linear_model import LinearModel
 
@@ -175,9 +175,9 @@ def _check_distinct(data: dict[str, Any]) -> None:
             raise RuntimeError(f"mutant {name!r} gives the same model as {seen[key]!r}: the "
                                "mutation did not take effect or duplicates another")
         seen[key] = name
-    missing = set(MUTANTS) - set(linear_system._MISTAKES)
+    missing = set(MUTANTS) - set(equation_terms._MISTAKES)
     if missing:
-        raise RuntimeError(f"labkit.checks.linear_system._MISTAKES has no description for {sorted(missing)}")
+        raise RuntimeError(f"labkit.checks.equation_terms._MISTAKES has no description for {sorted(missing)}")
 
 
 def render(doc: dict[str, Any]) -> str:

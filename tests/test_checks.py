@@ -17,7 +17,7 @@ import sympy as sp
 
 from labkit import checks, load_params
 from labkit import symbols as S
-from labkit.checks import CheckFailed, CheckResult, findings, linear_system
+from labkit.checks import CheckFailed, CheckResult, equation_terms, findings, linear_system
 
 from . import reference as R
 
@@ -35,7 +35,7 @@ def first_time():
 
 def said(mistake: str) -> str:
     """What a Task 4 message says about a recognised mistake the first time it is made."""
-    return linear_system._MISTAKES[mistake].text()
+    return equation_terms._MISTAKES[mistake].text()
 
 
 def assemble(car=None, trailer=None, Ozt=None, vyt_dot=None, slips=None, tire=2, eliminate="lateral"):
@@ -534,6 +534,7 @@ def test_an_answer_of_zero_names_none_of_the_terms_of_the_answer():
 def test_the_catalogue_of_mistakes_is_private():
     assert not hasattr(checks, "MISTAKES") and "MISTAKES" not in dir(checks)
     assert "MISTAKES" not in checks.__all__ and "MISTAKES" not in linear_system.__all__
+    assert "MISTAKES" not in equation_terms.__all__
 
 
 def test_test_point_table():
@@ -607,7 +608,7 @@ def test_an_internal_error_becomes_a_failed_result(monkeypatch):
     def boom(*args, **kwargs):
         raise RuntimeError("internal")
 
-    monkeypatch.setattr(linear_system, "_rows_at_points", boom)
+    monkeypatch.setattr(linear_system, "rows_at_points", boom)
     monkeypatch.setattr(derivation, "_balance_rows", boom)
     failed(checks.check_linear_system(R.equations()), "could not be analysed", "RuntimeError")
     failed(checks.check_car_equations(R.car), "could not be analysed", "Task 1")

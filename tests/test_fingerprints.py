@@ -12,7 +12,7 @@ import sympy as sp
 from labkit import checks
 from labkit import symbols as S
 from labkit.checks._exact import CODE_NAME, fingerprints
-from labkit.checks.linear_system import _MISTAKES as MISTAKES
+from labkit.checks.equation_terms import _MISTAKES as MISTAKES
 from labkit.instructor.verdicts import HIDDEN_FINGERPRINTS, _hidden_points
 
 from . import make_fingerprints

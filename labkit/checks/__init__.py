@@ -41,17 +41,11 @@ from .derivation import (
     check_trailer_yaw_rate,
 )
 from .findings import Finding
-from .linear_system import (
-    TestPoint,
-    check_linear_system,
-    check_state_matrices,
-    check_test_point,
-    test_point,
-    test_point_table,
-)
+from .linear_system import check_linear_system, check_state_matrices, check_test_point
 from .load import check_heavier_trailer, check_load_moved
 from .result import CheckFailed, CheckResult
 from .stability import check_critical_speed_estimate
+from .testpoint import TestPoint, test_point, test_point_table
 
 __all__ = [
     "CheckResult", "CheckFailed", "Finding", "TestPoint",

@@ -3,19 +3,19 @@
 Each answer is read into coefficients of the task's variables and compared, exactly, at the
 fingerprint points with salted hashes of the reference values (:mod:`labkit.checks._exact`).  A
 pair of equations of motion may be scaled or combined: both sides are first solved for their
-derivative terms, which gives a form that is the same for every correct formulation.
+derivative terms, which gives a form that is the same for every correct formulation.  What each
+task expects (its variables and the physics pointers of its terms) is in
+:mod:`labkit.checks.derivation_tasks`.
 """
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Mapping, Sequence
 from fractions import Fraction
 from typing import Any
 
 import sympy as sp
 
-from .. import symbols as S
 from ._exact import (
     CODE_NAME,
     SYMBOL,
@@ -30,6 +30,22 @@ from ._exact import (
     split_linear,
     value_hash,
 )
+from .derivation_tasks import (
+    CONVENTION,
+    FRAME_SIGN,
+    GAMMA_FLIP,
+    PARAM_VARS,
+    SLIP_DEFINITION,
+    STATE_HINTS,
+    STATE_VARS,
+    TASK1,
+    TASK2,
+    TASK3A,
+    TASK3B,
+    TASK3C,
+    BalanceSpec,
+    ItemsSpec,
+)
 from .factors import vanishing_factor
 from .findings import MECHANICAL, Finding, failed, passed, summary
 from .result import CheckResult, never_raises
@@ -38,180 +54,6 @@ __all__ = [
     "check_car_equations", "check_trailer_equations", "check_trailer_yaw_rate",
     "check_trailer_acceleration", "check_slip_angles",
 ]
-
-
-@dataclasses.dataclass(frozen=True)
-class _Balance:
-    """A pair of equations of motion (force balance, moment balance)."""
-
-    key: str
-    task: str
-    variables: tuple[str, ...]          # code names; the two pivots (derivatives) first
-    roles: tuple[str, str]              # what the equation with each pivot is
-    coefficients: tuple[str, ...]       # symbols allowed in coefficients
-    hints: Mapping[tuple[str, str], str]
-    symbol_hints: Mapping[str, str]
-    start: str                          # where to begin when an equation holds none of its terms
-
-    @property
-    def pivots(self) -> tuple[str, str]:
-        return self.variables[0], self.variables[1]
-
-
-@dataclasses.dataclass(frozen=True)
-class _Items:
-    """One or more expressions, each unique (no scaling allowed)."""
-
-    key: str
-    task: str
-    items: tuple[str, ...]              # names of the expected expressions
-    labels: tuple[str, ...]             # how to call them in messages
-    hints: Mapping[tuple[str, str], str]
-    units: tuple[str, ...]              # what each expression is, with its unit (units slips)
-    start: str                          # where to begin when an answer holds none of its terms
-    flips: tuple[str, ...] = ("gamma",)  # mistaken conventions to recognise
-
-
-_CAR_OUTSIDE = "Task 1 is about the car alone; the trailer acts on it only through Fyhc"
-_TIRE_LATER = "keep the axle forces as Fyf, Fyr, Fyt here: the tire model comes in Task 4"
-_STEER = "the steering angle acts through the slip angle, that is through the axle force"
-
-TASK1 = _Balance(
-    key="task1",
-    task="Task 1 (car equations of motion)",
-    variables=("vyc_dot", "Ozc_dot", "vyc", "Ozc", "Fyf", "Fyr", "Fyhc", "DeltaM"),
-    roles=("lateral force balance", "yaw moment balance"),
-    coefficients=("mc", "Ic", "l1c", "l2c", "l3c", "vx"),
-    hints={
-        ("vyc_dot", "Ozc"): "the car's axes turn with it: think about what happens to the "
-                            "forward velocity v_x when the frame turns",
-        ("vyc_dot", "Fyf"): "every lateral force on the car enters, positive to the left",
-        ("vyc_dot", "Fyr"): "every lateral force on the car enters, positive to the left",
-        ("vyc_dot", "Fyhc"): "the hitch force is a lateral force on the car like the axle forces",
-        ("vyc_dot", "DeltaM"): "a moment has no place in a force balance",
-        ("Ozc_dot", "Fyf"): "the front axle is l1c ahead of the CoM: check lever arm and sign",
-        ("Ozc_dot", "Fyr"): "the rear axle is l2c behind the CoM: check lever arm and sign",
-        ("Ozc_dot", "Fyhc"): "the hitch is l3c behind the CoM: check lever arm and sign",
-        ("Ozc_dot", "DeltaM"): "ΔM turns the car directly, counter-clockwise positive",
-        ("Ozc_dot", "Ozc"): "a yaw balance about the CoM holds the moments of the forces and the "
-                            "yaw acceleration",
-        ("vyc_dot", "vyc"): "v_yc enters only later, through the slip angles",
-        ("Ozc_dot", "vyc"): "v_yc enters only later, through the slip angles",
-    },
-    symbol_hints={
-        **dict.fromkeys(("kf", "kr", "kt", "alpha_f", "alpha_r", "alpha_t"), _TIRE_LATER),
-        **dict.fromkeys(("delta_f", "delta_t"), _STEER),
-        **dict.fromkeys(("mt", "It", "l1t", "l2t", "Fyt", "Fyht", "vyt", "Ozt", "vyt_dot",
-                         "Ozt_dot", "dGamma", "Gamma", "dGamma_dot", "Gamma_dot"), _CAR_OUTSIDE),
-    },
-    start="draw the car alone with every force on it and the moment of each about its CoM",
-)
-
-_TRAILER_OWN = "write Task 2 in the trailer's own quantities (vyt, Ozt, ...); Task 3 links them to the car"
-
-TASK2 = _Balance(
-    key="task2",
-    task="Task 2 (trailer equations of motion)",
-    variables=("vyt_dot", "Ozt_dot", "vyt", "Ozt", "Fyt", "Fyht"),
-    roles=("lateral force balance", "yaw moment balance"),
-    coefficients=("mt", "It", "l1t", "l2t", "vx"),
-    hints={
-        ("vyt_dot", "Ozt"): "the trailer's axes turn with it: think about what happens to the "
-                            "forward velocity v_x when the frame turns",
-        ("vyt_dot", "Fyt"): "every lateral force on the trailer enters, positive to the left",
-        ("vyt_dot", "Fyht"): "the hitch force is a lateral force on the trailer like the axle force",
-        ("Ozt_dot", "Fyt"): "the trailer axle is l2t behind the trailer CoM: check lever arm and sign",
-        ("Ozt_dot", "Fyht"): "the hitch is l1t ahead of the trailer CoM: check lever arm and sign",
-        ("Ozt_dot", "Ozt"): "a yaw balance about the CoM holds the moments of the forces and the "
-                            "yaw acceleration",
-        ("vyt_dot", "vyt"): "v_yt enters only later, through the slip angle",
-        ("Ozt_dot", "vyt"): "v_yt enters only later, through the slip angle",
-    },
-    symbol_hints={
-        "Fyhc": "use the hitch force acting on the trailer, Fyht",
-        **dict.fromkeys(("kf", "kr", "kt", "alpha_f", "alpha_r", "alpha_t"), _TIRE_LATER),
-        **dict.fromkeys(("delta_f", "delta_t"), _STEER),
-        **dict.fromkeys(("vyc", "Ozc", "vyc_dot", "Ozc_dot", "dGamma", "Gamma", "dGamma_dot",
-                         "Gamma_dot", "mc", "Ic", "l1c", "l2c", "l3c", "Fyf", "Fyr"), _TRAILER_OWN),
-    },
-    start="draw the trailer alone with every force on it and the moment of each about its CoM",
-)
-
-# Task 3b, the frame-change term: v_yt is measured along the trailer's axes, which turn relative to
-# the car's at the rate Γ̇.  Where the term comes from, without saying what it is:
-_FRAME = ("v_yt is measured along the trailer's axes, which turn relative to the car's at the "
-          "rate Γ̇: the car's forward speed v_x, seen in the trailer frame, has a sideways part "
-          "that depends on Γ; differentiate it before you set Γ = 0")
-_FRAME_SIGN = ("work out which way the sideways part of the car's forward speed v_x points in the "
-               "trailer frame when Γ > 0, that is with the trailer turned to the left of the car, "
-               "and keep that sign when you differentiate")
-
-TASK3A = _Items(
-    key="task3a", task="Task 3a (trailer yaw rate Ω_zt)", items=("Ozt",), labels=("Ω_zt",),
-    hints={
-        ("Ozt", "Ozc"): "the trailer's heading is the car's heading plus the hitch angle",
-        ("Ozt", "dGamma"): "differentiate the definition Γ = ψ_t − ψ_c",
-    },
-    units=("a yaw rate, in rad/s",),
-    start="start from the definition of the hitch angle in the sign conventions at the top",
-)
-TASK3B = _Items(
-    key="task3b", task="Task 3b (trailer lateral acceleration v̇_yt)", items=("vyt_dot",),
-    labels=("v̇_yt",),
-    hints={
-        ("vyt_dot", "vyc_dot"): "start from the lateral velocity of the hitch point",
-        ("vyt_dot", "Ozc_dot"): "check the lever arms from the car CoM to the hitch and from the "
-                                "hitch to the trailer CoM, and which yaw rate each turns with",
-        ("vyt_dot", "dGamma_dot"): "the trailer CoM is l1t behind the hitch",
-        ("vyt_dot", "dGamma"): _FRAME,
-        ("vyt_dot", "Gamma"): "Γ = 0 is assumed in 3b",
-        ("vyt_dot", "Ozc"): "the answer is wanted in the accelerations v̇_yc, Ω̇_zc, Γ̈ (and the "
-                            "frame term)",
-    },
-    units=("an acceleration, in m/s²",),
-    start="start from the lateral velocity of the hitch point and follow it to the trailer's CoM",
-)
-TASK3C = _Items(
-    key="task3c", task="Task 3c (slip angles)", items=("alpha_f", "alpha_r", "alpha_t"),
-    labels=("α_f", "α_r", "α_t"),
-    flips=("gamma", "sign"),
-    hints={
-        ("alpha_f", "delta_f"): "the front wheels are steered by δf",
-        ("alpha_f", "vyc"): "the slip angle is set by how the front axle moves, not the CoM",
-        ("alpha_f", "Ozc"): "the front axle is l1c ahead of the CoM",
-        ("alpha_r", "vyc"): "the slip angle is set by how the rear axle moves, not the CoM",
-        ("alpha_r", "Ozc"): "the rear axle is l2c behind the CoM: mind the sign",
-        ("alpha_r", "delta_f"): "the rear wheels are not steered",
-        ("alpha_t", "delta_t"): "the trailer wheels are steered by δt",
-        ("alpha_t", "Gamma"): "the car's velocity at the hitch, seen in the trailer frame, is "
-                              "turned by the hitch angle",
-        ("alpha_t", "Ozc"): "the car's yaw rate moves the trailer axle through several lever "
-                            "arms along car and trailer: check each of them",
-        ("alpha_t", "dGamma"): "Γ̇ turns the trailer about the hitch: check the lever arm from "
-                               "the hitch to the trailer axle",
-        ("alpha_t", "vyc"): "the trailer axle moves sideways with the hitch point, which moves "
-                            "with the car",
-        ("alpha_t", "delta_f"): "the front steering does not reach the trailer wheel",
-    },
-    units=("an angle, in rad",) * 3,
-    start="start from how a slip angle is defined in the sign conventions at the top",
-)
-
-# states, their derivatives and inputs: what kinematic answers are written in
-_STATE_VARS = tuple(CODE_NAME[s] for s in (*S.STATE_DERIVATIVES, *S.STATES, *S.INPUTS))
-_PARAM_VARS = (*S.PARAMETERS, "vx")
-_STATE_HINTS = {
-    **dict.fromkeys(("vyt", "Ozt", "vyt_dot", "Ozt_dot"),
-                    "express it with the car's states and the hitch angle, which is what "
-                    "Task 3 asks for"),
-    **dict.fromkeys(("Fyf", "Fyr", "Fyt", "Fyhc", "Fyht"), "no forces in the kinematics"),
-    **dict.fromkeys(("alpha_f", "alpha_r", "alpha_t"), "write the slip angle itself"),
-}
-_GAMMA_FLIP = {"Gamma": -1, "dGamma": -1, "dGamma_dot": -1, "Gamma_dot": -1}
-_CONVENTION = ("the course measures the hitch angle as Γ = ψ_t − ψ_c, trailer yaw minus car yaw, "
-               "so Γ grows when the trailer turns left relative to the car")
-_SLIP_DEFINITION = ("see how the slip angle is measured in the sign conventions at the top: a "
-                    "positive α gives a force to the left")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -269,7 +111,7 @@ def check_slip_angles(slip_angles: Any) -> CheckResult:
 # fingerprints of the reference (used by ``python -m tests.make_fingerprints``)
 
 
-def fingerprint_balance(spec: _Balance, exprs: Sequence[sp.Expr], points: Sequence[dict], salt: str):
+def fingerprint_balance(spec: BalanceSpec, exprs: Sequence[sp.Expr], points: Sequence[dict], salt: str):
     """Hashes of the canonical rows of a reference pair of equations at each point."""
     rows_by_point = _balance_rows(spec, [as_expression(e, "reference") for e in exprs], points)
     out: dict[str, dict[str, list[str]]] = {}
@@ -285,7 +127,7 @@ def fingerprint_balance(spec: _Balance, exprs: Sequence[sp.Expr], points: Sequen
     return out
 
 
-def fingerprint_items(spec: _Items, exprs: Sequence[sp.Expr], points: Sequence[dict], salt: str):
+def fingerprint_items(spec: ItemsSpec, exprs: Sequence[sp.Expr], points: Sequence[dict], salt: str):
     """Hashes of every coefficient of each reference expression at each point."""
     out: dict[str, dict[str, list[str]]] = {}
     for name, expr in zip(spec.items, exprs, strict=True):
@@ -300,7 +142,7 @@ def fingerprint_items(spec: _Items, exprs: Sequence[sp.Expr], points: Sequence[d
 # Tasks 1 and 2
 
 
-def _check_balance(spec: _Balance, answer: Any) -> CheckResult:
+def _check_balance(spec: BalanceSpec, answer: Any) -> CheckResult:
     try:
         exprs = _two_expressions(spec, answer)
         data = fingerprints()
@@ -330,7 +172,7 @@ def _check_balance(spec: _Balance, answer: Any) -> CheckResult:
     return _balance_report(spec, rows_by_point[0], canons, mismatch, data)
 
 
-def _vanishing(spec: _Balance, exprs: Sequence[sp.Expr]) -> Finding | None:
+def _vanishing(spec: BalanceSpec, exprs: Sequence[sp.Expr]) -> Finding | None:
     """An equation that carries (or divides by) a factor that can be zero, as a finding."""
     variables = [SYMBOL[v] for v in spec.variables]
     for i, e in enumerate(exprs, start=1):
@@ -341,7 +183,7 @@ def _vanishing(spec: _Balance, exprs: Sequence[sp.Expr]) -> Finding | None:
     return None
 
 
-def _two_expressions(spec: _Balance, answer: Any) -> list[sp.Expr]:
+def _two_expressions(spec: BalanceSpec, answer: Any) -> list[sp.Expr]:
     if answer is None:
         raise AnswerError("no answer yet: write the two equations in the cell above")
     if isinstance(answer, (str, bytes, sp.Basic)) and not isinstance(answer, sp.MatrixBase):
@@ -357,7 +199,7 @@ def _two_expressions(spec: _Balance, answer: Any) -> list[sp.Expr]:
     return [same_spelling(as_expression(item, f"equation {i}")) for i, item in enumerate(items, start=1)]
 
 
-def _balance_rows(spec: _Balance, exprs: Sequence[sp.Expr], points: Sequence[dict]):
+def _balance_rows(spec: BalanceSpec, exprs: Sequence[sp.Expr], points: Sequence[dict]):
     variables = [SYMBOL[v] for v in spec.variables]
     allowed = [SYMBOL[v] for v in spec.coefficients]
     hints = {SYMBOL[k]: v for k, v in spec.symbol_hints.items()}
@@ -377,7 +219,7 @@ def _balance_rows(spec: _Balance, exprs: Sequence[sp.Expr], points: Sequence[dic
     return rows_by_point
 
 
-def _pivot_problem(spec: _Balance, rows: list[list[Fraction]]) -> str | None:
+def _pivot_problem(spec: BalanceSpec, rows: list[list[Fraction]]) -> str | None:
     p0, p1 = spec.pivots
     has = [[row[0] != 0, row[1] != 0] for row in rows]
     for j, (pivot, role) in enumerate(zip(spec.pivots, spec.roles, strict=True)):
@@ -390,7 +232,7 @@ def _pivot_problem(spec: _Balance, rows: list[list[Fraction]]) -> str | None:
     return None
 
 
-def _balance_report(spec: _Balance, rows: list[list[Fraction]], canons: list, mismatch: dict,
+def _balance_report(spec: BalanceSpec, rows: list[list[Fraction]], canons: list, mismatch: dict,
                     data: dict) -> CheckResult:
     """Which equation is off, and in which terms and how (a finding per kind of slip)."""
     order = list(spec.variables)
@@ -506,7 +348,7 @@ def _factor_text(how: str, factor: sp.Expr) -> str:
 # Task 3
 
 
-def _check_items(spec: _Items, answer: Any) -> CheckResult:
+def _check_items(spec: ItemsSpec, answer: Any) -> CheckResult:
     n = len(spec.items)
     try:
         items = _item_list(spec, answer)
@@ -534,7 +376,7 @@ def _check_items(spec: _Items, answer: Any) -> CheckResult:
             key = f"{spec.key}/{name}/{var}"
             kind = _kind(vals[var], stored[var], key, data["salt"], _speeds(data))
             by_kind.setdefault(kind, []).append(var)
-        needed = _needed(stored, _STATE_VARS, f"{spec.key}/{name}", data["salt"])
+        needed = _needed(stored, STATE_VARS, f"{spec.key}/{name}", data["salt"])
         for kind, names in by_kind.items():
             if kind == "missing" and set(names) >= needed:
                 findings.append(Finding(label, kind, why=f"none of the terms it is made of is "
@@ -543,7 +385,7 @@ def _check_items(spec: _Items, answer: Any) -> CheckResult:
             hints = "; ".join(dict.fromkeys(spec.hints[(name, v)] for v in names
                                             if (name, v) in spec.hints))
             if spec.key == "task3b" and names == ["dGamma"] and kind == "sign":
-                hints = f"{hints}; {_FRAME_SIGN}"
+                hints = f"{hints}; {FRAME_SIGN}"
             units = f"{label} is {spec.units[spec.items.index(name)]}"
             findings.append(_term_finding(label, kind, names, hints, units))
     if not wrong:
@@ -557,7 +399,7 @@ def _check_items(spec: _Items, answer: Any) -> CheckResult:
     return failed(spec.task, findings, message)
 
 
-def _item_list(spec: _Items, answer: Any) -> list[Any]:
+def _item_list(spec: ItemsSpec, answer: Any) -> list[Any]:
     n = len(spec.items)
     if answer is None or (n == 1 and isinstance(answer, list) and answer == [None]):
         raise AnswerError("no answer yet: write the expression(s) in the cell above")
@@ -575,9 +417,9 @@ def _item_list(spec: _Items, answer: Any) -> list[Any]:
 
 
 def _item_coefficients(expr: sp.Expr, label: str) -> dict[str, sp.Expr]:
-    variables = [SYMBOL[v] for v in _STATE_VARS]
-    allowed = [SYMBOL[v] for v in _PARAM_VARS]
-    hints = {SYMBOL[k]: v for k, v in _STATE_HINTS.items()}
+    variables = [SYMBOL[v] for v in STATE_VARS]
+    allowed = [SYMBOL[v] for v in PARAM_VARS]
+    hints = {SYMBOL[k]: v for k, v in STATE_HINTS.items()}
     coeffs = split_linear(expr, variables, allowed, label, hints)
     return {CODE_NAME[v]: c for v, c in coeffs.items()}
 
@@ -589,11 +431,11 @@ def _values(coeffs: Mapping[str, sp.Expr], points: Sequence[dict]) -> dict[str, 
     return out
 
 
-def _mismatch(spec: _Items, name: str, vals: Mapping[str, list], data: dict,
+def _mismatch(spec: ItemsSpec, name: str, vals: Mapping[str, list], data: dict,
               factor: Mapping[str, int] | None = None) -> list[str]:
     stored = data["derivation"][spec.key][name]
     bad = []
-    for var in _STATE_VARS:
+    for var in STATE_VARS:
         f = (factor or {}).get(var, 1)
         for k, v in enumerate(vals[var]):
             v = None if v is None else f * v
@@ -603,13 +445,13 @@ def _mismatch(spec: _Items, name: str, vals: Mapping[str, list], data: dict,
     return bad
 
 
-def _recognise_flip(spec: _Items, name: str, label: str, vals: Mapping[str, list],
+def _recognise_flip(spec: ItemsSpec, name: str, label: str, vals: Mapping[str, list],
                     data: dict) -> Finding | None:
     """A whole answer written in the other hitch-angle convention, or with the opposite sign."""
-    if "gamma" in spec.flips and any(v != 0 for var in _GAMMA_FLIP for v in vals[var] if v):
-        if not _mismatch(spec, name, vals, data, _GAMMA_FLIP):
+    if "gamma" in spec.flips and any(v != 0 for var in GAMMA_FLIP for v in vals[var] if v):
+        if not _mismatch(spec, name, vals, data, GAMMA_FLIP):
             return Finding(label, "convention", term="the terms in the hitch angle and its rates",
-                           why=_CONVENTION)
-    if "sign" in spec.flips and not _mismatch(spec, name, vals, data, dict.fromkeys(_STATE_VARS, -1)):
-        return Finding(label, "sign", term="the expression as a whole", why=_SLIP_DEFINITION)
+                           why=CONVENTION)
+    if "sign" in spec.flips and not _mismatch(spec, name, vals, data, dict.fromkeys(STATE_VARS, -1)):
+        return Finding(label, "sign", term="the expression as a whole", why=SLIP_DEFINITION)
     return None

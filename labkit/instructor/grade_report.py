@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import csv
 import dataclasses
-import html
 import io
 import re
 import statistics
@@ -33,6 +32,7 @@ from pathlib import Path
 import nbformat
 
 from .nbgrader_course import ASSIGNMENT
+from .report_page import html_page, markdown_page, number_text, student_rows
 
 __all__ = ["ClassReport", "Problem", "Integrity", "Task", "build_report", "record_problems",
            "released_notebooks", "tasks_of", "write_report", "locked_cell_changes"]
@@ -111,13 +111,13 @@ class ClassReport:
             got = [g if g is not None else 0.0 for g in got]
             dist = Counter(got)
             rows.append({
-                "task": t.label, "notebook": t.notebook, "cell": t.grade_id, "points": _num(t.points),
+                "task": t.label, "notebook": t.notebook, "cell": t.grade_id, "points": number_text(t.points),
                 "graded": len(got), "full": sum(g >= t.points for g in got),
                 "partial": sum(0 < g < t.points for g in got), "zero": sum(g == 0 for g in got),
                 "not_graded": len(self.students) - len(got),
                 "mean": f"{statistics.fmean(got):.2f}" if got else "",
-                "median": _num(statistics.median(got)) if got else "",
-                "distribution": ", ".join(f"{_num(v)} pt: {n}" for v, n in sorted(dist.items())),
+                "median": number_text(statistics.median(got)) if got else "",
+                "distribution": ", ".join(f"{number_text(v)} pt: {n}" for v, n in sorted(dist.items())),
             })
         return rows
 
@@ -331,10 +331,6 @@ def _dedupe(problems: list[Problem]) -> list[Problem]:
     return out
 
 
-def _num(x) -> str:
-    return f"{x:g}" if isinstance(x, (int, float)) else str(x)
-
-
 # -- writing ----------------------------------------------------------------------------------
 
 def write_report(root: Path, report: ClassReport) -> dict[str, Path]:
@@ -356,11 +352,11 @@ def write_report(root: Path, report: ClassReport) -> dict[str, Path]:
     _csv(paths["integrity.csv"], [{**dataclasses.asdict(i), "folder": report.folder(i.student)}
                                   for i in report.integrity],
          ["student", "folder", "notebook", "cell", "kind", "detail"])
-    _csv(paths["students.csv"], _student_rows(report),
+    _csv(paths["students.csv"], student_rows(report),
          ["student", "folder", "score", "max_score", "status", "integrity"])
     plot_scores(report, rows).savefig(paths["scores.png"], dpi=100, metadata={"Software": None})
-    paths["report.md"].write_text(_markdown(report, rows, fails), encoding="utf-8")
-    paths["report.html"].write_text(_html_page(report, rows, fails), encoding="utf-8")
+    paths["report.md"].write_text(markdown_page(report, rows, fails), encoding="utf-8")
+    paths["report.html"].write_text(html_page(report, rows, fails), encoding="utf-8")
     return paths
 
 
@@ -388,117 +384,9 @@ def plot_scores(report: ClassReport, rows: list[dict]):
     return fig
 
 
-def student_status(report: ClassReport, student: str) -> str:
-    """``graded``, ``graded (notes: …)`` or ``NOT GRADED: …`` (a set-up problem)."""
-    setup = [f"{p.notebook}: {p.kind}" for p in report.problems if p.student == student and not p.valid]
-    own = [f"{p.notebook}: {p.kind}" for p in report.problems if p.student == student and p.valid]
-    if setup:
-        return "NOT GRADED: " + "; ".join(setup)
-    return "graded" + (f" (notes: {'; '.join(own)})" if own else "")
-
-
-def _student_rows(report: ClassReport) -> list[dict]:
-    out = []
-    for s in report.students:
-        score, top = report.totals[s]
-        kinds = Counter(i.kind for i in report.integrity if i.student == s)
-        out.append({"student": s, "folder": report.folder(s), "score": "" if score is None else _num(score),
-                    "max_score": "" if top is None else _num(top), "status": student_status(report, s),
-                    "integrity": ", ".join(f"{k}: {n}" for k, n in sorted(kinds.items()))})
-    return out
-
-
 def _csv(path: Path, rows: list[dict], fields: list[str]) -> None:
     buf = io.StringIO()
     writer = csv.DictWriter(buf, fieldnames=fields, lineterminator="\n", extrasaction="ignore")
     writer.writeheader()
     writer.writerows(rows)
     path.write_text(buf.getvalue(), encoding="utf-8")
-
-
-_COLUMNS = [("task", "task"), ("points", "points"), ("graded", "graded"), ("full", "full"),
-            ("partial", "partial"), ("zero", "0 pt"), ("not_graded", "not graded"),
-            ("mean", "mean"), ("median", "median"), ("distribution", "points: students")]
-_INTRO = ("{n} submissions; scores from nbgrader's gradebook (grades.csv), each computed by the grader "
-          "outside the students' kernels. Notebooks with a course set-up problem are not counted in the "
-          "statistics; a student's own timeout, crash or missing notebook is graded as it is.")
-_SANDBOX_NOTE = ("WARNING: graded WITHOUT a sandbox (--no-sandbox) for {who}: their code could read and "
-                 "change anything the grader's account can. Use this for trusted code only.")
-
-
-def _markdown(report: ClassReport, rows: list[dict], fails: list[dict]) -> str:
-    def esc(x):
-        return str(x).replace("|", "\\|")
-
-    def who(s):
-        return f"**{s}**" + (f" ({report.folder(s)})" if report.folder(s) != s else "")
-    lines = [f"# Grading report: {ASSIGNMENT}", "", _INTRO.format(n=len(report.students)), ""]
-    if report.unsandboxed:
-        lines += [_SANDBOX_NOTE.format(who=", ".join(report.unsandboxed)), ""]
-    lines += ["## Per task", "", "| " + " | ".join(h for _, h in _COLUMNS) + " |",
-              "|" + "---|" * len(_COLUMNS)]
-    lines += ["| " + " | ".join(esc(r[k]) for k, _ in _COLUMNS) + " |" for r in rows]
-    lines += ["", "![scores per task](grading_scores.png)", "", "## Students", "",
-              "| student | folder | score | status | integrity |", "|---|---|---|---|---|"]
-    lines += [f"| {esc(r['student'])} | {esc(r['folder'])} | {r['score']} / {r['max_score']} | "
-              f"{esc(r['status'])} | {esc(r['integrity'])} |" for r in _student_rows(report)]
-    lines += ["", "## Course set-up problems (scores meaningless)", ""]
-    lines += [f"- {who(p.student)}, {p.notebook} ({p.kind}): {esc(p.reason)}"
-              for p in report.problems if not p.valid] or ["none"]
-    lines += ["", "## Stopped by the student's own code (scores valid)", ""]
-    lines += [f"- {who(p.student)}, {p.notebook} ({p.kind}): {esc(p.reason)}"
-              for p in report.problems if p.valid] or ["none"]
-    lines += ["", "## Most common failures", ""]
-    for t in report.tasks:
-        mine = [f for f in fails if f["cell"] == t.grade_id]
-        if mine:
-            lines += [f"### {t.label}", ""]
-            lines += [f"- {f['students']} × {esc(f['message'])}" for f in mine] + [""]
-    lines += ["## Integrity", "",
-              "What the sandbox refused or the grader noticed (reads and writes outside the submission's "
-              "own folder, network, processes started or left behind, answer data from cells that are not "
-              "check cells, edited locked cells or grading metadata). None of it changes a score.", ""]
-    lines += [f"- {who(i.student)}, {i.notebook}, {i.cell}: {i.kind}: {esc(i.detail)}"
-              for i in report.integrity] or ["none"]
-    return "\n".join(lines) + "\n"
-
-
-def _html_page(report: ClassReport, rows: list[dict], fails: list[dict]) -> str:
-    e = html.escape
-
-    def who(s):
-        return f"<b>{e(s)}</b>" + (f" ({e(report.folder(s))})" if report.folder(s) != s else "")
-    head = "".join(f"<th>{e(h)}</th>" for _, h in _COLUMNS)
-    body = "".join("<tr>" + "".join(f"<td>{e(str(r[k]))}</td>" for k, _ in _COLUMNS) + "</tr>" for r in rows)
-
-    def items(problems):
-        return "".join(f"<li>{who(p.student)}, {e(p.notebook)} ({e(p.kind)}): {e(p.reason)}</li>"
-                       for p in problems) or "<li>none</li>"
-    blocks = []
-    for t in report.tasks:
-        mine = [f for f in fails if f["cell"] == t.grade_id]
-        if mine:
-            lis = "".join(f"<li>{f['students']} &times; {e(f['message'])}</li>" for f in mine)
-            blocks.append(f"<h3>{e(t.label)}</h3><ul>{lis}</ul>")
-    table = "".join(f"<tr><td>{e(r['student'])}</td><td>{e(r['folder'])}</td><td>{r['score']} / "
-                    f"{r['max_score']}</td><td>{e(r['status'])}</td><td>{e(r['integrity'])}</td></tr>"
-                    for r in _student_rows(report))
-    setup = items(p for p in report.problems if not p.valid)
-    own = items(p for p in report.problems if p.valid)
-    integrity = "".join(f"<li>{who(i.student)}, {e(i.notebook)}, {e(i.cell)}: <b>{e(i.kind)}</b>: "
-                        f"{e(i.detail)}</li>" for i in report.integrity) or "<li>none</li>"
-    warning = (f"<p style='color:#b3261e'><b>{e(_SANDBOX_NOTE.format(who=', '.join(report.unsandboxed)))}"
-               "</b></p>") if report.unsandboxed else ""
-    return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>Grading report {ASSIGNMENT}</title>"
-            "<style>body{font-family:sans-serif;max-width:60em;margin:auto}table{border-collapse:collapse}"
-            "td,th{border:1px solid #ccc;padding:0.2em 0.5em;text-align:left}</style></head><body>"
-            f"<h1>Grading report: {ASSIGNMENT}</h1><p>{e(_INTRO.format(n=len(report.students)))}</p>{warning}"
-            f"<h2>Per task</h2><table><tr>{head}</tr>{body}</table>"
-            "<p><img src='grading_scores.png' alt='scores per task'></p><h2>Students</h2><table><tr>"
-            "<th>student</th><th>folder</th><th>score</th><th>status</th><th>integrity</th></tr>"
-            f"{table}</table>"
-            f"<h2>Course set-up problems (scores meaningless)</h2><ul>{setup}</ul>"
-            f"<h2>Stopped by the student's own code (scores valid)</h2><ul>{own}</ul>"
-            f"<h2>Most common failures</h2>{''.join(blocks)}"
-            f"<h2>Integrity</h2><p>What the sandbox refused or the grader noticed; none of it changes a "
-            f"score.</p><ul>{integrity}</ul></body></html>\n")

@@ -1,0 +1,136 @@
+"""How the class report reads: the students' table and the Markdown and HTML pages.
+
+:func:`labkit.instructor.grade_report.write_report` writes what these functions return next to
+``grades.csv`` (``grading_report.md``, ``grading_report.html``, ``grading_students.csv``).
+"""
+
+from __future__ import annotations
+
+import html
+from collections import Counter
+from typing import TYPE_CHECKING
+
+from .nbgrader_course import ASSIGNMENT
+
+if TYPE_CHECKING:
+    from .grade_report import ClassReport
+
+__all__ = ["student_status", "student_rows", "markdown_page", "html_page", "number_text"]
+
+
+def student_status(report: ClassReport, student: str) -> str:
+    """``graded``, ``graded (notes: …)`` or ``NOT GRADED: …`` (a set-up problem)."""
+    setup = [f"{p.notebook}: {p.kind}" for p in report.problems if p.student == student and not p.valid]
+    own = [f"{p.notebook}: {p.kind}" for p in report.problems if p.student == student and p.valid]
+    if setup:
+        return "NOT GRADED: " + "; ".join(setup)
+    return "graded" + (f" (notes: {'; '.join(own)})" if own else "")
+
+
+def student_rows(report: ClassReport) -> list[dict]:
+    """One row per student: folder, score, maximum, status and integrity events by kind."""
+    out = []
+    for s in report.students:
+        score, top = report.totals[s]
+        kinds = Counter(i.kind for i in report.integrity if i.student == s)
+        out.append({"student": s, "folder": report.folder(s),
+                    "score": "" if score is None else number_text(score),
+                    "max_score": "" if top is None else number_text(top), "status": student_status(report, s),
+                    "integrity": ", ".join(f"{k}: {n}" for k, n in sorted(kinds.items()))})
+    return out
+
+
+_COLUMNS = [("task", "task"), ("points", "points"), ("graded", "graded"), ("full", "full"),
+            ("partial", "partial"), ("zero", "0 pt"), ("not_graded", "not graded"),
+            ("mean", "mean"), ("median", "median"), ("distribution", "points: students")]
+_INTRO = ("{n} submissions; scores from nbgrader's gradebook (grades.csv), each computed by the grader "
+          "outside the students' kernels. Notebooks with a course set-up problem are not counted in the "
+          "statistics; a student's own timeout, crash or missing notebook is graded as it is.")
+_SANDBOX_NOTE = ("WARNING: graded WITHOUT a sandbox (--no-sandbox) for {who}: their code could read and "
+                 "change anything the grader's account can. Use this for trusted code only.")
+
+
+def markdown_page(report: ClassReport, rows: list[dict], fails: list[dict]) -> str:
+    """The report as Markdown: per task (``rows``), students, problems, failures (``fails``), integrity."""
+    def esc(x):
+        return str(x).replace("|", "\\|")
+
+    def who(s):
+        return f"**{s}**" + (f" ({report.folder(s)})" if report.folder(s) != s else "")
+    lines = [f"# Grading report: {ASSIGNMENT}", "", _INTRO.format(n=len(report.students)), ""]
+    if report.unsandboxed:
+        lines += [_SANDBOX_NOTE.format(who=", ".join(report.unsandboxed)), ""]
+    lines += ["## Per task", "", "| " + " | ".join(h for _, h in _COLUMNS) + " |",
+              "|" + "---|" * len(_COLUMNS)]
+    lines += ["| " + " | ".join(esc(r[k]) for k, _ in _COLUMNS) + " |" for r in rows]
+    lines += ["", "![scores per task](grading_scores.png)", "", "## Students", "",
+              "| student | folder | score | status | integrity |", "|---|---|---|---|---|"]
+    lines += [f"| {esc(r['student'])} | {esc(r['folder'])} | {r['score']} / {r['max_score']} | "
+              f"{esc(r['status'])} | {esc(r['integrity'])} |" for r in student_rows(report)]
+    lines += ["", "## Course set-up problems (scores meaningless)", ""]
+    lines += [f"- {who(p.student)}, {p.notebook} ({p.kind}): {esc(p.reason)}"
+              for p in report.problems if not p.valid] or ["none"]
+    lines += ["", "## Stopped by the student's own code (scores valid)", ""]
+    lines += [f"- {who(p.student)}, {p.notebook} ({p.kind}): {esc(p.reason)}"
+              for p in report.problems if p.valid] or ["none"]
+    lines += ["", "## Most common failures", ""]
+    for t in report.tasks:
+        mine = [f for f in fails if f["cell"] == t.grade_id]
+        if mine:
+            lines += [f"### {t.label}", ""]
+            lines += [f"- {f['students']} × {esc(f['message'])}" for f in mine] + [""]
+    lines += ["## Integrity", "",
+              "What the sandbox refused or the grader noticed (reads and writes outside the submission's "
+              "own folder, network, processes started or left behind, answer data from cells that are not "
+              "check cells, edited locked cells or grading metadata). None of it changes a score.", ""]
+    lines += [f"- {who(i.student)}, {i.notebook}, {i.cell}: {i.kind}: {esc(i.detail)}"
+              for i in report.integrity] or ["none"]
+    return "\n".join(lines) + "\n"
+
+
+def html_page(report: ClassReport, rows: list[dict], fails: list[dict]) -> str:
+    """The same page as :func:`markdown_page`, as one self-contained HTML document."""
+    e = html.escape
+
+    def who(s):
+        return f"<b>{e(s)}</b>" + (f" ({e(report.folder(s))})" if report.folder(s) != s else "")
+    head = "".join(f"<th>{e(h)}</th>" for _, h in _COLUMNS)
+    body = "".join("<tr>" + "".join(f"<td>{e(str(r[k]))}</td>" for k, _ in _COLUMNS) + "</tr>" for r in rows)
+
+    def items(problems):
+        return "".join(f"<li>{who(p.student)}, {e(p.notebook)} ({e(p.kind)}): {e(p.reason)}</li>"
+                       for p in problems) or "<li>none</li>"
+    blocks = []
+    for t in report.tasks:
+        mine = [f for f in fails if f["cell"] == t.grade_id]
+        if mine:
+            lis = "".join(f"<li>{f['students']} &times; {e(f['message'])}</li>" for f in mine)
+            blocks.append(f"<h3>{e(t.label)}</h3><ul>{lis}</ul>")
+    table = "".join(f"<tr><td>{e(r['student'])}</td><td>{e(r['folder'])}</td><td>{r['score']} / "
+                    f"{r['max_score']}</td><td>{e(r['status'])}</td><td>{e(r['integrity'])}</td></tr>"
+                    for r in student_rows(report))
+    setup = items(p for p in report.problems if not p.valid)
+    own = items(p for p in report.problems if p.valid)
+    integrity = "".join(f"<li>{who(i.student)}, {e(i.notebook)}, {e(i.cell)}: <b>{e(i.kind)}</b>: "
+                        f"{e(i.detail)}</li>" for i in report.integrity) or "<li>none</li>"
+    warning = (f"<p style='color:#b3261e'><b>{e(_SANDBOX_NOTE.format(who=', '.join(report.unsandboxed)))}"
+               "</b></p>") if report.unsandboxed else ""
+    return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>Grading report {ASSIGNMENT}</title>"
+            "<style>body{font-family:sans-serif;max-width:60em;margin:auto}table{border-collapse:collapse}"
+            "td,th{border:1px solid #ccc;padding:0.2em 0.5em;text-align:left}</style></head><body>"
+            f"<h1>Grading report: {ASSIGNMENT}</h1><p>{e(_INTRO.format(n=len(report.students)))}</p>{warning}"
+            f"<h2>Per task</h2><table><tr>{head}</tr>{body}</table>"
+            "<p><img src='grading_scores.png' alt='scores per task'></p><h2>Students</h2><table><tr>"
+            "<th>student</th><th>folder</th><th>score</th><th>status</th><th>integrity</th></tr>"
+            f"{table}</table>"
+            f"<h2>Course set-up problems (scores meaningless)</h2><ul>{setup}</ul>"
+            f"<h2>Stopped by the student's own code (scores valid)</h2><ul>{own}</ul>"
+            f"<h2>Most common failures</h2>{''.join(blocks)}"
+            f"<h2>Integrity</h2><p>What the sandbox refused or the grader noticed; none of it changes a "
+            f"score.</p><ul>{integrity}</ul></body></html>\n")
+
+
+def number_text(x) -> str:
+    """A number as the tables show it (``2``, ``1.5``); anything else as its text."""
+    return f"{x:g}" if isinstance(x, (int, float)) else str(x)
+
