@@ -31,7 +31,7 @@ _LAZY = {
 # every public module and subpackage, so ``labkit.widgets.LQRTuner(...)`` works after a plain
 # ``import labkit`` (tests/test_package.py compares this set with the files of the package)
 _SUBMODULES = {"symbols", "params", "linear_model", "stability", "simulation", "manoeuvres", "plots",
-               "checks", "course", "notation", "errors", "lqr", "performance", "studies", "widgets",
+               "checks", "saved_work", "notation", "errors", "lqr", "performance", "studies", "widgets",
                "handin", "variants", "riccati"}
 
 __all__ = sorted(_LAZY)

@@ -51,14 +51,14 @@ class _File:
 
 def saved_model() -> _File:
     """The model file notebook 02 saved, as the grader should read it (its text, not code)."""
-    from .course import MODEL_FILE
+    from .saved_work import MODEL_FILE
 
     return _File(MODEL_FILE)
 
 
 def saved_equations() -> _File:
     """The equations file notebook 01 saved (its text)."""
-    from .course import EQUATIONS_FILE
+    from .saved_work import EQUATIONS_FILE
 
     return _File(EQUATIONS_FILE)
 

@@ -31,7 +31,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 import labkit
-from labkit import checks, course, lqr, performance, studies
+from labkit import checks, lqr, performance, saved_work, studies
 from labkit.linear_model import ModelFileError
 from labkit.params import ParamsError
 
@@ -83,13 +83,13 @@ def make_env(folder: Path) -> Env:
     model, params = R.model(), labkit.load_params()
     folder = Path(folder)
     (folder / "fifos").mkdir(exist_ok=True)
-    for name in ("fifo.yaml", course.MODEL_FILE, course.EQUATIONS_FILE):
+    for name in ("fifo.yaml", saved_work.MODEL_FILE, saved_work.EQUATIONS_FILE):
         path = folder / "fifos" / name
         if not path.exists():
             os.mkfifo(path)
     (folder / "saved").mkdir(exist_ok=True)
-    course.save_equations(R.equations(), folder / "saved")
-    text = (folder / "saved" / course.EQUATIONS_FILE).read_text()
+    saved_work.save_equations(R.equations(), folder / "saved")
+    text = (folder / "saved" / saved_work.EQUATIONS_FILE).read_text()
     crit = labkit.critical_speed(model, params)
     return Env(model, params, folder, crit,
                lqr.design(model, params, 30.0, "delta_t", [1.0, 1.0, 1.0, 1.0]),
@@ -140,7 +140,7 @@ def _one_name(s, env: Env) -> bool:
 
 
 def _equations_kept(env: Env) -> bool:
-    return (env.folder / "saved" / course.EQUATIONS_FILE).read_text() == env.equations_text
+    return (env.folder / "saved" / saved_work.EQUATIONS_FILE).read_text() == env.equations_text
 
 
 # ---------------------------------------------------------------------------------------------
@@ -212,13 +212,13 @@ CASES: list[Case] = [
          Refusal(ParamsError, ("fifo.yaml", "FIFO", "regular file"))),
     Case("load_params_proc_file", EXTRA, lambda e: labkit.load_params("/proc/self/status"),
          Refusal(ParamsError, ("/proc/self/status",))),
-    Case("model_load_fifo", HANG, lambda e: labkit.LinearModel.load(_fifo(course.MODEL_FILE)(e)),
-         Refusal(ModelFileError, (course.MODEL_FILE, "FIFO"))),
+    Case("model_load_fifo", HANG, lambda e: labkit.LinearModel.load(_fifo(saved_work.MODEL_FILE)(e)),
+         Refusal(ModelFileError, (saved_work.MODEL_FILE, "FIFO"))),
     Case("load_student_model_fifo", HANG,
-         lambda e: course.load_student_model(e.folder / "fifos"),
-         Refusal(course.StudentModelFileError, (course.MODEL_FILE, "FIFO", "notebook 02"))),
-    Case("load_equations_fifo", HANG, lambda e: course.load_equations(e.folder / "fifos"),
-         Refusal(course.StudentModelFileError, (course.EQUATIONS_FILE, "FIFO", "notebook 01"))),
+         lambda e: saved_work.load_student_model(e.folder / "fifos"),
+         Refusal(saved_work.StudentModelFileError, (saved_work.MODEL_FILE, "FIFO", "notebook 02"))),
+    Case("load_equations_fifo", HANG, lambda e: saved_work.load_equations(e.folder / "fifos"),
+         Refusal(saved_work.StudentModelFileError, (saved_work.EQUATIONS_FILE, "FIFO", "notebook 01"))),
     Case("simulate_1e5_s", HANG,
          lambda e: labkit.simulate(e.params, 25, 1e5, dt=10, delta_f=labkit.course_sine_steer),
          Refusal(ValueError, ("t_end = 100000 s", "max_step", "integrator steps", "shorten t_end"))),
@@ -305,7 +305,7 @@ CASES: list[Case] = [
          lambda e: checks.check_lqr_gain(e.design_t.L, [1] * 4, e.model, e.params, "delta_t", vx=-1),
          Verdict(("could not be analysed", "vx", "got -1"))),
     Case("save_equations_refused_keeps_the_file", EXTRA,
-         lambda e: course.save_equations(None, e.folder / "saved"),
+         lambda e: saved_work.save_equations(None, e.folder / "saved"),
          Refusal(checks.CheckFailed, ("nothing saved",)), keeps=_equations_kept),
 ]
 

@@ -127,8 +127,8 @@ def hand_in_of(gid: str, given: dict[str, Any], folder) -> dict:
     """
     from pathlib import Path
 
-    from labkit.course import EQUATIONS_FILE, MODEL_FILE
     from labkit.handin import encode
+    from labkit.saved_work import EQUATIONS_FILE, MODEL_FILE
 
     def file(model, name):
         path = model.save(Path(folder) / name)

@@ -49,7 +49,7 @@ import nbformat
 import pytest
 
 import labkit
-from labkit import course
+from labkit import saved_work
 
 from . import labdriver as lab
 from . import reference
@@ -265,8 +265,8 @@ def _sha(paths) -> dict[str, str]:
 def _student_tree(release_dir: Path) -> None:
     """Hand-off files of a student who finished notebooks 01 and 02 (the reference answers)."""
     folder = release_dir / "notebooks"
-    course.save_equations(reference.equations(), folder)
-    course.save_student_model(labkit.LinearModel.from_equations(reference.equations()), folder)
+    saved_work.save_equations(reference.equations(), folder)
+    saved_work.save_student_model(labkit.LinearModel.from_equations(reference.equations()), folder)
 
 
 def _matching_kernel_panel(page_panel: dict, kernel_panels: list[dict]) -> dict | None:
@@ -376,8 +376,8 @@ def _run_tree(tree: TreeRun, chromium: str, deadline: lab.Deadline, env: dict, s
 
 
 def _writes_files(path: Path) -> bool:
-    """Does the notebook save a file that later notebooks read (``course.save_...``)?"""
-    return any("course.save_" in c.source for c in _committed(path).cells if c.cell_type == "code")
+    """Does the notebook save a file that later notebooks read (``saved_work.save_...``)?"""
+    return any("saved_work.save_" in c.source for c in _committed(path).cells if c.cell_type == "code")
 
 
 def _run_notebooks(tree: TreeRun, server: lab.LabServer, context, deadline: lab.Deadline,

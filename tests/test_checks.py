@@ -353,7 +353,7 @@ def test_linear_system_singular_at_table1_fails_with_its_own_message(case, permi
     (``permissive``: a from_equations without its own l2t = 0 test).
     """
     import labkit.linear_model as lm
-    from labkit import course
+    from labkit import saved_work
 
     if permissive:
         monkeypatch.setattr(lm, "_check_zero_l2t", lambda *args: None, raising=False)
@@ -361,7 +361,7 @@ def test_linear_system_singular_at_table1_fails_with_its_own_message(case, permi
     text = failed(checks.check_linear_system(make(R.equations())), "Task 4", *words)
     assert "could not be analysed" not in text
     with pytest.raises(CheckFailed, match="nothing saved"):  # nor is it saved for notebook 02
-        course.save_equations(make(R.equations()), tmp_path)
+        saved_work.save_equations(make(R.equations()), tmp_path)
     assert not list(tmp_path.iterdir())
 
 

@@ -32,7 +32,7 @@ import sympy as sp
 from nbclient import NotebookClient
 
 from labkit.checks._exact import CODE_NAME
-from labkit.course import MODEL_FILE
+from labkit.saved_work import MODEL_FILE
 
 from . import reference as R
 
@@ -556,7 +556,7 @@ def test_answered_lqr_notebook_runs_with_the_release_and_passes_its_checks(stude
 
 def test_a_release_with_variants_gives_each_student_their_own_parameters(tmp_path):
     from labkit import variants
-    from labkit.course import EQUATIONS_FILE
+    from labkit.saved_work import EQUATIONS_FILE
 
     dest = tmp_path / "student"
     proc = labkit_cli("release", str(dest), "--variants", "ht2025")

@@ -131,7 +131,7 @@ def setup_problem(task: str, **arguments: Any) -> CheckResult | None:
     from ..linear_model import LinearModel
     from ..params import Params
 
-    wanted = {"model": (LinearModel, "your labkit.LinearModel (labkit.course.load_student_model() "
+    wanted = {"model": (LinearModel, "your labkit.LinearModel (labkit.saved_work.load_student_model() "
                                       "reads the one notebook 02 saved)"),
               "params": (Params, "the lab's labkit.Params (params = labkit.load_params())")}
     for name, value in arguments.items():

@@ -1,4 +1,4 @@
-"""The files that connect the notebooks, and the errors a notebook run out of order gives.
+"""The student's work saved between notebooks (equations, model), and the errors of a wrong order.
 
 Notebook 01 ends by saving the student's four Task 4 equations (:func:`save_equations`);
 notebook 02 starts from them (:func:`load_equations`) and ends by saving the student's linear

@@ -1,4 +1,4 @@
-"""labkit.course: the files that hand results from one notebook to the next."""
+"""labkit.saved_work: the files that hand results from one notebook to the next."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from labkit import ModelFileError, course
+from labkit import ModelFileError, saved_work
 from labkit import symbols as S
 from labkit.checks import CheckFailed
 from labkit.linear_model import LinearModel
@@ -20,36 +20,36 @@ ROOT = Path(__file__).resolve().parent.parent
 
 def test_equations_round_trip_in_the_current_folder(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    path = course.save_equations(R.equations())
-    assert path == tmp_path / course.EQUATIONS_FILE
-    loaded = course.load_equations()
+    path = saved_work.save_equations(R.equations())
+    assert path == tmp_path / saved_work.EQUATIONS_FILE
+    loaded = saved_work.load_equations()
     assert [e - r for e, r in zip(loaded, R.equations(), strict=True)] == [0, 0, 0, 0]
 
 
 def test_model_round_trip(tmp_path):
-    course.save_student_model(R.model(), tmp_path)
-    model = course.load_student_model(tmp_path)
+    saved_work.save_student_model(R.model(), tmp_path)
+    model = saved_work.load_student_model(tmp_path)
     assert isinstance(model, LinearModel)
     assert (model.M - R.model().M).is_zero_matrix
 
 
 def test_missing_files_say_which_notebook_to_finish(tmp_path):
-    with pytest.raises(course.NotebookOrderError) as info:
-        course.load_student_model(tmp_path)
+    with pytest.raises(saved_work.NotebookOrderError) as info:
+        saved_work.load_student_model(tmp_path)
     assert "02-linear-check" in str(info.value) and "to the end" in str(info.value)
     assert "02-linear-check" in info.value._render_traceback_()[0]
-    with pytest.raises(course.NotebookOrderError, match="01-derivation"):
-        course.load_equations(tmp_path)
+    with pytest.raises(saved_work.NotebookOrderError, match="01-derivation"):
+        saved_work.load_equations(tmp_path)
 
 
 def test_saving_nothing_or_invalid_equations_saves_nothing(tmp_path):
     with pytest.raises(CheckFailed, match="nothing saved: no answer yet"):
-        course.save_equations(None, tmp_path)
+        saved_work.save_equations(None, tmp_path)
     with pytest.raises(CheckFailed, match="not linear"):
-        course.save_equations([R.equations()[0] ** 2, *R.equations()[1:]], tmp_path)
-    assert not (tmp_path / course.EQUATIONS_FILE).exists()
+        saved_work.save_equations([R.equations()[0] ** 2, *R.equations()[1:]], tmp_path)
+    assert not (tmp_path / saved_work.EQUATIONS_FILE).exists()
     with pytest.raises(TypeError):
-        course.save_student_model(R.equations(), tmp_path)
+        saved_work.save_student_model(R.equations(), tmp_path)
 
 
 def _digest(body):
@@ -64,13 +64,13 @@ def _digest(body):
     (lambda doc: {**doc, "format": "pickle"}, ["not a labkit model file"]),
 ])
 def test_damaged_or_edited_file_gives_a_clear_error(tmp_path, tamper, words):
-    path = course.save_student_model(R.model(), tmp_path)
+    path = saved_work.save_student_model(R.model(), tmp_path)
     doc = json.loads(path.read_text())
     out = tamper(doc)
     path.write_text(out if isinstance(out, str) else json.dumps(doc if out is None else out))
     with pytest.raises(ModelFileError) as info:
-        course.load_student_model(tmp_path)
-    assert isinstance(info.value, course.StudentModelFileError)
+        saved_work.load_student_model(tmp_path)
+    assert isinstance(info.value, saved_work.StudentModelFileError)
     for w in words + ["02-linear-check"]:
         assert w in str(info.value)
 
@@ -82,11 +82,11 @@ def test_damaged_or_edited_file_gives_a_clear_error(tmp_path, tamper, words):
     ([{"num": "1"}] * 4, ["not a valid model"]),
 ])
 def test_crafted_file_with_valid_checksum_is_refused_without_running_anything(tmp_path, body, words):
-    path = tmp_path / course.MODEL_FILE
+    path = tmp_path / saved_work.MODEL_FILE
     path.write_text(json.dumps({"format": "labkit-linear-model", "version": 1, "equations": body,
                                 "sha256": _digest(body)}))
-    with pytest.raises(course.StudentModelFileError) as info:
-        course.load_student_model(tmp_path)
+    with pytest.raises(saved_work.StudentModelFileError) as info:
+        saved_work.load_student_model(tmp_path)
     for w in words:
         assert w in str(info.value)
     assert not (tmp_path / "pwned").exists()
@@ -97,11 +97,11 @@ def test_deeply_nested_file_is_refused(tmp_path):
     for _ in range(300):  # deeper than the loader accepts (200)
         tree = {"add": [tree, {"num": "1"}]}
     body = [tree] * 4
-    path = tmp_path / course.MODEL_FILE
+    path = tmp_path / saved_work.MODEL_FILE
     path.write_text(json.dumps({"format": "labkit-linear-model", "version": 1, "equations": body,
                                 "sha256": _digest(body)}))
-    with pytest.raises(course.StudentModelFileError, match="too large or too deeply nested"):
-        course.load_student_model(tmp_path)
+    with pytest.raises(saved_work.StudentModelFileError, match="too large or too deeply nested"):
+        saved_work.load_student_model(tmp_path)
 
 
 def test_texts_name_only_notebooks_that_exist():
@@ -121,24 +121,24 @@ def _without_factor_two():
 
 def test_saving_and_loading_a_model_that_fails_task_4_warns(tmp_path):
     """A wrong model travels on only with a plain warning at every hand-off."""
-    from labkit.course import FailedCheckWarning
+    from labkit.saved_work import FailedCheckWarning
 
     wrong = _without_factor_two()
     with pytest.warns(FailedCheckWarning, match="do not pass the Task 4 check.*wrong model"):
-        course.save_equations(wrong, tmp_path)
+        saved_work.save_equations(wrong, tmp_path)
     with pytest.warns(FailedCheckWarning, match="notebook 01 saved do not pass"):
-        f = course.load_equations(tmp_path)
+        f = saved_work.load_equations(tmp_path)
     with pytest.warns(FailedCheckWarning, match="this model does not pass"):
-        course.save_student_model(LinearModel.from_equations(f), tmp_path)
+        saved_work.save_student_model(LinearModel.from_equations(f), tmp_path)
     with pytest.warns(FailedCheckWarning, match="notebook 02 saved does not pass.*wrong model"):
-        course.load_student_model(tmp_path)
+        saved_work.load_student_model(tmp_path)
     # the hidden tests load without the warning: nbgrader fails a graded cell that writes stderr
     import warnings
 
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        course.load_equations(tmp_path, warn=False)
-        course.load_student_model(tmp_path, warn=False)
+        saved_work.load_equations(tmp_path, warn=False)
+        saved_work.load_student_model(tmp_path, warn=False)
 
 
 def test_a_right_model_travels_on_without_a_warning(tmp_path):
@@ -146,7 +146,7 @@ def test_a_right_model_travels_on_without_a_warning(tmp_path):
 
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        course.save_equations(R.equations(), tmp_path)
-        course.save_student_model(R.model(), tmp_path)
-        course.load_equations(tmp_path)
-        course.load_student_model(tmp_path)
+        saved_work.save_equations(R.equations(), tmp_path)
+        saved_work.save_student_model(R.model(), tmp_path)
+        saved_work.load_equations(tmp_path)
+        saved_work.load_student_model(tmp_path)
