@@ -63,12 +63,36 @@ def saved_equations() -> _File:
     return _File(EQUATIONS_FILE)
 
 
-def hand_in(grade_id: str, **answers: Any) -> None:
+def hand_in(grade_id: str, *, saved: str | None = None, **answers: Any) -> None:
     """Hand the answers of the check cell ``grade_id`` to the grader (see the module docstring).
+
+    The hidden part of a check cell is this one call, e.g.
+    ``labkit.handin.hand_in("task6a-estimate-check", v_estimate=v_estimate, speeds=speeds,
+    saved="model")``.
+
+    Parameters
+    ----------
+    grade_id : str
+        The check cell's nbgrader grade id.
+    saved : {"equations", "model"}, optional
+        Hand in, last and under this name, the file an earlier notebook saved: notebook 01's
+        equations (:func:`saved_equations`) or notebook 02's model (:func:`saved_model`).
+    **answers
+        The answers by name, as the grader's verdict for ``grade_id`` reads them.
 
     Never raises for an answer it cannot encode: that answer is handed in as "not readable" with
     its type, and the grader judges it as such.
+
+    Raises
+    ------
+    ValueError
+        If ``saved`` is not one of the two files (a mistake in the notebook, not in an answer).
     """
+    if saved is not None:
+        files = {"equations": saved_equations, "model": saved_model}
+        if saved not in files:
+            raise ValueError(f"hand_in: saved must be 'equations' or 'model', got {saved!r}")
+        answers[saved] = files[saved]()
     payload = {"grade_id": str(grade_id), "answers": {k: encode(v) for k, v in answers.items()},
                "variant": declared_variant()}
     if os.environ.get(SANDBOX_VARIABLE):

@@ -65,6 +65,15 @@ def test_saved_files_travel_as_text(tmp_path, monkeypatch):
     assert isinstance(missing, FileText) and missing.text is None and "no such file" in missing.why
     (tmp_path / missing.name).write_text('{"format": "x"}')
     assert _round_trip(saved_model()).text == '{"format": "x"}'
+    # saved="model" hands in the same file under the same name, last, as model=saved_model()
+    shown = []
+    monkeypatch.setenv(SANDBOX_VARIABLE, "1")
+    monkeypatch.setattr("IPython.display.display", lambda obj, raw: shown.append(obj[MIME]))
+    hand_in("task6a-estimate-check", v_estimate=20.0, model=saved_model())
+    hand_in("task6a-estimate-check", v_estimate=20.0, saved="model")
+    assert shown[0] == shown[1] and list(shown[1]["answers"]) == ["v_estimate", "model"]
+    with pytest.raises(ValueError, match="saved must be 'equations' or 'model', got 'modle'"):
+        hand_in("task6a-estimate-check", v_estimate=20.0, saved="modle")
 
 
 def test_in_the_sandbox_hand_in_only_shows_the_data(monkeypatch):
