@@ -1,4 +1,4 @@
-"""Benchmark of the top-view animation (issue 17, "animations cost only what they show").
+"""Benchmark of the top-view animation (an animation costs only the frames it shows).
 
 Run from the project root:  python benchmarks/bench_animation.py [--repeats N]
 

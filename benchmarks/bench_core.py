@@ -1,4 +1,4 @@
-"""Benchmark of the labkit core (issue 2): every figure is measured side by side in one run.
+"""Benchmark of the labkit core: every figure is measured side by side in one run.
 
 Run from the project root:  python benchmarks/bench_core.py
 
@@ -60,7 +60,7 @@ def main() -> None:
     speeds = np.linspace(1, 50, 1000)
     A = model.state_space(params, speeds)[0]
 
-    print("labkit core benchmark (issue 2)  —  python benchmarks/bench_core.py")
+    print("labkit core benchmark  —  python benchmarks/bench_core.py")
     print(f"machine: {sys.platform}, numpy {np.__version__}, sympy {sp.__version__}\n")
 
     # 1. damping sweep over 1000 speeds -------------------------------------------------------

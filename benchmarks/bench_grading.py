@@ -12,7 +12,7 @@ same class twice, side by side in one run: once with ``--jobs 1`` and once with 
 * wall seconds per submission, and the wall time of the whole class for each ``--jobs``;
 * the ratio of the two wall times, and the load average before and after.
 
-Targets (issue 15): ≤ 30 s CPU per complete submission; ``--jobs 2`` ≤ 0.6 × the wall time of
+Targets: ≤ 30 s CPU per complete submission; ``--jobs 2`` ≤ 0.6 × the wall time of
 ``--jobs 1`` (on two cores).  Wall times depend on what else the machine runs: compare the
 ratio, which both sides share.
 """

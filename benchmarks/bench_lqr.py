@@ -1,4 +1,4 @@
-"""Benchmark of the LQR core (issues 10 and 17): the scheduled sweep against a control.lqr loop.
+"""Benchmark of the LQR core: the scheduled sweep against a control.lqr loop.
 
 Run from the project root:  python benchmarks/bench_lqr.py [--repeats N]
 

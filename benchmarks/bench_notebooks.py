@@ -1,11 +1,11 @@
-"""Benchmark of the notebooks and of every check (issues 3, 9 and 17).
+"""Benchmark of the notebooks and of every check.
 
 Run from the project root:  python benchmarks/bench_notebooks.py [--repeats N] [--no-checks]
 
 * Notebooks: 01 to 05, each executed from a fresh kernel (kernel start included), in order (each
   reads the files the one before wrote), without writing it back, as ``python -m labkit execute``
   runs them; the figure is the median over the repeats, the load average is printed before each
-  notebook.  Targets: 01–05 together ≤ 40 s at a load average ≤ 2 (issue 17; the load is
+  notebook.  Targets: 01–05 together ≤ 40 s at a load average ≤ 2 (the load is
   printed, on a busier machine the times scale with it); 01 and 02 together ≤ 20 s; 04 ≤ 30 s.
 * Checks: wall time of one call on a right answer and on a wrong one (the wrong one is the
   slower path: it also tests every recognised mistake); median of 5 calls, each with sympy's

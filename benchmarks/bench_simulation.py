@@ -1,4 +1,4 @@
-"""Benchmark of the nonlinear simulation (issue 4), every figure measured side by side in one run.
+"""Benchmark of the nonlinear simulation, every figure measured side by side in one run.
 
 Run from the project root:  python benchmarks/bench_simulation.py [--quick]
 
@@ -6,7 +6,7 @@ The course manoeuvre (v0 = 30 m/s, one period of 0.1° sin(2(t − 1)) front ste
 outputs every 10 ms) at rtol 1e-8 is simulated by
 
 * labkit.simulate (hand-written Kane form in plain floats, LSODA via scipy.integrate.odeint);
-* the straightforward baseline the issue names: the sympy.physics.mechanics model of
+* the straightforward baseline: the sympy.physics.mechanics model of
   tests/mechanics.py with its sympy expressions evaluated at every step (numbers substituted
   with ``xreplace``, mass matrix solved with numpy), integrated with
   scipy.integrate.solve_ivp(method="LSODA") at the same tolerances and step limit.  It needs
@@ -20,7 +20,7 @@ outputs every 10 ms) at rtol 1e-8 is simulated by
 Timings are medians of interleaved repeats, so a busy machine slows all sides alike.  The
 symbolic derivation and lambdify (a few seconds, done once) are not timed.
 
-Scaling with the simulated time (issue 8): the same manoeuvre run for 900 s, 3600 s and
+Scaling with the simulated time: the same manoeuvre run for 900 s, 3600 s and
 14400 s (outputs every 10 ms, up to 1.44 million points); the cost per simulated second must
 stay about constant (linear total cost; it used to grow with t_end: quadratic).  Run only this
 part with ``--scaling``.

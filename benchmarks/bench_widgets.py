@@ -1,4 +1,4 @@
-"""Benchmark of the live panels (issues 9 and 17): one slider update of each panel, side by side.
+"""Benchmark of the live panels: one slider update of each panel, side by side.
 
 Run from the project root:  python benchmarks/bench_widgets.py [--moves N]
 

@@ -1,4 +1,4 @@
-"""Probe of issue 18: rerun its bad inputs and faults and print how labkit answers each.
+"""Probe of labkit's bad inputs and faults: rerun them and print how labkit answers each.
 
 Run from the project root:  python benchmarks/probe_reliability.py [--timeout S] [--no-contract]
 
@@ -6,10 +6,10 @@ Every case of ``tests/reliability_cases.py`` is run in a forked process, killed 
 limit, and classified: ``clear`` (a refusal that names the argument, its value and what is
 accepted), ``handled`` (the right answer, checked independently), ``unclear``, ``silently
 wrong``, ``hang``, ``lost work``.  Then the "could not be analysed" contract of every public check
-(wrong arity, None and wrong types in every argument).  Target (the issue's): 0 silently wrong,
+(wrong arity, None and wrong types in every argument).  Target: 0 silently wrong,
 0 hangs, 0 lost work, at most 5 unclear.  The exit status is 1 when the target is missed.
 
-Not probed here: the instructor-side cases of the issue (``course --force``, ``--submissions
+Not probed here: the instructor-side cases (``course --force``, ``--submissions
 class.zip``, students without a notebook, the non-editable recipe), which go with sandboxed
 grading.
 """
@@ -46,7 +46,7 @@ def main() -> int:
         start = time.perf_counter()
         env = RC.make_env(Path(tmp))
         print(f"set-up (model, designs, FIFOs): {time.perf_counter() - start:.1f} s\n")
-        counts = _table("the issue's cases", RC.CASES, env, args.timeout, show_all=True)
+        counts = _table("the bad inputs and faults", RC.CASES, env, args.timeout, show_all=True)
         if not args.no_contract:
             contract = _table("the contract of every check", RC.contract_cases(), env,
                               args.timeout, show_all=False)

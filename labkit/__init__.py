@@ -1,11 +1,19 @@
 """labkit: the car–trailer stability lab (TSFS02 computer exercise 5) in Python.
 
-Layers, importing one way only: :mod:`labkit.params` (Table 1, and :mod:`labkit.variants`,
-each student's own variant of it) → :mod:`labkit.symbols`
-(notation) → numeric core (:mod:`labkit.linear_model`, :mod:`labkit.stability`,
-:mod:`labkit.simulation`, :mod:`labkit.studies`, :mod:`labkit.lqr`) → :mod:`labkit.checks` and
-:mod:`labkit.plots` → :mod:`labkit.widgets`.  The core never imports matplotlib or ipywidgets.
-Names are loaded on first use, so ``import labkit`` stays fast.
+Layers, importing one way only (each from the ones before it):
+
+1. :mod:`labkit.params` (Table 1, and :mod:`labkit.variants`, each student's own variant of it)
+   → :mod:`labkit.symbols` (the notation, tabled by :mod:`labkit.notation`);
+2. the numeric core: :mod:`labkit.linear_model`, :mod:`labkit.stability`,
+   :mod:`labkit.simulation` (steering inputs in :mod:`labkit.manoeuvres`), :mod:`labkit.studies`,
+   :mod:`labkit.lqr` (its Riccati solver :mod:`labkit.riccati`) and :mod:`labkit.performance`;
+3. :mod:`labkit.checks` (the notebooks' checks), :mod:`labkit.saved_work` (the student's work
+   saved between notebooks), :mod:`labkit.handin` (answers handed to the grader) and
+   :mod:`labkit.plots`;
+4. :mod:`labkit.widgets`.
+
+:mod:`labkit.errors` holds the set-up error every layer may raise.  The core never imports
+matplotlib or ipywidgets.  Names are loaded on first use, so ``import labkit`` stays fast.
 """
 
 from __future__ import annotations

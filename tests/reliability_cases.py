@@ -1,4 +1,4 @@
-"""The bad inputs and faults of issue 18, each with what labkit must do: refuse clearly or answer right.
+"""Bad inputs and faults, each with what labkit must do: refuse clearly or answer right.
 
 Shared by ``tests/test_reliability.py`` (one test per case) and ``benchmarks/probe_reliability.py``
 (reruns the list and prints the classification).  A case is a call on an :class:`Env` (the
@@ -61,7 +61,7 @@ class Answer:
 @dataclasses.dataclass(frozen=True)
 class Case:
     name: str
-    was: str                      # how the issue's probe classified it
+    was: str                      # how the probe classified it before labkit handled it
     call: Callable[[Env], Any]
     expect: Refusal | Verdict | Answer
     keeps: Callable[[Env], bool] | None = None   # True while the user's files are intact

@@ -1,4 +1,4 @@
-"""labkit.errors: problems of the course's set-up are recognisable as such (issue 8)."""
+"""labkit.errors: problems of the course's set-up are recognisable as such."""
 
 from __future__ import annotations
 

@@ -135,7 +135,7 @@ def test_a_course_that_cannot_be_made_leaves_nothing_behind(tmp_path, monkeypatc
 
 
 # ---------------------------------------------------------------------------------------------
-# time limits, the course folder and bad arguments (issue 8)
+# time limits, the course folder and bad arguments: refused with the argument named
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -315,7 +315,7 @@ def test_checksummed_but_malformed_files(tmp_path, payload, fragment):
 
 
 # ---------------------------------------------------------------------------------------------
-# bounded work on crafted model files, and save() refusing what load() refuses (issue 8)
+# bounded work on crafted model files, and save() refusing what load() refuses
 
 
 def _write_model_file(path, body):
@@ -380,7 +380,7 @@ def test_save_into_a_missing_folder_or_onto_a_folder(tmp_path, model):
 
 
 # ---------------------------------------------------------------------------------------------
-# arguments named in errors (issue 8)
+# arguments named in errors
 
 
 @pytest.mark.parametrize("bad", ["fast", None, True, 1 + 2j, np.array([10.0, 20 + 1j]),

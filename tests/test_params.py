@@ -187,7 +187,7 @@ def test_params_constructor_validates():
 
 
 # ---------------------------------------------------------------------------------------------
-# bounded loading: no file makes load_params slow (issue 8)
+# bounded loading: no file makes load_params slow
 
 
 def _bomb(levels: int = 6, width: int = 10) -> str:

@@ -75,7 +75,7 @@ def test_trailer_steering_inherits_the_divergence_speed(model, params):
 
 
 def test_effort_report_says_how_hard_each_actuator_worked_and_when_a_run_stopped(model, params):
-    """The unlimited 15° release with Q_t = [1, 100, 100, 1e4] (issue 16) stops at 0.18 s; the
+    """The unlimited 15° release with Q_t = [1, 100, 100, 1e4] stops at 0.18 s; the
     report says so with the steering it needed, and for the others their peak, time at the
     limit and hitch angle left, each computed here directly from the runs."""
     v = critical_speed(model, params).vx + 3.0

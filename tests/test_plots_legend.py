@@ -241,7 +241,7 @@ def test_05_control_figures(lab):
                lqr.design(model, params, v_run, "DeltaM", [1e6, 1e7, 1e7, 1e8])]
     hard = [labkit.simulate(params, v_run, 8.0, feedback=d, limits=lim, Gamma0=np.radians(15.0))
             for d in designs for lim in (None, limits)]
-    assert hard[0].status != "end_time"  # the early stop of issue 16 is part of the picture
+    assert hard[0].status != "end_time"  # the early stop of this unlimited run is part of the picture
     art = plots.plot_control_runs(hard, ["δt unlimited", "δt limited", "ΔM unlimited", "ΔM limited"],
                                   limits=limits)
     assert_legend_tells_the_truth(art["axes"][0])

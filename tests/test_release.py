@@ -421,7 +421,7 @@ def test_answered_student_notebook_passes_its_checks(student_runs):
 
 
 # ---------------------------------------------------------------------------------------------
-# --force replaces only what the release wrote; a failed release leaves the old one (issue 8)
+# --force replaces only what the release wrote; a failed release leaves the old one
 
 
 def _snapshot(folder: Path) -> dict[str, bytes]:
@@ -551,7 +551,7 @@ def test_answered_lqr_notebook_runs_with_the_release_and_passes_its_checks(stude
 
 
 # ---------------------------------------------------------------------------------------------
-# a release with per-student variants (issue 19)
+# a release with per-student variants
 
 
 def test_a_release_with_variants_gives_each_student_their_own_parameters(tmp_path):

@@ -1,4 +1,4 @@
-"""Issue 18: every bad input of the probe gets a clear error naming the argument, or the right answer.
+"""Every bad input of the probe gets a clear error naming the argument, or the right answer.
 
 One test per case of ``tests/reliability_cases.py`` (input → the expected refusal, verdict or
 answer, judged independently), each run in a forked process with a time limit, so a case that
@@ -26,7 +26,7 @@ def env(tmp_path_factory):
 
 
 @pytest.mark.parametrize("case", RC.CASES, ids=[c.name for c in RC.CASES])
-def test_each_case_of_the_issue_is_refused_clearly_or_answered_right(case, env):
+def test_each_case_is_refused_clearly_or_answered_right(case, env):
     verdict, detail, _ = RC.run(case, env, TIME_LIMIT)
     expected = "handled" if isinstance(case.expect, RC.Answer) else "clear"
     assert verdict == expected, f"{case.name} ({case.was} before): {verdict}: {detail}"

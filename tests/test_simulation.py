@@ -536,7 +536,7 @@ def test_nonlinear_rhs_checks_shapes(params):
 
 
 # ---------------------------------------------------------------------------------------------
-# bounded runs, inputs that cannot corrupt the run, arguments named (issue 8)
+# bounded runs, inputs that cannot corrupt the run, arguments named
 
 
 def test_an_input_writing_into_the_state_changes_nothing(params):

@@ -173,7 +173,7 @@ def test_critical_speed_agrees_with_the_damping_map(model, params):
 
 
 # ---------------------------------------------------------------------------------------------
-# arguments named in errors (issue 8)
+# arguments named in errors
 
 
 @pytest.mark.parametrize("call", [

@@ -25,12 +25,12 @@ ROOT = Path(__file__).resolve().parent.parent
 SOURCES = sorted((ROOT / "notebooks").glob("[0-9][0-9]-*.ipynb"))
 
 #: accepted trailer-steering (Task 7a) and torque-vectoring (Task 7b) weights: the notebook's
-#: own, the two sets of issue 16 whose unlimited 15° release stops early, and weights the 7b
+#: own, two sets whose unlimited 15° release stops early, and weights the 7b
 #: check accepts from the weakest to the stiffest (closed-loop poles near -1e3 1/s)
 VARIANTS = {
     "solution": ([1, 10, 10, 100], [1e6, 1e7, 1e7, 1e8]),
-    "issue16-a": ([1, 100, 100, 1e4], [1e4, 1e5, 1e7, 1e6]),
-    "issue16-b": ([10, 1e3, 1e3, 1e3], [0, 0, 0, 1e8]),
+    "early-stop-a": ([1, 100, 100, 1e4], [1e4, 1e5, 1e7, 1e6]),
+    "early-stop-b": ([10, 1e3, 1e3, 1e3], [0, 0, 0, 1e8]),
     "extremes": ([0, 0, 0, 1], [1e12, 1e12, 1e12, 1e12]),
 }
 

@@ -1,5 +1,7 @@
 """Instructor tools (not part of the student release).
 
+The commands of ``python -m labkit`` (:mod:`labkit.__main__`):
+
 * :func:`labkit.instructor.release.make_release` — ``python -m labkit release DIR``: the student
   release (solutions stubbed and hidden tests removed by nbgrader, outputs cleared).
 * :func:`labkit.instructor.execute.execute_notebooks` — ``python -m labkit execute``: run the
@@ -9,12 +11,17 @@
 * :func:`labkit.instructor.nbgrader_course.make_course` — ``python -m labkit course DIR``: an
   nbgrader course folder with the notebooks as an assignment, ready for
   ``nbgrader generate_assignment`` and ``nbgrader autograde``.
-* :func:`labkit.instructor.grade.grade_course` — ``python -m labkit grade COURSE``: every
-  submission run in a sandbox (:mod:`~labkit.instructor.sandbox`), its handed-in answers judged
-  outside it (:mod:`~labkit.instructor.answers`, :mod:`~labkit.instructor.verdicts`), the scores
-  recorded in nbgrader's gradebook (:mod:`~labkit.instructor.gradebook`), and a class report
-  (:mod:`~labkit.instructor.grade_report`); in a course with per-student parameter variants,
-  each submission judged at its own student's variant (:mod:`~labkit.instructor.course_variants`).
+* :func:`labkit.instructor.grade.grade_course` — ``python -m labkit grade COURSE``: the
+  submissions brought in (:mod:`~labkit.instructor.submissions`), each run in a sandbox
+  (:mod:`~labkit.instructor.sandbox`) by a worker process (:mod:`~labkit.instructor.worker`)
+  that drives its kernel from outside (:mod:`~labkit.instructor.driver`), its handed-in answers
+  judged outside it (:mod:`~labkit.instructor.answers`, :mod:`~labkit.instructor.verdicts`),
+  the scores recorded in nbgrader's gradebook (:mod:`~labkit.instructor.gradebook`), and a class
+  report (:mod:`~labkit.instructor.grade_report`, its pages :mod:`~labkit.instructor.report_page`);
+  in a course with per-student parameter variants, each submission judged at its own student's
+  variant (:mod:`~labkit.instructor.course_variants`).
+* :func:`labkit.instructor.course_variants.variants_command` — ``python -m labkit variants``:
+  each student's parameter variant with its expected answers, as CSV.
 
 These need the ``instructor`` extra (nbgrader): ``pip install -e ".[instructor]"``.
 """
