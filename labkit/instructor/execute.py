@@ -96,7 +96,7 @@ def execute_notebooks(paths: Sequence[str | Path] | None = None, *, timeout: int
     -------
     list of (path, seconds)
     """
-    from ..course import EQUATIONS_FILE, MODEL_FILE
+    from ..saved_work import EQUATIONS_FILE, MODEL_FILE
 
     timeout = check_timeout(timeout)
     everything = paths is None

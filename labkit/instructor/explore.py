@@ -89,7 +89,7 @@ def explore(dest: str | Path | None = None, *, fresh: bool = False, lab: bool = 
 
 def _move_old(dest: Path, names: Sequence[str], log: Callable[[str], None]) -> None:
     """Move the copies and their hand-off files into a new ``previous-*`` folder."""
-    from ..course import EQUATIONS_FILE, MODEL_FILE
+    from ..saved_work import EQUATIONS_FILE, MODEL_FILE
 
     old = [dest / n for n in (*names, EQUATIONS_FILE, MODEL_FILE) if (dest / n).exists()]
     if not old:
