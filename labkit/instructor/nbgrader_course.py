@@ -19,7 +19,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from ..course import EQUATIONS_FILE, MODEL_FILE
+from ..saved_work import EQUATIONS_FILE, MODEL_FILE
 from . import InstructorError, check_timeout, outside_project, source_notebooks
 
 __all__ = ["ASSIGNMENT", "COURSE_ID", "make_course", "run_nbgrader"]
