@@ -66,9 +66,8 @@ def saved_equations() -> _File:
 def hand_in(grade_id: str, *, saved: str | None = None, **answers: Any) -> None:
     """Hand the answers of the check cell ``grade_id`` to the grader (see the module docstring).
 
-    The hidden part of a check cell is this one call, e.g.
-    ``labkit.handin.hand_in("task6a-estimate-check", v_estimate=v_estimate, speeds=speeds,
-    saved="model")``.
+    The hidden part of a check cell is this one call: the grade id, the answers by name and,
+    where the verdict needs it, ``saved`` naming the file an earlier notebook saved.
 
     Parameters
     ----------
