@@ -1,4 +1,4 @@
-"""The files that connect the notebooks, and the errors a notebook run out of order gives.
+"""The student's work saved between notebooks (equations, model), and the errors of a wrong order.
 
 Notebook 01 ends by saving the student's four Task 4 equations (:func:`save_equations`);
 notebook 02 starts from them (:func:`load_equations`) and ends by saving the student's linear
@@ -74,11 +74,11 @@ def save_equations(f: Any, folder: str | Path | None = None) -> Path:
         If ``f`` is missing or is not four linear equations (nothing is saved then).
     """
     from .checks._exact import AnswerError
-    from .checks.linear_system import TASK4, _model  # checks import sympy work; load on use
+    from .checks.linear_system import TASK4, equations_model  # checks import sympy work; load on use
     from .checks.result import CheckFailed, CheckResult
 
     try:
-        model = _model(f)
+        model = equations_model(f)
     except (AnswerError, ModelError) as exc:
         raise CheckFailed(CheckResult(f"{TASK4}, saving for notebook 02", False,
                                       f"nothing saved: {exc}")) from None
