@@ -36,11 +36,12 @@ from .params import Params
 __all__ = [
     "SimulationResult", "simulate", "simulate_linear", "nonlinear_rhs",
     "course_sine_steer", "sine_steer", "step_steer", "lane_change",
-    "STATE_NAMES", "INPUT_NAMES",
+    "STATE_NAMES", "INPUT_NAMES", "GRAVITY",
 ]
 
 STATE_NAMES = core.STATE_NAMES
 INPUT_NAMES = core.INPUT_NAMES
+GRAVITY = core.GRAVITY          # [m/s^2], the one value the model and the notebooks use
 JACKKNIFE_ANGLE = math.pi / 2   # |Γ| above this [rad] stops a run ("jackknife")
 MIN_SPEED = 1e-3                # vx below this [m/s] stops a run ("low_speed")
 #: most output points one run may store (t_end / dt + 1): 5e6 points are about 0.5 GB of

@@ -326,7 +326,7 @@ def damping_map(
 def check_model(model: Any) -> None:
     """Refuse anything but a :class:`LinearModel`, naming ``model`` (for the studies, too)."""
     V.instance(model, "model", LinearModel, "a labkit.LinearModel (from LinearModel.from_equations, "
-               "or the one labkit.course.load_student_model() reads)")
+               "or the one labkit.saved_work.load_student_model() reads)")
 
 
 @functools.cache

@@ -374,7 +374,7 @@ def test_nonlinear_and_linear_closed_loops_agree_for_the_course_input(model, par
         li = labkit.simulate_linear(model, params, 35.0, 10.0, **kw)
         assert nl.status == "end_time"
         # 0.1° of steering: second-order effects (the speed loss, arctan, cos Γ) are below 1 %
-        for name in ("vy", "Ozc", "dGamma", "Gamma", act):
+        for name in ("vyc", "Ozc", "dGamma", "Gamma", act):
             a, b = getattr(nl, name), getattr(li, name)
             assert np.abs(a - b).max() < 0.01 * np.abs(b).max(), name
 

@@ -64,7 +64,9 @@ def same_spelling(expr: sp.Expr) -> sp.Expr:
 
 def code_text(expr: sp.Expr) -> str:
     """``expr`` written with the code names a student types (``vx - 10``, not ``v_x - 10``)."""
-    return sp.sstr(expr.xreplace({sym: sp.Symbol(name) for sym, name in CODE_NAME.items()}))
+    from ..linear_model import code_string
+
+    return code_string(expr)
 
 
 def rationalize(expr: sp.Expr) -> sp.Expr:

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from .._names import STATE_NAMES
 from .._validate import road_speed
 from ..linear_model import LinearModel
 from ..params import Params
@@ -36,7 +37,6 @@ GAIN_RTOL = 1e-6
 _TITLES = {"delta_t": "Task 7 (LQR gain for trailer steering δt)",
            "DeltaM": "Task 7 (LQR gain for torque vectoring ΔM)"}
 _COLUMNS = {"delta_f": 0, "delta_t": 1, "DeltaM": 2}
-STATE_NAMES = ("vyc", "Ozc", "dGamma", "Gamma")
 _INPUT_WORDS = {"delta_f": "front steering δf", "delta_t": "trailer steering δt",
                 "DeltaM": "torque vectoring ΔM"}
 

@@ -59,7 +59,7 @@ _STRIPPED: dict[str, tuple[str, bool]] = {
     "_simcore.py": ("Simulation core of labkit.simulate (private numeric kernel).", False),
     "simulation.py": (
         "Nonlinear simulation of the car–trailer system, and of the linear model for comparison.\n\n"
-        "State ``y = [vx, vy, Ozc, dGamma, Gamma, X, Y, psi_c]``; inputs ``delta_f``, ``delta_t``,\n"
+        "State ``y = [vx, vyc, Ozc, dGamma, Gamma, X, Y, psi_c]``; inputs ``delta_f``, ``delta_t``,\n"
         "``DeltaM``, ``Fx``, each a constant or a function of ``t`` or of ``(t, y)``; see\n"
         ":func:`simulate` and :func:`simulate_linear`.\n",
         True),
