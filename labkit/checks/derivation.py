@@ -250,22 +250,10 @@ def _balance_report(spec: BalanceSpec, rows: list[list[Fraction]], canons: list,
         if not bad:
             continue
         where = f"equation {owner[pivot]} ({role})" if separate else f"the {role} ({pivot} part)"
-        stored = data["derivation"][spec.key][pivot]
-        by_kind: dict[str, list[str]] = {}
-        for var in bad:
-            values = [canon[r][order.index(var)] for canon in canons]
-            kind = _kind(values, stored[var], f"{spec.key}/{pivot}/{var}", data["salt"], speeds)
-            by_kind.setdefault(kind, []).append(var)
-        needed = _needed(stored, spec.variables[2:], f"{spec.key}/{pivot}", data["salt"])
-        for kind, names in by_kind.items():
-            if kind == "missing" and set(names) >= needed:
-                findings.append(Finding(where, kind, why=f"none of its terms besides the "
-                                                         f"derivative is there yet: {spec.start}"))
-                continue
-            hints = "; ".join(dict.fromkeys(spec.hints[(pivot, v)] for v in names
-                                            if (pivot, v) in spec.hints))
-            units = f"every term of the {role} has the same units as its derivative term"
-            findings.append(_term_finding(where, kind, names, hints, units))
+        findings += _term_findings(
+            spec, data, pivot, where, bad, lambda var, r=r: [c[r][order.index(var)] for c in canons],
+            spec.variables[2:], speeds, "none of its terms besides the derivative is there yet",
+            f"every term of the {role} has the same units as its derivative term")
     wrong = [f"equation {owner[p]}" if separate else f"the {r}"
              for p, r in zip(spec.pivots, spec.roles, strict=True) if mismatch[p]]
     ok = [f"equation {owner[p]}" for p in spec.pivots if separate and not mismatch[p]]
@@ -370,24 +358,11 @@ def _check_items(spec: ItemsSpec, answer: Any) -> CheckResult:
         if flip:
             findings.append(flip)
             continue
-        by_kind: dict[str, list[str]] = {}
-        stored = data["derivation"][spec.key][name]
-        for var in bad:
-            key = f"{spec.key}/{name}/{var}"
-            kind = _kind(vals[var], stored[var], key, data["salt"], _speeds(data))
-            by_kind.setdefault(kind, []).append(var)
-        needed = _needed(stored, STATE_VARS, f"{spec.key}/{name}", data["salt"])
-        for kind, names in by_kind.items():
-            if kind == "missing" and set(names) >= needed:
-                findings.append(Finding(label, kind, why=f"none of the terms it is made of is "
-                                                         f"there yet: {spec.start}"))
-                continue
-            hints = "; ".join(dict.fromkeys(spec.hints[(name, v)] for v in names
-                                            if (name, v) in spec.hints))
-            if spec.key == "task3b" and names == ["dGamma"] and kind == "sign":
-                hints = f"{hints}; {FRAME_SIGN}"
-            units = f"{label} is {spec.units[spec.items.index(name)]}"
-            findings.append(_term_finding(label, kind, names, hints, units))
+        findings += _term_findings(
+            spec, data, name, label, bad, vals.__getitem__, STATE_VARS, _speeds(data),
+            "none of the terms it is made of is there yet",
+            f"{label} is {spec.units[spec.items.index(name)]}",
+            frame=spec.key == "task3b")
     if not wrong:
         what = "the expression is right" if n == 1 else f"all {n} expressions are right"
         return passed(spec.task, what)
@@ -455,3 +430,29 @@ def _recognise_flip(spec: ItemsSpec, name: str, label: str, vals: Mapping[str, l
     if "sign" in spec.flips and not _mismatch(spec, name, vals, data, dict.fromkeys(STATE_VARS, -1)):
         return Finding(label, "sign", term="the expression as a whole", why=SLIP_DEFINITION)
     return None
+
+
+def _term_findings(spec, data, part: str, where: str, bad: list[str], values, variables,
+                   speeds, none_yet: str, units: str, *, frame: bool = False) -> list[Finding]:
+    """The findings for the wrong terms ``bad`` of one part of an answer (an equation's pivot,
+    or one expression), grouped by the kind of mistake: "missing" for the whole part when none of
+    its needed terms is there, else one finding per kind naming its terms, with the hints the
+    task keeps for them (and the frame-sign hint of Task 3b for a sign slip in dGamma alone).
+    ``values(var)`` gives the answer's coefficient of ``var`` at the fingerprint points."""
+    stored = data["derivation"][spec.key][part]
+    by_kind: dict[str, list[str]] = {}
+    for var in bad:
+        kind = _kind(values(var), stored[var], f"{spec.key}/{part}/{var}", data["salt"], speeds)
+        by_kind.setdefault(kind, []).append(var)
+    needed = _needed(stored, variables, f"{spec.key}/{part}", data["salt"])
+    findings = []
+    for kind, names in by_kind.items():
+        if kind == "missing" and set(names) >= needed:
+            findings.append(Finding(where, kind, why=f"{none_yet}: {spec.start}"))
+            continue
+        hints = "; ".join(dict.fromkeys(spec.hints[(part, v)] for v in names
+                                        if (part, v) in spec.hints))
+        if frame and names == ["dGamma"] and kind == "sign":
+            hints = f"{hints}; {FRAME_SIGN}"
+        findings.append(_term_finding(where, kind, names, hints, units))
+    return findings

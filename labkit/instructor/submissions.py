@@ -32,16 +32,11 @@ MAX_ZIP_FILES = 20_000
 
 
 def student_id(folder_name: str) -> str:
-    """The nbgrader id made from a submission folder's name (see the module docstring)."""
-    out, gap = [], False
-    for ch in folder_name:
-        if ch.isalnum() or ch in "_.@-":
-            out.append(ch)
-            gap = False
-        elif not gap:
-            out.append("_")
-            gap = True
-    return "".join(out).strip("_.") or "student"
+    """The nbgrader id made from a submission folder's name (see the module docstring): the one
+    rule, :func:`labkit.variants.student_id`, which the student side uses to find a variant."""
+    from ..variants import student_id as rule
+
+    return rule(folder_name)
 
 
 def folders(state: dict) -> dict[str, str]:
