@@ -99,6 +99,9 @@ def _labkit_guard():
     except OSError:
         sock = None
     reads, writes, sent = tuple(cfg["read"]), tuple(cfg["write"]), [0]
+    # folders bound read-only on top of the private /tmp (a Python environment living under the
+    # host's /tmp): reading there is the kernel's own business, writing there reaches outside
+    bound = tuple(r for r in reads if r.startswith("/tmp/"))
     WRITE = os.O_WRONLY | os.O_RDWR | os.O_CREAT | os.O_TRUNC | os.O_APPEND
     me = os.getpid()
     def inside(p, roots):
@@ -123,7 +126,10 @@ def _labkit_guard():
         p = where(path)
         if p is None:
             return
-        if inside(p, ("/tmp",)):
+        if inside(p, bound):
+            if write:
+                report("write outside", event, p)
+        elif inside(p, ("/tmp",)):
             # the sandbox's /tmp is its own: only a path in a folder that is not there (a host
             # path tried by name) reaches for the outside; the kernel's own cell files
             # (/tmp/ipykernel_*/) are looked up by tracebacks without ever being written
