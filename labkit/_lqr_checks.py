@@ -6,11 +6,11 @@ Each check names the argument, its value and what is accepted, and raises :class
 
 from __future__ import annotations
 
-import difflib
 from typing import Any
 
 import numpy as np
 
+from . import _validate as V
 from ._names import STATE_NAMES as STATES
 
 __all__ = ["LQRError", "ACTUATORS", "check_actuator", "check_Q", "check_R", "numbers"]
@@ -30,27 +30,13 @@ LQRError.__module__ = "labkit.lqr"   # its public home (where users import it fr
 def check_actuator(actuator: Any) -> tuple[str, ...]:
     if isinstance(actuator, str) and actuator in ACTUATORS:
         return ACTUATORS[actuator]
-    valid = list(ACTUATORS)
-    text = actuator if isinstance(actuator, str) else ""
-    near = difflib.get_close_matches(text, valid, n=1, cutoff=0.5)
-    lowered = {v.lower(): v for v in valid}
-    if isinstance(actuator, str) and actuator.lower() in lowered:
-        near = [lowered[actuator.lower()]]
-    hint = f"; did you mean {near[0]!r}?" if near else ""
-    raise LQRError(f"actuator: unknown actuator {actuator!r}{hint} (choose from "
-                   f"{', '.join(repr(v) for v in valid)})")
+    raise LQRError(f"actuator: unknown actuator {actuator!r}{V.suggestion(actuator, ACTUATORS)} "
+                   f"(choose from {', '.join(repr(v) for v in ACTUATORS)})")
 
 
 def numbers(value: Any, name: str) -> np.ndarray:
-    try:
-        arr = np.asarray(value)
-        if np.iscomplexobj(arr):
-            raise LQRError(f"{name} must be real, got complex entries")
-        return arr.astype(float)
-    except (TypeError, ValueError, OverflowError) as exc:
-        if isinstance(exc, LQRError):
-            raise
-        raise LQRError(f"{name} must be numbers, got {value!r}") from None
+    """``value`` as a float array (complex entries refused, non-finite ones kept for the caller)."""
+    return V.real_array(value, name, finite=False, what="numbers", error=LQRError)
 
 
 def check_Q(Q: Any) -> np.ndarray:

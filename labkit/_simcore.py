@@ -83,7 +83,7 @@ def make_dynamics(p: Params, tire: str = "linear", mu: float = 1.0):
     Σ m JᵀJ + I ωᵀω, forcing Σ Jᵀ F − Σ m Jᵀ(J̇ w + r ẑ×v).  ``tire`` and ``mu`` are checked here.
     """
     tire = V.choice(tire, "tire", ("linear", "saturating"))
-    mu = positive(mu, "mu", "")
+    mu = V.positive(mu, "mu")
     mc, Ic, l1c, l2c, l3c = p.mc, p.Ic, p.l1c, p.l2c, p.l3c
     mt, It, l1t, l2t = p.mt, p.It, p.l1t, p.l2t
     Lt = l1t + l2t
@@ -160,67 +160,6 @@ def kinematics(vx, vy, r, dg, psi):
     """``[dΓ/dt, dX/dt, dY/dt, dψ_c/dt]`` from the car-frame velocities."""
     c, s = _cos(psi), _sin(psi)
     return [dg, vx * c - vy * s, vx * s + vy * c, r]
-
-
-# ---------------------------------------------------------------------------------------------
-# argument checks (shared by labkit.simulation and labkit.manoeuvres)
-
-
-def finite(value: Any, name: str, what: str = "a number") -> float:
-    if isinstance(value, (bool, np.bool_)):
-        raise ValueError(f"{name} must be {what}, got {value!r} (True/False is not a number here)")
-    _refuse_complex_scalar(value, name)
-    try:
-        number = float(value)
-    except OverflowError:
-        raise ValueError(f"{name} must be finite, got a number too large for a float") from None
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be {what}, got {value!r}") from None
-    if not math.isfinite(number):
-        raise ValueError(f"{name} must be finite, got {number}")
-    return number
-
-
-def positive(value: Any, name: str, unit: str) -> float:
-    number = finite(value, name)
-    if number <= 0:
-        units = f" ({unit})" if unit else ""
-        raise ValueError(f"{name} must be positive{units}, got {number:g}")
-    return number
-
-
-def real_array(value: Any, name: str) -> np.ndarray:
-    """``value`` as a float array; refuses complex entries instead of dropping their imaginary part.
-
-    Raises ValueError for non-numbers, for numbers too large for a float (reported as not finite)
-    and for complex entries with a non-zero imaginary part (complex ones with zero imaginary part
-    are their real part).
-    """
-    try:
-        arr = np.asarray(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be an array of numbers, got {value!r}") from None
-    if arr.dtype == bool:
-        raise ValueError(f"{name} must be an array of numbers, got True/False values")
-    if np.iscomplexobj(arr):
-        imag = np.abs(arr.imag)
-        if np.any(imag != 0):
-            raise ValueError(
-                f"{name} must be real, got complex entries (largest |imaginary part| "
-                f"{imag.max():.3g}); take .real if the imaginary parts are roundoff")
-        arr = arr.real
-    try:
-        return arr.astype(float)
-    except OverflowError:
-        raise ValueError(f"{name} must be finite, got a number too large for a float") from None
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be an array of numbers, got {value!r}") from None
-
-
-def _refuse_complex_scalar(value: Any, name: str) -> None:
-    # float() of a numpy complex scalar drops the imaginary part with only a ComplexWarning
-    if isinstance(value, (complex, np.complexfloating)) and value.imag != 0:
-        raise ValueError(f"{name} must be real, got {value!r}")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -307,7 +246,7 @@ def _takes_state(f: Any, name: str) -> bool:
 
 
 def _number(value: Any, name: str) -> float:
-    return finite(value, name, "a number or a function of t (or of t and y)")
+    return V.real(value, name, what="a number or a function of t (or of t and y)")
 
 
 def _design_gain(feedback: Any, names: Any) -> tuple[Any, Any]:
@@ -325,7 +264,7 @@ def _feedback(L: Any, names: Any, fixed: dict[str, str]) -> list[tuple]:
         if names is not None:
             raise ValueError("feedback_inputs given without a feedback gain L")
         return []
-    L = real_array(L, "feedback gain L")
+    L = V.real_array(L, "feedback gain L", finite=False)
     if L.ndim == 1:
         L = L[None, :]
     if L.ndim != 2 or L.shape[1] != 4:
@@ -369,7 +308,7 @@ def _limits(limits: Any) -> list[tuple[int, float, float]]:
             hi = _number(value, f"limits[{name!r}]")
             lo = -hi
         else:
-            pair = real_array(value, f"limits[{name!r}]").ravel()
+            pair = V.real_array(value, f"limits[{name!r}]", finite=False).ravel()
             if pair.size != 2:
                 raise ValueError(f"limits[{name!r}] must be a number a or a pair (low, high)")
             lo, hi = (_number(v, f"limits[{name!r}]") for v in pair)

@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import difflib
 import math
+import numbers
 import os
 import stat
 from collections.abc import Iterable
@@ -79,7 +80,10 @@ def real(value: Any, name: str, *, unit: str = "", what: str = "a real number",
     arrays of more than one value, numbers too large for a float, NaN and infinities.
     """
     shown = describe(value)
-    if value is None or isinstance(value, (bool, np.bool_, str, bytes)):
+    if isinstance(value, (bool, np.bool_)):
+        raise error(f"{name} must be {what}{_in(unit)}, got {shown} (True/False is not a number "
+                    "here)")
+    if value is None or isinstance(value, (str, bytes)):
         raise error(f"{name} must be {what}{_in(unit)}, got {shown}")
     if isinstance(value, np.ndarray):
         if value.ndim != 0:
@@ -87,10 +91,12 @@ def real(value: Any, name: str, *, unit: str = "", what: str = "a real number",
                         f"{value.shape}")
         value = value.item()
         if isinstance(value, bool):
-            raise error(f"{name} must be {what}{_in(unit)}, got {shown}")
+            raise error(f"{name} must be {what}{_in(unit)}, got {shown} (True/False is not a "
+                        "number here)")
     if isinstance(value, (complex, np.complexfloating)):
+        # float() of a numpy complex scalar would drop the imaginary part with only a warning
         if value.imag != 0:
-            raise error(f"{name} must be {what}{_in(unit)}, got the complex number {shown}")
+            raise error(f"{name} must be real, got the complex number {shown}")
         value = value.real
     try:
         number = float(value)
@@ -174,11 +180,16 @@ def real_array(value: Any, name: str, *, ndim: int | None = None,
     except (TypeError, ValueError, OverflowError):
         raise error(f"{name} must be {what} (a list or numpy array of equal-length "
                     f"rows), got {type(value).__name__} {describe(value)}") from None
+    if arr.dtype.kind == "O" and all(isinstance(x, numbers.Number) and not isinstance(x, bool)
+                                     for x in arr.flat):
+        arr = _numbers_of(arr, name, error)   # e.g. a Python int beyond any float among floats
     if arr.dtype == bool or arr.dtype.kind not in "iufc":
         raise error(f"{name} must be {what}, got {type(value).__name__} {describe(value)}")
     if arr.dtype.kind == "c":
-        if np.any(arr.imag != 0):
-            raise error(f"{name} must be real, got complex entries")
+        imag = np.abs(arr.imag)
+        if np.any(imag != 0):
+            raise error(f"{name} must be real, got complex entries (largest |imaginary part| "
+                        f"{imag.max():.3g}); take .real if the imaginary parts are roundoff")
         arr = arr.real
     arr = arr.astype(float)
     if ndim == 1 and arr.ndim == 0:
@@ -202,6 +213,17 @@ def real_array(value: Any, name: str, *, ndim: int | None = None,
             where = f"{name}[{k}]" if arr.ndim == 1 else f"an entry of {name}"
             raise error(f"{name} must be finite: {where} is {arr.ravel()[k]}")
     return arr
+
+
+def _numbers_of(arr: np.ndarray, name: str, error: type[Exception]) -> np.ndarray:
+    """An object array of numbers as a float or complex array (complex only where one is)."""
+    kind = complex if any(isinstance(x, complex) for x in arr.flat) else float
+    try:
+        return arr.astype(kind)
+    except OverflowError:
+        raise error(f"{name} must be finite, got a number too large for a float") from None
+    except (TypeError, ValueError):   # a number type numpy cannot convert
+        return arr
 
 
 def speeds(value: Any, name: str, *, order: str = "any", unique: bool = False, min_size: int = 1,

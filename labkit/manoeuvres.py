@@ -15,8 +15,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ._simcore import finite as _finite
-from ._simcore import positive as _positive
+from . import _validate as V
 from .params import Params
 
 __all__ = ["course_sine_steer", "sine_steer", "step_steer", "lane_change"]
@@ -100,10 +99,10 @@ def sine_steer(amplitude_deg: float = 0.1, omega: float = 2.0, t0: float = 1.0,
     callable
         ``f(t) -> δf`` [rad], vectorised over arrays, with a ``breakpoints`` attribute.
     """
-    omega = _positive(omega, "omega", "rad/s")
-    periods = _positive(periods, "periods", "")
-    return _SineSteer(math.radians(_finite(amplitude_deg, "amplitude_deg")), omega,
-                      _finite(t0, "t0"), periods)
+    omega = V.positive(omega, "omega", unit="rad/s")
+    periods = V.positive(periods, "periods")
+    return _SineSteer(math.radians(V.real(amplitude_deg, "amplitude_deg")), omega,
+                      V.real(t0, "t0"), periods)
 
 
 def step_steer(amplitude_deg: float = 0.5, t0: float = 1.0, ramp: float = 0.0) -> Callable:
@@ -114,10 +113,10 @@ def step_steer(amplitude_deg: float = 0.5, t0: float = 1.0, ramp: float = 0.0) -
     callable
         ``f(t) -> δf`` [rad], vectorised, with a ``breakpoints`` attribute.
     """
-    ramp = _finite(ramp, "ramp")
+    ramp = V.real(ramp, "ramp")
     if ramp < 0:
         raise ValueError(f"ramp must be zero or positive (s), got {ramp!r}")
-    return _StepSteer(math.radians(_finite(amplitude_deg, "amplitude_deg")), _finite(t0, "t0"), ramp)
+    return _StepSteer(math.radians(V.real(amplitude_deg, "amplitude_deg")), V.real(t0, "t0"), ramp)
 
 
 def lane_change(vx: float, offset: float = 3.5, duration: float = 3.0, t0: float = 1.0,
@@ -147,11 +146,11 @@ def lane_change(vx: float, offset: float = 3.5, duration: float = 3.0, t0: float
     callable
         ``f(t) -> δf`` [rad], vectorised, with a ``breakpoints`` attribute.
     """
-    vx = _positive(vx, "vx", "m/s")
-    duration = _positive(duration, "duration", "s")
+    vx = V.positive(vx, "vx", unit="m/s")
+    duration = V.positive(duration, "duration", unit="s")
     wheelbase = 3.2 if params is None else params.l1c + params.l2c
-    amplitude = 2 * math.pi * wheelbase * _finite(offset, "offset") / (vx**2 * duration**2)
-    return _SineSteer(amplitude, 2 * math.pi / duration, _finite(t0, "t0"))
+    amplitude = 2 * math.pi * wheelbase * V.real(offset, "offset") / (vx**2 * duration**2)
+    return _SineSteer(amplitude, 2 * math.pi / duration, V.real(t0, "t0"))
 
 
 course_sine_steer = sine_steer(0.1, 2.0, 1.0)

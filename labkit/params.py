@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
-import math
 import re
 from collections.abc import Mapping
 from pathlib import Path
@@ -407,14 +406,10 @@ def _entry_value(entry: Any, key: str, loc: str) -> float:
 
 def _check_value(value: Any, key: str, loc: str) -> float:
     where = f"{loc}: " if loc else ""
-    if isinstance(value, (bool, np.bool_)) or value is None:
-        raise ParamsError(f"{where}{key!r} must be a number, got {value!r}")
     if isinstance(value, LongNumber):
         raise ParamsError(f"{where}{key!r} is too large for a number ({value.chars} characters; "
                           f"write values with an exponent, e.g. 4e4, at most {MAX_NUMBER_CHARS} "
                           "characters)")
-    if isinstance(value, (complex, np.complexfloating)):
-        raise ParamsError(f"{where}{key!r} must be a real number, got {_short(value)}")
     if isinstance(value, str):
         # a quoted number ("4e4") is still a number to a person; anything else is text
         if len(value) > MAX_NUMBER_CHARS or not _PLAIN_NUMBER.match(value.strip()):
@@ -423,14 +418,7 @@ def _check_value(value: Any, key: str, loc: str) -> float:
     if isinstance(value, int) and value.bit_length() > 1100:  # beyond any float
         raise ParamsError(f"{where}{key!r} is too large for a number (an integer of "
                           f"{value.bit_length()} bits)")
-    try:
-        number = float(value)
-    except OverflowError:
-        raise ParamsError(f"{where}{key!r} is too large for a number") from None
-    except (TypeError, ValueError):
-        raise ParamsError(f"{where}{key!r} must be a number, got {_short(value)}") from None
-    if not math.isfinite(number):
-        raise ParamsError(f"{where}{key!r} must be finite, got {number}")
+    number = V.real(value, f"{where}{key!r}", what="a number", error=ParamsError)
     if key in PARAMETER_INFO and key not in _SIGNED and number <= 0:
         raise ParamsError(
             f"{where}{key!r} ({PARAMETER_INFO[key][1]}) must be positive, got {number:g}"

@@ -28,8 +28,6 @@ import numpy as np
 
 from . import _simcore as core
 from . import _validate as V
-from ._simcore import finite as _finite
-from ._simcore import positive as _positive
 from .manoeuvres import course_sine_steer, lane_change, sine_steer, step_steer
 from .params import Params
 
@@ -414,7 +412,7 @@ def _prepare(caller: str, params: Any, v0: Any, t_end: Any, options: dict[str, A
     opts = _RunOptions(**options)
     params = _check_params(params)
     v0 = _initial_speed(v0)
-    t_end = _positive(t_end, "t_end", "s")
+    t_end = V.positive(t_end, "t_end", unit="s")
     return params, v0, t_end, opts
 
 
@@ -429,10 +427,10 @@ def _controls(opts: _RunOptions, v0: float, fixed: dict[str, str] | None = None)
 def _run(rhs, u_fn, breaks, y0, *, params: Params, t_end: float, options: _RunOptions, stop,
          kind: str) -> SimulationResult:
     """Integrate ``rhs`` from ``y0`` to ``t_end`` with the output and integrator ``options``."""
-    dt = _positive(options.dt, "dt", "s")
-    rtol = _positive(options.rtol, "rtol", "")
-    atol = 1e-3 * rtol if options.atol is None else _positive(options.atol, "atol", "")
-    max_step = _positive(options.max_step, "max_step", "s")
+    dt = V.positive(options.dt, "dt", unit="s")
+    rtol = V.positive(options.rtol, "rtol")
+    atol = 1e-3 * rtol if options.atol is None else V.positive(options.atol, "atol")
+    max_step = V.positive(options.max_step, "max_step", unit="s")
     points = t_end / dt + 1
     if points > MAX_OUTPUT_POINTS:
         size = points * _BYTES_PER_POINT
@@ -463,7 +461,7 @@ def _check_params(params: Any) -> Params:
 
 
 def _initial_speed(v0: Any) -> float:
-    v0 = _positive(v0, "v0", "m/s")
+    v0 = V.positive(v0, "v0", unit="m/s")
     if v0 < MIN_SPEED:
         raise ValueError(f"v0 = {v0:g} m/s is below the low-speed limit {MIN_SPEED:g} m/s; "
                          "a nonlinear run stops there (status 'low_speed')")
@@ -471,7 +469,7 @@ def _initial_speed(v0: Any) -> float:
 
 
 def _initial(x0: Any, Gamma0: Any) -> list[float]:
-    Gamma0 = _finite(Gamma0, "Gamma0")
+    Gamma0 = V.real(Gamma0, "Gamma0")
     if x0 is None:
         x, name = [0.0, 0.0, 0.0, Gamma0], "Gamma0"
     else:
@@ -489,7 +487,7 @@ def _initial(x0: Any, Gamma0: Any) -> list[float]:
 
 def _vector(v: Any, n: int | tuple[int, ...], name: str) -> np.ndarray:
     sizes = (n,) if isinstance(n, int) else n
-    arr = core.real_array(v, name)
+    arr = V.real_array(v, name, finite=False)
     if arr.ndim != 1 or arr.size not in sizes:
         want = " or ".join(str(s) for s in sizes)
         raise ValueError(f"{name} must be a vector of length {want}, got shape {arr.shape}")

@@ -24,8 +24,8 @@ def test_real_takes_every_spelling_of_one_number(value, expected):
 
 
 @pytest.mark.parametrize("value, words", [
-    (None, "x must be a real number, got None"), (True, "got True"), ("3", "got '3'"),
-    (1 + 2j, "complex"), (np.array([1.0, 2.0]), "one value"), ([3.0], "got list [3.0]"),
+    (None, "x must be a real number, got None"), (True, "got True (True/False is not a number"),
+    ("3", "got '3'"), (1 + 2j, "x must be real, got the complex number"), (np.array([1.0, 2.0]), "one value"), ([3.0], "got list [3.0]"),
     (float("nan"), "x must be finite, got nan"), (np.inf, "finite"), (10**400, "too large"),
     (object(), "x must be a real number"),
 ])
@@ -54,6 +54,8 @@ def test_positive_in_range_and_road_speed_say_the_range():
 
 def test_real_array_checks_shape_size_and_finiteness():
     np.testing.assert_array_equal(V.real_array([1, 2], "a", shape=(2,)), [1.0, 2.0])
+    # numbers numpy keeps as objects (a Fraction, an int beyond int64) are numbers still
+    np.testing.assert_array_equal(V.real_array([Fraction(1, 4), 2**70], "a"), [0.25, 2.0**70])
     assert V.real_array(3.0, "a", ndim=1).shape == (1,)
     assert V.real_array(np.ones((2, 4)), "Q", shape=(None, 4)).shape == (2, 4)
     cases = [
@@ -66,6 +68,9 @@ def test_real_array_checks_shape_size_and_finiteness():
         (dict(value=[[1, 2], [3]]), "Q must be an array of numbers"),
         (dict(value=[1j, 1]), "Q must be real"),
         (dict(value=[True, False]), "Q must be an array of numbers"),
+        (dict(value=[0.5, 10**400]), "Q must be finite, got a number too large for a float"),
+        (dict(value=[1.0, None]), "Q must be an array of numbers"),
+        (dict(value=[1 + 1e-3j, 2]), "largest |imaginary part| 0.001"),
     ]
     for kwargs, words in cases:
         value = kwargs.pop("value")
