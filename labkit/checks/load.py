@@ -67,28 +67,9 @@ def check_load_moved(params_05: Any, v_crit_05: Any, kind_05: Any, model: Linear
     params : Params
         Table 1, or the student's variant.
     """
-    problem = setup_problem(TASK6B, model=model, params=params)
-    if problem is not None:
-        return problem
-    load = load_l2t_for(params)
-    right = params.with_trailer_com(load)
-    findings = _params_findings(params_05, "params_05", right, params, {
-        "longer": params.replace(l2t=load),
-        "backwards": params.with_trailer_com(-load),
-        "unmoved": params,
-    })
-    slips = {
-        "unmoved": (params, Finding("v_crit_05", "wrong", why=(
-            f"this is the critical speed with the CoM over the axle (l2t = 0), not of l2t = {load:g} m"))),
-        "longer": (params.replace(l2t=load), Finding("v_crit_05", "wrong", why=(
-            "this is the critical speed of a longer trailer (l1t kept): moving the load keeps "
-            "L_t = l1t + l2t"))),
-        "backwards": (params.with_trailer_com(-load), Finding("v_crit_05", "sign", why=(
-            "this is the critical speed with the load moved backwards; l2t is positive when the "
-            "CoM is ahead of the axle"))),
-    }
-    return _judge(TASK6B, model, right, slips, findings, v_crit_05, "v_crit_05", kind_05,
-                  "kind_05", f"with the CoM {load:g} m ahead of the axle")
+    answers = {"params_05": params_05, "v_crit_05": v_crit_05, "kind_05": kind_05}
+    return _check(TASK6B, _moved, "with the CoM {load:g} m ahead of the axle", answers, model,
+                  params)
 
 
 @never_raises(TASK6C)
@@ -104,38 +85,69 @@ def check_heavier_trailer(params_heavy: Any, v_crit_heavy: Any, kind_heavy: Any,
         Its critical speed [m/s].
     kind_heavy : str
         ``"oscillatory"`` or ``"divergent"``.
-    model : LinearModel
-        The student's own model.
-    params : Params
-        Table 1, or the student's variant.
+    model, params
+        As for :func:`check_load_moved`.
     """
-    problem = setup_problem(TASK6C, model=model, params=params)
-    if problem is not None:
-        return problem
-    load = load_l2t_for(params)
+    answers = {"params_heavy": params_heavy, "v_crit_heavy": v_crit_heavy,
+               "kind_heavy": kind_heavy}
+    return _check(TASK6C, _heavier, "of the heavier trailer", answers, model, params)
+
+
+# ---------------------------------------------------------------------------------------------
+# what each task asks for, and the slips recognised beside it
+
+
+def _moved(params: Params, load: float) -> tuple[Params, dict[str, Params]]:
+    """Task 6b: the right parameters, and those of each recognised slip by name."""
+    return params.with_trailer_com(load), {
+        "longer": params.replace(l2t=load),
+        "backwards": params.with_trailer_com(-load),
+        "unmoved": params,
+    }
+
+
+def _heavier(params: Params, load: float) -> tuple[Params, dict[str, Params]]:
+    """Task 6c: the right parameters, and those of each recognised slip by name."""
     moved = params.with_trailer_com(load)
-    right = moved.scale_trailer(HEAVY_FACTOR)
-    findings = _params_findings(params_heavy, "params_heavy", right, params, {
+    return moved.scale_trailer(HEAVY_FACTOR), {
         "mass only": moved.replace(mt=moved.mt * HEAVY_FACTOR),
         "inertia only": moved.replace(It=moved.It * HEAVY_FACTOR),
         "not moved": params.scale_trailer(HEAVY_FACTOR),
         "inverse": moved.scale_trailer(1 / HEAVY_FACTOR),
         "unscaled": moved,
-    })
-    slips = {
-        "unscaled": (moved, Finding("v_crit_heavy", "wrong", why=(
-            "this is the critical speed of 6b, before the trailer's mass was changed"))),
-        "not moved": (params.scale_trailer(HEAVY_FACTOR), Finding("v_crit_heavy", "wrong", why=(
-            "this is the critical speed of the heavier trailer with its CoM over the axle; the "
-            f"load of 6b stays {load:g} m ahead of the axle"))),
-        "inverse": (moved.scale_trailer(1 / HEAVY_FACTOR), Finding("v_crit_heavy", "factor", why=(
-            "this is the critical speed of a lighter trailer: the factor multiplies mt and It"))),
     }
-    return _judge(TASK6C, model, right, slips, findings, v_crit_heavy, "v_crit_heavy", kind_heavy,
-                  "kind_heavy", "of the heavier trailer")
 
 
-# ---------------------------------------------------------------------------------------------
+#: a critical speed that is the one of a slip's parameters: (kind, why), ``{load}`` filled in
+_SPEED_SLIPS = {
+    "unmoved": ("wrong", "this is the critical speed with the CoM over the axle (l2t = 0), not of "
+                         "l2t = {load:g} m"),
+    "longer": ("wrong", "this is the critical speed of a longer trailer (l1t kept): moving the "
+                        "load keeps L_t = l1t + l2t"),
+    "backwards": ("sign", "this is the critical speed with the load moved backwards; l2t is "
+                          "positive when the CoM is ahead of the axle"),
+    "unscaled": ("wrong", "this is the critical speed of 6b, before the trailer's mass was changed"),
+    "not moved": ("wrong", "this is the critical speed of the heavier trailer with its CoM over the "
+                           "axle; the load of 6b stays {load:g} m ahead of the axle"),
+    "inverse": ("factor", "this is the critical speed of a lighter trailer: the factor multiplies "
+                          "mt and It"),
+}
+
+
+def _check(task: str, variation: Any, what: str, answers: dict[str, Any], model: Any,
+           params: Any) -> CheckResult:
+    """Judge the three answers of 6b or 6c (parameters, speed, kind: in that order)."""
+    problem = setup_problem(task, model=model, params=params)
+    if problem is not None:
+        return problem
+    load = load_l2t_for(params)
+    right, known = variation(params, load)
+    (p_name, p_given), (v_name, v_given), (k_name, k_given) = answers.items()
+    findings = _params_findings(p_given, p_name, right, params, known)
+    slips = {key: (known[key], Finding(v_name, kind, why=why.format(load=load)))
+             for key, (kind, why) in _SPEED_SLIPS.items() if key in known}
+    return _judge(task, model, right, slips, findings, v_given, v_name, k_given, k_name,
+                  what.format(load=load))
 
 
 _PARAM_SLIPS = {

@@ -36,16 +36,7 @@ _WHEEL = (0.66, 0.24)  # length, width
 Artists = dict[str, list[Artist]]
 Point = Sequence[float]
 
-
-def car_schematic(ax: Axes | None = None) -> Artists:
-    r"""Draw the single-track car from above with every quantity of Task 1 and its slip angles.
-
-    Shows the body, CoM, steered front wheel (:math:`\delta_f`), rear wheel, hitch, the lengths
-    :math:`l_{1,c}, l_{2,c}, l_{3,c}`, the CoM velocities :math:`v_x, v_{y,c}`, the yaw rate
-    :math:`\Omega_{z,c}`, the axle forces :math:`F_{y,f}` (normal to the front wheel) and
-    :math:`F_{y,r}`, the hitch force :math:`F_{y,hc}`, the yaw moment :math:`\Delta M`, the body
-    axes and the slip angles :math:`\alpha_f, \alpha_r` between each wheel and its axle's velocity.
-
+_DRAWING_DOC = """
     Parameters
     ----------
     ax : matplotlib.axes.Axes, optional
@@ -54,7 +45,28 @@ def car_schematic(ax: Axes | None = None) -> Artists:
     Returns
     -------
     dict of str to list of matplotlib.artist.Artist
-        The artists of each drawn quantity, keyed by its code name (``"Fyf"``, ``"l1c"``, ...).
+        The artists of each drawn quantity, keyed by its code name (``"{0}"``, ``"{1}"``, ...).
+"""
+
+
+def _drawing_doc(*keys: str) -> Callable[[Callable], Callable]:
+    """Append the Parameters and Returns every schematic shares, with two of its own keys."""
+    def add(func: Callable) -> Callable:
+        if func.__doc__ is not None:   # None under python -OO
+            func.__doc__ = func.__doc__.rstrip() + "\n" + _DRAWING_DOC.format(*keys)
+        return func
+    return add
+
+
+@_drawing_doc("Fyf", "l1c")
+def car_schematic(ax: Axes | None = None) -> Artists:
+    r"""Draw the single-track car from above with every quantity of Task 1 and its slip angles.
+
+    Shows the body, CoM, steered front wheel (:math:`\delta_f`), rear wheel, hitch, the lengths
+    :math:`l_{1,c}, l_{2,c}, l_{3,c}`, the CoM velocities :math:`v_x, v_{y,c}`, the yaw rate
+    :math:`\Omega_{z,c}`, the axle forces :math:`F_{y,f}` (normal to the front wheel) and
+    :math:`F_{y,r}`, the hitch force :math:`F_{y,hc}`, the yaw moment :math:`\Delta M`, the body
+    axes and the slip angles :math:`\alpha_f, \alpha_r` between each wheel and its axle's velocity.
     """
     ax = _prepare(ax)
     g = _CAR
@@ -98,6 +110,7 @@ def car_schematic(ax: Axes | None = None) -> Artists:
     return art
 
 
+@_drawing_doc("Fyt", "l2t")
 def trailer_schematic(ax: Axes | None = None) -> Artists:
     r"""Draw the single-axle trailer from above with every quantity of Task 2 and its slip angle.
 
@@ -106,16 +119,6 @@ def trailer_schematic(ax: Axes | None = None) -> Artists:
     the axle), the axle force :math:`F_{y,t}`, the hitch force :math:`F_{y,ht}`, the CoM velocities
     :math:`v_x, v_{y,t}`, the yaw rate :math:`\Omega_{z,t}`, the trailer axes and the slip angle
     :math:`\alpha_t`.
-
-    Parameters
-    ----------
-    ax : matplotlib.axes.Axes, optional
-        Axes to draw on; a new 9 × 4 inch figure is created when ``None``.
-
-    Returns
-    -------
-    dict of str to list of matplotlib.artist.Artist
-        The artists of each drawn quantity, keyed by its code name (``"Fyt"``, ``"l2t"``, ...).
     """
     ax = _prepare(ax)
     g = _TRAILER
@@ -149,6 +152,7 @@ def trailer_schematic(ax: Axes | None = None) -> Artists:
     return art
 
 
+@_drawing_doc("Gamma", "psi_c")
 def hitch_schematic(ax: Axes | None = None) -> Artists:
     r"""Draw car and trailer joined at the hitch, with the headings and the hitch angle.
 
@@ -156,16 +160,6 @@ def hitch_schematic(ax: Axes | None = None) -> Artists:
     the same fixed direction :math:`X`; the hitch angle :math:`\Gamma = \psi_t - \psi_c` is drawn
     positive (trailer turned counter-clockwise relative to the car); its rate
     :math:`\dot\Gamma` is drawn at the hitch in the same positive sense.
-
-    Parameters
-    ----------
-    ax : matplotlib.axes.Axes, optional
-        Axes to draw on; a new 9 × 4 inch figure is created when ``None``.
-
-    Returns
-    -------
-    dict of str to list of matplotlib.artist.Artist
-        The artists of each drawn quantity, keyed by its code name (``"Gamma"``, ``"psi_c"``, ...).
     """
     ax = _prepare(ax)
     psi_c, psi_t = np.radians([10.0, 32.0])
