@@ -28,12 +28,15 @@ Helpers
 :func:`at_most`
     a count (of points, steps, designs ...) within a cost limit, with advice;
 :func:`read_text_file`
-    the text of a regular file of bounded size (a FIFO or a device is refused, never read).
+    the text of a regular file of bounded size (a FIFO or a device is refused, never read);
+:func:`read_json_file`
+    the JSON document of a file labkit wrote or ships, with advice when it cannot be read.
 """
 
 from __future__ import annotations
 
 import difflib
+import json
 import math
 import numbers
 import os
@@ -46,7 +49,7 @@ import numpy as np
 
 __all__ = ["SPEED_RANGE", "MAX_SPEEDS", "describe", "real", "positive", "in_range", "road_speed",
            "real_array", "speeds", "interval", "choice", "names", "suggestion", "instance",
-           "at_most", "read_text_file"]
+           "at_most", "read_text_file", "read_json_file"]
 
 #: forward speeds accepted by every speed argument [m/s]: from the nonlinear simulation's
 #: low-speed stop (1 mm/s) to far above any road speed (the polynomial methods hold to here)
@@ -389,6 +392,18 @@ def read_text_file(path: Any, *, what: str, max_bytes: int, error: type[Exceptio
     except UnicodeDecodeError as exc:
         raise error(f"{path}: cannot be read as UTF-8 text ({exc.reason} at byte {exc.start}); "
                     f"a {what} is a text file") from None
+
+
+def read_json_file(path: Path, *, what: str, advice: str, error: type[Exception]) -> Any:
+    """The JSON document of a file labkit wrote or ships (a package data file, a course's state).
+
+    A file that is missing, unreadable, not UTF-8 or not JSON raises ``error`` naming ``what``,
+    the path and the cause, followed by ``advice`` (how to make the file again).
+    """
+    try:
+        return json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:   # UnicodeDecodeError and JSONDecodeError are ValueErrors
+        raise error(f"{what} {path} cannot be read ({exc}); {advice}") from None
 
 
 _KINDS = ((stat.S_ISFIFO, "a FIFO (named pipe)"), (stat.S_ISCHR, "a character device"),

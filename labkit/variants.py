@@ -42,6 +42,7 @@ from typing import Any
 
 import numpy as np
 
+from ._validate import read_json_file
 from .errors import LabSetupError
 from .params import PARAMETER_INFO, Params, load_params
 
@@ -341,11 +342,8 @@ def _readonly(values: Any) -> np.ndarray:
 
 @functools.cache
 def _pool() -> dict:
-    try:
-        doc = json.loads(POOL_FILE.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        raise LabSetupError(f"the variant pool {POOL_FILE} cannot be read ({exc}); reinstall "
-                            "labkit with its package data") from None
+    doc = read_json_file(POOL_FILE, what="the variant pool", error=LabSetupError,
+                         advice="reinstall labkit with its package data")
     if not isinstance(doc, dict) or doc.get("format") != POOL_FORMAT \
             or list(doc.get("names", [])) != list(PARAMETER_INFO):
         raise LabSetupError(f"{POOL_FILE} is not a labkit variant pool (regenerate it with "

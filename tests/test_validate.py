@@ -166,3 +166,18 @@ def test_a_file_that_reports_no_size_is_still_read_bounded():
     # /proc files report size 0 and can be longer than the limit: at most max_bytes + 1 are read
     with pytest.raises(Custom, match="more than 10 bytes is far too large"):
         V.read_text_file("/proc/self/status", what="parameter file", max_bytes=10, error=Custom)
+
+
+def test_read_json_file_names_the_file_the_cause_and_the_remedy(tmp_path):
+    good = tmp_path / "good.json"
+    good.write_text('{"format": 1}', encoding="utf-8")
+    assert V.read_json_file(good, what="the pool", advice="remake it", error=Custom) == {"format": 1}
+    broken = tmp_path / "broken.json"
+    broken.write_text('{"format": ', encoding="utf-8")
+    latin = tmp_path / "latin.json"
+    latin.write_bytes(b'{"name": "\xe9"}')
+    for path in (broken, latin, tmp_path / "missing.json"):
+        with pytest.raises(Custom) as info:
+            V.read_json_file(path, what="the pool", advice="remake it", error=Custom)
+        text = str(info.value)
+        assert text.startswith(f"the pool {path} cannot be read (") and text.endswith("; remake it")

@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from labkit import variants as V
+from labkit._validate import read_json_file
 from labkit.params import PARAMETER_INFO
 
 from . import InstructorError
@@ -97,11 +98,9 @@ def write_release_seed(package: Path, seed: str) -> Path:
 
 @functools.cache
 def _expected() -> dict:
-    try:
-        doc = json.loads(EXPECTED_FILE.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        raise InstructorError(f"{EXPECTED_FILE} cannot be read ({exc}): regenerate it with "
-                              "python -m tests.make_variants") from None
+    doc = read_json_file(EXPECTED_FILE, what="the variants' expected answers",
+                         advice="regenerate them with python -m tests.make_variants",
+                         error=InstructorError)
     return doc["variants"]
 
 

@@ -46,6 +46,7 @@ import tempfile
 from pathlib import Path
 from typing import TextIO
 
+from .._validate import read_json_file
 from . import InstructorError
 from .course_variants import course_seed, student_table, write_table
 from .nbgrader_course import ASSIGNMENT, run_nbgrader
@@ -431,10 +432,8 @@ def _read_state(root: Path) -> dict:
     path = root / STATE_FILE
     if not path.is_file():
         return {"graded": {}, "imported": {}, "folders": {}}
-    try:
-        state = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        raise InstructorError(f"{path} is not readable ({exc}); delete it to grade everyone again") from exc
+    state = read_json_file(path, what="the grading state", error=InstructorError,
+                           advice="delete it to grade everyone again")
     if not isinstance(state, dict) or not isinstance(state.get("graded", {}), dict):
         raise InstructorError(f"{path} is not a labkit grading state; delete it to grade everyone again")
     for key in ("graded", "imported", "folders"):
