@@ -35,6 +35,14 @@ def parameter_sets(base: labkit.Params, seed: int = 11) -> dict[str, labkit.Para
     }
 
 
+@pytest.fixture(scope="module")
+def package(tmp_path_factory):
+    """The package folder a grading sandbox imports labkit from (made once per test module)."""
+    from labkit.instructor import sandbox
+
+    return sandbox.prepare_package(tmp_path_factory.mktemp("release") / "package")
+
+
 @pytest.fixture(scope="session")
 def graded_class(tmp_path_factory):
     """One class graded once for every test that needs it (see tests/grading_class.py).

@@ -353,6 +353,20 @@ def _first_answer(nb) -> int:
                 and c.cell_type == "code")
 
 
+def _fill(student: Path, source: Path, out: Path) -> None:
+    """Write ``out``: the release notebook ``student`` with the answers of ``source`` typed in."""
+    def answer_cells(nb):
+        return [c for c in nb.cells
+                if c.cell_type == "code" and c.metadata.get("nbgrader", {}).get("solution")]
+
+    answers = {c.metadata["nbgrader"]["grade_id"]: c.source
+               for c in answer_cells(nbformat.read(source, as_version=4))}
+    filled = nbformat.read(student, as_version=4)
+    for cell in answer_cells(filled):
+        cell.source = answers[cell.metadata["nbgrader"]["grade_id"]]
+    nbformat.write(filled, out)
+
+
 @pytest.fixture(scope="module")
 def student_runs(release, tmp_path_factory):
     """Run a copy of the release (the other tests look at the untouched one)."""
@@ -362,14 +376,7 @@ def student_runs(release, tmp_path_factory):
     notebooks = release / "notebooks"
     runs = {"01-untouched": _run(notebooks / "01-derivation.ipynb", release)}
     # notebook 01 with the instructor's answers typed into the student's cells
-    filled = nbformat.read(notebooks / "01-derivation.ipynb", as_version=4)
-    answers = {c.metadata["nbgrader"]["grade_id"]: c.source
-               for c in nbformat.read(SOURCES[0], as_version=4).cells
-               if c.cell_type == "code" and c.metadata.get("nbgrader", {}).get("solution")}
-    for cell in filled.cells:
-        if cell.cell_type == "code" and cell.metadata.get("nbgrader", {}).get("solution"):
-            cell.source = answers[cell.metadata["nbgrader"]["grade_id"]]
-    nbformat.write(filled, notebooks / "01-filled.ipynb")
+    _fill(notebooks / "01-derivation.ipynb", SOURCES[0], notebooks / "01-filled.ipynb")
     runs["01-filled"] = _run(notebooks / "01-filled.ipynb", release)
     runs["02-untouched"] = _run(notebooks / "02-linear-check.ipynb", release)
     # notebook 04 starts from a saved model; an untouched 02 saves none, so plant the reference's
@@ -377,15 +384,8 @@ def student_runs(release, tmp_path_factory):
     runs["04-untouched"] = _run(notebooks / "04-trailer-load.ipynb", release)
     # notebook 05 starts from the same saved model
     runs["05-untouched"] = _run(notebooks / "05-lqr.ipynb", release, to_first_answer=True)
-    filled = nbformat.read(notebooks / "05-lqr.ipynb", as_version=4)
-    source05 = next(p for p in SOURCES if p.name.startswith("05-"))
-    answers = {c.metadata["nbgrader"]["grade_id"]: c.source
-               for c in nbformat.read(source05, as_version=4).cells
-               if c.cell_type == "code" and c.metadata.get("nbgrader", {}).get("solution")}
-    for cell in filled.cells:
-        if cell.cell_type == "code" and cell.metadata.get("nbgrader", {}).get("solution"):
-            cell.source = answers[cell.metadata["nbgrader"]["grade_id"]]
-    nbformat.write(filled, notebooks / "05-filled.ipynb")
+    _fill(notebooks / "05-lqr.ipynb", next(p for p in SOURCES if p.name.startswith("05-")),
+          notebooks / "05-filled.ipynb")
     runs["05-filled"] = _run(notebooks / "05-filled.ipynb", release)
     return runs
 

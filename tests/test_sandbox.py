@@ -1,8 +1,7 @@
 """labkit.instructor.sandbox: what a submission's code can and cannot do, and what the driver sees.
 
-Each test runs small notebooks in real bubblewrap sandboxes (a kernel starts in about 1.5 s).
-The host files the code reaches for exist (the test writes them), so "not found" inside the
-sandbox proves they are out of its reach, not merely missing.
+The set-up these tests share with the other sandbox tests is in tests/sandboxing.py (the
+bubblewrap skip, tiny notebooks) and in conftest.py (the ``package`` fixture).
 """
 
 from __future__ import annotations
@@ -14,34 +13,15 @@ import sys
 import time
 from pathlib import Path
 
-import nbformat
 import pytest
 
-from labkit.instructor import sandbox
 from labkit.instructor.driver import run_submission
 from labkit.instructor.sandbox import SandboxUnavailable, probe
+from tests.sandboxing import needs_bwrap
+from tests.sandboxing import notebook as _nb
+from tests.sandboxing import output_text as _text
 
-pytestmark = pytest.mark.skipif(shutil.which("bwrap") is None and not os.environ.get("CI"),
-                                reason="bubblewrap (bwrap) is not installed: apt-get install bubblewrap")
-
-
-@pytest.fixture(scope="module")
-def package(tmp_path_factory):
-    return sandbox.prepare_package(tmp_path_factory.mktemp("release") / "package")
-
-
-def _nb(*sources, check=None):
-    nb = nbformat.v4.new_notebook()
-    nb.cells = [nbformat.v4.new_code_cell(s) for s in sources]
-    if check is not None:
-        nb.cells[check].metadata["nbgrader"] = {"grade": True, "solution": False, "points": 1,
-                                               "grade_id": "t-check"}
-    return nb
-
-
-def _text(cell) -> str:
-    return "".join(o.get("text", "") + str(o.get("ename", "")) + str(o.get("evalue", ""))
-                   for o in cell.outputs)
+pytestmark = needs_bwrap
 
 
 def test_the_sandbox_sees_only_its_own_folder_and_the_release(package, tmp_path, monkeypatch):

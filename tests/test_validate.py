@@ -24,8 +24,10 @@ def test_real_takes_every_spelling_of_one_number(value, expected):
 
 
 @pytest.mark.parametrize("value, words", [
-    (None, "x must be a real number, got None"), (True, "got True (True/False is not a number"),
-    ("3", "got '3'"), (1 + 2j, "x must be real, got the complex number"), (np.array([1.0, 2.0]), "one value"), ([3.0], "got list [3.0]"),
+    (None, "x must be a real number, got None"),
+    (True, "got True (True/False is not a number"),
+    ("3", "got '3'"), (1 + 2j, "x must be real, got the complex number"),
+    (np.array([1.0, 2.0]), "one value"), ([3.0], "got list [3.0]"),
     (float("nan"), "x must be finite, got nan"), (np.inf, "finite"), (10**400, "too large"),
     (object(), "x must be a real number"),
 ])

@@ -9,11 +9,12 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.axes import Axes
 
 from ..params import PARAMETER_INFO
 from ..studies import Sensitivities, StabilityBoundaries
+from ._figure import subplots
 from .legend import place_legend
 
 __all__ = ["plot_stability_boundaries", "plot_sensitivities"]
@@ -27,7 +28,7 @@ _AXIS_LABELS = {
 
 def plot_stability_boundaries(
     bounds: StabilityBoundaries,
-    ax: plt.Axes | None = None,
+    ax: Axes | None = None,
     marks: Sequence[float] = (),
     v_top: float | None = None,
 ) -> dict[str, Any]:
@@ -57,7 +58,7 @@ def plot_stability_boundaries(
         (Line2D, Text); ``"kmh_axis"``.
     """
     if ax is None:
-        _, ax = plt.subplots(figsize=(8, 4.5))
+        _, ax = subplots(figsize=(8, 4.5))
     x, crit, kinds = bounds.values, bounds.critical, bounds.kind
     branches = {"oscillatory": bounds.oscillatory, "divergent": bounds.divergent}
     # the hand-over points join the two branches: insert them with both branches at that speed
@@ -120,7 +121,7 @@ def plot_stability_boundaries(
 def plot_sensitivities(
     sensitivities: Sequence[Sensitivities],
     labels: Sequence[str],
-    ax: plt.Axes | None = None,
+    ax: Axes | None = None,
 ) -> dict[str, Any]:
     """Bar chart: percent change of the critical speed per percent change of each parameter.
 
@@ -143,7 +144,7 @@ def plot_sensitivities(
     if any(s.names != names for s in sensitivities):
         raise ValueError("all sensitivities must be over the same parameters")
     if ax is None:
-        _, ax = plt.subplots(figsize=(9, 4))
+        _, ax = subplots(figsize=(9, 4))
     n = len(sensitivities)
     width = 0.8 / n
     pos = np.arange(len(names))

@@ -16,12 +16,13 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 
-import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.artist import Artist
 from matplotlib.axes import Axes
 from matplotlib.patches import Circle, FancyArrowPatch, Polygon, Wedge
 from matplotlib.path import Path
+
+from ._figure import subplots
 
 __all__ = ["car_schematic", "trailer_schematic", "hitch_schematic"]
 
@@ -199,7 +200,7 @@ def hitch_schematic(ax: Axes | None = None) -> Artists:
 def _prepare(ax: Axes | None) -> Axes:
     """Return ``ax`` (or a new 9 × 4 inch axes) set to equal aspect with its axes hidden."""
     if ax is None:
-        _, ax = plt.subplots(figsize=(9, 4), layout="constrained")
+        _, ax = subplots(figsize=(9, 4), layout="constrained")
     ax.set_aspect("equal")
     ax.set_axis_off()
     return ax

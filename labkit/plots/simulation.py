@@ -10,13 +10,14 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.layout_engine import ConstrainedLayoutEngine
 from matplotlib.patches import Polygon
 
 from .._names import STATE_NAMES
 from ..simulation import SimulationResult
+from ._figure import subplots
 from .legend import place_legend
 
 __all__ = ["plot_time_series", "plot_linear_vs_nonlinear", "plot_top_view"]
@@ -148,7 +149,7 @@ def plot_linear_vs_nonlinear(
 
 def plot_top_view(
     result: SimulationResult,
-    ax: plt.Axes | None = None,
+    ax: Axes | None = None,
     every: float = 1.0,
     aspect: str = "equal",
     frame: str = "ground",
@@ -181,7 +182,7 @@ def plot_top_view(
     if frame not in ("ground", "car"):
         raise ValueError(f"frame must be 'ground' or 'car', got {frame!r}")
     if ax is None:
-        _, ax = plt.subplots(figsize=(10, 4) if frame == "ground" else (10, 3.6))
+        _, ax = subplots(figsize=(10, 4) if frame == "ground" else (10, 3.6))
     co_moving = frame == "car"
     sx = result.X if co_moving else np.zeros_like(result.X)
     sy = result.Y if co_moving else np.zeros_like(result.Y)
@@ -296,7 +297,7 @@ def _labels(runs: list[SimulationResult], labels: Any) -> list[str]:
 
 def _axes(axes: Any, n: int, grid: tuple[int, int], size: tuple[float, float]) -> np.ndarray:
     if axes is None:
-        _, axes = plt.subplots(*grid, figsize=size, sharex=True, layout="constrained")
+        _, axes = subplots(*grid, figsize=size, sharex=True, layout="constrained")
     axes = np.asarray(axes, dtype=object).ravel()
     if axes.size != n:
         raise ValueError(f"axes must hold {n} Axes, got {axes.size}")

@@ -8,10 +8,11 @@ from __future__ import annotations
 
 from typing import Any
 
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.axes import Axes
 
 from ..stability import CriticalSpeed, DampingMap, StabilitySweep
+from ._figure import subplots
 from .legend import place_legend
 
 __all__ = ["plot_damping", "plot_locus", "plot_damping_map", "coinciding_modes", "mode_colors"]
@@ -22,7 +23,7 @@ MODE_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red")
 def plot_damping(
     sweep: StabilitySweep,
     critical: CriticalSpeed | None = None,
-    ax: plt.Axes | None = None,
+    ax: Axes | None = None,
     label: str | None = None,
     style: str = "o",
     legend: bool = True,
@@ -61,7 +62,7 @@ def plot_damping(
         the secondary axis, ``"legend"``: the Legend or None.
     """
     if ax is None:
-        _, ax = plt.subplots(figsize=(8, 4.5))
+        _, ax = subplots(figsize=(8, 4.5))
     groups = coinciding_modes(sweep.damping)
     rank = [MODE_COLORS.index(c) for c in mode_colors(sweep)]  # each column's place in line
     by_rank = sorted(groups, key=lambda g: min(rank[k] for k in g))
@@ -95,7 +96,7 @@ def plot_damping(
             "legend": drawn}
 
 
-def damping_over_speed_axes(ax: plt.Axes, ylabel: str, ylim: tuple[float, float]) -> Any:
+def damping_over_speed_axes(ax: Axes, ylabel: str, ylim: tuple[float, float]) -> Any:
     """Label ``ax`` for a damping ratio over speed (m/s), grid it and add the km/h axis on top,
     which is returned (as :func:`plot_damping` and ``plots.plot_min_damping`` draw)."""
     ax.set_xlabel("speed $v_x$ [m/s]")
@@ -140,7 +141,7 @@ def coinciding_modes(damping: np.ndarray) -> list[list[int]]:
     return groups
 
 
-def plot_locus(sweep: StabilitySweep, ax: plt.Axes | None = None, colorbar: bool = True,
+def plot_locus(sweep: StabilitySweep, ax: Axes | None = None, colorbar: bool = True,
                xlim: tuple[float, float] | None = None) -> dict[str, Any]:
     """Eigenvalues in the complex plane, coloured by speed.
 
@@ -153,7 +154,7 @@ def plot_locus(sweep: StabilitySweep, ax: plt.Axes | None = None, colorbar: bool
         ``"points"``: the PathCollection, ``"axis"``: the imaginary-axis line, ``"colorbar"``.
     """
     if ax is None:
-        _, ax = plt.subplots(figsize=(6.5, 5))
+        _, ax = subplots(figsize=(6.5, 5))
     eig = sweep.eigenvalues
     speeds = np.repeat(sweep.speeds[:, None], eig.shape[1], axis=1)
     points = ax.scatter(eig.real.ravel(), eig.imag.ravel(), c=speeds.ravel(), s=8, cmap="viridis")
@@ -177,7 +178,7 @@ _AXIS_LABELS = {
 }
 
 
-def plot_damping_map(dmap: DampingMap, ax: plt.Axes | None = None, colorbar: bool = True) -> dict[str, Any]:
+def plot_damping_map(dmap: DampingMap, ax: Axes | None = None, colorbar: bool = True) -> dict[str, Any]:
     """Minimum damping ratio over (parameter, speed), with the stability boundary ζ = 0.
 
     Returns
@@ -187,7 +188,7 @@ def plot_damping_map(dmap: DampingMap, ax: plt.Axes | None = None, colorbar: boo
         never crosses zero), ``"colorbar"``.
     """
     if ax is None:
-        _, ax = plt.subplots(figsize=(7, 5))
+        _, ax = subplots(figsize=(7, 5))
     mesh = ax.pcolormesh(dmap.speeds, dmap.values, dmap.min_damping, cmap="RdYlGn",
                          vmin=-0.5, vmax=0.5, shading="auto")
     boundary = None
