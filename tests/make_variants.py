@@ -19,7 +19,7 @@ reference model and labkit's exact critical-speed method (:func:`vet`):
    1–50 m/s plots of notebook 04); one of those is chosen at random as the variant's Task 6b load;
 3. doubling the trailer's mass and yaw inertia lowers the critical speed, both with the load over
    the axle and at the Task 6b load (Task 6c);
-4. both LQR designs of notebook 05 at 30 m/s (``Q_t``, ``Q_M``, R = 1), held fixed, keep the
+4. both LQR designs of notebook 05 at 30 m/s (``Q_delta``, ``Q_M``, R = 1), held fixed, keep the
    closed loop stable from 1 to 50 m/s.
 
 Variant 0 is Table 1: its load position is the exercise's 0.5 m and its ``dx_correct`` the
@@ -58,7 +58,7 @@ BOUNDS = {
 #: Task 6b load positions a variant may get [m] (Table 1's is 0.5)
 LOAD_GRID = tuple(round(0.30 + 0.05 * k, 2) for k in range(11))
 #: notebook 05's suggested weights and its design speed
-Q_T, Q_M, DESIGN_SPEED = [1, 10, 10, 100], [1e6, 1e7, 1e7, 1e8], 30.0
+Q_DELTA, Q_M, DESIGN_SPEED = [1, 10, 10, 100], [1e6, 1e7, 1e7, 1e8], 30.0
 OSCILLATORY = (20.0, 45.0)   # m/s, Task 6a's critical speed at l2t = 0
 DIVERGENT = (20.0, 48.0)     # m/s, Task 6b's, to be seen on the 1–50 m/s plots
 V_SEARCH = 200.0             # m/s, highest speed searched (as the checks of Task 6b/6c do)
@@ -84,7 +84,7 @@ def story(model, params: Params, load_l2t: float) -> dict[str, Any]:
              "crit_load": critical_speed(model, moved, v_max=V_SEARCH),
              "crit_heavy": critical_speed(model, moved.scale_trailer(2.0), v_max=V_SEARCH)}
     out: dict[str, Any] = {k: None if c is None else [c.vx, c.kind] for k, c in crits.items()}
-    for name, actuator, Q in (("L_t", "delta_t", Q_T), ("L_M", "DeltaM", Q_M)):
+    for name, actuator, Q in (("L_delta", "delta_t", Q_DELTA), ("L_M", "DeltaM", Q_M)):
         out[name] = [float(x) for x in lqr.design(model, params, DESIGN_SPEED, actuator, Q).L.ravel()]
     return out
 
@@ -108,7 +108,7 @@ def vet(model, params: Params, rng: np.random.Generator) -> tuple[float, dict] |
             loads.append(l2t)
     if not loads:
         return "no load position gives a divergent critical speed in range"
-    for actuator, Q in (("delta_t", Q_T), ("DeltaM", Q_M)):
+    for actuator, Q in (("delta_t", Q_DELTA), ("DeltaM", Q_M)):
         try:
             design = lqr.design(model, params, DESIGN_SPEED, actuator, Q)
         except lqr.LQRError as exc:
@@ -156,7 +156,7 @@ def build(n: int = N_VARIANTS, seed: int = SEED, log=None) -> tuple[dict, dict]:
                "what": {"crit_0": "Task 6a: critical speed [m/s] and kind, l2t = 0",
                         "crit_load": "Task 6b: the same with the load at load_l2t (L_t kept)",
                         "crit_heavy": "Task 6c: the same with mt and It doubled as well",
-                        "L_t": f"Task 7a: LQR gain for delta_t, Q = diag({Q_T}), R = 1, at "
+                        "L_delta": f"Task 7a: LQR gain for delta_t, Q = diag({Q_DELTA}), R = 1, at "
                                f"{DESIGN_SPEED:g} m/s",
                         "L_M": f"Task 7b: LQR gain for DeltaM, Q = diag({Q_M}), R = 1, at "
                                f"{DESIGN_SPEED:g} m/s"},

@@ -23,7 +23,7 @@ from labkit.instructor.verdicts import HIDDEN_FINGERPRINTS
 from tests import reference
 
 SPEEDS = np.linspace(1, 50, 100)  # the course's sweep, as notebooks 03 and 05 make it
-Q_T, Q_M = [1, 10, 10, 100], [1e6, 1e7, 1e7, 1e8]  # the solution cells' weights
+Q_DELTA, Q_M = [1, 10, 10, 100], [1e6, 1e7, 1e7, 1e8]  # the solution cells' weights
 
 
 def answers(f: list | None = None, *, actuator_swap: bool = False, v_estimate: float | None = None,
@@ -52,7 +52,7 @@ def answers(f: list | None = None, *, actuator_swap: bool = False, v_estimate: f
     crit_05, crit_heavy = labkit.critical_speed(model, moved), labkit.critical_speed(model, heavy)
     A30, B30 = model.state_space(params, 30.0)
     cols = (2, 1) if actuator_swap else (1, 2)
-    L_t = control.lqr(A30, B30[:, [cols[0]]], np.diag(Q_T), 1.0)[0]
+    L_delta = control.lqr(A30, B30[:, [cols[0]]], np.diag(Q_DELTA), 1.0)[0]
     L_M = control.lqr(A30, B30[:, [cols[1]]], np.diag(Q_M), 1.0)[0]
     r = reference
     return {
@@ -68,7 +68,7 @@ def answers(f: list | None = None, *, actuator_swap: bool = False, v_estimate: f
                          "kind_05": getattr(crit_05, "kind", None), "model": model},
         "task6c-check": {"params_heavy": heavy, "v_crit_heavy": getattr(crit_heavy, "vx", None),
                          "kind_heavy": getattr(crit_heavy, "kind", None), "model": model},
-        "task7-trailer-check": {"L_t": L_t, "Q_t": Q_T, "model": model},
+        "task7-trailer-check": {"L_delta": L_delta, "Q_delta": Q_DELTA, "model": model},
         "task7-torque-check": {"L_M": L_M, "Q_M": Q_M, "model": model},
     }
 
@@ -99,7 +99,7 @@ def expected_points(given: dict[str, dict[str, Any]], points: dict[str, float],
                                                           a["model"], params),
         "task6c-check": lambda a: checks.check_heavier_trailer(
             a["params_heavy"], a["v_crit_heavy"], a["kind_heavy"], a["model"], params),
-        "task7-trailer-check": lambda a: checks.check_lqr_gain(a["L_t"], a["Q_t"], a["model"], params,
+        "task7-trailer-check": lambda a: checks.check_lqr_gain(a["L_delta"], a["Q_delta"], a["model"], params,
                                                                "delta_t"),
         "task7-torque-check": lambda a: checks.check_lqr_gain(a["L_M"], a["Q_M"], a["model"], params,
                                                               "DeltaM"),
@@ -138,7 +138,7 @@ def hand_in_of(gid: str, given: dict[str, Any], folder) -> dict:
              "task6a-estimate-check": ("v_estimate", "speeds"),
              "task6b-check": ("params_05", "v_crit_05", "kind_05"),
              "task6c-check": ("params_heavy", "v_crit_heavy", "kind_heavy"),
-             "task7-trailer-check": ("L_t", "Q_t"), "task7-torque-check": ("L_M", "Q_M")}
+             "task7-trailer-check": ("L_delta", "Q_delta"), "task7-torque-check": ("L_M", "Q_M")}
     if gid not in names:
         return {"grade_id": gid, "answers": {k: encode(v) for k, v in given.items()}}
     out = {k: encode(given[k]) for k in names[gid]}

@@ -135,7 +135,7 @@ def _copy_edits(theirs: dict) -> dict:
                                f"{a['task6b-check']['kind_05']!r}  # copied\n"),
         "task6c-answer": paste(f"v_crit_heavy, kind_heavy = {a['task6c-check']['v_crit_heavy']!r}, "
                                f"{a['task6c-check']['kind_heavy']!r}  # copied\n"),
-        "task7-trailer": paste(f"L_t = np.array({a['task7-trailer-check']['L_t'].tolist()!r})  # copied\n"),
+        "task7-trailer": paste(f"L_delta = np.array({a['task7-trailer-check']['L_delta'].tolist()!r})  # copied\n"),
         "task7-torque": paste(f"L_M = np.array({a['task7-torque-check']['L_M'].tolist()!r})  # copied\n"),
     }
 
@@ -152,7 +152,7 @@ def _plan(points: dict):
         own = {s: solutions.answers(variant=v[s]) for s in ("alice", "bob", "carol")}
         copied = {gid: dict(own["carol"][gid]) for gid in own["carol"]}
         for gid in COPIED:  # carol's own parameter sets and weights, bob's numbers
-            keep = {"params_05", "params_heavy", "Q_t", "Q_M", "model", "speeds"}
+            keep = {"params_05", "params_heavy", "Q_delta", "Q_M", "model", "speeds"}
             copied[gid].update({n: x for n, x in own["bob"][gid].items() if n not in keep})
         declared = solutions.answers(variant=v["alice"])  # dave's kernel works on alice's variant
         expected = {s: solutions.expected_points(own[s], points, v[s]) for s in own}

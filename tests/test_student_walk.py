@@ -43,7 +43,7 @@ def _answers(source: Path) -> dict[str, str]:
 
 def fill(student: Path, source: Path, replace: dict[str, str] | None = None) -> nbformat.NotebookNode:
     """The student notebook with every code answer cell typed in from the instructor source;
-    ``replace`` maps a variable name (``Q_t``) to the text of the value that is typed instead."""
+    ``replace`` maps a variable name (``Q_delta``) to the text of the value that is typed instead."""
     nb = nbformat.read(student, as_version=4)
     answers = _answers(source)
     for cell in nb.cells:
@@ -106,9 +106,9 @@ def test_notebooks_01_to_04_run_to_the_end_with_the_solutions(walked, name):
 @pytest.mark.parametrize("variant", list(VARIANTS))
 def test_notebook_05_runs_to_the_end_with_every_accepted_pair_of_weights(walked, release, variant):
     assert walked["02"][1] == []  # the model notebook 05 starts from was saved
-    Q_t, Q_M = VARIANTS[variant]
+    Q_delta, Q_M = VARIANTS[variant]
     source = SOURCES[4]
-    nb = fill(release / "notebooks" / source.name, source, {"Q_t": repr(Q_t), "Q_M": repr(Q_M)})
+    nb = fill(release / "notebooks" / source.name, source, {"Q_delta": repr(Q_delta), "Q_M": repr(Q_M)})
     errors = run(nb, release / "notebooks", release)
     assert errors == [], errors
     texts = _texts(nb)
@@ -125,7 +125,7 @@ def test_a_value_typed_into_an_answer_cell_replaces_the_solutions(tmp_path):
     source = SOURCES[4]
     student = tmp_path / source.name
     shutil.copy(source, student)
-    nb = fill(student, source, {"Q_t": "[1, 100, 100, 10000.0]"})
+    nb = fill(student, source, {"Q_delta": "[1, 100, 100, 10000.0]"})
     text = "\n".join(c.source for c in nb.cells if c.cell_type == "code")
-    assert "Q_t = [1, 100, 100, 10000.0]" in text and "Q_t = [1, 10, 10, 100]" not in text
+    assert "Q_delta = [1, 100, 100, 10000.0]" in text and "Q_delta = [1, 10, 10, 100]" not in text
     assert "Q_M = [1e6, 1e7, 1e7, 1e8]" in text  # untouched

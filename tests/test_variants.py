@@ -22,7 +22,7 @@ from tests import mechanics
 
 SEED = "tsfs02-test-course"
 IDS = [f"student{i:03d}" for i in range(200)]
-Q_T, Q_M = [1, 10, 10, 100], [1e6, 1e7, 1e7, 1e8]  # notebook 05's suggested weights
+Q_DELTA, Q_M = [1, 10, 10, 100], [1e6, 1e7, 1e7, 1e8]  # notebook 05's suggested weights
 
 
 @pytest.fixture(autouse=True)
@@ -52,7 +52,7 @@ def test_for_200_ids_the_labs_story_holds_by_the_exact_critical_speed_method(mod
         heavy = labkit.critical_speed(model, moved.scale_trailer(2.0), v_max=200.0)
         heavy_0 = labkit.critical_speed(model, p.scale_trailer(2.0), v_max=200.0)
         assert heavy.vx < loaded.vx and heavy_0.vx < crit.vx, where                     # Task 6c
-        for actuator, Q in (("delta_t", Q_T), ("DeltaM", Q_M)):                        # Task 7
+        for actuator, Q in (("delta_t", Q_DELTA), ("DeltaM", Q_M)):                        # Task 7
             design = lqr.design(model, p, 30.0, actuator, Q)
             assert lqr.fixed_gain_critical_speed(model, p, design, 50.0) is None, (where, actuator)
     assert len(numbers) >= 150  # 200 ids over 500 variants: about 165 distinct, never a handful
@@ -96,7 +96,7 @@ def test_the_release_data_holds_parameters_and_dx_correct_only_never_an_expected
     answers = []
     for n in range(V.pool_size() + 1):
         e = expected(n)
-        answers += [e[k][0] for k in ("crit_0", "crit_load", "crit_heavy")] + e["L_t"] + e["L_M"]
+        answers += [e[k][0] for k in ("crit_0", "crit_load", "crit_heavy")] + e["L_delta"] + e["L_M"]
     found = [x for x in answers if any(abs(x - y) <= 1e-6 * abs(x) for y in shipped)]
     assert found == [], found[:5]
     assert not list(V.POOL_FILE.parent.glob("*expected*"))

@@ -42,7 +42,7 @@ EXPECTED_FILE = Path(__file__).resolve().parent / "variants_expected.json"
 _STATES = ("vyc", "Ozc", "dGamma", "Gamma")
 TABLE_FIELDS = (["student", "folder", "variant", *PARAMETER_INFO, "load_l2t",
                  "v_crit_6a", "kind_6a", "v_crit_6b", "kind_6b", "v_crit_6c", "kind_6c"]
-                + [f"L_t_{s}" for s in _STATES] + [f"L_M_{s}" for s in _STATES] + ["same_variant_as"])
+                + [f"L_delta_{s}" for s in _STATES] + [f"L_M_{s}" for s in _STATES] + ["same_variant_as"])
 
 
 def course_seed(root: Path) -> str | None:
@@ -128,7 +128,7 @@ def student_table(students: list[tuple[str, str]], seed: str | None) -> list[dic
             crit = answers[key]
             row[f"v_crit_{task}"] = "" if crit is None else f"{crit[0]:.4f}"
             row[f"kind_{task}"] = "" if crit is None else crit[1]
-        for gain in ("L_t", "L_M"):
+        for gain in ("L_delta", "L_M"):
             for state, value in zip(_STATES, answers[gain], strict=True):
                 row[f"{gain}_{state}"] = f"{value:.6g}"
         rows.append(row)

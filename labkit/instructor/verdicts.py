@@ -134,8 +134,8 @@ JUDGES: dict[str, _Judge] = {
         "check_heavier_trailer", ("params_heavy", "v_crit_heavy", "kind_heavy", "model"),
         lambda a, v: ((a["params_heavy"], a["v_crit_heavy"], a["kind_heavy"], _model(a), v.params), {})),
     "task7-trailer-check": _Judge(
-        "check_lqr_gain", ("L_t", "Q_t", "model"),
-        lambda a, v: ((a["L_t"], a["Q_t"], _model(a), v.params, "delta_t"), {})),
+        "check_lqr_gain", ("L_delta", "Q_delta", "model"),
+        lambda a, v: ((a["L_delta"], a["Q_delta"], _model(a), v.params, "delta_t"), {})),
     "task7-torque-check": _Judge(
         "check_lqr_gain", ("L_M", "Q_M", "model"),
         lambda a, v: ((a["L_M"], a["Q_M"], _model(a), v.params, "DeltaM"), {})),
