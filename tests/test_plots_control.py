@@ -49,6 +49,29 @@ def test_min_damping_lines_and_critical_marks(model, params, designs):
         plots.plot_min_damping([fixed], ["a", "b"])
 
 
+def test_min_damping_line_styles_can_be_given_per_sweep(model, params, designs):
+    fixed = lqr.closed_loop_sweep(model, params, SPEEDS, designs[0])
+    sched = lqr.closed_loop_sweep(model, params, SPEEDS, designs[0], scheduled=True)
+    art = plots.plot_min_damping([fixed, sched], ["fixed", "scheduled"], styles=[":", "-."])
+    assert [line.get_linestyle() for line in art["lines"]] == [":", "-."]
+    # without styles: by the sweep (scheduled dashed), whatever was drawn before
+    art = plots.plot_min_damping([fixed, sched], ["fixed", "scheduled"])
+    assert [line.get_linestyle() for line in art["lines"]] == ["-", "--"]
+    with pytest.raises(ValueError, match=r"styles: 1 value\(s\) for 2 sweep\(s\)"):
+        plots.plot_min_damping([fixed, sched], ["fixed", "scheduled"], styles=["-"])
+
+
+def test_min_damping_line_widths_can_be_given_per_sweep(model, params, designs):
+    open_loop = labkit.stability_sweep(model, params, SPEEDS)
+    fixed = lqr.closed_loop_sweep(model, params, SPEEDS, designs[0])
+    art = plots.plot_min_damping([open_loop, fixed], ["open", "fixed"], widths=[0.7, 2.5])
+    assert [line.get_linewidth() for line in art["lines"]] == [0.7, 2.5]
+    art = plots.plot_min_damping([open_loop, fixed], ["open", "fixed"])
+    assert [line.get_linewidth() for line in art["lines"]] == [1.6, 1.6]
+    with pytest.raises(ValueError, match=r"widths: 3 value\(s\) for 2 sweep\(s\)"):
+        plots.plot_min_damping([open_loop, fixed], ["open", "fixed"], widths=[1, 2, 3])
+
+
 def test_control_runs_show_kNm_and_the_limits(params, designs):
     limits = {"delta_t": np.radians(5.0), "DeltaM": 3000.0}
     runs = [labkit.simulate(params, 35.0, 6.0, Gamma0=0.1, feedback=d, limits=limits) for d in designs]

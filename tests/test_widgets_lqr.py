@@ -108,6 +108,35 @@ def test_a_weak_fixed_gain_shows_its_critical_speed(model, params):
     assert panel.errors == []
 
 
+def test_the_damping_axes_are_drawn_by_plot_min_damping(model, params, monkeypatch):
+    """The panel draws no damping plot of its own: the open loop, its critical mark, the ζ = 0
+    line, the labels and the legend are what plots.plot_min_damping drew, and the two lines an
+    update moves are two of its lines."""
+    calls = []
+    real = lqr_tuner.plot_min_damping
+
+    def recording(*args, **kw):
+        calls.append((kw["ax"], real(*args, **kw)))
+        return calls[-1][1]
+
+    monkeypatch.setattr(lqr_tuner, "plot_min_damping", recording)
+    panel = LQRTuner(model, params, "delta_t", **FAST)
+    (ax, art), = calls   # called once
+    assert ax is panel._legend_axes_lqr[0] and ax.get_legend() is art["legend"]
+    open_line, fixed_line, sched_line = art["lines"]
+    assert (fixed_line, sched_line) == (panel._fixed_line, panel._sched_line)
+    np.testing.assert_array_equal(open_line.get_ydata(),
+                                  labkit.stability_sweep(model, params, FAST["speeds"]).min_damping)
+    np.testing.assert_array_equal(fixed_line.get_ydata(), panel.fixed.min_damping)
+    assert art["critical"][0].get_xdata()[0] == labkit.critical_speed(model, params, v_max=50.0).vx
+    assert art["critical"][1:] == [None, None]   # the fixed gain's is the panel's moving line
+    # every line on the axes is one plot_min_damping drew, or one of the panel's two markers
+    drawn = {*art["lines"], art["critical"][0], art["zero"]}
+    assert set(ax.get_lines()) == drawn | {panel._crit_line, panel._design_line}
+    assert ax.get_ylabel() == r"smallest damping ratio $\zeta_{min}$ [-]"
+    assert panel.errors == []
+
+
 def test_effort_is_drawn_to_its_full_scale_with_the_limits(model, params):
     panel = LQRTuner(model, params, "delta_t", **FAST)
     effort = np.degrees(panel.run.delta_t)

@@ -31,6 +31,9 @@ def plot_min_damping(
     criticals: Sequence[CriticalSpeed | None] | None = None,
     colors: Sequence[str] | None = None,
     ax: plt.Axes | None = None,
+    *,
+    styles: Sequence[str] | None = None,
+    widths: Sequence[float] | None = None,
 ) -> dict[str, Any]:
     """The smallest damping ratio at each speed, one line per sweep, critical speeds marked.
 
@@ -38,6 +41,21 @@ def plot_min_damping(
     dashed, a fixed-gain one solid.  A sweep's critical speed is ``criticals[k]`` or, without
     ``criticals``, the sweep's own ``critical`` (open loop: up to the top of the sweep; see
     :class:`labkit.StabilitySweep`); it is marked by a vertical line in the sweep's colour.
+
+    Parameters
+    ----------
+    sweeps : sequence of StabilitySweep or ClosedLoopSweep
+    labels : sequence of str
+        One legend label per sweep.
+    criticals : sequence of CriticalSpeed or None, optional
+        One per sweep (None: not marked); default each sweep's own ``critical``.
+    colors : sequence of str, optional
+        One colour per sweep (default ``C0``, ``C1``, ...).
+    ax : Axes, optional
+    styles : sequence of str, optional
+        One line style per sweep (default ``"--"`` for a scheduled sweep, ``"-"`` otherwise).
+    widths : sequence of float, optional
+        One line width per sweep [pt] (default 1.6 each), e.g. a thinner reference line.
 
     Returns
     -------
@@ -47,14 +65,19 @@ def plot_min_damping(
     """
     if ax is None:
         _, ax = plt.subplots(figsize=(8, 4.5))
-    if len(labels) != len(sweeps):
-        raise ValueError(f"labels: {len(labels)} label(s) for {len(sweeps)} sweep(s)")
+    for name, given in (("labels", labels), ("criticals", criticals), ("colors", colors),
+                        ("styles", styles), ("widths", widths)):
+        if given is not None and len(given) != len(sweeps):
+            raise ValueError(f"{name}: {len(given)} value(s) for {len(sweeps)} sweep(s), one each")
     criticals = list(criticals) if criticals is not None else [s.critical for s in sweeps]
     colors = list(colors) if colors is not None else [f"C{k % 10}" for k in range(len(sweeps))]
+    styles = list(styles) if styles is not None else \
+        ["--" if getattr(s, "scheduled", False) else "-" for s in sweeps]
+    widths = list(widths) if widths is not None else [1.6] * len(sweeps)
     lines, marks = [], []
-    for sweep, label, crit, color in zip(sweeps, labels, criticals, colors, strict=True):
-        ls = "--" if getattr(sweep, "scheduled", False) else "-"
-        (line,) = ax.plot(sweep.speeds, sweep.min_damping, ls, color=color, lw=1.6, label=label)
+    for sweep, label, crit, color, ls, lw in zip(sweeps, labels, criticals, colors, styles, widths,
+                                                 strict=True):
+        (line,) = ax.plot(sweep.speeds, sweep.min_damping, ls, color=color, lw=lw, label=label)
         lines.append(line)
         if crit is not None:
             marks.append(ax.axvline(crit.vx, color=color, ls=":", lw=1.4))

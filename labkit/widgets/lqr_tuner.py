@@ -16,8 +16,9 @@ from .._names import STATE_NAMES
 from ..linear_model import LinearModel
 from ..params import Params
 from ..plots.cached_text import CachedText
+from ..plots.control import plot_min_damping
 from ..simulation import course_sine_steer, simulate
-from ..stability import critical_speed, stability_sweep
+from ..stability import StabilitySweep, critical_speed, stability_sweep
 from .panel import DPI, FloatLogSlider, FloatSlider, Panel, freeze_layout, settled
 
 __all__ = ["LQRTuner"]
@@ -162,22 +163,20 @@ class LQRTuner(Panel):
     # -- figure --------------------------------------------------------------------------------
     def _build(self, figure: Figure) -> None:
         ax_d, ax_g, ax_u = figure.subplots(1, 3, width_ratios=(1.3, 1.0, 1.0))
-        ax_d.plot(self._open.speeds, self._open.min_damping, color="k", lw=1.2, label="open loop")
-        if self._open_crit is not None:
-            ax_d.axvline(self._open_crit.vx, color="k", ls=":", lw=1.0)
         color = "C0" if self.actuator == "delta_t" else "C1"
+        # the open loop (its critical speed marked) as the static reference, and the fixed and
+        # scheduled gains as empty lines that each update fills; the fixed gain's critical speed
+        # is the panel's own line (an error in the first design then shows in the panel)
         nan = np.full(2, np.nan)
-        (self._fixed_line,) = ax_d.plot(nan, nan, "-", color=color, lw=1.6, label="fixed gain")
-        (self._sched_line,) = ax_d.plot(nan, nan, "--", color=color, lw=1.4, label="scheduled")
+        empty = StabilitySweep(nan, np.full((2, 4), np.nan, complex), np.full((2, 4), np.nan))
+        self._damping = plot_min_damping(
+            [self._open, empty, empty], ["open loop", "fixed gain", "scheduled"],
+            criticals=[self._open_crit, None, None], colors=["k", color, color],
+            styles=["-", "-", "--"], widths=[1.2, 1.6, 1.4], ax=ax_d)
+        self._fixed_line, self._sched_line = self._damping["lines"][1:]
         self._crit_line = ax_d.axvline(np.nan, color="crimson", ls="--", lw=1.2)
         self._design_line = ax_d.axvline(np.nan, color="0.5", lw=0.8)
-        ax_d.axhline(0.0, color="k", lw=0.6)
         ax_d.set_xlim(0.0, float(self._speeds.max()))
-        ax_d.set_ylim(-0.3, 1.05)
-        ax_d.set_xlabel("speed $v_x$ [m/s]")
-        ax_d.set_ylabel(r"smallest $\zeta$ [-]")
-        ax_d.grid(True, alpha=0.3)
-        ax_d.legend(loc="lower left", fontsize=8)  # moved by the panel should it hide data
         self._title_damping = ax_d.set_title("", fontsize=9)
         run = self._uncontrolled
         ax_g.plot(run.t, np.degrees(run.Gamma), color="0.6", lw=1.0, label="no control")
