@@ -135,7 +135,8 @@ def _copy_edits(theirs: dict) -> dict:
                                f"{a['task6b-check']['kind_05']!r}  # copied\n"),
         "task6c-answer": paste(f"v_crit_heavy, kind_heavy = {a['task6c-check']['v_crit_heavy']!r}, "
                                f"{a['task6c-check']['kind_heavy']!r}  # copied\n"),
-        "task7-trailer": paste(f"L_delta = np.array({a['task7-trailer-check']['L_delta'].tolist()!r})  # copied\n"),
+        "task7-trailer": paste(f"L_delta = np.array({a['task7-trailer-check']['L_delta'].tolist()!r})"
+                               "  # copied\n"),
         "task7-torque": paste(f"L_M = np.array({a['task7-torque-check']['L_M'].tolist()!r})  # copied\n"),
     }
 

@@ -50,5 +50,17 @@ def test_import_labkit_alone_loads_neither_widgets_nor_matplotlib():
     assert out.strip() == "[]"
 
 
+def test_the_plots_and_widgets_leave_pyplot_unloaded_until_a_new_figure_is_asked_for():
+    """pyplot settles the backend when imported: every plot function and both panels load
+    without it, and the first plot with ``ax=None`` loads it (so the notebook shows it)."""
+    out = _fresh("import sys, labkit, labkit.plots as P, labkit.widgets as W\n"
+                 "[getattr(P, n) for n in P.__all__]; W.TrailerExplorer, W.LQRTuner\n"
+                 "print('matplotlib.pyplot' in sys.modules)\n"
+                 "from tests import reference; m = reference.model()\n"
+                 "P.plot_damping(labkit.stability_sweep(m, labkit.load_params(), [10.0, 20.0]))\n"
+                 "print('matplotlib.pyplot' in sys.modules)")
+    assert out.split() == ["False", "True"]
+
+
 def test_dir_lists_the_modules_for_tab_completion():
     assert _public_modules() <= set(dir(labkit))

@@ -1,7 +1,8 @@
 """Plots for labkit results: each function takes ``ax=None`` and returns the artists it drew.
 
 Compute first (``labkit.stability_sweep``, ``labkit.simulate``, ...), then draw with these.  They
-never call ``plt.show()``.  This is the only layer besides widgets that imports matplotlib.
+never call ``plt.show()``.  This is the only layer besides widgets that imports matplotlib, and
+it imports pyplot only to make a new figure for a call with ``ax=None`` (:mod:`._figure`).
 """
 
 from __future__ import annotations

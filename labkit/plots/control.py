@@ -11,11 +11,12 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.axes import Axes
 
 from ..performance import RobustnessMap
 from ..stability import CriticalSpeed, StabilitySweep
+from ._figure import subplots
 from .legend import place_legend
 from .simulation import plot_time_series
 from .stability import damping_over_speed_axes
@@ -30,7 +31,7 @@ def plot_min_damping(
     labels: Sequence[str],
     criticals: Sequence[CriticalSpeed | None] | None = None,
     colors: Sequence[str] | None = None,
-    ax: plt.Axes | None = None,
+    ax: Axes | None = None,
     *,
     styles: Sequence[str] | None = None,
     widths: Sequence[float] | None = None,
@@ -64,7 +65,7 @@ def plot_min_damping(
         ``"zero"``: the ζ = 0 line, ``"legend"``, ``"kmh_axis"``.
     """
     if ax is None:
-        _, ax = plt.subplots(figsize=(8, 4.5))
+        _, ax = subplots(figsize=(8, 4.5))
     for name, given in (("labels", labels), ("criticals", criticals), ("colors", colors),
                         ("styles", styles), ("widths", widths)):
         if given is not None and len(given) != len(sweeps):
@@ -147,7 +148,7 @@ def plot_robustness(rmap: RobustnessMap, axes: Any = None,
         ``"axes"``, ``"damping"`` and ``"stable"``: one Line2D per controller each.
     """
     if axes is None:
-        _, axes = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+        _, axes = subplots(2, 1, figsize=(7, 6), sharex=True)
     axes = np.asarray(axes).ravel()
     colors = list(colors) if colors is not None else [f"C{k % 10}" for k in range(len(rmap.labels))]
     v_top = float(rmap.speeds.max())
