@@ -13,10 +13,7 @@ longer instead of its load moved, the load moved backwards, the inertia left out
 from __future__ import annotations
 
 import math
-import numbers
 from typing import Any
-
-import numpy as np
 
 from ..linear_model import LinearModel
 from ..params import PARAMETER_INFO, Params
@@ -24,6 +21,7 @@ from ..stability import CriticalSpeed, critical_speed
 from ..variants import LOAD_L2T, load_l2t_for, number_of
 from .findings import Finding, failed, passed
 from .result import CheckResult, never_raises, setup_problem
+from .speed_answer import speed_answer
 from .wrong_model import wrong_model_note
 
 __all__ = ["check_load_moved", "check_heavier_trailer", "SPEED_TOLERANCE", "KIND_SPELLINGS",
@@ -203,7 +201,7 @@ def _judge(task: str, model: LinearModel, right: Params, slips: dict, findings: 
                                         "notebooks 01 and 02 and their checks",
                            (*(f.text() for f in findings), *warning))
     findings = list(findings)
-    v = _number(v_answer, v_name)
+    v = speed_answer(v_answer, v_name)
     if isinstance(v, Finding):
         findings.append(v)
     else:
@@ -212,30 +210,6 @@ def _judge(task: str, model: LinearModel, right: Params, slips: dict, findings: 
     if not findings:
         return passed(task, f"the critical speed and its kind {what}, from your model", warning)
     return failed(task, findings, details=warning)
-
-
-def _number(value: Any, name: str) -> float | Finding:
-    if isinstance(value, np.ndarray) and value.ndim == 0:
-        value = value.item()   # numpy's one-number array: a number
-    if value is None:
-        return Finding(name, "no answer")
-    if isinstance(value, (str, bytes)):
-        return Finding(name, "type", why=f"it is text ({value!r}); write a number in m/s")
-    if isinstance(value, (bool, np.bool_)):
-        return Finding(name, "type", why="it is True or False; write a speed in m/s")
-    if isinstance(value, CriticalSpeed):
-        return Finding(name, "type", why="it is a CriticalSpeed result; its .vx is the speed in m/s")
-    if isinstance(value, np.ndarray) or (not isinstance(value, numbers.Number)
-                                         and hasattr(value, "__len__")):
-        return Finding(name, "shape", why=f"it is a {type(value).__name__} of values; write one "
-                                          "speed in m/s")
-    if not isinstance(value, numbers.Real):
-        return Finding(name, "type", why=f"it is a {type(value).__name__}; write a real number "
-                                         "in m/s")
-    v = float(value)
-    if not math.isfinite(v) or v <= 0:
-        return Finding(name, "wrong", why=f"{v:g} is not a positive speed")
-    return v
 
 
 def _speed_findings(v: float, name: str, crit: CriticalSpeed, model: LinearModel,

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-import numbers
 from typing import Any
 
 import numpy as np
@@ -14,6 +12,7 @@ from ..linear_model import LinearModel
 from ..params import Params
 from .findings import Finding, failed, passed
 from .result import CheckResult, never_raises, setup_problem
+from .speed_answer import speed_answer
 from .wrong_model import wrong_model_note
 
 __all__ = ["check_critical_speed_estimate", "COURSE_SPEEDS", "READING_MARGIN", "NEAR_MISS"]
@@ -63,9 +62,9 @@ def check_critical_speed_estimate(v_estimate: Any, model: LinearModel, params: P
     problem = setup_problem(TASK6A, model=model, params=params)
     if problem is not None:
         return problem
-    v = _number(v_estimate)
-    if isinstance(v, CheckResult):
-        return v
+    v = speed_answer(v_estimate, "v_estimate")
+    if isinstance(v, Finding):
+        return failed(TASK6A, [v])
     from ..stability import critical_speed, stability_sweep
 
     try:   # the same plot whichever way round its speeds were listed
@@ -121,27 +120,3 @@ def check_critical_speed_estimate(v_estimate: Any, model: LinearModel, params: P
             f"far from the first damping ratio below zero, more than {NEAR_MISS:g} m/s"), why=(
             f"a reading within {margin} of it passes; {read}"))
     return failed(TASK6A, [finding], details=warning)
-
-
-def _number(value: Any) -> float | CheckResult:
-    """The estimate as a float, or the failed result that says why it is not one."""
-    if isinstance(value, np.ndarray) and value.ndim == 0:
-        value = value.item()   # numpy's one-number array: a number
-    if value is None:
-        return CheckResult(TASK6A, False, "no answer yet: set v_estimate to a speed in m/s")
-    if isinstance(value, (str, bytes)):
-        return CheckResult(TASK6A, False, f"v_estimate is text ({value!r}); write the speed as a "
-                                          "number in m/s, without quotes")
-    if isinstance(value, (bool, np.bool_)):
-        return CheckResult(TASK6A, False, "v_estimate is True or False; write a speed in m/s")
-    if isinstance(value, np.ndarray) or (not isinstance(value, numbers.Number)
-                                         and hasattr(value, "__len__")):
-        return CheckResult(TASK6A, False, f"v_estimate is a {type(value).__name__} of values; "
-                                          "write one speed in m/s")
-    if not isinstance(value, numbers.Real):
-        return CheckResult(TASK6A, False, f"v_estimate must be a real number in m/s, got "
-                                          f"{type(value).__name__}")
-    v = float(value)
-    if not math.isfinite(v) or v <= 0:
-        return CheckResult(TASK6A, False, f"v_estimate must be a positive speed in m/s, got {v:g}")
-    return v
