@@ -83,19 +83,16 @@ def real(value: Any, name: str, *, unit: str = "", what: str = "a real number",
     arrays of more than one value, numbers too large for a float, NaN and infinities.
     """
     shown = describe(value)
+    if isinstance(value, np.ndarray):
+        if value.ndim != 0:
+            raise error(f"{name} must be {what}{_in(unit)} (one value), got an array of shape "
+                        f"{value.shape}")
+        value = value.item()   # a 0-d array is judged as the one value it holds
     if isinstance(value, (bool, np.bool_)):
         raise error(f"{name} must be {what}{_in(unit)}, got {shown} (True/False is not a number "
                     "here)")
     if value is None or isinstance(value, (str, bytes)):
         raise error(f"{name} must be {what}{_in(unit)}, got {shown}")
-    if isinstance(value, np.ndarray):
-        if value.ndim != 0:
-            raise error(f"{name} must be {what}{_in(unit)} (one value), got an array of shape "
-                        f"{value.shape}")
-        value = value.item()
-        if isinstance(value, bool):
-            raise error(f"{name} must be {what}{_in(unit)}, got {shown} (True/False is not a "
-                        "number here)")
     if isinstance(value, (complex, np.complexfloating)):
         # float() of a numpy complex scalar would drop the imaginary part with only a warning
         if value.imag != 0:
@@ -220,7 +217,7 @@ def real_array(value: Any, name: str, *, ndim: int | None = None,
 
 def _numbers_of(arr: np.ndarray, name: str, error: type[Exception]) -> np.ndarray:
     """An object array of numbers as a float or complex array (complex only where one is)."""
-    kind = complex if any(isinstance(x, complex) for x in arr.flat) else float
+    kind = complex if any(not isinstance(x, numbers.Real) for x in arr.flat) else float
     try:
         return arr.astype(kind)
     except OverflowError:

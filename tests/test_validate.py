@@ -73,6 +73,8 @@ def test_real_array_checks_shape_size_and_finiteness():
         (dict(value=[0.5, 10**400]), "Q must be finite, got a number too large for a float"),
         (dict(value=[1.0, None]), "Q must be an array of numbers"),
         (dict(value=[1 + 1e-3j, 2]), "largest |imaginary part| 0.001"),
+        # a numpy complex among Python objects keeps its imaginary part (not dropped by astype)
+        (dict(value=[np.complex64(1 + 1j), 10**30]), "Q must be real, got complex entries"),
     ]
     for kwargs, words in cases:
         value = kwargs.pop("value")

@@ -10,6 +10,7 @@ from .._validate import SPEED_RANGE
 from .._validate import speeds as speeds_of
 from ..linear_model import LinearModel
 from ..params import Params
+from ..stability import critical_speed, stability_sweep
 from .findings import Finding, failed, passed
 from .result import CheckResult, never_raises, setup_problem
 from .speed_answer import speed_answer
@@ -65,7 +66,6 @@ def check_critical_speed_estimate(v_estimate: Any, model: LinearModel, params: P
     v = speed_answer(v_estimate, "v_estimate")
     if isinstance(v, Finding):
         return failed(TASK6A, [v])
-    from ..stability import critical_speed, stability_sweep
 
     try:   # the same plot whichever way round its speeds were listed
         grid = COURSE_SPEEDS if speeds is None else \
