@@ -186,7 +186,8 @@ def design(model: Any, params: Params, vx: float, actuator: str, Q: Any, R: Any 
         road-speed range (0.001–10 000 m/s); a pair (A, B) that is not stabilisable at that
         speed with that actuator; and a Riccati solution that cannot be had, is not accurate
         (relative residual above :data:`RICCATI_RTOL`: Q and R too far apart) or does not
-        stabilise the closed loop (a mode on the imaginary axis that Q does not weight) — the
+        stabilise the closed loop (a mode on the imaginary axis that Q does not weight, found
+        from A and Q before the solve, so the message is the same on every CPU) — the
         message says which.
     """
     inputs = check_actuator(actuator)
@@ -337,6 +338,13 @@ def _solve(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, vx: float
 
     _check_stabilisable(A, B, vx, actuator)
     where = f"no LQR at vx = {vx:g} m/s for actuator {actuator!r} with this Q and R"
+    # decided before the solve, from (A, Q) alone: which of the solver's failures such a problem
+    # produces (no solution, an inaccurate one, or one that does not stabilise) depends on the
+    # last bits of the BLAS kernel, so the message must not
+    axis_mode = _unweighted_axis_mode(A, Q)
+    if axis_mode is not None:
+        raise LQRError(f"{where}: no Riccati solution stabilises the closed loop (an LQR does not "
+                       f"stabilise a mode that Q does not see): {axis_mode}")
     try:
         with np.errstate(all="ignore"):
             K, S, _ = control.lqr(A, B, Q, R, method="scipy")
@@ -372,9 +380,10 @@ def _riccati_residual(A, B, Q, R, S) -> float:
     return float(np.abs(sum(terms)).max() / scale) if scale > 0 else 0.0
 
 
-def _why_no_solution(A: np.ndarray, Q: np.ndarray, R: np.ndarray) -> str:
-    """The likely cause, in words: an unweighted mode on the imaginary axis, or Q and R too far
-    apart for double precision."""
+def _unweighted_axis_mode(A: np.ndarray, Q: np.ndarray) -> str | None:
+    """A mode of ``A`` on the imaginary axis that ``Q`` does not weight, in words (then no
+    stabilising Riccati solution exists), or None.  The axis tolerance (1e-9 of the eigenvalue's
+    size) is some 10⁵ roundoffs wide, so the answer is the same whatever BLAS kernel runs."""
     lam, vectors = np.linalg.eig(A)
     on_axis = np.abs(lam.real) <= _axis_tolerance(lam, np.linalg.norm(A, 2))
     size = max(np.abs(Q).max(), 1e-300)
@@ -385,6 +394,15 @@ def _why_no_solution(A: np.ndarray, Q: np.ndarray, R: np.ndarray) -> str:
                     f"{_format_complex(lam[k])} 1/s) that Q does not weight, so no optimal "
                     "feedback moves it: put weight on the states of that mode, or design at "
                     "another speed")
+    return None
+
+
+def _why_no_solution(A: np.ndarray, Q: np.ndarray, R: np.ndarray) -> str:
+    """The likely cause, in words: an unweighted mode on the imaginary axis, or Q and R too far
+    apart for double precision."""
+    axis_mode = _unweighted_axis_mode(A, Q)
+    if axis_mode is not None:
+        return axis_mode
     ratio = np.abs(Q).max() / np.linalg.eigvalsh(R).min()
     if ratio > 1e12:
         return (f"Q and R are {ratio:.1e} apart (the largest weight of Q over the smallest of R): "

@@ -118,7 +118,11 @@ def _boundaries_right(b, env: Env) -> bool:
 
 def _sweep_right(s, env: Env) -> bool:
     ref = _closed_loop_crossing(env, env.design_M, 100.0, 150.0)
-    return s.critical is not None and abs(s.critical.vx - ref) < 1e-6   # bisection to 1e-10
+    # the closed loop with ΔM gains in N·m has entries up to ~1e5 and its largest real part
+    # crosses zero at only ~3e-3 1/s per m/s, so roundoff in the eigenvalues moves the crossing
+    # by up to 2e-6 m/s from one BLAS kernel to another (measured: Haswell, SkylakeX, Prescott);
+    # 1e-5 m/s is still four decades below the 0.01 m/s any result is printed to
+    return s.critical is not None and abs(s.critical.vx - ref) < 1e-5   # bisection to 1e-10
 
 
 def _stabilising(d, env: Env) -> bool:

@@ -81,12 +81,28 @@ def test_accepted_gains_equal_control_lqr_at_every_speed(model, params):
     assert accepted > 0.8 * total and more_accurate < 0.02 * total, (accepted, more_accurate, total)
 
 
-def test_typical_designs_are_accepted_at_every_speed_without_newton_steps(model, params):
+#: the eigenvector step's relative residual for the typical designs: 1e-14 … 2e-13 measured
+#: under five OpenBLAS kernels (Haswell, SkylakeX, Prescott, Sandybridge, Zen); POLISH_ABOVE
+#: (1e-13) lies inside that spread, so *whether* Newton polishes a speed depends on the CPU and
+#: is not what is tested: that the first step alone solves the equation to 1e-12 (five times the
+#: worst seen, four decades below the 1e-8 the gains must match control.lqr to) is
+EIGENVECTOR_STEP_RESIDUAL = 1e-12
+
+
+def test_typical_designs_are_solved_to_roundoff_by_the_eigenvector_step_alone(model, params, monkeypatch):
     for actuator, q, r in [("delta_t", [1, 10, 10, 100], 1.0), ("DeltaM", [1e6, 1e7, 1e7, 1e8], 1.0),
                            ("delta_t", LQRTuner.DEFAULT_Q["delta_t"], 1.0),
                            ("DeltaM", LQRTuner.DEFAULT_Q["DeltaM"], 1.0)]:
-        batch = riccati.lqr_batch(*_problem(model, params, actuator, q, r))
-        assert batch.accepted.all() and not batch.polished.any()
+        problem = _problem(model, params, actuator, q, r)
+        batch = riccati.lqr_batch(*problem)
+        assert batch.accepted.all()
+        with monkeypatch.context() as m:           # no Newton step: accepted iff residual small
+            m.setattr(riccati, "NEWTON_STEPS", 0)
+            m.setattr(riccati, "POLISH_ABOVE", EIGENVECTOR_STEP_RESIDUAL)
+            first = riccati.lqr_batch(*problem)
+        assert first.accepted.all(), (actuator, q, SPEEDS[~first.accepted])
+        # with or without polishing, the same gains (Newton only moves the last digits)
+        assert np.all(_rel(first.L, batch.L) < 1e-10)
 
 
 def test_unweighted_modes_on_the_imaginary_axis_are_refused(model, params):

@@ -70,18 +70,56 @@ def test_each_variants_dx_correct_is_the_independent_derivation_at_its_parameter
     assert np.allclose(V.variant(0).dx_correct, [-72.5829, -396.7133, 396.6950, 1.0])  # the course's
 
 
+#: how far a regenerated number may be from the committed one, relative.  The drawn parameters
+#: are rounded data-sheet values and products of them (exact in IEEE arithmetic: compared
+#: exactly); dx_correct, the critical speeds and the LQR gains come out of LAPACK, whose kernels
+#: OpenBLAS picks for the CPU at run time, so their last digits differ between machines
+#: (measured: 6.5e-15 relative for dx_correct under SkylakeX against the committed Haswell
+#: file).  1e-10 leaves four decades for the Riccati gains' conditioning, while any change of
+#: the generator (another rounding, test point, weight or design speed) moves them by far more.
+REGENERATED_RTOL = 1e-10
+
+
+def _differences(got, want, where="", rtol=REGENERATED_RTOL):
+    """Where two JSON trees differ: structure, text and whole numbers exactly, floats to rtol."""
+    if isinstance(want, float) or isinstance(got, float):
+        ok = isinstance(got, (int, float)) and isinstance(want, (int, float)) and \
+            not isinstance(got, bool) and abs(got - want) <= rtol * abs(want)
+        return [] if ok else [f"{where}: {got!r} != {want!r}"]
+    if isinstance(want, dict):
+        if not isinstance(got, dict) or set(got) != set(want):
+            return [f"{where}: keys {sorted(got) if isinstance(got, dict) else got!r} != {sorted(want)}"]
+        return [d for k in want for d in _differences(got[k], want[k], f"{where}.{k}", rtol)]
+    if isinstance(want, list):
+        if not isinstance(got, list) or len(got) != len(want):
+            return [f"{where}: {got!r} != {want!r}"]
+        return [d for k, (g, w) in enumerate(zip(got, want, strict=True))
+                for d in _differences(g, w, f"{where}[{k}]", rtol)]
+    return [] if got == want and type(got) is type(want) else [f"{where}: {got!r} != {want!r}"]
+
+
+def test_the_comparison_of_regenerated_data_can_fail():
+    assert _differences({"a": [1, 2.0]}, {"a": [1, 2.0 * (1 + 1e-13)]}) == []
+    assert _differences({"a": [1, 2.0]}, {"a": [1, 2.0 * (1 + 1e-8)]}) != []
+    assert _differences({"a": [2, 2.0]}, {"a": [1, 2.0]}) != []          # a whole number: exact
+    assert _differences({"a": "x"}, {"a": "y"}) != [] and _differences({"a": 1}, {"b": 1}) != []
+    assert _differences([1.0], [1.0, 2.0]) != [] and _differences(True, 1) != []
+
+
 def test_the_pool_is_what_its_generator_makes_from_the_reference():
     from tests import make_variants
 
     pool, expected = make_variants.build(n=4)
     committed = json.loads(V.POOL_FILE.read_text(encoding="utf-8"))
-    assert committed["variants"][:4] == pool["variants"]
-    assert {k: v for k, v in committed.items() if k != "variants"} == \
-        {k: v for k, v in pool.items() if k != "variants"}
+    for row in committed["variants"][:4]:      # number, parameters, load: exact, not computed
+        assert row[:3] == pool["variants"][row[0] - 1][:3]
+    assert _differences(committed["variants"][:4], pool["variants"], "variants") == []
+    assert _differences({k: v for k, v in committed.items() if k != "variants"},
+                        {k: v for k, v in pool.items() if k != "variants"}, "pool") == []
     from labkit.instructor.course_variants import expected as stored
 
     for n in range(5):
-        assert stored(n) == expected["variants"][str(n)]
+        assert _differences(stored(n), expected["variants"][str(n)], f"expected[{n}]") == []
 
 
 def test_the_release_data_holds_parameters_and_dx_correct_only_never_an_expected_answer():
