@@ -30,7 +30,9 @@ Helpers
 :func:`read_text_file`
     the text of a regular file of bounded size (a FIFO or a device is refused, never read);
 :func:`read_json_file`
-    the JSON document of a file labkit wrote or ships, with advice when it cannot be read.
+    the JSON document of a file labkit wrote or ships, with advice when it cannot be read;
+:func:`absent`
+    nothing at all at a path (an optional file whose absence means something).
 """
 
 from __future__ import annotations
@@ -49,7 +51,7 @@ import numpy as np
 
 __all__ = ["SPEED_RANGE", "MAX_SPEEDS", "describe", "real", "positive", "in_range", "road_speed",
            "real_array", "speeds", "interval", "choice", "names", "suggestion", "instance",
-           "at_most", "read_text_file", "read_json_file"]
+           "at_most", "read_text_file", "read_json_file", "absent"]
 
 #: forward speeds accepted by every speed argument [m/s]: from the nonlinear simulation's
 #: low-speed stop (1 mm/s) to far above any road speed (the polynomial methods hold to here)
@@ -391,16 +393,44 @@ def read_text_file(path: Any, *, what: str, max_bytes: int, error: type[Exceptio
                     f"a {what} is a text file") from None
 
 
-def read_json_file(path: Path, *, what: str, advice: str, error: type[Exception]) -> Any:
+def read_json_file(path: Path, *, what: str, advice: str, error: type[Exception],
+                   max_bytes: int = 64 * 2 ** 20) -> Any:
     """The JSON document of a file labkit wrote or ships (a package data file, a course's state).
 
-    A file that is missing, unreadable, not UTF-8 or not JSON raises ``error`` naming ``what``,
-    the path and the cause, followed by ``advice`` (how to make the file again).
+    Read with :func:`read_text_file` (a regular file of at most ``max_bytes`` bytes: a FIFO, a
+    device or a folder is refused without reading).  A file that is missing, unreadable, not a
+    regular file, too large, not UTF-8 or not JSON raises ``error`` naming ``what``, the path and
+    the cause, followed by ``advice`` (how to make the file again).
     """
     try:
-        return json.loads(Path(path).read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:   # UnicodeDecodeError and JSONDecodeError are ValueErrors
+        text = read_text_file(path, what=what.removeprefix("the "), max_bytes=max_bytes,
+                              error=_ReadError)
+        return json.loads(text)
+    except _ReadError as exc:
+        cause = str(exc).removeprefix(f"{Path(path)}: ")
+        raise error(f"{what} {path} cannot be read ({cause}); {advice}") from None
+    except ValueError as exc:   # JSONDecodeError
         raise error(f"{what} {path} cannot be read ({exc}); {advice}") from None
+
+
+def absent(path: Path) -> bool:
+    """True only when nothing at all is at ``path`` (not even a link to nowhere).
+
+    For optional files whose absence means something (no variants, no course seed): a FIFO, a
+    folder, a device or a dangling link there is not "absent" and must go to the reader, which
+    refuses it with a message naming the path.
+    """
+    try:
+        os.lstat(path)
+    except (FileNotFoundError, NotADirectoryError):
+        return True
+    except (OSError, ValueError):
+        return False
+    return False
+
+
+class _ReadError(Exception):
+    pass
 
 
 _KINDS = ((stat.S_ISFIFO, "a FIFO (named pipe)"), (stat.S_ISCHR, "a character device"),

@@ -27,14 +27,14 @@ from pathlib import Path
 from typing import Any
 
 from labkit import variants as V
-from labkit._validate import read_json_file
+from labkit._validate import absent, at_most, read_json_file, read_text_file
 from labkit.params import PARAMETER_INFO
 
 from . import InstructorError
 
 __all__ = ["COURSE_VARIANTS", "course_seed", "write_course_seed", "write_release_seed",
            "expected", "student_table", "write_table", "declaration_events", "variants_command",
-           "TABLE_FIELDS"]
+           "TABLE_FIELDS", "MAX_IDS"]
 
 #: in the course folder: the seed of a course with variants
 COURSE_VARIANTS = "labkit_variants.json"
@@ -43,22 +43,34 @@ _STATES = ("vyc", "Ozc", "dGamma", "Gamma")
 TABLE_FIELDS = (["student", "folder", "variant", *PARAMETER_INFO, "load_l2t",
                  "v_crit_6a", "kind_6a", "v_crit_6b", "kind_6b", "v_crit_6c", "kind_6c"]
                 + [f"L_delta_{s}" for s in _STATES] + [f"L_M_{s}" for s in _STATES] + ["same_variant_as"])
+#: most students one ``variants`` table holds.  A class list, not a registry: the table's
+#: ``same_variant_as`` column names, in each row, every other student of that variant, so the
+#: table grows with the square of the count (100 000 ids: about 200 MB of CSV, minutes of work
+#: and printing); 10 000 ids take about a second and a few MB.
+MAX_IDS = 10_000
+_MAX_SEED_FILE_BYTES = 64 * 2 ** 10
 
 
 def course_seed(root: Path) -> str | None:
     """The variant seed of the course folder ``root``, or None for a course without variants."""
     path = Path(root) / COURSE_VARIANTS
-    if not path.exists():
+    if absent(path):   # only nothing at all there means a course without variants
         return None
+    advice = ("make it again with python -m labkit course COURSE --variants SEED --force, or "
+              "delete it for a course without variants")
+    # a regular file of bounded size: a FIFO there must not hang grade or variants --course
+    doc = read_json_file(path, what="the course's variant file", advice=advice,
+                         error=InstructorError, max_bytes=_MAX_SEED_FILE_BYTES)
     try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
+        if not isinstance(doc, dict):
+            raise ValueError(f"a JSON {type(doc).__name__}, not an object")
         if doc.get("format") != V.COURSE_FORMAT:
             raise ValueError(f"format {doc.get('format')!r}")
+        if "seed" not in doc:
+            raise ValueError("no seed")
         return V.check_seed(doc["seed"], str(path))
-    except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
-        raise InstructorError(f"{path} is not a labkit variant file ({exc}); make it again with "
-                              "python -m labkit course COURSE --variants SEED --force, or delete "
-                              "it for a course without variants") from None
+    except ValueError as exc:
+        raise InstructorError(f"{path} is not a labkit variant file ({exc}); {advice}") from None
 
 
 def _document(seed: str) -> str:
@@ -115,10 +127,20 @@ def expected(number: int) -> dict:
 
 
 def student_table(students: list[tuple[str, str]], seed: str | None) -> list[dict]:
-    """One row per (student id, folder name): variant, parameters, expected answers."""
-    rows, by_number = [], {}
+    """One row per (student id, folder name): variant, parameters, expected answers.
+
+    An id the rule of :func:`labkit.variants.student_id` refuses is an InstructorError naming
+    its folder."""
+    rows, by_number, chosen_of = [], {}, {}
     for sid, folder in students:
-        chosen = V.for_student(sid, seed) if seed else V.variant(0)
+        try:
+            number = V.number_for(sid, seed) if seed else 0
+            sid = V.student_id(sid)
+        except ValueError as exc:
+            raise InstructorError(f"{folder}: {exc}") from None
+        if number not in chosen_of:    # one Variant per number: a class of thousands stays fast
+            chosen_of[number] = V.variant(number)
+        chosen = chosen_of[number]
         by_number.setdefault(chosen.number, []).append(sid)
         answers = expected(chosen.number)
         row = {"student": sid, "folder": folder, "variant": chosen.number,
@@ -155,7 +177,15 @@ def write_table(path: Path, rows: list[dict]) -> Path:
 
 def variants_command(seed: str | None, course: str | None, ids: list[str], id_file: str | None,
                      output: str | None) -> str:
-    """``python -m labkit variants``: the table for the given ids; the CSV text, or a note."""
+    """``python -m labkit variants``: the table for the given ids; the CSV text, or a note.
+
+    Every id (an argument, a line of ``--ids FILE``, a folder of ``COURSE/submitted``) goes
+    through the rule of :func:`labkit.variants.student_id` and its refusals, with an error naming
+    where it came from; ids that the rule makes one student (``Ann`` and ``ANN``) are one row,
+    the first spelling's.  ``--ids FILE`` must be a regular text file (a FIFO or a device is
+    refused unread), one id a line, blank lines skipped.  At most :data:`MAX_IDS` students,
+    refused before any work beyond that.
+    """
     if course is not None:
         root = Path(course).expanduser().resolve()
         seed = course_seed(root)
@@ -166,30 +196,42 @@ def variants_command(seed: str | None, course: str | None, ids: list[str], id_fi
         seed = V.check_seed(seed, "--seed")
     except ValueError as exc:
         raise InstructorError(str(exc)) from None
-    students = list(ids)
+    given: list[tuple[str, str]] = [(s, f"variants: student id argument {k}")
+                                    for k, s in enumerate(ids, 1)]
     if id_file is not None:
-        try:
-            text = Path(id_file).read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            raise InstructorError(f"--ids {id_file}: cannot be read ({exc})") from None
-        students += [line.strip() for line in text.splitlines() if line.strip()]
+        text = read_text_file(id_file, what="file of student ids (one a line)",
+                              max_bytes=MAX_IDS * (4 * V.MAX_ID + 2), error=InstructorError)
+        given += [(line, f"variants --ids {id_file} line {n}")
+                  for n, line in enumerate(text.splitlines(), 1) if line.strip()]
     names = {}
-    if not students and course is not None:
+    if not given and course is not None:
         from .submissions import folders
 
         submitted = root / "submitted"
-        students = sorted(p.name for p in submitted.iterdir() if p.is_dir()) if submitted.is_dir() else []
+        found = sorted(p.name for p in submitted.iterdir() if p.is_dir()) if submitted.is_dir() else []
+        given = [(name, str(submitted / name)) for name in found]
         try:
-            state = json.loads((root / "labkit_grading.json").read_text(encoding="utf-8"))
+            state = read_json_file(root / "labkit_grading.json", what="the grading state",
+                                   advice="", error=InstructorError)
             names = folders(state)
-        except (OSError, ValueError):
-            names = {}
-    if not students:
+        except (InstructorError, AttributeError, TypeError):
+            names = {}   # the folder names are shown for convenience only
+    if not given:
         raise InstructorError("no student ids: give them as arguments or with --ids FILE")
-    bad = [s for s in students if len(s) > 255]
-    if bad:
-        raise InstructorError(f"a student id has at most 255 characters: {bad[0][:40]!r}...")
-    rows = student_table([(V.student_id(s), names.get(s, s)) for s in students], seed)
+    at_most(len(given), MAX_IDS, f"variants: {len(given)} student ids",
+            "the table is for one class (its same_variant_as column grows with the square of "
+            "the count); split the ids into several --ids files", error=InstructorError)
+    students, seen = [], set()
+    for raw, where in given:
+        try:
+            sid = V.student_id(raw, where)
+            key = V._key(raw, where)
+        except ValueError as exc:
+            raise InstructorError(str(exc)) from None
+        if key not in seen:
+            seen.add(key)
+            students.append((sid, names.get(raw, raw)))
+    rows = student_table(students, seed)
     if output is None:
         return table_text(rows)
     write_table(Path(output), rows)
@@ -208,7 +250,7 @@ def declaration_events(runs: dict, student: str, chosen) -> list:
     for name, run in runs.items():
         for gid, payload in run.hand_ins.items():
             found = _declared(payload)
-            if found == (V.student_id(student).casefold(), chosen.number):
+            if found == (_key_or_none(student), chosen.number):
                 continue
             out.append(Event(name, gid, "variant", f"{_describe(found, payload)}, not on the "
                              f"variant of its folder's student {student!r} (variant "
@@ -227,7 +269,15 @@ def _declared(payload: Any) -> tuple[str | None, int | None] | None:
         return None
     if isinstance(number, bool) or not isinstance(number, int) or not 0 <= number <= V.pool_size():
         return None
-    return (V.student_id(who).casefold() if who else None), number
+    return (_key_or_none(who) if who else None), number
+
+
+def _key_or_none(student: Any) -> str | None:
+    """The comparison key of ``student`` (:func:`labkit.variants.student_id`), None if refused."""
+    try:
+        return V._key(student)
+    except ValueError:
+        return None
 
 
 def _describe(found, payload) -> str:

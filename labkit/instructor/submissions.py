@@ -7,9 +7,13 @@ students' files are only read; a file in ``submitted/`` that an earlier import d
 never overwritten.  A zip is unpacked into a temporary folder first, refusing members that
 would land outside it, links, and more than :data:`MAX_ZIP_BYTES` or :data:`MAX_ZIP_FILES`.
 
-Student ids: the folder name with every run of characters other than letters (any alphabet),
-digits and ``_.@-`` replaced by ``_`` (``"Zoë Åberg"`` → ``"Zoë_Åberg"``).  The folder name is
-kept next to the id (:func:`folders`), and every table of the report shows both.
+Student ids: the folder name by the one rule of :func:`labkit.variants.student_id` (Unicode
+normalised to NFC, so a folder macOS wrote decomposed gets the id of the name typed; every run
+of characters other than letters (any alphabet), digits and ``_.@-`` replaced by ``_``:
+``"Zoë Åberg"`` → ``"Zoë_Åberg"``); a folder name the rule refuses (no letter or digit, over
+255 characters, a control character) is an error naming the folder, and two folders that are one
+student under the rule (which ignores case) are refused.  The folder name is kept next to the id
+(:func:`folders`), and every table of the report shows both.
 """
 
 from __future__ import annotations
@@ -33,10 +37,12 @@ MAX_ZIP_FILES = 20_000
 
 def student_id(folder_name: str) -> str:
     """The nbgrader id made from a submission folder's name (see the module docstring): the one
-    rule, :func:`labkit.variants.student_id`, which the student side uses to find a variant."""
+    rule, :func:`labkit.variants.student_id`, which the student side uses to find a variant.
+    An InstructorError naming the folder for a name the rule refuses."""
     from ..variants import student_id as rule
 
-    return rule(folder_name)
+    return rule(folder_name, f"--submissions: the folder {folder_name[:60]!r}",
+                advice="rename the folder to the student's id", error=InstructorError)
 
 
 def folders(state: dict) -> dict[str, str]:
@@ -73,13 +79,19 @@ def _import_folder(src: Path, root: Path, names: list[str], state: dict, shown: 
         found = sorted(p for p in found[0].iterdir() if p.is_dir() and not p.name.startswith("."))
     if not found:
         raise InstructorError(f"--submissions {shown} holds no student folders (one per student)")
+    from ..variants import _fold
+
     ids: dict[str, Path] = {}
+    keys: dict[str, str] = {}
     for folder in found:
         sid = student_id(folder.name)
-        if sid in ids:
-            raise InstructorError(f"--submissions: {ids[sid].name!r} and {folder.name!r} both "
-                                  f"become student id {sid!r}; rename one of the folders")
+        if _fold(sid) in keys:   # the same student: ids are compared without regard to case
+            other = ids[keys[_fold(sid)]]
+            raise InstructorError(f"--submissions: {other.name!r} and {folder.name!r} both "
+                                  f"become student id {sid!r} (ids are compared without regard "
+                                  "to case); rename one of the folders")
         ids[sid] = folder
+        keys[_fold(sid)] = sid
     written = state.setdefault("imported", {})
     known = state.setdefault("folders", {})
     notes: dict[str, list[str]] = {}
