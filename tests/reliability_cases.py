@@ -18,6 +18,7 @@ the time limit, the call is run in a forked process and killed).
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import multiprocessing
 import os
@@ -83,7 +84,8 @@ def make_env(folder: Path) -> Env:
     model, params = R.model(), labkit.load_params()
     folder = Path(folder)
     (folder / "fifos").mkdir(exist_ok=True)
-    for name in ("fifo.yaml", saved_work.MODEL_FILE, saved_work.EQUATIONS_FILE):
+    for name in ("fifo.yaml", saved_work.MODEL_FILE, saved_work.EQUATIONS_FILE,
+                 *_ID_FIFOS):
         path = folder / "fifos" / name
         if not path.exists():
             os.mkfifo(path)
@@ -165,6 +167,238 @@ def _explorer(**kw):
 
 def _fifo(name: str) -> Callable[[Env], Path]:
     return lambda env: env.folder / "fifos" / name
+
+
+# -- issue 24, ids and files --
+# The id cases run in a course with variants (a seed in the environment), in a folder of their
+# own (the saved id file is looked for in the current folder); everything they change (the
+# environment, the folder, labkit.variants' files and caches) is put back afterwards, so a case
+# run in this process leaves nothing behind.
+
+from labkit import variants as V                         # noqa: E402
+from labkit.errors import LabSetupError                  # noqa: E402
+from labkit.instructor import InstructorError            # noqa: E402
+from labkit.instructor import course_variants as CV      # noqa: E402
+
+_ID_SEED = "issue-24-ids"
+#: FIFOs made by make_env in its fifos folder: a saved id file, the course's and the release's
+#: seed files, a file of ids for `variants --ids`
+_ID_FIFOS = (V.STUDENT_FILE, CV.COURSE_VARIANTS, V.COURSE_FILE.name, "ids.txt")
+
+
+def _case_dir(env: Env, name: str) -> Path:
+    folder = env.folder / "ids" / name
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder
+
+
+@contextlib.contextmanager
+def _id_session(cwd: Path, **variables: str):
+    """A course with variants, no id in the environment but ``variables``, ``cwd`` as folder."""
+    names = (V.SEED_VARIABLE, V.STUDENT_VARIABLE, V.HUB_VARIABLE)
+    before = {n: os.environ.get(n) for n in names}
+    here, session = os.getcwd(), V._session
+    os.environ[V.SEED_VARIABLE] = _ID_SEED
+    for n in names[1:]:
+        os.environ.pop(n, None)
+    os.environ.update(variables)
+    os.chdir(cwd)
+    try:
+        yield
+    finally:
+        os.chdir(here)
+        V._session = session
+        for n, value in before.items():
+            if value is None:
+                os.environ.pop(n, None)
+            else:
+                os.environ[n] = value
+
+
+def _my_variant(folder: Callable[[Env], Path], *, typed: str | None = None, student=None,
+                **variables: str) -> Callable[[Env], Any]:
+    """``labkit.my_variant(student)`` in ``folder`` (``typed``: what the prompt gets)."""
+    def call(env: Env):
+        import builtins
+
+        where = folder(env)
+        ask = builtins.input
+        if typed is not None:
+            builtins.input = lambda prompt="": typed
+        try:
+            with _id_session(where, **variables):
+                return V.my_variant(student, ask=typed is not None)
+        finally:
+            builtins.input = ask
+    return call
+
+
+def _student_file(name: str, content: bytes | None = None, link: str | None = None):
+    """A folder of its own whose saved id file holds ``content`` or is a link to ``link``."""
+    def folder(env: Env) -> Path:
+        where = _case_dir(env, name)
+        path = where / V.STUDENT_FILE
+        if link is not None and not path.is_symlink():
+            path.symlink_to(link)
+        elif content is not None:
+            path.write_bytes(content)
+        return where
+    return folder
+
+
+@contextlib.contextmanager
+def _patched(**files: Path):
+    """labkit.variants with POOL_FILE / COURSE_FILE replaced (caches cleared before and after)."""
+    before = {k: getattr(V, k) for k in files}
+    for k, path in files.items():
+        setattr(V, k, path)
+    V._pool.cache_clear()
+    V._numbers.cache_clear()
+    seed = os.environ.pop(V.SEED_VARIABLE, None)
+    try:
+        yield
+    finally:
+        for k, path in before.items():
+            setattr(V, k, path)
+        V._pool.cache_clear()
+        V._numbers.cache_clear()
+        if seed is not None:
+            os.environ[V.SEED_VARIABLE] = seed
+
+
+def _release_seed(make: Callable[[Path], None]) -> Callable[[Env], Any]:
+    """``variants.course_seed()`` with the release's seed file made by ``make(path)``."""
+    def call(env: Env):
+        path = _case_dir(env, f"release-{make.__name__}") / V.COURSE_FILE.name
+        if not path.exists() and not path.is_symlink():
+            make(path)
+        with _patched(COURSE_FILE=path):
+            return V.course_seed()
+    return call
+
+
+def _release_seed_at(path: Path):
+    with _patched(COURSE_FILE=path):
+        return V.course_seed()
+
+
+def _seed_folder(path: Path) -> None:
+    path.mkdir()
+
+
+def _seed_dev_zero(path: Path) -> None:
+    path.symlink_to("/dev/zero")
+
+
+def _seed_dangling(path: Path) -> None:
+    path.symlink_to(path.parent / "nowhere.json")
+
+
+def _pool_with(change: Callable[[dict], None], name: str) -> Callable[[Env], Any]:
+    """``variants.variant(1)`` on a copy of the pool damaged by ``change``."""
+    def call(env: Env):
+        import json
+
+        doc = json.loads(V.POOL_FILE.read_text(encoding="utf-8"))
+        change(doc)
+        path = _case_dir(env, f"pool-{name}") / "variants.json"
+        path.write_text(json.dumps(doc), encoding="utf-8")
+        with _patched(POOL_FILE=path):
+            return V.variant(1)
+    return call
+
+
+def _pool_rows_dict(doc: dict) -> None:
+    doc["variants"] = {"1": doc["variants"][0]}
+
+
+def _pool_no_rows(doc: dict) -> None:
+    doc["variants"] = []
+
+
+def _pool_short_row(doc: dict) -> None:
+    doc["variants"][0] = doc["variants"][0][:3]
+
+
+def _pool_renumbered(doc: dict) -> None:
+    doc["variants"][0][0] = 7
+
+
+def _pool_nan(doc: dict) -> None:
+    doc["variants"][0][1][0] = float("nan")
+
+
+def _ids_command(ids=(), id_file: Callable[[Env], Path] | None = None, seed: str | None = _ID_SEED,
+                 course: Callable[[Env], Path] | None = None) -> Callable[[Env], Any]:
+    """``variants_command`` as ``python -m labkit variants`` calls it."""
+    def call(env: Env):
+        ids_now = ids(env) if callable(ids) else list(ids)
+        return CV.variants_command(seed if course is None else None,
+                                   None if course is None else str(course(env)), ids_now,
+                                   None if id_file is None else str(id_file(env)), None)
+    return call
+
+
+def _ids_file(name: str, text: str) -> Callable[[Env], Path]:
+    def path(env: Env) -> Path:
+        out = _case_dir(env, "id-files") / name
+        out.write_text(text, encoding="utf-8")
+        return out
+    return path
+
+
+def _rows(text: str) -> list[dict]:
+    import csv
+    import io
+
+    return list(csv.DictReader(io.StringIO(text)))
+
+
+def _one_row_for_three_spellings(text, env: Env) -> bool:
+    rows = _rows(text)
+    return [r["student"] for r in rows] == ["Ann"] and \
+        rows[0]["variant"] == str(V.number_for("ann", _ID_SEED)) and rows[0]["same_variant_as"] == ""
+
+
+def _every_id_a_row(text, env: Env) -> bool:
+    rows = _rows(text)
+    return len(rows) == 10_000 and rows[4321]["student"] == "s4321" and \
+        rows[4321]["variant"] == str(V.number_for("s4321", _ID_SEED))
+
+
+def _import_decomposed(env: Env):
+    """A class download with the folder name as macOS writes it (decomposed ë)."""
+    from labkit.instructor.submissions import import_submissions
+
+    where = _case_dir(env, "decomposed")
+    src = where / "download" / "Zoe\u0308 Åberg"
+    src.mkdir(parents=True, exist_ok=True)
+    (src / "02-linearisation.ipynb").write_text("{}", encoding="utf-8")
+    notes = import_submissions(where / "download", where / "course", ["02-linearisation.ipynb"], {})
+    (sid,) = notes
+    return sid, V.number_for(sid, _ID_SEED)
+
+
+def _same_as_typed(got, env: Env) -> bool:
+    sid, number = got
+    typed = "Zo\u00eb \u00c5berg"   # composed, as typed or given by JupyterHub
+    return sid == V.student_id(typed) == "Zo\u00eb_\u00c5berg" and \
+        number == V.number_for(typed, _ID_SEED) and (env.folder / "ids" / "decomposed" / "course" /
+                                                     "submitted" / sid).is_dir()
+
+
+def _dotted_capital(env: Env):
+    return [V.number_for(s, _ID_SEED) for s in ("\u0130lker", "ilker", "ILKER", "I\u0307lker")]
+
+
+def _import_case_twins(env: Env):
+    from labkit.instructor.submissions import import_submissions
+
+    where = _case_dir(env, "case-twins")
+    for name in ("Ann", "ann"):
+        (where / "download" / name).mkdir(parents=True, exist_ok=True)
+        (where / "download" / name / "02-linearisation.ipynb").write_text("{}", encoding="utf-8")
+    return import_submissions(where / "download", where / "course", ["02-linearisation.ipynb"], {})
 
 
 SW, HANG, UNCLEAR, EXTRA = "silently wrong", "hang", "unclear", "(added)"
@@ -307,6 +541,78 @@ CASES: list[Case] = [
     Case("save_equations_refused_keeps_the_file", EXTRA,
          lambda e: saved_work.save_equations(None, e.folder / "saved"),
          Refusal(checks.CheckFailed, ("nothing saved",)), keeps=_equations_kept),
+    # -- issue 24, ids and files --
+    Case("id_folder_decomposed_is_the_typed_name", SW, _import_decomposed,
+         Answer(_same_as_typed, "the id and variant of the composed name Zoë_Åberg")),
+    Case("id_dotted_capital_I_same_variant", SW, _dotted_capital,
+         Answer(lambda ns, e: len(set(ns)) == 1, "İlker, ilker, ILKER and I+dot: one variant")),
+    Case("id_student_file_two_lines", SW,
+         _my_variant(_student_file("two-lines", b"ann\nbob\n")),
+         Refusal(ValueError, (V.STUDENT_FILE, "more than one line", "delete the file"))),
+    Case("id_student_file_1_MB", SW, _my_variant(_student_file("one-mb", b"a" * 2 ** 20)),
+         Refusal(ValueError, (V.STUDENT_FILE, "1048576 bytes", "too large"))),
+    Case("id_typed_300_characters", SW, _my_variant(_student_file("typed-long"), typed="a" * 300),
+         Refusal(ValueError, ("typed", "at most 255", "got 300", "not cut"))),
+    Case("id_variants_empty_argument", SW, _ids_command([""]),
+         Refusal(InstructorError, ("argument 1", "empty"))),
+    Case("id_release_seed_file_fifo", SW,
+         lambda e: _release_seed_at(e.folder / "fifos" / V.COURSE_FILE.name),
+         Refusal(LabSetupError, (V.COURSE_FILE.name, "FIFO", "release"))),
+    Case("id_release_seed_file_folder", SW, _release_seed(_seed_folder),
+         Refusal(LabSetupError, (V.COURSE_FILE.name, "is a folder"))),
+    Case("id_release_seed_file_dev_zero", SW, _release_seed(_seed_dev_zero),
+         Refusal(LabSetupError, (V.COURSE_FILE.name, "character device"))),
+    Case("id_student_file_fifo", HANG, _my_variant(lambda e: e.folder / "fifos"),
+         Refusal(ValueError, (V.STUDENT_FILE, "FIFO", "regular file"))),
+    Case("id_student_file_dev_zero", HANG,
+         _my_variant(_student_file("dev-zero", link="/dev/zero")),
+         Refusal(ValueError, (V.STUDENT_FILE, "character device"))),
+    Case("id_course_seed_file_fifo", HANG, lambda e: CV.course_seed(e.folder / "fifos"),
+         Refusal(InstructorError, (CV.COURSE_VARIANTS, "FIFO"))),
+    Case("id_variants_course_seed_file_fifo", HANG, _ids_command(course=lambda e: e.folder / "fifos"),
+         Refusal(InstructorError, (CV.COURSE_VARIANTS, "FIFO"))),
+    Case("id_variants_ids_fifo", HANG, _ids_command(id_file=lambda e: e.folder / "fifos" / "ids.txt"),
+         Refusal(InstructorError, ("ids.txt", "FIFO"))),
+    Case("id_variants_ids_dev_zero", HANG, _ids_command(id_file=lambda e: Path("/dev/zero")),
+         Refusal(InstructorError, ("/dev/zero", "character device"))),
+    Case("id_variants_100000_ids", HANG, _ids_command(lambda e: [f"s{k}" for k in range(100_000)]),
+         Refusal(InstructorError, ("100000 student ids", "10000 allowed", "--ids"))),
+    Case("id_hub_user_300_characters", UNCLEAR,
+         _my_variant(_student_file("hub-long"), JUPYTERHUB_USER="h" * 300),
+         Refusal(LabSetupError, ("JUPYTERHUB_USER", "at most 255", "not cut"))),
+    Case("id_pool_rows_not_a_list", UNCLEAR, _pool_with(_pool_rows_dict, "dict"),
+         Refusal(LabSetupError, ("variants.json", "damaged", "not a list"))),
+    Case("id_pool_zero_rows", UNCLEAR, _pool_with(_pool_no_rows, "empty"),
+         Refusal(LabSetupError, ("variants.json", "zero rows"))),
+    Case("id_pool_row_too_short", UNCLEAR, _pool_with(_pool_short_row, "short"),
+         Refusal(LabSetupError, ("variants.json", "row 1", "got 3 items"))),
+    Case("id_pool_row_renumbered", EXTRA, _pool_with(_pool_renumbered, "renumbered"),
+         Refusal(LabSetupError, ("variants.json", "row 1", "number 7"))),
+    Case("id_pool_nan_parameter", EXTRA, _pool_with(_pool_nan, "nan"),
+         Refusal(LabSetupError, ("variants.json", "row 1's parameters", "finite"))),
+    Case("id_release_seed_file_dangling_link", EXTRA, _release_seed(_seed_dangling),
+         Refusal(LabSetupError, (V.COURSE_FILE.name, "no such file"))),
+    Case("id_grader_variable_only_separators", EXTRA,
+         _my_variant(_student_file("grader-bad"), LABKIT_STUDENT="_-_"),
+         Refusal(LabSetupError, ("LABKIT_STUDENT", "no letter or digit"))),
+    Case("id_argument_with_a_tab", EXTRA, _my_variant(_student_file("tab"), student="ann\tbob"),
+         Refusal(ValueError, ("my_variant(student)", "U+0009"))),
+    Case("id_argument_empty", EXTRA, _my_variant(_student_file("empty-arg"), student="  "),
+         Refusal(ValueError, ("my_variant(student)", "empty"))),
+    Case("id_student_file_empty", EXTRA, _my_variant(_student_file("empty-file", b"\n")),
+         Refusal(ValueError, (V.STUDENT_FILE, "empty", "delete the file"))),
+    Case("id_variants_ids_file_line_3", EXTRA,
+         _ids_command(id_file=_ids_file("line3.txt", "ann\nbo\n!!!\n")),
+         Refusal(InstructorError, ("line3.txt line 3", "no letter or digit"))),
+    Case("id_variants_three_spellings_one_row", EXTRA, _ids_command(["Ann", "ANN", "ann"]),
+         Answer(_one_row_for_three_spellings, "one row, Ann, sharing with nobody")),
+    Case("id_variants_10000_ids", EXTRA, _ids_command(lambda e: [f"s{k}" for k in range(10_000)]),
+         Answer(_every_id_a_row, "10000 rows, each with its own variant")),
+    Case("id_devanagari_keeps_its_vowel_sign", EXTRA,
+         lambda e: V.student_id("\u0905\u0928\u093f\u0932"),
+         Answer(lambda sid, e: sid == "\u0905\u0928\u093f\u0932", "अनिल kept whole (was अन_ल)")),
+    Case("id_submissions_folders_differ_in_case", EXTRA, _import_case_twins,
+         Refusal(InstructorError, ("'Ann'", "'ann'", "without regard to case", "rename"))),
 ]
 
 
