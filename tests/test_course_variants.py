@@ -116,6 +116,47 @@ def test_the_variants_command_prints_the_table_and_refuses_a_course_without_vari
     assert row["student"] == "dee" and row["folder"] == "Dee D"
 
 
+def test_the_variants_command_takes_every_id_through_the_rule_and_names_where_it_came_from(
+        tmp_path, capsys):
+    import os
+
+    from labkit.__main__ import main
+
+    assert main(["variants", "--seed", SEED, "ann", ""]) == 1
+    assert "variants: student id argument 2: the student id is empty" in capsys.readouterr().err
+    ids = tmp_path / "ids.txt"
+    ids.write_text("ann\n\nbo\n" + "z" * 256 + "\n", encoding="utf-8")
+    with pytest.raises(InstructorError, match=f"--ids {ids} line 4: a student id has at most 255"):
+        CV.variants_command(SEED, None, [], str(ids), None)
+    # one student, three spellings (case, NFC): one row, the first spelling's
+    out = CV.variants_command(SEED, None, ["Zo\u00eb Ann", "zoe\u0308 ANN", "ZOË_ann"], None, None)
+    (row,) = csv.DictReader(io.StringIO(out))
+    assert row["student"] == "Zo\u00eb_Ann" and row["variant"] == str(V.number_for("zoë ann", SEED))
+    fifo = tmp_path / "fifo.txt"
+    os.mkfifo(fifo)
+    for bad, words in ((fifo, "FIFO"), ("/dev/zero", "character device"), (tmp_path, "folder")):
+        with pytest.raises(InstructorError, match=words):
+            CV.variants_command(SEED, None, [], str(bad), None)
+    too_many = [f"s{k}" for k in range(CV.MAX_IDS + 1)]
+    with pytest.raises(InstructorError, match=f"{CV.MAX_IDS + 1} student ids.*{CV.MAX_IDS} allowed"):
+        CV.variants_command(SEED, None, too_many, None, None)
+    course = tmp_path / "course"
+    course.mkdir()
+    os.mkfifo(course / CV.COURSE_VARIANTS)     # must not hang variants --course (nor grade)
+    with pytest.raises(InstructorError, match=f"{CV.COURSE_VARIANTS}.*FIFO"):
+        CV.variants_command(None, str(course), [], None, None)
+
+
+def test_a_submitted_folder_the_rule_refuses_is_named_in_the_table_error(tmp_path):
+    with pytest.raises(InstructorError, match="submitted/___: student id: the student id '___' has no"):
+        CV.student_table([("___", "submitted/___")], SEED)
+
+
+def test_a_declared_id_the_rule_refuses_is_a_declaration_of_nothing_not_a_crash():
+    assert CV._declared({"variant": {"student": "a\tb", "number": 3}}) == (None, 3)
+    assert CV._declared({"variant": {"student": "\u0130LKER", "number": 3}}) == ("ilker", 3)
+
+
 # -- end to end through `python -m labkit grade` (slow) -------------------------------------------
 
 STUDENTS = ("alice", "bob", "carol", "dave")

@@ -130,6 +130,145 @@ def test_a_students_variant_is_fixed_by_seed_and_id_never_table_1_and_ignores_ca
         V.number_for("   ", SEED)
 
 
+# -- the student id rule (one rule for every source of an id) ---------------------------------
+
+def test_the_id_rule_normalises_unicode_first_so_every_spelling_of_a_name_is_one_student():
+    composed, decomposed = "Zo\u00eb \u00c5berg", "Zoe\u0308 A\u030aberg"   # typed / macOS
+    assert composed != decomposed
+    assert V.student_id(decomposed) == V.student_id(composed) == "Zo\u00eb_\u00c5berg"
+    assert V.number_for(decomposed, SEED) == V.number_for(composed, SEED)
+    # marks NFC cannot compose stay with their letter (Devanagari vowel sign i, U+093F)
+    assert V.student_id("\u0905\u0928\u093f\u0932 K") == "\u0905\u0928\u093f\u0932_K"
+    assert V.student_id("  ann / lee ") == "ann_lee" and V.student_id(".bo.") == "bo"
+
+
+def test_ids_are_compared_without_case_and_dotted_capital_i_is_i():
+    # casefold alone gives "i" + U+0307 for U+0130; the rule folds it to "i" as it folds "I"
+    spellings = ["\u0130lker", "I\u0307lker", "ILKER", "ilker", "Ilker"]
+    assert {V._key(s) for s in spellings} == {"ilker"}
+    assert len({V.number_for(s, SEED) for s in spellings}) == 1
+    assert V.student_id("\u0130lker") == "\u0130lker"        # the id shown keeps its spelling
+    assert V._key("\u0131lker") == "\u0131lker"              # dotless ı is a letter of its own
+    assert V.number_for("\u0131lker", SEED) != V.number_for("ilker", SEED)
+    assert V._key("STRASSE") == V._key("stra\u00dfe") == "strasse"
+
+
+def test_plain_ascii_ids_keep_their_variant_numbers():
+    # the hash of the rule's key: for ASCII ids it is the key of before (lower case, runs of
+    # other characters as one _), so the committed tables and earlier courses keep their numbers
+    import hashlib
+
+    for sid in ["ann", "Bo Li", "student042", "j.doe@uni.se", "x--y", "A  B"]:
+        key = V.student_id(sid).lower()
+        digest = hashlib.sha256(f"labkit-variant\n{SEED}\n{key}".encode()).digest()
+        assert V.number_for(sid, SEED) == 1 + int.from_bytes(digest[:8], "big") % 500, sid
+
+
+@pytest.mark.parametrize("bad, words", [
+    ("", "is empty"), ("   ", "is empty"), ("_-_", "no letter or digit"), ("!!!", "no letter or digit"),
+    ("a" * 256, "at most 255 characters, got 256"), ("ann\nbob", "more than one line"),
+    ("ann\u2028bob", "more than one line"), ("ann\tbob", "U+0009"), ("ann\x00", "U+0000"),
+])
+def test_the_id_rule_refuses_what_cannot_be_an_id_and_names_the_source(bad, words):
+    with pytest.raises(ValueError) as info:
+        V.student_id(bad, "SOMEWHERE")
+    assert str(info.value).startswith("SOMEWHERE: ") and words in str(info.value)
+    with pytest.raises(ValueError, match="student id"):
+        V.number_for(bad, SEED)
+    assert V.student_id("a" * 255) == "a" * 255         # the limit itself is an id
+
+
+def test_every_source_of_an_id_names_itself_when_it_is_refused(monkeypatch):
+    from labkit.errors import LabSetupError
+
+    monkeypatch.setenv(V.SEED_VARIABLE, SEED)
+    for variable in (V.STUDENT_VARIABLE, V.HUB_VARIABLE):
+        monkeypatch.setenv(variable, "x" * 300)
+        with pytest.raises(LabSetupError, match=f"{variable}: a student id has at most 255"):
+            labkit.my_variant()
+        monkeypatch.delenv(variable)
+    with pytest.raises(ValueError, match=r"my_variant\(student\): the student id is empty"):
+        labkit.my_variant("")
+    monkeypatch.setattr("builtins.input", lambda prompt: "y" * 300)
+    with pytest.raises(ValueError, match="typed: a student id has at most 255.*not cut"):
+        labkit.my_variant()
+    assert not (V.Path.cwd() / V.STUDENT_FILE).exists()     # a refused id is not saved
+    (V.Path.cwd() / V.STUDENT_FILE).write_text("ann\nbob\n", encoding="utf-8")
+    with pytest.raises(ValueError) as info:
+        labkit.my_variant()
+    assert f"{V.STUDENT_FILE}: the student id 'ann\\nbob' is more than one line" in str(info.value)
+    (V.Path.cwd() / V.STUDENT_FILE).write_text("  Ann Lee\n", encoding="utf-8")
+    assert labkit.my_variant().student == "Ann_Lee"           # one line, its line end is fine
+
+
+def test_a_saved_id_file_that_is_not_a_small_regular_file_is_refused_unread(monkeypatch, tmp_path):
+    monkeypatch.setenv(V.SEED_VARIABLE, SEED)
+    path = V.Path.cwd() / V.STUDENT_FILE
+    os.mkfifo(path)
+    with pytest.raises(ValueError, match="FIFO"):
+        labkit.my_variant()
+    with pytest.raises(ValueError, match="FIFO"):           # never opened for writing either
+        labkit.my_variant("ann")
+    path.unlink()
+    path.symlink_to("/dev/zero")
+    with pytest.raises(ValueError, match="character device"):
+        labkit.my_variant()
+    path.unlink()
+    path.write_bytes(b"a" * 2 ** 20)
+    with pytest.raises(ValueError, match="1048576 bytes is far too large"):
+        labkit.my_variant()
+    monkeypatch.setenv(V.STUDENT_VARIABLE, "folder")        # the grader's id comes first:
+    assert labkit.my_variant().student == "folder"           # the file is not even read
+
+
+def test_an_absent_release_seed_file_means_no_variants_anything_else_there_is_an_error(
+        monkeypatch, tmp_path):
+    from labkit.errors import LabSetupError
+
+    path = tmp_path / "course_variants.json"
+    monkeypatch.setattr(V, "COURSE_FILE", path)
+    assert V.course_seed() is None
+    for make, words in ((os.mkfifo, "FIFO"), (os.mkdir, "is a folder"),
+                        (lambda p: p.symlink_to("/dev/zero"), "character device"),
+                        (lambda p: p.symlink_to(tmp_path / "gone"), "no such file"),
+                        (lambda p: p.write_text("[1]"), "not an object")):
+        make(path)
+        with pytest.raises(LabSetupError) as info:
+            V.course_seed()
+        assert str(path) in str(info.value) and words in str(info.value)
+        (path.rmdir if path.is_dir() and not path.is_symlink() else path.unlink)()
+
+
+def test_a_damaged_pool_is_a_set_up_error_naming_the_file_and_the_part(monkeypatch, tmp_path):
+    from labkit.errors import LabSetupError
+
+    good = json.loads(V.POOL_FILE.read_text(encoding="utf-8"))
+    damages = [
+        (lambda d: d.update(variants={"1": d["variants"][0]}), "not a list of rows"),
+        (lambda d: d.update(variants=[]), "zero rows"),
+        (lambda d: d["variants"].__setitem__(0, d["variants"][0][:3]), "row 1 must be"),
+        (lambda d: d["variants"][2][1].pop(), "row 3's parameters must be a list of 12"),
+        (lambda d: d["variants"][0].__setitem__(0, 2), "row 1 has the number 2, not 1"),
+        (lambda d: d["variants"][4][3].__setitem__(0, "x"), "row 5's dx_correct must be finite"),
+        (lambda d: d["table1"].pop("dx_correct"), "table1's dx_correct"),
+        (lambda d: d["variants"][0][1].__setitem__(0, -5.0), "variant 1's parameters are not usable"),
+    ]
+    for damage, words in damages:
+        doc = json.loads(json.dumps(good))
+        damage(doc)
+        path = tmp_path / "variants.json"
+        path.write_text(json.dumps(doc), encoding="utf-8")
+        monkeypatch.setattr(V, "POOL_FILE", path)
+        V._pool.cache_clear()
+        V._numbers.cache_clear()
+        with pytest.raises(LabSetupError) as info:
+            V.variant(1)
+            V.number_for("ann", SEED)
+        assert str(path) in str(info.value) and words in str(info.value), str(info.value)
+    V._pool.cache_clear()
+    V._numbers.cache_clear()
+
+
 def test_a_variant_shows_its_parameters_next_to_table_1():
     v = V.for_student("ann", SEED)
     text = str(v)
