@@ -391,6 +391,18 @@ def _dotted_capital(env: Env):
     return [V.number_for(s, _ID_SEED) for s in ("\u0130lker", "ilker", "ILKER", "I\u0307lker")]
 
 
+def _grade_students_with(name: str) -> Callable[[Env], Any]:
+    """The students ``grade`` finds in a course whose submitted/ holds ``name`` (made by hand)."""
+    def call(env: Env):
+        from labkit.instructor.grade import _students
+
+        root = _case_dir(env, f"grade-{len(name)}")
+        for folder in ("ann", name):
+            (root / "submitted" / folder).mkdir(parents=True, exist_ok=True)
+        return _students(root)
+    return call
+
+
 def _import_case_twins(env: Env):
     from labkit.instructor.submissions import import_submissions
 
@@ -613,6 +625,8 @@ CASES: list[Case] = [
          Answer(lambda sid, e: sid == "\u0905\u0928\u093f\u0932", "अनिल kept whole (was अन_ल)")),
     Case("id_submissions_folders_differ_in_case", EXTRA, _import_case_twins,
          Refusal(InstructorError, ("'Ann'", "'ann'", "without regard to case", "rename"))),
+    Case("id_grade_submitted_folder_without_letters", EXTRA, _grade_students_with("___"),
+         Refusal(InstructorError, ("submitted/___", "no letter or digit", "rename the folder"))),
 ]
 
 

@@ -399,6 +399,11 @@ def _students(root: Path) -> list[str]:
     if not found:
         raise InstructorError(f"no submissions in {folder}: put each student's notebooks in "
                               f"submitted/<student>/{ASSIGNMENT}/, or pass --submissions DIR")
+    from ..variants import student_id
+
+    for student in found:   # the id rule's refusals before any sandbox runs
+        student_id(student, str(folder / student), error=InstructorError,
+                   advice="rename the folder to the student's id")
     for student in found:
         (folder / student / ASSIGNMENT).mkdir(exist_ok=True)  # nbgrader's layout; empty is graded 0
     return found
