@@ -175,10 +175,10 @@ def _fifo(name: str) -> Callable[[Env], Path]:
 # environment, the folder, labkit.variants' files and caches) is put back afterwards, so a case
 # run in this process leaves nothing behind.
 
-from labkit import variants as V                         # noqa: E402
-from labkit.errors import LabSetupError                  # noqa: E402
-from labkit.instructor import InstructorError            # noqa: E402
-from labkit.instructor import course_variants as CV      # noqa: E402
+from labkit import variants as V  # noqa: E402
+from labkit.errors import LabSetupError  # noqa: E402
+from labkit.instructor import InstructorError  # noqa: E402
+from labkit.instructor import course_variants as CV  # noqa: E402
 
 _ID_SEED = "issue-24-ids"
 #: FIFOs made by make_env in its fifos folder: a saved id file, the course's and the release's
