@@ -52,9 +52,15 @@ def execute_notebook(path: str | Path, *, timeout: int = DEFAULT_TIMEOUT, write:
     timeout = check_timeout(timeout)
     path = Path(path).resolve()
     nb = _read_notebook(path)
+    running: list[int] = []   # the index of the cell sent to the kernel last
+
+    def started(cell, cell_index, **_):
+        running.append(cell_index)
+
     client = NotebookClient(
         nb, timeout=timeout, startup_timeout=120, kernel_name="python3", allow_errors=False,
         record_timing=False, resources={"metadata": {"path": str(path.parent)}},
+        on_cell_execute=started,
     )
     try:
         with _table1():
@@ -62,9 +68,19 @@ def execute_notebook(path: str | Path, *, timeout: int = DEFAULT_TIMEOUT, write:
     except CellExecutionError as exc:
         cell = _failed_cell(nb)
         raise InstructorError(f"{path.name}, cell {cell}: {exc.ename}: {exc.evalue}") from None
-    except (CellTimeoutError, DeadKernelError) as exc:
-        raise InstructorError(f"{path.name}, cell {_failed_cell(nb)}: {type(exc).__name__} "
-                              f"(limit {timeout} s per cell)") from None
+    except CellTimeoutError:
+        where = f"cell {running[-1] + 1}" if running else "a cell"
+        raise InstructorError(
+            f"{path.name}, {where}: still running after the limit of {timeout} s per cell (stopped; "
+            "the file is left as it was). If it only needs longer, give a larger limit, e.g. "
+            f"`python -m labkit execute --timeout {4 * timeout} {path}`") from None
+    except DeadKernelError:
+        where = f"cell {running[-1] + 1}" if running else "before its first cell"
+        raise InstructorError(
+            f"{path.name}, {where}: the kernel died (it crashed or was killed, most often because "
+            f"it ran out of memory); not a time limit (that is {timeout} s per cell). The file is "
+            "left as it was: run that cell in JupyterLab to see what it does, free memory, and "
+            "execute the notebook again") from None
     if write:
         nb.metadata[STAMP_KEY] = {"outputs": output_stamp(nb)}
         nbformat.write(nb, path)

@@ -48,6 +48,7 @@ from typing import TextIO
 
 from .._validate import read_json_file
 from . import InstructorError
+from . import course_checks as checks
 from .course_variants import course_seed, student_table, write_table
 from .nbgrader_course import ASSIGNMENT, run_nbgrader
 from .sandbox import Limits
@@ -127,15 +128,24 @@ def grade_course(course: str | Path, submissions: str | Path | None = None, *,
     Raises
     ------
     InstructorError
-        For a folder that is not a course, unreadable state, or a sandbox that cannot be made
-        (:class:`labkit.instructor.sandbox.SandboxUnavailable`, naming what is missing).
+        Before anything runs (:mod:`~labkit.instructor.course_checks`): for a folder that is not
+        a course, a course folder that cannot be written, a gradebook that cannot be read, a
+        course made from other notebooks than this labkit's, a gradebook whose submissions
+        belong to other notebooks, or a grading state that is damaged; later, for a sandbox
+        that cannot be made (:class:`labkit.instructor.sandbox.SandboxUnavailable`, naming
+        what is missing).
     """
     from .grade_report import build_report, released_notebooks, write_report
     from .gradebook import Course
 
     jobs = _jobs(jobs)
     root = _check_course(course)
+    # everything that can be seen before nbgrader or a sandbox runs is refused here
+    checks.writable(root)
     state = _read_state(root)
+    if not checks.gradebook(root):
+        regrade = True  # a new gradebook holds no score yet: every student is graded into it
+    checks.same_notebooks(root)
     generated = _ensure_release(root, state)
     names = [p.name for p in released_notebooks(root / "release" / ASSIGNMENT)]
     imported = {}
@@ -364,17 +374,7 @@ def summary(run: GradeRun) -> str:
 
 
 def _check_course(course: str | Path) -> Path:
-    root = Path(course).expanduser().resolve()
-    if not root.is_dir():
-        raise InstructorError(f"course folder {root} does not exist; make it with "
-                              f"`python -m labkit course {course}`")
-    missing = [n for n in ("nbgrader_config.py", f"source/{ASSIGNMENT}") if not (root / n).exists()]
-    if missing:
-        raise InstructorError(f"{root} is not a course folder made by `python -m labkit course` "
-                              f"(missing {', '.join(missing)})")
-    if not list((root / "source" / ASSIGNMENT).glob("*.ipynb")):
-        raise InstructorError(f"{root / 'source' / ASSIGNMENT} holds no notebooks")
-    return root
+    return checks.course_folder(course)
 
 
 def _ensure_release(root: Path, state: dict) -> bool:
@@ -386,6 +386,8 @@ def _ensure_release(root: Path, state: dict) -> bool:
     stale = (not (root / "gradebook.db").is_file() or state.get("source") != digest.hexdigest()
              or any(not (release / nb.name).is_file() for nb in source.glob("*.ipynb")))
     if stale:
+        if (root / "gradebook.db").is_file():
+            checks.gradebook_cells(root)  # nbgrader would refuse after minutes, without a remedy
         run_nbgrader(root, "generate_assignment", ASSIGNMENT, "--force")
         state["source"] = digest.hexdigest()
         _write_state(root, state)
@@ -431,14 +433,13 @@ def _course_fingerprint(root: Path, sandbox: bool, limits: Limits) -> str:
 def _read_state(root: Path) -> dict:
     path = root / STATE_FILE
     if not path.is_file():
+        if path.exists() or path.is_symlink():
+            raise InstructorError(f"the grading state {path} is not a file (a folder, a link to "
+                                  "nothing or a special file); move it away to grade everyone again")
         return {"graded": {}, "imported": {}, "folders": {}}
     state = read_json_file(path, what="the grading state", error=InstructorError,
                            advice="delete it to grade everyone again")
-    if not isinstance(state, dict) or not isinstance(state.get("graded", {}), dict):
-        raise InstructorError(f"{path} is not a labkit grading state; delete it to grade everyone again")
-    for key in ("graded", "imported", "folders"):
-        state.setdefault(key, {})
-    return state
+    return checks.grading_state(path, state)
 
 
 def _write_state(root: Path, state: dict) -> None:

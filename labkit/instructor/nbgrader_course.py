@@ -109,7 +109,7 @@ def make_course(root: str | Path, *, timeout: int = 60, force: bool = False, log
     source = root / "source" / ASSIGNMENT
     if source.exists() and (not source.is_dir() or any(source.iterdir())):
         if not force:
-            raise InstructorError(f"{source} already exists; pass force=True (--force) to replace it")
+            raise InstructorError(_exists_message(root, source, notebooks))
         _check_replaceable(source)
     if variants is not None and root.is_dir():  # before anything is written
         from .course_variants import course_seed
@@ -153,6 +153,23 @@ def make_course(root: str | Path, *, timeout: int = 60, force: bool = False, log
 
 #: written into source/<ASSIGNMENT>/ with the name and checksum of each notebook labkit copied
 _MARKER = ".labkit-course"
+
+
+def _exists_message(root: Path, source: Path, notebooks: list[Path]) -> str:
+    """Why ``course`` stops on an existing course, and what ``--force`` would replace and keep."""
+    try:
+        same = sorted(p.name for p in source.glob("*.ipynb")) == [nb.name for nb in notebooks] and \
+            all(_sha(source / nb.name) == _sha(nb) for nb in notebooks)
+    except OSError:
+        same = False
+    now = ("they are already this labkit's notebooks, so nothing needs replacing" if same
+           else "they differ from this labkit's notebooks")
+    return (f"{root} is already a course: {source} holds its notebooks ({now}). To replace them "
+            f"with this labkit's, run `python -m labkit course {root} --force` (force=True from "
+            "Python): it replaces only the notebooks labkit copied there, unchanged (anything else "
+            "is listed and nothing is touched), and an nbgrader_config.py that differs from "
+            "labkit's (the old one is kept as nbgrader_config.py.bak); it keeps the gradebook, the "
+            "submissions, the feedback and the grading state")
 
 
 def _sha(path: Path) -> str:

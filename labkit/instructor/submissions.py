@@ -19,6 +19,7 @@ import shutil
 import stat
 import tempfile
 import zipfile
+import zlib
 from contextlib import contextmanager
 from pathlib import Path, PurePosixPath
 
@@ -57,11 +58,15 @@ def import_submissions(source: str | Path, root: Path, names: list[str], state: 
         same id, or a file in ``submitted/`` that labkit did not write and would overwrite.
     """
     src = Path(source).expanduser().resolve()
-    if src.is_file() and zipfile.is_zipfile(src):
+    if src.is_file():
+        if not _zip_like(src):
+            raise InstructorError(f"--submissions {source}: {src} is a file but not a zip file; give "
+                                  "the folder that holds one sub-folder per student, or a zip file of it")
         with _unpacked(src) as folder:
             return _import_folder(folder, root, names, state, shown=str(src))
     if not src.is_dir():
-        raise InstructorError(f"--submissions {source}: no such folder (or zip file)")
+        there = "is neither a folder nor a file" if src.exists() else "no such folder (or zip file)"
+        raise InstructorError(f"--submissions {source}: {there}")
     if src == (root / "submitted").resolve():
         return {}
     return _import_folder(src, root, names, state, shown=str(src))
@@ -166,9 +171,31 @@ def _unpacked(archive: Path):
                     if target.stat().st_size > member.file_size:
                         raise InstructorError(f"{archive}: {member.filename} unpacks to more than "
                                               "its stated size")
-        except (zipfile.BadZipFile, OSError, RuntimeError, NotImplementedError) as exc:
-            raise InstructorError(f"{archive} cannot be unpacked ({exc})") from None
+        except InstructorError:
+            raise   # a refusal above, already worded
+        except (zipfile.BadZipFile, RuntimeError, NotImplementedError, EOFError, ValueError,
+                zlib.error) as exc:  # what a damaged, truncated or encrypted archive raises
+            raise InstructorError(_not_readable(archive, exc)) from None
+        except OSError as exc:  # reading the archive, or writing the temporary folder (disk full)
+            raise InstructorError(f"--submissions {archive} cannot be unpacked into a temporary "
+                                  f"folder: {exc.strerror or exc} ({exc.filename or archive})") from None
         yield out
+
+
+def _zip_like(path: Path) -> bool:
+    """A zip file, or a file meant to be one (named .zip or starting as a zip does), maybe damaged."""
+    if path.suffix.lower() == ".zip" or zipfile.is_zipfile(path):
+        return True
+    try:
+        with open(path, "rb") as fh:
+            return fh.read(2) == b"PK"
+    except OSError:
+        return False
+
+
+def _not_readable(archive: Path, exc: Exception) -> str:
+    return (f"--submissions {archive}: not a readable zip file ({type(exc).__name__}: {exc}); it may be "
+            "damaged or incomplete: download it again, or unpack it yourself and pass the folder")
 
 
 def _safe_target(out: Path, member: zipfile.ZipInfo, archive: Path) -> Path | None:
