@@ -167,6 +167,249 @@ def _fifo(name: str) -> Callable[[Env], Path]:
     return lambda env: env.folder / "fifos" / name
 
 
+# -- issue 24, instructor side --
+# Each case makes a fresh copy of a tiny course built once (per reliability folder) by labkit's
+# own make_course; every expected refusal comes before nbgrader or a sandbox runs anything.
+
+from labkit.instructor import InstructorError  # noqa: E402 - grouped with the cases that need it
+
+
+class CliRefusal(Exception):
+    """What ``python -m labkit ...`` printed on stderr when it exited with an error."""
+
+
+def _cli(*args: str) -> int:
+    import contextlib
+    import io
+
+    from labkit.__main__ import main
+
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        code = main(list(args))
+    if code:
+        raise CliRefusal(err.getvalue())
+    return code
+
+
+def _course(env: Env, generated: bool = False) -> Path:
+    """A fresh copy of a course made by ``make_course``: ``generated`` adds what a graded course
+    holds (the release, the grading state, and a gradebook with an empty submission of 'ann')."""
+    import shutil
+    import tempfile
+
+    courses = env.folder / "courses"
+    base = courses / ("generated" if generated else "plain")
+    if not base.is_dir():
+        _make_base(base, generated)
+    copy = Path(tempfile.mkdtemp(prefix="case-", dir=courses)) / "course"
+    shutil.copytree(base, copy, symlinks=True)
+    return copy
+
+
+def _make_base(base: Path, generated: bool) -> None:
+    import shutil
+
+    from labkit.instructor import grade
+    from labkit.instructor.gradebook import Course
+    from labkit.instructor.nbgrader_course import ASSIGNMENT, make_course
+
+    tmp = base.with_name(f".{base.name}-{os.getpid()}")
+    shutil.rmtree(tmp, ignore_errors=True)
+    make_course(tmp)
+    if generated:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")   # nbgrader's SAWarnings are not the case's outcome
+            grade._ensure_release(tmp, grade._read_state(tmp))   # generate_assignment, ~8 s
+            (tmp / "submitted" / "ann" / ASSIGNMENT).mkdir(parents=True)
+            Course(tmp).record_empty("ann")
+    tmp.rename(base)
+
+
+def _grade(prepare, *, course_generated: bool = True, **kw) -> Callable[[Env], Any]:
+    """A call that grades a course copy after ``prepare(env, root)`` (which may return a
+    submissions path, or a context manager to grade inside)."""
+    def call(env: Env):
+        import contextlib
+
+        from labkit.instructor.grade import grade_course
+
+        root = _course(env, course_generated)
+        got = prepare(env, root)
+        submissions = got if isinstance(got, Path) else None
+        with got if isinstance(got, contextlib.AbstractContextManager) else contextlib.nullcontext():
+            return grade_course(root, submissions, progress=None, **kw)
+    return call
+
+
+class _Unwritable:
+    """``path`` cannot be written, even by root: ``chattr +i`` as root, read-only modes otherwise."""
+
+    def __init__(self, path: Path):
+        self.path = path
+
+    def __enter__(self):
+        import subprocess
+
+        if os.geteuid() == 0:
+            subprocess.run(["chattr", "+i", str(self.path)], check=True)
+        else:
+            self.mode = self.path.stat().st_mode
+            self.path.chmod(self.mode & ~0o222)
+        return self
+
+    def __exit__(self, *exc):
+        import subprocess
+
+        if os.geteuid() == 0:
+            subprocess.run(["chattr", "-i", str(self.path)], check=False)
+        else:
+            self.path.chmod(self.mode)
+
+
+def _scribbled_gradebook(env: Env, root: Path) -> None:
+    with open(root / "gradebook.db", "r+b") as fh:   # pages after the header overwritten
+        fh.seek(2 * 4096)
+        fh.write(b"\xa5" * (6 * 4096))
+
+
+def _gradebook_folder(env: Env, root: Path) -> None:
+    (root / "gradebook.db").unlink()
+    (root / "gradebook.db").mkdir()
+
+
+def _other_sqlite(env: Env, root: Path) -> None:
+    import sqlite3
+
+    (root / "gradebook.db").unlink()
+    with sqlite3.connect(root / "gradebook.db") as db:
+        db.execute("CREATE TABLE marks (student TEXT, score REAL)")
+
+
+def _first_check(root: Path) -> tuple[Path, str]:
+    """The first source notebook that has a check cell, and that cell's grade id."""
+    import json
+
+    for path in sorted((root / "source" / "car_trailer").glob("*.ipynb")):
+        for cell in json.loads(path.read_text(encoding="utf-8"))["cells"]:
+            meta = cell.get("metadata", {}).get("nbgrader", {})
+            if meta.get("grade") and not meta.get("solution") and cell["cell_type"] == "code":
+                return path, meta["grade_id"]
+    raise AssertionError("no check cell in the course")
+
+
+def _older_labkit(env: Env, root: Path) -> None:
+    """The course as an earlier labkit made it: one check cell under another id, copied unchanged."""
+    import hashlib
+    import json
+
+    path, gid = _first_check(root)
+    doc = json.loads(path.read_text(encoding="utf-8"))
+    for cell in doc["cells"]:
+        if cell.get("metadata", {}).get("nbgrader", {}).get("grade_id") == gid:
+            cell["metadata"]["nbgrader"]["grade_id"] = gid + "-old"
+    path.write_text(json.dumps(doc, indent=1), encoding="utf-8")
+    marker = path.parent / ".labkit-course"
+    copied = json.loads(marker.read_text(encoding="utf-8"))
+    copied["files"][path.name] = hashlib.sha256(path.read_bytes()).hexdigest()
+    marker.write_text(json.dumps(copied), encoding="utf-8")
+
+
+def _gradebook_of_older_labkit(env: Env, root: Path) -> None:
+    """Submissions graded on an older labkit's notebooks, then `course --force` put this labkit's in."""
+    import json
+    import sqlite3
+
+    _, gid = _first_check(root)
+    with sqlite3.connect(root / "gradebook.db") as db:
+        for table in ("base_cell", "source_cell"):
+            db.execute(f"UPDATE {table} SET name = ? WHERE name = ?", (gid + "-old", gid))
+    state = json.loads((root / "labkit_grading.json").read_text(encoding="utf-8"))
+    state["source"] = "the older labkit's notebooks"
+    (root / "labkit_grading.json").write_text(json.dumps(state), encoding="utf-8")
+
+
+def _missing_notebook(env: Env, root: Path) -> None:
+    sorted((root / "source" / "car_trailer").glob("*.ipynb"))[-1].unlink()
+
+
+def _state_entry(key: str, sid: str, value) -> Callable[[Env, Path], Any]:
+    def prepare(env: Env, root: Path):
+        import json
+
+        path = root / "labkit_grading.json"
+        state = json.loads(path.read_text(encoding="utf-8"))
+        state.setdefault(key, {})[sid] = value
+        path.write_text(json.dumps(state), encoding="utf-8")
+        if key == "imported":   # read only when a class is imported
+            lms = root.parent / "lms" / sid
+            lms.mkdir(parents=True)
+            first = sorted((root / "release" / "car_trailer").glob("*.ipynb"))[0]
+            (lms / first.name).write_bytes(first.read_bytes())
+            return lms.parent
+    return prepare
+
+
+def _state_folder(env: Env, root: Path) -> None:
+    (root / "labkit_grading.json").unlink()
+    (root / "labkit_grading.json").mkdir()
+
+
+def _damaged_zip(env: Env, root: Path) -> Path:
+    import zipfile
+
+    path = root.parent / "class.zip"
+    first = sorted((root / "release" / "car_trailer").glob("*.ipynb"))[0]
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as zf:
+        zf.write(first, f"lab1/ann/{first.name}")
+        zf.write(first, f"lab1/bo/{first.name}")
+    data = path.read_bytes()
+    path.write_bytes(data[:len(data) // 2])   # a download cut off halfway
+    return path
+
+
+def _text_file(env: Env, root: Path) -> Path:
+    path = root.parent / "notes.txt"
+    path.write_text("the class's submissions are in lab1/\n", encoding="utf-8")
+    return path
+
+
+def _execute(name: str, source: str, timeout: int) -> Callable[[Env], Any]:
+    def call(env: Env):
+        import tempfile
+
+        import nbformat
+
+        from labkit.instructor.execute import execute_notebook
+
+        nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell("x = 1"),
+                                             nbformat.v4.new_code_cell(source),
+                                             nbformat.v4.new_code_cell("y = 2")])
+        nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3",
+                                     "language": "python"}
+        path = Path(tempfile.mkdtemp(dir=env.folder)) / name
+        nbformat.write(nb, path)
+        return execute_notebook(path, timeout=timeout)
+    return call
+
+
+def _course_again(env: Env):
+    root = _course(env)
+    return _cli("course", str(root))
+
+
+def _grade_a_file(env: Env):
+    import tempfile
+
+    path = Path(tempfile.mkdtemp(dir=env.folder)) / "README.md"
+    path.write_text("# my notes\n", encoding="utf-8")
+    return _cli("grade", str(path))
+
+
+UNWRITABLE = ("cannot write", "chmod -R u+w", "Nothing was run")
+GRADEBOOK = ("gradebook.db", "cannot be read as nbgrader's gradebook", "mv ", "graded again")
+
+
 SW, HANG, UNCLEAR, EXTRA = "silently wrong", "hang", "unclear", "(added)"
 E6a = checks.check_critical_speed_estimate
 
@@ -307,6 +550,57 @@ CASES: list[Case] = [
     Case("save_equations_refused_keeps_the_file", EXTRA,
          lambda e: saved_work.save_equations(None, e.folder / "saved"),
          Refusal(checks.CheckFailed, ("nothing saved",)), keeps=_equations_kept),
+    # -- issue 24, instructor side --
+    Case("grade_gradebook_damaged", UNCLEAR, _grade(_scribbled_gradebook),
+         Refusal(InstructorError, (*GRADEBOOK, "damaged"))),
+    Case("grade_gradebook_damaged_regrade", UNCLEAR, _grade(_scribbled_gradebook, regrade=True),
+         Refusal(InstructorError, GRADEBOOK)),
+    Case("grade_gradebook_is_a_folder", EXTRA, _grade(_gradebook_folder),
+         Refusal(InstructorError, (*GRADEBOOK, "is a folder"))),
+    Case("grade_gradebook_other_sqlite", EXTRA, _grade(_other_sqlite),
+         Refusal(InstructorError, (*GRADEBOOK, "not nbgrader's gradebook", "no table assignment"))),
+    Case("grade_course_folder_read_only", UNCLEAR,
+         _grade(lambda e, root: _Unwritable(root), course_generated=False),
+         Refusal(InstructorError, (*UNWRITABLE, "into"))),
+    Case("grade_records_folder_read_only", EXTRA,
+         _grade(lambda e, root: (root / "labkit_grading").mkdir() or _Unwritable(root / "labkit_grading")),
+         Refusal(InstructorError, (*UNWRITABLE, "labkit_grading"))),
+    Case("grade_gradebook_file_read_only", EXTRA,
+         _grade(lambda e, root: _Unwritable(root / "gradebook.db")),
+         Refusal(InstructorError, (*UNWRITABLE, "gradebook.db"))),
+    Case("grade_course_of_an_older_labkit", UNCLEAR, _grade(_older_labkit, course_generated=False),
+         Refusal(InstructorError, ("other notebooks than this labkit's", "only in the course",
+                                   "-old", "as an earlier labkit copied it", "--force"))),
+    Case("grade_course_missing_a_notebook", EXTRA, _grade(_missing_notebook, course_generated=False),
+         Refusal(InstructorError, ("other notebooks", "05-lqr.ipynb is missing", "--force"))),
+    Case("grade_gradebook_of_an_older_labkit", UNCLEAR, _grade(_gradebook_of_older_labkit),
+         Refusal(InstructorError, ("gradebook.db", "cannot add or remove graded cells", "-old",
+                                   "new course folder", "Nothing was run"))),
+    Case("grade_state_graded_entry_text", UNCLEAR, _grade(_state_entry("graded", "ann", "done")),
+         Refusal(InstructorError, ("labkit_grading.json", "graded['ann']", "'done'",
+                                   "Delete that entry", "graded again"))),
+    Case("grade_state_folders_entry_text", EXTRA, _grade(_state_entry("folders", "ann", "Ann Lee")),
+         Refusal(InstructorError, ("labkit_grading.json", "folders['ann']", "Delete that entry"))),
+    Case("grade_state_imported_entry_list", EXTRA, _grade(_state_entry("imported", "ann", ["x"])),
+         Refusal(InstructorError, ("labkit_grading.json", "imported['ann']", "Delete that entry",
+                                   "remove that folder"))),
+    Case("grade_state_is_a_folder", EXTRA, _grade(_state_folder),
+         Refusal(InstructorError, ("labkit_grading.json", "not a file", "move it away"))),
+    Case("grade_submissions_damaged_zip", UNCLEAR, _grade(_damaged_zip),
+         Refusal(InstructorError, ("class.zip", "not a readable zip file", "download it again"))),
+    Case("grade_submissions_a_text_file", EXTRA, _grade(_text_file),
+         Refusal(InstructorError, ("notes.txt", "not a zip file", "one sub-folder per student"))),
+    Case("execute_kernel_died", UNCLEAR,
+         _execute("dies.ipynb", "import os, signal\nos.kill(os.getpid(), signal.SIGKILL)", 60),
+         Refusal(InstructorError, ("dies.ipynb", "cell 2", "the kernel died", "memory",
+                                   "not a time limit"))),
+    Case("execute_cell_over_its_limit", EXTRA, _execute("slow.ipynb", "import time\ntime.sleep(60)", 1),
+         Refusal(InstructorError, ("slow.ipynb", "cell 2", "limit of 1 s per cell", "--timeout"))),
+    Case("course_again_without_force", UNCLEAR, _course_again,
+         Refusal(CliRefusal, ("already a course", "python -m labkit course", "--force",
+                              "already this labkit's notebooks", "keeps the gradebook"))),
+    Case("grade_a_file", UNCLEAR, _grade_a_file,
+         Refusal(CliRefusal, ("README.md is a file, not a course folder", "python -m labkit course DIR"))),
 ]
 
 

@@ -204,3 +204,41 @@ def test_course_on_a_file_and_execute_of_a_non_notebook(tmp_path, capsys):
     assert code == 1 and "not a valid Jupyter notebook" in err
     code, err = _cli(capsys, "execute", str(tmp_path))
     assert code == 1 and "is a folder" in err
+
+
+# ---------------------------------------------------------------------------------------------
+# grade's up-front checks refuse nothing of a good course (their refusals: tests/reliability_cases.py)
+
+
+def test_grade_accepts_a_course_with_edited_text_and_points_and_regrades_into_a_new_gradebook(tmp_path):
+    """A course whose source notebooks an instructor edited (a sentence, a cell's points) passes
+    every check, also the one made before a release is regenerated into a gradebook that has
+    submissions; a gradebook moved away (the remedy for a damaged one) gets every student again."""
+    import json
+    import warnings
+
+    from labkit.instructor import course_checks
+    from labkit.instructor.grade import grade_course
+
+    root = make_course(tmp_path / "course")
+    path = sorted((root / "source" / ASSIGNMENT).glob("*.ipynb"))[0]
+    doc = json.loads(path.read_text(encoding="utf-8"))
+    text = next(c for c in doc["cells"] if c["cell_type"] == "markdown")
+    text["source"] = "An instructor's own sentence.\n\n" + "".join(text["source"])
+    check = next(c for c in doc["cells"] if c.get("metadata", {}).get("nbgrader", {}).get("grade")
+                 and not c["metadata"]["nbgrader"].get("solution"))
+    check["metadata"]["nbgrader"]["points"] = 5
+    path.write_text(json.dumps(doc, indent=1), encoding="utf-8")
+    (root / "submitted" / "ann" / ASSIGNMENT).mkdir(parents=True)  # handed in nothing: no kernel
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # nbgrader's SAWarnings
+        first = grade_course(root, progress=None, sandbox=False)
+        assert first.generated and first.graded == ("ann",)
+        assert course_checks.gradebook(root)
+        course_checks.same_notebooks(root)
+        course_checks.gradebook_cells(root)  # ann's submission has the same cells: accepted
+        assert not list(root.rglob(".labkit-write-test-*"))
+        (root / "gradebook.db").rename(tmp_path / "gradebook.db.damaged")
+        fresh = grade_course(root, progress=None, sandbox=False)
+    assert fresh.generated and fresh.graded == ("ann",)
+    assert (root / "grades.csv").read_text(encoding="utf-8").count("ann") == 1

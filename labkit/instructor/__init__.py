@@ -11,7 +11,8 @@ The commands of ``python -m labkit`` (:mod:`labkit.__main__`):
 * :func:`labkit.instructor.nbgrader_course.make_course` — ``python -m labkit course DIR``: an
   nbgrader course folder with the notebooks as an assignment, ready for
   ``nbgrader generate_assignment`` and ``nbgrader autograde``.
-* :func:`labkit.instructor.grade.grade_course` — ``python -m labkit grade COURSE``: the
+* :func:`labkit.instructor.grade.grade_course` — ``python -m labkit grade COURSE``: the course
+  folder checked before anything runs (:mod:`~labkit.instructor.course_checks`), the
   submissions brought in (:mod:`~labkit.instructor.submissions`), each run in a sandbox
   (:mod:`~labkit.instructor.sandbox`) by a worker process (:mod:`~labkit.instructor.worker`)
   that drives its kernel from outside (:mod:`~labkit.instructor.driver`), its handed-in answers

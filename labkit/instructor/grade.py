@@ -11,6 +11,8 @@ the kernel changes what the kernel shows, and the sandbox has nothing else to wr
 
 Pipeline, per run:
 
+0. the course folder is checked before anything runs (:mod:`~labkit.instructor.course_checks`:
+   writable, a readable gradebook, this labkit's notebooks, a well-formed state);
 1. ``generate_assignment`` when the release is missing or was made from other sources;
 2. ``--submissions DIR`` (or a zip of it) copied into ``COURSE/submitted``
    (:mod:`~labkit.instructor.submissions`);
@@ -135,9 +137,6 @@ def grade_course(course: str | Path, submissions: str | Path | None = None, *,
         that cannot be made (:class:`labkit.instructor.sandbox.SandboxUnavailable`, naming
         what is missing).
     """
-    from .grade_report import build_report, released_notebooks, write_report
-    from .gradebook import Course
-
     jobs = _jobs(jobs)
     root = _check_course(course)
     # everything that can be seen before nbgrader or a sandbox runs is refused here
@@ -146,6 +145,9 @@ def grade_course(course: str | Path, submissions: str | Path | None = None, *,
     if not checks.gradebook(root):
         regrade = True  # a new gradebook holds no score yet: every student is graded into it
     checks.same_notebooks(root)
+    from .grade_report import build_report, released_notebooks, write_report  # nbgrader: seconds
+    from .gradebook import Course
+
     generated = _ensure_release(root, state)
     names = [p.name for p in released_notebooks(root / "release" / ASSIGNMENT)]
     imported = {}
