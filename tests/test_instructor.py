@@ -242,3 +242,30 @@ def test_grade_accepts_a_course_with_edited_text_and_points_and_regrades_into_a_
         fresh = grade_course(root, progress=None, sandbox=False)
     assert fresh.generated and fresh.graded == ("ann",)
     assert (root / "grades.csv").read_text(encoding="utf-8").count("ann") == 1
+
+
+def test_without_the_notebooks_the_check_cells_are_compared_with_the_judges(tmp_path, monkeypatch):
+    """labkit installed from a wheel has no notebooks: a course is then held against the check
+    cells its verdicts know, so an older course is still refused and this labkit's accepted."""
+    import json
+
+    from labkit.instructor import course_checks
+
+    root = make_course(tmp_path / "course")
+
+    def no_checkout(*_):
+        raise InstructorError("not a labkit source checkout")
+    monkeypatch.setattr(course_checks, "source_notebooks", no_checkout)
+    course_checks.same_notebooks(root)
+    path = sorted((root / "source" / ASSIGNMENT).glob("*.ipynb"))[0]
+    doc = json.loads(path.read_text(encoding="utf-8"))
+    for cell in doc["cells"]:
+        meta = cell.get("metadata", {}).get("nbgrader", {})
+        if meta.get("grade_id") == "task1-check":
+            meta["grade_id"] = "task1-old-check"
+    path.write_text(json.dumps(doc), encoding="utf-8")
+    with pytest.raises(InstructorError) as info:
+        course_checks.same_notebooks(root)
+    text = str(info.value)
+    assert "no verdict for: task1-old-check (01-derivation.ipynb)" in text
+    assert "missing from the course: task1-check" in text and "--force" in text

@@ -45,7 +45,7 @@ _MARKER = ".labkit-course"   # nbgrader_course._MARKER: the notebooks labkit cop
 def course_folder(course: str | Path) -> Path:
     """The resolved course folder; refused when missing, not a folder or not made by labkit."""
     root = Path(course).expanduser().resolve()
-    make = f"`python -m labkit course DIR` (DIR a new folder), then `python -m labkit grade DIR`"
+    make = "`python -m labkit course DIR` (DIR a new folder), then `python -m labkit grade DIR`"
     if not root.exists():
         raise InstructorError(f"course folder {root} does not exist; make it with "
                               f"`python -m labkit course {course}`")
@@ -192,8 +192,12 @@ def same_notebooks(root: Path) -> None:
     other notebooks — an older labkit — and this labkit's verdicts do not fit it.
     """
     source = root / "source" / ASSIGNMENT
-    ours = {p.name: p for p in source_notebooks()}
     theirs = {p.name: p for p in sorted(source.glob("*.ipynb"))}
+    try:
+        ours = {p.name: p for p in source_notebooks()}
+    except InstructorError:   # labkit installed from a wheel: no notebooks, only its judges
+        _judged_cells(root, theirs)
+        return
     copied = _copied(source)
     problems = []
     for name in sorted(set(ours) | set(theirs)):
@@ -223,14 +227,39 @@ def same_notebooks(root: Path) -> None:
                     "replace it: move it away first")
         problems.append(f"{name} ({how}) has {'; '.join(parts)}")
     if problems:
-        raise InstructorError(
-            f"the course {root} was made from other notebooks than this labkit's "
-            f"(in {source}):\n  " + "\n  ".join(problems) + "\nlabkit judges every check cell with "
-            "its own checks, so these submissions would be scored against the wrong cells. Put this "
-            f"labkit's notebooks into the course with `python -m labkit course {root} --force` (it "
-            "replaces only the notebooks labkit copied there, and keeps the gradebook, the "
-            "submissions and the feedback), or grade with the labkit version that made the course. "
-            "Nothing was run.")
+        _other_notebooks(root, problems)
+
+
+def _other_notebooks(root: Path, problems: list[str]):
+    raise InstructorError(
+        f"the course {root} was made from other notebooks than this labkit's "
+        f"(in {root / 'source' / ASSIGNMENT}):\n  " + "\n  ".join(problems) + "\nlabkit judges "
+        "every check cell with its own checks, so these submissions would be scored against the "
+        f"wrong cells. Put this labkit's notebooks into the course with `python -m labkit course "
+        f"{root} --force` (it replaces only the notebooks labkit copied there, and keeps the "
+        "gradebook, the submissions and the feedback), or grade with the labkit version that made "
+        "the course. Nothing was run.")
+
+
+def _judged_cells(root: Path, theirs: dict[str, Path]) -> None:
+    """Without the notebooks (an installed labkit): the course's check cells are the ones this
+    labkit has a verdict for (:data:`labkit.instructor.verdicts.JUDGES`), all of them."""
+    from .verdicts import JUDGES
+
+    found: dict[str, str] = {}
+    for name, path in theirs.items():
+        for gid, info in _nbgrader_cells(path).items():
+            if info[0] == "code" and info[1] and not info[2]:
+                found[gid] = name
+    unknown = sorted(f"{gid} ({name})" for gid, name in found.items() if gid not in JUDGES)
+    missing = sorted(set(JUDGES) - set(found))
+    problems = []
+    if unknown:
+        problems.append("check cells this labkit has no verdict for: " + ", ".join(unknown))
+    if missing:
+        problems.append("check cells of this labkit missing from the course: " + ", ".join(missing))
+    if problems:
+        _other_notebooks(root, problems)
 
 
 def _copied(source: Path) -> dict[str, str]:
