@@ -50,7 +50,8 @@ def course_folder(course: str | Path) -> Path:
         raise InstructorError(f"course folder {root} does not exist; make it with "
                               f"`python -m labkit course {course}`")
     if not root.is_dir():
-        raise InstructorError(f"{course} is a file, not a course folder ({root}); a course folder is "
+        what = "a file" if root.is_file() else "not a folder"
+        raise InstructorError(f"{course} is {what}, not a course folder ({root}); a course folder is "
                               f"made by {make}")
     missing = [n for n in ("nbgrader_config.py", f"source/{ASSIGNMENT}") if not (root / n).exists()]
     if missing:

@@ -118,7 +118,8 @@ def grade_course(course: str | Path, submissions: str | Path | None = None, *,
     progress : text stream or None
         Where the progress lines go (None: silent).
     regrade : bool
-        Grade every student again, changed or not.
+        Grade every student again, changed or not (always done when the course has no
+        gradebook yet, for example after a damaged one was moved away).
     jobs : int, optional
         Submissions run at once (default: the number of cores).
     sandbox : bool
