@@ -24,7 +24,7 @@ from labkit.instructor.grade import grade_course
 from labkit.instructor.grade_report import locked_cell_changes, record_problems
 from labkit.instructor.gradebook import HideTestCode
 from labkit.instructor.nbgrader_course import ASSIGNMENT
-from labkit.instructor.submissions import import_submissions, student_id
+from labkit.instructor.submissions import import_submissions, refused, student_id
 from tests import grading_class
 
 NAMES = ["01-a.ipynb", "02-b.ipynb", "03-c.ipynb"]
@@ -138,8 +138,10 @@ def test_import_copies_lms_folders_and_never_overwrites_a_file_it_did_not_write(
     assert (sub / "Ann_Lee" / ASSIGNMENT / "01-a.ipynb").read_text() == "{1}"
     assert (sub / "bo" / ASSIGNMENT / "01-a.ipynb").read_text() == "{3}"
     assert notes == {"Ann_Lee": ["ann_01-a.ipynb taken as 01-a.ipynb"],
-                     "bo": ["02-b.ipynb not in the submission"],
-                     "cy": ["the folder 'cy' holds no notebook"]}  # said once, not per notebook
+                     "bo": ["02-b.ipynb not in the submission"]}
+    # a folder without a notebook is not made a student; it is listed once, with the reason
+    assert [(r.path, r.kind) for r in refused(state)] == [("cy", "no notebook")]
+    assert not (sub / "cy").exists()
     (lms / "bo" / ASSIGNMENT / "01-a.ipynb").write_text("{4}")  # a resubmission replaces our copy
     import_submissions(lms, tmp_path / "course", names, state)
     assert (sub / "bo" / ASSIGNMENT / "01-a.ipynb").read_text() == "{4}"

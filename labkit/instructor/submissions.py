@@ -1,11 +1,35 @@
 """A class's submissions into the course folder: LMS downloads, zip files, student ids.
 
-Accepted with ``--submissions DIR``: one folder per student holding the notebooks directly
-(``DIR/<student>/*.ipynb``, an LMS download) or in ``DIR/<student>/car_trailer/``, or a zip file
-of such a folder.  The notebooks are copied into ``COURSE/submitted/<id>/car_trailer``; the
-students' files are only read; a file in ``submitted/`` that an earlier import did not write is
-never overwritten.  A zip is unpacked into a temporary folder first, refusing members that
-would land outside it, links, and more than :data:`MAX_ZIP_BYTES` or :data:`MAX_ZIP_FILES`.
+Accepted with ``--submissions DIR``: one folder per student, directly in ``DIR``, holding the
+notebooks in one folder at any depth (``DIR/<student>/*.ipynb``, an LMS download,
+``DIR/<student>/car_trailer/*.ipynb`` or ``DIR/<student>/attempt1/*.ipynb``): the student is
+always the folder directly in ``DIR``.  A zip file of such a folder is unpacked into a
+temporary folder first, refusing members that would land outside it, links, and more than
+:data:`MAX_ZIP_BYTES` or :data:`MAX_ZIP_FILES`.  When ``DIR`` (or the zip) holds exactly one
+folder, with no notebook of its own and two or more folders in it, that folder is read as the
+download's own top folder and its folders are the students'.
+
+The notebooks are copied into ``COURSE/submitted/<id>/car_trailer``; a file in ``submitted/``
+that an earlier import did not write is never overwritten.  The students' files are only read,
+and never through a link: nothing outside ``DIR`` is opened because of a name inside it.
+Every folder and file is looked at without following links (``lstat``, directories opened with
+``O_NOFOLLOW`` relative to their parent), and a notebook is read from a descriptor opened with
+``O_NOFOLLOW | O_NONBLOCK`` that ``fstat`` must show to be the same regular file, with one name,
+that the scan saw.  What is not imported is a :class:`Refused` record (:func:`refused`), which
+the class report lists:
+
+* under integrity (the student's own doing; never followed, never read): a student folder or
+  any entry in it that is a symbolic link (the report shows the path it holds), a notebook that
+  is a hard link (two names for one file: a classmate's or the course's own notebook; the other
+  names found in ``DIR`` are shown), a notebook that is not a regular file (a FIFO, a device, a
+  socket);
+* under "not imported": a hidden folder (``DIR/.jane``), macOS's ``__MACOSX``, a folder holding no
+  notebook (it may be no student's: a fake student in the gradebook is worse than a listed
+  folder), a notebook directly in ``DIR``, and a student folder whose notebooks sit in two or more
+  folders (``jane/attempt1`` and ``jane/attempt2``).  That student is refused rather than graded on
+  the newest attempt: file times say when a file was unpacked or copied, not when the student
+  wrote it, and a student can set them, so "newest" would silently grade whichever copy the
+  download happened to touch last; the report names every folder, and the instructor keeps one.
 
 Student ids: the folder name with every run of characters other than letters (any alphabet),
 digits and ``_.@-`` replaced by ``_`` (``"Zoë Åberg"`` → ``"Zoë_Åberg"``).  The folder name is
@@ -14,7 +38,9 @@ kept next to the id (:func:`folders`), and every table of the report shows both.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
+import os
 import shutil
 import stat
 import tempfile
@@ -25,10 +51,53 @@ from pathlib import Path, PurePosixPath
 from . import InstructorError
 from .nbgrader_course import ASSIGNMENT
 
-__all__ = ["import_submissions", "student_id", "folders", "MAX_ZIP_BYTES", "MAX_ZIP_FILES"]
+__all__ = ["import_submissions", "student_id", "folders", "refused", "Refused", "MAX_ZIP_BYTES",
+           "MAX_ZIP_FILES", "MAX_DEPTH"]
 
 MAX_ZIP_BYTES = 2 * 2 ** 30    # unpacked size of a class download
-MAX_ZIP_FILES = 20_000
+MAX_ZIP_FILES = 20_000         # also: entries looked at in one student's folder
+MAX_DEPTH = 16                 # folders within a student's folder
+
+_CLOEXEC = getattr(os, "O_CLOEXEC", 0)
+_DIR_FLAGS = os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW | _CLOEXEC
+_FILE_FLAGS = os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK | getattr(os, "O_NOCTTY", 0) | _CLOEXEC
+_NOT_STUDENTS = ("__MACOSX",)
+#: kinds of :class:`Refused` that the report lists under integrity
+INTEGRITY_KINDS = ("symbolic link", "hard link", "not a regular file", "changed while read")
+
+
+@dataclasses.dataclass(frozen=True)
+class Refused:
+    """A folder or file under ``--submissions DIR`` that was not imported, and why.
+
+    Attributes
+    ----------
+    path : str
+        Where, relative to ``DIR`` (``".jane"``, ``"bo"``, ``"ann/attempt1/01-a.ipynb"``).
+    student : str
+        The id of the student folder it is in (``""`` for a folder that is nobody's).
+    folder : str
+        That student folder's own name (``""`` when none).
+    kind : str
+        What it is: ``"symbolic link"``, ``"hard link"``, ``"not a regular file"``, ``"hidden
+        folder"``, ``"no notebook"``, ``"notebooks in several folders"``, ...
+    reason : str
+        The sentence the report shows, with the remedy.
+    target : str
+        For a symbolic link: the path it holds (never followed, never read).
+    """
+
+    path: str
+    student: str
+    folder: str
+    kind: str
+    reason: str
+    target: str = ""
+
+    @property
+    def integrity(self) -> bool:
+        """True when the report lists it under integrity (a link or a file that is not regular)."""
+        return self.kind in INTEGRITY_KINDS
 
 
 def student_id(folder_name: str) -> str:
@@ -44,11 +113,20 @@ def folders(state: dict) -> dict[str, str]:
     return {sid: info.get("folder", sid) for sid, info in state.get("folders", {}).items()}
 
 
+def refused(state: dict) -> list[Refused]:
+    """What the last import from ``--submissions`` did not import (see :class:`Refused`)."""
+    names = {f.name for f in dataclasses.fields(Refused)}
+    return [Refused(**{k: str(v) for k, v in entry.items()}) for entry in state.get("refused", [])
+            if isinstance(entry, dict) and set(entry) <= names and {"path", "kind", "reason"} <= set(entry)
+            and {"student", "folder"} <= set(entry)]
+
+
 def import_submissions(source: str | Path, root: Path, names: list[str], state: dict) -> dict:
     """Copy a class's notebooks into ``root/submitted/<id>/car_trailer``.
 
     Returns student id -> list of notes (a file taken under another name, a notebook not
-    found, a folder without any notebook).
+    found).  What was not imported, and why, is kept in ``state["refused"]`` (read it with
+    :func:`refused`; the class report lists it).
 
     Raises
     ------
@@ -63,44 +141,304 @@ def import_submissions(source: str | Path, root: Path, names: list[str], state: 
     if not src.is_dir():
         raise InstructorError(f"--submissions {source}: no such folder (or zip file)")
     if src == (root / "submitted").resolve():
+        state["refused"] = []
         return {}
     return _import_folder(src, root, names, state, shown=str(src))
 
 
+@dataclasses.dataclass
+class _File:
+    parts: tuple[str, ...]      # relative to DIR
+    dev: int
+    ino: int
+    nlink: int
+
+    @property
+    def path(self) -> PurePosixPath:
+        return PurePosixPath(*self.parts)
+
+
+@dataclasses.dataclass
+class _Student:
+    name: str                   # the folder's own name
+    sid: str
+    parts: tuple[str, ...]      # the folder, relative to DIR
+    files: list = dataclasses.field(default_factory=list)       # _File of every regular *.ipynb
+    refused: list = dataclasses.field(default_factory=list)     # Refused: links, odd files
+    others: list = dataclasses.field(default_factory=list)      # a few other file names (for a note)
+    seen: int = 0
+    stop: str = ""              # why the folder was not read to the end
+
+
+def _rel(parts) -> str:
+    return "/".join(parts)
+
+
+def _shown_target(target: str) -> str:
+    return repr(target if len(target) <= 300 else target[:299] + "\N{HORIZONTAL ELLIPSIS}")
+
+
+def _link(parts, target: str, student: str, folder: str, what: str) -> Refused:
+    return Refused(_rel(parts), student, folder, "symbolic link",
+                   f"{what} {_rel(parts)} is a symbolic link to {_shown_target(target)}; links in "
+                   "a submission are never followed (one may point to a classmate's folder or to "
+                   "the course's own files), so it is not imported: replace the link by the file "
+                   "or folder itself", target)
+
+
+def _odd(parts, mode: int, student: str, folder: str) -> Refused:
+    what = ("a FIFO (named pipe)" if stat.S_ISFIFO(mode) else "a socket" if stat.S_ISSOCK(mode)
+            else "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode) else "not a file")
+    return Refused(_rel(parts), student, folder, "not a regular file",
+                   f"{_rel(parts)} is {what}, not a regular file; it is not read: hand in the "
+                   "notebook file itself")
+
+
+def _listing(fd: int) -> list[tuple[str, os.stat_result]]:
+    """Names and ``lstat`` of a folder open as ``fd`` (no link followed), in name order."""
+    with os.scandir(fd) as it:
+        return sorted(((e.name, e.stat(follow_symlinks=False)) for e in it), key=lambda x: x[0])
+
+
+def _notebook_name(name: str) -> bool:
+    return name.endswith(".ipynb") and not name.startswith(".")
+
+
+def _skipped(name: str) -> bool:
+    return name.startswith(".") or name in _NOT_STUDENTS
+
+
+def _walk(fd: int, parts: tuple[str, ...], student: _Student, depth: int = 0) -> None:
+    """Every entry under the folder open as ``fd``; links are listed, never followed."""
+    for name, st in _listing(fd):
+        here = parts + (name,)
+        student.seen += 1
+        if student.seen > MAX_ZIP_FILES:
+            student.stop = f"holds more than {MAX_ZIP_FILES} files and folders"
+            return
+        if stat.S_ISLNK(st.st_mode):
+            try:
+                target = os.readlink(name, dir_fd=fd)
+            except OSError as exc:
+                target = f"(unreadable: {exc.strerror})"
+            student.refused.append(_link(here, target, student.sid, student.name, "the entry"))
+        elif stat.S_ISDIR(st.st_mode):
+            if _skipped(name):
+                continue  # .ipynb_checkpoints, .git, macOS's metadata
+            if depth + 1 > MAX_DEPTH:
+                student.stop = f"has folders more than {MAX_DEPTH} levels deep"
+                return
+            try:
+                sub = os.open(name, _DIR_FLAGS, dir_fd=fd)
+            except OSError as exc:
+                student.refused.append(_changed(here, student, exc))
+                continue
+            try:
+                _walk(sub, here, student, depth + 1)
+            finally:
+                os.close(sub)
+            if student.stop:
+                return
+        elif _notebook_name(name):
+            if stat.S_ISREG(st.st_mode):
+                student.files.append(_File(here, st.st_dev, st.st_ino, st.st_nlink))
+            else:
+                student.refused.append(_odd(here, st.st_mode, student.sid, student.name))
+        elif len(student.others) < 5 and not name.startswith("."):
+            student.others.append(_rel(here[len(student.parts):]))
+
+
+def _changed(parts, student: _Student, exc: OSError | str) -> Refused:
+    why = exc if isinstance(exc, str) else (exc.strerror or str(exc))
+    return Refused(_rel(parts), student.sid, student.name, "changed while read",
+                   f"{_rel(parts)} changed while the submissions were read ({why}); it is not "
+                   "imported: grade again once the folder no longer changes")
+
+
+def _scan(base: int, refusals: list[Refused]) -> list[_Student]:
+    """The student folders in the class folder open as ``base`` (see the module docstring)."""
+    prefix: tuple[str, ...] = ()
+    fd = base
+    opened = []
+    try:
+        while True:
+            dirs, notebooks_here = [], False
+            for name, st in _listing(fd):
+                here = prefix + (name,)
+                if stat.S_ISLNK(st.st_mode):
+                    try:
+                        target = os.readlink(name, dir_fd=fd)
+                    except OSError as exc:
+                        target = f"(unreadable: {exc.strerror})"
+                    refusals.append(_link(here, target, _id_or_blank(name), name, "the student folder"
+                                          if not _notebook_name(name) else "the notebook"))
+                elif stat.S_ISDIR(st.st_mode):
+                    if name in _NOT_STUDENTS:
+                        refusals.append(Refused(_rel(here), "", name, "macOS metadata",
+                                                f"{_rel(here)} holds macOS's archive metadata, no "
+                                                "student's work; not read"))
+                    elif name.startswith("."):
+                        refusals.append(Refused(_rel(here), "", name, "hidden folder",
+                                                f"{_rel(here)} is a hidden folder (its name starts with "
+                                                "'.'); not read: rename it if it is a student's"))
+                    else:
+                        dirs.append(name)
+                elif not stat.S_ISREG(st.st_mode):
+                    refusals.append(_odd(here, st.st_mode, _id_or_blank(name), name))
+                elif _notebook_name(name):
+                    notebooks_here = True
+                    refusals.append(Refused(_rel(here), "", "", "notebook outside a student folder",
+                                            f"{_rel(here)} is in no student's folder; not imported: "
+                                            "put each student's notebooks in a folder of their own"))
+            if prefix or len(dirs) != 1 or notebooks_here:
+                break
+            inner = os.open(dirs[0], _DIR_FLAGS, dir_fd=fd)
+            opened.append(inner)
+            inside = _listing(inner)
+            subdirs = [n for n, st in inside if stat.S_ISDIR(st.st_mode) and not _skipped(n)]
+            if len(subdirs) < 2 or any(_notebook_name(n) for n, _ in inside):
+                break
+            refusals.append(Refused(dirs[0], "", dirs[0], "top folder of the download",
+                                    f"{dirs[0]} was read as the download's own top folder: its "
+                                    f"{len(subdirs)} folders are the students' (one student's folder "
+                                    "with several attempts in it would look the same: then it is the "
+                                    "only student and its attempts are not students)"))
+            prefix, fd = (dirs[0],), inner
+        students = []
+        for name in dirs:
+            sid = _id_or_blank(name)
+            student = _Student(name, sid, prefix + (name,))
+            try:
+                sub = os.open(name, _DIR_FLAGS, dir_fd=fd)
+            except OSError as exc:
+                refusals.append(_changed(student.parts, student, exc))
+                continue
+            try:
+                _walk(sub, student.parts, student)
+            finally:
+                os.close(sub)
+            students.append(student)
+        return students
+    finally:
+        for inner in opened:
+            os.close(inner)
+
+
+def _id_or_blank(name: str) -> str:
+    try:
+        return student_id(name)
+    except Exception:  # noqa: BLE001 - an id rule that refuses the name: no student's
+        return ""
+
+
+def _decide(student: _Student, inodes: dict) -> tuple[list[_File] | None, list[Refused]]:
+    """The notebooks to import from ``student`` (None: none), and what is refused in it."""
+    out = list(student.refused)
+    folder = _rel(student.parts)
+    if student.stop:
+        out.append(Refused(folder, student.sid, student.name, "too large to read",
+                           f"{folder} {student.stop}; not imported: hand in the notebooks only"))
+        return None, out
+    if not student.sid:
+        out.append(Refused(folder, "", student.name, "unusable name",
+                           f"{folder}: no student id can be made from this folder name; not "
+                           "imported: rename the folder"))
+        return None, out
+    files = []
+    for f in student.files:
+        if f.nlink > 1:
+            others = [p for p in inodes[(f.dev, f.ino)] if p != _rel(f.parts)]
+            seen = (f"the same file as {', '.join(others)}" if others
+                    else "its other names are outside the folder")
+            out.append(Refused(_rel(f.parts), student.sid, student.name, "hard link",
+                               f"{_rel(f.parts)} is a hard link ({f.nlink} names for one file; "
+                               f"{seen}); one file under several names may be a classmate's or the "
+                               "course's own notebook, so it is not imported: hand in a copy of "
+                               "one's own"))
+        else:
+            files.append(f)
+    places = sorted({f.parts[:-1] for f in files})
+    if not places:
+        found = f" (it holds {', '.join(student.others)})" if student.others else ""
+        also = " that could be imported" if student.files or student.refused else ""
+        out.append(Refused(folder, student.sid, student.name, "no notebook",
+                           f"{folder} holds no notebook{also}{found}; not imported, so not graded: "
+                           "a student who handed in nothing gets no row in grades.csv"))
+        return None, out
+    if len(places) > 1:
+        where = ", ".join(_rel(p) + "/" for p in places)
+        out.append(Refused(folder, student.sid, student.name, "notebooks in several folders",
+                           f"{folder} holds notebooks in {len(places)} folders ({where}); which one "
+                           "counts is not guessed (file times tell when a file was copied, not when "
+                           "it was written): keep one of them and grade again"))
+        return None, out
+    return files, out
+
+
 def _import_folder(src: Path, root: Path, names: list[str], state: dict, shown: str) -> dict:
-    found = sorted(p for p in src.iterdir() if p.is_dir() and not p.name.startswith((".", "__MACOSX")))
-    if len(found) == 1 and not _notebooks(found[0]) and any(p.is_dir() for p in found[0].iterdir()):
-        found = sorted(p for p in found[0].iterdir() if p.is_dir() and not p.name.startswith("."))
-    if not found:
+    try:
+        base = os.open(src, os.O_RDONLY | os.O_DIRECTORY | _CLOEXEC)
+    except OSError as exc:
+        raise InstructorError(f"--submissions {shown} cannot be read ({exc.strerror}); check its "
+                              "permissions") from None
+    try:
+        return _import_open(base, root, names, state, shown)
+    finally:
+        os.close(base)
+
+
+def _import_open(base: int, root: Path, names: list[str], state: dict, shown: str) -> dict:
+    refusals: list[Refused] = []
+    students = _scan(base, refusals)
+    if not students and not any(r.student for r in refusals):
         raise InstructorError(f"--submissions {shown} holds no student folders (one per student)")
-    ids: dict[str, Path] = {}
-    for folder in found:
-        sid = student_id(folder.name)
-        if sid in ids:
-            raise InstructorError(f"--submissions: {ids[sid].name!r} and {folder.name!r} both "
-                                  f"become student id {sid!r}; rename one of the folders")
-        ids[sid] = folder
+    inodes: dict[tuple[int, int], list[str]] = {}
+    for student in students:
+        for f in student.files:
+            inodes.setdefault((f.dev, f.ino), []).append(_rel(f.parts))
+    chosen: dict[str, tuple[_Student, list[_File]]] = {}
+    withdrawn = []
+    for student in students:
+        files, out = _decide(student, inodes)
+        refusals += out
+        if files is None:
+            if student.sid:
+                withdrawn.append(student.sid)
+            continue
+        if student.sid in chosen:
+            raise InstructorError(f"--submissions: {chosen[student.sid][0].name!r} and {student.name!r} "
+                                  f"both become student id {student.sid!r}; rename one of the folders")
+        chosen[student.sid] = (student, files)
+    if not chosen:
+        listed = "; ".join(r.reason for r in refusals[:4]) + ("; ..." if len(refusals) > 4 else "")
+        raise InstructorError(f"--submissions {shown}: no student folder could be imported ({listed})")
     written = state.setdefault("imported", {})
     known = state.setdefault("folders", {})
     notes: dict[str, list[str]] = {}
-    for sid, folder in ids.items():
-        known[sid] = {"folder": folder.name}
-        files = _notebooks(folder)
+    for sid in withdrawn:
+        if sid not in chosen and written.get(sid):
+            _withdraw(root / "submitted" / sid / ASSIGNMENT, written[sid], names)
+    for sid, (student, files) in chosen.items():
+        known[sid] = {"folder": student.name}
         dest = root / "submitted" / sid / ASSIGNMENT
         dest.mkdir(parents=True, exist_ok=True)
         mine = written.setdefault(sid, {})
-        notes[sid] = [] if files else [f"the folder {folder.name!r} holds no notebook"]
+        notes[sid] = []
+        by_path = {f.path: f for f in files}
         for name in names:
-            match, note = _match(name, files)
-            if note and files:
+            match, note = _match(name, list(by_path))
+            if note:
                 notes[sid].append(note)
+            data = None
+            if match is not None:
+                try:
+                    data = _read(base, by_path[match])
+                except _Unsafe as exc:
+                    refusals.append(_changed(by_path[match].parts, student, str(exc)))
             target = dest / name
-            if match is None:
-                if target.exists() and mine.get(name) == _sha(target):
-                    target.unlink()  # our own copy of a notebook the student has since withdrawn
-                    mine.pop(name, None)
+            if data is None:
+                _withdraw(dest, mine, [name])
                 continue
-            data = match.read_bytes()
             if target.exists():
                 current = _sha(target)
                 if current == hashlib.sha256(data).hexdigest():
@@ -108,19 +446,57 @@ def _import_folder(src: Path, root: Path, names: list[str], state: dict, shown: 
                     continue
                 if mine.get(name) != current:
                     raise InstructorError(
-                        f"{target} differs from {match} and was not copied there by labkit grade; "
-                        "it is not overwritten: move one of them away")
+                        f"{target} differs from {shown}/{_rel(by_path[match].parts)} and was not "
+                        "copied there by labkit grade; it is not overwritten: move one of them away")
             target.write_bytes(data)
             mine[name] = hashlib.sha256(data).hexdigest()
+    state["refused"] = [dataclasses.asdict(r) for r in refusals]
     return notes
 
 
-def _notebooks(folder: Path) -> list[Path]:
-    inner = folder / ASSIGNMENT if (folder / ASSIGNMENT).is_dir() else folder
-    return sorted(p for p in inner.glob("*.ipynb") if p.is_file())
+def _withdraw(dest: Path, mine: dict, names: list[str]) -> None:
+    """Remove our own unchanged copies of ``names`` (notebooks the student no longer hands in)."""
+    for name in names:
+        target = dest / name
+        if target.is_file() and not target.is_symlink() and mine.get(name) == _sha(target):
+            target.unlink()
+            mine.pop(name, None)
 
 
-def _match(name: str, files: list[Path]) -> tuple[Path | None, str]:
+class _Unsafe(Exception):
+    """A notebook that is not, when opened, the regular one-name file the scan saw."""
+
+
+def _read(base: int, f: _File) -> bytes:
+    """The bytes of ``f``, opened under the class folder ``base`` one name at a time, no link
+    followed; the open file must be the regular file with one name that the scan saw."""
+    fds = []
+    try:
+        cur = base
+        for part in f.parts[:-1]:
+            cur = os.open(part, _DIR_FLAGS, dir_fd=cur)
+            fds.append(cur)
+        fd = os.open(f.parts[-1], _FILE_FLAGS, dir_fd=cur)
+        fds.append(fd)
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            raise _Unsafe("it is no longer a regular file")
+        if st.st_nlink != 1:
+            raise _Unsafe(f"it now has {st.st_nlink} names (a hard link)")
+        if (st.st_dev, st.st_ino) != (f.dev, f.ino):
+            raise _Unsafe("it was replaced by another file")
+        chunks = []
+        while chunk := os.read(fd, 2 ** 20):
+            chunks.append(chunk)
+        return b"".join(chunks)
+    except OSError as exc:
+        raise _Unsafe(f"it cannot be opened as a regular file: {exc.strerror or exc}") from None
+    finally:
+        for fd in reversed(fds):
+            os.close(fd)
+
+
+def _match(name: str, files: list[PurePosixPath]) -> tuple[PurePosixPath | None, str]:
     """The submitted file for the released notebook ``name``, and a note when not exact."""
     exact = [p for p in files if p.name == name]
     if exact:
