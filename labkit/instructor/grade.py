@@ -51,7 +51,7 @@ from . import InstructorError
 from .course_variants import course_seed, student_table, write_table
 from .nbgrader_course import ASSIGNMENT, run_nbgrader
 from .sandbox import Limits
-from .submissions import folders, import_submissions
+from .submissions import folders, import_submissions, refused
 from .worker import Job, run_job
 
 __all__ = ["GradeRun", "grade_course", "summary", "submission_hash", "course_limits",
@@ -185,7 +185,7 @@ def grade_course(course: str | Path, submissions: str | Path | None = None, *,
     bar.close()
     run_nbgrader(root, "export")
     records = {s: _read_record(root, s) for s in students}
-    report = build_report(root, students, records, folders(state))
+    report = build_report(root, students, records, folders(state), refused(state))
     write_report(root, report)
     table = root / "grading_variants.csv"
     if seed is not None:
@@ -339,6 +339,9 @@ def summary(run: GradeRun) -> str:
                      "anything this account can; use this for trusted code only")
     for student, notes in sorted(run.imported.items()):
         lines += [f"  {student}: {n}" for n in notes]
+    if report.not_imported:
+        lines.append("not imported from --submissions (see the report):")
+        lines += [f"  {r.path} ({r.kind}): {r.reason}" for r in report.not_imported]
     setup = [p for p in report.problems if not p.valid]
     own = [p for p in report.problems if p.valid]
     bad = sorted({p.student for p in setup})

@@ -11,9 +11,11 @@ Written next to ``grades.csv``:
 * ``grading_failures.csv`` — the most common verdict messages per task;
 * ``grading_not_graded.csv`` — each student/notebook where something stopped the run, with the
   reason and whether the score stands (``valid``: the student's own timeout, crash or missing
-  notebook) or means nothing (a course set-up problem);
+  notebook) or means nothing (a course set-up problem), and each folder under ``--submissions DIR``
+  that was not imported (``not imported``: a hidden folder, one without notebooks, ...);
 * ``grading_integrity.csv`` — what the sandbox refused or noticed, per student, notebook and cell,
-  and locked cells a student really changed;
+  locked cells a student really changed, and links or odd files in a submission folder that the
+  import refused (:class:`~labkit.instructor.submissions.Refused`, with the path a link holds);
 * ``grading_students.csv`` — each student's folder, total and status;
 * ``grading_scores.png`` — the per-task score distribution;
 * ``grading_report.md`` and ``grading_report.html`` — all of it on one page.
@@ -33,6 +35,7 @@ import nbformat
 
 from .nbgrader_course import ASSIGNMENT
 from .report_page import html_page, markdown_page, number_text, student_rows
+from .submissions import Refused
 
 __all__ = ["ClassReport", "Problem", "Integrity", "Task", "build_report", "record_problems",
            "released_notebooks", "tasks_of", "write_report", "locked_cell_changes"]
@@ -93,6 +96,7 @@ class ClassReport:
     integrity: tuple[Integrity, ...] = ()
     folders: dict = dataclasses.field(default_factory=dict)   # student -> submission folder name
     unsandboxed: tuple[str, ...] = ()                        # students graded with --no-sandbox
+    not_imported: tuple[Refused, ...] = ()                   # folders under DIR not imported, why
 
     def not_graded(self, student: str, notebook: str) -> bool:
         """True when a set-up problem makes this notebook's scores meaningless."""
@@ -144,8 +148,13 @@ def tasks_of(release: Path) -> list[Task]:
     return tasks
 
 
-def build_report(root: Path, students: list[str], records: dict, folders: dict | None = None) -> ClassReport:
-    """The class report from the gradebook and the driver's records (student -> record or None)."""
+def build_report(root: Path, students: list[str], records: dict, folders: dict | None = None,
+                 refused: list[Refused] | tuple = ()) -> ClassReport:
+    """The class report from the gradebook and the driver's records (student -> record or None).
+
+    ``refused``: what the import from ``--submissions`` did not import; links and odd files are
+    listed under integrity, the rest as not imported.
+    """
     release = root / "release" / ASSIGNMENT
     tasks = tasks_of(release)
     names = [p.name for p in released_notebooks(release)]
@@ -183,11 +192,18 @@ def build_report(root: Path, students: list[str], records: dict, folders: dict |
             if task and (scores[student].get(gid) or 0) < task.points and not verdict.get("passed"):
                 for msg in _check_lines(verdict.get("message", "")) or ["failed without a message"]:
                     failures[gid][_clean(msg)].append(student)
+    folders = dict(folders or {})
+    for r in refused:
+        if r.integrity:
+            integrity.append(Integrity(r.student or r.folder, r.path, "", r.kind, r.reason))
+        if r.student and r.folder:
+            folders.setdefault(r.student, r.folder)
     problems = _dedupe(problems)
     ordered = {gid: sorted(((m, s) for m, s in msgs.items()), key=lambda kv: (-len(kv[1]), kv[0]))
                for gid, msgs in failures.items()}
     return ClassReport(tuple(tasks), tuple(students), scores, totals, tuple(problems), ordered,
-                       tuple(changed), tuple(integrity), dict(folders or {}), tuple(unsandboxed))
+                       tuple(changed), tuple(integrity), folders, tuple(unsandboxed),
+                       tuple(r for r in refused if not r.integrity))
 
 
 def record_problems(student: str, names: list[str], record: dict) -> list[Problem]:
@@ -347,7 +363,9 @@ def write_report(root: Path, report: ClassReport) -> dict[str, Path]:
     _csv(paths["failures.csv"], fails, ["task", "cell", "rank", "students", "message", "who"])
     _csv(paths["not_graded.csv"], [{**dataclasses.asdict(p), "folder": report.folder(p.student),
                                     "valid": "score valid" if p.valid else "score meaningless"}
-                                   for p in report.problems],
+                                   for p in report.problems]
+         + [{"student": r.student, "folder": r.folder, "notebook": r.path, "kind": r.kind,
+             "valid": "not imported", "reason": r.reason} for r in report.not_imported],
          ["student", "folder", "notebook", "kind", "valid", "reason"])
     _csv(paths["integrity.csv"], [{**dataclasses.asdict(i), "folder": report.folder(i.student)}
                                   for i in report.integrity],

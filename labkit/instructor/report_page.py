@@ -73,6 +73,9 @@ def markdown_page(report: ClassReport, rows: list[dict], fails: list[dict]) -> s
     lines += ["", "## Stopped by the student's own code (scores valid)", ""]
     lines += [f"- {who(p.student)}, {p.notebook} ({p.kind}): {esc(p.reason)}"
               for p in report.problems if p.valid] or ["none"]
+    if report.not_imported:
+        lines += ["", "## Not imported from --submissions", ""]
+        lines += [f"- {esc(r.path)} ({r.kind}): {esc(r.reason)}" for r in report.not_imported]
     lines += ["", "## Most common failures", ""]
     for t in report.tasks:
         mine = [f for f in fails if f["cell"] == t.grade_id]
@@ -82,7 +85,9 @@ def markdown_page(report: ClassReport, rows: list[dict], fails: list[dict]) -> s
     lines += ["## Integrity", "",
               "What the sandbox refused or the grader noticed (reads and writes outside the submission's "
               "own folder, network, processes started or left behind, answer data from cells that are not "
-              "check cells, edited locked cells or grading metadata). None of it changes a score.", ""]
+              "check cells, edited locked cells or grading metadata, links and files that are not regular "
+              "in a submission folder, which are never followed or imported). None of it changes a "
+              "score.", ""]
     lines += [f"- {who(i.student)}, {i.notebook}, {i.cell}: {i.kind}: {esc(i.detail)}"
               for i in report.integrity] or ["none"]
     return "\n".join(lines) + "\n"
@@ -111,6 +116,8 @@ def html_page(report: ClassReport, rows: list[dict], fails: list[dict]) -> str:
                     for r in student_rows(report))
     setup = items(p for p in report.problems if not p.valid)
     own = items(p for p in report.problems if p.valid)
+    skipped = "".join(f"<li>{e(r.path)} ({e(r.kind)}): {e(r.reason)}</li>" for r in report.not_imported)
+    skipped = f"<h2>Not imported from --submissions</h2><ul>{skipped}</ul>" if skipped else ""
     integrity = "".join(f"<li>{who(i.student)}, {e(i.notebook)}, {e(i.cell)}: <b>{e(i.kind)}</b>: "
                         f"{e(i.detail)}</li>" for i in report.integrity) or "<li>none</li>"
     warning = (f"<p style='color:#b3261e'><b>{e(_SANDBOX_NOTE.format(who=', '.join(report.unsandboxed)))}"
@@ -124,7 +131,7 @@ def html_page(report: ClassReport, rows: list[dict], fails: list[dict]) -> str:
             "<th>student</th><th>folder</th><th>score</th><th>status</th><th>integrity</th></tr>"
             f"{table}</table>"
             f"<h2>Course set-up problems (scores meaningless)</h2><ul>{setup}</ul>"
-            f"<h2>Stopped by the student's own code (scores valid)</h2><ul>{own}</ul>"
+            f"<h2>Stopped by the student's own code (scores valid)</h2><ul>{own}</ul>{skipped}"
             f"<h2>Most common failures</h2>{''.join(blocks)}"
             f"<h2>Integrity</h2><p>What the sandbox refused or the grader noticed; none of it changes a "
             f"score.</p><ul>{integrity}</ul></body></html>\n")
