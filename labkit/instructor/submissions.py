@@ -397,7 +397,7 @@ def _import_open(base: int, root: Path, names: list[str], state: dict, shown: st
         for f in student.files:
             inodes.setdefault((f.dev, f.ino), []).append(_rel(f.parts))
     chosen: dict[str, tuple[_Student, list[_File]]] = {}
-    withdrawn = []
+    withdrawn = [r.student for r in refusals if r.student]  # a student folder that is a link, ...
     for student in students:
         files, out = _decide(student, inodes)
         refusals += out
