@@ -170,6 +170,34 @@ def test_a_zipped_download_is_unpacked_safely(tmp_path):
     assert not (tmp_path / "outside.ipynb").exists() and not (tmp_path / "course2").exists()
 
 
+def test_the_report_lists_what_the_import_refused(tmp_path, monkeypatch):
+    """Links under integrity with the path they hold; other folders as not imported."""
+    from labkit.instructor import grade_report
+    from labkit.instructor.grade_report import build_report, write_report
+    from labkit.instructor.report_page import markdown_page
+
+    root = tmp_path / "course"
+    (root / "release" / ASSIGNMENT).mkdir(parents=True)
+    nbformat.write(nbformat.v4.new_notebook(), root / "release" / ASSIGNMENT / "01-a.ipynb")
+    lms = tmp_path / "lms"
+    (lms / "ann").mkdir(parents=True)
+    (lms / "ann" / "01-a.ipynb").write_text("{1}")
+    (lms / ".jane").mkdir()
+    (lms / "bo").symlink_to(lms / "ann")
+    state = {}
+    import_submissions(lms, root, ["01-a.ipynb"], state)
+    monkeypatch.setattr(grade_report, "_gradebook", lambda root, students: ({}, {}))  # no student graded
+    report = build_report(root, [], {}, {}, refused(state))
+    assert [(i.student, i.kind) for i in report.integrity] == [("bo", "symbolic link")]
+    assert str(lms / "ann") in report.integrity[0].detail
+    assert [(r.path, r.kind) for r in report.not_imported] == [(".jane", "hidden folder")]
+    paths = write_report(root, report)
+    assert [(r["notebook"], r["valid"]) for r in _rows(paths["not_graded.csv"])] == [(".jane", "not imported")]
+    assert [(r["student"], r["kind"]) for r in _rows(paths["integrity.csv"])] == [("bo", "symbolic link")]
+    page = markdown_page(report, [], [])
+    assert "## Not imported from --submissions" in page and ".jane (hidden folder)" in page
+
+
 def test_a_folder_that_is_not_a_course_is_refused_by_name(tmp_path):
     with pytest.raises(InstructorError, match=r"not a course folder made by `python -m labkit course`"):
         grade_course(tmp_path, progress=None)
