@@ -192,7 +192,8 @@ def test_the_report_lists_what_the_import_refused(tmp_path, monkeypatch):
     assert str(lms / "ann") in report.integrity[0].detail
     assert [(r.path, r.kind) for r in report.not_imported] == [(".jane", "hidden folder")]
     paths = write_report(root, report)
-    assert [(r["notebook"], r["valid"]) for r in _rows(paths["not_graded.csv"])] == [(".jane", "not imported")]
+    rows = _rows(paths["not_graded.csv"])
+    assert [(r["notebook"], r["valid"]) for r in rows] == [(".jane", "not imported")]
     assert [(r["student"], r["kind"]) for r in _rows(paths["integrity.csv"])] == [("bo", "symbolic link")]
     page = markdown_page(report, [], [])
     assert "## Not imported from --submissions" in page and ".jane (hidden folder)" in page

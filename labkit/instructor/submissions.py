@@ -39,6 +39,7 @@ kept next to the id (:func:`folders`), and every table of the report shows both.
 from __future__ import annotations
 
 import dataclasses
+import errno
 import hashlib
 import os
 import shutil
@@ -250,6 +251,9 @@ def _walk(fd: int, parts: tuple[str, ...], student: _Student, depth: int = 0) ->
 
 def _changed(parts, student: _Student, exc: OSError | str) -> Refused:
     why = exc if isinstance(exc, str) else (exc.strerror or str(exc))
+    if isinstance(exc, OSError) and exc.errno not in (errno.ELOOP, errno.ENOTDIR, errno.ENOENT):
+        return Refused(_rel(parts), student.sid, student.name, "unreadable",
+                       f"{_rel(parts)} cannot be read ({why}); not imported: check its permissions")
     return Refused(_rel(parts), student.sid, student.name, "changed while read",
                    f"{_rel(parts)} changed while the submissions were read ({why}); it is not "
                    "imported: grade again once the folder no longer changes")
@@ -391,7 +395,9 @@ def _import_open(base: int, root: Path, names: list[str], state: dict, shown: st
     refusals: list[Refused] = []
     students = _scan(base, refusals)
     if not students and not any(r.student for r in refusals):
-        raise InstructorError(f"--submissions {shown} holds no student folders (one per student)")
+        unread = "".join(f"; not read: {r.path} ({r.kind})" for r in refusals[:4])
+        raise InstructorError(f"--submissions {shown} holds no student folders (one per student)"
+                              f"{unread}")
     inodes: dict[tuple[int, int], list[str]] = {}
     for student in students:
         for f in student.files:
