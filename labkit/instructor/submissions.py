@@ -296,7 +296,10 @@ def _scan(base: int, refusals: list[Refused]) -> list[_Student]:
                                             "put each student's notebooks in a folder of their own"))
             if prefix or len(dirs) != 1 or notebooks_here:
                 break
-            inner = os.open(dirs[0], _DIR_FLAGS, dir_fd=fd)
+            try:
+                inner = os.open(dirs[0], _DIR_FLAGS, dir_fd=fd)
+            except OSError:
+                break  # read as a student's folder, which reports why it cannot be read
             opened.append(inner)
             inside = _listing(inner)
             subdirs = [n for n, st in inside if stat.S_ISDIR(st.st_mode) and not _skipped(n)]
