@@ -54,7 +54,7 @@ from .errors import LabSetupError
 from .params import PARAMETER_INFO, Params, ParamsError, load_params
 
 __all__ = ["Variant", "my_variant", "current", "variant", "for_student", "number_for",
-           "course_seed", "pool_size", "load_l2t_for", "number_of", "student_id", "check_seed",
+           "course_seed", "pool_size", "load_l2t_for", "number_of", "student_id", "student_key", "check_seed",
            "POOL_FILE", "COURSE_FILE", "STUDENT_FILE", "STUDENT_VARIABLE", "SEED_VARIABLE",
            "HUB_VARIABLE", "LOAD_L2T", "MAX_ID"]
 
@@ -371,15 +371,16 @@ def _rule(name: Any, where: str, error: type[Exception], advice: str = "") -> tu
     return text, sid
 
 
-def _fold(sid: str) -> str:
-    """The comparison key of a student id (see :func:`student_id`)."""
+def student_key(sid: str) -> str:
+    """The comparison key of a student id made by :func:`student_id`: two ids are one student
+    when their keys are equal (case folded, ``İ`` read as ``I``, NFC again)."""
     return unicodedata.normalize("NFC", sid.replace("\u0130", "I").casefold())
 
 
 # -- private ------------------------------------------------------------------------------------
 
 def _key(student: str, where: str = "student id") -> str:
-    return _fold(student_id(student, where))
+    return student_key(student_id(student, where))
 
 
 _ADVICE = "give the id you submit under (letters, digits and _.@-), on one line"

@@ -24,7 +24,7 @@ from labkit.instructor.grade import grade_course
 from labkit.instructor.grade_report import locked_cell_changes, record_problems
 from labkit.instructor.gradebook import HideTestCode
 from labkit.instructor.nbgrader_course import ASSIGNMENT
-from labkit.instructor.submissions import import_submissions, student_id
+from labkit.instructor.submissions import import_submissions, refused, student_id
 from tests import grading_class
 
 NAMES = ["01-a.ipynb", "02-b.ipynb", "03-c.ipynb"]
@@ -138,8 +138,10 @@ def test_import_copies_lms_folders_and_never_overwrites_a_file_it_did_not_write(
     assert (sub / "Ann_Lee" / ASSIGNMENT / "01-a.ipynb").read_text() == "{1}"
     assert (sub / "bo" / ASSIGNMENT / "01-a.ipynb").read_text() == "{3}"
     assert notes == {"Ann_Lee": ["ann_01-a.ipynb taken as 01-a.ipynb"],
-                     "bo": ["02-b.ipynb not in the submission"],
-                     "cy": ["the folder 'cy' holds no notebook"]}  # said once, not per notebook
+                     "bo": ["02-b.ipynb not in the submission"]}
+    # a folder without a notebook is not made a student; it is listed once, with the reason
+    assert [(r.path, r.kind) for r in refused(state)] == [("cy", "no notebook")]
+    assert not (sub / "cy").exists()
     (lms / "bo" / ASSIGNMENT / "01-a.ipynb").write_text("{4}")  # a resubmission replaces our copy
     import_submissions(lms, tmp_path / "course", names, state)
     assert (sub / "bo" / ASSIGNMENT / "01-a.ipynb").read_text() == "{4}"
@@ -166,6 +168,35 @@ def test_a_zipped_download_is_unpacked_safely(tmp_path):
     with pytest.raises(InstructorError, match="outside the folder"):
         import_submissions(evil, tmp_path / "course2", NAMES[:1], {"graded": {}})
     assert not (tmp_path / "outside.ipynb").exists() and not (tmp_path / "course2").exists()
+
+
+def test_the_report_lists_what_the_import_refused(tmp_path, monkeypatch):
+    """Links under integrity with the path they hold; other folders as not imported."""
+    from labkit.instructor import grade_report
+    from labkit.instructor.grade_report import build_report, write_report
+    from labkit.instructor.report_page import markdown_page
+
+    root = tmp_path / "course"
+    (root / "release" / ASSIGNMENT).mkdir(parents=True)
+    nbformat.write(nbformat.v4.new_notebook(), root / "release" / ASSIGNMENT / "01-a.ipynb")
+    lms = tmp_path / "lms"
+    (lms / "ann").mkdir(parents=True)
+    (lms / "ann" / "01-a.ipynb").write_text("{1}")
+    (lms / ".jane").mkdir()
+    (lms / "bo").symlink_to(lms / "ann")
+    state = {}
+    import_submissions(lms, root, ["01-a.ipynb"], state)
+    monkeypatch.setattr(grade_report, "_gradebook", lambda root, students: ({}, {}))  # no student graded
+    report = build_report(root, [], {}, {}, refused(state))
+    assert [(i.student, i.kind) for i in report.integrity] == [("bo", "symbolic link")]
+    assert str(lms / "ann") in report.integrity[0].detail
+    assert [(r.path, r.kind) for r in report.not_imported] == [(".jane", "hidden folder")]
+    paths = write_report(root, report)
+    rows = _rows(paths["not_graded.csv"])
+    assert [(r["notebook"], r["valid"]) for r in rows] == [(".jane", "not imported")]
+    assert [(r["student"], r["kind"]) for r in _rows(paths["integrity.csv"])] == [("bo", "symbolic link")]
+    page = markdown_page(report, [], [])
+    assert "## Not imported from --submissions" in page and ".jane (hidden folder)" in page
 
 
 def test_a_folder_that_is_not_a_course_is_refused_by_name(tmp_path):
