@@ -13,6 +13,26 @@ speeds every speed argument accepts (the exact critical-speed methods scale thei
 the highest speed, and overflow or lose their accuracy beyond it; at speeds far below it the
 ``1/vx`` terms of the model swamp the eigenvalue solver).
 
+Costs: one rule for every grid, sweep and batch.  A public function that repeats work over
+something the user sized (speeds, parameter values, designs, problems, integrator steps, output
+points, frames) counts that work before it starts and calls :func:`at_most` with a limit that is
+a documented module constant (``MAX_...``, with what one unit costs); the limits are set so
+that the largest allowed call takes seconds, never minutes, on a busy core.  Every refusal has
+one shape: what was asked and how much work it is, the number allowed and the constant that
+sets it, and the remedy::
+
+    damping_map: 2000 values × 2000 speeds is 4000000 eigenvalue problems (about 5 µs each):
+    that is more than the 1000000 allowed (labkit.stability.MAX_MAP_POINTS); use fewer ...
+
+The limits: :data:`MAX_SPEEDS` (any sweep over speeds), ``stability.MAX_MAP_POINTS``
+(:func:`~labkit.damping_map`, and the eigenvalue problems of ``performance.robustness_map``),
+``studies.MAX_VALUES`` (``stability_boundaries``), ``lqr.MAX_SCHEDULED_SPEEDS`` (a scheduled
+``closed_loop_sweep``), ``riccati.MAX_BATCH`` (``lqr_batch``), ``performance.MAX_CLOSED_LOOPS``
+(``robustness_map``), ``simulation.MAX_INTEGRATOR_STEPS`` and ``simulation.MAX_OUTPUT_POINTS``
+(``simulate``), ``widgets.panel.MAX_PANEL_SPEEDS`` and ``widgets.panel.MAX_RENDER_DPI`` (the
+panels, which redo their work on every slider move).  ``critical_speed_sensitivities`` needs no
+limit of its own: its names are at most the twelve of Table 1 (25 critical-speed searches).
+
 Helpers
 -------
 :func:`real`, :func:`positive`, :func:`in_range`, :func:`road_speed`
@@ -227,7 +247,8 @@ def _numbers_of(arr: np.ndarray, name: str, error: type[Exception]) -> np.ndarra
 
 
 def speeds(value: Any, name: str, *, order: str = "any", unique: bool = False, min_size: int = 1,
-           max_size: int = MAX_SPEEDS, error: type[Exception] = ValueError) -> np.ndarray:
+           max_size: int = MAX_SPEEDS, limit_name: str = "", advice: str = "",
+           error: type[Exception] = ValueError) -> np.ndarray:
     """A 1-D array of forward speeds, each in :data:`SPEED_RANGE` [m/s].
 
     Parameters
@@ -238,11 +259,18 @@ def speeds(value: Any, name: str, *, order: str = "any", unique: bool = False, m
     unique : bool
         Drop repeated speeds (with ``order="sort"``).
     min_size, max_size : int
-        Bounds on the number of speeds (after dropping repeats).
+        Bounds on the number of speeds (``max_size`` before dropping repeats, as a cost limit:
+        :func:`at_most`, naming ``limit_name``, the constant that sets a ``max_size`` of the
+        caller's, with ``advice``; :data:`MAX_SPEEDS` by default).
     """
     if order not in ("any", "increasing", "sort"):
         raise ValueError(f"order must be 'any', 'increasing' or 'sort', got {order!r}")
-    arr = real_array(value, name, ndim=1, finite=False, max_size=max_size, error=error)
+    arr = real_array(value, name, ndim=1, finite=False, error=error)
+    if max_size == MAX_SPEEDS and not limit_name:
+        limit_name = "labkit._validate.MAX_SPEEDS"
+    at_most(arr.size, max_size, f"{name} holds {arr.size} speeds (one eigenvalue problem or more "
+            "each)", advice or f"use fewer {name} (100 to 1000 draw a smooth curve)",
+            limit_name=limit_name, error=error)
     lo, hi = SPEED_RANGE
     bad = np.flatnonzero(~((arr >= lo) & (arr <= hi)))
     if bad.size:
@@ -334,16 +362,20 @@ def instance(value: Any, name: str, cls: type | tuple[type, ...], what: str, *,
     return value
 
 
-def at_most(count: float, limit: float, what: str, advice: str, *,
+def at_most(count: float, limit: float, what: str, advice: str, *, limit_name: str = "",
             error: type[Exception] = ValueError) -> None:
-    """Refuse work whose size ``count`` is above ``limit`` before it starts.
+    """Refuse work whose size ``count`` is above ``limit`` before it starts (the costs rule above).
 
-    ``what`` says what is counted and why it costs (e.g. ``"2e+06 integrator steps (t_end /
-    max_step)"``); ``advice`` how to stay within the limit.
+    ``what`` says what was asked, how much work that is and what one unit costs (e.g.
+    ``"simulate: t_end = 1e+05 s ... needs at least 5e+05 integrator steps (about 10-20 µs
+    each)"``); ``limit_name`` names the module constant that sets ``limit`` (e.g.
+    ``"labkit.stability.MAX_MAP_POINTS"``); ``advice`` says how to stay within it.  The message
+    is ``"<what>: that is more than the <limit> allowed (<limit_name>); <advice>"``.
     """
     if count > limit:
         shown = f"{int(limit)}" if float(limit).is_integer() else f"{limit:g}"
-        raise error(f"{what}: that is more than the {shown} allowed; {advice}")
+        where = f" ({limit_name})" if limit_name else ""
+        raise error(f"{what}: that is more than the {shown} allowed{where}; {advice}")
 
 
 def read_text_file(path: Any, *, what: str, max_bytes: int, error: type[Exception],

@@ -247,9 +247,11 @@ def closed_loop_sweep(model: Any, params: Params, speeds: Any, design: LQRDesign
     speeds = V.speeds(speeds, "speeds", error=LQRError)
     if scheduled:
         V.at_most(speeds.size, MAX_SCHEDULED_SPEEDS,
-                  f"a scheduled sweep over {speeds.size} speeds solves {speeds.size} Riccati "
-                  "equations (about 1.3 ms each on an idle core, 4–16 ms on a busy one)",
-                  "use fewer speeds (100 draw a smooth curve)", error=LQRError)
+                  f"closed_loop_sweep: a scheduled sweep over {speeds.size} speeds solves "
+                  f"{speeds.size} Riccati equations (up to 1.3 ms each on an idle core, 4–16 ms "
+                  "on a busy one where one is solved alone)",
+                  "use fewer speeds (100 draw a smooth curve)",
+                  limit_name="labkit.lqr.MAX_SCHEDULED_SPEEDS", error=LQRError)
     A, B_all = model.state_space(params, speeds)
     B = B_all[..., [_B_COLUMN[n] for n in design.inputs]]
     if scheduled:
@@ -398,9 +400,9 @@ def _scheduled(A: np.ndarray, B: np.ndarray, design: LQRDesign,
     """Gains and closed-loop eigenvalues of an LQR re-designed at every speed: all speeds in one
     batched solve (:func:`labkit.riccati.lqr_batch`), :func:`control.lqr` where that solve is
     ill-conditioned (which also names the speed where no LQR exists)."""
-    from .riccati import lqr_batch
+    from .riccati import _lqr_batch   # A and B from the model, Q and R checked by design()
 
-    batch = lqr_batch(A, B, design.Q, design.R)
+    batch = _lqr_batch(A, B, design.Q, design.R)
     gains, eig = batch.L, batch.eigenvalues
     for k in np.flatnonzero(~batch.accepted):
         gains[k] = _solve(A[k], B[k], design.Q, design.R, float(speeds[k]), design.actuator).L

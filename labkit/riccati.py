@@ -39,10 +39,15 @@ there) and go to :func:`control.lqr`.
 from __future__ import annotations
 
 import dataclasses
+from typing import Any
 
 import numpy as np
 
-__all__ = ["RiccatiBatch", "lqr_batch", "POLISH_ABOVE", "CONVERGED", "SPLIT", "NEWTON_STEPS"]
+from . import _validate as V
+from ._lqr_checks import LQRError, check_Q, check_R
+
+__all__ = ["RiccatiBatch", "lqr_batch", "POLISH_ABOVE", "CONVERGED", "SPLIT", "NEWTON_STEPS",
+           "MAX_BATCH"]
 
 #: relative residual above which the eigenvector solution is polished by Newton steps: the
 #: residual of a well-conditioned 4-state solution in double precision is ~1e-16 … 1e-14
@@ -57,6 +62,9 @@ NEWTON_STEPS = 3
 #: few thousand times the roundoff of a real part (eigenvalues of the weighted models span up to
 #: nine decades, so a larger margin would refuse well-posed problems)
 SPLIT = 1e-12
+#: most problems of one :func:`lqr_batch` (about 25 µs and 3 kB each: 1e5 problems take some
+#: 2-3 s and a few hundred MB)
+MAX_BATCH = 100_000
 
 
 @dataclasses.dataclass(frozen=True)
@@ -84,22 +92,65 @@ class RiccatiBatch:
     eigenvalues: np.ndarray
 
 
-def lqr_batch(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> RiccatiBatch:
+def lqr_batch(A: Any, B: Any, Q: Any, R: Any) -> RiccatiBatch:
     """LQR gains for a stack of plants ``(A[k], B[k])`` with one Q and R.
 
     Parameters
     ----------
-    A : ndarray, shape (n, 4, 4)
-    B : ndarray, shape (n, 4, m)
-    Q : ndarray, shape (4, 4)
-        Symmetric, positive semi-definite (checked by the caller).
-    R : ndarray, shape (m, m)
-        Symmetric, positive definite (checked by the caller).
+    A : array_like, shape (n, 4, 4)
+        Finite; 1 to :data:`MAX_BATCH` problems.
+    B : array_like, shape (n, 4, m)
+        Finite, the same n as ``A``.
+    Q : array_like, shape (4, 4) or (4,)
+        Symmetric, positive semi-definite (four numbers: its diagonal), as
+        :func:`labkit.lqr.design` takes it.
+    R : float or array_like, shape (m, m)
+        Symmetric, positive definite (a number: ``R·I``; for m = 2 also two diagonal entries),
+        as :func:`labkit.lqr.design` takes it.
 
     Returns
     -------
     RiccatiBatch
+
+    Raises
+    ------
+    LQRError
+        Naming the argument, its shape or value and what is accepted: A or B not numbers, of
+        the wrong shape, with NaN or infinite entries, or too many problems; Q or R as
+        :func:`labkit.lqr.design` refuses them (wrong size, negative or non-symmetric Q, Q not
+        positive semi-definite, R not positive definite).
     """
+    A, B, Q, R = _checked(A, B, Q, R)
+    return _lqr_batch(A, B, Q, R)
+
+
+def _checked(A: Any, B: Any, Q: Any, R: Any) -> tuple[np.ndarray, ...]:
+    """The arguments of :func:`lqr_batch` as float arrays, or an :class:`LQRError` naming one."""
+    a = V.real_array(A, "A", finite=False, what="a stack of 4 × 4 state matrices (numbers)",
+                     error=LQRError)
+    if a.ndim != 3 or a.shape[1:] != (4, 4) or a.shape[0] == 0:
+        raise LQRError(f"A must be a stack of 4 × 4 state matrices, shape (n, 4, 4) with n ≥ 1 "
+                       f"(one per problem; A[None] for one), got shape {a.shape}")
+    V.at_most(a.shape[0], MAX_BATCH, f"lqr_batch: A holds {a.shape[0]} problems (about 25 µs "
+              "and 3 kB each)", "solve them in batches of fewer problems",
+              limit_name="labkit.riccati.MAX_BATCH", error=LQRError)
+    b = V.real_array(B, "B", finite=False, what="a stack of 4 × m input matrices (numbers)",
+                     error=LQRError)
+    if b.ndim != 3 or b.shape[:2] != (a.shape[0], 4) or b.shape[2] == 0:
+        raise LQRError(f"B must be a stack of input matrices of shape (n, 4, m) with the n = "
+                       f"{a.shape[0]} of A and m ≥ 1 inputs, got shape {b.shape}")
+    for name, x in (("A", a), ("B", b)):
+        bad = np.argwhere(~np.isfinite(x))
+        if bad.size:
+            where = ", ".join(str(int(i)) for i in bad[0])
+            raise LQRError(f"{name} must be finite: {name}[{where}] is {x[tuple(bad[0])]}")
+    return a, b, check_Q(Q), check_R(R, b.shape[2])
+
+
+def _lqr_batch(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> RiccatiBatch:
+    """:func:`lqr_batch` without checking its arguments: for callers whose A, B, Q and R are
+    checked already (``lqr.closed_loop_sweep``: checking costs ~40 µs, some 5 % of a sweep of
+    the tuner's 25 speeds)."""
     A = np.asarray(A, dtype=float)
     B = np.asarray(B, dtype=float)
     n_speeds, n = A.shape[0], A.shape[-1]

@@ -431,22 +431,23 @@ def _run(rhs, u_fn, breaks, y0, *, params: Params, t_end: float, options: _RunOp
     rtol = V.positive(options.rtol, "rtol")
     atol = 1e-3 * rtol if options.atol is None else V.positive(options.atol, "atol")
     max_step = V.positive(options.max_step, "max_step", unit="s")
+    who = "simulate_linear" if kind == "linear" else "simulate"
     points = t_end / dt + 1
-    if points > MAX_OUTPUT_POINTS:
-        size = points * _BYTES_PER_POINT
-        raise ValueError(
-            f"t_end = {t_end:g} s with outputs every dt = {dt:g} s would store {points:.3g} output "
-            f"points (about {size / 1e9:.3g} GB); at most {MAX_OUTPUT_POINTS:.0e} are allowed: "
-            f"raise dt (e.g. dt = {t_end / MAX_OUTPUT_POINTS:.2g} s or more) or shorten t_end")
+    V.at_most(points, MAX_OUTPUT_POINTS,
+              f"{who}: t_end = {t_end:g} s with outputs every dt = {dt:g} s would store "
+              f"{points:.3g} output points (about {points * _BYTES_PER_POINT / 1e9:.3g} GB)",
+              f"raise dt (e.g. dt = {t_end / MAX_OUTPUT_POINTS:.2g} s or more) or shorten t_end",
+              limit_name="labkit.simulation.MAX_OUTPUT_POINTS")
     per_step = min(max_step, _STEP_PER_PIECE)
     steps = t_end / per_step
     raise_it = " or raise max_step" if max_step < _STEP_PER_PIECE else ""
     V.at_most(steps, MAX_INTEGRATOR_STEPS,
-              f"t_end = {t_end:g} s with max_step = {max_step:g} s needs at least {steps:.3g} "
+              f"{who}: t_end = {t_end:g} s with max_step = {max_step:g} s needs at least {steps:.3g} "
               f"integrator steps (t_end / max_step, and one per {_STEP_PER_PIECE:g} s whatever "
               "max_step; about 10-20 µs each)",
               f"shorten t_end (the course's runs last 20 s; at this max_step at most "
-              f"{MAX_INTEGRATOR_STEPS * per_step:g} s){raise_it}")
+              f"{MAX_INTEGRATOR_STEPS * per_step:g} s){raise_it}",
+              limit_name="labkit.simulation.MAX_INTEGRATOR_STEPS")
     t_grid = np.arange(0.0, t_end + 0.5 * dt, dt)
     t_grid[-1] = min(t_grid[-1], t_end)
     if t_grid[-1] < t_end:

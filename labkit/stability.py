@@ -311,9 +311,10 @@ def damping_map(
     speeds = V.speeds(speeds, "speeds")
     values = V.real_array(values, "values", ndim=1, min_size=1)
     V.at_most(values.size * speeds.size, MAX_MAP_POINTS,
-              f"a map of {values.size} values × {speeds.size} speeds has {values.size * speeds.size} "
-              "points, one eigenvalue problem each",
-              "use fewer values or speeds (200 × 200 takes a fraction of a second)")
+              f"damping_map: {values.size} values × {speeds.size} speeds is "
+              f"{values.size * speeds.size} eigenvalue problems (about 5 µs each)",
+              "use fewer values or speeds (200 × 200 takes a fraction of a second)",
+              limit_name="labkit.stability.MAX_MAP_POINTS")
     grid = _variations.grid(params, name, values)
     A, _ = model.state_space(grid, speeds[None, :])
     zeta = damping_ratio(np.linalg.eigvals(A)).min(axis=-1)

@@ -223,8 +223,9 @@ def stability_boundaries(model: LinearModel, params: Params, name: str, values: 
     check_name(name)
     values = V.real_array(values, "values", ndim=1, min_size=1)
     V.at_most(values.size, MAX_VALUES,
-              f"values holds {values.size} parameter values, each a scan of the speed range "
-              "(about 15 ms)", "use fewer values (a smooth plot needs about 200)")
+              f"stability_boundaries: values holds {values.size} parameter values, one scan of "
+              "the speed range each (about 15 ms)", "use fewer values (a smooth plot needs about 200)",
+              limit_name="labkit.studies.MAX_VALUES")
     v_max = V.road_speed(v_max, "v_max")
     osc, div = np.full(values.shape, np.nan), np.full(values.shape, np.nan)
     for k, value in enumerate(values):
