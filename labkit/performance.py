@@ -23,13 +23,19 @@ from ._names import STATE_NAMES
 from .linear_model import LinearModel
 from .lqr import LQRDesign, closed_loop_sweep
 from .params import Params
-from .simulation import SimulationResult
-from .stability import critical_speed, stability_sweep
+from .simulation import INPUT_NAMES, SimulationResult
+from .stability import MAX_MAP_POINTS, critical_speed, stability_sweep
 
 __all__ = ["ResponseTable", "RobustnessMap", "EffortReport", "response_table", "robustness_map",
-           "effort_report"]
+           "effort_report", "MAX_CLOSED_LOOPS"]
+
+#: most (controller, value) pairs of one :func:`robustness_map`: each is a critical-speed search
+#: (about 5-7 ms here under load), so 1000 take some 5-10 s; its eigenvalue problems (pairs × speeds)
+#: are bounded by :data:`labkit.stability.MAX_MAP_POINTS`, as a damping map's
+MAX_CLOSED_LOOPS = 1000
 
 # shown as: (heading, unit, factor from SI)
+_UNITS = {"delta_f": "rad", "delta_t": "rad", "DeltaM": "N·m", "Fx": "N"}
 _SHOWN = {"vyc": ("v_yc", "m/s", 1.0), "Ozc": ("Ω_zc", "deg/s", math.degrees(1.0)),
           "dGamma": ("Γ̇", "deg/s", math.degrees(1.0)), "Gamma": ("Γ", "deg", math.degrees(1.0))}
 
@@ -139,7 +145,9 @@ def response_table(runs: Sequence[Any], labels: Sequence[str], t_from: float = 0
     ------
     TypeError, ValueError
         Naming the run or label that is not a SimulationResult or text, a count of labels that
-        does not match, a ``band`` outside (0, 1) or a ``t_from`` that is not a number.
+        does not match, a ``band`` outside (0, 1), a ``t_from`` that is not a number or lies
+        outside a run's time span (before its start, or after the end of a run that ran to its
+        end time: the settling clock would start where there is no run).
     """
     if isinstance(runs, SimulationResult):
         runs = [runs]
@@ -160,6 +168,7 @@ def response_table(runs: Sequence[Any], labels: Sequence[str], t_from: float = 0
     if len(runs) != len(labels):
         raise ValueError(f"labels: {len(labels)} label(s) for {len(runs)} run(s)")
     t_from = V.real(t_from, "t_from", unit="s")
+    _within_runs(t_from, "t_from", runs, labels)
     band = V.in_range(band, "band", 0.0, 1.0, low_open=True, high_open=True)
     peak = np.zeros((len(runs), 4))
     settling = np.full((len(runs), 4), np.inf)
@@ -203,7 +212,9 @@ def robustness_map(model: Any, params: Params, designs: Mapping[str, LQRDesign |
     ------
     TypeError, ValueError
         Naming the argument: ``designs`` not a mapping of labels to LQRDesign or None, an
-        unknown ``name``, no ``values``, ``speeds`` empty or outside the road-speed range.
+        unknown ``name``, no ``values``, ``speeds`` empty or outside the road-speed range; and,
+        before any work, a map costlier than :data:`MAX_CLOSED_LOOPS` controllers × values or
+        :data:`labkit.stability.MAX_MAP_POINTS` controllers × values × speeds.
     """
     V.instance(model, "model", LinearModel, "a labkit.LinearModel")
     V.instance(params, "params", Params, "a labkit.Params (from load_params)")
@@ -214,6 +225,16 @@ def robustness_map(model: Any, params: Params, designs: Mapping[str, LQRDesign |
     v_max = float(speeds.max())
     _check_designs(designs)
     labels = tuple(designs)
+    loops = len(labels) * values.size
+    advice = "use fewer values, speeds or controllers (20 values × 100 speeds draw a smooth map)"
+    V.at_most(loops, MAX_CLOSED_LOOPS,
+              f"robustness_map: {len(labels)} controller(s) × {values.size} values is {loops} "
+              "closed loops, each a critical-speed search (about 5-10 ms)", advice,
+              limit_name="labkit.performance.MAX_CLOSED_LOOPS")
+    V.at_most(loops * speeds.size, MAX_MAP_POINTS,
+              f"robustness_map: {len(labels)} controller(s) × {values.size} values × {speeds.size} "
+              f"speeds is {loops * speeds.size} eigenvalue problems (about 5 µs each)", advice,
+              limit_name="labkit.stability.MAX_MAP_POINTS")
     zeta = np.zeros((len(labels), values.size))
     v_ok = np.zeros_like(zeta)
     for j, value in enumerate(values):
@@ -323,33 +344,63 @@ def effort_report(runs: Sequence[Any], labels: Sequence[str], limits: Sequence[A
     labels : sequence of str
         One per run.
     limits : sequence of (dict or None), optional
-        The ``limits`` each run was simulated with (None: unlimited), one per run.
+        The ``limits`` each run was simulated with (None: unlimited), one per run: as
+        :func:`labkit.simulate` takes them, input name -> a positive bound ``a`` (the range
+        ``[-a, a]``) or a pair ``(low, high)`` with ``low < high``.
     t_after : float
-        From when on the hitch angle left is measured [s].
+        From when on the hitch angle left is measured [s]; within the time span of every run
+        that ran to its end time.
 
     Returns
     -------
     EffortReport
         Its ``repr`` is one sentence per run, e.g. ``"δt unlimited  stopped at 0.18 s (the speed
         fell below 1 mm/s): the command needed up to 1485° of trailer steering"``.
+
+    Raises
+    ------
+    TypeError, ValueError
+        Naming the argument: a run that is not a SimulationResult, counts that do not match, a
+        limit that is not None or a dict of input names to positive bounds (or ``(low,
+        high)`` pairs), a ``t_after`` that is not a number or lies outside a run's time span.
     """
-    runs, labels = list(runs), tuple(str(s) for s in labels)
-    limits = [None] * len(runs) if limits is None else list(limits)
+    if isinstance(runs, SimulationResult):
+        runs = [runs]
+    if isinstance(labels, str):
+        labels = [labels]
+    try:
+        runs, labels = list(runs), tuple(str(s) for s in labels)
+        limits = [None] * len(runs) if limits is None else list(limits)
+    except TypeError:
+        raise TypeError(f"runs, labels and limits must be lists (of SimulationResult, of str, of "
+                        f"dict or None), got {type(runs).__name__}, {type(labels).__name__} and "
+                        f"{type(limits).__name__}") from None
+    if not runs:
+        raise ValueError("runs must hold at least one SimulationResult (from labkit.simulate), got none")
+    for k, run in enumerate(runs):
+        V.instance(run, f"runs[{k}]", SimulationResult, "a SimulationResult (from labkit.simulate "
+                   "or labkit.simulate_linear)")
     if not len(runs) == len(labels) == len(limits):
         raise ValueError(f"effort_report: {len(runs)} run(s), {len(labels)} label(s) and "
                          f"{len(limits)} limit(s): give one of each per run")
+    bounds = [_bounds(lim, f"limits[{k}]") for k, lim in enumerate(limits)]
+    t_after = V.real(t_after, "t_after", unit="s")
+    _within_runs(t_after, "t_after", runs, labels)
     actuators, peak, at_limit, residual = [], [], [], []
-    for run, lim in zip(runs, limits, strict=True):
+    for run, lim in zip(runs, bounds, strict=True):
         name = next((n for n in ("delta_t", "DeltaM") if np.any(getattr(run, n) != 0)), None)
-        u = np.abs(getattr(run, name)) if name else np.zeros(1)
+        signed = getattr(run, name) if name else np.zeros(1)
+        u = np.abs(signed)
         actuators.append(name)
         peak.append(float(u.max()))
-        bound = (lim or {}).get(name) if name else None
+        bound = lim.get(name) if name else None
         if bound is None:
             at_limit.append(np.nan)
         else:
-            # the applied input sits at the bound (to rounding) while the limit holds it
-            held = u >= float(bound) * (1 - 1e-9)
+            # the applied input sits at a bound (to rounding) while the limit holds it
+            low, high = bound
+            tol = 1e-9 * max(abs(low), abs(high))
+            held = (signed >= high - tol) | (signed <= low + tol)
             at_limit.append(float(np.sum(np.diff(run.t)[held[:-1]])))
         late = run.t >= t_after
         residual.append(float(np.abs(run.Gamma[late]).max()) if late.any() and run.status == "end_time"
@@ -357,6 +408,45 @@ def effort_report(runs: Sequence[Any], labels: Sequence[str], limits: Sequence[A
     return EffortReport(labels, tuple(actuators), np.array(peak), np.array(at_limit),
                         np.array(residual), tuple(r.status for r in runs),
                         tuple(r.t_stop for r in runs), float(t_after))
+
+
+def _bounds(limits: Any, name: str) -> dict[str, tuple[float, float]]:
+    """One run's ``limits`` (None or a dict as :func:`labkit.simulate` takes it) as
+    ``{input: (low, high)}``; a ValueError or TypeError naming ``name`` and the entry otherwise."""
+    if limits is None:
+        return {}
+    if not isinstance(limits, Mapping):
+        raise TypeError(f"{name} must be None (no limit) or a dict of input names to bounds, as "
+                        f"the run was simulated with, e.g. {{'delta_t': 0.087}}; got "
+                        f"{type(limits).__name__} {V.describe(limits, 40)}")
+    out = {}
+    for key, value in limits.items():
+        where = f"{name}[{key!r}]"
+        if key not in INPUT_NAMES:
+            raise ValueError(f"{name}: unknown input {V.describe(key, 40)}; the inputs are "
+                             f"{', '.join(INPUT_NAMES)}{V.suggestion(key, INPUT_NAMES)}")
+        if np.ndim(value) == 0 and not isinstance(value, (str, bytes)):
+            bound = V.positive(value, where, unit=_UNITS[key])
+            out[key] = (-bound, bound)
+        else:
+            pair = V.real_array(value, where, what="a positive bound or a pair (low, high)")
+            if pair.shape != (2,):
+                raise ValueError(f"{where} must be a positive bound a (the range [-a, a]) or a "
+                                 f"pair (low, high), got shape {pair.shape}")
+            out[key] = V.interval(pair.tolist(), where, unit=_UNITS[key])
+    return out
+
+
+def _within_runs(t: float, name: str, runs: Sequence[SimulationResult],
+                 labels: Sequence[str]) -> None:
+    """Refuse a time outside a run's span: before its start, or after the end of a run that ran
+    to its end time (one that stopped early has no later part to measure, and says so)."""
+    for k, (run, label) in enumerate(zip(runs, labels, strict=True)):
+        start, end = float(run.t[0]), float(run.t[-1])
+        if t < start or (run.status == "end_time" and t > end):
+            raise ValueError(f"{name} = {t:g} s is outside runs[{k}] ({label!r}), which runs from "
+                             f"{start:g} s to {end:g} s: give a time within the run (for example "
+                             "the end of the steering input), or simulate for longer")
 
 
 def _number(x: float) -> str:

@@ -19,9 +19,19 @@ from ..plots.cached_text import CachedText
 from ..plots.control import plot_min_damping
 from ..simulation import course_sine_steer, simulate
 from ..stability import StabilitySweep, critical_speed, stability_sweep
-from .panel import DPI, FloatLogSlider, FloatSlider, Panel, freeze_layout, settled
+from .panel import (DPI, FloatLogSlider, FloatSlider, Panel, check_display, freeze_layout,
+                    panel_speeds, settled)
 
-__all__ = ["LQRTuner"]
+__all__ = ["LQRTuner", "MAX_RUN_SECONDS", "MAX_RUN_POINTS", "RTOL_RANGE"]
+
+#: longest nonlinear run of the tuner [s]: it is simulated again on every slider move (the 8 s
+#: default takes about 0.1 s, 60 s about 1 s)
+MAX_RUN_SECONDS = 60.0
+#: most output points of that run (t_end / dt): more than the figure has pixels across is waste
+MAX_RUN_POINTS = 20_000
+#: accepted ``rtol`` of that run: tighter costs time on every slider move and shows nothing more
+#: at a pixel's resolution; looser than 1e-2 draws a wrong run
+RTOL_RANGE = (1e-10, 1e-2)
 
 
 class LQRTuner(Panel):
@@ -63,8 +73,11 @@ class LQRTuner(Panel):
         Output interval [s] and relative tolerance of the run: 0.02 s draws an 8 s run with 400
         points, more than the panel has pixels across, and 1e-6 is a thousandth of a pixel (the
         notebooks' own runs use 0.01 s and 1e-8; finer costs time and shows nothing more).
+        The run is redone on every slider move: ``t_end`` at most :data:`MAX_RUN_SECONDS`,
+        ``t_end / dt`` at most :data:`MAX_RUN_POINTS`, ``rtol`` in :data:`RTOL_RANGE`.
     limits : dict, optional
-        Actuator limits (default ±5° for δt, ±3 kN·m for ΔM, as notebook 05 argues).
+        Actuator limits, input name -> a positive bound ``a`` (the range ``[-a, a]``, drawn as
+        two lines) (default ±5° for δt, ±3 kN·m for ΔM, as notebook 05 argues).
     dpi, pixel_ratio, delay
         As for :class:`Panel`.
 
@@ -113,20 +126,34 @@ class LQRTuner(Panel):
             raise TypeError(f"LQRTuner: params must be labkit.Params, got {type(params).__name__}")
         if actuator not in self.DEFAULT_Q:
             raise ValueError(f"LQRTuner: actuator must be 'delta_t' or 'DeltaM', got {actuator!r}")
+        # every argument is checked before any work (the sweeps, the first run, the figure)
+        check_display("LQRTuner", dpi, pixel_ratio, delay)
         self.model, self.params, self.actuator = model, params, actuator
-        self._speeds = np.linspace(1.0, 50.0, 50) if speeds is None else \
-            V.speeds(speeds, "speeds", order="sort", unique=True, min_size=2)
+        self._speeds = np.linspace(1.0, 50.0, 50) if speeds is None else panel_speeds(speeds, "speeds")
         self._sched_speeds = np.arange(2.0, self._speeds.max() + 1e-9, 2.0) if scheduled_speeds is None \
             else V.speeds(scheduled_speeds, "scheduled_speeds", order="sort", unique=True,
-                          max_size=lqr.MAX_SCHEDULED_SPEEDS)
+                          max_size=lqr.MAX_SCHEDULED_SPEEDS,
+                          limit_name="labkit.lqr.MAX_SCHEDULED_SPEEDS",
+                          advice="use fewer scheduled_speeds (the default, every 2 m/s, draws a "
+                          "smooth curve; each is one Riccati equation on every slider move)")
         if self._sched_speeds.size == 0:   # speeds that all lie below 2 m/s
             self._sched_speeds = self._speeds
         q0 = self.DEFAULT_Q[actuator] if Q is None else _weights(Q)
         R, vx = V.positive(R, "R"), V.road_speed(vx, "vx")
         run_speed = None if run_speed is None else V.road_speed(run_speed, "run_speed")
-        self._limits = dict(self.DEFAULT_LIMITS if limits is None else limits)
+        self._limits = _limits(self.DEFAULT_LIMITS if limits is None else limits)
         self._t_end = V.positive(t_end, "t_end", unit="s")
-        self._dt, self._rtol = V.positive(dt, "dt", unit="s"), V.positive(rtol, "rtol")
+        self._dt = V.positive(dt, "dt", unit="s")
+        self._rtol = V.in_range(rtol, "rtol", *RTOL_RANGE)
+        V.at_most(self._t_end, MAX_RUN_SECONDS,
+                  f"LQRTuner: t_end = {self._t_end:g} s is simulated again on every slider move",
+                  "shorten t_end (the default 8 s shows the manoeuvre and its end)",
+                  limit_name="labkit.widgets.lqr_tuner.MAX_RUN_SECONDS")
+        V.at_most(self._t_end / self._dt, MAX_RUN_POINTS,
+                  f"LQRTuner: t_end = {self._t_end:g} s with dt = {self._dt:g} s is "
+                  f"{self._t_end / self._dt:.3g} output points of the run drawn on every slider move",
+                  "raise dt (0.02 s draws an 8 s run with 400 points)",
+                  limit_name="labkit.widgets.lqr_tuner.MAX_RUN_POINTS")
         self._open = stability_sweep(model, params, self._speeds)
         self._open_crit = critical_speed(model, params, v_max=float(self._speeds.max()))
         base = self._open_crit.vx if self._open_crit is not None and self._open_crit.vx > 0 else 30.0
@@ -287,6 +314,27 @@ def _weights(Q: Any) -> tuple[float, ...]:
     a note in the panel, like every other constructor value.
     """
     return tuple(V.real_array(Q, "Q", shape=(4,)).tolist())
+
+
+def _limits(limits: Any) -> dict[str, float]:
+    """The tuner's actuator limits: a dict of input names to one positive bound each."""
+    from ..simulation import INPUT_NAMES
+
+    if not isinstance(limits, Mapping):
+        raise TypeError(f"LQRTuner: limits must be a dict of input names to positive bounds, e.g. "
+                        f"{{'delta_t': 0.087}}, or None for the defaults; got "
+                        f"{type(limits).__name__} {V.describe(limits, 40)}")
+    out = {}
+    for key, value in limits.items():
+        if key not in INPUT_NAMES:
+            raise ValueError(f"LQRTuner: limits: unknown input {V.describe(key, 40)}; the inputs "
+                             f"are {', '.join(INPUT_NAMES)}{V.suggestion(key, INPUT_NAMES)}")
+        if np.ndim(value) != 0:
+            raise ValueError(f"limits[{key!r}] must be one positive bound a (the panel draws the "
+                             f"range [-a, a]), got {V.describe(value, 40)}")
+        out[key] = V.positive(value, f"limits[{key!r}]", unit="N·m" if key == "DeltaM" else
+                              "N" if key == "Fx" else "rad")
+    return out
 
 
 def _nice_ceiling(x: float) -> float:

@@ -74,9 +74,12 @@ import traitlets
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from .. import _validate as V
 from ..plots.legend import legend_covers, place_legend
 
-__all__ = ["Panel", "FloatSlider", "FloatLogSlider", "DPI", "settled", "freeze_layout"]
+__all__ = ["Panel", "FloatSlider", "FloatLogSlider", "DPI", "settled", "freeze_layout",
+           "DPI_RANGE", "PIXEL_RATIO_RANGE", "DELAY_RANGE", "MAX_RENDER_DPI", "MAX_PANEL_SPEEDS",
+           "check_display", "panel_speeds"]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -174,6 +177,46 @@ class FloatLogSlider(_Screened, widgets.FloatLogSlider):
 #: figure resolution of a panel [dots per inch]: one figure inch is one CSS inch (96 CSS px),
 #: so a 9 pt label is as large as the notebook's own text and the PNG is shown 1 : 1
 DPI = 96.0
+#: accepted ``dpi`` of a panel: below 20 its 9 pt labels are a few pixels high, above 400 a
+#: 10-inch figure is 4000 pixels wide
+DPI_RANGE = (20.0, 400.0)
+#: accepted ``pixel_ratio`` (the screen's device pixels per CSS pixel)
+PIXEL_RATIO_RANGE = (0.5, 4.0)
+#: accepted coalescing ``delay`` [s]: 0 updates at once, beyond 5 s a slider seems dead
+DELAY_RANGE = (0.0, 5.0)
+#: most dots per inch rendered (dpi × pixel_ratio): every slider move renders the figure, and
+#: 800 dpi are some 8000 × 2900 pixels (90 MB) for a 10 × 3.6 inch panel
+MAX_RENDER_DPI = 800.0
+#: most speeds of a panel's sweeps: a panel redoes its sweeps on every slider move (about 10 µs
+#: per speed and sweep, and the explorer makes ten sweeps when it is built), so 5000 speeds
+#: keep an update within a fraction of a second
+MAX_PANEL_SPEEDS = 5000
+
+
+def check_display(owner: str, dpi: Any, pixel_ratio: Any, delay: Any) -> tuple[float, float, float]:
+    """``dpi``, ``pixel_ratio`` and ``delay`` of a panel as floats, checked before any work;
+    a ValueError naming the argument (and ``owner``, the panel's class) otherwise."""
+    dpi = V.in_range(dpi, f"{owner}: dpi", *DPI_RANGE, unit="dots per inch")
+    pixel_ratio = V.in_range(pixel_ratio, f"{owner}: pixel_ratio", *PIXEL_RATIO_RANGE,
+                             unit="device pixels per CSS pixel")
+    delay = V.in_range(delay, f"{owner}: delay", *DELAY_RANGE, unit="s")
+    V.at_most(dpi * pixel_ratio, MAX_RENDER_DPI,
+              f"{owner}: dpi = {dpi:g} × pixel_ratio = {pixel_ratio:g} renders {dpi * pixel_ratio:g} "
+              "dots per inch on every slider move", "lower dpi or pixel_ratio (the default dpi "
+              f"{DPI:g} with pixel_ratio 2 is crisp on a high-resolution screen)",
+              limit_name="labkit.widgets.panel.MAX_RENDER_DPI")
+    return dpi, pixel_ratio, delay
+
+
+def panel_speeds(value: Any, name: str) -> Any:
+    """The speeds of a panel's sweep: sorted, repeats dropped, at least two, at most
+    :data:`MAX_PANEL_SPEEDS` (every slider move redoes the sweep)."""
+    return V.speeds(value, name, order="sort", unique=True, min_size=2, max_size=MAX_PANEL_SPEEDS,
+                    limit_name="labkit.widgets.panel.MAX_PANEL_SPEEDS",
+                    advice=f"use fewer {name} (the default's 50 to 160 draw a smooth curve; the "
+                    "panel redoes this sweep on every slider move)")
+
+
 #: the picture dims while an update is pending (one rule, kept in the status box)
 _STYLE = ("<style>.labkit-panel.labkit-updating .labkit-figure {opacity: 0.55; "
           "transition: opacity 0.1s}</style>")
@@ -211,13 +254,15 @@ class Panel:
         (:func:`labkit.plots.legend.place_legend`; the static picture is then redrawn once).
     dpi : float
         Resolution of the PNG [dots per inch] (default :data:`DPI`: a figure inch is a CSS
-        inch, and the picture is shown at the size it is rendered at, never stretched).
+        inch, and the picture is shown at the size it is rendered at, never stretched), in
+        :data:`DPI_RANGE`.
     pixel_ratio : float
         The screen's device pixels per CSS pixel (``window.devicePixelRatio``; 2 on most
         high-resolution screens): the figure is rendered that much finer and shown at the
-        same size, so it is as crisp there as at 1 on an ordinary screen.
+        same size, so it is as crisp there as at 1 on an ordinary screen.  In
+        :data:`PIXEL_RATIO_RANGE`, and ``dpi × pixel_ratio`` at most :data:`MAX_RENDER_DPI`.
     delay : float
-        Coalescing delay inside a running event loop [s].
+        Coalescing delay inside a running event loop [s], in :data:`DELAY_RANGE`.
 
     Attributes
     ----------
@@ -242,11 +287,9 @@ class Panel:
         self.errors: list[str] = []
         self.notices: list[str] = []
         self.renders = 0
-        if not (isinstance(pixel_ratio, (int, float)) and 0.5 <= pixel_ratio <= 4):
-            raise ValueError(f"{type(self).__name__}: pixel_ratio must be a number from 0.5 to 4 "
-                             f"(the screen's device pixels per CSS pixel), got {pixel_ratio!r}")
-        self._dpi, self._delay = float(dpi) * float(pixel_ratio), float(delay)
-        self._pixel_ratio = float(pixel_ratio)
+        dpi, pixel_ratio, delay = check_display(type(self).__name__, dpi, pixel_ratio, delay)
+        self._dpi, self._delay = dpi * pixel_ratio, delay
+        self._pixel_ratio = pixel_ratio
         self._legend_axes = list(legends)
         self._canvas = FigureCanvasAgg(figure)
         layers = list(dynamic)

@@ -14,7 +14,8 @@ from ..linear_model import LinearModel
 from ..params import Params
 from ..plots.stability import MODE_COLORS, coinciding_modes, plot_damping, plot_locus
 from ..stability import CriticalSpeed, critical_speed, damping_ratio, stability_sweep
-from .panel import DPI, FloatLogSlider, FloatSlider, Panel, freeze_layout, settled
+from .panel import (DPI, FloatLogSlider, FloatSlider, Panel, check_display, freeze_layout,
+                    panel_speeds, settled)
 
 __all__ = ["TrailerExplorer"]
 
@@ -40,7 +41,8 @@ class TrailerExplorer(Panel):
     l2t_range : (float, float)
         Range of the ``l2t`` slider [m] (its upper end is kept below L_t).
     speeds : array_like, optional
-        Speeds of the damping sweep [m/s], at least two (taken sorted, repeats dropped); the
+        Speeds of the damping sweep [m/s], at least two and at most
+        :data:`~labkit.widgets.panel.MAX_PANEL_SPEEDS` (taken sorted, repeats dropped); the
         ``vx`` slider spans the same range.  Default: 1 … 80 m/s every 0.5 m/s.
     v_max : float
         Highest speed searched for the critical speed [m/s].
@@ -91,9 +93,9 @@ class TrailerExplorer(Panel):
         if not isinstance(params, Params):
             raise TypeError(f"TrailerExplorer: params must be labkit.Params, got "
                             f"{type(params).__name__}")
+        check_display("TrailerExplorer", dpi, pixel_ratio, delay)   # before any work
         self.model, self.base_params, self.v_max = model, params, V.road_speed(v_max, "v_max")
-        self._speeds = np.arange(1.0, 80.25, 0.5) if speeds is None else \
-            V.speeds(speeds, "speeds", order="sort", unique=True, min_size=2)
+        self._speeds = np.arange(1.0, 80.25, 0.5) if speeds is None else panel_speeds(speeds, "speeds")
         vx = V.real(vx, "vx", unit="m/s", what="a speed")   # then kept within the speeds
         lo, hi = V.interval(l2t_range, "l2t_range", unit="m")
         hi = min(hi, 0.9 * params.Lt)   # the CoM stays behind the hitch: l1t = L_t - l2t > 0
