@@ -29,8 +29,10 @@ The limits: :data:`MAX_SPEEDS` (any sweep over speeds), ``stability.MAX_MAP_POIN
 ``studies.MAX_VALUES`` (``stability_boundaries``), ``lqr.MAX_SCHEDULED_SPEEDS`` (a scheduled
 ``closed_loop_sweep``), ``riccati.MAX_BATCH`` (``lqr_batch``), ``performance.MAX_CLOSED_LOOPS``
 (``robustness_map``), ``simulation.MAX_INTEGRATOR_STEPS`` and ``simulation.MAX_OUTPUT_POINTS``
-(``simulate``), ``widgets.panel.MAX_PANEL_SPEEDS`` and ``widgets.panel.MAX_RENDER_DPI`` (the
-panels, which redo their work on every slider move).  ``critical_speed_sensitivities`` needs no
+(``simulate``), ``plots.animation.MAX_FRAMES`` and ``MAX_FRAME_PIXELS``
+(``animate_top_view``), ``widgets.panel.MAX_PANEL_SPEEDS``, ``widgets.panel.MAX_RENDER_DPI``
+and ``widgets.lqr_tuner.MAX_RUN_SECONDS`` / ``MAX_RUN_POINTS`` (the panels, which redo their
+work on every slider move).  ``critical_speed_sensitivities`` needs no
 limit of its own: its names are at most the twelve of Table 1 (25 critical-speed searches).
 
 Helpers

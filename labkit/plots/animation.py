@@ -25,10 +25,17 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Polygon
 
+from .. import _validate as V
 from ..simulation import SimulationResult
 from .simulation import CAR_COLOR, TRAILER_COLOR, outline_points
 
-__all__ = ["animate_top_view", "TopViewAnimation"]
+__all__ = ["animate_top_view", "TopViewAnimation", "MAX_FRAMES", "MAX_FRAME_PIXELS"]
+
+#: most frames of one animation: each is rendered (about 10-20 ms) and kept as a PNG in the
+#: notebook (some 20-50 kB), so 1000 frames are tens of seconds and tens of MB
+MAX_FRAMES = 1000
+#: most pixels of one frame (figsize × dpi squared): the default 900 × 320 is 0.3 million
+MAX_FRAME_PIXELS = 4_000_000
 
 LANE_HALF_WIDTH = 1.75  # [m], half of a 3.5 m lane
 _DASH = 3.0  # [m], length of a lane-marking dash
@@ -83,8 +90,27 @@ def animate_top_view(
     for name, value in (("fps", fps), ("speedup", speedup), ("window", window), ("dpi", dpi)):
         if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
             raise ValueError(f"animate_top_view: {name} must be a positive number, got {value!r}")
-    return TopViewAnimation(result, float(fps), float(speedup), float(window),
-                            (float(figsize[0]), float(figsize[1])), float(dpi))
+    fps, speedup, window, dpi = float(fps), float(speedup), float(window), float(dpi)
+    try:
+        width, height = figsize
+    except (TypeError, ValueError):
+        raise ValueError(f"animate_top_view: figsize must be a pair (width, height) in inches, got "
+                         f"{V.describe(figsize)}") from None
+    width = V.positive(width, "animate_top_view: figsize[0]", unit="inch")
+    height = V.positive(height, "animate_top_view: figsize[1]", unit="inch")
+    # the costs rule (labkit._validate): frames and their size, counted before any is drawn
+    frames = min(len(result.t), int(result.t_stop * fps / speedup) + 2)
+    V.at_most(frames, MAX_FRAMES,
+              f"animate_top_view: a {result.t_stop:g} s run at fps = {fps:g} and speedup = "
+              f"{speedup:g} is {frames} frames (each rendered, about 10-20 ms, and kept as a PNG)",
+              "lower fps or raise speedup (the defaults give 100 frames for a 20 s run)",
+              limit_name="labkit.plots.animation.MAX_FRAMES")
+    pixels = width * height * dpi**2
+    V.at_most(pixels, MAX_FRAME_PIXELS,
+              f"animate_top_view: figsize {width:g} × {height:g} inch at dpi = {dpi:g} is "
+              f"{pixels:.3g} pixels a frame", "lower dpi or figsize (the default is 900 × 320 pixels)",
+              limit_name="labkit.plots.animation.MAX_FRAME_PIXELS")
+    return TopViewAnimation(result, fps, speedup, window, (width, height), dpi)
 
 
 class TopViewAnimation:
