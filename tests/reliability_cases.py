@@ -167,6 +167,56 @@ def _fifo(name: str) -> Callable[[Env], Path]:
     return lambda env: env.folder / "fifos" / name
 
 
+# -- issue 24, costs and public API --
+
+
+def _batch(Q: Any = None, R: Any = 1.0, *, A: Any = None, B: Any = None) -> Callable[[Env], Any]:
+    """``riccati.lqr_batch`` on five speeds of the model (δt), with one argument replaced."""
+    def call(env: Env):
+        from labkit import riccati
+
+        a, b = env.model.state_space(env.params, np.linspace(5.0, 45.0, 5))
+        return riccati.lqr_batch(a if A is None else A(a), b[..., [1]] if B is None else B(b),
+                                 np.eye(4) if Q is None else Q, R)
+    return call
+
+
+def _nan_at(a: np.ndarray) -> np.ndarray:
+    a = a.copy()
+    a[2, 1, 3] = np.nan
+    return a
+
+
+def _batch_right(batch, env: Env) -> bool:
+    """A diagonal Q given as four numbers and R as a number: the gains equal control.lqr's
+    (1e-8 relative: the batch's stated agreement), and the closed loops are stable."""
+    import control
+
+    a, b = env.model.state_space(env.params, np.linspace(5.0, 45.0, 5))
+    b = b[..., [1]]
+    K = np.array([control.lqr(a[k], b[k], np.diag([1.0, 2.0, 3.0, 4.0]), np.eye(1) * 0.5,
+                              method="scipy")[0] for k in range(5)])
+    return bool(batch.accepted.all() and np.all(
+        np.linalg.norm(batch.L - K, axis=(1, 2)) <= 1e-8 * np.linalg.norm(K, axis=(1, 2))))
+
+
+def _runs(env: Env, t_end: float = 5.0, **kw) -> list[labkit.SimulationResult]:
+    return [labkit.simulate(env.params, 25.0, t_end, delta_f=labkit.course_sine_steer, **kw)]
+
+
+def _held_right(report, env: Env) -> bool:
+    """An asymmetric pair of limits: the time at a bound, summed here from the run itself."""
+    run = _runs(env, feedback=env.design_t, limits={"delta_t": (-0.004, 0.01)})[0]
+    held = (run.delta_t >= 0.01 * (1 - 1e-9)) | (run.delta_t <= -0.004 * (1 - 1e-9))
+    want = float(np.sum(np.diff(run.t)[held[:-1]]))
+    return want > 0 and abs(report.at_limit[0] - want) <= 1e-12 * max(1.0, want)
+
+
+def _settling_at_end_right(table, env: Env) -> bool:
+    """t_from at the run's very end is inside its span: settled at once or never."""
+    return bool(np.all((table.settling == 0) | np.isinf(table.settling)))
+
+
 SW, HANG, UNCLEAR, EXTRA = "silently wrong", "hang", "unclear", "(added)"
 E6a = checks.check_critical_speed_estimate
 
@@ -307,6 +357,103 @@ CASES: list[Case] = [
     Case("save_equations_refused_keeps_the_file", EXTRA,
          lambda e: saved_work.save_equations(None, e.folder / "saved"),
          Refusal(checks.CheckFailed, ("nothing saved",)), keeps=_equations_kept),
+    # -- issue 24, costs and public API --
+    Case("lqr_batch_R_negative", SW, _batch(R=-1.0),
+         Refusal(lqr.LQRError, ("R must be positive", "got -1"))),
+    Case("lqr_batch_Q_negative_definite", SW, _batch(Q=-np.eye(4)),
+         Refusal(lqr.LQRError, ("Q[0, 0]", "negative", "zero or positive"))),
+    Case("lqr_batch_Q_indefinite", EXTRA,
+         _batch(Q=np.array([[1.0, 2, 0, 0], [2, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]])),
+         Refusal(lqr.LQRError, ("Q must be positive semi-definite", "smallest eigenvalue"))),
+    Case("lqr_batch_Q_not_symmetric", SW, _batch(Q=np.eye(4) + np.triu(np.ones((4, 4)), 1)),
+         Refusal(lqr.LQRError, ("Q must be symmetric", "Q[0, 1]", "Q[1, 0]"))),
+    Case("lqr_batch_A_nan", UNCLEAR, _batch(A=_nan_at),
+         Refusal(lqr.LQRError, ("A must be finite", "A[2, 1, 3]", "nan"))),
+    Case("lqr_batch_A_one_matrix", UNCLEAR, _batch(A=lambda a: a[0]),
+         Refusal(lqr.LQRError, ("A must be", "(n, 4, 4)", "got shape (4, 4)"))),
+    Case("lqr_batch_B_other_count", UNCLEAR, _batch(B=lambda b: b[:3, :, [1]]),
+         Refusal(lqr.LQRError, ("B must be", "n = 5", "got shape (3, 4, 1)"))),
+    Case("lqr_batch_A_text", UNCLEAR, _batch(A=lambda a: "A"),
+         Refusal(lqr.LQRError, ("A must be", "4 × 4", "'A'"))),
+    Case("lqr_batch_R_text", EXTRA, _batch(R="1"), Refusal(lqr.LQRError, ("R must be", "'1'"))),
+    Case("lqr_batch_R_matrix_for_one_input", EXTRA, _batch(R=np.eye(2)),
+         Refusal(lqr.LQRError, ("R must be a number for 1 input", "(2, 2)"))),
+    Case("lqr_batch_diagonal_Q_and_number_R", EXTRA, _batch(Q=[1.0, 2.0, 3.0, 4.0], R=0.5),
+         Answer(_batch_right, "control.lqr's gains at every speed")),
+    Case("lqr_batch_200000_problems", EXTRA,
+         _batch(A=lambda a: np.zeros((200_000, 4, 4)), B=lambda b: np.zeros((200_000, 4, 1))),
+         Refusal(lqr.LQRError, ("lqr_batch", "200000 problems", "100000 allowed",
+                                "labkit.riccati.MAX_BATCH"))),
+    Case("robustness_map_3000_by_3000", HANG,
+         lambda e: performance.robustness_map(e.model, e.params, {"δt": e.design_t}, "l2t",
+                                              np.linspace(-0.5, 0.5, 3000), np.linspace(1, 50, 3000)),
+         Refusal(ValueError, ("robustness_map", "3000 values", "1000 allowed",
+                              "labkit.performance.MAX_CLOSED_LOOPS", "use fewer"))),
+    Case("robustness_map_eigenvalue_problems", EXTRA,
+         lambda e: performance.robustness_map(e.model, e.params, {"δt": e.design_t, "none": None},
+                                              "l2t", np.linspace(-0.5, 0.5, 400),
+                                              np.linspace(1, 50, 5000)),
+         Refusal(ValueError, ("robustness_map", "5000 speeds", "4000000 eigenvalue problems",
+                              "labkit.stability.MAX_MAP_POINTS"))),
+    Case("damping_map_names_its_limit", EXTRA,
+         lambda e: labkit.damping_map(e.model, e.params, np.linspace(1, 60, 2000), "l2t",
+                                      np.linspace(-1, 2, 2000)),
+         Refusal(ValueError, ("damping_map:", "1000000 allowed", "labkit.stability.MAX_MAP_POINTS",
+                              "use fewer"))),
+    Case("stability_sweep_2e6_speeds", EXTRA,
+         lambda e: labkit.stability_sweep(e.model, e.params, np.linspace(1, 50, 2_000_000)),
+         Refusal(ValueError, ("speeds holds 2000000 speeds", "1000000 allowed",
+                              "labkit._validate.MAX_SPEEDS"))),
+    Case("response_table_t_from_after_the_run", SW,
+         lambda e: performance.response_table(_runs(e), ["open"], t_from=100),
+         Refusal(ValueError, ("t_from = 100 s", "runs[0]", "0 s to 5 s"))),
+    Case("response_table_t_from_negative", EXTRA,
+         lambda e: performance.response_table(_runs(e), ["open"], t_from=-1),
+         Refusal(ValueError, ("t_from = -1 s", "runs[0]"))),
+    Case("response_table_t_from_at_the_end", EXTRA,
+         lambda e: performance.response_table(_runs(e), ["open"], t_from=5.0),
+         Answer(_settling_at_end_right, "settled at once or never")),
+    Case("effort_report_t_after_after_the_run", EXTRA,
+         lambda e: performance.effort_report(_runs(e), ["open"], t_after=100),
+         Refusal(ValueError, ("t_after = 100 s", "runs[0]", "0 s to 5 s"))),
+    Case("effort_report_limits_negative_number", SW,
+         lambda e: performance.effort_report(_runs(e), ["open"], limits=[-5]),
+         Refusal(TypeError, ("limits[0]", "None", "dict", "-5"))),
+    Case("effort_report_limit_negative_bound", EXTRA,
+         lambda e: performance.effort_report(_runs(e, feedback=e.design_t), ["δt"],
+                                             limits=[{"delta_t": -5}]),
+         Refusal(ValueError, ("limits[0]['delta_t']", "positive", "-5"))),
+    Case("effort_report_limit_unknown_input", EXTRA,
+         lambda e: performance.effort_report(_runs(e), ["open"], limits=[{"deltat": 0.1}]),
+         Refusal(ValueError, ("limits[0]", "'deltat'", "did you mean 'delta_t'"))),
+    Case("effort_report_limit_pair", EXTRA,
+         lambda e: performance.effort_report(
+             _runs(e, feedback=e.design_t, limits={"delta_t": (-0.004, 0.01)}), ["δt"],
+             limits=[{"delta_t": (-0.004, 0.01)}]),
+         Answer(_held_right, "the time at either bound")),
+    Case("tuner_dpi_0", SW, _tuner(dpi=0), Refusal(ValueError, ("LQRTuner: dpi", "20", "got 0"))),
+    Case("explorer_dpi_negative", SW, _explorer(dpi=-5),
+         Refusal(ValueError, ("TrailerExplorer: dpi", "400", "got -5"))),
+    Case("explorer_dpi_nan", UNCLEAR, _explorer(dpi=float("nan")),
+         Refusal(ValueError, ("TrailerExplorer: dpi", "finite", "nan"))),
+    Case("explorer_delay_negative", EXTRA, _explorer(delay=-1),
+         Refusal(ValueError, ("TrailerExplorer: delay", "at least 0", "got -1"))),
+    Case("explorer_render_dpi_too_high", EXTRA, _explorer(dpi=400, pixel_ratio=4),
+         Refusal(ValueError, ("1600 dots per inch", "800 allowed",
+                              "labkit.widgets.panel.MAX_RENDER_DPI"))),
+    Case("explorer_100000_speeds", EXTRA, _explorer(speeds=np.linspace(1, 80, 100_000)),
+         Refusal(ValueError, ("speeds holds 100000 speeds", "5000 allowed",
+                              "labkit.widgets.panel.MAX_PANEL_SPEEDS"))),
+    Case("tuner_limit_negative", SW, _tuner(limits={"delta_t": -1}),
+         Refusal(ValueError, ("limits['delta_t']", "positive", "got -1"))),
+    Case("tuner_limits_not_a_dict", EXTRA, _tuner(limits=[0.1]),
+         Refusal(TypeError, ("limits", "dict", "list"))),
+    Case("tuner_t_end_1e4", EXTRA, _tuner(t_end=1e4),
+         Refusal(ValueError, ("t_end = 10000 s", "every slider move", "60 allowed"))),
+    Case("tuner_rtol_1e-15", EXTRA, _tuner(rtol=1e-15), Refusal(ValueError, ("rtol", "1e-10", "1e-15"))),
+    Case("animation_fps_1000", EXTRA,
+         lambda e: labkit.plots.animate_top_view(_runs(e, t_end=20.0)[0], fps=1000),
+         Refusal(ValueError, ("animate_top_view", "2001 frames", "1000 allowed", "lower fps"))),
 ]
 
 

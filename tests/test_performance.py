@@ -103,3 +103,90 @@ def test_effort_report_says_how_hard_each_actuator_worked_and_when_a_run_stopped
     assert "kN·m of yaw moment" in lines[2] and "at its limit" not in lines[2]
     with pytest.raises(ValueError, match="one of each per run"):
         performance.effort_report(runs, labels[:2])
+
+
+# -- issue 24: windows inside the runs, limits that are limits, costs refused up front -----------
+
+
+@pytest.fixture(scope="module")
+def short(params):
+    return labkit.simulate(params, 25.0, 5.0, delta_f=labkit.course_sine_steer)
+
+
+@pytest.mark.parametrize("t_from", [100.0, 5.001, -1.0, -1e-9])
+def test_a_settling_clock_outside_the_run_is_refused(short, t_from):
+    with pytest.raises(ValueError, match=rf"t_from = {t_from:g} s is outside runs\[0\] \('a'\), "
+                                         r"which runs from 0 s to 5 s"):
+        performance.response_table([short], ["a"], t_from=t_from)
+
+
+def test_a_stopped_run_does_not_bound_the_settling_clock(runs):
+    """The jackknifing run stops near 2 s; a clock started later is inside the two full runs,
+    and the stopped run is reported as never settling (as before)."""
+    assert runs[2].status == "jackknife" and runs[2].t[-1] < 10.0
+    table = performance.response_table(runs, ["open", "steered", "jackknife"], t_from=10.0)
+    assert np.all(np.isinf(table.settling[2]))
+    assert np.all(table.settling[1] >= 0)
+
+
+def test_t_after_outside_the_run_is_refused(short):
+    with pytest.raises(ValueError, match=r"t_after = 6 s is outside runs\[0\]"):
+        performance.effort_report([short], ["a"], t_after=6.0)
+    with pytest.raises(ValueError, match="t_after must be finite"):
+        performance.effort_report([short], ["a"], t_after=float("nan"))
+
+
+@pytest.mark.parametrize("limits, error, words", [
+    ([-5], TypeError, r"limits\[0\] must be None \(no limit\) or a dict"),
+    ([{"delta_t": -5}], ValueError, r"limits\[0\]\['delta_t'\] must be positive \(rad\), got -5"),
+    ([{"delta_t": 0}], ValueError, r"limits\[0\]\['delta_t'\] must be positive"),
+    ([{"DeltaM": float("inf")}], ValueError, r"limits\[0\]\['DeltaM'\] must be finite"),
+    ([{"delta_t": (0.1, -0.1)}], ValueError, "low < high"),
+    ([{"delta_t": (1, 2, 3)}], ValueError, r"a pair \(low, high\), got shape \(3,\)"),
+    ([{"deltaM": 1}], ValueError, "unknown input 'deltaM'.*did you mean 'DeltaM'"),
+])
+def test_limits_that_are_not_limits_are_refused(short, limits, error, words):
+    with pytest.raises(error, match=words):
+        performance.effort_report([short], ["a"], limits=limits)
+
+
+def test_an_asymmetric_limit_is_read_as_the_run_applied_it(model, params):
+    d = lqr.design(model, params, 30.0, "delta_t", [1, 1, 1, 1])
+    lim = {"delta_t": (-0.004, 0.01)}
+    run = labkit.simulate(params, 25.0, 5.0, delta_f=labkit.course_sine_steer, feedback=d, limits=lim)
+    report = performance.effort_report([run], ["δt"], [lim], t_after=4.0)
+    top = np.isclose(run.delta_t, 0.01, rtol=1e-9, atol=0)
+    bottom = np.isclose(run.delta_t, -0.004, rtol=1e-9, atol=0)
+    assert top.any() and bottom.any()   # both bounds are reached in this run
+    assert report.at_limit[0] == pytest.approx(np.sum(np.diff(run.t)[(top | bottom)[:-1]]), rel=1e-12)
+
+
+@pytest.mark.parametrize("values, speeds, designs, words", [
+    (3000, 3000, 1, r"1 controller\(s\) × 3000 values is 3000 closed loops.*more than the 1000 "
+                    r"allowed \(labkit.performance.MAX_CLOSED_LOOPS\); use fewer"),
+    (400, 5000, 2, r"2 controller\(s\) × 400 values × 5000 speeds is 4000000 eigenvalue problems.*"
+                   r"more than the 1000000 allowed \(labkit.stability.MAX_MAP_POINTS\)"),
+])
+def test_a_costly_robustness_map_is_refused_before_any_work(model, params, monkeypatch, values,
+                                                            speeds, designs, words):
+    d = lqr.design(model, params, 30.0, "DeltaM", [1e6, 1e7, 1e7, 1e8])
+    monkeypatch.setattr(performance, "closed_loop_sweep", lambda *a: pytest.fail("work started"))
+    monkeypatch.setattr(performance, "stability_sweep", lambda *a: pytest.fail("work started"))
+    chosen = dict(list({"tv": d, "none": None}.items())[:designs])
+    with pytest.raises(ValueError, match=words):
+        performance.robustness_map(model, params, chosen, "l2t", np.linspace(-0.5, 0.5, values),
+                                   np.linspace(1, 50, speeds))
+
+
+def test_the_largest_allowed_robustness_map_is_computed(model, params, monkeypatch):
+    """At the limit (not above it) the map is made: the limit is a cost bound, not a ban (the
+    work itself is replaced by a stand-in here; only the count of closed loops matters)."""
+    calls = []
+    real_sweep = performance.stability_sweep
+    monkeypatch.setattr(performance, "stability_sweep",
+                        lambda m, p, v: calls.append(1) or real_sweep(m, params, v))
+    monkeypatch.setattr(performance, "critical_speed", lambda *a: None)
+    n = performance.MAX_CLOSED_LOOPS
+    rmap = performance.robustness_map(model, params, {"none": None}, "trailer_scale",
+                                      np.linspace(0.5, 2.0, n), [1.0, 10.0])
+    assert rmap.v_stable.shape == (1, n) and len(calls) == n

@@ -133,3 +133,69 @@ def test_scheduled_sweep_of_a_typical_design_never_calls_control_lqr(model, para
     monkeypatch.setattr(lqr, "_solve", lambda *a: pytest.fail("control.lqr was called"))
     sweep = lqr.closed_loop_sweep(model, params, SPEEDS, d, scheduled=True)
     assert np.all(sweep.eigenvalues.real < 0)
+
+
+# -- issue 24: lqr_batch is public, so it checks its arguments as lqr.design does ----------------
+
+
+def _five(model, params):
+    A, B_all = model.state_space(params, np.linspace(5.0, 45.0, 5))
+    return A, B_all[..., [1]]
+
+
+@pytest.mark.parametrize("change, words", [
+    (dict(R=-1.0), "R must be positive"),
+    (dict(R=0.0), "R must be positive"),
+    (dict(R=np.eye(2)), r"R must be a number for 1 input\(s\), got shape \(2, 2\)"),
+    (dict(R="1"), "R must be numbers, got '1'"),
+    (dict(Q=-np.eye(4)), r"Q\[0, 0\] \(weight on vyc\) is negative"),
+    (dict(Q=np.eye(4) + np.triu(np.ones((4, 4)), 1)), r"Q must be symmetric: Q\[0, 1\]"),
+    (dict(Q=np.array([[1.0, 2, 0, 0], [2, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]])),
+     "Q must be positive semi-definite"),
+    (dict(Q=np.eye(3)), r"Q must be the 4 diagonal weights .* got shape \(3, 3\)"),
+    (dict(Q=[1.0, np.nan, 1.0, 1.0]), r"Q\[1\] \(weight on Ozc\) must be finite"),
+    (dict(A=lambda A, B: A[0]), r"A must be a stack of 4 × 4 .* got shape \(4, 4\)"),
+    (dict(A=lambda A, B: A[:, :3]), r"got shape \(5, 3, 4\)"),
+    (dict(A=lambda A, B: "A"), "A must be a stack of 4 × 4 state matrices"),
+    (dict(A=lambda A, B: np.where(np.arange(16).reshape(4, 4) == 7, np.inf, A)),
+     r"A must be finite: A\[0, 1, 3\] is inf"),
+    (dict(B=lambda A, B: B[:4]), r"B must be .* n = 5 of A .* got shape \(4, 4, 1\)"),
+    (dict(B=lambda A, B: np.where(True, np.nan, B)), r"B must be finite: B\[0, 0, 0\] is nan"),
+    (dict(B=lambda A, B: B[..., :0]), r"m ≥ 1 inputs, got shape \(5, 4, 0\)"),
+])
+def test_lqr_batch_refuses_bad_arguments_naming_them(model, params, change, words):
+    A, B = _five(model, params)
+    args = dict(A=A, B=B, Q=np.eye(4), R=1.0)
+    for key, value in change.items():
+        args[key] = value(A, B) if callable(value) else value
+    with pytest.raises(lqr.LQRError, match=words):
+        riccati.lqr_batch(args["A"], args["B"], args["Q"], args["R"])
+
+
+def test_lqr_batch_refuses_too_many_problems_before_any_work():
+    n = riccati.MAX_BATCH + 1
+    with pytest.raises(lqr.LQRError, match=rf"{n} problems .* more than the {riccati.MAX_BATCH} "
+                                           r"allowed \(labkit.riccati.MAX_BATCH\)"):
+        riccati.lqr_batch(np.zeros((n, 4, 4)), np.zeros((n, 4, 1)), np.eye(4), 1.0)
+
+
+def test_checked_lqr_batch_is_the_unchecked_solve_and_takes_design_forms(model, params):
+    """The public function only adds checks: on checked arguments its result is the private
+    solve's, bit for bit; Q as four diagonal weights and R as a number mean diag(Q) and R·I."""
+    A, B = _five(model, params)
+    Q, R = np.diag([1.0, 10.0, 10.0, 100.0]), np.eye(1)
+    ref = riccati._lqr_batch(A, B, Q, R)
+    for q, r in ((Q, R), ([1.0, 10.0, 10.0, 100.0], 1.0), (Q.tolist(), [[1.0]])):
+        got = riccati.lqr_batch(A, B, q, r)
+        for field in ("L", "P", "accepted", "polished", "eigenvalues"):
+            np.testing.assert_array_equal(getattr(got, field), getattr(ref, field))
+    assert ref.accepted.all()
+
+
+def test_scheduled_sweeps_take_the_unchecked_path(model, params, monkeypatch):
+    """closed_loop_sweep's arguments are checked already (design() checked Q and R); the
+    public lqr_batch's checks are not paid again on every slider move of the tuner."""
+    d = lqr.design(model, params, 30.0, "delta_t", [1, 10, 10, 100])
+    monkeypatch.setattr(riccati, "lqr_batch", lambda *a: pytest.fail("the checked path was used"))
+    sweep = lqr.closed_loop_sweep(model, params, SPEEDS[::4], d, scheduled=True)
+    assert np.all(sweep.eigenvalues.real < 0)

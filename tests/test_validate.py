@@ -185,3 +185,67 @@ def test_read_json_file_names_the_file_the_cause_and_the_remedy(tmp_path):
             V.read_json_file(path, what="the pool", advice="remake it", error=Custom)
         text = str(info.value)
         assert text.startswith(f"the pool {path} cannot be read (") and text.endswith("; remake it")
+
+
+# -- issue 24: one costs rule for every grid, sweep and batch -----------------------------------
+
+
+def _over_limit_calls():
+    """One call per limit, each just above it (the costs rule in labkit._validate's docstring)."""
+    import labkit
+    from labkit import lqr, performance, riccati, studies
+    from labkit.widgets import LQRTuner, TrailerExplorer
+    from tests import reference
+
+    model, params = reference.model(), labkit.load_params()
+    d = lqr.design(model, params, 30.0, "delta_t", [1, 1, 1, 1])
+    run = labkit.simulate(params, 25.0, 20.0)
+    return {
+        "damping_map": lambda: labkit.damping_map(model, params, np.linspace(1, 60, 1001), "l2t",
+                                                  np.linspace(-1, 2, 1000)),
+        "stability_sweep": lambda: labkit.stability_sweep(model, params, np.linspace(1, 50, 1_000_001)),
+        "stability_boundaries": lambda: studies.stability_boundaries(model, params, "l2t",
+                                                                     np.linspace(0, 1, 1001)),
+        "scheduled": lambda: lqr.closed_loop_sweep(model, params, np.linspace(1, 50, 1001), d,
+                                                   scheduled=True),
+        "lqr_batch": lambda: riccati.lqr_batch(np.zeros((100_001, 4, 4)), np.zeros((100_001, 4, 1)),
+                                               np.eye(4), 1.0),
+        "robustness_loops": lambda: performance.robustness_map(model, params, {"a": d, "b": None},
+                                                               "l2t", np.zeros(501), [10.0, 20.0]),
+        "robustness_points": lambda: performance.robustness_map(model, params, {"a": d}, "l2t",
+                                                                np.zeros(1000), np.linspace(1, 50, 1001)),
+        "simulate_steps": lambda: labkit.simulate(params, 25.0, 2e4 + 1, dt=1.0),
+        "simulate_points": lambda: labkit.simulate(params, 25.0, 10.0, dt=1e-6),
+        "animation": lambda: labkit.plots.animate_top_view(run, fps=60, speedup=1),
+        "explorer_speeds": lambda: TrailerExplorer(model, params, speeds=np.linspace(1, 80, 5001)),
+        "tuner_run": lambda: LQRTuner(model, params, "delta_t", t_end=60.5),
+    }
+
+
+LIMITED = ("animation", "damping_map", "explorer_speeds", "lqr_batch", "robustness_loops",
+           "robustness_points", "scheduled", "simulate_points", "simulate_steps",
+           "stability_boundaries", "stability_sweep", "tuner_run")
+
+
+@pytest.fixture(scope="module")
+def over_limit():
+    calls = _over_limit_calls()
+    assert sorted(calls) == sorted(LIMITED)
+    return calls
+
+
+@pytest.mark.parametrize("which", LIMITED)
+def test_every_cost_limit_is_refused_in_one_wording_naming_its_constant(over_limit, which):
+    """What was asked, '…: that is more than the N allowed (labkit.….MAX_…); remedy', and the
+    constant named holds N: a reader can find and read the limit."""
+    import importlib
+    import re
+
+    with pytest.raises(ValueError) as info:
+        over_limit[which]()
+    text = str(info.value)
+    found = re.search(r"\S: that is more than the (\d+) allowed \((labkit(?:\.\w+)+)\); \S", text)
+    assert found, text
+    module, _, constant = found.group(2).rpartition(".")
+    assert constant.startswith("MAX_")
+    assert getattr(importlib.import_module(module), constant) == int(found.group(1))

@@ -327,3 +327,30 @@ def test_blitted_layers_give_the_same_picture_as_a_full_redraw(explorer):
     explorer._pending.add("l2t")
     explorer.settle()
     assert explorer.png() == blitted
+
+
+# -- issue 24: every numeric constructor argument is checked before any work ---------------------
+
+
+@pytest.mark.parametrize("kw, words", [
+    (dict(dpi=0), r"TrailerExplorer: dpi must be at least 20 and at most 400 dots per inch, got 0"),
+    (dict(dpi=-5), "TrailerExplorer: dpi must be at least 20"),
+    (dict(dpi=float("nan")), "TrailerExplorer: dpi must be finite, got nan"),
+    (dict(dpi="96"), "TrailerExplorer: dpi must be a real number"),
+    (dict(pixel_ratio=0), "TrailerExplorer: pixel_ratio must be at least 0.5"),
+    (dict(delay=-1), "TrailerExplorer: delay must be at least 0 and at most 5 s, got -1"),
+    (dict(dpi=400, pixel_ratio=4), r"renders 1600 dots per inch .* more than the 800 allowed "
+                                   r"\(labkit.widgets.panel.MAX_RENDER_DPI\)"),
+    (dict(speeds=np.linspace(1, 80, 100_000)), r"speeds holds 100000 speeds.*5000 allowed "
+                                                r"\(labkit.widgets.panel.MAX_PANEL_SPEEDS\)"),
+    (dict(v_max=-1), "v_max must be a positive, finite speed"),
+])
+def test_bad_numbers_are_refused_before_any_work(model, params, monkeypatch, kw, words):
+    monkeypatch.setattr(trailer_explorer, "stability_sweep", lambda *a: pytest.fail("work started"))
+    with pytest.raises(ValueError, match=words):
+        TrailerExplorer(model, params, **kw)
+
+
+def test_numpy_numbers_are_numbers_for_the_display(model, params):
+    panel = TrailerExplorer(model, params, dpi=np.float32(48), pixel_ratio=np.int64(2), delay=0)
+    assert panel.figure.get_dpi() == 96.0 and panel.errors == []

@@ -259,3 +259,35 @@ def test_an_update_that_leaves_the_gain_unchanged_reuses_the_run(tuner, monkeypa
     tuner.settle()
     assert tuner.run is run and tuner.fixed.critical == fixed.critical
     assert tuner.renders > 1 and tuner.errors == []
+
+
+# -- issue 24: every numeric constructor argument is checked before any work ---------------------
+
+
+@pytest.mark.parametrize("kw, error, words", [
+    (dict(dpi=0), ValueError, "LQRTuner: dpi must be at least 20 and at most 400 dots per inch, got 0"),
+    (dict(delay=float("inf")), ValueError, "LQRTuner: delay must be finite"),
+    (dict(limits={"delta_t": -1}), ValueError, r"limits\['delta_t'\] must be positive \(rad\), got -1"),
+    (dict(limits={"DeltaM": 0}), ValueError, r"limits\['DeltaM'\] must be positive \(N·m\)"),
+    (dict(limits={"delta_t": (-0.1, 0.1)}), ValueError, "one positive bound a"),
+    (dict(limits={"dt": 0.1}), ValueError, "unknown input 'dt'"),
+    (dict(limits=[0.1]), TypeError, "limits must be a dict"),
+    (dict(t_end=1e4), ValueError, r"t_end = 10000 s .* 60 allowed \(labkit.widgets.lqr_tuner.MAX_RUN_SECONDS\)"),
+    (dict(dt=1e-5), ValueError, r"8e\+05 output points .* 20000 allowed"),
+    (dict(rtol=1e-15), ValueError, "rtol must be at least 1e-10 and at most 0.01, got 1e-15"),
+    (dict(rtol=0.5), ValueError, "rtol must be at least 1e-10"),
+    (dict(scheduled_speeds=np.linspace(1, 50, 2000)), ValueError,
+     r"scheduled_speeds holds 2000 speeds.*1000 allowed \(labkit.lqr.MAX_SCHEDULED_SPEEDS\)"),
+    (dict(speeds=np.linspace(1, 50, 6000)), ValueError, r"6000 speeds.*MAX_PANEL_SPEEDS"),
+])
+def test_bad_numbers_are_refused_before_any_work(model, params, monkeypatch, kw, error, words):
+    monkeypatch.setattr(lqr_tuner, "stability_sweep", lambda *a: pytest.fail("work started"))
+    monkeypatch.setattr(lqr_tuner, "simulate", lambda *a, **k: pytest.fail("work started"))
+    with pytest.raises(error, match=words):
+        LQRTuner(model, params, "delta_t", **kw)
+
+
+def test_limits_given_are_the_limits_drawn(model, params):
+    panel = LQRTuner(model, params, "delta_t", limits={"delta_t": np.float64(0.05)}, **FAST)
+    assert panel.errors == [] and panel._limits == {"delta_t": 0.05}
+    assert np.abs(panel.run.delta_t).max() <= 0.05 * (1 + 1e-9)
