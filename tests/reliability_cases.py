@@ -170,14 +170,15 @@ def _fifo(name: str) -> Callable[[Env], Path]:
 # -- issue 24, costs and public API --
 
 
-def _batch(Q: Any = None, R: Any = 1.0, *, A: Any = None, B: Any = None) -> Callable[[Env], Any]:
-    """``riccati.lqr_batch`` on five speeds of the model (δt), with one argument replaced."""
+def _batch(Q: Any = None, R: Any = None, *, A: Any = None, B: Any = None) -> Callable[[Env], Any]:
+    """``riccati.lqr_batch`` on five speeds of the model (δt), Q = I and R = [[1]] (the shapes it
+    documented before it took design's forms too), with one argument replaced."""
     def call(env: Env):
         from labkit import riccati
 
         a, b = env.model.state_space(env.params, np.linspace(5.0, 45.0, 5))
         return riccati.lqr_batch(a if A is None else A(a), b[..., [1]] if B is None else B(b),
-                                 np.eye(4) if Q is None else Q, R)
+                                 np.eye(4) if Q is None else Q, np.eye(1) if R is None else R)
     return call
 
 
@@ -358,7 +359,7 @@ CASES: list[Case] = [
          lambda e: saved_work.save_equations(None, e.folder / "saved"),
          Refusal(checks.CheckFailed, ("nothing saved",)), keeps=_equations_kept),
     # -- issue 24, costs and public API --
-    Case("lqr_batch_R_negative", SW, _batch(R=-1.0),
+    Case("lqr_batch_R_negative", SW, _batch(R=np.array([[-1.0]])),
          Refusal(lqr.LQRError, ("R must be positive", "got -1"))),
     Case("lqr_batch_Q_negative_definite", SW, _batch(Q=-np.eye(4)),
          Refusal(lqr.LQRError, ("Q[0, 0]", "negative", "zero or positive"))),
