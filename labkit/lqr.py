@@ -400,7 +400,7 @@ def _scheduled(A: np.ndarray, B: np.ndarray, design: LQRDesign,
     """Gains and closed-loop eigenvalues of an LQR re-designed at every speed: all speeds in one
     batched solve (:func:`labkit.riccati.lqr_batch`), :func:`control.lqr` where that solve is
     ill-conditioned (which also names the speed where no LQR exists)."""
-    from .riccati import _lqr_batch   # A and B from the model, Q and R checked by design()
+    from .riccati import _lqr_batch  # A and B from the model, Q and R checked by design()
 
     batch = _lqr_batch(A, B, design.Q, design.R)
     gains, eig = batch.L, batch.eigenvalues

@@ -19,8 +19,16 @@ from ..plots.cached_text import CachedText
 from ..plots.control import plot_min_damping
 from ..simulation import course_sine_steer, simulate
 from ..stability import StabilitySweep, critical_speed, stability_sweep
-from .panel import (DPI, FloatLogSlider, FloatSlider, Panel, check_display, freeze_layout,
-                    panel_speeds, settled)
+from .panel import (
+    DPI,
+    FloatLogSlider,
+    FloatSlider,
+    Panel,
+    check_display,
+    freeze_layout,
+    panel_speeds,
+    settled,
+)
 
 __all__ = ["LQRTuner", "MAX_RUN_SECONDS", "MAX_RUN_POINTS", "RTOL_RANGE"]
 

@@ -14,8 +14,16 @@ from ..linear_model import LinearModel
 from ..params import Params
 from ..plots.stability import MODE_COLORS, coinciding_modes, plot_damping, plot_locus
 from ..stability import CriticalSpeed, critical_speed, damping_ratio, stability_sweep
-from .panel import (DPI, FloatLogSlider, FloatSlider, Panel, check_display, freeze_layout,
-                    panel_speeds, settled)
+from .panel import (
+    DPI,
+    FloatLogSlider,
+    FloatSlider,
+    Panel,
+    check_display,
+    freeze_layout,
+    panel_speeds,
+    settled,
+)
 
 __all__ = ["TrailerExplorer"]
 
