@@ -22,6 +22,7 @@ import contextlib
 import dataclasses
 import multiprocessing
 import os
+import shutil
 import time
 import warnings
 from collections.abc import Callable
@@ -706,6 +707,40 @@ def _settling_at_end_right(table, env: Env) -> bool:
     return bool(np.all((table.settling == 0) | np.isinf(table.settling)))
 
 
+# -- issue 24, layouts --
+# A class folder as an LMS download or unzip leaves it; the import alone (no course, no sandbox).
+
+NB = "02-linearisation.ipynb"
+
+
+def _layout(name: str, files: tuple[str, ...]) -> Callable[[Env], Any]:
+    """import_submissions of a fresh class folder holding ``files`` (paths under DIR); returns
+    (notes, refused, the ids that have a copy in submitted/)."""
+    def call(env: Env):
+        from labkit.instructor.submissions import import_submissions, refused
+
+        where = _case_dir(env, f"layout-{name}")
+        shutil.rmtree(where, ignore_errors=True)
+        for rel in files:
+            (where / "download" / rel).parent.mkdir(parents=True, exist_ok=True)
+            (where / "download" / rel).write_text("{}", encoding="utf-8")
+        state: dict = {}
+        notes = import_submissions(where / "download", where / "course", [NB], state)
+        copied = sorted(p.parent.parent.name for p in (where / "course" / "submitted").glob(f"*/*/{NB}"))
+        return notes, refused(state), copied
+    return call
+
+
+def _imported_as(ids: list[str], listed: dict[str, str]) -> Callable[[Any, Env], bool]:
+    """The import made exactly ``ids`` and listed each path of ``listed`` with that kind."""
+    def right(value, env: Env) -> bool:
+        notes, refusals, copied = value
+        kinds = {r.path: r.kind for r in refusals}
+        return sorted(notes) == sorted(ids) and copied == sorted(ids) and \
+            all(kinds.get(path) == kind for path, kind in listed.items())
+    return right
+
+
 SW, HANG, UNCLEAR, EXTRA = "silently wrong", "hang", "unclear", "(added)"
 E6a = checks.check_critical_speed_estimate
 
@@ -1068,6 +1103,27 @@ CASES: list[Case] = [
     Case("animation_fps_1000", EXTRA,
          lambda e: labkit.plots.animate_top_view(_runs(e, t_end=20.0)[0], fps=1000),
          Refusal(ValueError, ("animate_top_view", "2001 frames", "1000 allowed", "lower fps"))),
+    # -- issue 24, layouts --
+    Case("layout_notebooks_one_folder_deeper", SW,
+         _layout("deep", (f"jane/attempt1/{NB}", f"bo/{NB}")),
+         Answer(_imported_as(["bo", "jane"], {}), "students jane and bo (not attempt1)")),
+    Case("layout_hidden_folder_is_named", SW,
+         _layout("hidden", (f".jane/{NB}", f"bo/{NB}")),
+         Answer(_imported_as(["bo"], {".jane": "hidden folder"}), "bo imported, .jane listed as hidden")),
+    Case("layout_macos_metadata_is_named", EXTRA,
+         _layout("macosx", (f"__MACOSX/bo/._{NB}", f"bo/{NB}")),
+         Answer(_imported_as(["bo"], {"__MACOSX": "macOS metadata"}), "bo imported, __MACOSX listed")),
+    Case("layout_folder_without_notebook_is_named", EXTRA,
+         _layout("empty", ("ann/notes.txt", f"bo/{NB}")),
+         Answer(_imported_as(["bo"], {"ann": "no notebook"}), "bo imported, ann listed: no notebook")),
+    Case("layout_two_attempts_are_refused_by_name", EXTRA,
+         _layout("attempts", (f"jane/attempt1/{NB}", f"jane/attempt2/{NB}", f"bo/{NB}")),
+         Answer(_imported_as(["bo"], {"jane": "notebooks in several folders"}),
+                "bo imported, jane listed with both folders")),
+    Case("layout_notebook_loose_in_dir_is_named", EXTRA,
+         _layout("loose", (NB, f"bo/{NB}")),
+         Answer(_imported_as(["bo"], {NB: "notebook outside a student folder"}),
+                "the loose notebook listed")),
 ]
 
 
