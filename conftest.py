@@ -32,7 +32,8 @@ _NOTEBOOK_GROUP = {"tests/test_environment.py"}
 #: the same time (seconds of one serial run on the shared 2-core machine at a load of 4-6:
 #: test_grade about 800 with its graded class, test_browser 350, test_install 300, the notebooks
 #: 250 with test_environment, test_student_walk 200, test_release 100, everything else under 60)
-_LONGEST_FIRST = ("tests/test_grade.py", "tests/test_browser.py", "tests/test_install.py",
+_LONGEST_FIRST = ("tests/test_grade.py", "tests/test_browser.py", "tests/test_blas_kernels.py",
+                  "tests/test_install.py",
                   "notebooks", "tests/test_student_walk.py", "tests/test_release.py")
 
 

@@ -58,7 +58,9 @@ def _cpu_flags() -> set[str]:
 def _runnable() -> list[str]:
     flags = _cpu_flags()
     out = [name for name, (_, needs) in KERNELS.items() if needs <= flags]
-    return out if "SkylakeX" in out else out[:2] + out[3:]   # Sandybridge only in SkylakeX's place
+    if "SkylakeX" in out and "Sandybridge" in out:
+        out.remove("Sandybridge")                    # Sandybridge only in SkylakeX's place
+    return out
 
 
 def _environment(kernel: str) -> dict[str, str]:
