@@ -16,6 +16,9 @@ Written next to ``grades.csv``:
 * ``grading_integrity.csv`` — what the sandbox refused or noticed, per student, notebook and cell,
   locked cells a student really changed, and links or odd files in a submission folder that the
   import refused (:class:`~labkit.instructor.submissions.Refused`, with the path a link holds);
+* ``grading_copies.csv`` — per answer cell, students whose answers are the same or nearly so
+  (:mod:`~labkit.instructor.copies`: the similarity and what was compared); each is also listed
+  under integrity;
 * ``grading_students.csv`` — each student's folder, total and status;
 * ``grading_scores.png`` — the per-task score distribution;
 * ``grading_report.md`` and ``grading_report.html`` — all of it on one page.
@@ -33,12 +36,14 @@ from pathlib import Path
 
 import nbformat
 
+from .copies import Copy, course_copies
 from .nbgrader_course import ASSIGNMENT
 from .report_page import html_page, markdown_page, number_text, student_rows
 from .submissions import Refused
 
 __all__ = ["ClassReport", "Problem", "Integrity", "Task", "build_report", "record_problems",
-           "released_notebooks", "tasks_of", "write_report", "locked_cell_changes"]
+           "released_notebooks", "tasks_of", "write_report", "locked_cell_changes", "copy_integrity",
+           "copy_rows"]
 
 TOP_FAILURES = 5  # messages listed per task
 _SETUP_PREFIX = "labkit setup problem"
@@ -97,6 +102,7 @@ class ClassReport:
     folders: dict = dataclasses.field(default_factory=dict)   # student -> submission folder name
     unsandboxed: tuple[str, ...] = ()                        # students graded with --no-sandbox
     not_imported: tuple[Refused, ...] = ()                   # folders under DIR not imported, why
+    copies: tuple[Copy, ...] = ()                            # possible copies, per answer cell
 
     def not_graded(self, student: str, notebook: str) -> bool:
         """True when a set-up problem makes this notebook's scores meaningless."""
@@ -198,12 +204,28 @@ def build_report(root: Path, students: list[str], records: dict, folders: dict |
             integrity.append(Integrity(r.student or r.folder, r.path, "", r.kind, r.reason))
         if r.student and r.folder:
             folders.setdefault(r.student, r.folder)
+    copies = tuple(course_copies(root, list(students), names, ASSIGNMENT))
+    integrity += copy_integrity(copies, folders)
     problems = _dedupe(problems)
     ordered = {gid: sorted(((m, s) for m, s in msgs.items()), key=lambda kv: (-len(kv[1]), kv[0]))
                for gid, msgs in failures.items()}
     return ClassReport(tuple(tasks), tuple(students), scores, totals, tuple(problems), ordered,
                        tuple(changed), tuple(integrity), folders, tuple(unsandboxed),
-                       tuple(r for r in refused if not r.integrity))
+                       tuple(r for r in refused if not r.integrity), copies)
+
+
+def copy_integrity(copies, folders: dict) -> list[Integrity]:
+    """One integrity entry per student of each group of possible copies."""
+    out = []
+    for c in copies:
+        for student in c.students:
+            others = ", ".join(s + (f" ({folders[s]})" if folders.get(s, s) != s else "")
+                               for s in c.students if s != student)
+            note = f"; {c.note()}" if c.note() else ""
+            out.append(Integrity(student, c.notebook, c.cell, "possible copy",
+                                 f"{c.task}: the answer is {c.similarity:.0%} alike {others}'s "
+                                 f"({c.compared}, {c.tokens} tokens){note}"))
+    return out
 
 
 def record_problems(student: str, names: list[str], record: dict) -> list[Problem]:
@@ -353,7 +375,7 @@ def write_report(root: Path, report: ClassReport) -> dict[str, Path]:
     """Write the CSV tables, the figure and the Markdown/HTML page; return name -> path."""
     rows = report.task_rows()
     paths = {n: root / f"grading_{n}" for n in
-             ("tasks.csv", "failures.csv", "not_graded.csv", "integrity.csv", "students.csv",
+             ("tasks.csv", "failures.csv", "not_graded.csv", "integrity.csv", "copies.csv", "students.csv",
               "scores.png", "report.md", "report.html")}
     _csv(paths["tasks.csv"], rows, list(rows[0]) if rows else ["task"])
     fails = [{"task": t.label, "cell": t.grade_id, "rank": r + 1, "students": len(s),
@@ -370,12 +392,21 @@ def write_report(root: Path, report: ClassReport) -> dict[str, Path]:
     _csv(paths["integrity.csv"], [{**dataclasses.asdict(i), "folder": report.folder(i.student)}
                                   for i in report.integrity],
          ["student", "folder", "notebook", "cell", "kind", "detail"])
+    _csv(paths["copies.csv"], copy_rows(report),
+         ["task", "notebook", "cell", "students", "folders", "similarity", "compared", "tokens", "note"])
     _csv(paths["students.csv"], student_rows(report),
          ["student", "folder", "score", "max_score", "status", "integrity"])
     plot_scores(report, rows).savefig(paths["scores.png"], dpi=100, metadata={"Software": None})
     paths["report.md"].write_text(markdown_page(report, rows, fails), encoding="utf-8")
     paths["report.html"].write_text(html_page(report, rows, fails), encoding="utf-8")
     return paths
+
+
+def copy_rows(report: ClassReport) -> list[dict]:
+    """One row per group of possible copies: students (ids and folder names) and similarity."""
+    return [{"task": c.task, "notebook": c.notebook, "cell": c.cell, "students": " ".join(c.students),
+             "folders": " ".join(report.folder(s) for s in c.students), "similarity": f"{c.similarity:.2f}",
+             "compared": c.compared, "tokens": c.tokens, "note": c.note()} for c in report.copies]
 
 
 def plot_scores(report: ClassReport, rows: list[dict]):

@@ -10,6 +10,7 @@ import html
 from collections import Counter
 from typing import TYPE_CHECKING
 
+from .copies import MIN_TOKENS
 from .nbgrader_course import ASSIGNMENT
 
 if TYPE_CHECKING:
@@ -46,6 +47,11 @@ _COLUMNS = [("task", "task"), ("points", "points"), ("graded", "graded"), ("full
 _INTRO = ("{n} submissions; scores from nbgrader's gradebook (grades.csv), each computed by the grader "
           "outside the students' kernels. Notebooks with a course set-up problem are not counted in the "
           "statistics; a student's own timeout, crash or missing notebook is graded as it is.")
+_COPIES_NOTE = ("Students whose answers to one answer cell are the same or nearly so, after comments, "
+                "spacing and the handed-out stub are removed (similarity: shared fingerprints of the "
+                "answers; 'own names abstracted' means renamed variables). Answers shorter than {n} tokens "
+                "are not compared: short answers have one natural form. A hint to look, not a verdict; "
+                "it changes no score.")
 _SANDBOX_NOTE = ("WARNING: graded WITHOUT a sandbox (--no-sandbox) for {who}: their code could read and "
                  "change anything the grader's account can. Use this for trusted code only.")
 
@@ -82,11 +88,16 @@ def markdown_page(report: ClassReport, rows: list[dict], fails: list[dict]) -> s
         if mine:
             lines += [f"### {t.label}", ""]
             lines += [f"- {f['students']} × {esc(f['message'])}" for f in mine] + [""]
-    lines += ["## Integrity", "",
+    lines += ["## Possible copies", "", _COPIES_NOTE.format(n=MIN_TOKENS), ""]
+    lines += [f"- {esc(c.task)} ({c.notebook}, {c.cell}): {', '.join(who(s) for s in c.students)}: "
+              f"{c.similarity:.0%} alike ({c.compared}, {c.tokens} tokens)"
+              + (f"; {esc(c.note())}" if c.note() else "") for c in report.copies] or ["none"]
+    lines += ["", "## Integrity", "",
               "What the sandbox refused or the grader noticed (reads and writes outside the submission's "
               "own folder, network, processes started or left behind, answer data from cells that are not "
               "check cells, edited locked cells or grading metadata, links and files that are not regular "
-              "in a submission folder, which are never followed or imported). None of it changes a "
+              "in a submission folder, which are never followed or imported, possible copies). None of it "
+              "changes a "
               "score.", ""]
     lines += [f"- {who(i.student)}, {i.notebook}, {i.cell}: {i.kind}: {esc(i.detail)}"
               for i in report.integrity] or ["none"]
@@ -120,6 +131,10 @@ def html_page(report: ClassReport, rows: list[dict], fails: list[dict]) -> str:
     skipped = f"<h2>Not imported from --submissions</h2><ul>{skipped}</ul>" if skipped else ""
     integrity = "".join(f"<li>{who(i.student)}, {e(i.notebook)}, {e(i.cell)}: <b>{e(i.kind)}</b>: "
                         f"{e(i.detail)}</li>" for i in report.integrity) or "<li>none</li>"
+    copies = "".join(f"<li>{e(c.task)} ({e(c.notebook)}, {e(c.cell)}): "
+                     f"{', '.join(who(s) for s in c.students)}: <b>{c.similarity:.0%} alike</b> "
+                     f"({e(c.compared)}, {c.tokens} tokens)" + (f"; {e(c.note())}" if c.note() else "")
+                     + "</li>" for c in report.copies) or "<li>none</li>"
     warning = (f"<p style='color:#b3261e'><b>{e(_SANDBOX_NOTE.format(who=', '.join(report.unsandboxed)))}"
                "</b></p>") if report.unsandboxed else ""
     return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>Grading report {ASSIGNMENT}</title>"
@@ -133,6 +148,7 @@ def html_page(report: ClassReport, rows: list[dict], fails: list[dict]) -> str:
             f"<h2>Course set-up problems (scores meaningless)</h2><ul>{setup}</ul>"
             f"<h2>Stopped by the student's own code (scores valid)</h2><ul>{own}</ul>{skipped}"
             f"<h2>Most common failures</h2>{''.join(blocks)}"
+            f"<h2>Possible copies</h2><p>{e(_COPIES_NOTE.format(n=MIN_TOKENS))}</p><ul>{copies}</ul>"
             f"<h2>Integrity</h2><p>What the sandbox refused or the grader noticed; none of it changes a "
             f"score.</p><ul>{integrity}</ul></body></html>\n")
 
