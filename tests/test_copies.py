@@ -18,7 +18,8 @@ from labkit.instructor.nbgrader_course import ASSIGNMENT
 NAME = "04-x.ipynb"
 STUB = ("f = None  # your answer: [f1, f2, f3, f4]\n# YOUR CODE HERE\nraise NotImplementedError()")
 WRITTEN_STUB = "YOUR ANSWER HERE"
-GIVEN = "import sympy as sp\ncar = [Fyf + Fyr - mc * vyc_dot, Ic * Ozc_dot - l1c * Fyf]\ntrailer = [Fyt - mt * vyt_dot]"
+GIVEN = ("import sympy as sp\ncar = [Fyf + Fyr - mc * vyc_dot, Ic * Ozc_dot - l1c * Fyf]\n"
+         "trailer = [Fyt - mt * vyt_dot]")
 
 MODEL = """\
 tires = {Fyf: 2 * kf * alpha_f, Fyr: 2 * kr * alpha_r, Fyt: 2 * kt * alpha_t}
@@ -200,7 +201,21 @@ def test_the_class_report_lists_possible_copies_per_task(tmp_path, monkeypatch):
     assert [(r["task"], r["students"], r["folders"], float(r["similarity"])) for r in rows] == [
         ("Task 4", "ann bo", "ann Bo Smith_123_assignsubmission_file", 1.0)]
     page = paths["report.md"].read_text(encoding="utf-8")
-    assert "## Possible copies" in page and "**ann**, **bo** (Bo Smith_123_assignsubmission_file): 100% alike" in page
+    assert "## Possible copies" in page
+    assert "**ann**, **bo** (Bo Smith_123_assignsubmission_file): 100% alike" in page
     assert "Possible copies" in paths["report.html"].read_text(encoding="utf-8")
     students_csv = {r["student"]: r["integrity"] for r in csv.DictReader(open(paths["students.csv"]))}
     assert students_csv["ann"] == "possible copy: 1" and students_csv["dee"] == ""
+
+
+def test_the_command_summary_names_each_group(tmp_path):
+    from labkit.instructor.grade import GradeRun, summary
+    from labkit.instructor.grade_report import ClassReport
+
+    group = copies.Copy("Task 4", NAME, "task4-answer", ("ann", "bo"), 0.93, "code, own names abstracted", 80)
+    report = ClassReport((), ("ann", "bo"), {}, {}, (), {}, (), copies=(group,))
+    text = summary(GradeRun(tmp_path, False, ("ann", "bo"), (), {}, {}, report))
+    assert "possible copies: 1 group(s)" in text
+    assert "Task 4: ann, bo (93% alike, code, own names abstracted)" in text
+    assert "possible copies" not in summary(GradeRun(tmp_path, False, (), (), {}, {},
+                                                     ClassReport((), (), {}, {}, (), {}, ())))

@@ -141,7 +141,7 @@ def code_tokens(source: str, course_names: frozenset | set = frozenset()) -> lis
             parts = _FALLBACK.findall(line.split("#", 1)[0])
             if parts:
                 lines.append((tuple(parts), tuple(_abstract(p, prev, course_names)
-                                                  for prev, p in zip([""] + parts, parts))))
+                                                  for prev, p in zip([""] + parts, parts, strict=False))))
         return lines
 
 

@@ -368,6 +368,11 @@ def summary(run: GradeRun) -> str:
     if flagged:
         lines.append(f"integrity: {len(report.integrity)} item(s) for {', '.join(flagged)} "
                      "(see the report)")
+    if report.copies:
+        lines.append(f"possible copies: {len(report.copies)} group(s) of students with the same or nearly "
+                     "the same answer (grading_copies.csv)")
+        lines += [f"  {c.task}: {', '.join(c.students)} ({c.similarity:.0%} alike, {c.compared})"
+                  for c in report.copies]
     root = run.course
     if (root / "grading_variants.csv").is_file():
         lines.append(f"variants: {root / 'grading_variants.csv'} (each student's parameters and "
