@@ -140,9 +140,10 @@ def main(argv: list[str] | None = None) -> int:
 
             root = make_course(args.dir, timeout=args.timeout, force=args.force, log=print,
                                variants=args.variants)
-            print(f"nbgrader course folder: {root}\n  cd {root}\n"
-                  f"  nbgrader generate_assignment {ASSIGNMENT}\n"
-                  f"  nbgrader autograde {ASSIGNMENT}")
+            print(f"nbgrader course folder: {root}\n"
+                  f"grade a class there (each submission in its own sandbox; never run nbgrader "
+                  f"autograde on students' work, it runs their code with your rights):\n"
+                  f"  python -m labkit grade {root} --submissions DIR_OR_ZIP")
     except InstructorError as exc:
         print(f"labkit {args.command}: {exc}", file=sys.stderr)
         return 1

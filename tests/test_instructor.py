@@ -269,3 +269,13 @@ def test_without_the_notebooks_the_check_cells_are_compared_with_the_judges(tmp_
     text = str(info.value)
     assert "no verdict for: task1-old-check (01-derivation.ipynb)" in text
     assert "missing from the course: task1-check" in text and "--force" in text
+
+
+def test_the_course_command_names_the_sandboxed_grader_never_nbgrader_autograde(tmp_path, capsys):
+    from labkit.__main__ import main
+
+    assert main(["course", str(tmp_path / "course")]) == 0
+    out = capsys.readouterr().out
+    commands = [line.strip() for line in out.splitlines() if line.startswith("  ")]
+    assert commands == [f"python -m labkit grade {tmp_path / 'course'} --submissions DIR_OR_ZIP"]
+    assert "never run nbgrader autograde" in out

@@ -2,10 +2,10 @@
 
 The notebooks in ``notebooks/`` are nbgrader source notebooks as they are (solution and hidden
 test markers, cell metadata), so the course folder only needs a configuration and a copy of
-them under ``source/<assignment>/``.  Then the usual commands work in that folder::
-
-    nbgrader generate_assignment car_trailer
-    nbgrader autograde car_trailer
+them under ``source/<assignment>/``.  Students' work is graded there with
+``python -m labkit grade COURSE`` (each submission in a sandbox); nbgrader's own
+``nbgrader autograde car_trailer`` runs students' code with the instructor's rights and is for
+one's own notebooks only.
 """
 
 from __future__ import annotations
