@@ -136,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
             print(summary(grade_course(args.course, args.submissions, regrade=args.regrade,
                                        jobs=args.jobs, sandbox=not args.no_sandbox)))
         else:
-            from .instructor.nbgrader_course import ASSIGNMENT, make_course
+            from .instructor.nbgrader_course import make_course
 
             root = make_course(args.dir, timeout=args.timeout, force=args.force, log=print,
                                variants=args.variants)
