@@ -18,8 +18,10 @@ commands:
   course DIR [--variants SEED]
                           set up an nbgrader course folder for generate_assignment / autograde
   grade COURSE [--submissions DIR|ZIP] [--jobs N] [--regrade] [--no-sandbox]
+        [--max-notebook-mb MB]
                           grade new or changed submissions, each in a sandbox; feedback,
-                          grades.csv, class report
+                          grades.csv, class report (exit 1 when a student could not be
+                          recorded: that student is graded by the next run)
   variants (--seed SEED | --course COURSE) [ID ...] [--ids FILE] [-o CSV]
                           each student's variant with its expected answers, as CSV
 """
@@ -49,6 +51,17 @@ def _jobs(text: str) -> int:
     return value
 
 
+def _megabytes(text: str) -> float:
+    """argparse type of ``--max-notebook-mb``: a number of MB above 0, at most 2048."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number of MB") from None
+    if not 0 < value <= 2048:
+        raise argparse.ArgumentTypeError(f"must be above 0 and at most 2048 MB, got {text}")
+    return value
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit status."""
     # look next to this file, not on sys.path: another labkit installed elsewhere must not lend
@@ -71,6 +84,9 @@ def main(argv: list[str] | None = None) -> int:
     gr.add_argument("--no-sandbox", action="store_true",
                     help="run the submissions without the bubblewrap sandbox: for trusted code only "
                          "(the report says so)")
+    gr.add_argument("--max-notebook-mb", type=_megabytes, default=None, metavar="MB",
+                    help="the largest notebook graded, in MB (default 20; kept for later runs); a "
+                         "larger one is not read and earns 0, listed in the report")
     rel = sub.add_parser("release", help="write the student release into DIR")
     rel.add_argument("dir")
     rel.add_argument("--force", action="store_true", help="replace a previous release in DIR")
@@ -133,8 +149,17 @@ def main(argv: list[str] | None = None) -> int:
         elif args.command == "grade":
             from .instructor.grade import grade_course, summary
 
-            print(summary(grade_course(args.course, args.submissions, regrade=args.regrade,
-                                       jobs=args.jobs, sandbox=not args.no_sandbox)))
+            run = grade_course(args.course, args.submissions, regrade=args.regrade,
+                               jobs=args.jobs, sandbox=not args.no_sandbox,
+                               max_notebook_mb=args.max_notebook_mb)
+            print(summary(run))
+            if run.failed:   # never a silent loss: these students stay to be graded
+                for student, errors in sorted(run.failed.items()):
+                    print(f"labkit grade: {student} was not recorded: {'; '.join(errors)}",
+                          file=sys.stderr)
+                print(f"labkit grade: {len(run.failed)} student(s) not recorded; run the same command "
+                      "again once the cause is fixed, and it grades them", file=sys.stderr)
+                return 1
         else:
             from .instructor.nbgrader_course import ASSIGNMENT, make_course
 
@@ -148,6 +173,13 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     except OSError as exc:  # a folder that cannot be read or written: say which, no traceback
         where = f" ({exc.filename})" if exc.filename else ""
+        import errno
+
+        if exc.errno in (errno.ENOSPC, errno.EDQUOT):
+            print(f"labkit {args.command}: the disk holding {exc.filename or 'the output'} is full "
+                  f"({exc.strerror}): free space on it (or raise the quota) and run the same command "
+                  "again", file=sys.stderr)
+            return 1
         print(f"labkit {args.command}: {exc.strerror or exc}{where}", file=sys.stderr)
         return 1
     return 0

@@ -21,7 +21,10 @@ Pipeline, per run:
    at once, default: the number of cores);
 4. as each worker finishes: nbgrader's autograde records the trusted scores and
    ``generate_feedback`` writes the feedback, then the state file records the student as done —
-   so a run killed halfway leaves every student either fully recorded or to be graded again;
+   so a run killed halfway leaves every student either fully recorded or to be graded again.
+   A student whose recording or feedback fails (a full disk, nbgrader failing) is not marked
+   done: the run goes on with the others, names the cause (a full disk as such), ends with exit
+   status 1 from the command, and the next plain run grades that student again;
 5. ``nbgrader export`` (``grades.csv``) and the class report (:mod:`~labkit.instructor.grade_report`).
 
 A course with per-student variants (``COURSE/labkit_variants.json``, made by ``python -m labkit
@@ -30,7 +33,13 @@ judges every answer on that student's variant (:mod:`~labkit.instructor.course_v
 notebook declaring another variant is listed under integrity, and ``grading_variants.csv``
 lists each student's variant with its expected answers.
 
+A notebook over the size limit (:data:`~labkit.instructor.submissions.MAX_NOTEBOOK_BYTES`, or
+``--max-notebook-mb``, kept in the state for later runs) is never parsed: not imported, not run,
+listed in the report as the student's own doing (a valid score, 0 for that notebook).
+
 ``COURSE/labkit_grading.json`` is the state (hashes of each submission and of the course set-up);
+it and the per-student records are written whole or not at all (a temporary file in the same
+folder, flushed to disk, then renamed over the old one), so a full disk never truncates them;
 ``COURSE/labkit_grading/<student>.json`` keeps what the driver saw for each student (the
 notebooks' statuses, the verdicts, the integrity events), which the report is made from.
 """
@@ -39,10 +48,12 @@ from __future__ import annotations
 
 import concurrent.futures
 import dataclasses
+import errno
 import hashlib
 import json
 import multiprocessing
 import os
+import stat
 import sys
 import tempfile
 from pathlib import Path
@@ -54,11 +65,11 @@ from . import course_checks as checks
 from .course_variants import course_seed, student_table, write_table
 from .nbgrader_course import ASSIGNMENT, run_nbgrader
 from .sandbox import Limits
-from .submissions import folders, import_submissions, refused
+from .submissions import MAX_NOTEBOOK_BYTES, TOO_LARGE, folders, import_submissions, refused, too_large_reason
 from .worker import Job, run_job
 
 __all__ = ["GradeRun", "grade_course", "summary", "submission_hash", "course_limits",
-           "STATE_FILE", "RECORDS"]
+           "STATE_FILE", "RECORDS", "disk_full", "os_error_text"]
 
 STATE_FILE = "labkit_grading.json"
 RECORDS = "labkit_grading"          # one JSON file per student: what the driver saw
@@ -77,7 +88,8 @@ class GradeRun:
     graded, unchanged : tuple of str
         Students graded in this run, and students whose submission and course did not change.
     failed : dict
-        Student -> errors of nbgrader while recording (a course-side problem).
+        Student -> why recording or feedback failed (a course-side problem, a full disk): these
+        students are not marked graded, and the next run grades them again.
     imported : dict
         Student -> notes on the import from ``--submissions``.
     report : object
@@ -101,11 +113,13 @@ class GradeRun:
     cpu: dict = dataclasses.field(default_factory=dict)
     sandboxed: bool = True
     jobs: int = 1
+    max_notebook_bytes: int = MAX_NOTEBOOK_BYTES
 
 
 def grade_course(course: str | Path, submissions: str | Path | None = None, *,
                  progress: TextIO | None = sys.stderr, regrade: bool = False, jobs: int | None = None,
-                 sandbox: bool = True, limits: Limits | None = None) -> GradeRun:
+                 sandbox: bool = True, limits: Limits | None = None,
+                 max_notebook_mb: float | None = None) -> GradeRun:
     """Grade every new or changed submission of a course folder and write the class report.
 
     Parameters
@@ -127,6 +141,11 @@ def grade_course(course: str | Path, submissions: str | Path | None = None, *,
     limits : Limits, optional
         Time, memory, disk and output limits (default: the course's cell limit, see
         :func:`course_limits`).
+    max_notebook_mb : float, optional
+        The largest notebook graded, in MB (2**20 bytes); kept in the grading state, so later
+        runs use it too (default: the last one given, else
+        :data:`~labkit.instructor.submissions.MAX_NOTEBOOK_BYTES`).  A larger notebook is not
+        read, run or graded, and the report lists it as the student's own doing.
 
     Raises
     ------
@@ -146,6 +165,7 @@ def grade_course(course: str | Path, submissions: str | Path | None = None, *,
     if not checks.gradebook(root):
         regrade = True  # a new gradebook holds no score yet: every student is graded into it
     checks.same_notebooks(root)
+    max_bytes = _notebook_limit(root, state, max_notebook_mb)
     from .grade_report import build_report, released_notebooks, write_report  # nbgrader: seconds
     from .gradebook import Course
 
@@ -153,12 +173,12 @@ def grade_course(course: str | Path, submissions: str | Path | None = None, *,
     names = [p.name for p in released_notebooks(root / "release" / ASSIGNMENT)]
     imported = {}
     if submissions is not None:
-        imported = import_submissions(submissions, root, names, state)
+        imported = import_submissions(submissions, root, names, state, max_bytes)
         _write_state(root, state)
     students = _students(root)
     limits = limits or course_limits(root)
     seed = course_seed(root)
-    fingerprint = _course_fingerprint(root, sandbox, limits)
+    fingerprint = _course_fingerprint(root, sandbox, limits, max_bytes)
     todo, unchanged = [], []
     for student in students:
         digest = submission_hash(root / "submitted" / student / ASSIGNMENT, fingerprint)
@@ -170,44 +190,128 @@ def grade_course(course: str | Path, submissions: str | Path | None = None, *,
         bar.step(i + 1, student, "unchanged")
     graded, failed, seconds, cpu = [], {}, {}, {}
     if todo:
+        # a student being graded is not done until recorded again: a run that stops (or fails
+        # to record) before that leaves the student to be graded, even under --regrade
+        if any(state["graded"].pop(s, None) is not None for s, _ in todo):
+            _write_state(root, state)
         with tempfile.TemporaryDirectory(prefix="labkit-grade-") as tmp:
             package = _package(Path(tmp), root, sandbox)
-            recorder = Course(root)
+            recorder = Course(root, max_bytes)
             unprepared: dict[str, list] = {}
-            inputs = {s: _inputs(root, s, names, unprepared) for s, _ in todo}
+            inputs = {s: _inputs(root, s, names, unprepared, max_bytes) for s, _ in todo}
             digests = dict(todo)
-            for student in [s for s, nbs in inputs.items() if not nbs]:
-                recorder.record_empty(student)  # nothing to run: every score 0
             work = [(s, nbs) for s, nbs in inputs.items() if nbs]
             done_count = len(unchanged)
             for student in [s for s, nbs in inputs.items() if not nbs]:
-                _finish(root, state, student, digests[student], None, [], unprepared.get(student, []))
-                graded.append(student)
+                errors = _recorded(root, student, lambda s=student: recorder.record_empty(s) or [])
                 done_count += 1
-                bar.step(done_count, student, "no notebook handed in")
+                if _finish(root, state, student, digests[student], None, errors,
+                           unprepared.get(student, [])):
+                    graded.append(student)
+                    bar.step(done_count, student, "no notebook handed in")
+                else:
+                    failed[student] = errors
+                    bar.step(done_count, student, "NOT RECORDED: " + errors[0])
             for job in _run_jobs(work, package, limits, sandbox, jobs, root, bar, done_count, seed):
-                errors = recorder.record(job.student, job)
-                if errors:
-                    failed[job.student] = errors
-                _finish(root, state, job.student, digests[job.student], job, errors,
-                        unprepared.get(job.student, []))
-                graded.append(job.student)
+                errors = _recorded(root, job.student, lambda j=job: recorder.record(j.student, j))
                 seconds[job.student], cpu[job.student] = job.wall, job.cpu
                 done_count += 1
-                bar.step(done_count, job.student, f"graded in {job.wall:.0f} s ({job.cpu:.0f} s CPU)")
+                # an autograde failure the student's own notebook caused: noted, the score stands
+                own = recorder.own.pop(job.student, [])
+                if _finish(root, state, job.student, digests[job.student], job, errors,
+                           unprepared.get(job.student, []) + own):
+                    graded.append(job.student)
+                    bar.step(done_count, job.student,
+                             f"graded in {job.wall:.0f} s ({job.cpu:.0f} s CPU)")
+                else:
+                    failed[job.student] = errors
+                    bar.step(done_count, job.student, "NOT RECORDED: " + errors[0])
     bar.close()
-    run_nbgrader(root, "export")
-    records = {s: _read_record(root, s) for s in students}
-    report = build_report(root, students, records, folders(state), refused(state))
-    write_report(root, report)
-    table = root / "grading_variants.csv"
-    if seed is not None:
-        names = folders(state)
-        write_table(table, student_table([(s, names.get(s, s)) for s in students], seed))
-    else:
-        table.unlink(missing_ok=True)  # a course that no longer has variants
+    try:
+        run_nbgrader(root, "export")
+        records = {s: _read_record(root, s) for s in students}
+        report = build_report(root, students, records, folders(state), refused(state), max_bytes)
+        write_report(root, report)
+        table = root / "grading_variants.csv"
+        if seed is not None:
+            names = folders(state)
+            write_table(table, student_table([(s, names.get(s, s)) for s in students], seed))
+        else:
+            table.unlink(missing_ok=True)  # a course that no longer has variants
+    except (OSError, InstructorError) as exc:
+        text = os_error_text(exc) if isinstance(exc, OSError) else str(exc)
+        if disk_full(root, text):
+            text = _full_disk(root, text)
+        left = (f"; not recorded, to be graded by the next run: {', '.join(sorted(failed))}"
+                if failed else "")
+        raise InstructorError(f"the grades and the class report could not be written: {text}{left}"
+                              f" ({len(graded)} submission(s) were graded and recorded)") from None
     return GradeRun(root, generated, tuple(graded), tuple(s for s, _ in unchanged), failed, imported,
-                    report, seconds, cpu, sandbox, jobs)
+                    report, seconds, cpu, sandbox, jobs, max_bytes)
+
+
+#: what nbgrader, SQLite and Python say when a disk or a quota is full
+_FULL_TEXTS = ("no space left on device", "disk quota exceeded", "database or disk is full",
+               f"[errno {errno.ENOSPC}]", f"[errno {errno.EDQUOT}]")
+
+
+def disk_full(root: Path, text: str | BaseException) -> bool:
+    """True when ``text`` (an error or its message) says a disk or quota is full, or when the
+    disk holding ``root`` has almost nothing left (under 1 MB)."""
+    if isinstance(text, OSError) and text.errno in (errno.ENOSPC, errno.EDQUOT):
+        return True
+    if any(t in str(text).lower() for t in _FULL_TEXTS):
+        return True
+    try:
+        st = os.statvfs(root)
+    except OSError:
+        return False
+    return st.f_bavail * st.f_frsize < 2 ** 20
+
+
+def _full_disk(root: Path, why: str) -> str:
+    try:
+        st = os.statvfs(root)
+        free = f"{st.f_bavail * st.f_frsize / 2 ** 20:.1f} MB free"
+    except OSError:
+        free = "free space unknown"
+    return (f"the disk holding {root} is full ({free}; {why}): free space on it (or raise the "
+            "quota) and run the same command again")
+
+
+def os_error_text(exc: OSError) -> str:
+    """An OSError as one line: its message and the file it names."""
+    where = f" ({exc.filename})" if getattr(exc, "filename", None) else ""
+    return f"{exc.strerror or exc}{where}"
+
+
+def _recorded(root: Path, student: str, record) -> list[str]:
+    """Run ``record()`` (nbgrader's autograde and feedback for ``student``); [] or why it failed,
+    a full disk named as such."""
+    try:
+        errors = list(record())
+    except OSError as exc:
+        errors = [os_error_text(exc)]
+        if disk_full(root, exc):
+            return [_full_disk(root, errors[0]) + f"; {student} stays to be graded"]
+        return errors
+    if errors and disk_full(root, " ".join(errors)):
+        return [_full_disk(root, errors[0]) + f"; {student} stays to be graded"]
+    return errors
+
+
+def _notebook_limit(root: Path, state: dict, mb: float | None) -> int:
+    """The notebook size limit in bytes: ``mb`` (kept in the state), else the state's, else the
+    default."""
+    if mb is not None:
+        if isinstance(mb, bool) or not isinstance(mb, (int, float)) or not 0 < mb <= 2048:
+            raise InstructorError(f"--max-notebook-mb must be a number of MB above 0 and at most "
+                                  f"2048, got {mb!r}")
+        if state.get("max_notebook_mb") != mb:
+            state["max_notebook_mb"] = mb
+            _write_state(root, state)
+    mb = state.get("max_notebook_mb")
+    return int(mb * 2 ** 20) if mb is not None else MAX_NOTEBOOK_BYTES
 
 
 def _jobs(jobs: int | None) -> int:
@@ -248,10 +352,12 @@ def _package(tmp: Path, root: Path, sandbox: bool) -> Path:
     return package
 
 
-def _inputs(root: Path, student: str, names: list[str], unprepared: dict) -> list[tuple[str, str]]:
+def _inputs(root: Path, student: str, names: list[str], unprepared: dict,
+            max_bytes: int = MAX_NOTEBOOK_BYTES) -> list[tuple[str, str]]:
     """The student's notebooks, sanitised as nbgrader would, as JSON text (name order).
 
-    A notebook nbgrader cannot sanitise is left out (graded 0) and noted in ``unprepared``.
+    A notebook nbgrader cannot sanitise is left out (graded 0) and noted in ``unprepared``; one
+    over ``max_bytes`` is not even parsed (noted there as too large).
     """
     import nbformat
 
@@ -261,6 +367,11 @@ def _inputs(root: Path, student: str, names: list[str], unprepared: dict) -> lis
     for name in names:
         path = root / "submitted" / student / ASSIGNMENT / name
         if not path.is_file():
+            continue
+        size = path.stat().st_size
+        if size > max_bytes:
+            unprepared.setdefault(student, []).append(
+                [name, too_large_reason(name, size, max_bytes), TOO_LARGE])
             continue
         try:
             nb = nbformat.read(path, as_version=4)
@@ -292,17 +403,31 @@ def _run_jobs(work, package: Path, limits: Limits, sandbox: bool, jobs: int, roo
 
 
 def _finish(root: Path, state: dict, student: str, digest: str, job: Job | None,
-            errors: list[str], unprepared: list) -> None:
-    """Write what the driver saw for ``student``, then mark the student as graded (in that order)."""
+            errors: list[str], unprepared: list) -> bool:
+    """Write what the driver saw for ``student``, then mark the student as graded (in that order).
+
+    Not marked when ``errors`` says the recording failed: the student stays to be graded.  When a
+    write fails, its reason is added to ``errors`` and False returned (the student stays to be
+    graded as well).
+    """
     record = _record(student, job, errors)
     record["unprepared"] = unprepared
-    folder = root / RECORDS
-    folder.mkdir(exist_ok=True)
-    tmp = folder / f".{student}.json.tmp"
-    tmp.write_text(json.dumps(record, indent=1, sort_keys=True), encoding="utf-8")
-    tmp.replace(folder / f"{student}.json")
-    state["graded"][student] = {"hash": digest, "failed": errors}
-    _write_state(root, state)
+    try:
+        folder = root / RECORDS
+        folder.mkdir(exist_ok=True)
+        _write_atomic(folder / f"{student}.json", json.dumps(record, indent=1, sort_keys=True))
+        if errors:
+            return False
+        state["graded"][student] = {"hash": digest, "failed": []}
+        _write_state(root, state)
+    except OSError as exc:
+        state["graded"].pop(student, None)
+        why = os_error_text(exc)
+        if not errors:
+            errors.append((_full_disk(root, why) if disk_full(root, exc) else
+                           f"its record could not be written: {why}") + f"; {student} stays to be graded")
+        return False
+    return True
 
 
 def _record(student: str, job: Job | None, errors: list[str]) -> dict:
@@ -355,6 +480,10 @@ def summary(run: GradeRun) -> str:
     if report.not_imported:
         lines.append("not imported from --submissions (see the report):")
         lines += [f"  {r.path} ({r.kind}): {r.reason}" for r in report.not_imported]
+    if run.failed:
+        lines.append(f"NOT RECORDED ({len(run.failed)} student(s); they stay to be graded, and the "
+                     "next run grades them again):")
+        lines += [f"  {s}: {'; '.join(e)}" for s, e in sorted(run.failed.items())]
     setup = [p for p in report.problems if not p.valid]
     own = [p for p in report.problems if p.valid]
     bad = sorted({p.student for p in setup})
@@ -422,13 +551,18 @@ def submission_hash(folder: Path, fingerprint: str) -> str:
     digest = hashlib.sha256(fingerprint.encode())
     for path in sorted(p for p in folder.rglob("*") if p.is_file()):
         digest.update(str(path.relative_to(folder)).encode() + b"\0")
-        digest.update(hashlib.sha256(path.read_bytes()).digest())
+        with open(path, "rb") as fh:   # read in blocks: a notebook may be large
+            digest.update(hashlib.file_digest(fh, "sha256").digest())
     return digest.hexdigest()
 
 
-def _course_fingerprint(root: Path, sandbox: bool, limits: Limits) -> str:
+def _course_fingerprint(root: Path, sandbox: bool, limits: Limits,
+                        max_bytes: int = MAX_NOTEBOOK_BYTES) -> str:
     """A hash of what grading depends on besides the submission: a change regrades everyone."""
-    digest = hashlib.sha256(json.dumps([sandbox, dataclasses.asdict(limits)]).encode())
+    settings = [sandbox, dataclasses.asdict(limits)]
+    if max_bytes != MAX_NOTEBOOK_BYTES:
+        settings.append(max_bytes)   # (the default leaves the fingerprints of earlier runs as they were)
+    digest = hashlib.sha256(json.dumps(settings).encode())
     package = Path(__file__).resolve().parent.parent
     from .course_variants import COURSE_VARIANTS
 
@@ -454,9 +588,37 @@ def _read_state(root: Path) -> dict:
 
 
 def _write_state(root: Path, state: dict) -> None:
-    tmp = root / (STATE_FILE + ".tmp")
-    tmp.write_text(json.dumps(state, indent=1, sort_keys=True), encoding="utf-8")
-    tmp.replace(root / STATE_FILE)
+    _write_atomic(root / STATE_FILE, json.dumps(state, indent=1, sort_keys=True))
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    """Replace ``path`` by ``text`` whole or not at all: a temporary file in the same folder,
+    flushed to the disk, renamed over ``path``; on any failure (a full disk) ``path`` keeps its
+    old content and the temporary file is removed."""
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        try:
+            os.fchmod(fd, stat.S_IMODE(os.stat(path).st_mode))   # the mode the file had
+        except OSError:
+            os.fchmod(fd, 0o644)
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    try:
+        dfd = os.open(path.parent, os.O_RDONLY | os.O_DIRECTORY)
+    except OSError:
+        return
+    try:
+        os.fsync(dfd)   # the rename itself on the disk
+    except OSError:
+        pass
+    finally:
+        os.close(dfd)
 
 
 class _Progress:

@@ -35,7 +35,7 @@ import nbformat
 
 from .nbgrader_course import ASSIGNMENT
 from .report_page import html_page, markdown_page, number_text, student_rows
-from .submissions import Refused
+from .submissions import MAX_NOTEBOOK_BYTES, TOO_LARGE, Refused
 
 __all__ = ["ClassReport", "Problem", "Integrity", "Task", "build_report", "record_problems",
            "released_notebooks", "tasks_of", "write_report", "locked_cell_changes"]
@@ -149,11 +149,12 @@ def tasks_of(release: Path) -> list[Task]:
 
 
 def build_report(root: Path, students: list[str], records: dict, folders: dict | None = None,
-                 refused: list[Refused] | tuple = ()) -> ClassReport:
+                 refused: list[Refused] | tuple = (), max_bytes: int = MAX_NOTEBOOK_BYTES) -> ClassReport:
     """The class report from the gradebook and the driver's records (student -> record or None).
 
     ``refused``: what the import from ``--submissions`` did not import; links and odd files are
-    listed under integrity, the rest as not imported.
+    listed under integrity, a notebook over the size limit as the student's problem (a valid
+    score), the rest as not imported.  A submitted notebook over ``max_bytes`` is not parsed.
     """
     release = root / "release" / ASSIGNMENT
     tasks = tasks_of(release)
@@ -168,13 +169,24 @@ def build_report(root: Path, students: list[str], records: dict, folders: dict |
         if record.get("sandboxed") is False:
             unsandboxed.append(student)
         problems += record_problems(student, names, record)
+        problems += [Problem(student, r.notebook, TOO_LARGE, r.reason) for r in refused
+                     if r.kind == TOO_LARGE and r.student == student and r.notebook]
+        large = {p.notebook for p in problems if p.student == student and p.kind == TOO_LARGE}
         integrity += [Integrity(student, e["notebook"], e["cell"], e["kind"], e["detail"])
                       for e in record.get("events", [])]
         for name in names:
             submitted = root / "submitted" / student / ASSIGNMENT / name
+            if name in large:
+                continue   # listed above; never parsed
             if not submitted.is_file():
                 problems.append(Problem(student, name, "missing notebook",
                                         f"{name} is not in the submission"))
+                continue
+            size = submitted.stat().st_size
+            if size > max_bytes:
+                from .submissions import too_large_reason
+
+                problems.append(Problem(student, name, TOO_LARGE, too_large_reason(name, size, max_bytes)))
                 continue
             try:
                 sub_nb = nbformat.read(submitted, as_version=4)
@@ -203,13 +215,17 @@ def build_report(root: Path, students: list[str], records: dict, folders: dict |
                for gid, msgs in failures.items()}
     return ClassReport(tuple(tasks), tuple(students), scores, totals, tuple(problems), ordered,
                        tuple(changed), tuple(integrity), folders, tuple(unsandboxed),
-                       tuple(r for r in refused if not r.integrity))
+                       tuple(r for r in refused if not r.integrity
+                             and not (r.kind == TOO_LARGE and r.student in students and r.notebook)))
 
 
 def record_problems(student: str, names: list[str], record: dict) -> list[Problem]:
     """What stopped each notebook, from the driver's record (see :class:`Problem`)."""
     out = []
-    for name, why in record.get("unprepared", []):
+    for name, why, *kind in record.get("unprepared", []):
+        if kind:   # the notebook's own size or form (see grade._inputs, gradebook.Course.record)
+            out.append(Problem(student, name, kind[0], why))
+            continue
         out.append(Problem(student, name, "unpreparable notebook",
                            f"nbgrader could not prepare {name} for grading ({why}); it earns 0"))
     for error in record.get("errors", []):

@@ -198,14 +198,19 @@ def _config(root: Path):
 class Course:
     """nbgrader's API on one course folder, in this process (the gradebook's only writer)."""
 
-    def __init__(self, root: Path):
+    def __init__(self, root: Path, max_bytes: int | None = None):
         from nbgrader.apps import NbGraderAPI
         from nbgrader.converters import Autograde
         from nbgrader.coursedir import CourseDirectory
         from nbgrader.preprocessors import Execute, SaveAutoGrades
         from traitlets.config import Config
 
+        from .submissions import MAX_NOTEBOOK_BYTES
+
         self.root = root
+        self.max_bytes = MAX_NOTEBOOK_BYTES if max_bytes is None else max_bytes
+        #: student -> [[notebook, why, kind]]: autograde failures their own notebook caused
+        self.own: dict[str, list] = {}
         config = _config(root)
         replay, save = ReplaySandboxRun, SaveTrustedGrades
         extra = Config()
@@ -227,11 +232,20 @@ class Course:
         self.api.log.setLevel(logging.WARNING)
 
     def record(self, student: str, job) -> list[str]:
-        """Autograde ``student`` from the finished ``job`` and make the feedback; [] or errors."""
+        """Autograde ``student`` from the finished ``job`` and make the feedback; [] or errors.
+
+        An autograde failure that the student's own notebook causes (one over the size limit,
+        one that is not a valid notebook, one nbgrader runs out of memory or recursion on) is
+        the student's: it is noted in :attr:`own` and [] returned (the score stands).
+        """
         _PENDING[student] = job
         try:
             result = self.api.autograde(ASSIGNMENT, student, force=True, create=True)
             if not result.get("success"):
+                own = self._students_own(student, result)
+                if own:
+                    self.own[student] = own
+                    return []
                 return ["nbgrader's autograde failed: " + _last_line(result)]
             result = self.api.generate_feedback(ASSIGNMENT, student, force=True)
             if not result.get("success"):
@@ -239,6 +253,32 @@ class Course:
             return []
         finally:
             _PENDING.pop(student, None)
+
+    def _students_own(self, student: str, result: dict) -> list:
+        """[[notebook, why, kind]] when the student's own notebook explains an autograde failure."""
+        from .submissions import TOO_LARGE, too_large_reason
+
+        text = f"{result.get('error') or ''}\n{result.get('log') or ''}"
+        if any(t in text.lower() for t in ("no space left", "disk quota", "disk is full")):
+            return []   # the disk, not the notebook
+        out = []
+        for path in sorted((self.root / "submitted" / student / ASSIGNMENT).glob("*.ipynb")):
+            size = path.stat().st_size
+            if size > self.max_bytes:
+                out.append([path.name, too_large_reason(path.name, size, self.max_bytes), TOO_LARGE])
+                continue
+            try:
+                nbformat.validate(nbformat.read(path, as_version=4))
+            except Exception as exc:  # noqa: BLE001 - nbformat raises several kinds
+                out.append([path.name, f"{path.name} is not a valid notebook ({type(exc).__name__}: "
+                            f"{str(exc)[:200]}); nbgrader's autograde failed on it: "
+                            f"{_last_line(result)}", "notebook nbgrader cannot grade"])
+        if not out and any(t in text for t in _OWN_FAILURES):
+            name = next((p.name for p in (self.root / "submitted" / student / ASSIGNMENT).glob("*.ipynb")
+                         if p.stem in text), "?")
+            out.append([name, f"nbgrader's autograde failed on the student's notebook: "
+                        f"{_last_line(result)}", "notebook nbgrader cannot grade"])
+        return out
 
     def record_empty(self, student: str) -> None:
         """A student who handed in no notebook: a submission with every score 0."""
@@ -249,6 +289,11 @@ class Course:
                 for grade in nb.grades:
                     grade.auto_score, grade.needs_manual_grade = 0.0, False
             gb.db.commit()
+
+
+#: exceptions of nbgrader's autograde that a notebook's own content causes (its size or form)
+_OWN_FAILURES = ("MemoryError", "RecursionError", "NotJSONError", "JSONDecodeError",
+                 "ValidationError", "Notebook JSON is invalid")
 
 
 def _last_line(result: dict) -> str:

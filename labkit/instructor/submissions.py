@@ -5,7 +5,15 @@ notebooks in one folder at any depth (``DIR/<student>/*.ipynb``, an LMS download
 ``DIR/<student>/car_trailer/*.ipynb`` or ``DIR/<student>/attempt1/*.ipynb``): the student is
 always the folder directly in ``DIR``.  A zip file of such a folder is unpacked into a
 temporary folder first, refusing members that would land outside it, links, and more than
-:data:`MAX_ZIP_BYTES` or :data:`MAX_ZIP_FILES`.  When ``DIR`` (or the zip) holds exactly one
+:data:`MAX_ZIP_BYTES` or :data:`MAX_ZIP_FILES`.
+
+A notebook larger than :data:`MAX_NOTEBOOK_BYTES` (or the course's own limit, ``grade
+--max-notebook-mb MB``) is not imported, and its content is never read: in a folder its size is
+taken from the open descriptor (``fstat``) before a byte is read; in a zip from the member's
+stated size, and the member is not unpacked (a sparse file of that stated size stands in for
+it, so the folder route refuses it by the same rule).  Such a notebook is the student's own
+doing: the report lists it as "notebook too large" with a valid score (the notebook earns 0),
+like nbgrader's ``CourseDirectory.max_file_size``, which leaves larger files out.  When ``DIR`` (or the zip) holds exactly one
 folder, with no notebook of its own and two or more folders in it, that folder is read as the
 download's own top folder and its folders are the students'.
 
@@ -59,11 +67,20 @@ from . import InstructorError
 from .nbgrader_course import ASSIGNMENT
 
 __all__ = ["import_submissions", "student_id", "folders", "refused", "Refused", "MAX_ZIP_BYTES",
-           "MAX_ZIP_FILES", "MAX_DEPTH"]
+           "MAX_ZIP_FILES", "MAX_DEPTH", "MAX_NOTEBOOK_BYTES", "TOO_LARGE", "too_large_reason"]
 
 MAX_ZIP_BYTES = 2 * 2 ** 30    # unpacked size of a class download
 MAX_ZIP_FILES = 20_000         # also: entries looked at in one student's folder
 MAX_DEPTH = 16                 # folders within a student's folder
+#: the largest notebook graded (bytes).  The largest executed notebook of the course,
+#: 03-stability.ipynb with its figures, is 2.3 MB; a student who adds plots and runs cells
+#: again stays far below 20 MB (about 9 times that), while a notebook of hundreds of MB (a
+#: 300 MB output, a 60 MB markdown cell) would take the trusted grading process gigabytes of
+#: memory and minutes for that one student.  A course can set its own (``grade
+#: --max-notebook-mb MB``).
+MAX_NOTEBOOK_BYTES = 20 * 2 ** 20
+#: the :class:`Refused` kind (and the report's problem kind) of a notebook over the limit
+TOO_LARGE = "notebook too large"
 
 _CLOEXEC = getattr(os, "O_CLOEXEC", 0)
 _DIR_FLAGS = os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW | _CLOEXEC
@@ -92,6 +109,8 @@ class Refused:
         The sentence the report shows, with the remedy.
     target : str
         For a symbolic link: the path it holds (never followed, never read).
+    notebook : str
+        For a notebook too large: the released notebook it was handed in as.
     """
 
     path: str
@@ -100,6 +119,7 @@ class Refused:
     kind: str
     reason: str
     target: str = ""
+    notebook: str = ""
 
     @property
     def integrity(self) -> bool:
@@ -130,8 +150,20 @@ def refused(state: dict) -> list[Refused]:
             and {"student", "folder"} <= set(entry)]
 
 
-def import_submissions(source: str | Path, root: Path, names: list[str], state: dict) -> dict:
+def too_large_reason(shown: str, size: int, limit: int) -> str:
+    """The report's sentence for a notebook of ``size`` bytes over ``limit``."""
+    return (f"{shown} is {size / 2 ** 20:.1f} MB, more than the {limit / 2 ** 20:g} MB a notebook may "
+            "be; it is not read or graded (it earns 0): hand in the notebook without its largest "
+            "outputs (Edit > Clear Outputs of All Cells, then run it once), or the instructor raises "
+            "the limit with grade --max-notebook-mb")
+
+
+def import_submissions(source: str | Path, root: Path, names: list[str], state: dict,
+                       max_bytes: int = MAX_NOTEBOOK_BYTES) -> dict:
     """Copy a class's notebooks into ``root/submitted/<id>/car_trailer``.
+
+    A notebook larger than ``max_bytes`` is not read or copied (a :class:`Refused` of kind
+    :data:`TOO_LARGE`).
 
     Returns student id -> list of notes (a file taken under another name, a notebook not
     found).  What was not imported, and why, is kept in ``state["refused"]`` (read it with
@@ -148,15 +180,15 @@ def import_submissions(source: str | Path, root: Path, names: list[str], state: 
         if not _zip_like(src):
             raise InstructorError(f"--submissions {source}: {src} is a file but not a zip file; give "
                                   "the folder that holds one sub-folder per student, or a zip file of it")
-        with _unpacked(src) as folder:
-            return _import_folder(folder, root, names, state, shown=str(src))
+        with _unpacked(src, max_bytes) as folder:
+            return _import_folder(folder, root, names, state, shown=str(src), max_bytes=max_bytes)
     if not src.is_dir():
         there = "is neither a folder nor a file" if src.exists() else "no such folder (or zip file)"
         raise InstructorError(f"--submissions {source}: {there}")
     if src == (root / "submitted").resolve():
         state["refused"] = []
         return {}
-    return _import_folder(src, root, names, state, shown=str(src))
+    return _import_folder(src, root, names, state, shown=str(src), max_bytes=max_bytes)
 
 
 @dataclasses.dataclass
@@ -394,19 +426,21 @@ def _decide(student: _Student, inodes: dict) -> tuple[list[_File] | None, list[R
     return files, out
 
 
-def _import_folder(src: Path, root: Path, names: list[str], state: dict, shown: str) -> dict:
+def _import_folder(src: Path, root: Path, names: list[str], state: dict, shown: str,
+                   max_bytes: int = MAX_NOTEBOOK_BYTES) -> dict:
     try:
         base = os.open(src, os.O_RDONLY | os.O_DIRECTORY | _CLOEXEC)
     except OSError as exc:
         raise InstructorError(f"--submissions {shown} cannot be read ({exc.strerror}); check its "
                               "permissions") from None
     try:
-        return _import_open(base, root, names, state, shown)
+        return _import_open(base, root, names, state, shown, max_bytes)
     finally:
         os.close(base)
 
 
-def _import_open(base: int, root: Path, names: list[str], state: dict, shown: str) -> dict:
+def _import_open(base: int, root: Path, names: list[str], state: dict, shown: str,
+                 max_bytes: int = MAX_NOTEBOOK_BYTES) -> dict:
     refusals: list[Refused] = []
     students = _scan(base, refusals)
     if not students and not any(r.student for r in refusals):
@@ -457,7 +491,12 @@ def _import_open(base: int, root: Path, names: list[str], state: dict, shown: st
             data = None
             if match is not None:
                 try:
-                    data = _read(base, by_path[match])
+                    data = _read(base, by_path[match], max_bytes)
+                except _TooLarge as exc:
+                    where = _rel(by_path[match].parts)
+                    refusals.append(Refused(where, sid, student.name, TOO_LARGE,
+                                            too_large_reason(where, exc.size, max_bytes),
+                                            notebook=name))
                 except _Unsafe as exc:
                     refusals.append(_changed(by_path[match].parts, student, str(exc)))
             target = dest / name
@@ -492,9 +531,20 @@ class _Unsafe(Exception):
     """A notebook that is not, when opened, the regular one-name file the scan saw."""
 
 
-def _read(base: int, f: _File) -> bytes:
+class _TooLarge(Exception):
+    """A notebook over the size limit (``size``: bytes seen, at least the limit + 1)."""
+
+    def __init__(self, size: int):
+        super().__init__(size)
+        self.size = size
+
+
+def _read(base: int, f: _File, max_bytes: int = MAX_NOTEBOOK_BYTES) -> bytes:
     """The bytes of ``f``, opened under the class folder ``base`` one name at a time, no link
-    followed; the open file must be the regular file with one name that the scan saw."""
+    followed; the open file must be the regular file with one name that the scan saw.
+
+    :class:`_TooLarge` before anything is read when the file is over ``max_bytes`` (and when it
+    grows past it while read)."""
     fds = []
     try:
         cur = base
@@ -510,9 +560,14 @@ def _read(base: int, f: _File) -> bytes:
             raise _Unsafe(f"it now has {st.st_nlink} names (a hard link)")
         if (st.st_dev, st.st_ino) != (f.dev, f.ino):
             raise _Unsafe("it was replaced by another file")
-        chunks = []
-        while chunk := os.read(fd, 2 ** 20):
+        if st.st_size > max_bytes:
+            raise _TooLarge(st.st_size)
+        chunks, total = [], 0
+        while chunk := os.read(fd, min(2 ** 20, max_bytes + 1 - total) or 1):
             chunks.append(chunk)
+            total += len(chunk)
+            if total > max_bytes:
+                raise _TooLarge(max(total, st.st_size))
         return b"".join(chunks)
     except OSError as exc:
         raise _Unsafe(f"it cannot be opened as a regular file: {exc.strerror or exc}") from None
@@ -536,12 +591,17 @@ def _match(name: str, files: list[PurePosixPath]) -> tuple[PurePosixPath | None,
 
 
 def _sha(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
+    with open(path, "rb") as fh:
+        return hashlib.file_digest(fh, "sha256").hexdigest()
 
 
 @contextmanager
-def _unpacked(archive: Path):
-    """Unpack ``archive`` into a temporary folder, refusing anything unsafe (see the module)."""
+def _unpacked(archive: Path, max_bytes: int = MAX_NOTEBOOK_BYTES):
+    """Unpack ``archive`` into a temporary folder, refusing anything unsafe (see the module).
+
+    A notebook member stated to be over ``max_bytes`` is not unpacked: a sparse file of its
+    stated size stands in for it (no byte of it is read), which the import refuses as too large.
+    """
     with tempfile.TemporaryDirectory(prefix="labkit-submissions-") as tmp:
         out = Path(tmp)
         try:
@@ -562,6 +622,10 @@ def _unpacked(archive: Path):
                         target.mkdir(parents=True, exist_ok=True)
                         continue
                     target.parent.mkdir(parents=True, exist_ok=True)
+                    if member.file_size > max_bytes and _notebook_name(target.name):
+                        with open(target, "wb") as fout:
+                            fout.truncate(member.file_size)  # sparse: takes no space, holds nothing
+                        continue
                     with zf.open(member) as fin, open(target, "wb") as fout:
                         shutil.copyfileobj(fin, fout, 2 ** 20)
                     if target.stat().st_size > member.file_size:
