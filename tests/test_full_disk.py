@@ -77,3 +77,80 @@ def test_a_full_disk_fails_loudly_and_the_next_plain_run_finishes_the_student(tm
         assert state["graded"]["s1"]["failed"] == []
     finally:
         subprocess.run(["umount", "-l", str(disk)], capture_output=True)
+
+
+# -- the same rules without a disk to fill (any user) --------------------------------------------
+
+def test_the_state_file_is_replaced_whole_or_not_at_all(tmp_path, monkeypatch):
+    import errno
+
+    from labkit.instructor import grade
+
+    grade._write_state(tmp_path, {"graded": {"ann": {"hash": "a", "failed": []}}})
+    before = (tmp_path / grade.STATE_FILE).read_bytes()
+
+    def full(fd):
+        raise OSError(errno.ENOSPC, "No space left on device")
+    monkeypatch.setattr(grade.os, "fsync", full)
+    with pytest.raises(OSError):
+        grade._write_state(tmp_path, {"graded": {}, "imported": {"x" * 100: {}}})
+    assert (tmp_path / grade.STATE_FILE).read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == [grade.STATE_FILE]   # no temporary file left
+
+
+def test_a_student_whose_recording_fails_is_not_marked_graded(tmp_path, monkeypatch):
+    import errno
+
+    from labkit.instructor import grade
+    from labkit.instructor.gradebook import _last_line
+
+    state = {"graded": {}, "imported": {}, "folders": {}}
+    assert grade._finish(tmp_path, state, "ann", "h1", None, [], [])
+    assert state["graded"]["ann"]["hash"] == "h1"
+    log = ("[AutogradeApp | ERROR] There was an error processing assignment\n"
+           "OSError: [Errno 28] No space left on device: 'feedback/bo/x.html'\n"
+           "nbgrader.converters.base.NbGraderException: Please see the above traceback")
+    reason = _last_line({"success": False, "error": log})
+    assert "No space left on device" in reason
+    errors = grade._recorded(tmp_path, "bo", lambda: ["nbgrader's generate_feedback failed: " + reason])
+    assert errors[0].startswith(f"the disk holding {tmp_path} is full")
+    assert "bo stays to be graded" in errors[0]
+    assert not grade._finish(tmp_path, state, "bo", "h2", None, errors, [])
+    assert "bo" not in state["graded"]
+    on_disk = json.loads((tmp_path / grade.STATE_FILE).read_text(encoding="utf-8"))
+    assert "bo" not in on_disk["graded"] and "ann" in on_disk["graded"]
+
+    def full(path, text):
+        raise OSError(errno.ENOSPC, "No space left on device", str(path))
+    monkeypatch.setattr(grade, "_write_atomic", full)
+    errors = []
+    assert not grade._finish(tmp_path, state, "cy", "h3", None, errors, [])
+    assert "cy" not in state["graded"] and "is full" in errors[0] and "cy stays to be graded" in errors[0]
+
+
+def test_the_command_names_a_full_disk_it_meets_outside_grading(tmp_path, monkeypatch, capsys):
+    import errno
+
+    from labkit import __main__ as cli
+    from labkit.instructor import grade
+
+    def full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device", str(tmp_path / "x"))
+    monkeypatch.setattr(grade, "grade_course", full)
+    assert cli.main(["grade", str(tmp_path)]) == 1
+    assert f"the disk holding {tmp_path / 'x'} is full" in capsys.readouterr().err
+
+
+def test_the_notebook_limit_is_kept_for_later_runs_and_a_damaged_one_is_named(tmp_path):
+    from labkit.instructor import InstructorError, grade
+    from labkit.instructor.submissions import MAX_NOTEBOOK_BYTES
+
+    state: dict = {"graded": {}}
+    assert grade._notebook_limit(tmp_path, state, None) == MAX_NOTEBOOK_BYTES
+    assert grade._notebook_limit(tmp_path, state, 1.5) == int(1.5 * 2 ** 20)
+    kept = json.loads((tmp_path / grade.STATE_FILE).read_text(encoding="utf-8"))
+    assert grade._notebook_limit(tmp_path, kept, None) == int(1.5 * 2 ** 20)
+    with pytest.raises(InstructorError, match="--max-notebook-mb"):
+        grade._notebook_limit(tmp_path, state, 0)
+    with pytest.raises(InstructorError, match="'max_notebook_mb' is 'big'"):
+        grade._notebook_limit(tmp_path, {"max_notebook_mb": "big"}, None)

@@ -277,3 +277,115 @@ def test_a_class_where_nothing_can_be_imported_is_refused_with_the_reasons(tmp_p
                                               r"link to"):
         import_submissions(lms, course, NAMES, {})
     assert not (course / "submitted").exists()
+
+
+# -- issue 25, a size limit per notebook -----------------------------------------------------------
+
+def test_a_notebook_over_the_size_limit_is_not_read_in_the_folder_route(tmp_path, monkeypatch):
+    """Over the limit: not copied, listed as too large (the student's own doing); the size is
+    taken from the open descriptor before any byte is read."""
+    from labkit.instructor import submissions as subs
+
+    course = _course(tmp_path)
+    lms = tmp_path / "lms"
+    _notebook(lms / "ann" / "01-a.ipynb", "{ann}")
+    big = _notebook(lms / "ann" / "02-b.ipynb", "{}")
+    os.truncate(big, subs.MAX_NOTEBOOK_BYTES + 1)   # sparse: one byte over the default limit
+    reads = []
+    real_read = os.read
+    monkeypatch.setattr(subs.os, "read", lambda fd, n: reads.append(os.fstat(fd).st_size) or real_read(fd, n))
+    state: dict = {}
+    import_submissions(lms, course, NAMES, state)
+    assert _submitted(course) == {"ann": {"01-a.ipynb"}}
+    found = _by_path(state)["ann/02-b.ipynb"]
+    assert (found.kind, found.student, found.notebook, found.integrity) == \
+        (subs.TOO_LARGE, "ann", "02-b.ipynb", False)
+    assert "20 MB" in found.reason and "--max-notebook-mb" in found.reason
+    assert subs.MAX_NOTEBOOK_BYTES + 1 not in reads     # never read, not even its first block
+
+
+def test_a_smaller_limit_withdraws_an_earlier_copy_and_a_larger_one_imports_it(tmp_path):
+    course = _course(tmp_path)
+    lms = tmp_path / "lms"
+    _notebook(lms / "ann" / "01-a.ipynb", "{" + "x" * 3000 + "}")
+    state: dict = {}
+    import_submissions(lms, course, NAMES, state)
+    assert _submitted(course) == {"ann": {"01-a.ipynb"}}
+    import_submissions(lms, course, NAMES, state, max_bytes=1000)
+    assert _submitted(course) == {"ann": set()}
+    assert _by_path(state)["ann/01-a.ipynb"].kind == "notebook too large"
+    import_submissions(lms, course, NAMES, state, max_bytes=4000)
+    assert _submitted(course) == {"ann": {"01-a.ipynb"}}
+
+
+def test_a_zipped_notebook_over_the_limit_is_not_unpacked(tmp_path, monkeypatch):
+    import zipfile
+
+    from labkit.instructor import submissions as subs
+
+    course = _course(tmp_path)
+    archive = tmp_path / "lms.zip"
+    with zipfile.ZipFile(archive, "w", zipfile.ZIP_DEFLATED) as zf:
+        zf.writestr("ann/01-a.ipynb", "{ann}")
+        zf.writestr("ann/02-b.ipynb", "{" + " " * 50_000 + "}")   # compresses to almost nothing
+    opened = []
+    real_open = zipfile.ZipFile.open
+    monkeypatch.setattr(zipfile.ZipFile, "open",
+                        lambda self, m, *a, **k: opened.append(getattr(m, "filename", m))
+                        or real_open(self, m, *a, **k))
+    state: dict = {}
+    import_submissions(archive, course, NAMES, state, max_bytes=10_000)
+    assert _submitted(course) == {"ann": {"01-a.ipynb"}}
+    assert "ann/02-b.ipynb" not in opened and "ann/01-a.ipynb" in opened
+    found = _by_path(state)["ann/02-b.ipynb"]
+    assert found.kind == subs.TOO_LARGE and found.notebook == "02-b.ipynb"
+
+
+def test_a_notebook_already_in_submitted_over_the_limit_is_not_parsed(tmp_path, monkeypatch):
+    import nbformat
+
+    from labkit.instructor import grade
+    from labkit.instructor.grade_report import record_problems
+
+    course = tmp_path / "course"
+    folder = course / "submitted" / "ann" / ASSIGNMENT
+    _notebook(folder / "01-a.ipynb", "{" + " " * 5000 + "}")
+    parsed = []
+    monkeypatch.setattr(nbformat, "read", lambda *a, **k: parsed.append(a) or 1 / 0)
+    unprepared: dict = {}
+    assert grade._inputs(course, "ann", NAMES, unprepared, max_bytes=1000) == []
+    assert parsed == []
+    (name, why, kind), = unprepared["ann"]
+    assert (name, kind) == ("01-a.ipynb", "notebook too large")
+    problem, = record_problems("ann", NAMES, {"unprepared": unprepared["ann"]})
+    assert problem.valid and problem.kind == "notebook too large" and "0.0 MB" in problem.reason
+
+
+def test_an_autograde_failure_the_students_own_notebook_causes_is_the_students(tmp_path):
+    """Oversized or malformed: the student's ('score valid'); a full disk or an unexplained
+    failure stays the grader's."""
+    from types import SimpleNamespace
+
+    from labkit.instructor.grade_report import record_problems
+    from labkit.instructor.gradebook import Course
+
+    course = tmp_path / "course"
+    folder = course / "submitted" / "ann" / ASSIGNMENT
+    good = _notebook(folder / "01-a.ipynb", '{"cells": [], "metadata": {}, "nbformat": 4, '
+                                            '"nbformat_minor": 5}')
+    me = SimpleNamespace(root=course, max_bytes=1000)
+    failed = {"success": False, "error": "Traceback ...\nKeyError: 'x'", "log": ""}
+    assert Course._students_own(me, "ann", failed) == []          # not explained by the notebook
+    big = _notebook(folder / "02-b.ipynb", "{" + " " * 2000 + "}")
+    own = Course._students_own(me, "ann", failed)
+    assert [(n, k) for n, _, k in own] == [("02-b.ipynb", "notebook too large")]
+    big.write_text('{"cells": [')                                   # small now, but not JSON
+    own = Course._students_own(me, "ann", failed)
+    assert [(n, k) for n, _, k in own] == [("02-b.ipynb", "notebook nbgrader cannot grade")]
+    problems = record_problems("ann", NAMES, {"unprepared": own})
+    assert [p.valid for p in problems] == [True]
+    full = {**failed, "error": "OSError: [Errno 28] No space left on device"}
+    assert Course._students_own(me, "ann", full) == []            # the disk's, not the student's
+    big.unlink()
+    memory = {**failed, "error": "MemoryError in 01-a"}
+    assert [n for n, _, _ in Course._students_own(me, "ann", memory)] == [good.name]

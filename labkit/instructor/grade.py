@@ -311,7 +311,14 @@ def _notebook_limit(root: Path, state: dict, mb: float | None) -> int:
             state["max_notebook_mb"] = mb
             _write_state(root, state)
     mb = state.get("max_notebook_mb")
-    return int(mb * 2 ** 20) if mb is not None else MAX_NOTEBOOK_BYTES
+    if mb is None:
+        return MAX_NOTEBOOK_BYTES
+    if isinstance(mb, bool) or not isinstance(mb, (int, float)) or not 0 < mb <= 2048:
+        raise InstructorError(f"the grading state {root / STATE_FILE}: the entry 'max_notebook_mb' is "
+                              f"{mb!r}, not a number of MB above 0 and at most 2048 (changed by hand or "
+                              "damaged); delete that entry to use the default, or give "
+                              "--max-notebook-mb MB")
+    return int(mb * 2 ** 20)
 
 
 def _jobs(jobs: int | None) -> int:

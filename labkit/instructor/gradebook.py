@@ -296,6 +296,16 @@ _OWN_FAILURES = ("MemoryError", "RecursionError", "NotJSONError", "JSONDecodeErr
                  "ValidationError", "Notebook JSON is invalid")
 
 
+#: what nbgrader's log says when the disk or a quota is full (the line then given as the reason)
+_DISK_FULL = ("no space left on device", "disk quota exceeded", "database or disk is full")
+
+
 def _last_line(result: dict) -> str:
+    """The reason of a failed nbgrader call: a line saying the disk is full if there is one, else
+    the last line of its error (nbgrader's own last line only says "see the traceback")."""
+    for text in (result.get("error"), result.get("log")):
+        for line in (text or "").splitlines():
+            if any(t in line.lower() for t in _DISK_FULL):
+                return line.strip()[:300]
     text = (result.get("error") or result.get("log") or "no message").strip().splitlines()
     return text[-1][:300] if text else "no message"

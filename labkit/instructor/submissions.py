@@ -5,7 +5,9 @@ notebooks in one folder at any depth (``DIR/<student>/*.ipynb``, an LMS download
 ``DIR/<student>/car_trailer/*.ipynb`` or ``DIR/<student>/attempt1/*.ipynb``): the student is
 always the folder directly in ``DIR``.  A zip file of such a folder is unpacked into a
 temporary folder first, refusing members that would land outside it, links, and more than
-:data:`MAX_ZIP_BYTES` or :data:`MAX_ZIP_FILES`.
+:data:`MAX_ZIP_BYTES` or :data:`MAX_ZIP_FILES`.  When ``DIR`` (or the zip) holds exactly one
+folder, with no notebook of its own and two or more folders in it, that folder is read as the
+download's own top folder and its folders are the students'.
 
 A notebook larger than :data:`MAX_NOTEBOOK_BYTES` (or the course's own limit, ``grade
 --max-notebook-mb MB``) is not imported, and its content is never read: in a folder its size is
@@ -13,9 +15,7 @@ taken from the open descriptor (``fstat``) before a byte is read; in a zip from 
 stated size, and the member is not unpacked (a sparse file of that stated size stands in for
 it, so the folder route refuses it by the same rule).  Such a notebook is the student's own
 doing: the report lists it as "notebook too large" with a valid score (the notebook earns 0),
-like nbgrader's ``CourseDirectory.max_file_size``, which leaves larger files out.  When ``DIR`` (or the zip) holds exactly one
-folder, with no notebook of its own and two or more folders in it, that folder is read as the
-download's own top folder and its folders are the students'.
+like nbgrader's ``CourseDirectory.max_file_size``, which leaves larger files out.
 
 The notebooks are copied into ``COURSE/submitted/<id>/car_trailer``; a file in ``submitted/``
 that an earlier import did not write is never overwritten.  The students' files are only read,
