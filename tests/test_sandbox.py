@@ -118,3 +118,70 @@ def test_a_python_environment_under_tmp_is_seen_inside_the_sandbox(tmp_path):
         assert "probe passed" in proc.stdout, proc.stderr[-2000:]
     finally:
         shutil.rmtree(where, ignore_errors=True)
+
+
+# -- issue 25 item 4: the whole sandbox bounded ---------------------------------------------------
+
+def _alive(marker: str) -> list[str]:
+    return [p for p in os.listdir("/proc") if p.isdigit() and marker in _cmdline(p)]
+
+
+def test_memory_spread_over_several_processes_stops_the_whole_sandbox(package):
+    """Four children of 300 MB each: none near the per-process limit, 1.2 GB together; the
+    sandbox-wide limit of 600 MB stops the whole sandbox, and the next notebook still runs."""
+    from labkit.instructor.sandbox import Limits
+
+    child = ("import time\nx = []\nfor i in range(30):\n    x.append(b'\\x01' * (10 * 2**20))\n"
+             "    time.sleep(0.03)\ntime.sleep(120)\n")
+    nb = _nb("open('/dev/shm/big', 'wb').write(b'1' * (100 * 2**20))",
+             f"import subprocess, sys\nopen('hog.py', 'w').write({child!r})\n"
+             "kids = [subprocess.Popen([sys.executable, 'hog.py', 'labkit-hog-test']) for _ in range(4)]\n"
+             "for k in kids: k.wait()",
+             "print('after the hog')")
+    start = time.monotonic()
+    runs = run_submission([("a.ipynb", nb), ("b.ipynb", _nb("print('next notebook')"))], package,
+                          Limits(cell=25, sandbox_memory=600 * 2 ** 20)).notebooks
+    a, b = runs["a.ipynb"], runs["b.ipynb"]
+    assert time.monotonic() - start < 40
+    # /dev/shm is a small tmpfs of the sandbox's own (files there are memory no RSS shows)
+    assert "No space left" in _text(a.notebook.cells[0]) or "OSError" in _text(a.notebook.cells[0])
+    assert (a.status, a.cell) == ("memory limit", 1), (a.status, a.detail)
+    assert "limit 600 MB" in a.detail and a.notebook.cells[2].outputs == []
+    stops = [e for e in a.events if e.kind == "memory limit"]
+    assert len(stops) == 1 and stops[0].cell == "cell 2"
+    held = int(stops[0].detail.split("held ")[1].split(" MB")[0])
+    assert 600 < held < 1100            # stopped on the way, well before the 1.2 GB the children wanted
+    assert b.status == "completed" and "next notebook" in _text(b.notebook.cells[0])
+    time.sleep(0.5)
+    assert _alive("labkit-hog-test") == []   # every child died with the sandbox
+
+
+def test_a_fork_flood_beyond_the_process_limit_stops_the_sandbox(package):
+    from labkit.instructor.sandbox import Limits
+
+    nb = _nb("import subprocess\n"
+             "subprocess.run(['sh', '-c', 'for i in $(seq 300); do sleep 61.25 & done; wait'])",
+             "print('never')")
+    start = time.monotonic()
+    a = run_submission([("a.ipynb", nb)], package, Limits(cell=20, processes=40)).notebooks["a.ipynb"]
+    assert time.monotonic() - start < 30
+    assert (a.status, a.cell) == ("process limit", 0), (a.status, a.detail)
+    assert "limit 40" in a.detail and a.notebook.cells[1].outputs == []
+    assert [e.cell for e in a.events if e.kind == "process limit"] == ["cell 1"]
+    time.sleep(0.5)
+    assert _alive("sleep 61.25") == []
+
+
+def test_processes_left_behind_are_reported_after_a_flood_of_other_events(package):
+    """500 process events first: the leftovers are still listed (events are capped per kind),
+    and the events not listed are counted."""
+    nb = _nb("import os\nfor i in range(500):\n    os.system('true')",
+             "import subprocess\nfor i in range(3):\n    subprocess.Popen(['sleep', '62.75'])")
+    a = run_submission([("a.ipynb", nb)], package).notebooks["a.ipynb"]
+    assert a.status == "completed"
+    left = [e for e in a.events if e.kind == "left behind"]
+    assert len(left) == 3 and all("sleep 62.75" in e.detail for e in left)
+    listed = [e for e in a.events if e.kind == "process" and e.cell != "(whole notebook)"]
+    assert len(listed) == 50 and a.dropped["process"] >= 450
+    counted = [e for e in a.events if e.kind == "process" and e.cell == "(whole notebook)"]
+    assert len(counted) == 1 and f"{a.dropped['process']} more" in counted[0].detail

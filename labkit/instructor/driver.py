@@ -25,11 +25,14 @@ import time
 from pathlib import Path
 from typing import Any
 
-from .sandbox import Limits, Sandbox, hidden_paths, kernel_cpu, kill, leftover_processes
+from .sandbox import Limits, Sandbox, Watcher, bounds, hidden_paths, kernel_cpu, kill, leftover_processes
 
 __all__ = ["Event", "NotebookRun", "SubmissionRun", "run_submission"]
 
-_MAX_EVENTS = 200          # integrity events kept per notebook
+_PER_KIND = 50             # integrity events kept per notebook and kind (the rest are counted)
+_GUARD_KINDS = {"read outside", "write outside", "network", "process"}  # what the guard reports
+#: a notebook's status when the driver stopped its sandbox (the student's own doing)
+STOPPED = ("disk limit", "memory limit", "process limit")
 _GRACE = 5.0               # s the kernel gets to stop after an interrupt before it is ended
 
 
@@ -49,8 +52,11 @@ class NotebookRun:
 
     ``status``: ``"completed"``, ``"timeout"`` (a cell ran past the cell limit and the kernel did
     not stop when interrupted), ``"kernel died"``, ``"notebook limit"``, ``"submission limit"``,
-    ``"disk limit"`` or ``"kernel did not start"``; ``cell`` the index of the cell where it
-    stopped (None when completed).  ``timeouts`` lists the cells stopped by the cell limit whose
+    ``"disk limit"``, ``"memory limit"`` or ``"process limit"`` (the driver stopped the whole
+    sandbox) or ``"kernel did not start"``; ``cell`` the index of the cell where it stopped (None
+    when completed, or when the sandbox was stopped after the last cell).  ``events`` keeps at
+    most :data:`_PER_KIND` events of each kind; ``dropped`` counts the others per kind (and one
+    event per such kind says how many).  ``timeouts`` lists the cells stopped by the cell limit whose
     kernel did stop (the notebook then went on).  ``hand_ins``: grade id -> payload.
     """
 
@@ -64,15 +70,34 @@ class NotebookRun:
     events: list[Event] = dataclasses.field(default_factory=list)
     detail: str = ""
     cpu: float = 0.0
+    dropped: dict[str, int] = dataclasses.field(default_factory=dict)
+    _kept: dict[str, int] = dataclasses.field(default_factory=dict, repr=False)
+
+    def note(self, cell: str, kind: str, detail: str) -> None:
+        """Add an integrity event, at most :data:`_PER_KIND` of a kind (the rest are counted)."""
+        if self._kept.get(kind, 0) < _PER_KIND:
+            self._kept[kind] = self._kept.get(kind, 0) + 1
+            self.events.append(Event(self.name, cell, kind, detail))
+        else:
+            self.dropped[kind] = self.dropped.get(kind, 0) + 1
+
+    def count_dropped(self) -> None:
+        """One event per kind that had more than :data:`_PER_KIND`, with the count."""
+        for kind, n in sorted(self.dropped.items()):
+            self.events.append(Event(self.name, "(whole notebook)", kind,
+                                     f"{n} more {kind!r} event(s) not listed (at most {_PER_KIND} "
+                                     "of a kind are listed per notebook)"))
 
 
 @dataclasses.dataclass
 class SubmissionRun:
-    """All notebooks of one submission, in order, and whether they ran sandboxed."""
+    """All notebooks of one submission, in order, whether they ran sandboxed, and how the
+    sandbox as a whole was bounded (``bounded_by``, in words; empty without a sandbox)."""
 
     notebooks: dict[str, NotebookRun]
     sandboxed: bool
     seconds: float = 0.0
+    bounded_by: str = ""
 
 
 # -- running ----------------------------------------------------------------------------------------
@@ -104,7 +129,8 @@ async def _run_all(box: Sandbox, notebooks: list[tuple[str, Any]]) -> Submission
     runs: dict[str, NotebookRun] = {}
     for name, nb in notebooks:
         runs[name] = await _run_notebook(box, name, nb, deadline)
-    return SubmissionRun(runs, box.sandboxed, time.monotonic() - start)
+    return SubmissionRun(runs, box.sandboxed, time.monotonic() - start,
+                         bounds(box.limits) if box.sandboxed else "")
 
 
 class _Monitor:
@@ -120,15 +146,21 @@ class _Monitor:
 
     async def _client(self, reader, writer) -> None:
         try:
-            while len(self.run.events) < _MAX_EVENTS:
-                line = await reader.readline()
+            while True:  # read to the end (a flood is counted, not left to block the kernel)
+                try:
+                    line = await reader.readline()
+                except ValueError:  # a line longer than the reader's limit
+                    self.add("monitor", "the sandbox monitor received a line far too long; it stopped "
+                                        "reading this connection")
+                    break
                 if not line:
                     break
                 try:
                     item = json.loads(line)
                     if self.cell == "start-up" and item["kind"] == "process":
                         continue  # the kernel's own start (platform probes), before any cell
-                    self.add(str(item["kind"])[:40], f"{item['event']}: {item['detail']}"[:400])
+                    kind = item["kind"] if item["kind"] in _GUARD_KINDS else "monitor"
+                    self.add(kind, f"{item['event']}: {item['detail']}"[:400])
                 except (ValueError, KeyError, TypeError):
                     self.add("monitor", "the sandbox monitor received something it could not read")
         except asyncio.CancelledError:
@@ -139,8 +171,7 @@ class _Monitor:
             writer.close()
 
     def add(self, kind: str, detail: str) -> None:
-        if len(self.run.events) < _MAX_EVENTS:
-            self.run.events.append(Event(self.run.name, self.cell, kind, detail))
+        self.run.note(self.cell, kind, detail)
 
     def close(self) -> None:
         if self.server is not None:
@@ -172,7 +203,7 @@ async def _run_notebook(box: Sandbox, name: str, nb: Any, deadline: float) -> No
                                                      f"{box.limits.cell} s and was interrupted"]},
                      iopub_timeout=10, raise_on_iopub_timeout=False, record_timing=False,
                      shutdown_kernel="graceful", resources={"metadata": {"path": str(box.work)}})
-    watchdog = None
+    watchdog = watcher = None
     try:
         log = box.run / "kernel.log"
         try:
@@ -187,6 +218,12 @@ async def _run_notebook(box: Sandbox, name: str, nb: Any, deadline: float) -> No
                 run.detail += f"; the kernel said: {tail}"
             return run
         watchdog = asyncio.ensure_future(_watch_disk(box, client, run))
+        if box.sandboxed:
+            def stopped(kind: str, detail: str) -> None:  # the watcher's thread, before the kill
+                if run.status not in STOPPED:
+                    run.status, run.detail = kind, detail
+                monitor.add(kind, detail)
+            watcher = Watcher(km.provisioner.process.pid, box.limits, stopped).start()
         await _execute_cells(client, run, monitor, stop_at, deadline)
         run.cpu = kernel_cpu(km, box.sandboxed)
         for proc in leftover_processes(km, box.sandboxed):
@@ -195,6 +232,8 @@ async def _run_notebook(box: Sandbox, name: str, nb: Any, deadline: float) -> No
     finally:
         if watchdog is not None:
             watchdog.cancel()
+        if watcher is not None:
+            watcher.close()
         try:
             await client._async_cleanup_kernel()
         except Exception:  # noqa: BLE001 - killing a sandbox that is already gone
@@ -202,6 +241,7 @@ async def _run_notebook(box: Sandbox, name: str, nb: Any, deadline: float) -> No
         await kill(km)
         monitor.close()
         sock.unlink(missing_ok=True)
+        run.count_dropped()
         run.seconds = time.monotonic() - start
     return run
 
@@ -244,10 +284,10 @@ async def _execute_cells(client, run: NotebookRun, monitor: _Monitor, stop_at: f
         try:
             await client.async_execute_cell(cell, index, execution_count=count)
         except DeadKernelError:
-            run.status = run.status if run.status == "disk limit" else "kernel died"
+            run.status = run.status if run.status in STOPPED else "kernel died"
             run.cell = index
             return
-        if run.status == "disk limit":
+        if run.status in STOPPED:
             run.cell = index
             return
         if client.timed_out:
@@ -325,9 +365,9 @@ def _client_class():
             if self.kept + size > self.limits.output:
                 if not self.dropped:
                     self.dropped = True
-                    self.run.events.append(Event(self.run.name, f"cell {cell_index + 1}", "output",
-                                                 f"more than {self.limits.output // 2 ** 20} MB of "
-                                                 "output; the rest was not kept"))
+                    self.run.note(f"cell {cell_index + 1}", "output",
+                                  f"more than {self.limits.output // 2 ** 20} MB of output; the rest "
+                                  "was not kept")
                 return None
             self.kept += size
             return super().output(outs, msg, display_id, cell_index)
@@ -338,17 +378,16 @@ def _client_class():
             meta = cell.metadata.get("nbgrader", {}) if cell is not None else {}
             where = f"cell {cell_index + 1}"
             if not (meta.get("grade") and not meta.get("solution")) or index != cell_index:
-                self.run.events.append(Event(self.run.name, where, "hand-in",
-                                             "answer data shown by a cell that is not a check cell"))
+                self.run.note(where, "hand-in", "answer data shown by a cell that is not a check cell")
                 return
             if gid in self.run.hand_ins:
-                self.run.events.append(Event(self.run.name, f"{where} ({gid})", "hand-in",
-                                             "the check cell handed in more than once; the first counts"))
+                self.run.note(f"{where} ({gid})", "hand-in",
+                              "the check cell handed in more than once; the first counts")
                 return
             claimed = payload.get("grade_id") if isinstance(payload, dict) else None
             if claimed != gid:
-                self.run.events.append(Event(self.run.name, f"{where} ({gid})", "hand-in",
-                                             f"the hand-in claims to be for {str(claimed)[:40]!r}"))
+                self.run.note(f"{where} ({gid})", "hand-in",
+                              f"the hand-in claims to be for {str(claimed)[:40]!r}")
             self.run.hand_ins[gid] = payload
 
         async def _async_handle_timeout(self, timeout, cell=None):

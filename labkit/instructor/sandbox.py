@@ -31,6 +31,7 @@ driver (:func:`leftover_processes`), then killed with the sandbox.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import os
 import shutil
@@ -38,12 +39,14 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
 from pathlib import Path
 
 from . import InstructorError
 
 __all__ = ["Limits", "Sandbox", "SandboxUnavailable", "probe", "prepare_package", "hidden_paths",
-           "leftover_processes", "kernel_cpu", "kill", "HOME", "WORK", "PACKAGE"]
+           "leftover_processes", "kernel_cpu", "kill", "Watcher", "bounds", "WATCH_PERIOD", "HOME", "WORK",
+           "PACKAGE"]
 
 HOME = "/home/student"
 WORK = "/home/student/car_trailer"
@@ -63,20 +66,27 @@ class Limits:
     cell, notebook, submission : int
         Wall-clock limits [s] for one cell, one notebook and all notebooks of a submission.
     memory : int
-        Address space of the kernel process [bytes].
+        Address space of each process in the sandbox [bytes] (RLIMIT_AS: the first line; a
+        process that asks for more gets MemoryError).
+    sandbox_memory : int
+        Memory all the sandbox's processes may hold together [bytes]: their anonymous and shared
+        resident memory (RssAnon + RssShmem, checked by PSS), watched by the driver
+        (:class:`Watcher`); beyond it the whole sandbox is stopped.
     disk : int
         Bytes the working folder and HOME may hold together.
     output : int
         Bytes of cell output kept per notebook (the rest is dropped, with a note).
     processes : int
-        Processes the sandbox may hold at once (enforced by the kernel where the grader is not
-        root; root ignores this limit, and the PID namespace and the time limits remain).
+        Processes the sandbox may hold at once, the kernel included: watched by the driver for the
+        sandbox as a whole (beyond it the sandbox is stopped), and also RLIMIT_NPROC where the
+        grader is not root.
     """
 
     cell: int = 60
     notebook: int = 600
     submission: int = 1800
     memory: int = 4 * 2 ** 30
+    sandbox_memory: int = 4 * 2 ** 30
     disk: int = 2 ** 30
     output: int = 20 * 2 ** 20
     processes: int = 256
@@ -98,7 +108,7 @@ def _labkit_guard():
         sock.connect(cfg["monitor"])
     except OSError:
         sock = None
-    reads, writes, sent = tuple(cfg["read"]), tuple(cfg["write"]), [0]
+    reads, writes, sent = tuple(cfg["read"]), tuple(cfg["write"]), {}
     # folders bound read-only on top of the private /tmp (a Python environment living under the
     # host's /tmp): reading there is the kernel's own business, writing there reaches outside
     bound = tuple(r for r in reads if r.startswith("/tmp/"))
@@ -114,9 +124,11 @@ def _labkit_guard():
         except Exception:
             return None
     def report(kind, event, detail):
-        if sock is None or sent[0] >= 200:
+        # capped per kind, so a flood of one kind never silences another; the driver keeps
+        # fewer still and counts the rest
+        if sock is None or sent.get(kind, 0) >= 1000:
             return
-        sent[0] += 1
+        sent[kind] = sent.get(kind, 0) + 1
         try:
             sock.sendall((json.dumps({"kind": kind, "event": event,
                                       "detail": str(detail)[:300]}) + "\n").encode())
@@ -301,14 +313,17 @@ class Sandbox:
         python = [sys.executable, "-c", _GUARD, "-f", "{connection_file}"]
         if not self.sandboxed:
             return python
-        args = ["bwrap", "--unshare-all", "--die-with-parent", "--new-session", "--cap-drop", "ALL",
-                "--clearenv"]
+        args = ["bwrap", "--unshare-all", *_no_nested_userns(), "--die-with-parent", "--new-session",
+                "--cap-drop", "ALL", "--clearenv"]
         for key, value in self.env(monitor).items():
             args += ["--setenv", key, value]
         args += _system_binds()
         # the private /tmp first: a Python environment that lives under /tmp (a CI runner's
         # throw-away venv) is bound on top of it, not covered by it
-        args += ["--proc", "/proc", "--dev", "/dev", "--size", str(256 * 2 ** 20), "--tmpfs", "/tmp"]
+        # /dev is a tmpfs of half the host's memory: read-only, with a small /dev/shm of its own
+        # (memory in files there is in no process's RSS, so the watcher cannot see it)
+        args += ["--proc", "/proc", "--dev", "/dev", "--size", str(64 * 2 ** 20), "--tmpfs", "/dev/shm",
+                 "--remount-ro", "/dev", "--size", str(256 * 2 ** 20), "--tmpfs", "/tmp"]
         for root in _python_roots():
             args += ["--ro-bind", root, root]
         args += ["--bind", str(self.home), HOME, "--bind", str(self.work), WORK,
@@ -317,6 +332,208 @@ class Sandbox:
             args += ["--tmpfs", str(path)]
         args += ["--chdir", WORK, "--"]
         return args + python
+
+
+@functools.cache
+def _no_nested_userns() -> tuple[str, ...]:
+    """bwrap's options that keep the sandbox from making user namespaces of its own, where
+    this machine's bwrap can (a nested user namespace could mount a tmpfs of any size, memory
+    no process's RSS shows); none where it cannot (a setuid bwrap without user namespaces)."""
+    opts = ("--unshare-user", "--disable-userns")
+    try:
+        ok = subprocess.run(["bwrap", *opts, "--ro-bind", "/", "/", "true"], capture_output=True,
+                            timeout=30).returncode == 0
+    except (OSError, subprocess.SubprocessError):
+        ok = False
+    return opts if ok else ()
+
+
+# -- the whole sandbox bounded: the driver's watcher ---------------------------------------------
+
+#: s between two looks at the sandbox's processes.  A process can fault in memory at roughly
+#: 2–5 GB/s per core, so the sandbox can overshoot the limit by about that rate times this
+#: period before it is stopped (a few hundred MB); one look costs about 0.3–1 ms for a sandbox of
+#: a few processes (it walks the sandbox's own process tree, not the host's), so 0.1 s costs the
+#: driver well under 1 % of a core.
+WATCH_PERIOD = 0.1
+
+
+def bounds(limits: Limits) -> str:
+    """How the sandbox as a whole is bounded, in words (the report and the summary show it)."""
+    return (f"the driver's watcher: all the sandbox's processes together at most "
+            f"{limits.sandbox_memory / 2 ** 20:.0f} MB of resident memory (anonymous and shared, "
+            f"RssAnon + RssShmem, checked by PSS) and {limits.processes} processes, looked at every "
+            f"{WATCH_PERIOD:g} s; each process at most {limits.memory / 2 ** 20:.0f} MB of address "
+            "space (RLIMIT_AS)")
+
+
+class Watcher:
+    """Watches one sandbox from outside and stops it when its processes together hold more
+    memory than ``limits.sandbox_memory`` or number more than ``limits.processes``.
+
+    The sandbox's processes are the descendants of bwrap's init (PID 1 of the sandbox's PID
+    namespace), found from the ``children`` list of every thread of every member: a process a
+    thread started, one orphaned (re-parented to that init) and one in a nested namespace are
+    all found, and a look costs what the sandbox holds, not what the host runs.  Memory is the
+    sum of RssAnon + RssShmem from ``/proc/<pid>/status``: what the processes' own allocations
+    hold in RAM (file-backed pages are the shared, reclaimable library and page cache and are not
+    counted; address space overstates by GBs of reservations and is what RLIMIT_AS bounds per
+    process).  Pages shared after a fork count in each process; so before stopping the sandbox
+    the sum is checked again with PSS (``smaps_rollup``: Pss_Anon + Pss_Shmem), which shares
+    them out.  Stopping kills the namespace's init: the kernel then kills every process in it.
+
+    ``on_stop(kind, detail)`` is called (from the watcher's thread) just before the kill, with
+    kind ``"memory limit"`` or ``"process limit"``.
+    """
+
+    def __init__(self, bwrap_pid: int, limits: Limits, on_stop, period: float = WATCH_PERIOD):
+        self.bwrap, self.limits, self.on_stop, self.period = bwrap_pid, limits, on_stop, period
+        self.init: int | None = None
+        self.pidfd: int | None = None
+        self.stopped: str | None = None
+        self.looks, self.peak_memory, self.peak_processes = 0, 0, 0
+        self._quit = threading.Event()
+        self._thread = threading.Thread(target=self._loop, name="labkit-sandbox-watcher", daemon=True)
+
+    def start(self) -> Watcher:
+        self._thread.start()
+        return self
+
+    def close(self) -> None:
+        self._quit.set()
+        if self._thread.is_alive() and self._thread is not threading.current_thread():
+            self._thread.join(timeout=5)
+        if self.pidfd is not None:
+            os.close(self.pidfd)
+            self.pidfd = None
+
+    def _loop(self) -> None:
+        while not self._quit.wait(self.period):
+            try:
+                if self.look():
+                    return
+            except Exception:  # noqa: BLE001 - a vanished process mid-look: look again next time
+                continue
+
+    def _find_init(self) -> bool:
+        if self.init is None:
+            inits = _children(self.bwrap)
+            if not inits:
+                return False
+            self.init = inits[0]
+            try:
+                self.pidfd = os.pidfd_open(self.init)
+            except (AttributeError, OSError):
+                self.pidfd = None
+        return True
+
+    def look(self) -> bool:
+        """One look; True when the sandbox was stopped (or is gone)."""
+        if not self._find_init():
+            return False
+        members = _tree(self.init)
+        if not members:
+            return True  # the sandbox has ended
+        self.looks += 1
+        count = len(members)
+        self.peak_processes = max(self.peak_processes, count)
+        if count > self.limits.processes:
+            self.stop("process limit", f"the sandbox held {count} processes at once (limit "
+                                       f"{self.limits.processes}); the whole sandbox was stopped")
+            return True
+        used = {pid: _resident(pid) for pid in members}
+        total = sum(used.values())
+        if total > self.limits.sandbox_memory:
+            shared_out = {pid: _proportional(pid) for pid in members}
+            if all(v is not None for v in shared_out.values()):
+                used, total = shared_out, sum(shared_out.values())
+        self.peak_memory = max(self.peak_memory, total)
+        if total > self.limits.sandbox_memory:
+            top = max(used.values())
+            self.stop("memory limit", f"the sandbox's {count} processes held {total / 2 ** 20:.0f} MB "
+                                      f"of memory together (limit {self.limits.sandbox_memory / 2 ** 20:.0f}"
+                                      f" MB; the largest {top / 2 ** 20:.0f} MB); the whole sandbox was "
+                                      "stopped")
+            return True
+        return False
+
+    def stop(self, kind: str, detail: str) -> None:
+        self.stopped = kind
+        try:
+            self.on_stop(kind, detail)
+        finally:
+            self.kill()
+
+    def kill(self) -> None:
+        """SIGKILL the sandbox's init: every process of its PID namespace dies with it."""
+        if self.init is None:
+            return
+        try:
+            if self.pidfd is not None:
+                signal.pidfd_send_signal(self.pidfd, signal.SIGKILL)
+            elif _parent(self.init) == self.bwrap:  # not a pid reused since
+                os.kill(self.init, signal.SIGKILL)
+        except (OSError, AttributeError):
+            pass
+
+
+def _tree(root: int) -> list[int]:
+    """``root`` and every descendant, through the children of each of their threads."""
+    out, stack, seen = [], [root], set()
+    while stack:
+        pid = stack.pop()
+        if pid in seen:
+            continue
+        try:
+            tasks = os.listdir(f"/proc/{pid}/task")
+        except OSError:
+            continue  # gone
+        seen.add(pid)
+        out.append(pid)
+        for tid in tasks:
+            try:
+                with open(f"/proc/{pid}/task/{tid}/children", "rb") as fh:
+                    stack += [int(x) for x in fh.read().split()]
+            except (OSError, ValueError):
+                continue
+    return out
+
+
+def _resident(pid: int) -> int:
+    """RssAnon + RssShmem of ``pid`` [bytes] (0 when it is gone)."""
+    try:
+        with open(f"/proc/{pid}/status", "rb") as fh:
+            text = fh.read()
+    except OSError:
+        return 0
+    total = 0
+    for line in text.splitlines():
+        if line.startswith((b"RssAnon:", b"RssShmem:")):
+            total += int(line.split()[1]) * 1024
+    return total
+
+
+def _proportional(pid: int) -> int | None:
+    """Pss_Anon + Pss_Shmem of ``pid`` [bytes]; None where the kernel does not give them."""
+    try:
+        with open(f"/proc/{pid}/smaps_rollup", "rb") as fh:
+            text = fh.read()
+    except FileNotFoundError:
+        return None
+    except OSError:
+        return 0
+    found, total = False, 0
+    for line in text.splitlines():
+        if line.startswith((b"Pss_Anon:", b"Pss_Shmem:")):
+            found, total = True, total + int(line.split()[1]) * 1024
+    return total if found or not text else None
+
+
+def _parent(pid: int) -> int | None:
+    try:
+        return int(Path(f"/proc/{pid}/stat").read_bytes().rsplit(b")", 1)[1].split()[1])
+    except (OSError, ValueError, IndexError):
+        return None
 
 
 def _seed_home(home: Path) -> None:

@@ -33,6 +33,7 @@ class Job:
     wall: float
     sandboxed: bool
     variant: int | None = None  # the variant the answers were judged on (None: no variants)
+    bounded_by: str = ""        # how the sandbox as a whole was bounded (sandbox.bounds)
 
 
 def run_job(student: str, notebooks: list[tuple[str, str]], package: str, limits: Limits,
@@ -88,7 +89,7 @@ def run_job(student: str, notebooks: list[tuple[str, str]], package: str, limits
     if sandboxed:  # the kernels' time, which the sandbox's own reaping keeps from RUSAGE_CHILDREN
         used += sum(r.cpu for r in result.notebooks.values())
     return Job(student, result.notebooks, verdicts, used, time.monotonic() - start, sandboxed,
-               chosen.number if seed else None)
+               chosen.number if seed else None, result.bounded_by)
 
 
 class _JudgeTimeout(Exception):
