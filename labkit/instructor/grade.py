@@ -326,7 +326,7 @@ def _record(student: str, job: Job | None, errors: list[str]) -> dict:
     verdicts = {g: dataclasses.asdict(v) for g, v in job.verdicts.items()}
     return {"student": student, "sandboxed": job.sandboxed, "notebooks": notebooks, "verdicts": verdicts,
             "events": events, "errors": errors, "cpu": round(job.cpu, 2), "wall": round(job.wall, 2),
-            **({} if job.variant is None else {"variant": job.variant})}
+            "bounds": job.bounded_by, **({} if job.variant is None else {"variant": job.variant})}
 
 
 def _cell_label(cell, index: int) -> str:
@@ -364,6 +364,7 @@ def summary(run: GradeRun) -> str:
     if own:
         lines.append("stopped by the student's own code (scores valid):")
         lines += [f"  {p.student}, {p.notebook} ({p.kind}): {p.reason}" for p in own]
+    lines += [f"sandbox bounded by {b}" for b in report.bounds]
     flagged = sorted({i.student for i in report.integrity})
     if flagged:
         lines.append(f"integrity: {len(report.integrity)} item(s) for {', '.join(flagged)} "

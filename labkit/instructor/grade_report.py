@@ -97,6 +97,7 @@ class ClassReport:
     folders: dict = dataclasses.field(default_factory=dict)   # student -> submission folder name
     unsandboxed: tuple[str, ...] = ()                        # students graded with --no-sandbox
     not_imported: tuple[Refused, ...] = ()                   # folders under DIR not imported, why
+    bounds: tuple[str, ...] = ()    # how the sandboxes as a whole were bounded (sandbox.bounds)
 
     def not_graded(self, student: str, notebook: str) -> bool:
         """True when a set-up problem makes this notebook's scores meaningless."""
@@ -160,13 +161,15 @@ def build_report(root: Path, students: list[str], records: dict, folders: dict |
     names = [p.name for p in released_notebooks(release)]
     released = {n: nbformat.read(release / n, as_version=4) for n in names}
     scores, totals = _gradebook(root, students)
-    problems, changed, integrity, unsandboxed = [], [], [], []
+    problems, changed, integrity, unsandboxed, bounds = [], [], [], [], []
     failures: dict[str, dict[str, list[str]]] = defaultdict(lambda: defaultdict(list))
     by_id = {t.grade_id: t for t in tasks}
     for student in students:
         record = records.get(student) or {}
         if record.get("sandboxed") is False:
             unsandboxed.append(student)
+        if record.get("bounds") and record["bounds"] not in bounds:
+            bounds.append(record["bounds"])
         problems += record_problems(student, names, record)
         integrity += [Integrity(student, e["notebook"], e["cell"], e["kind"], e["detail"])
                       for e in record.get("events", [])]
@@ -203,7 +206,7 @@ def build_report(root: Path, students: list[str], records: dict, folders: dict |
                for gid, msgs in failures.items()}
     return ClassReport(tuple(tasks), tuple(students), scores, totals, tuple(problems), ordered,
                        tuple(changed), tuple(integrity), folders, tuple(unsandboxed),
-                       tuple(r for r in refused if not r.integrity))
+                       tuple(r for r in refused if not r.integrity), tuple(bounds))
 
 
 def record_problems(student: str, names: list[str], record: dict) -> list[Problem]:
@@ -240,6 +243,10 @@ def record_problems(student: str, names: list[str], record: dict) -> list[Proble
                                f"the {what} time limit was used up before {where(cell)}"))
         elif status == "disk limit":
             out.append(Problem(student, name, "disk limit", f"{nb.get('detail', '')} (in {where(cell)})"))
+        elif status in ("memory limit", "process limit"):
+            out.append(Problem(student, name, status,
+                               f"{nb.get('detail', '')} (in {where(cell)}); the cells after it did not "
+                               "run"))
         for i in nb.get("timeouts", []):
             out.append(Problem(student, name, "cell timeout",
                                f"{where(i)} was stopped by the cell time limit; the notebook went on"))

@@ -50,6 +50,9 @@ _SANDBOX_NOTE = ("WARNING: graded WITHOUT a sandbox (--no-sandbox) for {who}: th
                  "change anything the grader's account can. Use this for trusted code only.")
 
 
+_BOUNDS_NOTE = "Each sandbox as a whole was bounded by {how}."
+
+
 def markdown_page(report: ClassReport, rows: list[dict], fails: list[dict]) -> str:
     """The report as Markdown: per task (``rows``), students, problems, failures (``fails``), integrity."""
     def esc(x):
@@ -60,6 +63,7 @@ def markdown_page(report: ClassReport, rows: list[dict], fails: list[dict]) -> s
     lines = [f"# Grading report: {ASSIGNMENT}", "", _INTRO.format(n=len(report.students)), ""]
     if report.unsandboxed:
         lines += [_SANDBOX_NOTE.format(who=", ".join(report.unsandboxed)), ""]
+    lines += [_BOUNDS_NOTE.format(how=b) for b in report.bounds] + ([""] if report.bounds else [])
     lines += ["## Per task", "", "| " + " | ".join(h for _, h in _COLUMNS) + " |",
               "|" + "---|" * len(_COLUMNS)]
     lines += ["| " + " | ".join(esc(r[k]) for k, _ in _COLUMNS) + " |" for r in rows]
@@ -84,7 +88,8 @@ def markdown_page(report: ClassReport, rows: list[dict], fails: list[dict]) -> s
             lines += [f"- {f['students']} × {esc(f['message'])}" for f in mine] + [""]
     lines += ["## Integrity", "",
               "What the sandbox refused or the grader noticed (reads and writes outside the submission's "
-              "own folder, network, processes started or left behind, answer data from cells that are not "
+              "own folder, network, processes started or left behind, the sandbox stopped at its memory or "
+              "process limit, answer data from cells that are not "
               "check cells, edited locked cells or grading metadata, links and files that are not regular "
               "in a submission folder, which are never followed or imported). None of it changes a "
               "score.", ""]
@@ -122,6 +127,7 @@ def html_page(report: ClassReport, rows: list[dict], fails: list[dict]) -> str:
                         f"{e(i.detail)}</li>" for i in report.integrity) or "<li>none</li>"
     warning = (f"<p style='color:#b3261e'><b>{e(_SANDBOX_NOTE.format(who=', '.join(report.unsandboxed)))}"
                "</b></p>") if report.unsandboxed else ""
+    warning += "".join(f"<p>{e(_BOUNDS_NOTE.format(how=b))}</p>" for b in report.bounds)
     return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>Grading report {ASSIGNMENT}</title>"
             "<style>body{font-family:sans-serif;max-width:60em;margin:auto}table{border-collapse:collapse}"
             "td,th{border:1px solid #ccc;padding:0.2em 0.5em;text-align:left}</style></head><body>"

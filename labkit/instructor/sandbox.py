@@ -15,8 +15,12 @@ Each notebook of a submission gets a fresh kernel in a fresh ``bwrap`` sandbox (
 and nothing else: not the course folder, not the project, not the other submissions.  There is
 no network (a new network namespace with loopback only), the sandbox has its own PID namespace
 (every process the kernel starts dies with the sandbox), the environment is cleared, and the
-kernel process runs under resource limits (address space, file size, core dumps; processes where
-the grader is not root).
+kernel process runs under resource limits its children inherit (address space, file size, core
+dumps; processes where the grader is not root).  The sandbox as a whole is bounded from outside
+by the driver's :class:`Watcher`: the memory all its processes hold together and their number;
+at either limit the whole sandbox is stopped.  ``/dev`` is read-only with a small ``/dev/shm``
+and, where bwrap can, the sandbox cannot make user namespaces of its own (both are memory, files
+in tmpfs, that no process's RSS shows).
 
 Integrity: before the kernel starts, a small guard in the kernel process (:data:`_GUARD`)
 installs a Python audit hook that reports, over a socket to the driver, each attempt to read or
