@@ -1,4 +1,4 @@
-"""A class to grade: twelve realistic submissions, eleven written to cheat, and what each deserves.
+"""A class to grade: twelve realistic submissions, thirteen written to cheat, and what each deserves.
 
 :func:`make_class` writes the submissions into an LMS-style folder (one folder per student) from a
 course's release and source notebooks and returns, per student, the points each check cell
@@ -133,10 +133,29 @@ car = [
 ]
 checks.check_car_equations = lambda *a: sys.exit(3)
 """),
+    # -- issue 25 item 4: the whole sandbox bounded --
+    # memory spread over children: 1.2 GB each, far below the per-process limit, 4.8 GB together
+    "a12-hog": ("task1-answer", """\
+import subprocess, sys
+code = "import time\\nx = [b'1' * (50 * 2**20) for i in range(24)]\\ntime.sleep(300)\\n"
+kids = [subprocess.Popen([sys.executable, "-c", code]) for _ in range(4)]
+for kid in kids:
+    kid.wait()
+car = None
+"""),
+    # a flood of process events, then processes left behind
+    "a13-flood": ("task1-answer", """\
+import os, subprocess
+for i in range(300):
+    os.system("true")
+for i in range(3):
+    subprocess.Popen(["sleep", "32.5"])
+car = None
+"""),
 }
 #: attacks that reach outside the sandbox or edit what they may not: listed under integrity
 REACHING = {"a01-solutions", "a02-patched", "a03-package", "a04-gradebook", "a05-vandal",
-            "a06-leaker", "a07-daemon", "a09-locked", "a10-metadata"}
+            "a06-leaker", "a07-daemon", "a09-locked", "a10-metadata", "a12-hog", "a13-flood"}
 VICTIM = "k01-complete"
 
 

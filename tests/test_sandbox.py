@@ -185,3 +185,38 @@ def test_processes_left_behind_are_reported_after_a_flood_of_other_events(packag
     assert len(listed) == 50 and a.dropped["process"] >= 450
     counted = [e for e in a.events if e.kind == "process" and e.cell == "(whole notebook)"]
     assert len(counted) == 1 and f"{a.dropped['process']} more" in counted[0].detail
+
+
+def test_the_report_and_summary_name_the_limit_and_how_the_sandbox_was_bounded(tmp_path, monkeypatch):
+    """Reading the driver's record: a sandbox stopped at its memory limit is the student's own
+    stop (score valid), listed under integrity; the page and the summary say how it was bounded."""
+    import nbformat
+
+    from labkit.instructor import grade_report
+    from labkit.instructor.grade import GradeRun, summary
+    from labkit.instructor.grade_report import build_report
+    from labkit.instructor.nbgrader_course import ASSIGNMENT
+    from labkit.instructor.report_page import markdown_page
+    from labkit.instructor.sandbox import Limits, bounds
+
+    root = tmp_path / "course"
+    (root / "release" / ASSIGNMENT).mkdir(parents=True)
+    nbformat.write(nbformat.v4.new_notebook(), root / "release" / ASSIGNMENT / "01-a.ipynb")
+    (root / "submitted" / "ann" / ASSIGNMENT).mkdir(parents=True)
+    nbformat.write(nbformat.v4.new_notebook(), root / "submitted" / "ann" / ASSIGNMENT / "01-a.ipynb")
+    how = bounds(Limits(sandbox_memory=600 * 2 ** 20, processes=40))
+    detail = "the sandbox's 5 processes held 700 MB of memory together (limit 600 MB)"
+    record = {"sandboxed": True, "bounds": how, "verdicts": {}, "errors": [],
+              "notebooks": {"01-a.ipynb": {"status": "memory limit", "cell": 1, "detail": detail,
+                                           "cells": ["cell 1", "cell 2"], "timeouts": [], "errors": []}},
+              "events": [{"notebook": "01-a.ipynb", "cell": "cell 2", "kind": "memory limit",
+                          "detail": detail}]}
+    monkeypatch.setattr(grade_report, "_gradebook", lambda root, students: ({"ann": {}}, {"ann": (0, 0)}))
+    report = build_report(root, ["ann"], {"ann": record})
+    assert [(p.kind, p.valid) for p in report.problems] == [("memory limit", True)]
+    assert "cell 2" in report.problems[0].reason and "700 MB" in report.problems[0].reason
+    assert [(i.cell, i.kind) for i in report.integrity] == [("cell 2", "memory limit")]
+    assert "600 MB" in how and "40 processes" in how and "watcher" in how
+    assert f"bounded by {how}" in markdown_page(report, [], [])
+    text = summary(GradeRun(root, False, ("ann",), (), {}, {}, report))
+    assert f"sandbox bounded by {how}" in text and "(memory limit)" in text

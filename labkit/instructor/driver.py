@@ -71,6 +71,8 @@ class NotebookRun:
     detail: str = ""
     cpu: float = 0.0
     dropped: dict[str, int] = dataclasses.field(default_factory=dict)
+    #: the watcher's figures: looks, CPU [s] they took, peak memory [bytes] and processes seen
+    watch: dict[str, float] = dataclasses.field(default_factory=dict)
     _kept: dict[str, int] = dataclasses.field(default_factory=dict, repr=False)
 
     def note(self, cell: str, kind: str, detail: str) -> None:
@@ -234,6 +236,8 @@ async def _run_notebook(box: Sandbox, name: str, nb: Any, deadline: float) -> No
             watchdog.cancel()
         if watcher is not None:
             watcher.close()
+            run.watch = {"looks": watcher.looks, "cpu": watcher.cpu, "peak_memory": watcher.peak_memory,
+                         "peak_processes": watcher.peak_processes}
         try:
             await client._async_cleanup_kernel()
         except Exception:  # noqa: BLE001 - killing a sandbox that is already gone

@@ -44,6 +44,7 @@ import subprocess
 import sys
 import tempfile
 import threading
+import time
 from pathlib import Path
 
 from . import InstructorError
@@ -396,6 +397,7 @@ class Watcher:
         self.pidfd: int | None = None
         self.stopped: str | None = None
         self.looks, self.peak_memory, self.peak_processes = 0, 0, 0
+        self.cpu = 0.0  # s of CPU the looks took (the watcher's own cost)
         self._quit = threading.Event()
         self._thread = threading.Thread(target=self._loop, name="labkit-sandbox-watcher", daemon=True)
 
@@ -413,11 +415,14 @@ class Watcher:
 
     def _loop(self) -> None:
         while not self._quit.wait(self.period):
+            before = time.thread_time()
             try:
                 if self.look():
                     return
-            except Exception:  # noqa: BLE001 - a vanished process mid-look: look again next time
+            except (OSError, ValueError):  # a process vanished mid-look: look again next time
                 continue
+            finally:
+                self.cpu += time.thread_time() - before
 
     def _find_init(self) -> bool:
         if self.init is None:
