@@ -220,3 +220,19 @@ def test_the_report_and_summary_name_the_limit_and_how_the_sandbox_was_bounded(t
     assert f"bounded by {how}" in markdown_page(report, [], [])
     text = summary(GradeRun(root, False, ("ann",), (), {}, {}, report))
     assert f"sandbox bounded by {how}" in text and "(memory limit)" in text
+
+
+def test_memory_in_no_processs_rss_counts_too(package):
+    """A memfd file written but never mapped and a System V segment nobody has attached hold
+    memory that no RSS shows; the watcher adds them (here 2 × 300 MB against 500 MB)."""
+    from labkit.instructor.sandbox import Limits
+
+    nb = _nb("import os\nfd = os.memfd_create('x')\nfor i in range(30):\n    os.write(fd, b'1' * 2**20 * 10)",
+             "import ctypes, time\nlibc = ctypes.CDLL(None)\nlibc.shmat.restype = ctypes.c_void_p\n"
+             "sid = libc.shmget(0, 300 * 2**20, 0o1600)\naddr = libc.shmat(sid, None, 0)\n"
+             "ctypes.memset(addr, 1, 300 * 2**20)\nlibc.shmdt(ctypes.c_void_p(addr))\ntime.sleep(20)",
+             "print('never')")
+    a = run_submission([("a.ipynb", nb)], package,
+                       Limits(cell=15, sandbox_memory=500 * 2 ** 20)).notebooks["a.ipynb"]
+    assert (a.status, a.cell) == ("memory limit", 1), (a.status, a.detail, a.watch)
+    assert a.notebook.cells[2].outputs == []

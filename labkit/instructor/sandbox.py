@@ -366,8 +366,9 @@ WATCH_PERIOD = 0.1
 def bounds(limits: Limits) -> str:
     """How the sandbox as a whole is bounded, in words (the report and the summary show it)."""
     return (f"the driver's watcher: all the sandbox's processes together at most "
-            f"{limits.sandbox_memory / 2 ** 20:.0f} MB of resident memory (anonymous and shared, "
-            f"RssAnon + RssShmem, checked by PSS) and {limits.processes} processes, looked at every "
+            f"{limits.sandbox_memory / 2 ** 20:.0f} MB of memory (resident anonymous and shared, "
+            f"RssAnon + RssShmem checked by PSS, with memfd files and System V shared memory) and "
+            f"{limits.processes} processes, looked at every "
             f"{WATCH_PERIOD:g} s; each process at most {limits.memory / 2 ** 20:.0f} MB of address "
             "space (RLIMIT_AS)")
 
@@ -385,7 +386,12 @@ class Watcher:
     counted; address space overstates by GBs of reservations and is what RLIMIT_AS bounds per
     process).  Pages shared after a fork count in each process; so before stopping the sandbox
     the sum is checked again with PSS (``smaps_rollup``: Pss_Anon + Pss_Shmem), which shares
-    them out.  Stopping kills the namespace's init: the kernel then kills every process in it.
+    them out.  Memory that is in no process's RSS is added: memfd files the processes hold open,
+    and System V shared memory no process has attached (read in the sandbox's own IPC
+    namespace, which the watcher's thread joins); a memfd that is also mapped counts twice.
+    Files in the sandbox's tmpfs folders are bounded by their sizes instead (``/tmp``,
+    ``/dev/shm``).  Stopping kills the namespace's init: the kernel then kills every process in
+    it.
 
     ``on_stop(kind, detail)`` is called (from the watcher's thread) just before the kill, with
     kind ``"memory limit"`` or ``"process limit"``.
@@ -398,6 +404,7 @@ class Watcher:
         self.stopped: str | None = None
         self.looks, self.peak_memory, self.peak_processes = 0, 0, 0
         self.cpu = 0.0  # s of CPU the looks took (the watcher's own cost)
+        self.ipc: bool | None = None  # whether the watcher's thread is in the sandbox's IPC namespace
         self._quit = threading.Event()
         self._thread = threading.Thread(target=self._loop, name="labkit-sandbox-watcher", daemon=True)
 
@@ -451,20 +458,49 @@ class Watcher:
                                        f"{self.limits.processes}); the whole sandbox was stopped")
             return True
         used = {pid: _resident(pid) for pid in members}
-        total = sum(used.values())
+        # memory in no process's RSS: memfd files (by their fds) and System V segments nobody
+        # has attached (read in the sandbox's IPC namespace)
+        unmapped = _memfd_bytes(members) + self._sysv_unattached()
+        total = sum(used.values()) + unmapped
         if total > self.limits.sandbox_memory:
             shared_out = {pid: _proportional(pid) for pid in members}
             if all(v is not None for v in shared_out.values()):
-                used, total = shared_out, sum(shared_out.values())
+                used, total = shared_out, sum(shared_out.values()) + unmapped
         self.peak_memory = max(self.peak_memory, total)
         if total > self.limits.sandbox_memory:
-            top = max(used.values())
+            top = max([*used.values(), unmapped])
             self.stop("memory limit", f"the sandbox's {count} processes held {total / 2 ** 20:.0f} MB "
                                       f"of memory together (limit {self.limits.sandbox_memory / 2 ** 20:.0f}"
                                       f" MB; the largest {top / 2 ** 20:.0f} MB); the whole sandbox was "
                                       "stopped")
             return True
         return False
+
+    def _sysv_unattached(self) -> int:
+        """Bytes of the sandbox's System V shared memory that no process has attached (attached
+        segments are in the RSS of each process attaching them).  The watcher's own thread joins
+        the sandbox's IPC namespace once, to read its /proc/sysvipc/shm; 0 where it cannot."""
+        if self.ipc is None:
+            self.ipc = False
+            try:
+                import ctypes
+
+                fd = os.open(f"/proc/{self.init}/ns/ipc", os.O_RDONLY)
+                try:
+                    self.ipc = ctypes.CDLL(None, use_errno=True).setns(fd, 0x08000000) == 0  # CLONE_NEWIPC
+                finally:
+                    os.close(fd)
+            except (OSError, AttributeError):
+                self.ipc = False
+        if not self.ipc:
+            return 0
+        total = 0
+        with open("/proc/sysvipc/shm", "rb") as fh:
+            for line in fh.read().splitlines()[1:]:
+                fields = line.split()
+                if len(fields) >= 15 and fields[6] == b"0":   # nattch 0: in nobody's RSS
+                    total += int(fields[14])
+        return total
 
     def stop(self, kind: str, detail: str) -> None:
         self.stopped = kind
@@ -519,6 +555,27 @@ def _resident(pid: int) -> int:
     for line in text.splitlines():
         if line.startswith((b"RssAnon:", b"RssShmem:")):
             total += int(line.split()[1]) * 1024
+    return total
+
+
+def _memfd_bytes(pids: list[int]) -> int:
+    """Bytes held by the memfd files the processes have open (each file once)."""
+    seen, total = set(), 0
+    for pid in pids:
+        try:
+            fds = os.listdir(f"/proc/{pid}/fd")
+        except OSError:
+            continue
+        for fd in fds:
+            try:
+                if not os.readlink(f"/proc/{pid}/fd/{fd}").startswith("/memfd:"):
+                    continue
+                st = os.stat(f"/proc/{pid}/fd/{fd}")
+            except OSError:
+                continue
+            if (st.st_dev, st.st_ino) not in seen:
+                seen.add((st.st_dev, st.st_ino))
+                total += st.st_blocks * 512
     return total
 
 
