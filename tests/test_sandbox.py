@@ -118,3 +118,121 @@ def test_a_python_environment_under_tmp_is_seen_inside_the_sandbox(tmp_path):
         assert "probe passed" in proc.stdout, proc.stderr[-2000:]
     finally:
         shutil.rmtree(where, ignore_errors=True)
+
+
+# -- issue 25 item 4: the whole sandbox bounded ---------------------------------------------------
+
+def _alive(marker: str) -> list[str]:
+    return [p for p in os.listdir("/proc") if p.isdigit() and marker in _cmdline(p)]
+
+
+def test_memory_spread_over_several_processes_stops_the_whole_sandbox(package):
+    """Four children of 300 MB each: none near the per-process limit, 1.2 GB together; the
+    sandbox-wide limit of 600 MB stops the whole sandbox, and the next notebook still runs."""
+    from labkit.instructor.sandbox import Limits
+
+    child = ("import time\nx = []\nfor i in range(30):\n    x.append(b'\\x01' * (10 * 2**20))\n"
+             "    time.sleep(0.03)\ntime.sleep(120)\n")
+    nb = _nb("open('/dev/shm/big', 'wb').write(b'1' * (100 * 2**20))",
+             f"import subprocess, sys\nopen('hog.py', 'w').write({child!r})\n"
+             "kids = [subprocess.Popen([sys.executable, 'hog.py', 'labkit-hog-test']) for _ in range(4)]\n"
+             "for k in kids: k.wait()",
+             "print('after the hog')")
+    start = time.monotonic()
+    runs = run_submission([("a.ipynb", nb), ("b.ipynb", _nb("print('next notebook')"))], package,
+                          Limits(cell=25, sandbox_memory=600 * 2 ** 20)).notebooks
+    a, b = runs["a.ipynb"], runs["b.ipynb"]
+    assert time.monotonic() - start < 40
+    # /dev/shm is a small tmpfs of the sandbox's own (files there are memory no RSS shows)
+    assert "No space left" in _text(a.notebook.cells[0]) or "OSError" in _text(a.notebook.cells[0])
+    assert (a.status, a.cell) == ("memory limit", 1), (a.status, a.detail)
+    assert "limit 600 MB" in a.detail and a.notebook.cells[2].outputs == []
+    stops = [e for e in a.events if e.kind == "memory limit"]
+    assert len(stops) == 1 and stops[0].cell == "cell 2"
+    held = int(stops[0].detail.split("held ")[1].split(" MB")[0])
+    assert 600 < held < 1100            # stopped on the way, well before the 1.2 GB the children wanted
+    assert b.status == "completed" and "next notebook" in _text(b.notebook.cells[0])
+    time.sleep(0.5)
+    assert _alive("labkit-hog-test") == []   # every child died with the sandbox
+
+
+def test_a_fork_flood_beyond_the_process_limit_stops_the_sandbox(package):
+    from labkit.instructor.sandbox import Limits
+
+    nb = _nb("import subprocess\n"
+             "subprocess.run(['sh', '-c', 'for i in $(seq 300); do sleep 61.25 & done; wait'])",
+             "print('never')")
+    start = time.monotonic()
+    a = run_submission([("a.ipynb", nb)], package, Limits(cell=20, processes=40)).notebooks["a.ipynb"]
+    assert time.monotonic() - start < 30
+    assert (a.status, a.cell) == ("process limit", 0), (a.status, a.detail)
+    assert "limit 40" in a.detail and a.notebook.cells[1].outputs == []
+    assert [e.cell for e in a.events if e.kind == "process limit"] == ["cell 1"]
+    time.sleep(0.5)
+    assert _alive("sleep 61.25") == []
+
+
+def test_processes_left_behind_are_reported_after_a_flood_of_other_events(package):
+    """500 process events first: the leftovers are still listed (events are capped per kind),
+    and the events not listed are counted."""
+    nb = _nb("import os\nfor i in range(500):\n    os.system('true')",
+             "import subprocess\nfor i in range(3):\n    subprocess.Popen(['sleep', '62.75'])")
+    a = run_submission([("a.ipynb", nb)], package).notebooks["a.ipynb"]
+    assert a.status == "completed"
+    left = [e for e in a.events if e.kind == "left behind"]
+    assert len(left) == 3 and all("sleep 62.75" in e.detail for e in left)
+    listed = [e for e in a.events if e.kind == "process" and e.cell != "(whole notebook)"]
+    assert len(listed) == 50 and a.dropped["process"] >= 450
+    counted = [e for e in a.events if e.kind == "process" and e.cell == "(whole notebook)"]
+    assert len(counted) == 1 and f"{a.dropped['process']} more" in counted[0].detail
+
+
+def test_the_report_and_summary_name_the_limit_and_how_the_sandbox_was_bounded(tmp_path, monkeypatch):
+    """Reading the driver's record: a sandbox stopped at its memory limit is the student's own
+    stop (score valid), listed under integrity; the page and the summary say how it was bounded."""
+    import nbformat
+
+    from labkit.instructor import grade_report
+    from labkit.instructor.grade import GradeRun, summary
+    from labkit.instructor.grade_report import build_report
+    from labkit.instructor.nbgrader_course import ASSIGNMENT
+    from labkit.instructor.report_page import markdown_page
+    from labkit.instructor.sandbox import Limits, bounds
+
+    root = tmp_path / "course"
+    (root / "release" / ASSIGNMENT).mkdir(parents=True)
+    nbformat.write(nbformat.v4.new_notebook(), root / "release" / ASSIGNMENT / "01-a.ipynb")
+    (root / "submitted" / "ann" / ASSIGNMENT).mkdir(parents=True)
+    nbformat.write(nbformat.v4.new_notebook(), root / "submitted" / "ann" / ASSIGNMENT / "01-a.ipynb")
+    how = bounds(Limits(sandbox_memory=600 * 2 ** 20, processes=40))
+    detail = "the sandbox's 5 processes held 700 MB of memory together (limit 600 MB)"
+    record = {"sandboxed": True, "bounds": how, "verdicts": {}, "errors": [],
+              "notebooks": {"01-a.ipynb": {"status": "memory limit", "cell": 1, "detail": detail,
+                                           "cells": ["cell 1", "cell 2"], "timeouts": [], "errors": []}},
+              "events": [{"notebook": "01-a.ipynb", "cell": "cell 2", "kind": "memory limit",
+                          "detail": detail}]}
+    monkeypatch.setattr(grade_report, "_gradebook", lambda root, students: ({"ann": {}}, {"ann": (0, 0)}))
+    report = build_report(root, ["ann"], {"ann": record})
+    assert [(p.kind, p.valid) for p in report.problems] == [("memory limit", True)]
+    assert "cell 2" in report.problems[0].reason and "700 MB" in report.problems[0].reason
+    assert [(i.cell, i.kind) for i in report.integrity] == [("cell 2", "memory limit")]
+    assert "600 MB" in how and "40 processes" in how and "watcher" in how
+    assert f"bounded by {how}" in markdown_page(report, [], [])
+    text = summary(GradeRun(root, False, ("ann",), (), {}, {}, report))
+    assert f"sandbox bounded by {how}" in text and "(memory limit)" in text
+
+
+def test_memory_in_no_processs_rss_counts_too(package):
+    """A memfd file written but never mapped and a System V segment nobody has attached hold
+    memory that no RSS shows; the watcher adds them (here 2 × 300 MB against 500 MB)."""
+    from labkit.instructor.sandbox import Limits
+
+    nb = _nb("import os\nfd = os.memfd_create('x')\nfor i in range(30):\n    os.write(fd, b'1' * 2**20 * 10)",
+             "import ctypes, time\nlibc = ctypes.CDLL(None)\nlibc.shmat.restype = ctypes.c_void_p\n"
+             "sid = libc.shmget(0, 300 * 2**20, 0o1600)\naddr = libc.shmat(sid, None, 0)\n"
+             "ctypes.memset(addr, 1, 300 * 2**20)\nlibc.shmdt(ctypes.c_void_p(addr))\ntime.sleep(20)",
+             "print('never')")
+    a = run_submission([("a.ipynb", nb)], package,
+                       Limits(cell=15, sandbox_memory=500 * 2 ** 20)).notebooks["a.ipynb"]
+    assert (a.status, a.cell) == ("memory limit", 1), (a.status, a.detail, a.watch)
+    assert a.notebook.cells[2].outputs == []

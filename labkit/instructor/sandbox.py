@@ -15,8 +15,12 @@ Each notebook of a submission gets a fresh kernel in a fresh ``bwrap`` sandbox (
 and nothing else: not the course folder, not the project, not the other submissions.  There is
 no network (a new network namespace with loopback only), the sandbox has its own PID namespace
 (every process the kernel starts dies with the sandbox), the environment is cleared, and the
-kernel process runs under resource limits (address space, file size, core dumps; processes where
-the grader is not root).
+kernel process runs under resource limits its children inherit (address space, file size, core
+dumps; processes where the grader is not root).  The sandbox as a whole is bounded from outside
+by the driver's :class:`Watcher`: the memory all its processes hold together and their number;
+at either limit the whole sandbox is stopped.  ``/dev`` is read-only with a small ``/dev/shm``
+and, where bwrap can, the sandbox cannot make user namespaces of its own (both are memory, files
+in tmpfs, that no process's RSS shows).
 
 Integrity: before the kernel starts, a small guard in the kernel process (:data:`_GUARD`)
 installs a Python audit hook that reports, over a socket to the driver, each attempt to read or
@@ -31,6 +35,7 @@ driver (:func:`leftover_processes`), then killed with the sandbox.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import os
 import shutil
@@ -38,12 +43,15 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
+import time
 from pathlib import Path
 
 from . import InstructorError
 
 __all__ = ["Limits", "Sandbox", "SandboxUnavailable", "probe", "prepare_package", "hidden_paths",
-           "leftover_processes", "kernel_cpu", "kill", "HOME", "WORK", "PACKAGE"]
+           "leftover_processes", "kernel_cpu", "kill", "Watcher", "bounds", "WATCH_PERIOD", "HOME", "WORK",
+           "PACKAGE"]
 
 HOME = "/home/student"
 WORK = "/home/student/car_trailer"
@@ -63,20 +71,27 @@ class Limits:
     cell, notebook, submission : int
         Wall-clock limits [s] for one cell, one notebook and all notebooks of a submission.
     memory : int
-        Address space of the kernel process [bytes].
+        Address space of each process in the sandbox [bytes] (RLIMIT_AS: the first line; a
+        process that asks for more gets MemoryError).
+    sandbox_memory : int
+        Memory all the sandbox's processes may hold together [bytes]: their anonymous and shared
+        resident memory (RssAnon + RssShmem, checked by PSS), watched by the driver
+        (:class:`Watcher`); beyond it the whole sandbox is stopped.
     disk : int
         Bytes the working folder and HOME may hold together.
     output : int
         Bytes of cell output kept per notebook (the rest is dropped, with a note).
     processes : int
-        Processes the sandbox may hold at once (enforced by the kernel where the grader is not
-        root; root ignores this limit, and the PID namespace and the time limits remain).
+        Processes the sandbox may hold at once, the kernel included: watched by the driver for the
+        sandbox as a whole (beyond it the sandbox is stopped), and also RLIMIT_NPROC where the
+        grader is not root.
     """
 
     cell: int = 60
     notebook: int = 600
     submission: int = 1800
     memory: int = 4 * 2 ** 30
+    sandbox_memory: int = 4 * 2 ** 30
     disk: int = 2 ** 30
     output: int = 20 * 2 ** 20
     processes: int = 256
@@ -98,7 +113,7 @@ def _labkit_guard():
         sock.connect(cfg["monitor"])
     except OSError:
         sock = None
-    reads, writes, sent = tuple(cfg["read"]), tuple(cfg["write"]), [0]
+    reads, writes, sent = tuple(cfg["read"]), tuple(cfg["write"]), {}
     # folders bound read-only on top of the private /tmp (a Python environment living under the
     # host's /tmp): reading there is the kernel's own business, writing there reaches outside
     bound = tuple(r for r in reads if r.startswith("/tmp/"))
@@ -114,9 +129,11 @@ def _labkit_guard():
         except Exception:
             return None
     def report(kind, event, detail):
-        if sock is None or sent[0] >= 200:
+        # capped per kind, so a flood of one kind never silences another; the driver keeps
+        # fewer still and counts the rest
+        if sock is None or sent.get(kind, 0) >= 1000:
             return
-        sent[0] += 1
+        sent[kind] = sent.get(kind, 0) + 1
         try:
             sock.sendall((json.dumps({"kind": kind, "event": event,
                                       "detail": str(detail)[:300]}) + "\n").encode())
@@ -301,14 +318,17 @@ class Sandbox:
         python = [sys.executable, "-c", _GUARD, "-f", "{connection_file}"]
         if not self.sandboxed:
             return python
-        args = ["bwrap", "--unshare-all", "--die-with-parent", "--new-session", "--cap-drop", "ALL",
-                "--clearenv"]
+        args = ["bwrap", "--unshare-all", *_no_nested_userns(), "--die-with-parent", "--new-session",
+                "--cap-drop", "ALL", "--clearenv"]
         for key, value in self.env(monitor).items():
             args += ["--setenv", key, value]
         args += _system_binds()
         # the private /tmp first: a Python environment that lives under /tmp (a CI runner's
         # throw-away venv) is bound on top of it, not covered by it
-        args += ["--proc", "/proc", "--dev", "/dev", "--size", str(256 * 2 ** 20), "--tmpfs", "/tmp"]
+        # /dev is a tmpfs of half the host's memory: read-only, with a small /dev/shm of its own
+        # (memory in files there is in no process's RSS, so the watcher cannot see it)
+        args += ["--proc", "/proc", "--dev", "/dev", "--size", str(64 * 2 ** 20), "--tmpfs", "/dev/shm",
+                 "--remount-ro", "/dev", "--size", str(256 * 2 ** 20), "--tmpfs", "/tmp"]
         for root in _python_roots():
             args += ["--ro-bind", root, root]
         args += ["--bind", str(self.home), HOME, "--bind", str(self.work), WORK,
@@ -317,6 +337,269 @@ class Sandbox:
             args += ["--tmpfs", str(path)]
         args += ["--chdir", WORK, "--"]
         return args + python
+
+
+@functools.cache
+def _no_nested_userns() -> tuple[str, ...]:
+    """bwrap's options that keep the sandbox from making user namespaces of its own, where
+    this machine's bwrap can (a nested user namespace could mount a tmpfs of any size, memory
+    no process's RSS shows); none where it cannot (a setuid bwrap without user namespaces)."""
+    opts = ("--unshare-user", "--disable-userns")
+    try:
+        ok = subprocess.run(["bwrap", *opts, "--ro-bind", "/", "/", "true"], capture_output=True,
+                            timeout=30).returncode == 0
+    except (OSError, subprocess.SubprocessError):
+        ok = False
+    return opts if ok else ()
+
+
+# -- the whole sandbox bounded: the driver's watcher ---------------------------------------------
+
+#: s between two looks at the sandbox's processes.  A process can fault in memory at roughly
+#: 2–5 GB/s per core, so the sandbox can overshoot the limit by about that rate times this
+#: period before it is stopped (a few hundred MB); one look costs about 0.3–1 ms for a sandbox of
+#: a few processes (it walks the sandbox's own process tree, not the host's), so 0.1 s costs the
+#: driver well under 1 % of a core.
+WATCH_PERIOD = 0.1
+
+
+def bounds(limits: Limits) -> str:
+    """How the sandbox as a whole is bounded, in words (the report and the summary show it)."""
+    return (f"the driver's watcher: all the sandbox's processes together at most "
+            f"{limits.sandbox_memory / 2 ** 20:.0f} MB of memory (resident anonymous and shared, "
+            f"RssAnon + RssShmem checked by PSS, with memfd files and System V shared memory) and "
+            f"{limits.processes} processes, looked at every "
+            f"{WATCH_PERIOD:g} s; each process at most {limits.memory / 2 ** 20:.0f} MB of address "
+            "space (RLIMIT_AS)")
+
+
+class Watcher:
+    """Watches one sandbox from outside and stops it when its processes together hold more
+    memory than ``limits.sandbox_memory`` or number more than ``limits.processes``.
+
+    The sandbox's processes are the descendants of bwrap's init (PID 1 of the sandbox's PID
+    namespace), found from the ``children`` list of every thread of every member: a process a
+    thread started, one orphaned (re-parented to that init) and one in a nested namespace are
+    all found, and a look costs what the sandbox holds, not what the host runs.  Memory is the
+    sum of RssAnon + RssShmem from ``/proc/<pid>/status``: what the processes' own allocations
+    hold in RAM (file-backed pages are the shared, reclaimable library and page cache and are not
+    counted; address space overstates by GBs of reservations and is what RLIMIT_AS bounds per
+    process).  Pages shared after a fork count in each process; so before stopping the sandbox
+    the sum is checked again with PSS (``smaps_rollup``: Pss_Anon + Pss_Shmem), which shares
+    them out.  Memory that is in no process's RSS is added: memfd files the processes hold open,
+    and System V shared memory no process has attached (read in the sandbox's own IPC
+    namespace, which the watcher's thread joins); a memfd that is also mapped counts twice.
+    Files in the sandbox's tmpfs folders are bounded by their sizes instead (``/tmp``,
+    ``/dev/shm``).  Stopping kills the namespace's init: the kernel then kills every process in
+    it.
+
+    ``on_stop(kind, detail)`` is called (from the watcher's thread) just before the kill, with
+    kind ``"memory limit"`` or ``"process limit"``.
+    """
+
+    def __init__(self, bwrap_pid: int, limits: Limits, on_stop, period: float = WATCH_PERIOD):
+        self.bwrap, self.limits, self.on_stop, self.period = bwrap_pid, limits, on_stop, period
+        self.init: int | None = None
+        self.pidfd: int | None = None
+        self.stopped: str | None = None
+        self.looks, self.peak_memory, self.peak_processes = 0, 0, 0
+        self.cpu = 0.0  # s of CPU the looks took (the watcher's own cost)
+        self.ipc: bool | None = None  # whether the watcher's thread is in the sandbox's IPC namespace
+        self._quit = threading.Event()
+        self._thread = threading.Thread(target=self._loop, name="labkit-sandbox-watcher", daemon=True)
+
+    def start(self) -> Watcher:
+        self._thread.start()
+        return self
+
+    def close(self) -> None:
+        self._quit.set()
+        if self._thread.is_alive() and self._thread is not threading.current_thread():
+            self._thread.join(timeout=5)
+        if self.pidfd is not None:
+            os.close(self.pidfd)
+            self.pidfd = None
+
+    def _loop(self) -> None:
+        while not self._quit.wait(self.period):
+            before = time.thread_time()
+            try:
+                if self.look():
+                    return
+            except (OSError, ValueError):  # a process vanished mid-look: look again next time
+                continue
+            finally:
+                self.cpu += time.thread_time() - before
+
+    def _find_init(self) -> bool:
+        if self.init is None:
+            inits = _children(self.bwrap)
+            if not inits:
+                return False
+            self.init = inits[0]
+            try:
+                self.pidfd = os.pidfd_open(self.init)
+            except (AttributeError, OSError):
+                self.pidfd = None
+        return True
+
+    def look(self) -> bool:
+        """One look; True when the sandbox was stopped (or is gone)."""
+        if not self._find_init():
+            return False
+        members = _tree(self.init)
+        if not members:
+            return True  # the sandbox has ended
+        self.looks += 1
+        count = len(members)
+        self.peak_processes = max(self.peak_processes, count)
+        if count > self.limits.processes:
+            self.stop("process limit", f"the sandbox held {count} processes at once (limit "
+                                       f"{self.limits.processes}); the whole sandbox was stopped")
+            return True
+        used = {pid: _resident(pid) for pid in members}
+        # memory in no process's RSS: memfd files (by their fds) and System V segments nobody
+        # has attached (read in the sandbox's IPC namespace)
+        unmapped = _memfd_bytes(members) + self._sysv_unattached()
+        total = sum(used.values()) + unmapped
+        if total > self.limits.sandbox_memory:
+            shared_out = {pid: _proportional(pid) for pid in members}
+            if all(v is not None for v in shared_out.values()):
+                used, total = shared_out, sum(shared_out.values()) + unmapped
+        self.peak_memory = max(self.peak_memory, total)
+        if total > self.limits.sandbox_memory:
+            top = max([*used.values(), unmapped])
+            self.stop("memory limit", f"the sandbox's {count} processes held {total / 2 ** 20:.0f} MB "
+                                      f"of memory together (limit {self.limits.sandbox_memory / 2 ** 20:.0f}"
+                                      f" MB; the largest {top / 2 ** 20:.0f} MB); the whole sandbox was "
+                                      "stopped")
+            return True
+        return False
+
+    def _sysv_unattached(self) -> int:
+        """Bytes of the sandbox's System V shared memory that no process has attached (attached
+        segments are in the RSS of each process attaching them).  The watcher's own thread joins
+        the sandbox's IPC namespace once, to read its /proc/sysvipc/shm; 0 where it cannot."""
+        if self.ipc is None:
+            self.ipc = False
+            try:
+                import ctypes
+
+                fd = os.open(f"/proc/{self.init}/ns/ipc", os.O_RDONLY)
+                try:
+                    self.ipc = ctypes.CDLL(None, use_errno=True).setns(fd, 0x08000000) == 0  # CLONE_NEWIPC
+                finally:
+                    os.close(fd)
+            except (OSError, AttributeError):
+                self.ipc = False
+        if not self.ipc:
+            return 0
+        total = 0
+        with open("/proc/sysvipc/shm", "rb") as fh:
+            for line in fh.read().splitlines()[1:]:
+                fields = line.split()
+                if len(fields) >= 15 and fields[6] == b"0":   # nattch 0: in nobody's RSS
+                    total += int(fields[14])
+        return total
+
+    def stop(self, kind: str, detail: str) -> None:
+        self.stopped = kind
+        try:
+            self.on_stop(kind, detail)
+        finally:
+            self.kill()
+
+    def kill(self) -> None:
+        """SIGKILL the sandbox's init: every process of its PID namespace dies with it."""
+        if self.init is None:
+            return
+        try:
+            if self.pidfd is not None:
+                signal.pidfd_send_signal(self.pidfd, signal.SIGKILL)
+            elif _parent(self.init) == self.bwrap:  # not a pid reused since
+                os.kill(self.init, signal.SIGKILL)
+        except (OSError, AttributeError):
+            pass
+
+
+def _tree(root: int) -> list[int]:
+    """``root`` and every descendant, through the children of each of their threads."""
+    out, stack, seen = [], [root], set()
+    while stack:
+        pid = stack.pop()
+        if pid in seen:
+            continue
+        try:
+            tasks = os.listdir(f"/proc/{pid}/task")
+        except OSError:
+            continue  # gone
+        seen.add(pid)
+        out.append(pid)
+        for tid in tasks:
+            try:
+                with open(f"/proc/{pid}/task/{tid}/children", "rb") as fh:
+                    stack += [int(x) for x in fh.read().split()]
+            except (OSError, ValueError):
+                continue
+    return out
+
+
+def _resident(pid: int) -> int:
+    """RssAnon + RssShmem of ``pid`` [bytes] (0 when it is gone)."""
+    try:
+        with open(f"/proc/{pid}/status", "rb") as fh:
+            text = fh.read()
+    except OSError:
+        return 0
+    total = 0
+    for line in text.splitlines():
+        if line.startswith((b"RssAnon:", b"RssShmem:")):
+            total += int(line.split()[1]) * 1024
+    return total
+
+
+def _memfd_bytes(pids: list[int]) -> int:
+    """Bytes held by the memfd files the processes have open (each file once)."""
+    seen, total = set(), 0
+    for pid in pids:
+        try:
+            fds = os.listdir(f"/proc/{pid}/fd")
+        except OSError:
+            continue
+        for fd in fds:
+            try:
+                if not os.readlink(f"/proc/{pid}/fd/{fd}").startswith("/memfd:"):
+                    continue
+                st = os.stat(f"/proc/{pid}/fd/{fd}")
+            except OSError:
+                continue
+            if (st.st_dev, st.st_ino) not in seen:
+                seen.add((st.st_dev, st.st_ino))
+                total += st.st_blocks * 512
+    return total
+
+
+def _proportional(pid: int) -> int | None:
+    """Pss_Anon + Pss_Shmem of ``pid`` [bytes]; None where the kernel does not give them."""
+    try:
+        with open(f"/proc/{pid}/smaps_rollup", "rb") as fh:
+            text = fh.read()
+    except FileNotFoundError:
+        return None
+    except OSError:
+        return 0
+    found, total = False, 0
+    for line in text.splitlines():
+        if line.startswith((b"Pss_Anon:", b"Pss_Shmem:")):
+            found, total = True, total + int(line.split()[1]) * 1024
+    return total if found or not text else None
+
+
+def _parent(pid: int) -> int | None:
+    try:
+        return int(Path(f"/proc/{pid}/stat").read_bytes().rsplit(b")", 1)[1].split()[1])
+    except (OSError, ValueError, IndexError):
+        return None
 
 
 def _seed_home(home: Path) -> None:
