@@ -93,8 +93,9 @@ def expected_points(given: dict[str, dict[str, Any]], points: dict[str, float],
             a["A"], a["B"], *labkit.LinearModel.from_equations(a["f"]).matrices(params, vx)),
         "task5b-check": lambda a: checks.check_test_point(a["dx"], a["A"], a["B"], a["f"],
                                                           variant=variant),
+        # judged on the course's plot, whatever `speeds` the kernel handed in beside the estimate
         "task6a-estimate-check": lambda a: checks.check_critical_speed_estimate(
-            a["v_estimate"], a["model"], params, a["speeds"]),
+            a["v_estimate"], a["model"], params, SPEEDS),
         "task6b-check": lambda a: checks.check_load_moved(a["params_05"], a["v_crit_05"], a["kind_05"],
                                                           a["model"], params),
         "task6c-check": lambda a: checks.check_heavier_trailer(

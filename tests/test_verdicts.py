@@ -132,3 +132,23 @@ def test_answers_are_judged_at_the_variant_given_never_at_another(tmp_path):
             assert not judge_payload(payload, bob).passed, gid
             assert not judge_payload(payload).passed, gid
     assert solutions.expected_points(own, POINTS, ann) == dict.fromkeys(JUDGES, 1.0)
+
+
+def test_task_6a_is_judged_on_the_course_plot_whatever_speeds_the_kernel_hands_in(right, tmp_path):
+    """`speeds = np.array([1.0, 50.0]); v_estimate = 3.0` used to pass: the bracket was the
+    handed-in plot's.  The plot's speeds are the course's sweep, computed by the grader."""
+    assert "speeds" not in JUDGES["task6a-estimate-check"].answers
+    gid, given = "task6a-estimate-check", right["task6a-estimate-check"]
+    honest = given["v_estimate"]
+    forged = ([1.0, 50.0], [honest - 20.0, honest + 20.0], [3.0, 3.5], "text, not speeds")
+    for v in (3.0, honest, honest + 5.0):
+        deserved = solutions.expected_points({gid: {**given, "v_estimate": v}}, POINTS)[gid]
+        plain = solutions.hand_in_of(gid, {**given, "v_estimate": v}, tmp_path)
+        del plain["answers"]["speeds"]  # a hand-in without speeds: judged the same
+        reference_verdict = judge_payload(plain)
+        assert reference_verdict.passed == bool(deserved) and not reference_verdict.grader_error
+        for speeds in forged:
+            payload = solutions.hand_in_of(gid, {**given, "v_estimate": v, "speeds": speeds}, tmp_path)
+            assert judge_payload(payload) == reference_verdict, (v, speeds)
+    assert not judge_payload(solutions.hand_in_of(gid, {**given, "v_estimate": 3.0,
+                                                        "speeds": [1.0, 50.0]}, tmp_path)).passed

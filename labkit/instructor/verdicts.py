@@ -11,12 +11,22 @@ task1-check … task4      the Task 1–4 check on the handed-in expressions
 task5a-check             ``check_state_matrices``: A, B against M, D, C rebuilt from the equations
                          file notebook 01 saved (not the kernel's M1, D1, C1)
 task5b-check             ``check_test_point``: dx against A, B rebuilt from that file
-task6a-estimate-check    the estimate, on the model file notebook 02 saved
+task6a-estimate-check    the estimate, on the model file notebook 02 saved, against the course's
+                         damping plot (1–50 m/s, ``labkit.checks.stability.COURSE_SPEEDS``),
+                         never the ``speeds`` handed in beside it
 task6b-check, 6c         the parameter set and critical speed, on that model, against the
                          student's parameters
 task7-*-check            the LQR gain, on that model, at the student's parameters (never the
                          kernel's ``params``)
 =======================  ==========================================================================
+
+A verdict depends on the answers handed in and on trusted data only.  The answers are values
+the student could set anyway (their expressions, matrices, estimates, parameter sets, their
+weights Q, and the files their own notebooks saved); everything else a check needs — the test
+point, the parameters, the plot's speeds, the design speed, R — is the grader's.  A hand-in
+can be forged from inside the kernel (a hook or a thread can replace or add one), so nothing
+else in it may count: what it declares beside the answers (its grade id, its variant, extra
+names such as ``speeds``) is compared or ignored, never judged with.
 
 "The student's parameters" are those of the variant :func:`judge` is given: the variant of the
 submission's student id in a course with variants (:mod:`labkit.variants`), else Table 1.  They
@@ -108,6 +118,13 @@ def _test_point(a: dict, v) -> tuple:
     return (a["dx"], A, B, list(model.equations)), {"variant": v}
 
 
+def _course_speeds():
+    """The speeds of the course's damping plot (notebook 03): 1 to 50 m/s, 100 points."""
+    from labkit.checks.stability import COURSE_SPEEDS
+
+    return COURSE_SPEEDS.copy()
+
+
 def _plain(args: Callable[[dict], tuple]) -> Callable[[dict, Any], tuple]:
     """A judge's arguments that do not depend on the variant."""
     return lambda a, v: (args(a), {})
@@ -124,9 +141,11 @@ JUDGES: dict[str, _Judge] = {
     "task4-check": _Judge("check_linear_system", ("f",), _plain(lambda a: (a["f"],))),
     "task5a-check": _Judge("check_state_matrices", ("A", "B", "equations"), _state_matrices),
     "task5b-check": _Judge("check_test_point", ("dx", "equations"), _test_point),
+    # the plot's speeds are the course's sweep, never the `speeds` the kernel hands in beside
+    # the estimate (two speeds 1 and 50 m/s would make any estimate up to 51 m/s pass)
     "task6a-estimate-check": _Judge(
-        "check_critical_speed_estimate", ("v_estimate", "speeds", "model"),
-        lambda a, v: ((a["v_estimate"], _model(a), v.params, a["speeds"]), {})),
+        "check_critical_speed_estimate", ("v_estimate", "model"),
+        lambda a, v: ((a["v_estimate"], _model(a), v.params, _course_speeds()), {})),
     "task6b-check": _Judge(
         "check_load_moved", ("params_05", "v_crit_05", "kind_05", "model"),
         lambda a, v: ((a["params_05"], a["v_crit_05"], a["kind_05"], _model(a), v.params), {})),
