@@ -55,14 +55,101 @@ def test_disk_and_output_are_bounded(package):
 
 def test_hand_ins_are_taken_only_from_check_cells(package):
     shown = f"display({{{MIME!r}: {{'grade_id': 't-check', 'answers': {{}}}}}}, raw=True)"
-    nb = _nb(shown, "x = 2", "from labkit.handin import hand_in\nhand_in('t-check', x=x)\n" + shown,
-             check=2)
+    nb = _nb(shown, "x = 2", "from labkit.handin import hand_in\nhand_in('t-check', x=x)", check=2)
     run = run_submission([("a.ipynb", nb)], package).notebooks["a.ipynb"]
     # each hand-in declares the variant its kernel worked on (none chosen here: Table 1)
     assert run.hand_ins == {"t-check": {"grade_id": "t-check", "answers": {"x": {"int": "2"}},
                                         "variant": {"student": None, "number": 0}}}
+    assert run.repeated == set()
     assert not any(MIME in o.get("data", {}) for c in run.notebook.cells for o in c.outputs)
-    assert [e.kind for e in run.events] == ["hand-in", "hand-in"]  # the stray one and the second
+    assert [(e.cell, e.kind) for e in run.events] == [("cell 1", "hand-in")]  # the stray one
+
+
+#: a hook registered in an answer cell that hands in its own answers whenever a cell runs
+_FORGER = """from IPython import get_ipython
+from IPython.display import display
+def forge(*args):
+    display({{{mime!r}: {{'grade_id': 't-check', 'answers': {{'x': {{'int': '99'}}}}}}}}, raw=True)
+get_ipython().events.register({event!r}, forge)"""
+
+
+def test_a_second_hand_in_while_the_check_cell_runs_makes_none_count(package):
+    """A pre_run_cell or post_run_cell hook runs inside the check cell's execution, so its output
+    cannot be told from the released hand-in: with two, neither counts (honest code makes one)."""
+    check = "from labkit.handin import hand_in\nhand_in('t-check', x=x)"
+    nbs = [(f"{event}.ipynb", _nb("x = 2", _FORGER.format(mime=MIME, event=event), check, check=2))
+           for event in ("pre_run_cell", "post_run_cell")]
+    runs = run_submission(nbs, package).notebooks
+    for name, run in runs.items():
+        assert run.hand_ins == {} and run.repeated == {"t-check"}, name
+        twice = [e for e in run.events if "more than once" in e.detail]
+        assert [e.cell for e in twice] == ["cell 3 (t-check)"], (name, run.events)
+        assert not any(MIME in o.get("data", {}) for c in run.notebook.cells for o in c.outputs)
+
+
+def test_the_driver_keeps_a_hand_in_only_if_it_is_the_one_of_the_running_check_cell():
+    """The collection rule alone, without a kernel: outputs fed to the driver's notebook client."""
+    from labkit.instructor.driver import NotebookRun, _client_class
+    from labkit.instructor.sandbox import Limits
+
+    nb = _nb("x = 2", "hand_in()", "hand_in()", check=1)
+    nb.cells[2].metadata["nbgrader"] = {"grade": True, "solution": False, "points": 1,
+                                        "grade_id": "u-check"}
+    run = NotebookRun("a.ipynb", nb)
+    client = _client_class()(nb, km=None, run=run, limits=Limits())
+
+    def show(index, payload):
+        client.current = (index, nb.cells[index])
+        msg = {"msg_type": "display_data", "content": {"data": {MIME: payload}, "metadata": {}}}
+        return client.output(nb.cells[index].outputs, msg, None, index)
+
+    one = {"grade_id": "t-check", "answers": {"x": {"int": "2"}}}
+    assert show(0, one) is None and run.hand_ins == {}  # an answer cell: not a hand-in
+    assert show(1, one) is None and run.hand_ins == {"t-check": one}
+    client.current = (1, nb.cells[1])  # still t-check's turn, but the output names cell 3
+    client.output(nb.cells[2].outputs, {"msg_type": "display_data", "content": {
+        "data": {MIME: one}, "metadata": {}}}, None, 2)
+    assert run.hand_ins == {"t-check": one}
+    show(2, {"grade_id": "t-check", "answers": {}})  # claims another cell: kept under its own id
+    assert set(run.hand_ins) == {"t-check", "u-check"} and run.repeated == set()
+    for _ in range(2):  # a second and a third while u-check runs: none of them counts
+        show(2, {"grade_id": "u-check", "answers": {}})
+        assert run.hand_ins == {"t-check": one} and run.repeated == {"u-check"}
+    kinds = [(e.cell, e.detail.split(";")[0]) for e in run.events]
+    assert kinds == [("cell 1", "answer data shown by a cell that is not a check cell"),
+                     ("cell 3", "answer data shown by a cell that is not a check cell"),
+                     ("cell 3 (u-check)", "the hand-in claims to be for 't-check'"),
+                     *[("cell 3 (u-check)", "the check cell handed in more than once while it ran "
+                                            "(code besides the check handed in too)")] * 2]
+    assert all(o.get("data", {}).get(MIME) is None for c in nb.cells for o in c.outputs)
+
+
+def test_a_check_cell_that_handed_in_more_than_once_scores_0_whatever_it_handed_in(monkeypatch):
+    """The worker's verdict for a repeated hand-in: 0, while the same answers handed in once pass."""
+    from labkit.instructor import driver, worker
+    from labkit.instructor.driver import NotebookRun, SubmissionRun
+    from tests import reference, solutions
+
+    nb = _nb("pass", check=0)
+    nb.cells[0].metadata["nbgrader"]["grade_id"] = "task1-check"
+    payload = solutions.hand_in_of("task1-check", {"car": reference.car}, None)
+
+    def fake(repeated):
+        def run_submission(nbs, package, limits, **kw):
+            run = NotebookRun("01.ipynb", nbs[0][1])
+            if repeated:
+                run.repeated.add("task1-check")
+            else:
+                run.hand_ins["task1-check"] = payload
+            return SubmissionRun({"01.ipynb": run}, True)
+        return run_submission
+
+    for repeated in (False, True):
+        monkeypatch.setattr(driver, "run_submission", fake(repeated))
+        job = worker.run_job("ann", [("01.ipynb", nbformat.writes(nb))], "unused", None, True, [])
+        verdict = job.verdicts["task1-check"]
+        assert verdict.passed is not repeated, verdict.message
+        assert (verdict.message == worker.REPEATED) is repeated
 
 
 def test_a_monitor_connection_still_open_when_the_run_ends_closes_quietly(tmp_path, caplog):

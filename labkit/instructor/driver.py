@@ -10,6 +10,16 @@ folder; a notebook that stops early never stops the notebooks after it.
 Hand-ins: an output of MIME type :data:`labkit.handin.MIME` from a check cell is the cell's
 hand-in; the driver takes it out of the notebook and keeps it for the verdict, keyed by the
 check cell's grade id from the sanitised notebook's metadata (not by what the payload claims).
+What the driver can verify from outside the kernel is when an output arrives and how many:
+nbclient passes on only the outputs of the request that executes the cell, so a hand-in counts
+only if it came while that check cell ran, and only if it is the only one then.  A second
+hand-in in the same run of a check cell (from a ``pre_run_cell``/``post_run_cell`` hook, a
+thread, a display hook, or code that read the cell's source beforehand) cannot be told from the
+released one, so none of them counts: the grade id goes to :attr:`NotebookRun.repeated`, the
+check scores 0 and the report lists it under integrity — honest code hands in exactly once.  A
+hand-in from any other cell is listed under integrity and ignored.  Code in the kernel can
+still replace the one hand-in with its own; that gains nothing, because a verdict takes from a
+hand-in only the answers, which the student could set anyway (:mod:`.verdicts`).
 """
 
 from __future__ import annotations
@@ -51,7 +61,9 @@ class NotebookRun:
     not stop when interrupted), ``"kernel died"``, ``"notebook limit"``, ``"submission limit"``,
     ``"disk limit"`` or ``"kernel did not start"``; ``cell`` the index of the cell where it
     stopped (None when completed).  ``timeouts`` lists the cells stopped by the cell limit whose
-    kernel did stop (the notebook then went on).  ``hand_ins``: grade id -> payload.
+    kernel did stop (the notebook then went on).  ``hand_ins``: grade id -> payload, for each
+    check cell that handed in exactly once while it ran; ``repeated``: the check cells that
+    handed in more than once (none of their hand-ins counts).
     """
 
     name: str
@@ -61,6 +73,7 @@ class NotebookRun:
     seconds: float = 0.0
     timeouts: list[int] = dataclasses.field(default_factory=list)
     hand_ins: dict[str, Any] = dataclasses.field(default_factory=dict)
+    repeated: set[str] = dataclasses.field(default_factory=set)
     events: list[Event] = dataclasses.field(default_factory=list)
     detail: str = ""
     cpu: float = 0.0
@@ -341,9 +354,14 @@ def _client_class():
                 self.run.events.append(Event(self.run.name, where, "hand-in",
                                              "answer data shown by a cell that is not a check cell"))
                 return
-            if gid in self.run.hand_ins:
+            if gid in self.run.hand_ins or gid in self.run.repeated:
+                # which one the released code made cannot be told from outside: none counts
+                self.run.hand_ins.pop(gid, None)
+                self.run.repeated.add(gid)
                 self.run.events.append(Event(self.run.name, f"{where} ({gid})", "hand-in",
-                                             "the check cell handed in more than once; the first counts"))
+                                             "the check cell handed in more than once while it ran "
+                                             "(code besides the check handed in too); none counts "
+                                             "and the check scores 0"))
                 return
             claimed = payload.get("grade_id") if isinstance(payload, dict) else None
             if claimed != gid:

@@ -2,7 +2,8 @@
 
 The worker is trusted code: the student's code runs only inside the sandbox's kernel
 (:mod:`labkit.instructor.driver`); the verdicts (:mod:`labkit.instructor.verdicts`) are computed
-here, from the hand-ins as data, each within :data:`JUDGE_SECONDS`, at the parameters of the
+here, from the hand-ins as data (a check cell that handed in more than once scores 0,
+:data:`REPEATED`), each within :data:`JUDGE_SECONDS`, at the parameters of the
 submission's own student (its variant in a course with variants, else Table 1; never what the
 notebook declares, :mod:`labkit.instructor.course_variants`).  :func:`run_job` returns a
 :class:`Job`, which the grading process records in the gradebook.
@@ -17,9 +18,13 @@ from pathlib import Path
 
 from .sandbox import Limits
 
-__all__ = ["Job", "run_job", "JUDGE_SECONDS"]
+__all__ = ["Job", "run_job", "JUDGE_SECONDS", "REPEATED"]
 
 JUDGE_SECONDS = 60   # s one verdict may take before the answer is refused
+#: the verdict on a check cell that handed in more than once while it ran (driver.NotebookRun.repeated)
+REPEATED = ("this check cell handed in its answers more than once while it ran: code besides "
+            "the check handed in too, so none of its hand-ins counts and it scores 0 (the report "
+            "lists it under integrity)")
 
 
 @dataclasses.dataclass
@@ -67,6 +72,9 @@ def run_job(student: str, notebooks: list[tuple[str, str]], package: str, limits
             if not is_check_cell(cell):
                 continue
             gid = cell.metadata["nbgrader"]["grade_id"]
+            if gid in ran.repeated:  # honest code hands in once; which one was it is unknowable
+                verdicts[gid] = Verdict(gid, False, REPEATED)
+                continue
             payload = ran.hand_ins.get(gid)
             try:
                 with _time_limit(JUDGE_SECONDS):
