@@ -98,6 +98,87 @@ def test_only_real_changes_of_locked_cells_are_reported():
     assert locked_cell_changes(released, edited)[0][1].startswith("deleted")
 
 
+def test_of_a_copied_cell_the_released_one_is_graded_and_the_copies_are_noted(tmp_path):
+    """A check cell copied in JupyterLab keeps its grade id but gets a new cell id."""
+    import copy
+
+    from labkit.instructor.grade_report import copied_cell_notes
+    from labkit.instructor.gradebook import copied_cells
+
+    released = _nb(_code("x = None", **ANSWER), _code("# Check of Task 1 (2 points)\ncheck(x)", **GRADE))
+    assert copied_cells(released, released) == {} and copied_cell_notes(released, released) == []
+    early = copy.deepcopy(released.cells[1])
+    early.id = "pastedearly"
+    early.source += "\n# my copy, to try the check first"
+    late = copy.deepcopy(released.cells[1])
+    late.id = "pastedlate"
+    sub = _nb(early, *copy.deepcopy(released.cells), late)  # before the answer and at the end
+    got = copied_cells(released, sub)
+    assert got == {"t1-check": (2, (0, 3), True)}  # the released cell, found by its id
+    notes = copied_cell_notes(released, sub)
+    assert [g for g, _ in notes] == ["t1-check"] and "the released cell was graded" in notes[0][1]
+    # the copy's edit is not an edit of the locked cell: the graded one is untouched
+    assert locked_cell_changes(released, sub) == []
+    # the preparation step: the copies lose their grading metadata whole, so nbgrader's
+    # DeduplicateIds finds nothing to blank (it left `{}`, on which OverwriteCells raised
+    # KeyError: 'grade_id' and the notebook was lost)
+    from nbgrader.preprocessors import DeduplicateIds
+
+    from labkit.instructor.gradebook import KeepReleasedCopy
+
+    folder = tmp_path / "release"
+    folder.mkdir()
+    nbformat.write(released, folder / "01-a.ipynb")
+    prepared, _ = KeepReleasedCopy(release=str(folder)).preprocess(
+        copy.deepcopy(sub), {"nbgrader": {"notebook": "01-a"}})
+    prepared, _ = DeduplicateIds().preprocess(prepared, {})
+    assert [c.metadata.get("nbgrader", {}).get("grade_id") for c in prepared.cells] == \
+        [None, "t1-answer", "t1-check", None]
+    assert prepared.cells[2].id == released.cells[1].id
+    assert all("nbgrader" not in c.metadata for c in (prepared.cells[0], prepared.cells[3]))
+    for cell in sub.cells:  # a notebook saved without cell ids: the last copy, as nbgrader keeps
+        cell.pop("id", None)
+    assert copied_cells(released, sub) == {"t1-check": (3, (0, 2), False)}
+
+
+@pytest.mark.slow  # a course and its release: about 15 s alone, a minute on a busy machine
+def test_a_copied_locked_cell_is_prepared_and_graded_once_as_released(tmp_path):
+    """nbgrader's own sanitising made such a notebook 'unpreparable (KeyError: 'grade_id')'."""
+    import copy
+
+    from labkit.instructor.grade import _inputs
+    from labkit.instructor.grade_report import build_report
+    from labkit.instructor.nbgrader_course import make_course, run_nbgrader
+
+    course = make_course(tmp_path / "course")
+    run_nbgrader(course, "generate_assignment", ASSIGNMENT, "--force", "--log-level=WARN")
+    name = "03-stability.ipynb"
+    released = nbformat.read(course / "release" / ASSIGNMENT / name, as_version=4)
+    gid = "task6a-estimate-check"
+    where = next(i for i, c in enumerate(released.cells)
+                 if c.metadata.get("nbgrader", {}).get("grade_id") == gid)
+    sub = copy.deepcopy(released)
+    for at in (where + 1, 2):  # JupyterLab's "duplicate" (just below) and a paste higher up
+        cell = copy.deepcopy(released.cells[where])
+        cell.id = f"copy{at}"
+        sub.cells.insert(at, cell)
+    folder = course / "submitted" / "ann" / ASSIGNMENT
+    folder.mkdir(parents=True)
+    nbformat.write(sub, folder / name)
+    unprepared = {}
+    (got_name, text), = _inputs(course, "ann", [name], unprepared)
+    assert unprepared == {} and got_name == name
+    prepared = nbformat.reads(text, as_version=4)
+    graded = [c for c in prepared.cells if c.metadata.get("nbgrader", {}).get("grade_id") == gid]
+    assert len(graded) == 1 and graded[0].id == released.cells[where].id
+    assert "hand_in(" in graded[0].source  # restored as released, hidden part included
+    copies = [c for c in prepared.cells if c.id in ("copy2", f"copy{where + 1}")]
+    assert len(copies) == 2 and all("nbgrader" not in c.metadata for c in copies)
+    assert len(prepared.cells) == len(released.cells) + 2
+    report = build_report(course, ["ann"], {"ann": {}})
+    assert [(i.cell, i.kind) for i in report.integrity if i.notebook == name] == [(gid, "copied cell")]
+
+
 def test_feedback_preprocessor_keeps_the_message_and_drops_the_quoted_code():
     out = {"output_type": "error", "ename": "CheckFailed", "evalue": "✗ Task 1 (x): a sign slip",
            "traceback": ["Cell In[5], line 2", "### BEGIN HIDDEN TESTS", "hand_in('t1-check', x=x)"]}

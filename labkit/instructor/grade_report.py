@@ -187,6 +187,8 @@ def build_report(root: Path, students: list[str], records: dict, folders: dict |
                 integrity.append(Integrity(student, name, gid, "locked cell", what))
             integrity += [Integrity(student, name, gid, "metadata", what)
                           for gid, what in _claimed_cells(released[name], sub_nb)]
+            integrity += [Integrity(student, name, gid, "copied cell", what)
+                          for gid, what in copied_cell_notes(released[name], sub_nb)]
         for gid, verdict in record.get("verdicts", {}).items():
             task = by_id.get(gid)
             if task and (scores[student].get(gid) or 0) < task.points and not verdict.get("passed"):
@@ -274,14 +276,40 @@ def _claimed_cells(released, submitted) -> list[tuple[str, str]]:
     return out
 
 
+def copied_cell_notes(released, submitted) -> list[tuple[str, str]]:
+    """Cells of the submission that carry the same grade id (a copied cell): (grade_id, what).
+
+    Grading keeps one of them (:func:`labkit.instructor.gradebook.copied_cells`, the released
+    cell itself where its cell id shows which) and runs the others as ordinary cells: a note,
+    not a penalty.
+    """
+    from .gradebook import copied_cells
+
+    out = []
+    for gid, copies in copied_cells(released, submitted).items():
+        n = len(copies.others)
+        which = "the released cell" if copies.released else "the last copy"
+        out.append((gid[:60], f"{n + 1} cells carry this grade id (cell {copies.kept + 1} and a "
+                              f"copy at cell{'s' if n > 1 else ''} "
+                              f"{', '.join(str(i + 1) for i in copies.others)}); {which} was "
+                              f"graded as released, the other{'s' if n > 1 else ''} ran as "
+                              "ordinary cells and change nothing"))
+    return out
+
+
 def locked_cell_changes(released, submitted) -> list[tuple[str, str]]:
     """Locked cells the student really changed: (grade_id, what) for each.
 
     nbgrader compares checksums and warns for every check cell with hidden tests, even for an
     untouched release (jupyter/nbgrader#1961); comparing the cell's source and grading metadata
-    with the released cell shows which of those warnings are real.
+    with the released cell shows which of those warnings are real.  Of a copied cell, the copy
+    that is graded (:func:`copied_cell_notes`) is compared.
     """
-    cells = {c.metadata.get("nbgrader", {}).get("grade_id"): c for c in submitted.cells}
+    from .gradebook import copied_cells
+
+    dropped = {i for c in copied_cells(released, submitted).values() for i in c.others}
+    cells = {c.metadata.get("nbgrader", {}).get("grade_id"): c
+             for i, c in enumerate(submitted.cells) if i not in dropped}
     keys = ("grade", "solution", "locked", "points")
     out = []
     for cell in released.cells:

@@ -3,7 +3,8 @@
 nbgrader stays the gradebook, the feedback and the export; only execution and verdicts move
 out of the student's kernel.  :func:`sanitise` gives the notebooks exactly as ``nbgrader
 autograde`` would execute them (outputs cleared, locked and check cells restored from the
-gradebook with their hidden tests, deleted check cells added back).  After the sandboxed run,
+gradebook with their hidden tests, deleted check cells added back, of a copied cell only the
+released one graded).  After the sandboxed run,
 :meth:`Course.record` runs nbgrader's own ``autograde`` with two preprocessors replaced:
 
 * :class:`ReplaySandboxRun` instead of ``Execute``: the notebook as it ran in the sandbox (its
@@ -21,19 +22,19 @@ from __future__ import annotations
 import html
 import logging
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import nbformat
 from nbconvert.preprocessors import Preprocessor
 from nbgrader.api import Gradebook
 from nbgrader.preprocessors import NbGraderPreprocessor, SaveAutoGrades
-from traitlets import Bool
+from traitlets import Bool, Unicode
 
 from . import InstructorError
 from .nbgrader_course import ASSIGNMENT
 
 __all__ = ["Course", "HideTestCode", "ReplaySandboxRun", "SaveTrustedGrades", "sanitise",
-           "VERDICT_CLASS", "is_check_cell"]
+           "VERDICT_CLASS", "is_check_cell", "Copies", "copied_cells"]
 
 #: CSS class of the grader's verdict in a check cell (feedback and autograded notebooks)
 VERDICT_CLASS = "labkit-verdict"
@@ -166,11 +167,77 @@ class DropUnknownGradeCells(NbGraderPreprocessor):
         return nb, resources
 
 
+class Copies(NamedTuple):
+    """The cells of a notebook that carry one grade id: which is graded, which are not."""
+
+    kept: int                   # index of the cell graded
+    others: tuple[int, ...]     # indices of the copies that count as ordinary cells
+    released: bool              # True: ``kept`` has the released cell's id; False: the last copy
+
+
+def copied_cells(released, nb) -> dict[str, Copies]:
+    """Grade ids that more than one cell of ``nb`` carries (a cell copied in JupyterLab keeps
+    its nbgrader metadata): grade id -> :class:`Copies`.
+
+    The copy graded is the released cell itself, found by its cell id (nbformat 4.5: JupyterLab
+    gives a pasted or duplicated cell a new id); when no copy has that id (a notebook saved
+    without ids, or ``released`` None), the last copy, which is the one nbgrader's own
+    ``DeduplicateIds`` keeps.
+    """
+    places: dict[str, list[int]] = {}
+    for i, cell in enumerate(nb.cells):
+        meta = cell.get("metadata", {}).get("nbgrader")
+        gid = meta.get("grade_id") if isinstance(meta, dict) else None
+        if isinstance(gid, str):
+            places.setdefault(gid, []).append(i)
+    ids = {}
+    for cell in released.cells if released is not None else ():
+        meta = cell.get("metadata", {}).get("nbgrader")
+        if isinstance(meta, dict) and isinstance(meta.get("grade_id"), str) and cell.get("id"):
+            ids[meta["grade_id"]] = cell["id"]
+    out = {}
+    for gid, where in places.items():
+        if len(where) < 2:
+            continue
+        same = [i for i in where if gid in ids and nb.cells[i].get("id") == ids[gid]]
+        kept = same[0] if len(same) == 1 else where[-1]
+        out[gid] = Copies(kept, tuple(i for i in where if i != kept), len(same) == 1)
+    return out
+
+
+class KeepReleasedCopy(NbGraderPreprocessor):
+    """Sanitising: of several cells with one grade id (a copied cell), only one stays graded.
+
+    The one kept is chosen by :func:`copied_cells` (the released cell, by its id); the others
+    lose their nbgrader metadata and run as ordinary cells, earning and costing nothing (the
+    report notes the copy).  nbgrader 0.9.6's ``DeduplicateIds`` would keep the last copy and
+    leave the others with empty metadata, on which ``OverwriteCells`` then fails
+    (``KeyError: 'grade_id'``), costing the whole notebook.
+    """
+
+    release = Unicode("", help="the assignment's release folder (its notebooks' cell ids)").tag(
+        config=True)
+
+    def preprocess(self, nb, resources):
+        released = None
+        path = Path(self.release) / f"{resources['nbgrader']['notebook']}.ipynb" if self.release else None
+        if path is not None and path.is_file():
+            try:
+                released = nbformat.read(path, as_version=4)
+            except Exception:  # noqa: BLE001 - without the release, the last copy is kept
+                released = None
+        for copies in copied_cells(released, nb).values():
+            for i in copies.others:
+                del nb.cells[i].metadata["nbgrader"]
+        return nb, resources
+
+
 def _sanitisers() -> list:
-    """nbgrader's autograde sanitising preprocessors, with :class:`DropUnknownGradeCells` first."""
+    """nbgrader's autograde sanitising preprocessors, with :class:`DropUnknownGradeCells` and
+    :class:`KeepReleasedCopy` first."""
     from nbgrader.converters import Autograde
 
-    return [DropUnknownGradeCells,
+    return [DropUnknownGradeCells, KeepReleasedCopy,
             *Autograde.class_traits()["sanitize_preprocessors"].default()]
 
 
@@ -191,6 +258,7 @@ def _config(root: Path):
     config = PyFileConfigLoader("nbgrader_config.py", path=str(root)).load_config()
     extra = Config()
     extra.OverwriteCells.add_missing_cells = True  # a deleted check cell is put back and judged
+    extra.KeepReleasedCopy.release = str(root / "release" / ASSIGNMENT)  # which copy is the cell
     config.merge(extra)
     return config
 
