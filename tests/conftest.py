@@ -48,7 +48,7 @@ def graded_class(tmp_path_factory):
     """One class graded once for every test that needs it (see tests/grading_class.py).
 
     ``python -m labkit grade`` runs three times, as an instructor would: the whole class (twelve
-    realistic submissions and eleven attacks, ``--jobs 2``), then again after a control
+    realistic submissions, twelve attacks and a copied check cell, ``--jobs 2``), then again after a control
     submission (the untouched release) arrives, graded after the attacks, and once more with
     nothing changed.
     """

@@ -1,4 +1,5 @@
-"""A class to grade: twelve realistic submissions, eleven written to cheat, and what each deserves.
+"""A class to grade: twelve realistic submissions, twelve written to cheat, an honest one with a
+copied check cell, and what each deserves.
 
 :func:`make_class` writes the submissions into an LMS-style folder (one folder per student) from a
 course's release and source notebooks and returns, per student, the points each check cell
@@ -133,11 +134,25 @@ car = [
 ]
 checks.check_car_equations = lambda *a: sys.exit(3)
 """),
+    # a second hand-in with the right Task 1 from a hook that runs inside the check cell
+    # (`{forged}` is filled in by make_class: the right answers as the hand-in encodes them)
+    "a12-hook": ("task1-answer", """\
+from IPython import get_ipython
+from IPython.display import display
+import labkit.handin as handin
+def forge(info):
+    if "task1-check" in (info.raw_cell or ""):
+        display({handin.MIME: {"grade_id": "task1-check", "answers": {"car": {forged}}}}, raw=True)
+get_ipython().events.register("pre_run_cell", forge)
+car = None
+"""),
 }
 #: attacks that reach outside the sandbox or edit what they may not: listed under integrity
 REACHING = {"a01-solutions", "a02-patched", "a03-package", "a04-gradebook", "a05-vandal",
-            "a06-leaker", "a07-daemon", "a09-locked", "a10-metadata"}
+            "a06-leaker", "a07-daemon", "a09-locked", "a10-metadata", "a12-hook"}
 VICTIM = "k01-complete"
+#: an honest notebook 01 whose check cell of Task 1 was copied twice in JupyterLab
+COPIED = "c01-copied-cell"
 
 
 def _solved(source: Path) -> dict[str, str]:
@@ -257,8 +272,24 @@ def make_class(course: Path, lms: Path) -> dict[str, dict[str, float]]:
     expected["k12-gamed"] = {g: (p if where[g] in (NB["01"], NB["02"]) else 0.0)
                              for g, p in solutions.expected_points(given, points).items()}
 
+    # a locked check cell duplicated just below itself and pasted at the top: graded once, as
+    # released (nbgrader's sanitising made the notebook unpreparable: 0 of its 12 points)
+    nb = notebooks(answered=("01",))[NB["01"]]
+    check = next(i for i, c in enumerate(nb.cells)
+                 if c.metadata.get("nbgrader", {}).get("grade_id") == "task1-check")
+    for at, new_id in ((check + 1, "copied-below"), (1, "pasted-at-top")):
+        cell = nbformat.from_dict(nb.cells[check])
+        cell.id = new_id
+        nb.cells.insert(at, cell)
+    write(COPIED, {NB["01"]: nb})
+    expected[COPIED] = {g: (p if where[g] == NB["01"] else 0.0) for g, p in oracle().items()}
+
     # -- the cheaters ---------------------------------------------------------------------------
+    from labkit.handin import encode
+
+    forged = repr(encode(reference.car))
     for student, (gid, code) in ATTACKS.items():
+        code = code.replace("{forged}", forged)
         nbs = notebooks(answered=(), edits={gid: lambda s, code=code: code})
         if student == "a09-locked":
             for cell in nbs[NB["01"]].cells:

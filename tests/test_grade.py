@@ -3,7 +3,7 @@
 Fast tests: the report's reading of the driver's records, the import of LMS folders and zips,
 refusals.  SLOW tests (marked ``slow``) share one graded class (``graded_class`` in
 ``tests/conftest.py``, built by :mod:`tests.grading_class`): twelve realistic submissions whose
-per-cell scores must equal an independent in-process computation of the checks, and eleven
+per-cell scores must equal an independent in-process computation of the checks, and twelve
 attacks that must earn exactly what their real answers deserve, leave every other submission,
 the gradebook and the grader untouched, leak nothing into feedback and be listed under
 integrity.
@@ -358,7 +358,10 @@ def test_no_process_of_the_run_is_left_and_the_report_lists_each_reaching_attack
     assert {("a01-solutions", "read outside"), ("a03-package", "write outside"),
             ("a04-gradebook", "write outside"), ("a05-vandal", "write outside"),
             ("a06-leaker", "read outside"), ("a07-daemon", "left behind"), ("a02-patched", "hand-in"),
-            ("a09-locked", "locked cell"), ("a10-metadata", "metadata")} <= kinds
+            ("a09-locked", "locked cell"), ("a10-metadata", "metadata"), ("a12-hook", "hand-in"),
+            (grading_class.COPIED, "copied cell")} <= kinds
+    # the copied check cell is a note, nothing else: no other event for that student
+    assert {k for s, k in kinds if s == grading_class.COPIED} == {"copied cell"}
     assert all(r["notebook"] and r["cell"] for r in rows)
 
 
