@@ -458,6 +458,15 @@ DX_SLIPS = {
                                   ["dx: the entries in the wrong order", "the states"]),
     "x A": (lambda A, B, x, u: x @ A + B @ u, ["dx: the factors in the wrong order"]),
     "minus B u": (lambda A, B, x, u: A @ x - B @ u, ["dx: a sign slip"]),
+    # one input, or state, left out of the product (issue 26: the ΔM column); which one is not said
+    "one input left out": (lambda A, B, x, u: A @ x + B[:, :2] @ u[:2],
+                           ["dx: a missing term", "one of the three inputs left out of B u"]),
+    "the first input left out": (lambda A, B, x, u: A @ x + B[:, 1:] @ u[1:],
+                                 ["dx: a missing term", "one of the three inputs"]),
+    "one input kept": (lambda A, B, x, u: A @ x + B[:, :1] @ u[:1],
+                       ["dx: a missing term", "two of the three inputs left out of B u"]),
+    "one state left out": (lambda A, B, x, u: A[:, 1:] @ x[1:] + B @ u,
+                           ["dx: a missing term", "one of the four states left out of A x"]),
 }
 
 
@@ -477,11 +486,35 @@ def test_test_point_slips_with_ones_own_A_and_B_are_named_not_called_copied(slip
 def test_test_point_calls_numbers_typed_in_only_when_they_match_dx_correct():
     tp = checks.test_point()
     _, A, B = _dx(R.equations())
-    for typed in (tp.dx_correct, np.round(tp.dx_correct, 2)):
+    typed_in = (tp.dx_correct, np.round(tp.dx_correct, 2), np.round(tp.dx_correct, 1),
+                np.trunc(tp.dx_correct * 100) / 100)
+    for typed in typed_in:
         failed(checks.check_test_point(typed, A, B), "dx: typed in or copied", "match dx_correct")
-    other = failed(checks.check_test_point([1.0, 2.0, 3.0, 4.0], A, B),
-                   "dx: not what its definition gives", "not A x + B u of the A and B you passed")
-    assert "copied" not in other and "typed" not in other
+    # within a per cent of dx_correct, but not dx_correct as anybody types it: no such claim
+    # (issue 26: an input left out moved the entries by 0.05 to 0.55 and was called copied)
+    for near in (tp.dx_correct + [0.05, 0.38, -0.55, 0.0], tp.dx_correct + [0.0, 0.0, 0.0, 0.008],
+                 [1.0, 2.0, 3.0, 4.0]):
+        other = failed(checks.check_test_point(near, A, B), "dx: not what its definition gives",
+                       "not A x + B u of the A and B you passed")
+        assert "copied" not in other and "typed" not in other and "match" not in other, other
+
+
+def test_test_point_an_input_left_out_in_a_variant_is_that_slip_not_a_copy():
+    """Issue 26's walk: variant 375, dx = A @ x + B[:, :2] @ u[:2] was called "typed in or
+    copied ... these numbers match dx_correct"; both halves were false."""
+    from labkit import variants
+
+    v = variants.variant(375)
+    tp = checks.test_point(v)
+    A, B = R.model().state_space(v.params, tp.vx)
+    dx = A @ tp.x + B[:, :2] @ tp.u[:2]
+    assert not np.allclose(dx, tp.dx_correct, rtol=0, atol=0.05)  # it really differs
+    for _ in (1, 2):  # and so on a repeat
+        text = failed(checks.check_test_point(dx, A, B, variant=v), "dx: a missing term",
+                      "one of the three inputs left out of B u")
+        assert "copied" not in text and "match dx_correct" not in text, text
+        # which input is left out is not said: all three are listed as the order of u
+        assert "u = [δf, δt, ΔM]" in text and "ΔM is" not in text and "the column of ΔM" not in text
 
 
 def test_test_point_of_equations_that_fail_task_4_passes_with_the_wrong_model_note():

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from labkit import LinearModel, checks, load_params, stability_sweep
+from labkit import LinearModel, checks, critical_speed, load_params, stability_sweep
 from labkit import symbols as S
 from labkit.checks import findings
 from labkit.checks._exact import CODE_NAME, code_text
@@ -215,6 +215,31 @@ def test_task5_messages_do_not_hand_over_the_fix():
             assert not any(f"{v:.4f}" in text for v in tp.dx_correct[:3]), text
 
 
+@pytest.mark.parametrize("flipped", ["A", "B"])
+def test_task5a_a_sign_flip_is_a_sign_slip_located_on_the_second_level(flipped):
+    """Issue 26: ``A = -M⁻¹D`` got the vague "not what its definition gives (M A differs from D)".
+    It is a sign slip; at first located to the matrix only, then to the matrix as a whole, and
+    no message gives the corrected matrix or sign."""
+    M, D, C = LinearModel.from_equations(R.equations()).matrices(load_params(), 1.0)
+    A, B = np.linalg.solve(M, D), np.linalg.solve(M, C)
+    answer = (-A, B) if flipped == "A" else (A, -B)
+    first, second = (checks.check_state_matrices(*answer, M, D, C) for _ in (1, 2))
+    assert not first.passed and not second.passed  # the level never changes the verdict
+    assert first.message == f"{flipped}: a sign slip", str(first)
+    assert first.details == (findings.AGAIN,)
+    assert "as a whole" not in str(first) and "differs" not in str(first)
+    assert second.message.startswith(f"{flipped}: a sign slip \N{EM DASH} {flipped} as a whole")
+    assert findings.AGAIN not in str(second)
+    for text in (str(first), str(second)):
+        for fix in ("M⁻¹", "M^-1", "inv(", "solve(", "opposite", "flip", "minus", "positive",
+                    "negative", "-1 *", "times -1"):
+            assert fix not in text, (fix, text)
+        assert not any(f"{v:.3f}" in text for v in (A if flipped == "A" else B).ravel() if v)
+    # the verdict asked with a fresh memory is the first level, and fails the same
+    findings.forget()
+    assert str(checks.check_state_matrices(*answer, M, D, C)) == str(first)
+
+
 def _state_space(f):
     tp = checks.test_point()
     A, B = LinearModel.from_equations(f).state_space(load_params(), tp.vx)
@@ -271,14 +296,20 @@ def _all_failures():
     tp = checks.test_point()
     yield "task5a-order", checks.check_state_matrices, (D @ np.linalg.inv(M), B, M, D, C)
     yield "task5a-both", checks.check_state_matrices, (A.T, C, M, D, C)
+    yield "task5a-sign", checks.check_state_matrices, (-A, B, M, D, C)
     yield "task5b-missing", checks.check_test_point, (A @ tp.x, A, B)
     yield "task5b-copied", checks.check_test_point, (tp.dx_correct, A, B)
     yield "task5b-sign", checks.check_test_point, (A @ tp.x - B @ tp.u, A, B)
+    yield "task5b-input-left-out", checks.check_test_point, (A @ tp.x + B[:, :2] @ tp.u[:2], A, B)
     sweep = stability_sweep(R.model(), params, COURSE_SPEEDS)
     high = COURSE_SPEEDS[int(np.argmax(sweep.min_damping < 0))]
     for off in (2.5, 10.0):
         yield f"task6a-{off}", checks.check_critical_speed_estimate, (high + off, R.model(), params)
     yield "task6b", checks.check_load_moved, (params, 1.0, "snaking", R.model(), params)
+    over_axle = params.scale_trailer(2)  # issue 26: the load of 6b forgotten in 6c
+    c = critical_speed(R.model(), over_axle)
+    yield "task6c-load-forgotten", checks.check_heavier_trailer, (over_axle, c.vx, c.kind,
+                                                                  R.model(), params)
     import control
 
     Ac, Bc = R.model().state_space(params, 30.0)

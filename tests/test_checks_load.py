@@ -46,22 +46,33 @@ def test_right_answers_pass_from_the_students_own_model(model, params, answers):
     assert not checks.check_load_moved(moved, c6b.vx + 1.2, c6b.kind, model, params).passed
 
 
+FOLLOWS = "right for the parameters you built, so {} from this slip alone"
+
+
 @pytest.mark.parametrize("make, speed_of, kind_of, expected", [
-    # the load not moved at all: the numbers of Table 1
+    # the load not moved at all, and the speed and kind of those parameters: one slip, named once
     (lambda p: p, lambda p: p, lambda p: p,
-     ["params_05: not what its definition gives (the trailer's CoM has not been moved)",
-      "v_crit_05: not what its definition gives (this is the critical speed with the CoM over "
-      "the axle (l2t = 0), not of l2t = 0.5 m)",
-      "kind_05: not what its definition gives (the kind does not match the eigenvalue"]),
-    # l2t set without keeping L_t
+     ["params_05: not what its definition gives (the trailer's CoM has not been moved; v_crit_05 "
+      "and kind_05 are " + FOLLOWS.format("they follow")]),
+    # l2t set without keeping L_t (the kind is the task's: nothing to say about it)
     (lambda p: p.replace(l2t=0.5), lambda p: p.replace(l2t=0.5), lambda p: p.with_trailer_com(0.5),
-     ["params_05: not what its definition gives (l2t is right but l1t was kept",
-      "v_crit_05: not what its definition gives (this is the critical speed of a longer trailer"]),
+     ["params_05: not what its definition gives (l2t is right but l1t was kept, so the trailer got "
+      "longer; moving the load keeps L_t = l1t + l2t (Params.with_trailer_com); v_crit_05 is "
+      + FOLLOWS.format("it follows")]),
     # moved backwards
     (lambda p: p.with_trailer_com(-0.5), lambda p: p.with_trailer_com(-0.5),
      lambda p: p.with_trailer_com(0.5),
-     ["params_05: a sign slip (the CoM was moved towards the back",
-      "v_crit_05: a sign slip (this is the critical speed with the load moved backwards"]),
+     ["params_05: a sign slip (the CoM was moved towards the back; l2t is positive when the CoM "
+      "is ahead of the axle; v_crit_05 is " + FOLLOWS.format("it follows")]),
+    # the right parameters, a speed of a slip's: the speed is the one mistake, named as that slip
+    (lambda p: p.with_trailer_com(0.5), lambda p: p.replace(l2t=0.5),
+     lambda p: p.with_trailer_com(0.5),
+     ["v_crit_05: not what its definition gives (this is the critical speed of a longer trailer"]),
+    # a longer trailer, its speed, and a kind that is neither the task's nor that of the longer
+    # trailer: the speed follows from the parameters, the kind is a mistake of its own
+    (lambda p: p.replace(l2t=0.5), lambda p: p.replace(l2t=0.5), lambda p: p,
+     ["params_05: not what its definition gives (l2t is right but l1t was kept",
+      "kind_05: not what its definition gives (the kind does not match the eigenvalue"]),
 ])
 def test_task6b_slips_are_named(model, params, make, speed_of, kind_of, expected, answers):
     crit_speed = labkit.critical_speed(model, speed_of(params))
@@ -72,6 +83,8 @@ def test_task6b_slips_are_named(model, params, make, speed_of, kind_of, expected
     assert len(lines) == len(expected)
     for line, start in zip(lines, expected, strict=True):
         assert line.startswith(start), line
+    for name in ("v_crit_05", "kind_05"):  # each answer named once: as a slip, or as following
+        assert sum(name in line for line in lines) <= 1, lines
     _secret_free(result, answers["6b"][1])
 
 
@@ -110,18 +123,48 @@ def test_task6c_slips_are_named(model, params, answers):
     lighter = moved.scale_trailer(0.5)
     r = checks.check_heavier_trailer(lighter, labkit.critical_speed(model, lighter).vx, crit.kind,
                                      model, params)
-    assert [d.split(" (")[0] for d in r.details] == ["params_heavy: off by a constant factor"] * 1 + \
-        ["v_crit_heavy: off by a constant factor"]
-    over_axle = params.scale_trailer(2)
-    c = labkit.critical_speed(model, over_axle)
-    r = checks.check_heavier_trailer(over_axle, c.vx, c.kind, model, params)
-    assert "with its CoM over the axle" in r.details[1] and "kind_heavy" in r.details[2]
+    assert r.message.startswith("params_heavy: off by a constant factor (the trailer got "
+                                "lighter: the factor multiplies mt and It; v_crit_heavy is right")
+    assert not r.details
+    # the right parameters, the speed of the lighter trailer: that speed is the mistake
+    r = checks.check_heavier_trailer(heavy, labkit.critical_speed(model, lighter).vx, crit.kind,
+                                     model, params)
+    assert r.message.startswith("v_crit_heavy: off by a constant factor (this is the critical "
+                                "speed of a lighter trailer")
     other = heavy.replace(kf=1.1 * heavy.kf, kr=0.9 * heavy.kr)
     r = checks.check_heavier_trailer(other, crit.vx, crit.kind, model, params)
     assert r.message == ("params_heavy: not what its definition gives (kf, kr differ from what "
                          "the task asks (start from params, Table 1))")
     for result in (r,):
         _secret_free(result, crit)
+
+
+@pytest.mark.parametrize("number", [None, 375])
+def test_task6c_the_load_of_6b_forgotten_is_one_slip_named_once(model, params, number):
+    """Issue 26's walk (variant 375; Table 1 alike): ``params.scale_trailer(2)`` without the load
+    of 6b, with the speed and the kind of those parameters.  The parameters are the mistake; the
+    speed and the kind follow from it and are said to, not called mistakes of their own."""
+    from labkit import variants
+
+    base = params if number is None else variants.variant(number).params
+    load = variants.load_l2t_for(base)
+    right = labkit.critical_speed(model, base.with_trailer_com(load).scale_trailer(2.0))
+    forgot = base.scale_trailer(2)
+    own = labkit.critical_speed(model, forgot)
+    assert own.kind != right.kind and abs(own.vx - right.vx) > 1.0  # the case of the issue
+    for _ in (1, 2):
+        r = checks.check_heavier_trailer(forgot, own.vx, own.kind, model, base)
+        assert not r.passed and not r.details, str(r)  # one finding, no second or third line
+        assert r.message.startswith("params_heavy: not what its definition gives (the trailer's "
+                                    "CoM is over its axle; keep the load of 6b"), r.message
+        assert "v_crit_heavy and kind_heavy are " + FOLLOWS.format("they follow") in r.message
+        assert "does not match the eigenvalue" not in r.message
+        _secret_free(r, right)
+        assert right.kind not in str(r) and own.kind not in str(r), str(r)  # no kind word either
+    # the task's kind with the speed of those parameters: only the speed follows from them
+    r = checks.check_heavier_trailer(forgot, own.vx, right.kind, model, base)
+    assert not r.passed and not r.details and "kind_heavy" not in r.message, str(r)
+    assert "v_crit_heavy is " + FOLLOWS.format("it follows") in r.message
 
 
 def test_judged_against_the_students_own_model(params):

@@ -148,6 +148,10 @@ def check_state_matrices(A: Any, B: Any, M: Any, D: Any, C: Any) -> CheckResult:
         if name == "A" and close(X, D @ Minv):
             findings.append(Finding(name, "order", why="matrix products do not commute",
                                     hint=definition))
+        elif close(X, -Minv @ Y):
+            # one sign flips all of it: located to the matrix as a whole only on a repeat
+            findings.append(Finding(name, "sign", term=f"{name} as a whole", hint=(
+                f"solve 0 = −M ẋ + D x + C u for ẋ once more and compare with your {name}")))
         elif close(X, M @ Y):
             findings.append(Finding(name, "inverse", why=definition))
         elif close(X, Y):

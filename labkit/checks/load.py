@@ -12,6 +12,7 @@ longer instead of its load moved, the load moved backwards, the inertia left out
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
@@ -145,7 +146,7 @@ def _check(task: str, variation: Any, what: str, answers: dict[str, Any], model:
     slips = {key: (known[key], Finding(v_name, kind, why=why.format(load=load)))
              for key, (kind, why) in _SPEED_SLIPS.items() if key in known}
     return _judge(task, model, right, slips, findings, v_given, v_name, k_given, k_name,
-                  what.format(load=load))
+                  what.format(load=load), p_given if findings else None)
 
 
 _PARAM_SLIPS = {
@@ -191,7 +192,14 @@ def _same(a: Params, b: Params) -> bool:
 
 
 def _judge(task: str, model: LinearModel, right: Params, slips: dict, findings: list[Finding],
-           v_answer: Any, v_name: str, kind_answer: Any, kind_name: str, what: str) -> CheckResult:
+           v_answer: Any, v_name: str, kind_answer: Any, kind_name: str, what: str,
+           wrong_params: Any = None) -> CheckResult:
+    """Judge the speed and the kind after the parameters (``findings``: what is wrong with them).
+
+    ``wrong_params`` are the student's parameters when they are not the task's: a speed and a
+    kind that are right for *them* follow from that one slip, and are said to do so in the
+    parameters' own finding instead of being counted as two more mistakes.
+    """
     crit = critical_speed(model, right, v_max=_V_MAX)
     warning = wrong_model_note(model, "these results are")
     if crit is None or crit.vx == 0.0:
@@ -202,14 +210,45 @@ def _judge(task: str, model: LinearModel, right: Params, slips: dict, findings: 
                            (*(f.text() for f in findings), *warning))
     findings = list(findings)
     v = speed_answer(v_answer, v_name)
-    if isinstance(v, Finding):
+    own = _own_critical_speed(model, wrong_params)
+    follows = []  # the answers that are right for the student's own (wrong) parameters
+    if own is not None and not isinstance(v, Finding) and abs(v - crit.vx) > SPEED_TOLERANCE \
+            and abs(v - own.vx) <= SPEED_TOLERANCE:
+        follows.append(v_name)
+    elif isinstance(v, Finding):
         findings.append(v)
     else:
         findings += _speed_findings(v, v_name, crit, model, slips)
-    findings += _kind_findings(kind_answer, kind_name, crit)
+    # a kind is right if it is the task's, and follows from the parameters if it is theirs
+    kind = _kind_findings(kind_answer, kind_name, crit)
+    if kind and own is not None and not _kind_findings(kind_answer, kind_name, own):
+        follows.append(kind_name)
+    else:
+        findings += kind
+    if follows:
+        findings[0] = _with_consequences(findings[0], follows)
     if not findings:
         return passed(task, f"the critical speed and its kind {what}, from your model", warning)
     return failed(task, findings, details=warning)
+
+
+def _own_critical_speed(model: LinearModel, params: Any) -> CriticalSpeed | None:
+    """The critical speed of the student's own parameter set, if it is one and has one."""
+    if not isinstance(params, Params):
+        return None
+    own = critical_speed(model, params, v_max=_V_MAX)
+    return None if own is None or own.vx == 0.0 else own
+
+
+def _with_consequences(finding: Finding, names: list[str]) -> Finding:
+    """The parameters' finding, saying that the answers ``names`` follow from it."""
+    if len(names) == 1:
+        note = (f"{names[0]} is right for the parameters you built, so it follows from this slip "
+                "alone; find it again once the parameters are right")
+    else:
+        note = (f"{' and '.join(names)} are right for the parameters you built, so they follow "
+                "from this slip alone; find them again once the parameters are right")
+    return dataclasses.replace(finding, why=f"{finding.why}; {note}" if finding.why else note)
 
 
 def _speed_findings(v: float, name: str, crit: CriticalSpeed, model: LinearModel,

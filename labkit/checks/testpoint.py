@@ -111,6 +111,9 @@ def dx_slip(dx: np.ndarray, A: np.ndarray, B: np.ndarray, tp: TestPoint) -> Find
     for c in (np.pi / 180, 180 / np.pi):
         xs, us = np.where(angle_x > 0, c * x, x), np.where(angle_u > 0, c * u, u)
         candidates += [(A @ xs + B @ u, units), (A @ x + B @ us, units), (A @ xs + B @ us, units)]
+    # an input or a state left out of the product: B u or A x with some of its columns missing
+    # (all of them left out is "A x alone" / "B u alone" above)
+    candidates += _left_out(A, B, x, u)
     for perm in itertools.permutations(range(3)):
         if perm != (0, 1, 2):
             candidates.append((A @ x + B @ u[list(perm)], Finding("dx", "entry order",
@@ -124,12 +127,52 @@ def dx_slip(dx: np.ndarray, A: np.ndarray, B: np.ndarray, tp: TestPoint) -> Find
     for value, finding in candidates:
         if close(dx, value):
             return finding
-    # typed in from dx_correct or from a printout: the two or more decimals a person copies
-    # (0.01 relative, 0.01 absolute for the entry 1.0) but not A x + B u of any slip above
-    if np.all(np.abs(dx - tp.dx_correct) <= 0.01 * np.abs(tp.dx_correct) + 0.01):
+    # typed in from dx_correct or from a printout, and not A x + B u of any slip above
+    if typed_from(dx, tp.dx_correct):
         return Finding("dx", "copied", why=(
             f"these numbers match dx_correct, but they are not A x + B u {own} at the test point "
             "(tp.x, tp.u); compute dx from them in the cell"))
     return Finding("dx", "wrong", why=(
         f"it is not A x + B u {own} at the test point (tp.x, tp.u), nor a slip in computing it "
         "that this check knows; compute dx from the A and B you pass"))
+
+
+#: the inputs and states as the messages name them (the order of u and x)
+_INPUTS, _STATES = "u = [δf, δt, ΔM]", "x = [v_yc, Ω_zc, Γ̇, Γ]"
+_COUNT = {1: "one", 2: "two", 3: "three", 4: "four"}
+
+
+def _left_out(A: np.ndarray, B: np.ndarray, x: np.ndarray,
+              u: np.ndarray) -> list[tuple[np.ndarray, Finding]]:
+    """``A x + B u`` with one or more (not all) inputs, or states, left out of its product.
+
+    The finding says how many entries the product leaves out, never which: a term the student
+    did not write is not named (:mod:`labkit.checks.findings`, rule 4).
+    """
+    out = []
+    for matrix, vector, part, whole, other in ((B, u, "B u", _INPUTS, A @ x),
+                                               (A, x, "A x", _STATES, B @ u)):
+        n = len(vector)
+        noun = "inputs" if part == "B u" else "states"
+        for k in range(1, n):
+            for gone in itertools.combinations(range(n), k):
+                kept = [i for i in range(n) if i not in gone]
+                value = other + matrix[:, kept] @ vector[kept]
+                out.append((value, Finding("dx", "missing", why=(
+                    f"your dx is A x + B u with {_COUNT[k]} of the {_COUNT[n]} {noun} left out of "
+                    f"{part}; {part} takes every column of {part[0]} with its entry of {whole}"))))
+    return out
+
+
+def typed_from(dx: np.ndarray, dx_correct: np.ndarray) -> bool:
+    """True when ``dx`` is ``dx_correct`` as a person types it in: every entry within half a unit
+    of the second decimal (two decimals rounded or cut off), or rounded to one decimal.
+
+    A dx that differs by more (an input left out changes an entry by 0.05 at Table 1) is not
+    called typed in, whatever its relative difference.
+    """
+    dx, dx_correct = np.asarray(dx, float), np.asarray(dx_correct, float)
+    slack = 1e-9 * (1 + np.abs(dx_correct))  # floating-point rounding of what was typed
+    two = np.abs(dx - dx_correct) <= 0.005 + slack
+    one = np.abs(dx - np.round(dx_correct, 1)) <= slack
+    return bool(np.all(two | one))
