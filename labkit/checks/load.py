@@ -8,6 +8,8 @@ cannot be a number pasted from somewhere: a speed passes only if it is that mode
 speed at parameters that were varied the right way.  Recognised slips are named by place and
 kind (:mod:`labkit.checks.findings`): the speed of the unloaded case, km/h for m/s, a trailer made
 longer instead of its load moved, the load moved backwards, the inertia left out of the scaling.
+A speed or kind that is right for the student's own (wrong) parameters is no second mistake: the
+parameters' finding says that it follows from them, and nothing else is said about it.
 """
 
 from __future__ import annotations

@@ -128,7 +128,7 @@ def dx_slip(dx: np.ndarray, A: np.ndarray, B: np.ndarray, tp: TestPoint) -> Find
         if close(dx, value):
             return finding
     # typed in from dx_correct or from a printout, and not A x + B u of any slip above
-    if typed_from(dx, tp.dx_correct):
+    if _typed_from(dx, tp.dx_correct):
         return Finding("dx", "copied", why=(
             f"these numbers match dx_correct, but they are not A x + B u {own} at the test point "
             "(tp.x, tp.u); compute dx from them in the cell"))
@@ -164,7 +164,7 @@ def _left_out(A: np.ndarray, B: np.ndarray, x: np.ndarray,
     return out
 
 
-def typed_from(dx: np.ndarray, dx_correct: np.ndarray) -> bool:
+def _typed_from(dx: np.ndarray, dx_correct: np.ndarray) -> bool:
     """True when ``dx`` is ``dx_correct`` as a person types it in: every entry within half a unit
     of the second decimal (two decimals rounded or cut off), or rounded to one decimal.
 
