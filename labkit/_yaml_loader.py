@@ -27,7 +27,12 @@ def read_yaml(text: str, where: str, error: type[Exception]) -> tuple[Any, dict[
     Every problem (not YAML, a key given twice, an alias, too deep) raises ``error`` with
     ``where`` and the line.
     """
-    loader = _StrictLoader(text)
+    try:
+        # the reader refuses characters YAML does not allow (NUL, most control characters)
+        # as soon as it is made
+        loader = _StrictLoader(text)
+    except yaml.YAMLError as exc:
+        raise error(f"{where}: not valid YAML ({exc}); a parameter file is plain text") from None
     try:
         node = loader.get_single_node()
         lines = {}

@@ -18,6 +18,9 @@ import numpy as np
 from . import _validate as V
 from .params import Params
 
+#: the longest lane change [s] (an hour: longer than any run)
+MAX_DURATION = 3600.0
+
 __all__ = ["course_sine_steer", "sine_steer", "step_steer", "lane_change"]
 
 
@@ -146,8 +149,10 @@ def lane_change(vx: float, offset: float = 3.5, duration: float = 3.0, t0: float
     callable
         ``f(t) -> δf`` [rad], vectorised, with a ``breakpoints`` attribute.
     """
-    vx = V.positive(vx, "vx", unit="m/s")
-    duration = V.positive(duration, "duration", unit="s")
+    vx = V.road_speed(vx, "lane_change: vx")
+    # longer than any run (and the amplitude, ~1/duration², would underflow past 1e150 s)
+    duration = V.in_range(duration, "lane_change: duration", 0.0, MAX_DURATION, unit="s",
+                          low_open=True)
     wheelbase = 3.2 if params is None else params.l1c + params.l2c
     amplitude = 2 * math.pi * wheelbase * V.real(offset, "offset") / (vx**2 * duration**2)
     return _SineSteer(amplitude, 2 * math.pi / duration, V.real(t0, "t0"))

@@ -20,9 +20,9 @@ import numpy as np
 
 from . import _validate as V
 from ._names import STATE_NAMES
-from .linear_model import LinearModel
+from .linear_model import LinearModel, ModelError
 from .lqr import LQRDesign, closed_loop_sweep
-from .params import Params
+from .params import Params, ParamsError
 from .simulation import INPUT_NAMES, SimulationResult
 from .stability import MAX_MAP_POINTS, critical_speed, stability_sweep
 
@@ -237,17 +237,26 @@ def robustness_map(model: Any, params: Params, designs: Mapping[str, LQRDesign |
               limit_name="labkit.stability.MAX_MAP_POINTS")
     zeta = np.zeros((len(labels), values.size))
     v_ok = np.zeros_like(zeta)
+    if name == "trailer_scale" and np.any(values <= 0):
+        j = int(np.flatnonzero(values <= 0)[0])
+        raise ValueError(f"robustness_map: values[{j}] = {values[j]:g}: a trailer_scale must be "
+                         "positive (it multiplies mt and It; 1 is Table 1's trailer)")
     for j, value in enumerate(values):
-        p = vary[name](float(value))
-        for k, label in enumerate(labels):
-            d = designs[label]
-            if d is None:
-                sweep, crit = stability_sweep(model, p, speeds), critical_speed(model, p, v_max)
-            else:
-                sweep = closed_loop_sweep(model, p, speeds, d)
-                crit = sweep.critical
-            zeta[k, j] = sweep.min_damping.min()
-            v_ok[k, j] = np.inf if crit is None else crit.vx
+        try:
+            p = vary[name](float(value))
+            for k, label in enumerate(labels):
+                d = designs[label]
+                if d is None:
+                    sweep, crit = stability_sweep(model, p, speeds), critical_speed(model, p, v_max)
+                else:
+                    sweep = closed_loop_sweep(model, p, speeds, d)
+                    crit = sweep.critical
+                zeta[k, j] = sweep.min_damping.min()
+                v_ok[k, j] = np.inf if crit is None else crit.vx
+        except (ParamsError, ModelError) as exc:
+            raise ValueError(f"robustness_map: values[{j}] = {value:g} ({name}) gives a trailer "
+                             f"that cannot be analysed: {exc}; use values nearer the nominal "
+                             f"{1.0 if name == 'trailer_scale' else params.l2t:g}") from None
     nominal = 1.0 if name == "trailer_scale" else params.l2t
     return RobustnessMap(name, values, labels, speeds, zeta, v_ok, nominal)
 

@@ -57,12 +57,23 @@ class FailedCheckWarning(UserWarning):
 
 def equations_path(folder: str | Path | None = None) -> Path:
     """Where notebook 01 saves the Task 4 equations: ``folder`` (default: current folder)."""
-    return Path.cwd() / EQUATIONS_FILE if folder is None else Path(folder) / EQUATIONS_FILE
+    return _folder(folder) / EQUATIONS_FILE
 
 
 def model_path(folder: str | Path | None = None) -> Path:
     """Where notebook 02 saves the student's model: ``folder`` (default: current folder)."""
-    return Path.cwd() / MODEL_FILE if folder is None else Path(folder) / MODEL_FILE
+    return _folder(folder) / MODEL_FILE
+
+
+def _folder(folder: Any) -> Path:
+    """``folder`` as a Path (None: the current folder); anything else than a name is refused."""
+    if folder is None:
+        return Path.cwd()
+    if isinstance(folder, bytes) or not isinstance(folder, (str, Path)) \
+            and not hasattr(folder, "__fspath__"):
+        raise TypeError(f"folder must be a folder name (str or Path) or None for the current "
+                        f"folder, got {type(folder).__name__} {folder!r:.40}")
+    return Path(folder)
 
 
 def save_equations(f: Any, folder: str | Path | None = None) -> Path:

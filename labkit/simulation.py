@@ -44,6 +44,8 @@ JACKKNIFE_ANGLE = math.pi / 2   # |Γ| above this [rad] stops a run ("jackknife"
 MIN_SPEED = 1e-3                # vx below this [m/s] stops a run ("low_speed")
 #: most output points one run may store (t_end / dt + 1): 5e6 points are about 0.5 GB of
 #: results and a few minutes of computing; beyond that a run would exhaust memory
+#: the loosest relative tolerance of a run (above it no digit of the answer is kept)
+MAX_RTOL = 0.1
 MAX_OUTPUT_POINTS = 5_000_000
 _BYTES_PER_POINT = 8 * (1 + 8 + 4)   # t, the 8 states and the 4 applied inputs, float64
 #: most integrator steps a run may need at the least: t_end / max_step, and at least one per
@@ -428,7 +430,9 @@ def _run(rhs, u_fn, breaks, y0, *, params: Params, t_end: float, options: _RunOp
          kind: str) -> SimulationResult:
     """Integrate ``rhs`` from ``y0`` to ``t_end`` with the output and integrator ``options``."""
     dt = V.positive(options.dt, "dt", unit="s")
-    rtol = V.positive(options.rtol, "rtol")
+    # above 0.1 the solver keeps no digit of the answer: the run would be noise
+    rtol = V.in_range(options.rtol, f"{'simulate_linear' if kind == 'linear' else 'simulate'}: rtol",
+                      0.0, MAX_RTOL, low_open=True)
     atol = 1e-3 * rtol if options.atol is None else V.positive(options.atol, "atol")
     max_step = V.positive(options.max_step, "max_step", unit="s")
     who = "simulate_linear" if kind == "linear" else "simulate"

@@ -139,7 +139,7 @@ class DampingMap:
 
 def damping_ratio(eigenvalues: np.ndarray) -> np.ndarray:
     """ζ = -Re λ / |λ| elementwise; 0 for λ = 0."""
-    eig = np.asarray(eigenvalues)
+    eig = _eigenvalue_array(eigenvalues, "damping_ratio")
     mag = np.abs(eig)
     with np.errstate(invalid="ignore", divide="ignore"):
         zeta = np.where(mag > 0, -eig.real / np.where(mag > 0, mag, 1.0), 0.0)
@@ -162,7 +162,7 @@ def track_modes(eigenvalues: np.ndarray) -> np.ndarray:
     -------
     ndarray, shape (n, m)
     """
-    eig = np.asarray(eigenvalues)
+    eig = _eigenvalue_array(eigenvalues, "track_modes")
     if eig.ndim != 2:
         raise ValueError(f"track_modes: eigenvalues must be a 2-D array (one row of eigenvalues per "
                          f"speed), got shape {eig.shape}")
@@ -322,6 +322,22 @@ def damping_map(
 
 
 # ---------------------------------------------------------------------------------------------
+
+
+def _eigenvalue_array(eigenvalues: Any, who: str) -> np.ndarray:
+    """``eigenvalues`` as a numeric array; None, text or other objects refused, naming them."""
+    if eigenvalues is None or isinstance(eigenvalues, (str, bytes)):
+        raise TypeError(f"{who}: eigenvalues must be an array of (complex) numbers, got "
+                        f"{V.describe(eigenvalues, 40)}")
+    try:
+        eig = np.asarray(eigenvalues)
+    except ValueError as exc:   # ragged lists
+        raise TypeError(f"{who}: eigenvalues must be an array of (complex) numbers, got "
+                        f"{V.describe(eigenvalues, 40)} ({exc})") from None
+    if eig.dtype.kind not in "iufc":
+        raise TypeError(f"{who}: eigenvalues must be an array of (complex) numbers, got "
+                        f"{V.describe(eigenvalues, 40)} (dtype {eig.dtype})")
+    return eig
 
 
 def check_model(model: Any) -> None:

@@ -275,6 +275,7 @@ def steady_state_cornering(params: Params) -> CorneringStatics:
     -------
     CorneringStatics
     """
+    V.instance(params, "params", Params, "a labkit.Params (from labkit.load_params)")
     p = params
     L = p.l1c + p.l2c
     m_h = p.mt * p.l2t / p.Lt
@@ -299,6 +300,8 @@ def divergence_boundary(model: LinearModel) -> DivergenceBoundary:
     ModelError
         If the determinant is not of that form (then no single closed-form speed exists).
     """
+    if not isinstance(getattr(model, "D", None), sp.MatrixBase):   # a LinearModel, or its like
+        check_model(model)
     det = sp.factor(sp.together(model.D.det()))
     num, _ = sp.fraction(det)
     poly = sp.Poly(sp.expand(num), S.vx)

@@ -241,7 +241,8 @@ def variant(number: int) -> Variant:
     """Variant ``number`` of the pool; 0 is Table 1 (``params.yaml``)."""
     pool = _pool()
     if isinstance(number, bool) or not isinstance(number, (int, np.integer)):
-        raise TypeError(f"variant: number must be a whole number, got {type(number).__name__}")
+        raise TypeError(f"variant: number must be a whole number, got {type(number).__name__} "
+                        f"{number!r:.40}")
     number = int(number)
     if number == 0:
         table1 = pool["table1"]

@@ -741,6 +741,19 @@ def _imported_as(ids: list[str], listed: dict[str, str]) -> Callable[[Any, Env],
     return right
 
 
+# -- issue 24, probe findings --
+# Families a systematic probe (bad values for each argument of each public function) found
+# unclear or silently wrong; one representative of each, with a few more of the same family.
+
+
+def _swept(env: Env) -> Any:
+    return labkit.stability_sweep(env.model, env.params, [10.0, 20.0])
+
+
+def _short_run(env: Env) -> Any:
+    return labkit.simulate(env.params, 20.0, 0.5)
+
+
 SW, HANG, UNCLEAR, EXTRA = "silently wrong", "hang", "unclear", "(added)"
 E6a = checks.check_critical_speed_estimate
 
@@ -1124,6 +1137,68 @@ CASES: list[Case] = [
          _layout("loose", (NB, f"bo/{NB}")),
          Answer(_imported_as(["bo"], {NB: "notebook outside a student folder"}),
                 "the loose notebook listed")),
+    # -- issue 24, probe findings --
+    Case("plot_damping_ax_text", UNCLEAR, lambda e: labkit.plots.plot_damping(_swept(e), ax="ax"),
+         Refusal(TypeError, ("plot_damping: ax must be a matplotlib Axes", "str"))),
+    Case("car_schematic_ax_number", UNCLEAR, lambda e: labkit.plots.car_schematic(5),
+         Refusal(TypeError, ("car_schematic: ax must be a matplotlib Axes", "int"))),
+    Case("plot_time_series_axes_dict", UNCLEAR,
+         lambda e: labkit.plots.plot_time_series(_short_run(e), axes={}),
+         Refusal(TypeError, ("plot_time_series: axes", "array of Axes", "dict"))),
+    Case("plot_locus_sweep_none", UNCLEAR, lambda e: labkit.plots.plot_locus(None),
+         Refusal(TypeError, ("plot_locus: sweep must be a StabilitySweep", "NoneType"))),
+    Case("plot_damping_critical_text", UNCLEAR,
+         lambda e: labkit.plots.plot_damping(_swept(e), "x"),
+         Refusal(TypeError, ("plot_damping: critical must be a CriticalSpeed", "str"))),
+    Case("plot_top_view_result_list", UNCLEAR, lambda e: labkit.plots.plot_top_view([1, 2]),
+         Refusal(TypeError, ("plot_top_view: result must be a SimulationResult", "list"))),
+    Case("plot_top_view_every_text", UNCLEAR,
+         lambda e: labkit.plots.plot_top_view(_short_run(e), every="1"),
+         Refusal(ValueError, ("plot_top_view: every", "'1'"))),
+    Case("plot_time_series_results_none", UNCLEAR, lambda e: labkit.plots.plot_time_series(None),
+         Refusal(TypeError, ("results must be a SimulationResult", "NoneType"))),
+    Case("plot_min_damping_labels_number", UNCLEAR,
+         lambda e: labkit.plots.plot_min_damping([_swept(e)], 5),
+         Refusal(TypeError, ("plot_min_damping: labels must be a list of str", "int"))),
+    Case("plot_sensitivities_none", UNCLEAR, lambda e: labkit.plots.plot_sensitivities(None, ["a"]),
+         Refusal(TypeError, ("plot_sensitivities: sensitivities must be a list of Sensitivities",))),
+    Case("animate_fps_true", SW, lambda e: labkit.plots.animate_top_view(_short_run(e), fps=True),
+         Refusal(ValueError, ("animate_top_view: fps", "True/False is not a number"))),
+    Case("damping_ratio_text", UNCLEAR, lambda e: labkit.damping_ratio(["a", "b"]),
+         Refusal(TypeError, ("damping_ratio: eigenvalues must be an array of (complex) numbers",))),
+    Case("damping_ratio_right", EXTRA, lambda e: labkit.damping_ratio(np.array([-1 + 2j, -3.0, 0j])),
+         Answer(lambda z, e: np.allclose(z, [1 / np.sqrt(5), 1.0, 0.0]), "-Re λ / |λ|, 0 at 0")),
+    Case("track_modes_none", UNCLEAR, lambda e: labkit.track_modes(None),
+         Refusal(TypeError, ("track_modes: eigenvalues", "None"))),
+    Case("steady_state_cornering_params_dict", UNCLEAR,
+         lambda e: studies.steady_state_cornering({"mc": 1}),
+         Refusal(TypeError, ("params must be a labkit.Params", "dict"))),
+    Case("divergence_boundary_model_none", UNCLEAR, lambda e: studies.divergence_boundary(None),
+         Refusal(TypeError, ("model must be a labkit.LinearModel", "NoneType"))),
+    Case("lane_change_vx_1e300", UNCLEAR, lambda e: labkit.lane_change(1e300)(2.0),
+         Refusal(ValueError, ("lane_change: vx", "road speed", "1e+300"))),
+    Case("lane_change_duration_1e300", UNCLEAR, lambda e: labkit.lane_change(20.0, 3.5, 1e300)(2.0),
+         Refusal(ValueError, ("lane_change: duration", "at most 3600", "1e+300"))),
+    Case("simulate_rtol_1e300", SW, lambda e: labkit.simulate(e.params, 20.0, 0.5, rtol=1e300),
+         Refusal(ValueError, ("simulate: rtol", "at most 0.1", "1e+300"))),
+    Case("simulate_linear_rtol_1", EXTRA,
+         lambda e: labkit.simulate_linear(e.model, e.params, 20.0, 0.5, rtol=1.0),
+         Refusal(ValueError, ("simulate_linear: rtol", "at most 0.1", "got 1"))),
+    Case("robustness_map_trailer_scale_negative", UNCLEAR,
+         lambda e: performance.robustness_map(e.model, e.params, {"d": e.design_t}, "trailer_scale",
+                                              [-10.0, 1.0], [10.0, 20.0]),
+         Refusal(ValueError, ("robustness_map: values[0] = -10", "trailer_scale must be positive"))),
+    Case("robustness_map_trailer_scale_1e300", UNCLEAR,
+         lambda e: performance.robustness_map(e.model, e.params, {"d": e.design_t}, "trailer_scale",
+                                              [1.0, 1e300], [10.0, 20.0]),
+         Refusal(ValueError, ("robustness_map: values[1] = 1e+300", "cannot be analysed"))),
+    Case("parse_params_nul", UNCLEAR,
+         lambda e: labkit.params.parse_params("mc: 1\x00", "probe.yaml"),
+         Refusal(ParamsError, ("probe.yaml", "not valid YAML", "#x0000"))),
+    Case("load_equations_folder_number", UNCLEAR, lambda e: saved_work.load_equations(5),
+         Refusal(TypeError, ("folder must be a folder name", "int 5"))),
+    Case("variant_float_shows_value", UNCLEAR, lambda e: V.variant(2.5),
+         Refusal(TypeError, ("variant: number must be a whole number", "2.5"))),
 ]
 
 

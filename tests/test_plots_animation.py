@@ -141,8 +141,10 @@ def test_the_animation_of_a_jackknife_ends_at_the_stop(jackknife):
 
 
 def test_bad_arguments_are_named(snaking):
-    with pytest.raises(ValueError, match="fps must be a positive number"):
+    with pytest.raises(ValueError, match="animate_top_view: fps must be positive, got 0"):
         lp.animate_top_view(snaking, fps=0)
+    with pytest.raises(ValueError, match="fps must be a positive number.*True/False"):
+        lp.animate_top_view(snaking, fps=True)
     with pytest.raises(TypeError, match="SimulationResult"):
         lp.animate_top_view([snaking])
 

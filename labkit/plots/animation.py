@@ -86,11 +86,12 @@ def animate_top_view(
     TopViewAnimation
     """
     if not isinstance(result, SimulationResult):
-        raise TypeError(f"animate_top_view: expected a SimulationResult, got {type(result).__name__}")
-    for name, value in (("fps", fps), ("speedup", speedup), ("window", window), ("dpi", dpi)):
-        if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
-            raise ValueError(f"animate_top_view: {name} must be a positive number, got {value!r}")
-    fps, speedup, window, dpi = float(fps), float(speedup), float(window), float(dpi)
+        raise TypeError(f"animate_top_view: result must be a SimulationResult (from labkit.simulate), "
+                        f"got {type(result).__name__} {V.describe(result, 40)}")
+    # V.positive refuses True/False too (a bool is an int to isinstance)
+    fps, speedup, window, dpi = (V.positive(value, f"animate_top_view: {name}") for name, value in
+                                 (("fps", fps), ("speedup", speedup), ("window", window),
+                                  ("dpi", dpi)))
     try:
         width, height = figsize
     except (TypeError, ValueError):

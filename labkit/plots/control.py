@@ -16,6 +16,7 @@ from matplotlib.axes import Axes
 
 from ..performance import RobustnessMap
 from ..stability import CriticalSpeed, StabilitySweep
+from ._arguments import AXES, AXES_OR_GRID, checked, each, kind  # noqa: F401
 from ._figure import subplots
 from .legend import place_legend
 from .simulation import plot_time_series
@@ -26,6 +27,7 @@ __all__ = ["plot_min_damping", "plot_control_runs", "plot_robustness", "KNM"]
 KNM = 1e-3   # N·m -> kN·m
 
 
+@checked(sweeps=each(StabilitySweep, "a list of StabilitySweep"), labels=each(str, "a list of str"), criticals=each((CriticalSpeed, type(None)), "a list of CriticalSpeed or None", optional=True), ax=AXES)
 def plot_min_damping(
     sweeps: Sequence[StabilitySweep],
     labels: Sequence[str],
@@ -90,6 +92,7 @@ def plot_min_damping(
     return {"lines": lines, "critical": marks, "zero": zero, "legend": legend, "kmh_axis": kmh}
 
 
+@checked(axes=AXES_OR_GRID)
 def plot_control_runs(
     results: Sequence[Any],
     labels: Sequence[str] | None = None,
@@ -135,6 +138,7 @@ _XLABELS = {"trailer_scale": "trailer mass and yaw inertia, factor on $m_t$ and 
             "l2t": "trailer CoM ahead of its axle $l_{2,t}$ [m]"}
 
 
+@checked(rmap=kind(RobustnessMap, "a RobustnessMap (from labkit.performance.robustness_map)"), axes=AXES_OR_GRID)
 def plot_robustness(rmap: RobustnessMap, axes: Any = None,
                     colors: Sequence[str] | None = None) -> dict[str, Any]:
     """Smallest damping over speed, and the speed each controller stays stable up to.

@@ -22,6 +22,7 @@ from matplotlib.axes import Axes
 from matplotlib.patches import Circle, FancyArrowPatch, Polygon, Wedge
 from matplotlib.path import Path
 
+from ._arguments import AXES, AXES_OR_GRID, checked, each, kind  # noqa: F401
 from ._figure import subplots
 
 __all__ = ["car_schematic", "trailer_schematic", "hitch_schematic"]
@@ -60,6 +61,7 @@ def _drawing_doc(*keys: str) -> Callable[[Callable], Callable]:
 
 
 @_drawing_doc("Fyf", "l1c")
+@checked(ax=AXES)
 def car_schematic(ax: Axes | None = None) -> Artists:
     r"""Draw the single-track car from above with every quantity of Task 1 and its slip angles.
 
@@ -112,6 +114,7 @@ def car_schematic(ax: Axes | None = None) -> Artists:
 
 
 @_drawing_doc("Fyt", "l2t")
+@checked(ax=AXES)
 def trailer_schematic(ax: Axes | None = None) -> Artists:
     r"""Draw the single-axle trailer from above with every quantity of Task 2 and its slip angle.
 
@@ -154,6 +157,7 @@ def trailer_schematic(ax: Axes | None = None) -> Artists:
 
 
 @_drawing_doc("Gamma", "psi_c")
+@checked(ax=AXES)
 def hitch_schematic(ax: Axes | None = None) -> Artists:
     r"""Draw car and trailer joined at the hitch, with the headings and the hitch angle.
 

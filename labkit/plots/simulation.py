@@ -16,7 +16,9 @@ from matplotlib.layout_engine import ConstrainedLayoutEngine
 from matplotlib.patches import Polygon
 
 from .._names import STATE_NAMES
+from .._validate import describe, positive
 from ..simulation import SimulationResult
+from ._arguments import AXES, AXES_OR_GRID, checked, each, kind  # noqa: F401
 from ._figure import subplots
 from .legend import place_legend
 
@@ -36,6 +38,7 @@ PANELS = (
 CAR_COLOR, TRAILER_COLOR = "tab:blue", "tab:orange"
 
 
+@checked(axes=AXES_OR_GRID)
 def plot_time_series(
     results: SimulationResult | Sequence[SimulationResult],
     labels: Sequence[str] | None = None,
@@ -89,6 +92,7 @@ def plot_time_series(
     return {"axes": axes, "lines": lines, "legend": _legend_for_runs(axes, lines)}
 
 
+@checked(axes=AXES_OR_GRID)
 def plot_linear_vs_nonlinear(
     nonlinear: SimulationResult | Sequence[SimulationResult],
     linear: SimulationResult | Sequence[SimulationResult],
@@ -115,7 +119,7 @@ def plot_linear_vs_nonlinear(
     dict
         ``"axes"``, ``"nonlinear"`` and ``"linear"``: per pair a list of 6 Line2D, ``"legend"``.
     """
-    nl, lin = _as_list(nonlinear), _as_list(linear)
+    nl, lin = _as_list(nonlinear, "nonlinear"), _as_list(linear, "linear")
     if len(nl) != len(lin):
         raise ValueError(f"give as many linear as nonlinear runs (got {len(lin)} and {len(nl)})")
     single = labels is None and len(nl) == 1  # one pair: the legend names the models only
@@ -147,6 +151,7 @@ def plot_linear_vs_nonlinear(
     return {"axes": axes, "nonlinear": nl_lines, "linear": lin_lines, "legend": legend}
 
 
+@checked(result=kind(SimulationResult, "a SimulationResult (from labkit.simulate)"), ax=AXES)
 def plot_top_view(
     result: SimulationResult,
     ax: Axes | None = None,
@@ -177,8 +182,7 @@ def plot_top_view(
         ``"ax"``, ``"car_path"``, ``"trailer_path"`` (Line2D), ``"outlines"``: per drawn time a
         tuple (car Polygon, trailer Polygon, drawbar Line2D).
     """
-    if not every > 0:
-        raise ValueError(f"every must be positive (s), got {every!r}")
+    every = positive(every, "plot_top_view: every", unit="s")
     if frame not in ("ground", "car"):
         raise ValueError(f"frame must be 'ground' or 'car', got {frame!r}")
     if ax is None:
@@ -275,13 +279,19 @@ def _legend_for_runs(axes: np.ndarray, lines: list[list[Any]]) -> Any:
     return place_legend(axes[best], handles=handles, fontsize=8)
 
 
-def _as_list(results: Any) -> list[SimulationResult]:
-    runs = [results] if isinstance(results, SimulationResult) else list(results)
+def _as_list(results: Any, name: str = "results") -> list[SimulationResult]:
+    if isinstance(results, SimulationResult):
+        return [results]
+    if isinstance(results, (str, bytes, dict)) or not hasattr(results, "__iter__"):
+        raise TypeError(f"{name} must be a SimulationResult (from labkit.simulate) or a list of "
+                        f"them, got {type(results).__name__} {describe(results, 40)}")
+    runs = list(results)
     if not runs:
-        raise ValueError("no runs to plot")
-    for r in runs:
+        raise ValueError(f"{name}: no runs to plot (an empty list)")
+    for k, r in enumerate(runs):
         if not isinstance(r, SimulationResult):
-            raise TypeError(f"expected SimulationResult objects, got {type(r).__name__}")
+            raise TypeError(f"{name}[{k}] must be a SimulationResult (from labkit.simulate), got "
+                            f"{type(r).__name__} {describe(r, 40)}")
     return runs
 
 

@@ -12,6 +12,7 @@ import numpy as np
 from matplotlib.axes import Axes
 
 from ..stability import CriticalSpeed, DampingMap, StabilitySweep
+from ._arguments import AXES, AXES_OR_GRID, checked, each, kind  # noqa: F401
 from ._figure import subplots
 from .legend import place_legend
 
@@ -20,6 +21,7 @@ __all__ = ["plot_damping", "plot_locus", "plot_damping_map", "coinciding_modes",
 MODE_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red")
 
 
+@checked(sweep=kind(StabilitySweep, "a StabilitySweep (from labkit.stability_sweep)"), critical=kind(CriticalSpeed, "a CriticalSpeed (from labkit.critical_speed) or None", optional=True), ax=AXES)
 def plot_damping(
     sweep: StabilitySweep,
     critical: CriticalSpeed | None = None,
@@ -141,6 +143,7 @@ def coinciding_modes(damping: np.ndarray) -> list[list[int]]:
     return groups
 
 
+@checked(sweep=kind(StabilitySweep, "a StabilitySweep (from labkit.stability_sweep)"), ax=AXES)
 def plot_locus(sweep: StabilitySweep, ax: Axes | None = None, colorbar: bool = True,
                xlim: tuple[float, float] | None = None) -> dict[str, Any]:
     """Eigenvalues in the complex plane, coloured by speed.
@@ -178,6 +181,7 @@ _AXIS_LABELS = {
 }
 
 
+@checked(dmap=kind(DampingMap, "a DampingMap (from labkit.damping_map)"), ax=AXES)
 def plot_damping_map(dmap: DampingMap, ax: Axes | None = None, colorbar: bool = True) -> dict[str, Any]:
     """Minimum damping ratio over (parameter, speed), with the stability boundary ζ = 0.
 
