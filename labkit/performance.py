@@ -186,6 +186,11 @@ def response_table(runs: Sequence[Any], labels: Sequence[str], t_from: float = 0
     return ResponseTable(labels, peak, settling, float(t_from), float(band))
 
 
+#: the largest trailer_scale of robustness_map (a trailer 1000 times Table 1's is far beyond any
+#: car's; past ~1e150 the characteristic polynomial overflows)
+MAX_TRAILER_SCALE = 1000.0
+
+
 def robustness_map(model: Any, params: Params, designs: Mapping[str, LQRDesign | None], name: str,
                    values: Any, speeds: Any) -> RobustnessMap:
     """Minimum damping over speed and stable speed range of fixed gains on changed trailers.
@@ -237,10 +242,11 @@ def robustness_map(model: Any, params: Params, designs: Mapping[str, LQRDesign |
               limit_name="labkit.stability.MAX_MAP_POINTS")
     zeta = np.zeros((len(labels), values.size))
     v_ok = np.zeros_like(zeta)
-    if name == "trailer_scale" and np.any(values <= 0):
-        j = int(np.flatnonzero(values <= 0)[0])
+    if name == "trailer_scale" and np.any((values <= 0) | (values > MAX_TRAILER_SCALE)):
+        j = int(np.flatnonzero((values <= 0) | (values > MAX_TRAILER_SCALE))[0])
         raise ValueError(f"robustness_map: values[{j}] = {values[j]:g}: a trailer_scale must be "
-                         "positive (it multiplies mt and It; 1 is Table 1's trailer)")
+                         f"positive and at most {MAX_TRAILER_SCALE:g} (it multiplies mt and It; 1 is "
+                         "Table 1's trailer; labkit.performance.MAX_TRAILER_SCALE)")
     for j, value in enumerate(values):
         try:
             p = vary[name](float(value))
