@@ -27,7 +27,12 @@ __all__ = ["plot_min_damping", "plot_control_runs", "plot_robustness", "KNM"]
 KNM = 1e-3   # N·m -> kN·m
 
 
-@checked(sweeps=each(StabilitySweep, "a list of StabilitySweep"), labels=each(str, "a list of str"), criticals=each((CriticalSpeed, type(None)), "a list of CriticalSpeed or None", optional=True), ax=AXES)
+@checked(
+    sweeps=each(StabilitySweep, "a list of StabilitySweep"),
+    labels=each(str, "a list of str"),
+    criticals=each((CriticalSpeed, type(None)), "a list of CriticalSpeed or None", optional=True),
+    ax=AXES,
+)
 def plot_min_damping(
     sweeps: Sequence[StabilitySweep],
     labels: Sequence[str],
@@ -138,7 +143,10 @@ _XLABELS = {"trailer_scale": "trailer mass and yaw inertia, factor on $m_t$ and 
             "l2t": "trailer CoM ahead of its axle $l_{2,t}$ [m]"}
 
 
-@checked(rmap=kind(RobustnessMap, "a RobustnessMap (from labkit.performance.robustness_map)"), axes=AXES_OR_GRID)
+@checked(
+    rmap=kind(RobustnessMap, "a RobustnessMap (from labkit.performance.robustness_map)"),
+    axes=AXES_OR_GRID,
+)
 def plot_robustness(rmap: RobustnessMap, axes: Any = None,
                     colors: Sequence[str] | None = None) -> dict[str, Any]:
     """Smallest damping over speed, and the speed each controller stays stable up to.

@@ -14,7 +14,8 @@ from matplotlib.axes import Axes
 
 from ..params import PARAMETER_INFO
 from ..studies import Sensitivities, StabilityBoundaries
-from ._arguments import AXES, AXES_OR_GRID, checked, each, kind  # noqa: F401
+from ._arguments import AXES, AXES_OR_GRID, checked, each  # noqa: F401
+from ._arguments import kind as one_of
 from ._figure import subplots
 from .legend import place_legend
 
@@ -27,7 +28,10 @@ _AXIS_LABELS = {
 }
 
 
-@checked(bounds=kind(StabilityBoundaries, "a StabilityBoundaries (from labkit.studies.stability_boundaries)"), ax=AXES)
+@checked(
+    bounds=one_of(StabilityBoundaries, "a StabilityBoundaries (from labkit.studies.stability_boundaries)"),
+    ax=AXES,
+)
 def plot_stability_boundaries(
     bounds: StabilityBoundaries,
     ax: Axes | None = None,
@@ -120,7 +124,12 @@ def plot_stability_boundaries(
     return out
 
 
-@checked(sensitivities=each(Sensitivities, "a list of Sensitivities (from labkit.studies.critical_speed_sensitivities)"), labels=each(str, "a list of str"), ax=AXES)
+@checked(
+    sensitivities=each(Sensitivities,
+                       "a list of Sensitivities (from labkit.studies.critical_speed_sensitivities)"),
+    labels=each(str, "a list of str"),
+    ax=AXES,
+)
 def plot_sensitivities(
     sensitivities: Sequence[Sensitivities],
     labels: Sequence[str],

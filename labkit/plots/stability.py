@@ -21,7 +21,11 @@ __all__ = ["plot_damping", "plot_locus", "plot_damping_map", "coinciding_modes",
 MODE_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red")
 
 
-@checked(sweep=kind(StabilitySweep, "a StabilitySweep (from labkit.stability_sweep)"), critical=kind(CriticalSpeed, "a CriticalSpeed (from labkit.critical_speed) or None", optional=True), ax=AXES)
+@checked(
+    sweep=kind(StabilitySweep, "a StabilitySweep (from labkit.stability_sweep)"),
+    critical=kind(CriticalSpeed, "a CriticalSpeed (from labkit.critical_speed) or None", optional=True),
+    ax=AXES,
+)
 def plot_damping(
     sweep: StabilitySweep,
     critical: CriticalSpeed | None = None,
