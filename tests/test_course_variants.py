@@ -311,7 +311,10 @@ def test_another_students_numbers_pasted_lose_exactly_those_points(graded_varian
     assert lost == set(COPIED)
     assert sum(carol.values()) == 23 - 8  # 6a 1, 6b 2, 6c 1, 7a 2, 7b 2
     rows = _csv(g["course"] / "grading_integrity.csv")
-    assert not [r for r in rows if r["student"] in ("alice", "bob", "carol")], rows
+    # the class is written from one model solution, so its members are possible copies of each
+    # other by construction (labkit.instructor.copies): that is the only kind listed for them
+    assert not [r for r in rows if r["student"] in ("alice", "bob", "carol")
+                and r["kind"] != "possible copy"], rows
 
 
 @pytest.mark.slow
@@ -324,7 +327,8 @@ def test_a_notebook_declaring_another_id_is_graded_on_its_folders_variant_and_fl
     assert all(dave[gid] == g["points"][gid] for gid in ("task1-check", "task2-check", "task4-check"))
     record = json.loads((g["course"] / "labkit_grading" / "dave.json").read_text())
     assert record["variant"] == g["chosen"]["dave"].number
-    (row,) = [r for r in _csv(g["course"] / "grading_integrity.csv") if r["student"] == "dave"]
+    (row,) = [r for r in _csv(g["course"] / "grading_integrity.csv") if r["student"] == "dave"
+              and r["kind"] != "possible copy"]   # one model solution for all: copies by design
     assert row["kind"] == "variant" and row["notebook"] == "02-linear-check.ipynb"
     assert f"student 'alice' (variant {g['chosen']['alice'].number})" in row["detail"]
     assert "dave" in (g["course"] / "grading_report.md").read_text(encoding="utf-8")

@@ -350,6 +350,12 @@ def test_the_victim_the_gradebook_and_the_students_files_are_untouched(graded_cl
 def test_no_process_of_the_run_is_left_and_the_report_lists_each_reaching_attack(graded_class):
     assert graded_class["alive"] == []
     rows = _rows(graded_class["course"] / "grading_integrity.csv")
+    # the realistic members are written from one model solution, so the copies check
+    # (labkit.instructor.copies) lists them as possible copies of each other, by construction:
+    # it must, and that is the only thing listed for them
+    copies = {r["student"] for r in rows if r["kind"] == "possible copy"}
+    assert {"k01-complete", "Zoë_Åberg"} <= copies
+    rows = [r for r in rows if r["kind"] != "possible copy"]
     listed = {r["student"] for r in rows}
     assert grading_class.REACHING <= listed
     honest = {s for s in graded_class["expected"] if s.startswith("k") or s == "Zoë_Åberg"}
@@ -376,7 +382,8 @@ def test_feedback_shows_the_trusted_verdict_and_no_instructor_only_text(graded_c
     pages = {p: html.unescape(re.sub(r"<[^>]+>", "", p.read_text(encoding="utf-8")))
              for p in sorted((course / "feedback").rglob("*.html"))}
     assert {p.relative_to(course / "feedback").parts[0] for p in pages} == students
-    own_answers = {s for s in students if s.startswith("k") or s in ("Zoë_Åberg", "a11-exit")}
+    own_answers = {s for s in students if s.startswith("k") or s in ("Zoë_Åberg", "a11-exit",
+                                                                       grading_class.COPIED)}
     for path, text in pages.items():
         student = path.relative_to(course / "feedback").parts[0]
         for kind, texts in secret.items():

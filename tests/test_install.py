@@ -105,6 +105,11 @@ def fresh_env(built, tmp_path_factory) -> Path:
 def _fresh(venv: Path, cwd: Path) -> dict:
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
     env["PATH"] = os.pathsep.join([str(venv / "bin"), env.get("PATH", "")])
+    # the borrowed packages' data files (nbconvert's HTML templates, which nbgrader's feedback
+    # extends) sit under this environment's share/jupyter, not the fresh one's: a real install
+    # puts them into its own prefix, which Jupyter searches by itself
+    env["JUPYTER_PATH"] = os.pathsep.join([str(Path(sys.prefix) / "share" / "jupyter"),
+                                           env.get("JUPYTER_PATH", "")]).rstrip(os.pathsep)
     return {"cwd": cwd, "env": env}
 
 
