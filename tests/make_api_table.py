@@ -1,10 +1,10 @@
-"""Print the README's API table: each public module of labkit and the names of its ``__all__``.
+"""Print the API table of docs/api.md: each public module of labkit and the names of its ``__all__``.
 
 Run from the project root:  python -m tests.make_api_table
 
 The modules are ``labkit`` itself, every public submodule and subpackage that ``import labkit``
 offers (``labkit._SUBMODULES``) and ``labkit.instructor``; each row gives the first line of the
-module's docstring and its ``__all__`` in order.  ``tests/test_readme.py`` holds the README's
+module's docstring and its ``__all__`` in order.  ``tests/test_readme.py`` holds docs/api.md's
 table to what this prints, so a name added to or dropped from an ``__all__`` shows up there.
 """
 

@@ -1,12 +1,15 @@
-"""README.md: every code block runs as written, or is checked another way, with the reason stated.
+"""The documentation: every code block of every page runs as written, or is checked another way,
+with the reason stated.
 
-The blocks are read with mistune (nbconvert's Markdown parser, so in every environment the
-project's install makes): fenced blocks with their language, and indented blocks.  A block added
-later is picked up without touching this file:
+The pages are ``README.md``, every ``docs/*.md`` and ``benchmarks/README.md`` (:data:`PAGES`).
+Their blocks are read with mistune (nbconvert's Markdown parser, so in every environment the
+project's install makes): fenced blocks with their language, and indented blocks.  A block or a
+page added later is picked up without touching this file:
 
-* **python** blocks all run, in README order, in one fresh interpreter (a later block uses what an
-  earlier one defined, as a reader's session does), in a temporary copy of the project, with
-  matplotlib's Agg backend.  A line ending in ``# → text`` must print that text.
+* **python** blocks of one page all run, in page order, in one fresh interpreter (a later block
+  uses what an earlier one defined, as a reader's session does), from an empty temporary folder
+  outside the project (so nothing of the project's folder is importable but the installed
+  package), with matplotlib's Agg backend.  A line ending in ``# → text`` must print that text.
 * **shell** blocks (``bash``, ``sh``, ``shell``, ``console`` or no language) are split into
   simple commands (comments dropped, ``&&`` and lines split).  Each command is matched against
   :data:`RULES`, in order; the first match says how it is checked: run as written in the
@@ -15,11 +18,13 @@ later is picked up without touching this file:
   returns, a download of a hundred packages, the test suite itself).  A command no rule matches
   fails the test, naming the block and the command: give it a rule, with its reason.
 
-Blocks under the heading "Students: in a release", and the blocks of the release's own
+Blocks under the README's heading "Students: in a release", and the blocks of the release's own
 ``README.md`` (``labkit.instructor.release._README``), run in a student release made by
-``python -m labkit release`` (they are written for one); all others in a copy of the sources.
-In both, ``.venv`` is a link to the environment running this test, which the quick start's own
-install made (``.ci/run`` runs that install for real, on a clean clone).
+``python -m labkit release`` (they are written for one); all other shell blocks in a copy of the
+sources (they say "in the project folder").  In both, ``.venv`` is a link to the environment
+running this test, which the quick start's own install made (``.ci/run`` runs that install for
+real, on a clean clone).  Every link from one page to another file of the project must lead to a
+file that exists, and to a heading of it when it names one.
 """
 
 from __future__ import annotations
@@ -42,8 +47,13 @@ from packaging.requirements import Requirement
 
 ROOT = Path(__file__).resolve().parent.parent
 README = ROOT / "README.md"
+#: every page of the documentation, README first
+PAGES = [README, *sorted((ROOT / "docs").glob("*.md")), ROOT / "benchmarks" / "README.md"]
+API_PAGE = ROOT / "docs" / "api.md"
+README_LINES = 150  # the README is a start: what labkit is, the two commands, the starts, links
 SHELL_LANGUAGES = {"", "bash", "sh", "shell", "console"}
 RELEASE_SECTION = "Students: in a release"
+QUICK_SECTION = "The two commands"
 ARROW = re.compile(r"#\s*→\s*(.+?)\s*$")
 TIMEOUT = 600  # s for one command; the slowest (a release, the test collection) takes about 30 s
 # the project as a clean clone has it (what a reader runs the README in)
@@ -54,22 +64,23 @@ _LEFT_OUT = shutil.ignore_patterns(".venv", ".git", "explore", "test-artifacts",
 
 @dataclasses.dataclass(frozen=True)
 class Block:
-    """One code block of the README."""
+    """One code block of a page."""
 
-    number: int        # 1-based, in README order
+    number: int        # 1-based, in page order
     language: str
     code: str
     section: str       # the nearest heading above it
-    readme: str = "README"  # which README: the project's, or the release's
+    readme: str = "README"  # which page: "README", "docs/api.md", ..., or "release"
 
     @property
     def id(self) -> str:
         slug = re.sub(r"[^a-z0-9]+", "-", self.section.lower()).strip("-")
-        return f"{self.readme}-{self.number}-{self.language or 'plain'}-{slug}"
+        page = re.sub(r"[^A-Za-z0-9]+", "-", self.readme).strip("-")
+        return f"{page}-{self.number}-{self.language or 'plain'}-{slug}"
 
     @property
     def in_release(self) -> bool:
-        return self.readme == "release" or self.section == RELEASE_SECTION
+        return self.readme == "release" or (self.readme == "README" and self.section == RELEASE_SECTION)
 
 
 def readme_blocks(text: str, readme: str = "README") -> list[Block]:
@@ -92,7 +103,11 @@ def _release_readme() -> str:
     return _README
 
 
-BLOCKS = readme_blocks(README.read_text(encoding="utf-8"))
+def _page_name(page: Path) -> str:
+    return "README" if page == README else page.relative_to(ROOT).as_posix()
+
+
+BLOCKS = [b for page in PAGES for b in readme_blocks(page.read_text(encoding="utf-8"), _page_name(page))]
 PYTHON = [b for b in BLOCKS if b.language == "python"]
 SHELL = [b for b in BLOCKS if b.language in SHELL_LANGUAGES]
 RELEASE_BLOCKS = readme_blocks(_release_readme(), "release")
@@ -142,19 +157,52 @@ def _environment(home: Path) -> dict[str, str]:
 # python blocks
 
 
-def test_the_python_blocks_run_as_written_and_print_what_they_say(project, tmp_path):
-    script = "\n\n".join(b.code for b in PYTHON)
+PYTHON_PAGES = sorted({b.readme for b in PYTHON})
+
+
+@pytest.mark.parametrize("page", PYTHON_PAGES)
+def test_the_python_blocks_run_as_written_from_any_folder_and_print_what_they_say(page, tmp_path):
+    blocks = [b for b in PYTHON if b.readme == page]
+    script = "\n\n".join(b.code for b in blocks)
     probe = "\nimport labkit as _l, pathlib as _p; print('labkit from', _p.Path(_l.__file__).parent)\n"
-    done = subprocess.run([str(project / ".venv" / "bin" / "python"), "-"], input=script + probe,
-                          capture_output=True, text=True, timeout=TIMEOUT, cwd=project,
-                          env=_environment(tmp_path))
-    assert done.returncode == 0, f"{done.stderr[-4000:]}"
-    assert f"labkit from {project / 'labkit'}" in done.stdout  # the copy's package, not the tree's
-    promised = [m.group(1) for b in PYTHON for line in b.code.splitlines() if (m := ARROW.search(line))]
-    assert promised, "no '# → text' line left: keep at least the critical speed's"
+    folder = tmp_path / "anywhere"
+    folder.mkdir()
+    done = subprocess.run([sys.executable, "-"], input=script + probe, capture_output=True, text=True,
+                          timeout=TIMEOUT, cwd=folder, env=_environment(tmp_path))
+    assert done.returncode == 0, f"{page}: {done.stderr[-4000:]}"
+    assert f"labkit from {ROOT / 'labkit'}" in done.stdout  # the installed package, nothing else
+    promised = [m.group(1) for b in blocks for line in b.code.splitlines() if (m := ARROW.search(line))]
     out = iter(done.stdout.splitlines())
     for text in promised:  # in order, each on a line of its own
-        assert any(text == line.strip() for line in out), f"{text!r} not printed:\n{done.stdout}"
+        assert any(text == line.strip() for line in out), f"{page}: {text!r} not printed:\n{done.stdout}"
+
+
+def test_the_pages_keep_their_promised_outputs():
+    """At least the critical speed's ``# → text`` is left, so the run above proves numbers."""
+    assert any(ARROW.search(line) for b in PYTHON for line in b.code.splitlines())
+
+
+def test_the_readme_is_a_start_and_every_link_leads_somewhere():
+    lines = README.read_text(encoding="utf-8").splitlines()
+    assert len(lines) <= README_LINES, f"README.md has {len(lines)} lines (at most {README_LINES})"
+    for page in PAGES:
+        text = page.read_text(encoding="utf-8")
+        for target in re.findall(r"\]\(([^)\s]+)\)", text):
+            if re.match(r"[a-z]+:", target):
+                continue  # a web address
+            path, _, anchor = target.partition("#")
+            file = (page.parent / path).resolve() if path else page
+            assert file.exists(), f"{_page_name(page)}: the link {target!r} leads to no file"
+            if anchor and file.suffix == ".md":
+                headings = [_anchor(h) for h in re.findall(r"^#+ (.+)$", file.read_text(encoding="utf-8"),
+                                                            flags=re.MULTILINE)]
+                assert anchor in headings, f"{_page_name(page)}: {target!r}: no such heading in {path}"
+
+
+def _anchor(heading: str) -> str:
+    """GitHub's anchor of a heading: lower case, punctuation dropped, spaces as hyphens."""
+    text = re.sub(r"[^\w\- ]", "", heading.strip().lower())
+    return text.replace(" ", "-")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -287,6 +335,13 @@ def takes_minutes(shell: Shell, argv: list[str]) -> None:
     shell.run([shell.program(words[0]), *words[1:], rest[0], "--help"], "--help")
 
 
+def stores_outputs(shell: Shell, argv: list[str]) -> None:
+    """``python -m labkit execute``: it runs all five notebooks from fresh kernels (a minute and
+    more) and rewrites their outputs; ``tests/test_notebooks.py`` and nbval hold the committed
+    outputs to what it stores.  Checked: the command answers ``--help``."""
+    shell.run([shell.program(argv[0]), *argv[1:3], "execute", "--help"], "--help")
+
+
 #: (pattern on the command as written, how it is checked); the first match wins
 RULES: list[tuple[str, Callable[[Shell, list[str]], None]]] = [
     (r"^cd\b", change_folder),
@@ -297,6 +352,7 @@ RULES: list[tuple[str, Callable[[Shell, list[str]], None]]] = [
     (r"^\S*python3? -m labkit explore\b", labkit_explore),
     (r"^\S*python3? -m labkit (release|course|variants)\b", run_as_written),
     (r"^\S*python3? -m labkit grade\b", takes_minutes),
+    (r"^\S*python3? -m labkit execute$", stores_outputs),
     (r"^nbgrader \w+", takes_minutes),
     (r"^\S*python3? -m pytest\b", pytest_run),
     (r"^\S*ruff check\b", run_as_written),
@@ -354,7 +410,7 @@ def test_every_rule_says_why_it_does_not_run_a_command_as_written():
 
 def test_ci_runs_exactly_the_quick_starts_install_and_test_command():
     """The two-command set-up of a fresh machine is what .ci/run does (without JupyterLab)."""
-    quick = next(b for b in SHELL if b.section == "Instructors and developers: the sources")
+    quick = next(b for b in SHELL if b.readme == "README" and b.section == QUICK_SECTION)
     steps = [shlex.join(c) for c in commands(quick.code)]
     ci = [shlex.join(c) for c in commands("\n".join(
         line for line in (ROOT / ".ci" / "run").read_text().splitlines()
@@ -364,7 +420,7 @@ def test_ci_runs_exactly_the_quick_starts_install_and_test_command():
 
 
 def test_the_student_start_installs_no_instructor_extra_and_opens_the_release():
-    student = [b for b in SHELL if b.section == RELEASE_SECTION]
+    student = [b for b in SHELL if b.readme == "README" and b.section == RELEASE_SECTION]
     assert len(student) == 1
     for text in (student[0].code, *(b.code for b in RELEASE_SHELL)):
         assert "pip install -c constraints.txt -e ." in text and "[" not in text  # no extras
@@ -374,21 +430,21 @@ def test_the_student_start_installs_no_instructor_extra_and_opens_the_release():
 
 
 def test_the_api_table_lists_every_public_module_and_its_all():
-    """The README's API section has one row per public module (``tests/make_api_table.py``
+    """The API page has one row per public module (``tests/make_api_table.py``
     says which) with that module's ``__all__``, in order: a name added to or dropped from an
     ``__all__`` without the README fails here, naming the module."""
     from tests.make_api_table import rows
 
-    text = README.read_text(encoding="utf-8")
-    assert "\n### API: what each module exports\n" in text, "the README has no API section"
-    section = text.split("\n### API: what each module exports\n", 1)[1].split("\n#", 1)[0]
+    text = API_PAGE.read_text(encoding="utf-8")
+    assert "\n## API: what each module exports\n" in text, "docs/api.md has no API section"
+    section = text.split("\n## API: what each module exports\n", 1)[1].split("\n#", 1)[0]
     listed = {}
     for line in section.splitlines():
         cells = [c.strip() for c in line.strip().strip("|").split("|")]
         if len(cells) == 3 and cells[0].startswith("`labkit"):
             listed[cells[0].strip("`")] = re.findall(r"`([^`]+)`", cells[2])
     for name, _, names in rows():
-        assert name in listed, f"README API table: no row for {name}"
-        assert listed.pop(name) == names, (f"README API table: the row of {name} is not its __all__ "
+        assert name in listed, f"docs/api.md API table: no row for {name}"
+        assert listed.pop(name) == names, (f"docs/api.md API table: the row of {name} is not its __all__ "
                                            "(python -m tests.make_api_table prints the table)")
-    assert listed == {}, f"README API table: rows for modules that are not public: {sorted(listed)}"
+    assert listed == {}, f"docs/api.md API table: rows for modules that are not public: {sorted(listed)}"
