@@ -18,10 +18,12 @@ commands:
   course DIR [--variants SEED]
                           set up an nbgrader course folder for generate_assignment / autograde
   grade COURSE [--submissions DIR|ZIP] [--jobs N] [--regrade] [--no-sandbox]
-        [--max-notebook-mb MB]
+        [--max-notebook-mb MB] [--roster CSV] [--duedate ISO-TIME|none]
                           grade new or changed submissions, each in a sandbox; feedback,
                           grades.csv, class report (exit 1 when a student could not be
-                          recorded: that student is graded by the next run)
+                          recorded: that student is graded by the next run); with a
+                          roster (Canvas or Moodle class list) also grades_canvas.csv and
+                          grades_moodle.csv; with a due date, late submissions marked
   variants (--seed SEED | --course COURSE) [ID ...] [--ids FILE] [-o CSV]
                           each student's variant with its expected answers, as CSV
 """
@@ -87,6 +89,15 @@ def main(argv: list[str] | None = None) -> int:
     gr.add_argument("--max-notebook-mb", type=_megabytes, default=None, metavar="MB",
                     help="the largest notebook graded, in MB (default 20; kept for later runs); a "
                          "larger one is not read and earns 0, listed in the report")
+    gr.add_argument("--roster", metavar="CSV",
+                    help="the class list as Canvas (gradebook export) or Moodle (grade export, "
+                         "participants) write it: maps folders to LMS ids, names and emails, lists "
+                         "who is missing or not on it, writes grades_canvas.csv and grades_moodle.csv "
+                         "(kept for later runs); an optional Extension column gives extensions")
+    gr.add_argument("--duedate", metavar="ISO-TIME",
+                    help="the due date with its zone, e.g. 2026-12-01T23:59:00+01:00 ('none' removes "
+                         "it; kept for later runs): nbgrader's due date, so its late penalty "
+                         "(LateSubmissionPlugin) applies; the time of a submission is its timestamp.txt")
     rel = sub.add_parser("release", help="write the student release into DIR")
     rel.add_argument("dir")
     rel.add_argument("--force", action="store_true", help="replace a previous release in DIR")
@@ -151,7 +162,8 @@ def main(argv: list[str] | None = None) -> int:
 
             run = grade_course(args.course, args.submissions, regrade=args.regrade,
                                jobs=args.jobs, sandbox=not args.no_sandbox,
-                               max_notebook_mb=args.max_notebook_mb)
+                               max_notebook_mb=args.max_notebook_mb, roster=args.roster,
+                               duedate=args.duedate)
             print(summary(run))
             if run.failed:   # never a silent loss: these students stay to be graded
                 for student, errors in sorted(run.failed.items()):

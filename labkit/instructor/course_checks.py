@@ -9,7 +9,10 @@ wrong with it and what to do, before nbgrader or a sandbox has spent any time on
 * :func:`same_notebooks` — the course's source notebooks are the ones this labkit judges;
 * :func:`gradebook_cells` — nbgrader can regenerate the release into the existing gradebook
   (it refuses to add or remove cells of a notebook that already has submissions);
-* :func:`grading_state` — every entry of ``labkit_grading.json`` has the shape labkit writes.
+* :func:`grading_state` — every entry of ``labkit_grading.json`` has the shape labkit writes;
+* :func:`roster` — the ``--roster`` file (or the course's kept copy) is a class list labkit reads
+  (:mod:`~labkit.instructor.roster`: the file, line and column of anything wrong);
+* :func:`timestamps` — every submission's ``timestamp.txt`` holds a time nbgrader can read.
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ from . import InstructorError, source_notebooks
 from .nbgrader_course import ASSIGNMENT
 
 __all__ = ["course_folder", "writable", "gradebook", "same_notebooks", "gradebook_cells",
-           "grading_state", "GRADEBOOK"]
+           "grading_state", "roster", "timestamps", "GRADEBOOK"]
 
 GRADEBOOK = "gradebook.db"
 
@@ -35,7 +38,8 @@ GRADEBOOK = "gradebook.db"
 _WRITTEN = ("release", "submitted", "autograded", "feedback", "labkit_grading")
 #: files in the course folder that grading replaces or updates
 _FILES = (GRADEBOOK, "labkit_grading.json", "grades.csv", "grading_report.html", "grading_report.md",
-          "grading_scores.png", "grading_variants.csv")
+          "grading_scores.png", "grading_variants.csv", "grades_canvas.csv", "grades_moodle.csv",
+          "grading_roster.csv", "labkit_roster.csv")
 #: tables of nbgrader's gradebook that grading reads and writes
 _TABLES = ("assignment", "notebook", "student", "submitted_assignment", "submitted_notebook",
            "base_cell", "grade_cells", "solution_cells", "source_cell", "grade")
@@ -340,6 +344,13 @@ def grading_state(path: Path, state) -> dict:
         state.setdefault(key, {})
         if not isinstance(state[key], dict):
             bad(f"{key!r}", state[key], "an object with one entry per student", everyone)
+    if "duedate" in state:
+        from .roster import parse_duedate
+
+        if not isinstance(state["duedate"], str):
+            bad("'duedate'", state["duedate"], "an ISO date and time", "give --duedate again")
+        parse_duedate(state["duedate"], f"the grading state {path}, entry 'duedate' (give --duedate "
+                                        "again, or delete the entry)")
     if "source" in state and not isinstance(state["source"], str):
         bad("'source'", state["source"], "a checksum text", "the release is then generated again")
     for sid, entry in state["graded"].items():
@@ -365,3 +376,40 @@ def grading_state(path: Path, state) -> dict:
         if not isinstance(entry, dict) or not isinstance(entry.get("folder"), str):
             bad(f"folders[{sid!r}]", entry, "an object {'folder': the submission folder's name}", then)
     return state
+
+
+# ---------------------------------------------------------------------------------------------
+# the roster and the submission times
+
+
+def roster(root: Path, given: str | Path | None):
+    """The roster to use: ``given`` (``--roster FILE``), else the course's kept copy, else None.
+
+    Refused before anything runs, naming the file, line and column (see
+    :func:`labkit.instructor.roster.read_roster`)."""
+    from .._validate import absent
+    from .roster import ROSTER_FILE, read_roster
+
+    if given is not None:
+        return read_roster(Path(given).expanduser(), "--roster")
+    kept = root / ROSTER_FILE
+    if absent(kept):
+        return None
+    return read_roster(kept, f"the course's roster (from an earlier --roster; give --roster FILE "
+                             f"to replace it, or delete {kept.name})")
+
+
+def timestamps(root: Path, students: list[str]) -> None:
+    """Every ``submitted/<student>/<assignment>/timestamp.txt`` is a time nbgrader can read (it
+    would stop that student's autograde with "Invalid timestamp string" otherwise)."""
+    from .._validate import absent, read_text_file
+    from .roster import MAX_TIMESTAMP_BYTES, TIMESTAMP, submission_time
+
+    for student in students:
+        path = root / "submitted" / student / ASSIGNMENT / TIMESTAMP
+        if absent(path):
+            continue
+        text = read_text_file(path, what="submission time (timestamp.txt)",
+                              max_bytes=MAX_TIMESTAMP_BYTES, error=InstructorError)
+        submission_time(text, f"{path} (correct the time, or delete the file: the submission then "
+                              "has no time)")

@@ -114,12 +114,14 @@ class GradeRun:
     sandboxed: bool = True
     jobs: int = 1
     max_notebook_bytes: int = MAX_NOTEBOOK_BYTES
+    lms_files: tuple = ()       # grades_canvas.csv, grades_moodle.csv, grading_roster.csv written
 
 
 def grade_course(course: str | Path, submissions: str | Path | None = None, *,
                  progress: TextIO | None = sys.stderr, regrade: bool = False, jobs: int | None = None,
                  sandbox: bool = True, limits: Limits | None = None,
-                 max_notebook_mb: float | None = None) -> GradeRun:
+                 max_notebook_mb: float | None = None, roster: str | Path | None = None,
+                 duedate: str | None = None) -> GradeRun:
     """Grade every new or changed submission of a course folder and write the class report.
 
     Parameters
@@ -146,6 +148,17 @@ def grade_course(course: str | Path, submissions: str | Path | None = None, *,
         runs use it too (default: the last one given, else
         :data:`~labkit.instructor.submissions.MAX_NOTEBOOK_BYTES`).  A larger notebook is not
         read, run or graded, and the report lists it as the student's own doing.
+    roster : path, optional
+        The class list as Canvas or Moodle export it (:mod:`~labkit.instructor.roster`); kept in
+        the course (``labkit_roster.csv``) for later runs.  Names, emails and LMS ids go into
+        nbgrader's students table; ``grades_canvas.csv`` and ``grades_moodle.csv`` are written
+        (:mod:`~labkit.instructor.lms_export`), and the report lists who is on the roster without
+        a submission and who handed in without being on it.
+    duedate : str, optional
+        The due date, ISO with its zone (``2026-12-01T23:59:00+01:00``), or ``"none"`` to remove
+        it; kept for later runs.  Set as nbgrader's assignment due date (per-student extensions
+        from the roster's ``Extension`` column), so nbgrader's late penalty applies; each
+        submission's time is its ``timestamp.txt``.
 
     Raises
     ------
@@ -166,6 +179,8 @@ def grade_course(course: str | Path, submissions: str | Path | None = None, *,
         regrade = True  # a new gradebook holds no score yet: every student is graded into it
     checks.same_notebooks(root)
     max_bytes = _notebook_limit(root, state, max_notebook_mb)
+    class_list = checks.roster(root, roster)
+    due, due_changed = _duedate(root, state, duedate)
     from .grade_report import build_report, released_notebooks, write_report  # nbgrader: seconds
     from .gradebook import Course
 
@@ -176,15 +191,35 @@ def grade_course(course: str | Path, submissions: str | Path | None = None, *,
         imported = import_submissions(submissions, root, names, state, max_bytes)
         _write_state(root, state)
     students = _students(root)
+    checks.timestamps(root, students)
+    if roster is not None:
+        from .roster import keep_copy
+
+        keep_copy(Path(roster), root, lambda path, text: _write_atomic(path, text))
+    matched = class_list.match(students)[0] if class_list is not None else {}
+    deadlines = {s: (matched[s].deadline(due) if s in matched else due) for s in students}
     limits = limits or course_limits(root)
     seed = course_seed(root)
     fingerprint = _course_fingerprint(root, sandbox, limits, max_bytes)
     todo, unchanged = [], []
     for student in students:
-        digest = submission_hash(root / "submitted" / student / ASSIGNMENT, fingerprint)
+        # a due date (the student's own, with the extension) is part of what was graded: nbgrader
+        # applies the late penalty at autograde (without one, the hashes of earlier runs stand)
+        own = deadlines[student]
+        mark = fingerprint if own is None else f"{fingerprint}|due {own.isoformat()}"
+        digest = submission_hash(root / "submitted" / student / ASSIGNMENT, mark)
         entry = state["graded"].get(student, {})
         done = entry.get("hash") == digest and (root / RECORDS / f"{student}.json").is_file()
         (unchanged if done and not regrade else todo).append((student, digest))
+    from .gradebook import fill_students, set_deadlines
+
+    if class_list is not None:   # nbgrader's students table: names, emails, LMS ids
+        _, _, missing = class_list.match(students)
+        people = {sid: m for sid, m in matched.items()} | {m.sid: m for m in missing}
+        fill_students(root, {sid: {"first_name": m.first, "last_name": m.last, "email": m.email,
+                                   "lms_user_id": m.lms_user_id} for sid, m in people.items()})
+    if due is not None or due_changed:
+        set_deadlines(root, due, {s: deadlines[s] for s, _ in todo})
     bar = _Progress(progress, len(students))
     for i, (student, _) in enumerate(unchanged):
         bar.step(i + 1, student, "unchanged")
@@ -231,6 +266,16 @@ def grade_course(course: str | Path, submissions: str | Path | None = None, *,
         run_nbgrader(root, "export")
         records = {s: _read_record(root, s) for s in students}
         report = build_report(root, students, records, folders(state), refused(state), max_bytes)
+        lms_files = ()
+        if class_list is not None or due is not None:
+            from .lms_export import standings, write_lms_files
+
+            meaningless = {p.student for p in report.problems if not p.valid} | set(failed)
+            standing = standings(root, class_list, students, due, meaningless)
+            report = dataclasses.replace(report, roster=standing)
+            lms_files = tuple(write_lms_files(root, standing, _write_atomic))
+        else:
+            (root / "grading_roster.csv").unlink(missing_ok=True)   # a due date removed
         write_report(root, report)
         table = root / "grading_variants.csv"
         if seed is not None:
@@ -247,7 +292,7 @@ def grade_course(course: str | Path, submissions: str | Path | None = None, *,
         raise InstructorError(f"the grades and the class report could not be written: {text}{left}"
                               f" ({len(graded)} submission(s) were graded and recorded)") from None
     return GradeRun(root, generated, tuple(graded), tuple(s for s, _ in unchanged), failed, imported,
-                    report, seconds, cpu, sandbox, jobs, max_bytes)
+                    report, seconds, cpu, sandbox, jobs, max_bytes, lms_files)
 
 
 #: what nbgrader, SQLite and Python say when a disk or a quota is full
@@ -319,6 +364,26 @@ def _notebook_limit(root: Path, state: dict, mb: float | None) -> int:
                               "damaged); delete that entry to use the default, or give "
                               "--max-notebook-mb MB")
     return int(mb * 2 ** 20)
+
+
+def _duedate(root: Path, state: dict, given: str | None):
+    """(the due date, aware, or None; True when ``given`` changed it): ``given`` (``"none"``
+    removes it) is kept in the state, else the state's."""
+    from .roster import parse_duedate
+
+    changed = False
+    if given is not None:
+        text = str(given).strip()
+        if text.lower() == "none":
+            changed = state.pop("duedate", None) is not None
+        else:
+            value = parse_duedate(text).isoformat()
+            changed = state.get("duedate") != value
+            state["duedate"] = value
+        if changed:
+            _write_state(root, state)
+    kept = state.get("duedate")
+    return (None if kept is None else parse_duedate(kept, f"the grading state {root / STATE_FILE}")), changed
 
 
 def _jobs(jobs: int | None) -> int:
@@ -510,6 +575,8 @@ def summary(run: GradeRun) -> str:
                      "the same answer (grading_copies.csv)")
         lines += [f"  {c.task}: {', '.join(c.students)} ({c.similarity:.0%} alike, {c.compared})"
                   for c in report.copies]
+    if getattr(report, "roster", None) is not None:
+        lines += report.roster.lines()
     root = run.course
     if (root / "grading_variants.csv").is_file():
         lines.append(f"variants: {root / 'grading_variants.csv'} (each student's parameters and "
@@ -518,6 +585,13 @@ def summary(run: GradeRun) -> str:
               f"report:   {root / 'grading_report.html'} (and .md; tables grading_*.csv, "
               "figure grading_scores.png)",
               f"feedback: {root / 'feedback'}/<student>/{ASSIGNMENT}/*.html"]
+    names = {p.name for p in run.lms_files}
+    if "grades_canvas.csv" in names:
+        lines.append(f"LMS:      {root / 'grades_canvas.csv'} (Canvas: Grades > Import), "
+                     f"{root / 'grades_moodle.csv'} (Moodle: Import > CSV file, identify users by "
+                     "email, ID number or username)")
+    if "grading_roster.csv" in names:
+        lines.append(f"roster:   {root / 'grading_roster.csv'} (who handed in, when, how late, the score)")
     return "\n".join(lines)
 
 

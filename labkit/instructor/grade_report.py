@@ -20,6 +20,10 @@ Written next to ``grades.csv``:
   (:mod:`~labkit.instructor.copies`: the similarity and what was compared); each is also listed
   under integrity;
 * ``grading_students.csv`` — each student's folder, total and status;
+* with ``--roster`` or ``--duedate``: a "Roster and due date" section (who is on the roster
+  without a submission, who handed in without being on it, who was late and by how much) and
+  ``grading_roster.csv``, ``grades_canvas.csv``, ``grades_moodle.csv``
+  (:mod:`~labkit.instructor.lms_export`);
 * ``grading_scores.png`` — the per-task score distribution;
 * ``grading_report.md`` and ``grading_report.html`` — all of it on one page.
 """
@@ -104,6 +108,7 @@ class ClassReport:
     not_imported: tuple[Refused, ...] = ()                   # folders under DIR not imported, why
     copies: tuple[Copy, ...] = ()                            # possible copies, per answer cell
     bounds: tuple[str, ...] = ()    # how the sandboxes as a whole were bounded (sandbox.bounds)
+    roster: object = None   # lms_export.RosterReport: roster, due date, missing/unknown/late students
 
     def not_graded(self, student: str, notebook: str) -> bool:
         """True when a set-up problem makes this notebook's scores meaningless."""

@@ -377,3 +377,39 @@ def _last_line(result: dict) -> str:
                 return line.strip()[:300]
     text = (result.get("error") or result.get("log") or "no message").strip().splitlines()
     return text[-1][:300] if text else "no message"
+
+
+# -- the roster and the due date (issue 27): written here, in the grading process, like the scores
+
+def _utc(when):
+    """An aware datetime as the naive UTC nbgrader's gradebook keeps."""
+    import datetime as dt
+
+    return None if when is None else when.astimezone(dt.timezone.utc).replace(tzinfo=None)
+
+
+def fill_students(root: Path, people: dict) -> None:
+    """nbgrader's students table: student id -> dict of ``first_name``, ``last_name``, ``email``
+    and ``lms_user_id`` (a value None or "" leaves what the table has)."""
+    with Gradebook(f"sqlite:///{root / 'gradebook.db'}") as gb:
+        for sid, info in people.items():
+            gb.update_or_create_student(sid, **{k: v for k, v in info.items() if v})
+
+
+def set_deadlines(root: Path, duedate, deadlines: dict) -> None:
+    """The assignment's due date (aware datetime or None) and, per student being graded, the
+    extension nbgrader adds to it (student id -> the student's own aware due date).
+
+    nbgrader's ``AssignLatePenalties`` (in autograde) then compares the submission's
+    ``timestamp.txt`` with ``duedate + extension`` and applies the course's
+    ``LateSubmissionPlugin`` (``c.LateSubmissionPlugin.penalty_method`` in nbgrader_config.py).
+    """
+    with Gradebook(f"sqlite:///{root / 'gradebook.db'}") as gb:
+        gb.update_or_create_assignment(ASSIGNMENT, duedate=_utc(duedate))
+        for sid, own in deadlines.items():
+            gb.update_or_create_student(sid)
+            extension = None
+            if own is not None and duedate is not None and own != duedate:
+                extension = _utc(own) - _utc(duedate)
+            # the timestamp is read again by autograde from timestamp.txt (None: none handed in)
+            gb.update_or_create_submission(ASSIGNMENT, sid, extension=extension, timestamp=None)

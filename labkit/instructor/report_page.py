@@ -77,6 +77,10 @@ def markdown_page(report: ClassReport, rows: list[dict], fails: list[dict]) -> s
               "| student | folder | score | status | integrity |", "|---|---|---|---|---|"]
     lines += [f"| {esc(r['student'])} | {esc(r['folder'])} | {r['score']} / {r['max_score']} | "
               f"{esc(r['status'])} | {esc(r['integrity'])} |" for r in student_rows(report)]
+    if report.roster is not None:
+        from .lms_export import roster_markdown
+
+        lines += [""] + roster_markdown(report.roster)[:-1]
     lines += ["", "## Course set-up problems (scores meaningless)", ""]
     lines += [f"- {who(p.student)}, {p.notebook} ({p.kind}): {esc(p.reason)}"
               for p in report.problems if not p.valid] or ["none"]
@@ -140,6 +144,11 @@ def html_page(report: ClassReport, rows: list[dict], fails: list[dict]) -> str:
                      f"{', '.join(who(s) for s in c.students)}: <b>{c.similarity:.0%} alike</b> "
                      f"({e(c.compared)}, {c.tokens} tokens)" + (f"; {e(c.note())}" if c.note() else "")
                      + "</li>" for c in report.copies) or "<li>none</li>"
+    roster = ""
+    if report.roster is not None:
+        from .lms_export import roster_html
+
+        roster = roster_html(report.roster)
     warning = (f"<p style='color:#b3261e'><b>{e(_SANDBOX_NOTE.format(who=', '.join(report.unsandboxed)))}"
                "</b></p>") if report.unsandboxed else ""
     warning += "".join(f"<p>{e(_BOUNDS_NOTE.format(how=b))}</p>" for b in report.bounds)
@@ -150,7 +159,7 @@ def html_page(report: ClassReport, rows: list[dict], fails: list[dict]) -> str:
             f"<h2>Per task</h2><table><tr>{head}</tr>{body}</table>"
             "<p><img src='grading_scores.png' alt='scores per task'></p><h2>Students</h2><table><tr>"
             "<th>student</th><th>folder</th><th>score</th><th>status</th><th>integrity</th></tr>"
-            f"{table}</table>"
+            f"{table}</table>{roster}"
             f"<h2>Course set-up problems (scores meaningless)</h2><ul>{setup}</ul>"
             f"<h2>Stopped by the student's own code (scores valid)</h2><ul>{own}</ul>{skipped}"
             f"<h2>Most common failures</h2>{''.join(blocks)}"

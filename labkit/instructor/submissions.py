@@ -86,6 +86,8 @@ _CLOEXEC = getattr(os, "O_CLOEXEC", 0)
 _DIR_FLAGS = os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW | _CLOEXEC
 _FILE_FLAGS = os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK | getattr(os, "O_NOCTTY", 0) | _CLOEXEC
 _NOT_STUDENTS = ("__MACOSX",)
+#: nbgrader's submission time, imported next to the notebooks when it is in the student's folder
+TIMESTAMP = "timestamp.txt"
 #: kinds of :class:`Refused` that the report lists under integrity
 INTEGRITY_KINDS = ("symbolic link", "hard link", "not a regular file", "changed while read")
 
@@ -211,6 +213,7 @@ class _Student:
     files: list = dataclasses.field(default_factory=list)       # _File of every regular *.ipynb
     refused: list = dataclasses.field(default_factory=list)     # Refused: links, odd files
     others: list = dataclasses.field(default_factory=list)      # a few other file names (for a note)
+    stamps: list = dataclasses.field(default_factory=list)      # _File of every timestamp.txt
     seen: int = 0
     stop: str = ""              # why the folder was not read to the end
 
@@ -289,6 +292,8 @@ def _walk(fd: int, parts: tuple[str, ...], student: _Student, depth: int = 0) ->
                 student.files.append(_File(here, st.st_dev, st.st_ino, st.st_nlink))
             else:
                 student.refused.append(_odd(here, st.st_mode, student.sid, student.name))
+        elif name == TIMESTAMP and stat.S_ISREG(st.st_mode):
+            student.stamps.append(_File(here, st.st_dev, st.st_ino, st.st_nlink))
         elif len(student.others) < 5 and not name.startswith("."):
             student.others.append(_rel(here[len(student.parts):]))
 
@@ -476,7 +481,7 @@ def _import_open(base: int, root: Path, names: list[str], state: dict, shown: st
     notes: dict[str, list[str]] = {}
     for sid in withdrawn:
         if sid not in chosen and written.get(sid):
-            _withdraw(root / "submitted" / sid / ASSIGNMENT, written[sid], names)
+            _withdraw(root / "submitted" / sid / ASSIGNMENT, written[sid], [*names, TIMESTAMP])
     for sid, (student, files) in chosen.items():
         known[sid] = {"folder": student.name}
         dest = root / "submitted" / sid / ASSIGNMENT
@@ -514,8 +519,56 @@ def _import_open(base: int, root: Path, names: list[str], state: dict, shown: st
                         "copied there by labkit grade; it is not overwritten: move one of them away")
             target.write_bytes(data)
             mine[name] = hashlib.sha256(data).hexdigest()
+        _import_stamp(base, student, files, dest, mine, refusals, shown)
     state["refused"] = [dataclasses.asdict(r) for r in refusals]
     return notes
+
+
+def _import_stamp(base: int, student: _Student, files: list[_File], dest: Path, mine: dict,
+                  refusals: list[Refused], shown: str) -> None:
+    """The submission's ``timestamp.txt`` (nbgrader's submission time), from the notebooks' folder
+    or else the student's own folder, into ``dest``; without one, an earlier copy is removed.
+
+    A time that cannot be read is refused (listed, not copied), so the submission counts as
+    having no time; the file is read like the notebooks (no link followed, at most 1 kB)."""
+    from .roster import MAX_TIMESTAMP_BYTES, submission_time
+
+    folder = files[0].parts[:-1]
+    stamp = next((f for f in student.stamps if f.parts[:-1] == folder), None) or \
+        next((f for f in student.stamps if f.parts[:-1] == student.parts), None)
+    data = None
+    if stamp is not None:
+        where = _rel(stamp.parts)
+        try:
+            if stamp.nlink > 1:
+                raise _Unsafe(f"it is a hard link ({stamp.nlink} names for one file)")
+            data = _read(base, stamp, MAX_TIMESTAMP_BYTES)
+            submission_time(data.decode("utf-8"), where)
+        except _TooLarge as exc:
+            refusals.append(Refused(where, student.sid, student.name, "submission time refused",
+                                    f"{where} is {exc.size} bytes, more than a submission time "
+                                    f"({MAX_TIMESTAMP_BYTES} bytes at most); not used, the submission "
+                                    "has no time"))
+            data = None
+        except (_Unsafe, UnicodeDecodeError, InstructorError) as exc:
+            refusals.append(Refused(where, student.sid, student.name, "submission time refused",
+                                    f"{where} was not used, the submission has no time: {exc}"))
+            data = None
+    target = dest / TIMESTAMP
+    if data is None:
+        _withdraw(dest, mine, [TIMESTAMP])
+        return
+    if target.exists():
+        current = _sha(target)
+        if current == hashlib.sha256(data).hexdigest():
+            mine.setdefault(TIMESTAMP, current)
+            return
+        if mine.get(TIMESTAMP) != current:
+            raise InstructorError(f"{target} differs from {shown}/{_rel(stamp.parts)} and was not "
+                                  "copied there by labkit grade; it is not overwritten: move one of "
+                                  "them away")
+    target.write_bytes(data)
+    mine[TIMESTAMP] = hashlib.sha256(data).hexdigest()
 
 
 def _withdraw(dest: Path, mine: dict, names: list[str]) -> None:
