@@ -757,6 +757,33 @@ def _short_run(env: Env) -> Any:
 SW, HANG, UNCLEAR, EXTRA = "silently wrong", "hang", "unclear", "(added)"
 E6a = checks.check_critical_speed_estimate
 
+
+# -- issue 27, roster and due dates --
+_CANVAS_HEAD = "Student,ID,SIS User ID,SIS Login ID,Section,Extension\n"
+
+
+def _roster(text: str, name: str = "roster.csv") -> Callable[[Env], Any]:
+    """read_roster on a file of ``text`` in the case's folder (written in the forked child)."""
+    def call(env: Env) -> Any:
+        from labkit.instructor.roster import read_roster
+
+        folder = env.folder / "rosters"
+        folder.mkdir(exist_ok=True)
+        (folder / name).write_text(text, encoding="utf-8")
+        return read_roster(folder / name)
+    return call
+
+
+def _roster_fifo(env: Env) -> Any:
+    from labkit.instructor.roster import read_roster
+
+    folder = env.folder / "rosters"
+    folder.mkdir(exist_ok=True)
+    if not (folder / "fifo.csv").exists():
+        os.mkfifo(folder / "fifo.csv")
+    return read_roster(folder / "fifo.csv")
+
+
 CASES: list[Case] = [
     # -- silently wrong -----------------------------------------------------------------------
     Case("6a_speeds_high_to_low", SW, lambda e: E6a(e.crit.vx, e.model, e.params,
@@ -1200,6 +1227,26 @@ CASES: list[Case] = [
          Refusal(TypeError, ("folder must be a folder name", "int 5"))),
     Case("variant_float_shows_value", UNCLEAR, lambda e: V.variant(2.5),
          Refusal(TypeError, ("variant: number must be a whole number", "2.5"))),
+    # -- issue 27, roster and due dates --
+    Case("roster_canvas_without_id_column", EXTRA,
+         _roster("Student,SIS Login ID,Section\n\"Doe, Jane\",jdoe,A\n"),
+         Refusal(InstructorError, ("roster.csv", "line 1", "no column 'ID'", "Student, ID"))),
+    Case("roster_one_id_on_two_rows", EXTRA,
+         _roster(_CANVAS_HEAD + "\"Doe, Jane\",1,,jdoe,A,\n\"Doe, J\",2,,JDoe,A,\n"),
+         Refusal(InstructorError, ("roster.csv, line 3", "column 'SIS Login ID'", "'JDoe'", "line 2"))),
+    Case("roster_extension_without_unit", EXTRA,
+         _roster(_CANVAS_HEAD + "\"Doe, Jane\",1,,jdoe,A,3\n"),
+         Refusal(InstructorError, ("line 2", "column 'Extension'", "'3'", "hours or days"))),
+    Case("roster_fifo", EXTRA, _roster_fifo, Refusal(InstructorError, ("--roster", "fifo.csv", "FIFO"))),
+    Case("roster_unknown_layout", EXTRA, _roster("Name,Mail\nJane,j@x\n"),
+         Refusal(InstructorError, ("roster.csv, line 1", "not a roster layout", "Canvas", "Moodle"))),
+    Case("duedate_without_zone", EXTRA,
+         lambda e: __import__("labkit.instructor.roster", fromlist=["x"]).parse_duedate("2026-12-01T23:59"),
+         Refusal(InstructorError, ("--duedate", "'2026-12-01T23:59'", "no time zone", "+01:00"))),
+    Case("timestamp_not_a_time", EXTRA,
+         lambda e: __import__("labkit.instructor.roster", fromlist=["x"]).submission_time(
+             "last friday-ish", "jdoe/timestamp.txt"),
+         Refusal(InstructorError, ("jdoe/timestamp.txt", "'last friday-ish'", "not a time"))),
 ]
 
 
