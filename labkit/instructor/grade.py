@@ -197,7 +197,8 @@ def grade_course(course: str | Path, submissions: str | Path | None = None, *,
 
         keep_copy(Path(roster), root, lambda path, text: _write_atomic(path, text))
     matched = class_list.match(students)[0] if class_list is not None else {}
-    deadlines = {s: (matched[s].deadline(due) if s in matched else due) for s in students}
+    deadlines = {s: (matched[s].deadline(due) if s in matched and due is not None else due)
+                 for s in students}   # extensions only count with a due date
     limits = limits or course_limits(root)
     seed = course_seed(root)
     fingerprint = _course_fingerprint(root, sandbox, limits, max_bytes)

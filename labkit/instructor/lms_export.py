@@ -113,6 +113,10 @@ class RosterReport:
                     for s in self.unknown]
             out += [f"no score sent to the LMS for {_who(s)}: {s.why_blank}" for s in self.blank
                     if s.submitted]
+        if self.duedate is None and self.roster is not None and any(
+                m.extension is not None for m in self.roster.members):
+            out.append("the roster's Extension column is not used: the course has no due date "
+                       "(give --duedate)")
         if self.duedate is not None:
             out.append(f"due {self.duedate.isoformat()} (nbgrader's late penalty: "
                        f"{self.penalty_method!r})")
