@@ -55,7 +55,7 @@ def test_a_canvas_export_is_read_with_its_header_rows_and_test_student_skipped(t
     jane = roster.members[0]
     assert (jane.first, jane.last, jane.lms_user_id, jane.line) == ("Jane", "Doe", "101", 3)
     assert jane.extension == dt.timedelta(days=2)
-    due = dt.datetime(2026, 12, 1, 23, 59, tzinfo=dt.timezone.utc)
+    due = dt.datetime(2026, 12, 1, 23, 59, tzinfo=dt.UTC)
     assert jane.deadline(due) == due + dt.timedelta(days=2)
     assert roster.members[1].deadline(due) == due
     # folders match any id of the row, whatever the case or Unicode form
@@ -72,7 +72,7 @@ def test_a_moodle_export_with_semicolons_is_read(tmp_path):
     assert roster.layout == "Moodle"
     zoe, bo = roster.members
     assert zoe.sid == "4711" and bo.sid == "bo@uni.example" and zoe.email == "zoe@uni.example"
-    assert zoe.extension == dt.datetime(2026, 12, 5, 11, 0, tzinfo=dt.timezone.utc)
+    assert zoe.extension == dt.datetime(2026, 12, 5, 11, 0, tzinfo=dt.UTC)
     assert roster.match(["zoe@uni.example"])[0]["zoe@uni.example"] is zoe
 
 
@@ -211,3 +211,45 @@ def test_a_class_with_a_canvas_roster_is_graded_into_lms_files(tmp_path):
         assert "not on the roster (graded, left out of the LMS files): zstranger" in text
         assert "LATE: Al Smith (ASmith) handed in 1 h after 2026-12-01 22:59:00 UTC" in text
         assert not any("jdoe" in ln for ln in text.splitlines() if "LATE" in ln)
+
+
+def test_the_import_brings_timestamp_txt_and_refuses_one_it_cannot_use(tmp_path):
+    from labkit.instructor.nbgrader_course import ASSIGNMENT
+    from labkit.instructor.submissions import import_submissions, refused
+
+    lms, course = tmp_path / "lms", tmp_path / "course"
+    for folder, stamp in {"ann": "2026-12-01 10:00:00 UTC\n", "bo": "soon\n", "cy": None,
+                          "di": "x" * 2000}.items():
+        (lms / folder / "work").mkdir(parents=True)
+        (lms / folder / "work" / "01-a.ipynb").write_text("{1}")
+        if stamp is not None:   # ann's next to the notebooks, the others' in the student's folder
+            where = lms / folder / ("work" if folder == "ann" else "")
+            (where / "timestamp.txt").write_text(stamp)
+    (lms / "ev").mkdir()
+    (lms / "ev" / "01-a.ipynb").write_text("{1}")
+    (lms / "ev" / "timestamp.txt").symlink_to(lms / "ann" / "work" / "timestamp.txt")
+    state = {"graded": {}, "imported": {}}
+    import_submissions(lms, course, ["01-a.ipynb"], state)
+    sub = course / "submitted"
+    assert (sub / "ann" / ASSIGNMENT / "timestamp.txt").read_text() == "2026-12-01 10:00:00 UTC\n"
+    assert not any((sub / s / ASSIGNMENT / "timestamp.txt").exists() for s in ("bo", "cy", "di", "ev"))
+    kinds = {r.student: (r.kind, r.reason) for r in refused(state)}
+    assert kinds["bo"][0] == "submission time refused" and "'soon' is not a time" in kinds["bo"][1]
+    assert kinds["di"][0] == "submission time refused" and "2000 bytes" in kinds["di"][1]
+    assert kinds["ev"][0] == "symbolic link"
+    # a timestamp the student no longer hands in: labkit's own copy goes with it
+    (lms / "ann" / "work" / "timestamp.txt").unlink()
+    import_submissions(lms, course, ["01-a.ipynb"], state)
+    assert not (sub / "ann" / ASSIGNMENT / "timestamp.txt").exists()
+
+
+def test_a_bad_timestamp_in_the_course_is_refused_before_grading(tmp_path):
+    from labkit.instructor import course_checks
+    from labkit.instructor.nbgrader_course import ASSIGNMENT
+
+    folder = tmp_path / "submitted" / "ann" / ASSIGNMENT
+    folder.mkdir(parents=True)
+    course_checks.timestamps(tmp_path, ["ann"])   # none: nothing to refuse
+    (folder / "timestamp.txt").write_text("2026-13-45 99:00\n")
+    with pytest.raises(InstructorError, match=r"ann/car_trailer/timestamp.txt.*not a time"):
+        course_checks.timestamps(tmp_path, ["ann"])

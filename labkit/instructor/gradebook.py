@@ -385,7 +385,7 @@ def _utc(when):
     """An aware datetime as the naive UTC nbgrader's gradebook keeps."""
     import datetime as dt
 
-    return None if when is None else when.astimezone(dt.timezone.utc).replace(tzinfo=None)
+    return None if when is None else when.astimezone(dt.UTC).replace(tzinfo=None)
 
 
 def fill_students(root: Path, people: dict) -> None:

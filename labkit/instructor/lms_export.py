@@ -187,7 +187,7 @@ def standings(root: Path, roster: Roster | None, students: list[str], duedate: d
 
 
 def _naive(when: dt.datetime | None) -> dt.datetime | None:
-    return None if when is None else when.astimezone(dt.timezone.utc).replace(tzinfo=None)
+    return None if when is None else when.astimezone(dt.UTC).replace(tzinfo=None)
 
 
 def _penalty_method(root: Path) -> str:
@@ -249,8 +249,8 @@ def write_lms_files(root: Path, report: RosterReport, write) -> list[Path]:
 
         def score(s):
             return "" if s.score is None else number_text(round(s.score, 6))
-        canvas = [dict(zip(_CANVAS_IDS, ["    Points Possible", "", "", "", ""]),
-                       **{column: "" if report.max_score is None else number_text(report.max_score)})]
+        points = "" if report.max_score is None else number_text(report.max_score)
+        canvas = [{**dict.fromkeys(_CANVAS_IDS, ""), "Student": "    Points Possible", column: points}]
         canvas += [{**_canvas_row(s, report.roster.layout), column: score(s)} for s in on]
         written.append(_csv(root / CANVAS_FILE, canvas, [*_CANVAS_IDS, column], write))
         moodle = [{**_moodle_row(s, report.roster.layout), column: score(s)} for s in on]
@@ -262,7 +262,8 @@ def write_lms_files(root: Path, report: RosterReport, write) -> list[Path]:
                  "on_roster": "yes" if s.member else ("no" if report.roster is not None else ""),
                  "handed_in": "yes" if s.submitted else "no", "timestamp": _utc_text(s.timestamp),
                  "due": _utc_text(s.due), "seconds_late": f"{s.seconds_late:g}",
-                 "late_penalty": number_text(s.penalty), "raw_score": "" if s.raw is None else number_text(s.raw),
+                 "late_penalty": number_text(s.penalty),
+                 "raw_score": "" if s.raw is None else number_text(s.raw),
                  "score": "" if s.score is None else number_text(round(s.score, 6)), "note": s.why_blank}
                 for s in report.standings]
         written.append(_csv(root / ROSTER_TABLE, rows, list(rows[0]) if rows else ["student"], write))

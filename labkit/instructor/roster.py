@@ -174,8 +174,9 @@ def read_roster(path: str | Path, where: str = "--roster") -> Roster:
         if _find(header, name) is None:
             raise InstructorError(
                 f"{shown}, line 1 (the header): no column {name!r}; a {layout} roster needs "
-                f"{', '.join(_REQUIRED[layout])} (the header has: {', '.join(h for h in header if h)[:300]}); "
-                "export the class list again, or name the column so")
+                f"{', '.join(_REQUIRED[layout])} (the header has: "
+                f"{', '.join(h for h in header if h)[:300]}); export the class list again, or "
+                "name the column so")
     seen: set[str] = set()
     for name in header:
         if name and " ".join(name.split()).casefold() in seen:
@@ -248,8 +249,8 @@ def _member(layout: str, header: list[str], cells: dict, line: int, shown: str) 
                               advice="correct the id in the roster", error=InstructorError)
     if not ids:
         needed = " or ".join(repr(c) for c in _IDS[layout] if _find(header, c))
-        raise InstructorError(f"{shown}, line {line}: the row ({', '.join(v for v in cells.values() if v)[:120]}) "
-                              f"has no id; fill in {needed}")
+        shown_row = ", ".join(v for v in cells.values() if v)[:120]
+        raise InstructorError(f"{shown}, line {line}: the row ({shown_row}) has no id; fill in {needed}")
     sid = next(iter(ids.values()))
     ext_col = _find(header, _EXTENSION)
     extension = None
