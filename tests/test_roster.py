@@ -253,3 +253,19 @@ def test_a_bad_timestamp_in_the_course_is_refused_before_grading(tmp_path):
     (folder / "timestamp.txt").write_text("2026-13-45 99:00\n")
     with pytest.raises(InstructorError, match=r"ann/car_trailer/timestamp.txt.*not a time"):
         course_checks.timestamps(tmp_path, ["ann"])
+
+
+def test_the_grade_command_refuses_a_bad_roster_or_due_date_before_running_anything(tmp_path, capsys):
+    from labkit.__main__ import main
+    from labkit.instructor.nbgrader_course import make_course
+
+    course = make_course(tmp_path / "course")
+    before = sorted(p.name for p in course.iterdir())
+    bad = _write(tmp_path, CANVAS.replace("asmith", "JDOE"))
+    assert main(["grade", str(course), "--roster", str(bad)]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("labkit grade: --roster ") and "line 4, column 'SIS Login ID'" in err
+    assert "Traceback" not in err
+    assert main(["grade", str(course), "--duedate", "tomorrow"]) == 1
+    assert "--duedate: 'tomorrow' is not an ISO date and time" in capsys.readouterr().err
+    assert sorted(p.name for p in course.iterdir()) == before   # no release, no gradebook, no copy
