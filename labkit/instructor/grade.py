@@ -25,7 +25,13 @@ Pipeline, per run:
    A student whose recording or feedback fails (a full disk, nbgrader failing) is not marked
    done: the run goes on with the others, names the cause (a full disk as such), ends with exit
    status 1 from the command, and the next plain run grades that student again;
-5. ``nbgrader export`` (``grades.csv``) and the class report (:mod:`~labkit.instructor.grade_report`).
+5. ``nbgrader export`` (``grades.csv``) and the class report (:mod:`~labkit.instructor.grade_report`);
+   with a roster (``--roster``, :mod:`~labkit.instructor.roster`) or a due date (``--duedate``)
+   also ``grades_canvas.csv``, ``grades_moodle.csv`` and ``grading_roster.csv``
+   (:mod:`~labkit.instructor.lms_export`).  The roster is read (and refused, naming file, line
+   and column) in step 0; its names, emails and LMS ids go into nbgrader's students table, and
+   the due date with each student's extension into nbgrader's gradebook before step 3, so
+   nbgrader's own late penalty applies to the time in each submission's ``timestamp.txt``.
 
 A course with per-student variants (``COURSE/labkit_variants.json``, made by ``python -m labkit
 course COURSE --variants SEED``) runs each submission's kernels on its folder's student id and
