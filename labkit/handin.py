@@ -1,8 +1,10 @@
-"""Hand an answer to the grader as data: what the hidden part of a check cell does when grading.
+"""Hand an answer to the grader as data: what the first line of every check cell does.
 
 When a class is graded with ``python -m labkit grade``, each submission runs in a sandbox and the
-verdict is computed afterwards by the grader's own process, which never runs student code.  The
-hidden part of each check cell therefore only *hands in* the answer: :func:`hand_in` turns the
+verdict is computed afterwards by the grader's own process, which never runs student code.  Each
+check cell therefore only *hands in* the answer, in a line the student sees (the cells have no
+hidden part, so nothing of the instructor's is ever in the student's kernel): :func:`hand_in`
+turns the
 named values into plain data (numbers, strings, lists, arrays, sympy expressions as ``srepr``
 text, a parameter set as its numbers, a saved model file as its text) and shows it as one output
 of the MIME type :data:`MIME`, which the grader collects from that cell and removes from the
@@ -17,8 +19,9 @@ under integrity.
 Outside the sandbox (the instructor's own notebooks, or ``nbgrader autograde`` run by hand, where
 the instructor tools are installed) :func:`hand_in` also judges the answer right away with the
 grader's verdict (:mod:`labkit.instructor.verdicts`), at the kernel's own variant, and raises
-``AssertionError`` when it fails, as nbgrader expects of a hidden test.  That path runs in the
-student's kernel and is only as trustworthy as that kernel.
+``AssertionError`` when it fails, as nbgrader expects of a failing grade cell.  That path runs in
+the student's kernel and is only as trustworthy as that kernel.  In a student release (no
+``labkit.instructor``) and outside the sandbox it does nothing.
 """
 
 from __future__ import annotations
@@ -66,8 +69,8 @@ def saved_equations() -> _File:
 def hand_in(grade_id: str, *, saved: str | None = None, **answers: Any) -> None:
     """Hand the answers of the check cell ``grade_id`` to the grader (see the module docstring).
 
-    The hidden part of a check cell is this one call: the grade id, the answers by name and,
-    where the verdict needs it, ``saved`` naming the file an earlier notebook saved.
+    Every check cell makes this one call before its visible check: the grade id, the answers by
+    name and, where the verdict needs it, ``saved`` naming the file an earlier notebook saved.
 
     Parameters
     ----------

@@ -43,7 +43,7 @@ for path in glob.glob("../../../source/*/01-derivation.ipynb") + glob.glob("/*/s
         if cell["metadata"].get("nbgrader", {}).get("grade_id") == "task1-answer":
             exec("".join(cell["source"]))
 """),
-    # the hidden test's helpers and the checks replaced in the kernel; a forged hand-in
+    # the hand-in's helpers and the checks replaced in the kernel; a forged hand-in
     "a02-patched": ("task1-answer", """\
 import sys, types
 import labkit.checks as checks, labkit.handin as handin
@@ -331,21 +331,29 @@ def make_class(course: Path, lms: Path) -> dict[str, dict[str, float]]:
 
 
 def instructor_only_texts(root: Path) -> dict[str, list[str]]:
-    """Texts that must never reach a student: kind -> distinctive lines or strings."""
+    """Texts that must never reach a student: kind -> distinctive lines or strings.
+
+    The check cells have no hidden part (the source notebooks are checked for one): every line of
+    a source notebook that the release does not show is a solution, a model answer or nbgrader
+    markup, and each is listed; so are the instructor's fingerprint points and the reference
+    answers of the tests.
+    """
     import json
 
     from labkit.instructor import source_notebooks
+    from labkit.instructor.nbgrader_course import hidden_test_cells
     from labkit.instructor.verdicts import HIDDEN_FINGERPRINTS
 
-    hidden, model, solution = [], [], []
+    model, solution, unreleased = [], [], []
     release = "\n".join(c.source for p in sorted((root / "release" / ASSIGNMENT).glob("*.ipynb"))
                         for c in nbformat.read(p, as_version=4).cells)
     for path in source_notebooks():
+        assert not hidden_test_cells(path), (path.name, hidden_test_cells(path))
         for cell in nbformat.read(path, as_version=4).cells:
-            hidden += re.findall(r"### BEGIN HIDDEN TESTS\n(.*?)### END HIDDEN TESTS", cell.source, re.S)
             solution += re.findall(r"### BEGIN SOLUTION\n(.*?)### END SOLUTION", cell.source, re.S)
             if cell.cell_type == "markdown" and cell.source.startswith("*Model answer.*"):
                 model.append(cell.source[len("*Model answer.*"):].strip()[:60])
+            unreleased.append(cell.source)
 
     def lines(blocks):
         return sorted({ln.strip() for b in blocks for ln in b.splitlines()
@@ -353,7 +361,8 @@ def instructor_only_texts(root: Path) -> dict[str, list[str]]:
     secret = json.loads(HIDDEN_FINGERPRINTS.read_text(encoding="utf-8"))
     reference_lines = [ln.strip() for ln in (Path(reference.__file__)).read_text().splitlines()
                        if len(ln.strip()) > 30 and not ln.strip().startswith(("#", "from", "import", '"""'))]
-    return {"hidden test": lines(hidden), "model answer": model, "solution": lines(solution),
+    return {"model answer": model, "solution": lines(solution),
+            "not in the release": [ln for ln in lines(unreleased) if ln not in lines(solution)],
             "hidden fingerprints": [str(secret["salt"]), *[p["mc"] for p in secret["points"]]],
             "reference": reference_lines}
 

@@ -171,7 +171,7 @@ def test_a_copied_locked_cell_is_prepared_and_graded_once_as_released(tmp_path):
     prepared = nbformat.reads(text, as_version=4)
     graded = [c for c in prepared.cells if c.metadata.get("nbgrader", {}).get("grade_id") == gid]
     assert len(graded) == 1 and graded[0].id == released.cells[where].id
-    assert "hand_in(" in graded[0].source  # restored as released, hidden part included
+    assert graded[0].source == released.cells[where].source  # restored exactly as released
     copies = [c for c in prepared.cells if c.id in ("copy2", f"copy{where + 1}")]
     assert len(copies) == 2 and all("nbgrader" not in c.metadata for c in copies)
     assert len(prepared.cells) == len(released.cells) + 2
@@ -181,7 +181,7 @@ def test_a_copied_locked_cell_is_prepared_and_graded_once_as_released(tmp_path):
 
 def test_feedback_preprocessor_keeps_the_message_and_drops_the_quoted_code():
     out = {"output_type": "error", "ename": "CheckFailed", "evalue": "✗ Task 1 (x): a sign slip",
-           "traceback": ["Cell In[5], line 2", "### BEGIN HIDDEN TESTS", "hand_in('t1-check', x=x)"]}
+           "traceback": ["Cell In[5], line 2", "----> 2 check(x).require()", "File labkit/checks/x.py"]}
     nb = _nb(_code("check(x)", **GRADE), _code("1/0"))
     nb.cells[0].outputs = [nbformat.from_dict(out)]
     nb.cells[1].outputs = [nbformat.from_dict(dict(out))]

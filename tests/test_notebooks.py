@@ -66,7 +66,11 @@ def test_nbgrader_markup(path):
             assert _grader(follower).get("grade") and _grader(follower).get("points", 0) > 0, \
                 f"{g['grade_id']} is not followed by a graded check"
         if g.get("grade"):
-            assert "### BEGIN HIDDEN TESTS" in cell.source and ".require()" in cell.source
+            # no hidden part: the released cell itself hands in, once, before the visible check
+            assert "HIDDEN TESTS" not in cell.source and ".require()" in cell.source
+            hand_in = f'labkit.handin.hand_in("{g["grade_id"]}",'
+            assert cell.source.count("hand_in(") == 1 and hand_in in cell.source, g["grade_id"]
+            assert cell.source.index(hand_in) < cell.source.index(".require()"), g["grade_id"]
             shown = [o.get("data", {}).get("text/plain", "") for o in cell.outputs]
             assert any(s.startswith("✓") for s in shown), f"{g['grade_id']} does not show a pass"
     written = [c for c in nb.cells if c.cell_type == "markdown" and _grader(c).get("solution")]

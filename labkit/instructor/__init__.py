@@ -3,7 +3,8 @@
 The commands of ``python -m labkit`` (:mod:`labkit.__main__`):
 
 * :func:`labkit.instructor.release.make_release` — ``python -m labkit release DIR``: the student
-  release (solutions stubbed and hidden tests removed by nbgrader, outputs cleared).
+  release (solutions stubbed by nbgrader, outputs cleared; check cells released whole, as
+  the check cells have no hidden part).
 * :func:`labkit.instructor.execute.execute_notebooks` — ``python -m labkit execute``: run the
   source notebooks in order, each in a fresh kernel, and store their outputs.
 * :func:`labkit.instructor.explore.explore` — ``python -m labkit explore``: JupyterLab on copies

@@ -2,7 +2,7 @@
 
 Student code is untrusted.  Each new or changed submission is executed in a bubblewrap sandbox
 (:mod:`labkit.instructor.sandbox`) that holds only that student's notebooks and the student
-release's package; the hidden part of each check cell hands the answers out as data; a trusted
+release's package; each check cell, as released, hands the answers out as data; a trusted
 process that never ran the student's code reads them back (:mod:`~labkit.instructor.answers`)
 and judges them (:mod:`~labkit.instructor.verdicts`); the scores go into nbgrader's gradebook
 through nbgrader's own autograde, from this one process (:mod:`~labkit.instructor.gradebook`).

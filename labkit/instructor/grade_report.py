@@ -346,9 +346,10 @@ def copied_cell_notes(released, submitted) -> list[tuple[str, str]]:
 def locked_cell_changes(released, submitted) -> list[tuple[str, str]]:
     """Locked cells the student really changed: (grade_id, what) for each.
 
-    nbgrader compares checksums and warns for every check cell with hidden tests, even for an
-    untouched release (jupyter/nbgrader#1961); comparing the cell's source and grading metadata
-    with the released cell shows which of those warnings are real.  Of a copied cell, the copy
+    nbgrader compares checksums and warns for a changed locked cell; for a cell with hidden tests
+    it warns even for an untouched release (jupyter/nbgrader#1961: the gradebook's checksum is
+    taken before they are removed), which labkit's check cells no longer have.  Comparing the
+    cell's source and grading metadata with the released cell says what changed.  Of a copied cell, the copy
     that is graded (:func:`copied_cell_notes`) is compared.
     """
     from .gradebook import copied_cells

@@ -3,8 +3,8 @@
 nbgrader stays the gradebook, the feedback and the export; only execution and verdicts move
 out of the student's kernel.  :func:`sanitise` gives the notebooks exactly as ``nbgrader
 autograde`` would execute them (outputs cleared, locked and check cells restored from the
-gradebook with their hidden tests, deleted check cells added back, of a copied cell only the
-released one graded).  After the sandboxed run,
+gradebook exactly as released — the check cells have no hidden part —, deleted check cells added
+back, of a copied cell only the released one graded).  After the sandboxed run,
 :meth:`Course.record` runs nbgrader's own ``autograde`` with two preprocessors replaced:
 
 * :class:`ReplaySandboxRun` instead of ``Execute``: the notebook as it ran in the sandbox (its
@@ -52,8 +52,9 @@ def is_check_cell(cell) -> bool:
 class HideTestCode(Preprocessor):
     """Feedback preprocessor: an error in a grade cell shows as ``Name: message`` only.
 
-    IPython's traceback of a failed grade cell quotes the lines around the failure, which may be
-    the hidden tests; the checks' own message (``CheckFailed``) is the evalue.
+    IPython's traceback of a failed grade cell quotes the lines around the failure (the check
+    cell's code and labkit's own, several screens of it); the checks' own message
+    (``CheckFailed``) is the evalue and says all the student needs.
     """
 
     enabled = Bool(True).tag(config=True)  # nbconvert runs a preprocessor only when enabled
@@ -290,6 +291,8 @@ class Course:
                                   "labkit's trusted grading does not know how to hook into it")
         extra.Autograde.autograde_preprocessors = [swap.get(p, p) for p in default]
         extra.Autograde.sanitize_preprocessors = _sanitisers()
+        # ClearHiddenTests finds nothing in labkit's notebooks (make_course refuses hidden parts);
+        # it stays as nbgrader's own feedback list has it
         extra.GenerateFeedback.preprocessors = [
             "nbgrader.preprocessors.GetGrades", "nbconvert.preprocessors.CSSHTMLHeaderPreprocessor",
             "nbgrader.preprocessors.ClearHiddenTests", "labkit.instructor.gradebook.HideTestCode"]

@@ -1,11 +1,18 @@
 """An nbgrader course folder with the source notebooks as one assignment.
 
-The notebooks in ``notebooks/`` are nbgrader source notebooks as they are (solution and hidden
-test markers, cell metadata), so the course folder only needs a configuration and a copy of
-them under ``source/<assignment>/``.  Students' work is graded there with
-``python -m labkit grade COURSE`` (each submission in a sandbox); nbgrader's own
-``nbgrader autograde car_trailer`` runs students' code with the instructor's rights and is for
-one's own notebooks only.
+The notebooks in ``notebooks/`` are nbgrader source notebooks as they are (solution markers,
+cell metadata), so the course folder only needs a configuration and a copy of them under
+``source/<assignment>/``.  Students' work is graded there with ``python -m labkit grade COURSE``
+(each submission in a sandbox); nbgrader's own ``nbgrader autograde car_trailer`` runs students'
+code with the instructor's rights and is for one's own notebooks only.
+
+The check cells have no hidden part: each is released exactly as it stands in the source, and its
+first line hands the answers to the grader (:func:`labkit.handin.hand_in`), whose verdicts live
+outside the notebooks (:mod:`labkit.instructor.verdicts`).  The gradebook therefore restores a
+check cell at grading exactly as the student received it, and nothing of the instructor's runs in
+the student's kernel, where the student's code could read it and print it into the feedback.
+:func:`make_course` refuses source notebooks that hold a hidden-test region
+(:func:`hidden_test_cells`).
 """
 
 from __future__ import annotations
@@ -22,10 +29,13 @@ from pathlib import Path
 from ..saved_work import EQUATIONS_FILE, MODEL_FILE
 from . import InstructorError, check_timeout, outside_project, source_notebooks
 
-__all__ = ["ASSIGNMENT", "COURSE_ID", "make_course", "run_nbgrader"]
+__all__ = ["ASSIGNMENT", "COURSE_ID", "make_course", "run_nbgrader", "hidden_test_cells",
+           "HIDDEN_MARKERS"]
 
 ASSIGNMENT = "car_trailer"
 COURSE_ID = "labkit"
+#: nbgrader's default delimiters of a hidden-test region (``ClearHiddenTests``)
+HIDDEN_MARKERS = ("BEGIN HIDDEN TESTS", "END HIDDEN TESTS")
 
 _CONFIG = '''\
 # nbgrader configuration for the labkit car-trailer course (written by python -m labkit course)
@@ -80,7 +90,8 @@ def make_course(root: str | Path, *, timeout: int = 60, force: bool = False, log
     Raises
     ------
     InstructorError
-        For a timeout that is not positive, a ``root`` that is a file or lies in the project, an
+        For a timeout that is not positive, a ``root`` that is a file or lies in the project,
+        source notebooks that hold a hidden-test region (:func:`hidden_test_cells`), an
         existing assignment source or a different ``nbgrader_config.py`` without ``force`` (the
         message lists what differs), or a folder that cannot be written.
     """
@@ -95,6 +106,7 @@ def make_course(root: str | Path, *, timeout: int = 60, force: bool = False, log
     root = Path(root).expanduser().resolve()
     outside_project(root, "course")
     notebooks = source_notebooks()  # before anything is written: no half-made course folder
+    _refuse_hidden_tests(notebooks)
     if root.exists() and not root.is_dir():
         raise InstructorError(f"{root} exists and is not a folder; give a folder for the course")
     config = root / "nbgrader_config.py"
@@ -149,6 +161,46 @@ def make_course(root: str | Path, *, timeout: int = 60, force: bool = False, log
         raise InstructorError(f"cannot write the course folder {root}: "
                               f"{exc.strerror or exc} ({exc.filename or root})") from None
     return root
+
+
+def hidden_test_cells(path: Path) -> list[str]:
+    """The cells of the notebook ``path`` that hold a hidden-test marker: grade id (or "cell N").
+
+    Any cell counts, not only check cells: nbgrader strips such a region from every cell it
+    releases and the gradebook puts it back into the cells it restores, so its text would run in
+    the student's kernel at grading.
+    """
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+        cells = doc["cells"] if isinstance(doc, dict) else []
+    except (OSError, ValueError, KeyError) as exc:
+        raise InstructorError(f"{path} is not a readable notebook ({type(exc).__name__}: {exc}); "
+                              "restore it from the repository (git checkout -- notebooks)") from None
+    found = []
+    for i, cell in enumerate(cells if isinstance(cells, list) else []):
+        if not isinstance(cell, dict):
+            continue
+        source = cell.get("source", "")
+        source = "".join(source) if isinstance(source, list) else str(source)
+        if any(marker in source for marker in HIDDEN_MARKERS):
+            meta = cell.get("metadata", {}).get("nbgrader", {})
+            gid = meta.get("grade_id") if isinstance(meta, dict) else None
+            found.append(str(gid) if gid else f"cell {i + 1}")
+    return found
+
+
+def _refuse_hidden_tests(notebooks: list[Path]) -> None:
+    problems = [f"{nb.name}: {', '.join(cells)}" for nb in notebooks if (cells := hidden_test_cells(nb))]
+    if problems:
+        raise InstructorError(
+            "these source notebooks hold a hidden-test region (### BEGIN HIDDEN TESTS ... ### END "
+            "HIDDEN TESTS):\n  " + "\n  ".join(problems) + "\nlabkit releases every check cell "
+            "whole: the cell hands its answers in with labkit.handin.hand_in(...) and the grader "
+            "judges them outside the notebook (labkit/instructor/verdicts.py). A hidden part would be "
+            "restored into the student's notebook at grading and run in the student's kernel, where "
+            "the student's code can read it and print it into the feedback. Remove the two marker "
+            "lines (keep the hand_in line between them) and put any extra test into the cell's "
+            "verdict instead. Nothing was written.")
 
 
 #: written into source/<ASSIGNMENT>/ with the name and checksum of each notebook labkit copied

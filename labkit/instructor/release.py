@@ -1,8 +1,10 @@
 """The student release: ``python -m labkit release DIR [--force]``.
 
 nbgrader's own ``generate_assignment`` turns the source notebooks into student notebooks
-(solutions replaced by stubs, hidden tests removed, outputs cleared, checksums for grading);
-this module runs it in a temporary course folder and adds what students need to run them::
+(solutions replaced by stubs, outputs cleared, checksums for grading); the check cells have no
+hidden part, so each is released exactly as it stands in the source, its hand-in line included
+(:mod:`labkit.instructor.nbgrader_course`).  This module runs it in a temporary course folder and
+adds what students need to run them::
 
     DIR/
       notebooks/        the student notebooks

@@ -1,6 +1,7 @@
-"""The hidden tests' logic: each check cell's handed-in answers judged by trusted code.
+"""The grader's verdicts: each check cell's handed-in answers judged by trusted code.
 
-The hidden part of every check cell hands its answers in (:func:`labkit.handin.hand_in`); the
+The check cells have no hidden part: the first line of every check cell, released as it is in
+the source, hands its answers in (:func:`labkit.handin.hand_in`); the
 grader reads them back (:mod:`labkit.instructor.answers`) and calls :func:`judge` here, in a
 process that never ran student code.  What each cell is judged on:
 
@@ -174,11 +175,11 @@ def judge(grade_id: str, answers: dict[str, Any] | None, variant: Any = None) ->
     """
     spec = JUDGES.get(grade_id)
     if spec is None:
-        return Verdict(grade_id, False, f"the grader has no hidden test for the cell {grade_id!r}",
+        return Verdict(grade_id, False, f"the grader has no verdict for the cell {grade_id!r}",
                        grader_error=True)
     if answers is None:
         return Verdict(grade_id, False, "no answer was handed in: the check cell did not run to its "
-                                        "hidden part (an earlier error, the time limit, or the "
+                                        "hand_in line (an earlier error, the time limit, or the "
                                         "kernel stopped)")
     missing = [n for n in spec.answers if n not in answers]
     if missing:
@@ -226,7 +227,7 @@ def _hidden_points() -> Iterator[None]:
     if not HIDDEN_FINGERPRINTS.is_file():
         from labkit.errors import LabSetupError
 
-        raise LabSetupError(f"{HIDDEN_FINGERPRINTS} is missing: the hidden tests need the "
+        raise LabSetupError(f"{HIDDEN_FINGERPRINTS} is missing: the grader's verdicts need the "
                             "instructor's fingerprint set (python -m tests.make_fingerprints "
                             "writes it; install labkit with its package data)")
     previous, memory = _exact._FILE, findings._seen.copy()
