@@ -1,4 +1,4 @@
-"""Hand an answer to the grader as data: what the first line of every check cell does.
+"""Hand an answer to the grader as data: what every check cell does first.
 
 When a class is graded with ``python -m labkit grade``, each submission runs in a sandbox and the
 verdict is computed afterwards by the grader's own process, which never runs student code.  Each

@@ -131,7 +131,8 @@ def test_a_release_made_today_has_the_sources_check_cells_and_the_gradebook_hold
         for gid, cell in mine.items():
             out = theirs[gid]
             assert out.source == cell.source, (path.name, gid)  # identical, hand-in line and all
-            meta = {k: v for k, v in out.metadata["nbgrader"].items() if k != "checksum"}
+            # nbgrader adds only the checksum and the cell type
+            meta = {k: v for k, v in out.metadata["nbgrader"].items() if k not in ("checksum", "cell_type")}
             assert meta == cell.metadata["nbgrader"], (path.name, gid)
             # nbgrader's checksum of the released cell is the gradebook's: no "changed" warning
             # at autograde for an untouched cell (jupyter/nbgrader#1961 needed hidden tests)

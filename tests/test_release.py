@@ -84,7 +84,8 @@ def _region_lines(source: str, begin: str, end: str) -> list[str]:
 
 
 def _secret_lines() -> list[str]:
-    """Every solution line, hidden-test line and model-answer line of the source notebooks.
+    """Every solution line and model-answer line of the source notebooks (and hidden-test line,
+    should one ever be added: the course command refuses them).
 
     Lines that the source also shows outside those regions (a line like ``trailer = [`` that the
     task text uses too) are not secrets and are left out.
@@ -183,7 +184,9 @@ def test_release_notebooks_have_stubs_and_no_outputs(release):
                 assert stub in mine.source
             if grader.get("grade") and mine.cell_type == "code":
                 assert mine.metadata["nbgrader"]["grade_id"] == grader["grade_id"]
-                assert "checks." in mine.source and HIDDEN_BEGIN not in mine.source
+                # no hidden part: the check cell is released as it is, its hand-in line included
+                assert mine.source == orig.source and "checks." in mine.source
+                assert f'labkit.handin.hand_in("{grader["grade_id"]}",' in mine.source
 
 
 def test_fingerprints_in_release_are_numbers_only(release):

@@ -7,7 +7,7 @@ cell metadata), so the course folder only needs a configuration and a copy of th
 code with the instructor's rights and is for one's own notebooks only.
 
 The check cells have no hidden part: each is released exactly as it stands in the source, and its
-first line hands the answers to the grader (:func:`labkit.handin.hand_in`), whose verdicts live
+first statement hands the answers to the grader (:func:`labkit.handin.hand_in`), whose verdicts live
 outside the notebooks (:mod:`labkit.instructor.verdicts`).  The gradebook therefore restores a
 check cell at grading exactly as the student received it, and nothing of the instructor's runs in
 the student's kernel, where the student's code could read it and print it into the feedback.

@@ -1,6 +1,6 @@
 """The grader's verdicts: each check cell's handed-in answers judged by trusted code.
 
-The check cells have no hidden part: the first line of every check cell, released as it is in
+The check cells have no hidden part: the first statement of every check cell, released as it is in
 the source, hands its answers in (:func:`labkit.handin.hand_in`); the
 grader reads them back (:mod:`labkit.instructor.answers`) and calls :func:`judge` here, in a
 process that never ran student code.  What each cell is judged on:
