@@ -4,8 +4,7 @@ When a class is graded with ``python -m labkit grade``, each submission runs in 
 verdict is computed afterwards by the grader's own process, which never runs student code.  Each
 check cell therefore only *hands in* the answer, in a line the student sees (the cells have no
 hidden part, so nothing of the instructor's is ever in the student's kernel): :func:`hand_in`
-turns the
-named values into plain data (numbers, strings, lists, arrays, sympy expressions as ``srepr``
+turns the named values into plain data (numbers, strings, lists, arrays, sympy expressions as ``srepr``
 text, a parameter set as its numbers, a saved model file as its text) and shows it as one output
 of the MIME type :data:`MIME`, which the grader collects from that cell and removes from the
 notebook.  Nothing here judges anything, and nothing of the data is ever executed by the grader:

@@ -349,8 +349,8 @@ def locked_cell_changes(released, submitted) -> list[tuple[str, str]]:
     nbgrader compares checksums and warns for a changed locked cell; for a cell with hidden tests
     it warns even for an untouched release (jupyter/nbgrader#1961: the gradebook's checksum is
     taken before they are removed), which labkit's check cells no longer have.  Comparing the
-    cell's source and grading metadata with the released cell says what changed.  Of a copied cell, the copy
-    that is graded (:func:`copied_cell_notes`) is compared.
+    cell's source and grading metadata with the released cell says what changed.  Of a copied
+    cell, the copy that is graded (:func:`copied_cell_notes`) is compared.
     """
     from .gradebook import copied_cells
 
