@@ -105,8 +105,8 @@ def load_equations(folder: str | Path | None = None, *, warn: bool = True) -> li
     """The four equations saved by notebook 01.
 
     With ``warn`` (the default) a :class:`FailedCheckWarning` says when they do not pass the
-    Task 4 check.  Hidden tests pass ``warn=False``: nbgrader scores a graded cell that writes to
-    stderr as failed, and the warning is not the task's fault.
+    Task 4 check.  Code that runs inside a graded cell passes ``warn=False``: nbgrader scores a
+    graded cell that writes to stderr as failed, and the warning is not the task's fault.
 
     Raises
     ------

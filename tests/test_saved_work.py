@@ -132,7 +132,7 @@ def test_saving_and_loading_a_model_that_fails_task_4_warns(tmp_path):
         saved_work.save_student_model(LinearModel.from_equations(f), tmp_path)
     with pytest.warns(FailedCheckWarning, match="notebook 02 saved does not pass.*wrong model"):
         saved_work.load_student_model(tmp_path)
-    # the hidden tests load without the warning: nbgrader fails a graded cell that writes stderr
+    # code inside a graded cell loads without the warning: nbgrader fails a cell that writes stderr
     import warnings
 
     with warnings.catch_warnings():

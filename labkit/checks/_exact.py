@@ -141,7 +141,7 @@ def evaluate(coefficient: sp.Expr, point: Mapping[sp.Symbol, sp.Rational]) -> Fr
 
 
 #: None: the fingerprint file shipped in ``labkit/data``; else the path of another one (the
-#: instructor's set for the hidden tests, see :func:`use_fingerprints`)
+#: instructor's set for the grader's verdicts, see :func:`use_fingerprints`)
 _FILE: Path | None = None
 _MAX_FINGERPRINT_BYTES = 16 * 1024 * 1024   # the files are ~50 kB
 

@@ -206,7 +206,7 @@ def prepare_package(dest: Path) -> Path:
     """Write the student release's package into ``dest`` (``labkit/`` and ``params.yaml``).
 
     Made from the labkit running this grader, exactly as :func:`make_release` ships it: without
-    ``labkit/instructor`` (hidden tests' data, instructor fingerprints) and with the simulation
+    ``labkit/instructor`` (the verdicts' data, instructor fingerprints) and with the simulation
     core stripped of comments.
     """
     from .release import write_package
