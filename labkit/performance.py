@@ -27,7 +27,7 @@ from .simulation import INPUT_NAMES, SimulationResult
 from .stability import MAX_MAP_POINTS, critical_speed, stability_sweep
 
 __all__ = ["ResponseTable", "RobustnessMap", "EffortReport", "response_table", "robustness_map",
-           "effort_report", "MAX_CLOSED_LOOPS"]
+           "effort_report", "describe_swing", "MAX_CLOSED_LOOPS"]
 
 #: most (controller, value) pairs of one :func:`robustness_map`: each is a critical-speed search
 #: (about 5-7 ms here under load), so 1000 take some 5-10 s; its eigenvalue problems (pairs × speeds)
@@ -467,3 +467,50 @@ def _within_runs(t: float, name: str, runs: Sequence[SimulationResult],
 def _number(x: float) -> str:
     """Three significant digits, without an exponent up to 1e6."""
     return f"{x:.0f}" if 100 <= abs(x) < 1e6 else f"{x:.3g}"
+
+
+def describe_swing(run: SimulationResult, t_after: float = 10.0) -> str:
+    """What is left of a run's hitch-angle swing after ``t_after``, or why the run ended first.
+
+    Notebook 03 releases the trailer from a large hitch angle on a slippery road; whether the
+    swing persists, dies out or the car spins depends on the parameters, so the notebook prints
+    this sentence instead of assuming one outcome.
+
+    Parameters
+    ----------
+    run : SimulationResult
+    t_after : float
+        Time from which the swing is measured [s] (positive).
+
+    Returns
+    -------
+    str
+        ``"the hitch angle still swings by up to ±X° after T s (it started at Y°)"``, or, for a
+        run that ended before ``t_after``, when and why: a car that stopped moving forward while
+        still sliding (it spun), a jackknife, or the integrator's message.
+
+    Raises
+    ------
+    TypeError, ValueError
+        For ``run`` that is not a SimulationResult, or a ``t_after`` that is not a positive
+        number, naming the argument.
+    """
+    if not isinstance(run, SimulationResult):
+        raise TypeError(f"describe_swing: run must be a SimulationResult (from labkit.simulate), "
+                        f"got {type(run).__name__}")
+    t_after = V.positive(t_after, "t_after", unit="s")
+    start = math.degrees(abs(float(run.Gamma[0])))
+    late = run.t > t_after
+    if run.t_stop > t_after and late.any():
+        peak = math.degrees(float(np.abs(run.Gamma[late]).max()))
+        return (f"the hitch angle still swings by up to ±{peak:.0f}° after {t_after:g} s "
+                f"(it started at {start:.0f}°)")
+    head = f"the run ended at {run.t_stop:.1f} s, before {t_after:g} s: "
+    if run.status == "low_speed":
+        speed = float(np.hypot(run.vx[-1], run.vyc[-1]))
+        turn = math.degrees(float(run.psi_c[-1] - run.psi_c[0]))
+        return head + (f"the car no longer moved forward although it still slid at {speed:.1f} m/s, "
+                       f"turned by {turn:+.0f}° — the swing did not die out, the car–trailer spun")
+    if run.status == "jackknife":
+        return head + "the hitch angle passed 90° (the car–trailer jackknifed)"
+    return head + run.message

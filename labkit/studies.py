@@ -39,7 +39,7 @@ from .stability import check_model, critical_speed
 __all__ = [
     "StabilityBoundaries", "CorneringStatics", "DivergenceBoundary", "Sensitivities",
     "stability_boundaries", "steady_state_cornering", "divergence_boundary",
-    "critical_speed_sensitivities", "vary",
+    "critical_speed_sensitivities", "vary", "describe_handover",
 ]
 
 #: relative speed step used to tell which way an eigenvalue crosses at a boundary [-]: large
@@ -406,3 +406,60 @@ def _onsets(model: LinearModel, params: Params, v_max: float) -> tuple[float, fl
                 result[which] = v
                 break
     return result[0], result[1]
+
+
+def describe_handover(bounds: StabilityBoundaries, params: Params) -> str:
+    """Where the critical speed changes kind over the load position, as sentences to print.
+
+    Notebook 04 draws the stability map over ``l2t`` and says what the best load position is;
+    whether there is a hand-over at all depends on the parameters.  With one (or more), each is
+    given with its speed and the share of the trailer's weight it puts on the hitch.  Without
+    one, the sentence says what the map shows instead: a range of load positions where neither
+    kind of instability starts below ``bounds.v_max`` (the branches do not meet inside the
+    plot), or that the critical speed keeps one kind over the whole range.
+
+    Parameters
+    ----------
+    bounds : StabilityBoundaries
+        From :func:`stability_boundaries` with ``name="l2t"``.
+    params : Params
+        The base parameters (for the trailer length ``L_t``).
+
+    Returns
+    -------
+    str
+        One line per hand-over, or one line saying there is none and what is seen instead.
+
+    Raises
+    ------
+    TypeError, ValueError
+        For ``bounds`` that is not a StabilityBoundaries over ``"l2t"``, or ``params`` that is
+        not a Params, naming the argument.
+    """
+    if not isinstance(bounds, StabilityBoundaries):
+        raise TypeError(f"describe_handover: bounds must be a StabilityBoundaries (from "
+                        f"labkit.studies.stability_boundaries), got {type(bounds).__name__}")
+    if bounds.name != "l2t":
+        raise ValueError(f"describe_handover: bounds must be over the load position "
+                         f"(name 'l2t'), got {bounds.name!r}; use stability_boundaries(model, "
+                         "params, 'l2t', values)")
+    if not isinstance(params, Params):
+        raise TypeError(f"describe_handover: params must be a labkit Params, got "
+                        f"{type(params).__name__}")
+    lines = [f"hand-over at l2t = {l2t:.3f} m: {v:.0f} m/s ({3.6 * v:.0f} km/h); "
+             f"{100 * l2t / params.Lt:.1f} % of the trailer's weight then rests on the hitch"
+             for l2t, v in bounds.handover]
+    if lines:
+        return "\n".join(lines)
+    stable = np.isnan(bounds.critical)
+    kinds = {k for k in bounds.kind if k != "stable"}
+    if stable.any():
+        gap = bounds.values[stable]
+        return (f"no hand-over below {bounds.v_max:.0f} m/s for these parameters: from "
+                f"l2t = {gap.min():.2f} m to {gap.max():.2f} m neither instability starts below "
+                f"{bounds.v_max:.0f} m/s ({100 * gap.min() / params.Lt:.1f} to "
+                f"{100 * gap.max() / params.Lt:.1f} % of the trailer's weight on the hitch): the "
+                "snaking branch leaves the map before the divergent one comes down into it")
+    only = ", ".join(sorted(kinds)) or "none"
+    return (f"no hand-over for these parameters: the critical speed is of one kind ({only}) "
+            f"over the whole range l2t = {bounds.values.min():g} to {bounds.values.max():g} m")

@@ -301,8 +301,13 @@ def _labels(runs: list[SimulationResult], labels: Any) -> list[str]:
     labels = [labels] if isinstance(labels, str) else list(labels)
     if len(labels) != len(runs):
         raise ValueError(f"got {len(labels)} labels for {len(runs)} runs")
-    return [lab if r.status == "end_time" else f"{lab} ({r.status} at {r.t_stop:.2f} s)"
+    return [lab if r.status == "end_time"
+            else f"{lab} ({_STOP_WORDS.get(r.status, r.status)} at {r.t_stop:.2f} s)"
             for lab, r in zip(labels, runs, strict=True)]
+
+
+# legend words for a run that stopped early ("low_speed" is a status code, not a sentence)
+_STOP_WORDS = {"low_speed": "no forward speed left", "solver_failure": "integrator gave up"}
 
 
 def _axes(axes: Any, n: int, grid: tuple[int, int], size: tuple[float, float]) -> np.ndarray:
