@@ -7,6 +7,8 @@ controlled run how hard its actuator worked, how long it sat at its limit, what 
 hitch angle later, and for a run that ended early when and why.  :func:`robustness_map` applies gains designed
 for the nominal trailer to trailers with another mass and inertia or another centre of mass: the
 smallest closed-loop damping over speed and the speed up to which each stays stable.
+:func:`describe_swing` says what is left of a run's hitch-angle swing after a time, or why the run
+ended first (notebook 03's slippery-road release, whose outcome depends on the parameters).
 """
 
 from __future__ import annotations

@@ -11,6 +11,9 @@ r"""Parameter studies of the uncontrolled car–trailer (Tasks 6b, 6c and beyond
   root of :math:`\det D(v_x) = 0` (a real eigenvalue at zero), with sympy.
 * :func:`critical_speed_sensitivities` — percent change of the critical speed per percent change
   of each parameter of Table 1, by central differences.
+* :func:`describe_handover` — the sentence notebook 04 prints under its stability map: each
+  hand-over with its speed and hitch share, or, for parameters without one, the stable range of
+  load positions seen instead.
 
 Physics cross-checks (``tests/test_studies.py``): the lower branch equals
 :func:`labkit.critical_speed` in value and kind; the divergent branch, the closed form and the
