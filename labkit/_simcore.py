@@ -73,6 +73,31 @@ def brush_tire(C: float, Fmax: float):
     return force
 
 
+def slip_angle_function(p: Params):
+    """Return ``slips(vx, vy, r, dg, G, delta_f, delta_t) -> (alpha_f, alpha_r, alpha_t)`` [rad].
+
+    The slip angle of each axle in its own body frame, ``delta - atan2(v_lat, |v_long|)``: the
+    angle between the wheel's heading and the direction its contact point moves in (the front
+    and trailer wheels steered by ``delta_f`` and ``delta_t``).  The dynamics take their tire
+    forces from these angles, and :func:`labkit.simulate` stops a run with linear tires when one
+    leaves the range of that tire law (``MAX_SLIP_ANGLE`` in :mod:`labkit.simulation`).
+    """
+    l1c, l2c, l3c, Lt = p.l1c, p.l2c, p.l3c, p.l1t + p.l2t
+
+    def slips(vx, vy, r, dg, G, df, dt):
+        c, s = _cos(G), _sin(G)
+        rt = r + dg                                   # trailer yaw rate
+        avx = abs(vx)
+        af = df - _atan2(vy + l1c * r, avx)
+        ar = -_atan2(vy - l2c * r, avx)
+        ax_ = vx + Lt * s * rt                        # trailer axle velocity, car frame
+        ay_ = vy - l3c * r - Lt * c * rt
+        vlong, vlat = c * ax_ + s * ay_, c * ay_ - s * ax_
+        return af, ar, dt - _atan2(vlat, abs(vlong))
+
+    return slips
+
+
 def make_dynamics(p: Params, tire: str = "linear", mu: float = 1.0):
     """Return ``dyn(vx, vy, r, dg, G, delta_f, delta_t, DeltaM, Fx) -> [dvx, dvy, dr, ddg]``.
 
@@ -99,17 +124,12 @@ def make_dynamics(p: Params, tire: str = "linear", mu: float = 1.0):
     else:
         tf = tr = tt = None
 
+    slips = slip_angle_function(p)
+
     def dyn(vx, vy, r, dg, G, df, dt, dM, Fx):
         c, s = _cos(G), _sin(G)
         rt = r + dg                                   # trailer yaw rate
-        avx = abs(vx)
-        # slip angles, in each axle's body frame
-        af = df - _atan2(vy + l1c * r, avx)
-        ar = -_atan2(vy - l2c * r, avx)
-        ax_ = vx + Lt * s * rt                        # trailer axle velocity, car frame
-        ay_ = vy - l3c * r - Lt * c * rt
-        vlong, vlat = c * ax_ + s * ay_, c * ay_ - s * ax_
-        at = dt - _atan2(vlat, abs(vlong))
+        af, ar, at = slips(vx, vy, r, dg, G, df, dt)  # in each axle's body frame
         if tf is None:
             Ff, Fr, Ft = Cf * af, Cr * ar, Ct * at
         else:
@@ -322,13 +342,15 @@ def _limits(limits: Any) -> list[tuple[int, float, float]]:
 # integration
 
 
-def integrate(rhs, y0, t_grid, breaks, stop, rtol, atol, max_step, chunk=2.0):
+def integrate(rhs, y0, t_grid, breaks, stop, rtol, atol, max_step, chunk=2.0, describe=None):
     """Integrate with LSODA over ``t_grid``, restarting at input breakpoints, stopping on events.
 
     Returns ``t, y, status, message``.  The run is cut into pieces (at breakpoints and at most
     ``chunk`` seconds long) so that an event is found soon after it happens; its time is then
-    refined by bisection to 1e-9 s.  ``stop(ys)`` takes states of shape (m, 8) and returns
-    ``(index of the first row that ends the run, status name)`` or None.
+    refined by bisection to 1e-9 s.  ``stop(ts, ys)`` takes times of shape (m,) and the states
+    at them, shape (m, 8), and returns ``(index of the first row that ends the run, status
+    name)`` or None.  ``describe(status, t, y)``, if given, words the message of an event
+    status it knows (None for the others, which get the messages written here).
     """
     from scipy.integrate import ODEintWarning, odeint
 
@@ -369,13 +391,14 @@ def integrate(rhs, y0, t_grid, breaks, stop, rtol, atol, max_step, chunk=2.0):
         if not ok or not np.all(np.isfinite(seg)):
             return (*_stack(ts, ys), "solver_failure",
                     f"the integrator stopped between t = {a:g} s and {b:g} s: {message.strip()}")
-        event = stop(seg[1:])
+        event = stop(times[1:], seg[1:])
         if event is not None:
             k = event[0] + 1
             t_ev, y_ev, status = _refine(solve, stop, times[k - 1], seg[k - 1], times[k])
             ts += [times[1:k], np.array([t_ev])]
             ys += [seg[1:k], y_ev[None, :]]
-            return (*_stack(ts, ys), status, _event_message(status, t_ev, y_ev))
+            text = describe(status, t_ev, y_ev) if describe is not None else None
+            return (*_stack(ts, ys), status, text or _event_message(status, t_ev, y_ev))
         end = len(times) if b in on_grid else len(times) - 1   # breakpoints are not outputs
         ts.append(times[1:end])
         ys.append(seg[1:end])
@@ -394,7 +417,7 @@ def _refine(solve, stop, ta, ya, tb):
     while hi - lo > 1e-9:
         mid = 0.5 * (lo + hi)
         seg, ok, _ = solve(ya, np.array([ta, mid]))
-        event = stop(seg[-1:]) if ok else (0, None)
+        event = stop(np.array([mid]), seg[-1:]) if ok else (0, None)
         if event is None:
             lo = mid
         else:
@@ -403,7 +426,7 @@ def _refine(solve, stop, ta, ya, tb):
                 y_hi, status = seg[-1], event[1]
     if y_hi is None:
         y_hi = solve(ya, np.array([ta, hi]))[0][-1]
-        status = (stop(y_hi[None, :]) or (0, "solver_failure"))[1]
+        status = (stop(np.array([hi]), y_hi[None, :]) or (0, "solver_failure"))[1]
     return hi, y_hi, status
 
 

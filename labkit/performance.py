@@ -286,6 +286,7 @@ _EFFORT = {"delta_t": ("trailer steering", "°", math.degrees(1.0)),
            "DeltaM": ("yaw moment", " kN·m", 1e-3)}
 _STOPPED = {"jackknife": "the hitch angle passed 90° (jackknife)",
             "low_speed": "the speed fell below 1 mm/s",
+            "tire_range": "outside the tire model's range: an axle's slip angle passed 90°",
             "solver_failure": "the integrator gave up"}
 
 

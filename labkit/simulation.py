@@ -42,6 +42,18 @@ INPUT_NAMES = core.INPUT_NAMES
 GRAVITY = core.GRAVITY          # [m/s^2], the one value the model and the notebooks use
 JACKKNIFE_ANGLE = math.pi / 2   # |Γ| above this [rad] stops a run ("jackknife")
 MIN_SPEED = 1e-3                # vx below this [m/s] stops a run ("low_speed")
+#: |slip angle| of an axle above this [rad] stops a run with linear tires ("tire_range").
+#: The linear tire law F = 2 k alpha is the tangent of a real tire's curve at alpha = 0: it
+#: overstates the force from a few degrees on (the saturating tire shows by how much) and has
+#: no friction limit, but up to 90° it still pushes against the wheel's sideways motion (it
+#: only takes energy out).  Past 90° the wheel moves backwards relative to its own heading, a
+#: state no rolling tire is in, and the law (still growing with alpha, its sign no longer tied
+#: to the sliding direction) can put energy in: a run with no drive force then speeds up.  The
+#: course's runs stay far below (hitch releases from 15°: under 30°; a jackknife: about 50° at
+#: the trailer when |Gamma| passes 90°); a steering command far out of range (unlimited
+#: trailer steering of a strong gain) passes it at once.
+MAX_SLIP_ANGLE = math.pi / 2
+_AXLES = ("front", "rear", "trailer")
 #: most output points one run may store (t_end / dt + 1): 5e6 points are about 0.5 GB of
 #: results and a few minutes of computing; beyond that a run would exhaust memory
 #: the loosest relative tolerance of a run (above it no digit of the answer is kept)
@@ -70,10 +82,12 @@ class SimulationResult:
         rad/s, rad/s, rad, m, m, rad); named views below (``vy`` is another name of ``vyc``).
     delta_f, delta_t, DeltaM, Fx : ndarray, shape (n,)
         Applied inputs [rad, rad, N m, N], after feedback and actuator limits.
-    status : {"end_time", "jackknife", "low_speed", "solver_failure"}
+    status : {"end_time", "jackknife", "low_speed", "tire_range", "solver_failure"}
         Why the run stopped: it reached ``t_end``; ``|Gamma|`` passed 90°; ``vx`` fell below
-        1e-3 m/s; or the integrator gave up (its message is in ``message``).  A run stopped by an
-        event ends with the event point itself.
+        1e-3 m/s; with linear tires, an axle's slip angle passed :data:`MAX_SLIP_ANGLE` (90°:
+        outside the tire model's range, where it could put energy in); or the integrator gave
+        up (its message is in ``message``).  A run stopped by an event ends with the event point
+        itself.
     message : str
         A sentence saying the same, with the time.
     params : Params
@@ -273,8 +287,10 @@ def simulate(params: Params, v0: float, t_end: float, **options: Any) -> Simulat
     Returns
     -------
     SimulationResult
-        The run stops early at a jackknife (|Γ| > 90°), when ``vx`` < 1e-3 m/s, or when the
-        integrator fails; ``status`` and ``message`` say which.
+        The run stops early at a jackknife (|Γ| > 90°), when ``vx`` < 1e-3 m/s, with linear
+        tires when an axle's slip angle passes :data:`MAX_SLIP_ANGLE` (status
+        ``"tire_range"``: outside the tire model's range), or when the integrator fails;
+        ``status`` and ``message`` say which.
 
     Raises
     ------
@@ -299,16 +315,39 @@ def simulate(params: Params, v0: float, t_end: float, **options: Any) -> Simulat
         vx, vyc, Ozc, dGamma, Gamma, _, _, psi_c = y.tolist()
         return dyn(vx, vyc, Ozc, dGamma, Gamma, *u_fn(t, y)) + kin(vx, vyc, Ozc, dGamma, psi_c)
 
-    def stop(ys):
+    slips = core.slip_angle_function(params)
+    linear_tires = opts.tire == "linear"
+
+    def slip_angles(t, y):
+        u = u_fn(t, y)
+        return slips(*y[:5].tolist(), u[0], u[1])
+
+    def stop(ts, ys):
         jack = np.abs(ys[:, 4]) > JACKKNIFE_ANGLE
         bad = jack | (ys[:, 0] < MIN_SPEED)
+        if linear_tires:   # the saturating tire's force is bounded: its range has no end
+            out = np.array([max(abs(a) for a in slip_angles(t, y)) > MAX_SLIP_ANGLE
+                            for t, y in zip(ts.tolist(), ys, strict=True)], dtype=bool)
+            bad = bad | out
+        else:
+            out = np.zeros(len(ys), dtype=bool)
         if not bad.any():
             return None
         k = int(np.argmax(bad))
-        return k, "jackknife" if jack[k] else "low_speed"
+        return k, "jackknife" if jack[k] else "tire_range" if out[k] else "low_speed"
+
+    def describe(status, t, y):
+        if status != "tire_range":
+            return None
+        alphas = [abs(a) for a in slip_angles(t, y)]
+        k = int(np.argmax(alphas))
+        return (f"outside the tire model's range: the {_AXLES[k]} axle's slip angle reached "
+                f"{math.degrees(alphas[k]):.1f} deg at t = {t:.4f} s (the linear tire law F = 2 k "
+                f"alpha holds only up to {math.degrees(MAX_SLIP_ANGLE):g} deg, see "
+                "labkit.simulation.MAX_SLIP_ANGLE); limit the steering or use tire='saturating'")
 
     return _run(rhs, u_fn, breaks, y0, params=params, t_end=t_end, options=opts, stop=stop,
-                kind="nonlinear")
+                kind="nonlinear", describe=describe)
 
 
 def simulate_linear(model: Any, params: Params, v0: float, t_end: float,
@@ -376,7 +415,7 @@ def simulate_linear(model: Any, params: Params, v0: float, t_end: float,
         return [0.0, *xdot] + kin(v0, vyc, Ozc, dGamma, psi_c)[1:]
 
     return _run(rhs, u_fn, breaks, y0, params=params, t_end=t_end, options=opts,
-                stop=lambda ys: None, kind="linear")
+                stop=lambda ts, ys: None, kind="linear")
 
 
 def _with_options(func: Any, refused: dict[str, str] | None = None) -> Any:
@@ -427,7 +466,7 @@ def _controls(opts: _RunOptions, v0: float, fixed: dict[str, str] | None = None)
 
 
 def _run(rhs, u_fn, breaks, y0, *, params: Params, t_end: float, options: _RunOptions, stop,
-         kind: str) -> SimulationResult:
+         kind: str, describe=None) -> SimulationResult:
     """Integrate ``rhs`` from ``y0`` to ``t_end`` with the output and integrator ``options``."""
     dt = V.positive(options.dt, "dt", unit="s")
     # above 0.1 the solver keeps no digit of the answer: the run would be noise
@@ -456,7 +495,8 @@ def _run(rhs, u_fn, breaks, y0, *, params: Params, t_end: float, options: _RunOp
     t_grid[-1] = min(t_grid[-1], t_end)
     if t_grid[-1] < t_end:
         t_grid = np.append(t_grid, t_end)
-    t, y, status, msg = core.integrate(rhs, y0, t_grid, breaks, stop, rtol, atol, max_step)
+    t, y, status, msg = core.integrate(rhs, y0, t_grid, breaks, stop, rtol, atol, max_step,
+                                       describe=describe)
     u = core.applied_inputs(u_fn, t, y)
     return SimulationResult(t, y, *u.T, status=status, message=msg, params=params, kind=kind)
 

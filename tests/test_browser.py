@@ -232,6 +232,7 @@ class NotebookRun:
     labkit_file: str = ""
     panels: list[dict] = field(default_factory=list)
     moves: list[Move] = field(default_factory=list)
+    clicks: list[dict] = field(default_factory=list)  # a real click on each player's ▶
     problem: str | None = None
     phases: dict[str, float] = field(default_factory=dict)  # seconds spent in each step
 
@@ -320,6 +321,50 @@ def _exercise_panels(page, nb_run: NotebookRun, shots: Path, deadline: lab.Deadl
                 with contextlib.suppress(Exception):
                     page.screenshot(path=str(shots / f"{stem}-panel{index}-{key}-FAILED.png"))
                 break  # a panel that did not answer one slider is not moved further (time)
+
+
+# the frame a player shows: its slider's value and its picture (matplotlib's player sets both)
+_JS_PLAYER_FRAME = """(index) => {
+    const a = [...document.querySelectorAll('.animation')][index];
+    return {slider: Number(a.querySelector('input[type=range]').value),
+            src: (a.querySelector('img') || {}).src || ''};
+}"""
+
+
+def _click_players(page, deadline: lab.Deadline) -> list[dict]:
+    """Click each animation player's ▶ with a real mouse event, as a person would: scroll it
+    into view, press and release the mouse at the centre of the button's box (no JavaScript
+    call), and see whether the frame advances within 3 s; then pause it again."""
+    out = []
+    players = page.locator(".animation")
+    for k in range(players.count()):
+        play = players.nth(k).locator("button[title=Play]")
+        record: dict = {"player": k}
+        try:
+            play.scroll_into_view_if_needed(timeout=deadline.ms(10))
+            box = play.bounding_box()
+            record["box"] = box
+            before = page.evaluate(_JS_PLAYER_FRAME, k)
+            # what a person's pointer would hit there: the button (or its icon), nothing on top
+            record["hit"] = page.evaluate(
+                "([x, y]) => { const e = document.elementFromPoint(x, y); "
+                "return e && !!e.closest('button[title=Play]'); }",
+                [box["x"] + box["width"] / 2, box["y"] + box["height"] / 2])
+            page.mouse.click(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
+            end = time.monotonic() + min(3.0, deadline.ms(3) / 1000)
+            after = before
+            while time.monotonic() < end:
+                page.wait_for_timeout(100)
+                after = page.evaluate(_JS_PLAYER_FRAME, k)
+                if after != before:
+                    break
+            record.update(before=before["slider"], after=after["slider"],
+                          advanced=after["slider"] != before["slider"] and after["src"] != before["src"])
+            players.nth(k).locator("button[title=Pause]").click(timeout=deadline.ms(5))
+        except Exception as exc:  # recorded; the test says what happened
+            record["problem"] = f"{type(exc).__name__}: {exc}"
+        out.append(record)
+    return out
 
 
 def _diagnosis(page, index: int, key: str, move: Move) -> str:
@@ -421,6 +466,8 @@ def _run_notebooks(tree: TreeRun, server: lab.LabServer, context, deadline: lab.
             clocks[run.name]("screenshot")
             _exercise_panels(page, run, shots, deadline)
             clocks[run.name]("panels")
+            run.clicks = _click_players(page, deadline)
+            clocks[run.name]("players")
         attempt(run, page, step)
         with contextlib.suppress(Exception):
             lab.close_notebook(page)
@@ -612,6 +659,22 @@ def test_every_figure_and_widget_renders(lab_runs, tree, name):
         for p in run.panels:  # crisp: shown at the size it was rendered at, pixel for pixel
             assert abs(p["shownWidth"] - p["naturalWidth"]) <= 1, \
                 (p["classes"], p["shownWidth"], p["naturalWidth"])
+
+
+@browser
+@pytest.mark.parametrize(("tree", "name"), _CASES)
+def test_a_real_click_on_play_starts_each_animation(lab_runs, tree, name):
+    """A mouse click (not a JavaScript call) at the centre of each player's ▶ advances its frame."""
+    run = _notebook(lab_runs, tree, name)
+    committed = _committed(ROOT / "notebooks" / name)
+    first = _first_answer(committed)
+    last = len(committed.cells) if tree == "instructor" or first is None else first
+    players = [i for i in _player_cells(committed) if i < last]
+    assert len(run.clicks) == len(players), (players, run.clicks)
+    for click in run.clicks:
+        assert "problem" not in click, click
+        assert click["hit"], f"player {click['player']}: something lies over its ▶ {click}"
+        assert click["advanced"], f"player {click['player']}: a click on ▶ did not start it {click}"
 
 
 @browser

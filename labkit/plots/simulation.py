@@ -301,8 +301,13 @@ def _labels(runs: list[SimulationResult], labels: Any) -> list[str]:
     labels = [labels] if isinstance(labels, str) else list(labels)
     if len(labels) != len(runs):
         raise ValueError(f"got {len(labels)} labels for {len(runs)} runs")
-    return [lab if r.status == "end_time" else f"{lab} ({r.status} at {r.t_stop:.2f} s)"
+    return [lab if r.status == "end_time"
+            else f"{lab} ({_STOP_WORDS.get(r.status, r.status)} at {r.t_stop:.2f} s)"
             for lab, r in zip(labels, runs, strict=True)]
+
+
+#: a run's status as its legend says it (the others by their name, e.g. "jackknife")
+_STOP_WORDS = {"tire_range": "outside the tire model's range"}
 
 
 def _axes(axes: Any, n: int, grid: tuple[int, int], size: tuple[float, float]) -> np.ndarray:

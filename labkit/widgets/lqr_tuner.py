@@ -243,7 +243,7 @@ class LQRTuner(Panel):
         self._title_effort = ax_u.set_title("", fontsize=9)
         self._title_effort.set_text("full scale ±0000 kN·m (limit ±0000 kN·m)")
         self._title_damping.set_text("fixed gain unstable at the lowest speeds")
-        self._title_run.set_text("nonlinear run at 00.0 m/s, fixed gain (jackknife)")
+        self._title_run.set_text("nonlinear run at 00.0 m/s, fixed gain (outside the tire range)")
         freeze_layout(figure)
         # the titles change with the sliders but return to earlier strings often (the run's title
         # changes only with vx, the effort's with its 1-2-5 scale): drawn from kept bitmaps, a
@@ -307,7 +307,9 @@ class LQRTuner(Panel):
             text += f" (limit ±{limit * self._factor:.3g}{self._unit})"
         self._title_effort.set_text(text)
         self._title_run.set_text(f"nonlinear run at {self._run_speed:.1f} m/s, fixed gain"
-                                 + ("" if run.status == "end_time" else f" ({run.status})"))
+                                 + ("" if run.status == "end_time" else
+                                    " (outside the tire range)" if run.status == "tire_range"
+                                    else f" ({run.status})"))
         name = self.actuator
         gains = ", ".join(f"{g:.4g} {u}" for *_, g, u in d.gain_table())
         self._set_readout(f"{name} = -[{gains}] · [{', '.join(STATE_NAMES)}] (designed at {d.vx:g} m/s); "
