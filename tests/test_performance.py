@@ -87,7 +87,7 @@ def test_effort_report_says_how_hard_each_actuator_worked_and_when_a_run_stopped
             for d, lim in zip([designs[0], designs[0], designs[1], designs[1]], lims, strict=True)]
     labels = ["t free", "t held", "M free", "M held"]
     report = performance.effort_report(runs, labels, lims, t_after=4.0)
-    assert report.stopped == ("t free",) and runs[0].status == "low_speed"
+    assert report.stopped == ("t free",) and runs[0].status == "tire_range"
     assert report.actuators == ("delta_t", "delta_t", "DeltaM", "DeltaM")
     np.testing.assert_array_equal(report.peak, [np.abs(runs[0].delta_t).max(), np.abs(runs[1].delta_t).max(),
                                                 np.abs(runs[2].DeltaM).max(), np.abs(runs[3].DeltaM).max()])
@@ -97,7 +97,8 @@ def test_effort_report_says_how_hard_each_actuator_worked_and_when_a_run_stopped
     assert 0 < report.at_limit[3] < 1.0 and report.peak[3] == pytest.approx(3000.0)
     assert report.residual[2] == np.abs(runs[2].Gamma[runs[2].t >= 4.0]).max()
     lines = repr(report).splitlines()
-    assert lines[0].startswith("t free  stopped at 0.18 s (the speed fell below 1 mm/s): the command "
+    assert lines[0].startswith("t free  stopped at 0.00 s (outside the tire model's range: an axle's "
+                               "slip angle passed 90°): the command "
                                f"needed up to {np.degrees(report.peak[0]):.0f}° of trailer steering")
     assert "at its limit for" in lines[1] and "|Γ| after 4 s" in lines[1]
     assert "kN·m of yaw moment" in lines[2] and "at its limit" not in lines[2]

@@ -591,3 +591,84 @@ def test_true_is_not_a_speed_or_a_number(params, bad):
         simulate(params, bad, 1.0)
     with pytest.raises(ValueError, match="t_end.*True/False"):
         simulate(params, 30.0, bad)
+
+
+# -- issue 26: runs outside the tire model's range stop and say so -----------------------------------
+
+
+def _slip_angles_from_geometry(run: SimulationResult, k: int) -> np.ndarray:
+    """The three axles' slip angles at output ``k`` [rad], from ground-frame rigid-body velocities
+    (written here independently of labkit's car-frame formulas)."""
+    p = run.params
+    vx, vy, r, dg, G_, _, _, psi = run.y[k]
+    psi_t = psi + G_
+    e_c, n_c = np.array([np.cos(psi), np.sin(psi)]), np.array([-np.sin(psi), np.cos(psi)])
+    e_t, n_t = np.array([np.cos(psi_t), np.sin(psi_t)]), np.array([-np.sin(psi_t), np.cos(psi_t)])
+    v_c = vx * e_c + vy * n_c
+
+    def spin(w, arm):  # ω ẑ × arm
+        return w * np.array([-arm[1], arm[0]])
+
+    v_front = v_c + spin(r, p.l1c * e_c)
+    v_rear = v_c + spin(r, -p.l2c * e_c)
+    v_axle_t = v_c + spin(r, -p.l3c * e_c) + spin(r + dg, -(p.l1t + p.l2t) * e_t)
+
+    def slip(v, e, n, steer):
+        return steer - math.atan2(v @ n, abs(v @ e))
+
+    return np.array([slip(v_front, e_c, n_c, run.delta_f[k]), slip(v_rear, e_c, n_c, 0.0),
+                     slip(v_axle_t, e_t, n_t, run.delta_t[k])])
+
+
+@pytest.fixture(scope="module")
+def strong_trailer_gain(params, model):
+    v = labkit.critical_speed(model, params).vx + 3.0
+    return v, labkit.lqr.design(model, params, v, "delta_t", [1, 100, 100, 1e4])
+
+
+def test_unlimited_trailer_steering_stops_outside_the_tire_range(params, strong_trailer_gain):
+    """A 15° release under a strong trailer-steering gain with no limit commands a steering angle
+    beyond any tire's range at once: the run stops there with status and message saying so."""
+    v, design = strong_trailer_gain
+    r = simulate(params, v, 8.0, feedback=design, Gamma0=math.radians(15.0))
+    assert r.status == "tire_range"
+    assert r.t_stop < 0.1
+    slips = _slip_angles_from_geometry(r, len(r.t) - 1)
+    assert np.abs(slips).max() > labkit.simulation.MAX_SLIP_ANGLE
+    assert np.argmax(np.abs(slips)) == 2  # the trailer's axle
+    assert r.message.startswith("outside the tire model's range: the trailer axle's slip angle")
+    assert "90 deg" in r.message and "tire='saturating'" in r.message
+    assert f"{r.t_stop:.4f}" in r.message
+    # the legend of a plot says it in the same words
+    from labkit.plots.simulation import _labels
+    assert _labels([r], ["δt"]) == [f"δt (outside the tire model's range at {r.t_stop:.2f} s)"]
+
+
+def test_runs_inside_the_tire_range_are_not_stopped(params, strong_trailer_gain):
+    """The same release with the steering limited to 5°, and with the saturating tire (whose force
+    is bounded) unlimited: no stop; every slip angle of the limited run stays below the bound."""
+    v, design = strong_trailer_gain
+    held = simulate(params, v, 3.0, feedback=design, Gamma0=math.radians(15.0),
+                    limits={"delta_t": math.radians(5.0)})
+    assert held.status == "end_time"
+    worst = max(np.abs(_slip_angles_from_geometry(held, k)).max() for k in range(0, len(held.t), 5))
+    assert 0.2 < worst < labkit.simulation.MAX_SLIP_ANGLE  # it does slip (>11°), within the range
+    sat = simulate(params, v, 1.0, feedback=design, Gamma0=math.radians(15.0), tire="saturating")
+    assert sat.status != "tire_range"
+
+
+def test_a_jackknife_is_still_a_jackknife(params):
+    """The jackknife stop comes before the tire-range stop (the trailer slips about 50° then)."""
+    r = simulate(params.with_trailer_com(-1.5), 35.0, 20.0, Gamma0=0.05)
+    assert r.status == "jackknife"
+    assert np.abs(_slip_angles_from_geometry(r, len(r.t) - 1)).max() < labkit.simulation.MAX_SLIP_ANGLE
+
+
+def test_slip_angles_of_the_stop_agree_with_the_geometry(params):
+    """labkit's slip-angle function (the one the stop and the tire forces use) agrees with the
+    ground-frame computation at every 20th point of a swinging run."""
+    r = simulate(params, 33.0, 6.0, delta_f=course_sine_steer, delta_t=0.02)
+    slips = _simcore.slip_angle_function(params)
+    for k in range(0, len(r.t), 20):
+        ours = slips(*r.y[k, :5], r.delta_f[k], r.delta_t[k])
+        np.testing.assert_allclose(ours, _slip_angles_from_geometry(r, k), atol=1e-12)
