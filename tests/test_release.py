@@ -580,3 +580,30 @@ def test_a_release_with_variants_gives_each_student_their_own_parameters(tmp_pat
     assert text.startswith(f"Parameters of student Ann_Lee: variant {number} of 500")
     mc = variants.variant(number).params.mc
     assert any(line.split()[:4] == ["mc", "kg", "1700", f"{mc:g}"] for line in text.splitlines())
+
+
+# -- issue 26: the release's own environment.md, for students ---------------------------------------
+
+
+def test_student_environment_names_what_the_code_reads():
+    """The students' set-up page names the variable and the file the code really reads the id
+    from, and each way of running the notebooks; none of the instructors' material."""
+    from labkit import variants
+    from labkit.instructor.release import STUDENT_ENVIRONMENT as text
+
+    assert f"`{variants.STUDENT_VARIABLE}`" in text and f"LABKIT_STUDENT=" in text
+    assert f"notebooks/{variants.STUDENT_FILE}" in text
+    for way in ("JupyterLab", "JupyterHub", "VS Code", "papermill", "nbclient", "nbconvert"):
+        assert way in text, way
+    for instructor_only in ("nbgrader", "bubblewrap", "bwrap", "pytest", ".ci/", "labkit grade",
+                            "labkit release", "labkit variants", "well under a minute"):
+        assert instructor_only not in text, instructor_only
+
+
+def test_release_has_the_student_environment_not_the_instructors(release):
+    from labkit.instructor.release import STUDENT_ENVIRONMENT
+
+    shipped = (release / "environment.md").read_text(encoding="utf-8")
+    assert shipped == STUDENT_ENVIRONMENT
+    sources = (ROOT / "environment.md").read_text(encoding="utf-8")
+    assert "nbgrader" in sources and shipped != sources  # the instructors' page stays in the sources

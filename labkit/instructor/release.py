@@ -65,6 +65,70 @@ _STRIPPED: dict[str, tuple[str, bool]] = {
         True),
 }
 
+#: the release's environment.md: for students only (the sources' environment.md is for
+#: instructors and developers and is not copied)
+STUDENT_ENVIRONMENT = """\
+# Setting up and running the notebooks
+
+You need **Python 3.11 or newer**. Everything installs from PyPI; nothing is compiled.
+
+## JupyterLab on your own computer (recommended)
+
+In this folder:
+
+```bash
+python3 -m venv .venv
+.venv/bin/pip install -c constraints.txt -e .
+.venv/bin/jupyter lab notebooks
+```
+
+On Windows the programs are in `.venv\\Scripts\\` instead of `.venv/bin/`. With conda:
+`conda create -n labkit python=3.11 pip`, `conda activate labkit`, then the same `pip install`
+line (install everything with pip, so the widget packages keep matching versions). Start
+JupyterLab again later with `.venv/bin/jupyter lab notebooks`; as root (some containers) add
+`--allow-root`.
+
+## A JupyterHub of your course
+
+Open the release's `notebooks/` folder on the hub and pick the kernel your course says (it has
+labkit installed). Your id is taken from the hub's user name, so nothing is asked.
+
+## VS Code
+
+Install the Python and Jupyter extensions, create the environment as above, open a notebook and
+choose `.venv` as its kernel (*Select Kernel*, top right). The sliders work there too.
+
+## Your student id
+
+In a course where everyone gets their own variant of the parameters, the first notebook you run
+asks once for your student id (the one you submit under) and keeps it in
+`notebooks/car_trailer_student.txt`; later notebooks read it from there. Where nothing can be
+typed into a prompt (papermill, nbclient, `jupyter nbconvert --execute`, some editors), give the
+id in the environment variable `LABKIT_STUDENT` instead:
+
+```bash
+LABKIT_STUDENT="your id" .venv/bin/jupyter nbconvert --to notebook --execute notebooks/03-stability.ipynb
+LABKIT_STUDENT="your id" papermill notebooks/03-stability.ipynb out.ipynb
+```
+
+(on Windows: `set LABKIT_STUDENT=your id` first). The id you give there is the one the
+notebooks' checks use, so give the id you submit under.
+
+## Running notebooks
+
+Run each notebook from the top (*Run → Run All Cells*), 01 to 05 in order: 01 and 02 save
+what the later ones read. A notebook takes from a few seconds to a minute or two, depending on
+the computer (the animations and the parameter maps take longest).
+
+## When the sliders do not show
+
+If you see text like `interactive(children=...` or "Error displaying widget": install into the
+environment that runs JupyterLab (`pip install -c constraints.txt ipywidgets jupyterlab_widgets`),
+restart JupyterLab itself (not only the kernel), reload the page and run the notebook again. A
+notebook shown as "not trusted" runs its figures' controls (the animation's buttons) only after
+*File → Trust Notebook* or a fresh run.
+"""
+
 _README = """\
 # Car–trailer lab: student notebooks
 
@@ -342,11 +406,9 @@ def _build(out: Path, root: Path) -> None:
         for nb in source_notebooks(root):
             shutil.copy2(released / nb.name, out / "notebooks" / nb.name)
     write_package(out, root / "labkit")
-    env = root / "environment.md"
-    if not env.is_file():
-        raise InstructorError(f"{env} is missing; the release needs it to tell students how to "
-                              "set up Python")
-    shutil.copy2(env, out / "environment.md")
+    # the students' own set-up page; the sources' environment.md is the instructors' and
+    # developers' (nbgrader, the sandbox, the tests) and stays there
+    (out / "environment.md").write_text(STUDENT_ENVIRONMENT, encoding="utf-8")
     if (root / "constraints.txt").is_file():  # environment.md installs with -c constraints.txt
         shutil.copy2(root / "constraints.txt", out / "constraints.txt")
     (out / "pyproject.toml").write_text(_pyproject(root), encoding="utf-8")
