@@ -131,3 +131,30 @@ def test_linear_vs_nonlinear_single_pair_legend_names_the_models(params):
     lin = simulate_linear(model, params, 30.0, 4.0, delta_f=course_sine_steer)
     legend = [t.get_text() for t in lp.plot_linear_vs_nonlinear(nl, lin)["legend"].get_texts()]
     assert legend == ["nonlinear model", "linear model"]
+
+
+# -- issue 26: the top view's legend names what fills the picture -------------------------------------
+
+
+@pytest.mark.parametrize("frame", ["car", "ground"])
+def test_top_view_legend_names_the_outlines(runs, frame):
+    """The outlines of car and trailer (what the eye sees) have legend entries in their colours,
+    first; the thin paths and the drawbar come after; the legend hides no outline."""
+    from labkit.plots.legend import legend_covers
+    from labkit.plots.simulation import CAR_COLOR, TRAILER_COLOR
+
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    out = lp.plot_top_view(runs[1], ax=ax, every=1.0, frame=frame)
+    legend = ax.get_legend()
+    texts = [t.get_text() for t in legend.get_texts()]
+    assert texts[:2] == ["car, every 1 s", "trailer, every 1 s"], texts
+    assert {"car CoM path", "trailer CoM path", "drawbar"} <= set(texts[2:])
+    handles = legend.legend_handles
+    for handle, color in zip(handles[:2], (CAR_COLOR, TRAILER_COLOR)):
+        np.testing.assert_allclose(handle.get_edgecolor()[:3], matplotlib.colors.to_rgb(color))
+    fig.canvas.draw()
+    car, trailer, _ = out["outlines"][-1]
+    assert car.get_label() == texts[0] and trailer.get_label() == texts[1]
+    inside = legend.get_window_extent().overlaps(ax.get_window_extent())
+    assert not (inside and legend_covers(legend.get_window_extent(), ax))
+    plt.close(fig)

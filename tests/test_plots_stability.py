@@ -39,7 +39,7 @@ def test_plot_damping_draws_every_mode_and_the_critical_speed(setup):
     vline, text = art["critical"]
     assert vline.get_xdata()[0] == crit.vx
     assert f"{crit.vx:.1f}" in text.get_text() and "oscillatory" in text.get_text()
-    assert "m/s" in ax.get_xlabel() and "km/h" in art["kmh_axis"].get_xlabel()
+    assert "m/s" in ax.get_xlabel() and art["kmh_axis"].labkit_unit.get_text() == "km/h"
     assert ax.get_legend() is not None
     plt.close(fig)
 
@@ -113,4 +113,49 @@ def test_plot_locus_zooms_on_the_slow_modes(setup):
     assert ax.get_xlim() == (-10, 2)
     slow = sweep.eigenvalues[(sweep.eigenvalues.real >= -10)]
     assert ax.get_ylim()[1] >= np.abs(slow.imag).max()
+    plt.close(fig)
+
+
+# -- issue 26: panel titles stand clear of the km/h axis ----------------------------------------------
+
+
+def test_panel_titles_stand_clear_of_the_kmh_axis(setup):
+    """Notebook 04's two panels, each titled: after drawing, no title overlaps any text of the km/h
+    axis (its numbers, its unit), and no axis label sits between a title and the numbers (the
+    label stacked under the title read as one block with it); the unit is shown, in the figure."""
+    model, params, _ = setup
+    speeds = np.linspace(1, 50, 100)
+    cases = {"CoM over the axle, $l_{2,t}$ = 0": params,
+             "CoM 0.65 m ahead of the axle, $l_{2,t}$ = 0.65 m": params.with_trailer_com(0.65)}
+    fig, axes = plt.subplots(1, 2, figsize=(13, 4.2), sharey=True)
+    arts = []
+    for ax, (title, p) in zip(axes, cases.items()):
+        arts.append(plot_damping(labkit.stability_sweep(model, p, speeds), ax=ax))
+        ax.set_title(title, fontsize=10)
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    pad = 2.0 * fig.dpi / 72  # 2 pt of air at least
+    for ax, art in zip(axes, arts):
+        kmh = art["kmh_axis"]
+        title = ax.title.get_window_extent(renderer)
+        numbers = [t.get_window_extent(renderer) for t in kmh.xaxis.get_ticklabels()
+                   if t.get_visible() and t.get_text()]
+        numbers = [b for b in numbers  # the ones drawn: ticks inside the axes' speed range
+                   if ax.bbox.x0 - 1 <= 0.5 * (b.x0 + b.x1) <= ax.bbox.x1 + 1]
+        unit = kmh.labkit_unit
+        assert unit.get_visible() and unit.get_text() == "km/h"
+        unit_box = unit.get_window_extent(renderer)
+        assert numbers
+        for box in [*numbers, unit_box]:
+            assert not title.padded(pad).overlaps(box), (ax.get_title(), box)
+        # the unit stands beside the numbers (same row, right of the last one), inside the figure
+        assert unit_box.x0 >= max(b.x1 for b in numbers)
+        assert abs(unit_box.y0 - min(b.y0 for b in numbers)) < 3 * pad
+        assert fig.bbox.contains(unit_box.x1, unit_box.y1)
+        # nothing of the km/h axis between the title and its numbers
+        label = kmh.xaxis.label
+        if label.get_visible() and label.get_text():
+            box = label.get_window_extent(renderer)
+            assert not (box.x1 > title.x0 and box.x0 < title.x1 and box.y0 >= max(b.y1 for b in numbers)), \
+                f"an axis label ({label.get_text()!r}) sits under the title {ax.get_title()!r}"
     plt.close(fig)

@@ -354,3 +354,45 @@ def test_bad_numbers_are_refused_before_any_work(model, params, monkeypatch, kw,
 def test_numpy_numbers_are_numbers_for_the_display(model, params):
     panel = TrailerExplorer(model, params, dpi=np.float32(48), pixel_ratio=np.int64(2), delay=0)
     assert panel.figure.get_dpi() == 96.0 and panel.errors == []
+
+
+# -- issue 26: the explorer's damping curves have a legend --------------------------------------------
+
+
+@pytest.mark.parametrize("moves", [{}, {"l2t": 0.6}, {"l2t": 0.6, "trailer_scale": 2.0}])
+def test_explorer_legend_names_each_curve_shown(model, params, moves):
+    """One entry per curve drawn, named as notebook 04's static plot names it (the modes of the
+    current sweep, "same ζ, one curve" for coinciding ones), on the very line it names, and placed
+    where it hides no curve when there is such a place."""
+    from labkit.plots.legend import LOCATIONS, legend_covers
+    from labkit.plots.stability import coinciding_modes, mode_name
+
+    panel = TrailerExplorer(model, params)
+    for key, value in moves.items():
+        panel.sliders[key].value = value
+    sweep = panel.sweep
+    legend = panel._legend
+    assert legend is not None and legend.axes is panel._modes[0].axes
+    texts = [t.get_text() for t in legend.get_texts()]
+    groups = coinciding_modes(sweep.damping)
+    assert sorted(texts) == sorted(mode_name(g) for g in groups)
+    by_name = {mode_name(g): g for g in groups}
+    for handle, text in zip(legend.legend_handles, texts, strict=True):
+        line = next(l for l in panel._modes if l.get_color() == handle.get_color()
+                    and len(l.get_xdata()) and np.isfinite(l.get_ydata()).all())
+        np.testing.assert_allclose(line.get_ydata(), sweep.damping[:, by_name[text][0]], atol=1e-9)
+    assert panel.errors == []
+    # it is drawn: the panel's picture changes where the legend is when the legend is hidden
+    png = panel.png()
+    legend.set_visible(False)
+    panel._touch(0)
+    panel._render()
+    assert panel.png() != png
+    # it hides no curve, unless every place inside would (a divergent case fills the axes: ζ = 1
+    # along the top, −1 along the bottom, the jump between them, the oscillatory curve)
+    ax = legend.axes
+    if legend_covers(legend.get_window_extent(), ax):
+        handles, labels = legend.legend_handles, texts
+        for loc in LOCATIONS:
+            trial = ax.legend(handles, labels, loc=loc, fontsize=8)
+            assert legend_covers(trial.get_window_extent(), ax), f"{loc} was free"

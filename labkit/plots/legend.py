@@ -13,7 +13,7 @@ import numpy as np
 from matplotlib.collections import PathCollection
 from matplotlib.layout_engine import ConstrainedLayoutEngine
 from matplotlib.lines import Line2D
-from matplotlib.patches import Rectangle
+from matplotlib.patches import Polygon, Rectangle
 from matplotlib.transforms import Bbox
 
 __all__ = ["place_legend", "legend_covers", "data_points"]
@@ -66,8 +66,8 @@ def data_points(ax: Any) -> np.ndarray:
     """Display coordinates [px] of everything a legend must not cover, shape (n, 2).
 
     Markers of every line, points every 2 px along every drawn line segment, the offsets of
-    scatter plots, the outline of every bar, and the corners and centre of each text inside the
-    axes.
+    scatter plots, the outline of every bar and of every polygon (the top view's bodies), and
+    the corners and centre of each text inside the axes.
     """
     points = []
     trans_data = ax.transData
@@ -92,6 +92,11 @@ def data_points(ax: Any) -> np.ndarray:
             if b.width > 0 and b.height > 0:
                 corners = np.array([[b.x0, b.y0], [b.x1, b.y0], [b.x1, b.y1], [b.x0, b.y1], [b.x0, b.y0]])
                 points += [_along(corners), np.array([[0.5 * (b.x0 + b.x1), 0.5 * (b.y0 + b.y1)]])]
+    for patch in ax.patches:  # outlines (the top view's car and trailer): every 2 px along them
+        if isinstance(patch, Polygon) and patch.get_visible() and patch.get_transform() == trans_data:
+            xy = np.asarray(patch.get_xy(), float)
+            if len(xy):
+                points.append(_along(trans_data.transform(np.vstack([xy, xy[:1]]))))
     axes_box = ax.get_window_extent()
     for text in ax.texts:
         if text.get_visible() and text.get_text():

@@ -190,9 +190,10 @@ def plot_top_view(
     co_moving = frame == "car"
     sx = result.X if co_moving else np.zeros_like(result.X)
     sy = result.Y if co_moving else np.zeros_like(result.Y)
-    (car_path,) = ax.plot(result.X - sx, result.Y - sy, color=CAR_COLOR, lw=1.2, label="car CoM")
+    (car_path,) = ax.plot(result.X - sx, result.Y - sy, color=CAR_COLOR, lw=1.2,
+                          label="car CoM path")
     (trailer_path,) = ax.plot(result.X_t - sx, result.Y_t - sy, color=TRAILER_COLOR, lw=1.2,
-                              label="trailer CoM")
+                              label="trailer CoM path")
     times = np.arange(0.0, result.t_stop, every)
     idx = sorted({*np.searchsorted(result.t, times).tolist(), len(result.t) - 1})
     outlines = []
@@ -207,13 +208,22 @@ def plot_top_view(
         ax.add_patch(car)
         ax.add_patch(trailer)
         (bar,) = ax.plot(*(shapes["drawbar"] - dx).T, color="0.3", lw=0.9, alpha=alpha,
-                         label="drawbar" if n == 0 else "_drawbar")
+                         label="_drawbar")
         outlines.append((car, trailer, bar))
+    # the legend names what fills the picture, the outlines, first (the darkest, the last one,
+    # stands for them all), then the thin paths and the drawbar
+    last_car, last_trailer, last_bar = outlines[-1]
+    last_car.set_label(f"car, every {every:g} s")
+    last_trailer.set_label(f"trailer, every {every:g} s")
+    last_bar.set_label("drawbar")
     ax.set_aspect(aspect, adjustable="datalim")
     ax.set_xlabel("$X - X_c(t)$ [m] (a frame moving with the car's CoM)" if co_moving else "$X$ [m]")
     ax.set_ylabel("$Y - Y_c(t)$ [m] (left)" if co_moving else "$Y$ [m] (left)")
     ax.grid(True, alpha=0.3)
-    place_legend(ax, fontsize=8)
+    ax.apply_aspect()  # the limits true scale gives, so the legend is placed where they put the data
+    # three columns: a wide, low box fits above or below the bodies
+    place_legend(ax, fontsize=8, ncol=3,
+                 handles=[last_car, last_trailer, last_bar, car_path, trailer_path])
     return {"ax": ax, "car_path": car_path, "trailer_path": trailer_path, "outlines": outlines}
 
 

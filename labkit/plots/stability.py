@@ -76,8 +76,7 @@ def plot_damping(
     modes = [None] * sweep.damping.shape[1]
     for group in groups:
         first = group[0]
-        name = (f"mode {first + 1}" if len(group) == 1 else
-                f"modes {', '.join(str(j + 1) for j in group)} (same ζ, one curve)")
+        name = mode_name(group)
         if label:
             name = f"{label}: {name}"
         for k in group:
@@ -104,14 +103,36 @@ def plot_damping(
 
 def damping_over_speed_axes(ax: Axes, ylabel: str, ylim: tuple[float, float]) -> Any:
     """Label ``ax`` for a damping ratio over speed (m/s), grid it and add the km/h axis on top,
-    which is returned (as :func:`plot_damping` and ``plots.plot_min_damping`` draw)."""
+    which is returned (as :func:`plot_damping` and ``plots.plot_min_damping`` draw).
+
+    The km/h axis has no label line of its own above its numbers: its unit, "km/h", stands at
+    the right end of the row of numbers (the returned axis's ``labkit_unit``, a Text).  A title
+    set on ``ax`` (a panel's name) then sits right above the numbers, where matplotlib puts a
+    title, instead of being stacked over an axis label it would read as one block with.
+    """
     ax.set_xlabel("speed $v_x$ [m/s]")
     ax.set_ylabel(ylabel)
     ax.set_ylim(*ylim)
     ax.grid(True, alpha=0.3)
     kmh = ax.secondary_xaxis("top", functions=(lambda v: v * 3.6, lambda k: k / 3.6))
-    kmh.set_xlabel("speed [km/h]")
+
+    def number_row(renderer):  # the box of the km/h numbers, found when the figure is drawn
+        box = kmh.xaxis.get_tightbbox(renderer)
+        return box if box is not None and np.isfinite(box.bounds).all() else ax.bbox
+
+    size = kmh.xaxis.get_ticklabels()[0].get_fontsize() if kmh.xaxis.get_ticklabels() else None
+    kmh.labkit_unit = ax.annotate("km/h", xy=(1.0, 0.0), xycoords=number_row, xytext=(4, 0),
+                                  textcoords="offset points", ha="left", va="bottom",
+                                  fontsize=size, annotation_clip=False)
     return kmh
+
+
+def mode_name(group: list[int]) -> str:
+    """The legend entry of a curve drawn for the modes ``group`` (column indices, from 0):
+    "mode 2", or "modes 2, 3 (same ζ, one curve)" for modes whose curves coincide."""
+    if len(group) == 1:
+        return f"mode {group[0] + 1}"
+    return f"modes {', '.join(str(j + 1) for j in group)} (same ζ, one curve)"
 
 
 def mode_colors(sweep: StabilitySweep) -> list[str]:

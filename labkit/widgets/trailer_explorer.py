@@ -12,7 +12,8 @@ from matplotlib.figure import Figure
 from .. import _validate as V
 from ..linear_model import LinearModel
 from ..params import Params
-from ..plots.stability import MODE_COLORS, coinciding_modes, plot_damping, plot_locus
+from ..plots.legend import LOCATIONS, legend_covers
+from ..plots.stability import MODE_COLORS, coinciding_modes, mode_name, plot_damping, plot_locus
 from ..stability import CriticalSpeed, critical_speed, damping_ratio, stability_sweep
 from .panel import (
     DPI,
@@ -134,6 +135,7 @@ class TrailerExplorer(Panel):
             [stability_sweep(model, c, self._speeds).eigenvalues for c in corners], self.LOCUS_XLIM)
         figure = Figure(figsize=(10.0, 3.6), layout="constrained")
         self._build(figure)
+        self._legend = None  # made by each sweep update (its entries follow the curves)
         super().__init__(sliders, figure, css_class="labkit-trailer-explorer",
                          dynamic=[[*self._modes, self._crit_line, self._crit_text, self._locus],
                                   [self._vx_line, self._vx_dots, self._marks]],
@@ -184,16 +186,28 @@ class TrailerExplorer(Panel):
         self._marked = np.sort_complex(
             stability_sweep(self.model, self._params, [values["vx"]]).eigenvalues[0])
         self._draw_marks(values["vx"])
+        # the legend goes where it hides no curve and no mark: placed anew with a new sweep, and
+        # moved when a vx move brings the marks under it
+        if changed & {"l2t", "trailer_scale"} or legend_covers(self._legend.get_window_extent(),
+                                                                self._legend.axes):
+            self._draw_legend(self._shown)
+            self._touch(0)
 
     def _draw_sweep(self) -> None:
         sweep, crit = self._sweep, self._critical
         # one line per visible curve (modes with the same ζ at every speed are one curve), each
         # on the line (and so in the colour) whose curve it continues
-        curves = [sweep.damping[:, group[0]] for group in coinciding_modes(sweep.damping)]
+        groups = coinciding_modes(sweep.damping)
+        curves = [sweep.damping[:, group[0]] for group in groups]
         drawn = [np.asarray(line.get_ydata(), float) for line in self._modes]
         nan = np.full(len(sweep.speeds), np.nan)
+        names = {id(curve): mode_name(group) for curve, group in zip(curves, groups, strict=True)}
+        shown = []
         for line, curve in zip(self._modes, _continue_curves(drawn, curves), strict=True):
             line.set_data(sweep.speeds, nan if curve is None else curve)
+            if curve is not None:
+                shown.append((line, names[id(curve)]))
+        self._shown = shown
         if crit is None:
             text = f"stable up to {self.v_max:g} m/s"
             self._crit_line.set_xdata([np.nan, np.nan])
@@ -207,6 +221,26 @@ class TrailerExplorer(Panel):
         self._set_readout(text)
         eig = sweep.eigenvalues
         self._locus.set_offsets(np.column_stack([eig.real.ravel(), eig.imag.ravel()]))
+
+    def _draw_legend(self, shown: list) -> None:
+        """The damping curves' legend, made anew for the curves now shown (their number and
+        names change with the sliders), in the first place where it hides none of them."""
+        ax = self._modes[0].axes
+        # in the order the static plot of notebook 04 lists them: by mode number
+        shown = sorted(shown, key=lambda item: int(item[1].split()[1].rstrip(",")))
+        handles, labels = [line for line, _ in shown], [name for _, name in shown]
+        legend = None
+        for loc in (*LOCATIONS, "best"):
+            legend = ax.legend(handles, labels, loc=loc, fontsize=8, framealpha=0.9)
+            if loc == "best" or not legend_covers(legend.get_window_extent(), ax):
+                break
+        legend.set_animated(True)  # drawn with the curves, over the cached static picture
+        layer = self._layers[0] if hasattr(self, "_layers") else None
+        if layer is not None:
+            if self._legend in layer:
+                layer.remove(self._legend)
+            layer.append(legend)
+        self._legend = legend
 
     def _draw_marks(self, vx: float) -> None:
         eig = self._marked
