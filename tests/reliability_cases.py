@@ -757,6 +757,19 @@ def _short_run(env: Env) -> Any:
 SW, HANG, UNCLEAR, EXTRA = "silently wrong", "hang", "unclear", "(added)"
 E6a = checks.check_critical_speed_estimate
 
+# -- issue 26, tire range --
+def _release_unlimited(env: Env, **kw: Any) -> Any:
+    """A 15° hitch release under a strong trailer-steering gain, no steering limit."""
+    v = env.crit.vx + 3.0
+    design = lqr.design(env.model, env.params, v, "delta_t", [1, 100, 100, 1e4])
+    return labkit.simulate(env.params, v, 2.0, feedback=design, Gamma0=np.radians(15.0), **kw)
+
+
+def _stopped_outside_tire_range(run: Any, env: Env) -> bool:
+    return (run.status == "tire_range" and run.t_stop < 0.1
+            and "outside the tire model's range" in run.message and "trailer axle" in run.message)
+
+
 CASES: list[Case] = [
     # -- silently wrong -----------------------------------------------------------------------
     Case("6a_speeds_high_to_low", SW, lambda e: E6a(e.crit.vx, e.model, e.params,
@@ -1200,6 +1213,12 @@ CASES: list[Case] = [
          Refusal(TypeError, ("folder must be a folder name", "int 5"))),
     Case("variant_float_shows_value", UNCLEAR, lambda e: V.variant(2.5),
          Refusal(TypeError, ("variant: number must be a whole number", "2.5"))),
+    # -- issue 26, tire range --
+    Case("simulate_steering_beyond_tire_range", SW, lambda e: _release_unlimited(e),
+         Answer(_stopped_outside_tire_range, "stops at once: the trailer axle's slip passes 90°")),
+    Case("simulate_saturating_tire_no_range_stop", EXTRA,
+         lambda e: _release_unlimited(e, tire="saturating"),
+         Answer(lambda run, e: run.status != "tire_range", "the bounded tire has no range stop")),
 ]
 
 
