@@ -342,8 +342,9 @@ def simulate(params: Params, v0: float, t_end: float, **options: Any) -> Simulat
         alphas = [abs(a) for a in slip_angles(t, y)]
         k = int(np.argmax(alphas))
         return (f"outside the tire model's range: the {_AXLES[k]} axle's slip angle reached "
-                f"{math.degrees(alphas[k]):.1f} deg at t = {t:.4f} s (the linear tire law F = 2 k "
-                f"alpha holds only up to {math.degrees(MAX_SLIP_ANGLE):g} deg, see "
+                f"{math.degrees(alphas[k]):.1f} deg at t = {t:.4f} s (past "
+                f"{math.degrees(MAX_SLIP_ANGLE):g} deg the wheel moves backwards against its heading "
+                "and the linear law F = 2 k alpha can put energy in; see "
                 "labkit.simulation.MAX_SLIP_ANGLE); limit the steering or use tire='saturating'")
 
     return _run(rhs, u_fn, breaks, y0, params=params, t_end=t_end, options=opts, stop=stop,
