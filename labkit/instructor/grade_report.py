@@ -20,6 +20,10 @@ Written next to ``grades.csv``:
   (:mod:`~labkit.instructor.copies`: the similarity and what was compared); each is also listed
   under integrity;
 * ``grading_students.csv`` — each student's folder, total and status;
+* with ``--roster`` or ``--duedate``: a "Roster and due date" section (who is on the roster
+  without a submission, who handed in without being on it, who was late and by how much) and
+  ``grading_roster.csv``, ``grades_canvas.csv``, ``grades_moodle.csv``
+  (:mod:`~labkit.instructor.lms_export`);
 * ``grading_scores.png`` — the per-task score distribution;
 * ``grading_report.md`` and ``grading_report.html`` — all of it on one page.
 """
@@ -104,6 +108,7 @@ class ClassReport:
     not_imported: tuple[Refused, ...] = ()                   # folders under DIR not imported, why
     copies: tuple[Copy, ...] = ()                            # possible copies, per answer cell
     bounds: tuple[str, ...] = ()    # how the sandboxes as a whole were bounded (sandbox.bounds)
+    roster: object = None   # lms_export.RosterReport: roster, due date, missing/unknown/late students
 
     def not_graded(self, student: str, notebook: str) -> bool:
         """True when a set-up problem makes this notebook's scores meaningless."""
@@ -346,10 +351,11 @@ def copied_cell_notes(released, submitted) -> list[tuple[str, str]]:
 def locked_cell_changes(released, submitted) -> list[tuple[str, str]]:
     """Locked cells the student really changed: (grade_id, what) for each.
 
-    nbgrader compares checksums and warns for every check cell with hidden tests, even for an
-    untouched release (jupyter/nbgrader#1961); comparing the cell's source and grading metadata
-    with the released cell shows which of those warnings are real.  Of a copied cell, the copy
-    that is graded (:func:`copied_cell_notes`) is compared.
+    nbgrader compares checksums and warns for a changed locked cell; for a cell with hidden tests
+    it warns even for an untouched release (jupyter/nbgrader#1961: the gradebook's checksum is
+    taken before they are removed), which labkit's check cells no longer have.  Comparing the
+    cell's source and grading metadata with the released cell says what changed.  Of a copied
+    cell, the copy that is graded (:func:`copied_cell_notes`) is compared.
     """
     from .gradebook import copied_cells
 
