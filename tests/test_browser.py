@@ -333,16 +333,24 @@ _JS_PLAYER_FRAME = """(index) => {
 
 def _click_players(page, deadline: lab.Deadline) -> list[dict]:
     """Click each animation player's ▶ with a real mouse event, as a person would: scroll it
-    into view, press and release the mouse at the centre of the button's box (no JavaScript
-    call), and see whether the frame advances within 3 s; then pause it again."""
+    into view and wait until it stays put inside the window (JupyterLab may still lay out the
+    cells above it), press and release the mouse at the centre of the button's box (no
+    JavaScript call), and see whether the frame advances within 3 s; then pause it again."""
     out = []
     players = page.locator(".animation")
+    height = page.viewport_size["height"]
     for k in range(players.count()):
         play = players.nth(k).locator("button[title=Play]")
         record: dict = {"player": k}
         try:
-            play.scroll_into_view_if_needed(timeout=deadline.ms(10))
-            box = play.bounding_box()
+            box = None
+            for _ in range(20):
+                play.scroll_into_view_if_needed(timeout=deadline.ms(10))
+                first = play.bounding_box()
+                page.wait_for_timeout(250)
+                box = play.bounding_box()
+                if box == first and box["y"] >= 0 and box["y"] + box["height"] <= height:
+                    break
             record["box"] = box
             before = page.evaluate(_JS_PLAYER_FRAME, k)
             # what a person's pointer would hit there: the button (or its icon), nothing on top
