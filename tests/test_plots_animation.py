@@ -161,3 +161,25 @@ def test_a_rendered_outline_is_where_the_geometry_says(diverging):
     centre = ground.mean(axis=0) - view.mean(axis=0) * anim.zoom[k]
     assert np.allclose(view * anim.zoom[k] + centre, ground)
     assert Path(view).contains_point(view.mean(axis=0))
+
+
+# -- issue 26: a real click on ▶ starts the animation in JupyterLab -----------------------------------
+
+
+def test_presses_on_the_player_stay_with_the_player(params):
+    """The player's HTML keeps mouse presses from reaching JupyterLab's cell handling (which could
+    move the ▶ between press and release, so the click never fired): a script after the player
+    stops mousedown and pointerdown at the player of the same id, after its buttons."""
+    import re
+
+    run = simulate(params, 20.0, 1.0)
+    html = lp.animate_top_view(run, fps=5).to_jshtml()
+    (anim_id,) = set(re.findall(r'id="_anim_img([0-9a-f]+)"', html))
+    assert f'onclick="anim{anim_id}.play_animation()"' in html  # matplotlib's player, as before
+    tail = html[html.index('title="Play"'):]
+    keep = tail[tail.index('getElementById("_anim_img'):]
+    assert keep.startswith(f'getElementById("_anim_img{anim_id}")')
+    assert 'closest(".animation")' in keep
+    for event in ("mousedown", "pointerdown"):
+        assert f'"{event}"' in keep
+    assert "stopPropagation()" in keep and "preventDefault" not in keep  # the click itself goes on

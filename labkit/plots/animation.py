@@ -278,9 +278,10 @@ class TopViewAnimation:
                  for n, frame in enumerate(self.frames_png())]
         modes = {f"{m}_checked": "checked" if m == default_mode else ""
                  for m in ("once", "loop", "reflect")}
+        anim_id = uuid.uuid4().hex
         return player.JS_INCLUDE + player.STYLE_INCLUDE + player.DISPLAY_TEMPLATE.format(
-            id=uuid.uuid4().hex, Nframes=len(lines), fill_frames="\n" + "".join(lines),
-            interval=int(round(1000.0 / self.fps)), **modes)
+            id=anim_id, Nframes=len(lines), fill_frames="\n" + "".join(lines),
+            interval=int(round(1000.0 / self.fps)), **modes) + _KEEP_CLICKS.replace("{id}", anim_id)
 
     def _repr_html_(self) -> str:
         return self.to_jshtml()
@@ -288,6 +289,25 @@ class TopViewAnimation:
     def __repr__(self) -> str:
         return (f"TopViewAnimation({len(self.frame_indices)} frames of a run to "
                 f"{self.result.t_stop:g} s, {self.fps:g} frames/s)")
+
+
+#: JupyterLab acts on a mouse press in a cell's output (it selects the cell, takes the focus and
+#: may scroll the notebook to it), so the button under the pointer can move away before the
+#: mouse is released, and the press and the release then land on different elements: no click,
+#: the ▶ does nothing (measured in notebook 04 in JupyterLab 4.6; calling play_animation()
+#: worked).  Presses on the player stay with the player: the buttons get their clicks.
+_KEEP_CLICKS = """
+<script language="javascript">
+  (function() {
+    var img = document.getElementById("_anim_img{id}");
+    var box = img && img.closest(".animation");
+    if (!box) return;
+    ["mousedown", "pointerdown"].forEach(function(type) {
+      box.addEventListener(type, function(event) { event.stopPropagation(); });
+    });
+  })()
+</script>
+"""
 
 
 def _outlines(result: SimulationResult) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
