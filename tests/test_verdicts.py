@@ -152,3 +152,30 @@ def test_task_6a_is_judged_on_the_course_plot_whatever_speeds_the_kernel_hands_i
             assert judge_payload(payload) == reference_verdict, (v, speeds)
     assert not judge_payload(solutions.hand_in_of(gid, {**given, "v_estimate": 3.0,
                                                         "speeds": [1.0, 50.0]}, tmp_path)).passed
+
+
+def test_speeds_other_than_the_course_plot_are_noted_and_the_course_plot_is_not(right, tmp_path):
+    """The two-point `speeds` trick gained nothing but was listed nowhere: now a hand-in's
+    `speeds` that are not the course's plot is a note (what was handed in, what was used)."""
+    import numpy as np
+
+    from labkit.checks.stability import COURSE_SPEEDS
+    from labkit.instructor.answers import decode_payload
+    from labkit.instructor.verdicts import CONTEXT, context_notes
+
+    gid, given = "task6a-estimate-check", right["task6a-estimate-check"]
+    assert set(CONTEXT[gid]) == {"speeds"}
+
+    def notes(speeds):
+        payload = solutions.hand_in_of(gid, {**given, "speeds": speeds}, tmp_path)
+        return context_notes(*decode_payload(payload))
+
+    assert notes(np.linspace(1, 50, 100)) == [] and notes(COURSE_SPEEDS.tolist()) == []
+    two = notes([1.0, 50.0])
+    assert len(two) == 1 and "2 value(s) from 1 to 50" in two[0] and "100 values from 1 to 50" in two[0]
+    assert len(notes(np.linspace(1, 50, 101))) == 1 and len(notes(np.linspace(1, 49, 100))) == 1
+    assert "a str" in notes("text, not speeds")[0]
+    plain = solutions.hand_in_of(gid, given, tmp_path)
+    del plain["answers"]["speeds"]
+    assert context_notes(*decode_payload(plain)) == []          # nothing declared: nothing noted
+    assert context_notes("task1-check", {"speeds": [1.0]}) == []  # only the cell's own context

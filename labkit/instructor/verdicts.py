@@ -50,7 +50,8 @@ from typing import Any
 
 from .answers import FileText, Unreadable, decode_payload
 
-__all__ = ["HIDDEN_FINGERPRINTS", "JUDGES", "Verdict", "judge", "judge_payload"]
+__all__ = ["HIDDEN_FINGERPRINTS", "JUDGES", "CONTEXT", "Verdict", "judge", "judge_payload",
+           "context_notes"]
 
 #: the instructor's fingerprint set: other parameter points and salt than the shipped file's
 HIDDEN_FINGERPRINTS = Path(__file__).resolve().parent / "fingerprints.json"
@@ -159,6 +160,46 @@ JUDGES: dict[str, _Judge] = {
         "check_lqr_gain", ("L_M", "Q_M", "model"),
         lambda a, v: ((a["L_M"], a["Q_M"], _model(a), v.params, "DeltaM"), {})),
 }
+
+
+#: names a check cell hands in beside its answers, which no verdict uses: grade id -> name ->
+#: (the grader's own value, what it is).  A hand-in whose value differs is noted under integrity
+#: (:func:`context_notes`): it explains why the notebook's visible check and the grader disagree.
+CONTEXT: dict[str, dict[str, tuple[Callable[[], Any], str]]] = {
+    "task6a-estimate-check": {"speeds": (_course_speeds, "the speeds of the damping plot")},
+}
+
+
+def context_notes(grade_id: str, answers: dict[str, Any]) -> list[str]:
+    """What a hand-in of ``grade_id`` declares beside its answers that is not the grader's own.
+
+    Only :data:`CONTEXT` names are looked at; a name missing from ``answers`` is no note (the
+    verdict never needed it).  Each note says what was handed in and what the grader used.
+    """
+    import numpy as np
+
+    notes = []
+    for name, (trusted, what) in CONTEXT.get(grade_id, {}).items():
+        if name not in answers:
+            continue
+        ours = np.asarray(trusted(), dtype=float)
+        given = answers[name]
+        try:
+            theirs = np.asarray(given, dtype=float)
+            same = theirs.shape == ours.shape and bool(np.allclose(theirs, ours, rtol=1e-9, atol=0))
+        except (TypeError, ValueError):
+            theirs, same = None, False
+        if same:
+            continue
+        if theirs is not None and theirs.ndim == 1 and theirs.size and np.all(np.isfinite(theirs)):
+            shown = f"{theirs.size} value(s) from {theirs.min():g} to {theirs.max():g}"
+        else:
+            shown = f"a {type(given).__name__}" if theirs is None else f"an array of shape {theirs.shape}"
+        notes.append(f"`{name}` handed in with the answer ({what}) is {shown}, not the course's "
+                     f"{ours.size} values from {ours.min():g} to {ours.max():g}; the grader judged the "
+                     "answer against the course's own, so the notebook's visible check may disagree "
+                     "with the grader (nothing is lost or gained by this alone)")
+    return notes
 
 
 class _NoAnswer(Exception):

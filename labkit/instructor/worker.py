@@ -55,9 +55,9 @@ def run_job(student: str, notebooks: list[tuple[str, str]], package: str, limits
 
     from .answers import decode_payload
     from .course_variants import declaration_events
-    from .driver import run_submission
+    from .driver import Event, run_submission
     from .gradebook import is_check_cell
-    from .verdicts import Verdict, judge
+    from .verdicts import Verdict, context_notes, judge
 
     before = [resource.getrusage(r) for r in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)]
     start = time.monotonic()
@@ -89,6 +89,13 @@ def run_job(student: str, notebooks: list[tuple[str, str]], package: str, limits
             except _JudgeTimeout:
                 verdicts[gid] = Verdict(gid, False, f"the answer could not be judged within "
                                                     f"{JUDGE_SECONDS} s (an expression far too large?)")
+    for name, ran in result.notebooks.items():  # what a hand-in declares beside its answers
+        for gid, payload in ran.hand_ins.items():
+            try:
+                _, answers = decode_payload(payload)
+            except ValueError:
+                continue   # judged (and worded) above
+            ran.events += [Event(name, gid, "hand-in", note) for note in context_notes(gid, answers)]
     if seed:
         for event in declaration_events(result.notebooks, student, chosen):
             result.notebooks[event.notebook].events.append(event)
