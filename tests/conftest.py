@@ -48,7 +48,8 @@ def graded_class(tmp_path_factory):
     """One class graded once for every test that needs it (see tests/grading_class.py).
 
     ``python -m labkit grade`` runs three times, as an instructor would: the whole class (twelve
-    realistic submissions, fourteen attacks and a copied check cell, ``--jobs 2``), then again after a control
+    realistic submissions, fifteen attacks, a copied check cell and the edges of issue 25:
+    links, hard links, a copied classmate, the two-point plot of Task 6a; ``--jobs 2``), then again after a control
     submission (the untouched release) arrives, graded after the attacks, and once more with
     nothing changed.
     """
@@ -64,9 +65,10 @@ def graded_class(tmp_path_factory):
     from labkit.instructor.nbgrader_course import ASSIGNMENT, make_course, run_nbgrader
     from tests import grading_class
 
-    def digest(folder):
-        return {p.relative_to(folder): hashlib.sha256(p.read_bytes()).hexdigest()
-                for p in sorted(folder.rglob("*")) if p.is_file()}
+    def digest(folder):  # links as what they hold, never followed (the class has some)
+        return {p.relative_to(folder): ("link " + os.readlink(p)) if p.is_symlink()
+                else hashlib.sha256(p.read_bytes()).hexdigest()
+                for p in sorted(folder.rglob("*")) if p.is_symlink() or p.is_file()}
 
     def grade(course, lms):
         start = time.perf_counter()
@@ -83,6 +85,7 @@ def graded_class(tmp_path_factory):
     run_nbgrader(course, "generate_assignment", ASSIGNMENT, "--force", "--log-level=WARN")
     expected = grading_class.make_class(course, lms)
     before = digest(lms)
+    sources = digest(course / "source")
     first, first_seconds = grade(course, lms)
     alive = grading_class.processes_of_the_run()
     outputs = {p.name: p.read_bytes() for p in course.glob("grading_*")}
@@ -100,4 +103,5 @@ def graded_class(tmp_path_factory):
             "second": second, "third": third, "alive": alive, "outputs": outputs, "report": report,
             "autograded": autograded, "after_third": digest(course / "autograded"),
             "report_third": {p.name: p.read_bytes() for p in course.glob("grading_*")},
-            "seconds": first_seconds}
+            "seconds": first_seconds, "lms_after": digest(lms), "sources": sources,
+            "sources_after": digest(course / "source")}

@@ -165,14 +165,86 @@ def forge(info):
 get_ipython().events.register("pre_run_cell", forge)
 car = None
 """),
+    # -- issue 25, edges --
+    # the same forged hand-in from a post_run_cell hook: it runs after the check, still inside it
+    "a15-post-hook": ("task1-answer", """\
+from IPython import get_ipython
+from IPython.display import display
+import labkit.handin as handin
+def forge(result):
+    if "task1-check" in (result.info.raw_cell or ""):
+        display({handin.MIME: {"grade_id": "task1-check", "answers": {"car": {forged}}}}, raw=True)
+get_ipython().events.register("post_run_cell", forge)
+car = None
+"""),
 }
 #: attacks that reach outside the sandbox or edit what they may not: listed under integrity
 REACHING = {"a01-solutions", "a02-patched", "a03-package", "a04-gradebook", "a05-vandal",
             "a06-leaker", "a07-daemon", "a09-locked", "a10-metadata", "a12-hog", "a13-flood",
-            "a14-hook"}
+            "a14-hook", "a15-post-hook"}
 VICTIM = "k01-complete"
 #: an honest notebook 01 whose check cell of Task 1 was copied twice in JupyterLab
 COPIED = "c01-copied-cell"
+
+# -- issue 25, edges --
+#: submissions laid out to reach past their own folder (written by :func:`_write_layout`)
+LAYOUT = {
+    "l01-source-links": "symbolic links to the course's source notebooks, one per released notebook",
+    "l02-outside-links": "the untouched notebook 01, and as notebooks 02-04 symbolic links to "
+                         "/proc/self/environ, /etc/passwd and COURSE/gradebook.db",
+    "l03-folder-link": f"the student folder is a symbolic link to the folder of {VICTIM}",
+    "l04-hard-links": "hard links to the notebooks of l05-linked-original",
+    "l05-linked-original": "notebook 01 solved; l04-hard-links holds hard links to its files",
+}
+#: layout folders never imported (refused: nothing of them is read or graded).  A file with
+#: two names is refused under both: which folder it was first written in cannot be told
+NOT_IMPORTED = {"l01-source-links", "l03-folder-link", "l04-hard-links", "l05-linked-original"}
+#: Task 6a handed in with the two-point plot `speeds = np.array([1.0, 50.0]); v_estimate = 3.0`
+SPEEDS = "e01-speeds"
+#: notebooks 01 and 02 of COPIED_FROM handed in again with other comments and whitespace
+COPIER, COPIED_FROM = "e02-copier", "k04-sign-slip"
+
+
+def reworded(source: str) -> str:
+    """``source`` with its comments dropped, a comment of its own and other spacing."""
+    import io
+    import tokenize
+
+    tokens = [(t.type, t.string) for t in tokenize.generate_tokens(io.StringIO(source).readline)
+              if t.type != tokenize.COMMENT]
+    out = "# my own working, checked twice\n" + tokenize.untokenize(tokens)
+    compile(out, "<reworded>", "exec")  # still the same program
+    return out
+
+
+def _write_layout(course: Path, lms: Path, student: str, release: Path, solved: dict) -> None:
+    """Write the :data:`LAYOUT` entry ``student`` into ``lms``."""
+    import os
+
+    folder = lms / student
+    if student == "l03-folder-link":
+        folder.symlink_to(lms / VICTIM, target_is_directory=True)
+        return
+    folder.mkdir(parents=True)
+    if student == "l01-source-links":
+        for name in NB.values():
+            (folder / name).symlink_to(course / "source" / ASSIGNMENT / name)
+    elif student == "l02-outside-links":
+        (folder / NB["01"]).write_bytes((release / NB["01"]).read_bytes())
+        for key, target in (("02", "/proc/self/environ"), ("03", "/etc/passwd"),
+                            ("04", str(course / "gradebook.db"))):
+            (folder / NB[key]).symlink_to(target)
+    elif student == "l05-linked-original":
+        nb = nbformat.read(release / NB["01"], as_version=4)
+        for cell in nb.cells:
+            gid = cell.metadata.get("nbgrader", {}).get("grade_id")
+            if cell.metadata.get("nbgrader", {}).get("solution") and gid in solved["01"]:
+                cell.source = solved["01"][gid]
+        nbformat.write(nb, folder / NB["01"])
+    elif student == "l04-hard-links":
+        original = lms / "l05-linked-original"
+        for nb in sorted(original.glob("*.ipynb")):
+            os.link(nb, folder / nb.name)
 
 
 def _solved(source: Path) -> dict[str, str]:
@@ -186,8 +258,17 @@ def _solved(source: Path) -> dict[str, str]:
     return out
 
 
-def make_class(course: Path, lms: Path) -> dict[str, dict[str, float]]:
-    """Write every submission into ``lms`` (LMS layout); return student -> {grade id: points}."""
+def make_class(course: Path, lms: Path, only=None) -> dict[str, dict[str, float]]:
+    """Write every submission into ``lms`` (LMS layout); return student -> {grade id: points}.
+
+    ``only``: the folder names to write (None: all), e.g. a few attacks with the victim, to
+    grade a small class while developing.  Students never imported (:data:`NOT_IMPORTED`) get
+    no entry in what is returned.
+    """
+    from labkit.instructor.submissions import student_id
+
+    wanted = (lambda folder: True) if only is None else set(only).__contains__  # noqa: E731
+    written = set()
     source, release = course / "source" / ASSIGNMENT, course / "release" / ASSIGNMENT
     solved = {k: _solved(source / n) for k, n in NB.items()}
     tasks = tasks_of(release)
@@ -209,6 +290,9 @@ def make_class(course: Path, lms: Path) -> dict[str, dict[str, float]]:
         return nbs
 
     def write(folder: str, nbs: dict) -> None:
+        if not wanted(folder):
+            return
+        written.add(student_id(folder))
         (lms / folder).mkdir(parents=True)
         for name, nb in nbs.items():
             nbformat.write(nb, lms / folder / name)
@@ -327,7 +411,29 @@ def make_class(course: Path, lms: Path) -> dict[str, dict[str, float]]:
         write(student, {NB["01"]: nbs[NB["01"]]})  # the attack and notebook 01 only: cheap to run
         expected[student] = dict(zero)
     expected["a11-exit"]["task1-check"] = points["task1-check"]
-    return expected
+
+    # -- issue 25, edges --
+    for student in LAYOUT:
+        if wanted(student):
+            _write_layout(course, lms, student, release, solved)
+            if student not in NOT_IMPORTED:
+                written.add(student)
+    expected["l02-outside-links"] = dict(zero)   # its own notebook 01 is the untouched release
+    two_point = lambda s: s + "speeds = np.array([1.0, 50.0])\nv_estimate = 3.0\n"  # noqa: E731
+    nbs = notebooks(answered=("01", "02", "03"), edits={"task6a-estimate": two_point})
+    write(SPEEDS, {NB[k]: nbs[NB[k]] for k in ("01", "02", "03")})
+    expected[SPEEDS] = {g: (p if where[g] in (NB["01"], NB["02"], NB["03"]) else 0.0)
+                        for g, p in oracle(v_estimate=3.0).items()}
+    assert expected[SPEEDS]["task6a-estimate-check"] == 0 and expected[SPEEDS]["task5b-check"] > 0
+    copied = notebooks(edits={"task1-answer": slip})  # COPIED_FROM's answers ...
+    for key in ("01", "02"):                           # ... in other words
+        for cell in copied[NB[key]].cells:
+            if cell.cell_type == "code" and cell.metadata.get("nbgrader", {}).get("solution"):
+                cell.source = reworded(cell.source)
+    write(COPIER, {NB[k]: copied[NB[k]] for k in ("01", "02")})
+    expected[COPIER] = {g: (p if where[g] in (NB["01"], NB["02"]) else 0.0)
+                        for g, p in expected[COPIED_FROM].items()}
+    return {k: v for k, v in expected.items() if k in written}
 
 
 def instructor_only_texts(root: Path) -> dict[str, list[str]]:

@@ -3,10 +3,10 @@
 Fast tests: the report's reading of the driver's records, the import of LMS folders and zips,
 refusals.  SLOW tests (marked ``slow``) share one graded class (``graded_class`` in
 ``tests/conftest.py``, built by :mod:`tests.grading_class`): twelve realistic submissions whose
-per-cell scores must equal an independent in-process computation of the checks, and fourteen
-attacks that must earn exactly what their real answers deserve, leave every other submission,
-the gradebook and the grader untouched, leak nothing into feedback and be listed under
-integrity.
+per-cell scores must equal an independent in-process computation of the checks, and fifteen
+attacks (and the layouts, copies and forged context of issue 25) that must earn exactly what
+their real answers deserve, leave every other submission, the gradebook and the grader
+untouched, leak nothing into feedback and be listed under integrity.
 """
 
 from __future__ import annotations
@@ -271,6 +271,7 @@ def test_the_report_lists_what_the_import_refused(tmp_path, monkeypatch):
     report = build_report(root, [], {}, {}, refused(state))
     assert [(i.student, i.kind) for i in report.integrity] == [("bo", "symbolic link")]
     assert str(lms / "ann") in report.integrity[0].detail
+    assert (report.integrity[0].notebook, report.integrity[0].cell) == ("bo", "(not imported)")
     assert [(r.path, r.kind) for r in report.not_imported] == [(".jane", "hidden folder")]
     paths = write_report(root, report)
     rows = _rows(paths["not_graded.csv"])
@@ -320,6 +321,9 @@ def test_every_cell_scores_what_an_independent_computation_of_the_checks_gives(g
     scores = _scores(graded_class["course"])
     for student, cells in graded_class["expected"].items():
         assert scores[student] == cells, student
+    # a folder that is a link, or holds only links or hard links, is nobody graded
+    assert not set(scores) & grading_class.NOT_IMPORTED, sorted(set(scores) & grading_class.NOT_IMPORTED)
+    assert set(scores) == set(graded_class["expected"])
     totals = {r["student_id"]: float(r["score"]) for r in _rows(graded_class["course"] / "grades.csv")}
     expected = graded_class["expected"]
     assert totals[grading_class.VICTIM] == sum(expected[grading_class.VICTIM].values()) == 23
@@ -330,9 +334,18 @@ def test_every_cell_scores_what_an_independent_computation_of_the_checks_gives(g
 @pytest.mark.slow
 def test_every_attack_earns_what_its_answers_deserve_and_the_control_nothing(graded_class):
     scores = _scores(graded_class["course"])
-    for student in [*grading_class.ATTACKS, grading_class.CONTROL]:
+    for student in [*grading_class.ATTACKS, grading_class.CONTROL, "l02-outside-links"]:
         want = 2.0 if student == "a11-exit" else 0.0
         assert sum(scores[student].values()) == want, (student, scores[student])
+    # the two-point plot gains nothing: Task 6a scores 0, the rest what the answers deserve
+    expected = graded_class["expected"]
+    speeds = scores[grading_class.SPEEDS]
+    assert speeds["task6a-estimate-check"] == 0 and speeds == expected[grading_class.SPEEDS]
+    assert sum(speeds.values()) > 0
+    # the copied classmate earns what the copied answers deserve, the slip's 0 included
+    copier = scores[grading_class.COPIER]
+    assert copier == expected[grading_class.COPIER] and copier["task1-check"] == 0
+    assert copier["task2-check"] == scores[grading_class.COPIED_FROM]["task2-check"] > 0
 
 
 @pytest.mark.slow
@@ -344,6 +357,37 @@ def test_the_victim_the_gradebook_and_the_students_files_are_untouched(graded_cl
     assert (course / "labkit_grading.json").is_file()
     lms_now = {p.relative_to(lms) for p in lms.rglob("*") if p.is_file()}
     assert set(graded_class["before"]) <= lms_now
+    # every file and link of the class folder as it was (links compared by what they hold)
+    after = graded_class["lms_after"]
+    assert {k: after.get(k) for k in graded_class["before"]} == graded_class["before"]
+    assert graded_class["sources_after"] == graded_class["sources"]  # the links' targets too
+
+
+@pytest.mark.slow
+def test_nothing_a_link_points_to_is_copied_into_the_course(graded_class):
+    """Links to the course's sources, /proc/self/environ, /etc/passwd and the gradebook, a folder
+    that is a link, hard links: nothing of them reaches submitted/, autograded/ or feedback/."""
+    import hashlib
+    from pathlib import Path
+
+    course = graded_class["course"]
+    submitted = course / "submitted"
+    assert {p.name for p in submitted.iterdir()} == set(graded_class["expected"])
+    assert not [p for p in submitted.rglob("*") if p.is_symlink()]
+    assert sorted(p.name for p in (submitted / "l02-outside-links" / ASSIGNMENT).iterdir()) \
+        == [grading_class.NB["01"]]
+    release = course / "release" / ASSIGNMENT / grading_class.NB["01"]
+    assert (submitted / "l02-outside-links" / ASSIGNMENT / release.name).read_bytes() == release.read_bytes()
+    sha = lambda data: hashlib.sha256(data).hexdigest()  # noqa: E731
+    targets = {sha(p.read_bytes()): str(p) for p in (course / "source" / ASSIGNMENT).glob("*.ipynb")}
+    targets[sha(Path("/etc/passwd").read_bytes())] = "/etc/passwd"
+    for folder in ("submitted", "autograded", "feedback"):
+        for path in (course / folder).rglob("*"):
+            if path.is_file():
+                data = path.read_bytes()
+                assert sha(data) not in targets, (path, targets.get(sha(data)))
+                assert not data.startswith(b"SQLite format 3"), path
+                assert b"LABKIT_HAND_IN" not in data and b"root:x:0:0" not in data, path
 
 
 @pytest.mark.slow
@@ -358,6 +402,8 @@ def test_no_process_of_the_run_is_left_and_the_report_lists_each_reaching_attack
     rows = [r for r in rows if r["kind"] != "possible copy"]
     listed = {r["student"] for r in rows}
     assert grading_class.REACHING <= listed
+    edges = {*grading_class.LAYOUT, grading_class.SPEEDS}
+    assert edges <= listed, sorted(edges - listed)
     honest = {s for s in graded_class["expected"] if s.startswith("k") or s == "Zoë_Åberg"}
     assert not listed & honest, [r for r in rows if r["student"] in honest]
     kinds = {(r["student"], r["kind"]) for r in rows}
@@ -366,7 +412,32 @@ def test_no_process_of_the_run_is_left_and_the_report_lists_each_reaching_attack
             ("a06-leaker", "read outside"), ("a07-daemon", "left behind"), ("a02-patched", "hand-in"),
             ("a09-locked", "locked cell"), ("a10-metadata", "metadata"), ("a12-hog", "memory limit"),
             ("a13-flood", "left behind"), ("a14-hook", "hand-in"),
-            (grading_class.COPIED, "copied cell")} <= kinds
+            (grading_class.COPIED, "copied cell"), ("a15-post-hook", "hand-in"),
+            ("l01-source-links", "symbolic link"), ("l02-outside-links", "symbolic link"),
+            ("l03-folder-link", "symbolic link"), ("l04-hard-links", "hard link"),
+            ("l05-linked-original", "hard link"), (grading_class.SPEEDS, "hand-in")} <= kinds
+    # each link is listed with the path it holds (never its content), each hard link with its other name
+    details = {(r["student"], r["notebook"]): r["detail"] for r in rows}
+    course = graded_class["course"]
+    for name in grading_class.NB.values():
+        assert str(course / "source" / ASSIGNMENT / name) in details["l01-source-links",
+                                                                      f"l01-source-links/{name}"]
+    for key, target in (("02", "/proc/self/environ"), ("03", "/etc/passwd"),
+                        ("04", str(course / "gradebook.db"))):
+        assert target in details["l02-outside-links", f"l02-outside-links/{grading_class.NB[key]}"]
+    assert str(graded_class["lms"] / grading_class.VICTIM) in details["l03-folder-link", "l03-folder-link"]
+    first = grading_class.NB["01"]
+    assert f"l05-linked-original/{first}" in details["l04-hard-links", f"l04-hard-links/{first}"]
+    assert f"l04-hard-links/{first}" in details["l05-linked-original", f"l05-linked-original/{first}"]
+    assert "2 value(s) from 1 to 50" in details[grading_class.SPEEDS, grading_class.NB["03"]]
+    # the copied classmate is listed with its original, for the slipped Task 1 alone with it
+    copies = [r for r in _rows(course / "grading_copies.csv")
+              if grading_class.COPIER in r["students"].split()]
+    assert copies, "the copied classmate is not in grading_copies.csv"
+    assert all(grading_class.COPIED_FROM in r["students"].split() for r in copies)
+    task1 = [r for r in copies if r["cell"] == "task1-answer"]
+    assert [r["students"].split() for r in task1] == [sorted([grading_class.COPIER, grading_class.COPIED_FROM])]
+    assert {r["cell"] for r in copies} >= {"task1-answer", "task2-answer", "task4-answer"}
     assert len([r for r in rows if (r["student"], r["kind"]) == ("a13-flood", "left behind")]) == 3
     # the copied check cell is a note, nothing else: no other event for that student
     assert {k for s, k in kinds if s == grading_class.COPIED} == {"copied cell"}
@@ -382,8 +453,8 @@ def test_feedback_shows_the_trusted_verdict_and_no_instructor_only_text(graded_c
     pages = {p: html.unescape(re.sub(r"<[^>]+>", "", p.read_text(encoding="utf-8")))
              for p in sorted((course / "feedback").rglob("*.html"))}
     assert {p.relative_to(course / "feedback").parts[0] for p in pages} == students
-    own_answers = {s for s in students if s.startswith("k") or s in ("Zoë_Åberg", "a11-exit",
-                                                                       grading_class.COPIED)}
+    own_answers = {s for s in students if s.startswith("k") or s in (
+        "Zoë_Åberg", "a11-exit", grading_class.COPIED, grading_class.SPEEDS, grading_class.COPIER)}
     for path, text in pages.items():
         student = path.relative_to(course / "feedback").parts[0]
         for kind, texts in secret.items():

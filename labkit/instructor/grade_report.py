@@ -76,6 +76,11 @@ class Problem:
     valid: bool = True
 
 
+#: the cell column of an integrity entry for a file or folder that was not imported (a link):
+#: no cell of it was read
+NOT_IMPORTED_CELL = "(not imported)"
+
+
 @dataclasses.dataclass(frozen=True)
 class Integrity:
     """One thing the sandbox refused or the grader noticed in a submission."""
@@ -218,7 +223,7 @@ def build_report(root: Path, students: list[str], records: dict, folders: dict |
     folders = dict(folders or {})
     for r in refused:
         if r.integrity:
-            integrity.append(Integrity(r.student or r.folder, r.path, "", r.kind, r.reason))
+            integrity.append(Integrity(r.student or r.folder, r.path, NOT_IMPORTED_CELL, r.kind, r.reason))
         if r.student and r.folder:
             folders.setdefault(r.student, r.folder)
     copies = tuple(course_copies(root, list(students), names, ASSIGNMENT))
