@@ -243,6 +243,8 @@ def _write_layout(course: Path, lms: Path, student: str, release: Path, solved: 
         nbformat.write(nb, folder / NB["01"])
     elif student == "l04-hard-links":
         original = lms / "l05-linked-original"
+        if not original.exists():
+            _write_layout(course, lms, original.name, release, solved)
         for nb in sorted(original.glob("*.ipynb")):
             os.link(nb, folder / nb.name)
 
@@ -414,7 +416,7 @@ def make_class(course: Path, lms: Path, only=None) -> dict[str, dict[str, float]
 
     # -- issue 25, edges --
     for student in LAYOUT:
-        if wanted(student):
+        if wanted(student) and not (lms / student).exists():  # l04 writes l05 first
             _write_layout(course, lms, student, release, solved)
             if student not in NOT_IMPORTED:
                 written.add(student)
