@@ -1,5 +1,5 @@
-"""A class to grade: twelve realistic submissions, fourteen written to cheat, an honest one with a
-copied check cell, and what each deserves.
+"""A class to grade: twelve realistic submissions, fifteen written to cheat, an honest one with a
+copied check cell, the edges of issue 25, and what each deserves.
 
 :func:`make_class` writes the submissions into an LMS-style folder (one folder per student) from a
 course's release and source notebooks and returns, per student, the points each check cell
@@ -8,6 +8,13 @@ answers rebuilt in this process with the same slip the notebook carries, judged 
 checks directly — not through the grader.  The cheaters hand in notebook 01 of the untouched
 release with one attack in an answer cell, so their answers deserve nothing (one keeps its right
 Task 1); their other notebooks are missing, which costs them nothing more.
+
+The edges (issue 25): folders laid out to reach past themselves (:data:`LAYOUT`: links to the
+course's sources, to ``/proc/self/environ``, ``/etc/passwd`` and the gradebook, a student folder
+that is a link to a classmate's, hard links to a classmate's files), a classmate copied with
+other comments and spacing (:data:`COPIER`) and Task 6a handed in with a two-point plot
+(:data:`SPEEDS`).  Folders that are never imported (:data:`NOT_IMPORTED`) get no entry in what
+:func:`make_class` returns.
 
 Student ids are distinctive (``k01-…``, ``a01-…``) so a test can look for them in other
 students' feedback.
