@@ -49,9 +49,9 @@ def graded_class(tmp_path_factory):
 
     ``python -m labkit grade`` runs three times, as an instructor would: the whole class (twelve
     realistic submissions, fifteen attacks, a copied check cell and the edges of issue 25:
-    links, hard links, a copied classmate, the two-point plot of Task 6a; ``--jobs 2``), then again after a control
-    submission (the untouched release) arrives, graded after the attacks, and once more with
-    nothing changed.
+    links, hard links, a copied classmate, the two-point plot of Task 6a; ``--jobs 2``), then
+    again after a control submission (the untouched release) arrives, graded after the attacks,
+    and once more with nothing changed.
     """
     import hashlib
     import os

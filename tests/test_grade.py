@@ -436,7 +436,8 @@ def test_no_process_of_the_run_is_left_and_the_report_lists_each_reaching_attack
     assert copies, "the copied classmate is not in grading_copies.csv"
     assert all(grading_class.COPIED_FROM in r["students"].split() for r in copies)
     task1 = [r for r in copies if r["cell"] == "task1-answer"]
-    assert [r["students"].split() for r in task1] == [sorted([grading_class.COPIER, grading_class.COPIED_FROM])]
+    pair = sorted([grading_class.COPIER, grading_class.COPIED_FROM])
+    assert [r["students"].split() for r in task1] == [pair]
     assert {r["cell"] for r in copies} >= {"task1-answer", "task2-answer", "task4-answer"}
     assert len([r for r in rows if (r["student"], r["kind"]) == ("a13-flood", "left behind")]) == 3
     # the copied check cell is a note, nothing else: no other event for that student
@@ -478,7 +479,10 @@ def test_the_report_keeps_the_folder_name_and_tells_own_stops_from_set_up_faults
     assert problems["k10-endless", "04-trailer-load.ipynb", "cell timeout"]["valid"] == "score valid"
     assert problems["k11-missing-05", "05-lqr.ipynb", "missing notebook"]["valid"] == "score valid"
     assert problems["a11-exit", "01-derivation.ipynb", "SystemExit"]["valid"] == "score valid"
-    assert not [r for r in problems.values() if r["valid"] != "score valid"]
+    # the folders of only links or hard links are listed as not imported (and under integrity)
+    others = {(r["student"], r["kind"], r["valid"]) for r in problems.values() if r["valid"] != "score valid"}
+    assert others == {(s, "no notebook", "not imported")
+                      for s in grading_class.NOT_IMPORTED - {"l03-folder-link"}}, others
     assert all(r["status"].startswith("graded") for r in students.values())
     assert "Zoë Åberg" in (course / "grading_report.md").read_text(encoding="utf-8")
 
