@@ -175,6 +175,7 @@ def test_speeds_other_than_the_course_plot_are_noted_and_the_course_plot_is_not(
     assert len(two) == 1 and "2 value(s) from 1 to 50" in two[0] and "100 values from 1 to 50" in two[0]
     assert len(notes(np.linspace(1, 50, 101))) == 1 and len(notes(np.linspace(1, 49, 100))) == 1
     assert "a str" in notes("text, not speeds")[0]
+    assert "a list" in notes([sp.Integer(1), sp.Symbol("x")])[0]   # never evaluated, only named
     plain = solutions.hand_in_of(gid, given, tmp_path)
     del plain["answers"]["speeds"]
     assert context_notes(*decode_payload(plain)) == []          # nothing declared: nothing noted

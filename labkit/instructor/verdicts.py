@@ -184,11 +184,9 @@ def context_notes(grade_id: str, answers: dict[str, Any]) -> list[str]:
             continue
         ours = np.asarray(trusted(), dtype=float)
         given = answers[name]
-        try:
-            theirs = np.asarray(given, dtype=float)
+        theirs, same = _plain_numbers(given), False
+        if theirs is not None:
             same = theirs.shape == ours.shape and bool(np.allclose(theirs, ours, rtol=1e-9, atol=0))
-        except (TypeError, ValueError):
-            theirs, same = None, False
         if same:
             continue
         if theirs is not None and theirs.ndim == 1 and theirs.size and np.all(np.isfinite(theirs)):
@@ -200,6 +198,19 @@ def context_notes(grade_id: str, answers: dict[str, Any]) -> list[str]:
                      "answer against the course's own, so the notebook's visible check may disagree "
                      "with the grader (nothing is lost or gained by this alone)")
     return notes
+
+
+def _plain_numbers(value: Any):
+    """``value`` as a float array when it is plain numbers (an array, a list), else None.
+
+    Nothing else is converted: a sympy expression's float would evaluate it (unbounded time)."""
+    import numpy as np
+
+    if isinstance(value, np.ndarray) and value.dtype.kind in "biuf":
+        return value.astype(float)
+    if isinstance(value, (list, tuple)) and all(isinstance(x, (int, float)) for x in value):
+        return np.asarray(value, dtype=float)
+    return None
 
 
 class _NoAnswer(Exception):
