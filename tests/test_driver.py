@@ -152,6 +152,38 @@ def test_a_check_cell_that_handed_in_more_than_once_scores_0_whatever_it_handed_
         assert (verdict.message == worker.REPEATED) is repeated
 
 
+def test_the_worker_lists_a_task_6a_hand_in_with_other_speeds_than_the_course_plot(monkeypatch, tmp_path):
+    """`speeds = np.array([1.0, 50.0]); v_estimate = 3.0`: judged on the course's plot (0 points)
+    and listed under integrity; the course's own plot is listed nowhere."""
+    import numpy as np
+
+    from labkit.instructor import driver, worker
+    from labkit.instructor.driver import NotebookRun, SubmissionRun
+    from tests import solutions
+
+    nb = _nb("pass", check=0)
+    gid = "task6a-estimate-check"
+    nb.cells[0].metadata["nbgrader"]["grade_id"] = gid
+    given = solutions.answers()[gid]
+
+    def job(speeds, v_estimate):
+        payload = solutions.hand_in_of(gid, {**given, "speeds": speeds, "v_estimate": v_estimate}, tmp_path)
+
+        def run_submission(nbs, package, limits, **kw):
+            run = NotebookRun("03.ipynb", nbs[0][1])
+            run.hand_ins[gid] = payload
+            return SubmissionRun({"03.ipynb": run}, True)
+        monkeypatch.setattr(driver, "run_submission", run_submission)
+        return worker.run_job("ann", [("03.ipynb", nbformat.writes(nb))], "unused", None, True, [])
+
+    trick = job(np.array([1.0, 50.0]), 3.0)
+    assert not trick.verdicts[gid].passed
+    events = [(e.notebook, e.cell, e.kind) for e in trick.runs["03.ipynb"].events]
+    assert events == [("03.ipynb", gid, "hand-in")], events
+    assert "2 value(s) from 1 to 50" in trick.runs["03.ipynb"].events[0].detail
+    honest = job(np.linspace(1, 50, 100), given["v_estimate"])
+    assert honest.verdicts[gid].passed and honest.runs["03.ipynb"].events == []
+
 def test_a_monitor_connection_still_open_when_the_run_ends_closes_quietly(tmp_path, caplog):
     """A kernel slow to shut down still holds its end of the monitor socket when the driver's
     event loop ends; asyncio then cancels the connection's task, which must not log a traceback
