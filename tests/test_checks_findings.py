@@ -258,6 +258,52 @@ def test_task6a_messages_do_not_hand_over_the_answer():
             assert f"{round(high)} m/s" not in text and "too " not in text
 
 
+def test_task6a_a_near_miss_gives_no_distance_to_the_answer():
+    """Issue 26: "20 m/s is less than 5 m/s from it" bounded the answer to a window around the
+    reading; a near miss now says what kind of miss it is (the right place, misread), no distance."""
+    from labkit.checks.stability import NEAR_MISS
+
+    params = load_params()
+    sweep = stability_sweep(R.model(), params, COURSE_SPEEDS)
+    high = COURSE_SPEEDS[int(np.argmax(sweep.min_damping < 0))]
+    for v in (high + 2.5, high - 6.0, high + 12.0):
+        for _ in (1, 2):
+            text = str(checks.check_critical_speed_estimate(v, R.model(), params))
+            assert "less than" not in text and "more than 5" not in text, text
+            assert f"{NEAR_MISS:g} m/s" not in text and f"{v:g} m/s" not in text, text
+
+
+_LENGTHS = ("l1c", "l2c", "l3c", "l1t", "l2t", "l_{1", "l_{2", "l_{3", "behind", "ahead")
+
+
+def _lever_arm_slips():
+    """One length put in place of another in every term whose pointer is about a lever arm."""
+    car, trailer = R.car, R.trailer
+    yield checks.check_car_equations, [car[0], car[1].subs(S.l3c, S.l2c)]
+    yield checks.check_car_equations, [car[0], car[1].subs(S.l1c, S.l3c)]
+    yield checks.check_car_equations, [car[0], car[1].subs(S.l2c, S.l1c)]
+    yield checks.check_trailer_equations, [trailer[0], trailer[1].subs(S.l2t, S.l1t)]
+    yield checks.check_trailer_equations, [trailer[0], trailer[1].subs(S.l1t, S.l2t)]
+    yield checks.check_trailer_acceleration, R.vyt_dot.subs(S.l1t, S.l2t)
+    yield checks.check_slip_angles, [R.alpha_f.subs(S.l1c, S.l2c), R.alpha_r, R.alpha_t]
+    yield checks.check_slip_angles, [R.alpha_f, R.alpha_r.subs(S.l2c, S.l1c), R.alpha_t]
+
+
+@pytest.mark.parametrize("check, answer", list(_lever_arm_slips()),
+                         ids=[f"lever-arm-{i}" for i in range(len(list(_lever_arm_slips())))])
+def test_lever_arm_pointers_say_where_not_which_length(check, answer):
+    """Issue 26: "the hitch is l3c behind the CoM" all but named the arm.  A lever-arm pointer
+    says whose moment (or which axle's motion) and what kind of slip, on both levels, and names
+    no length of Table 1 and no side of the CoM."""
+    for _ in (1, 2):
+        result = check(answer)
+        assert not result.passed
+        text = str(result)
+        assert "lever arm" in text, text  # the kind is said ...
+        leaked = [w for w in _LENGTHS if w in text]
+        assert not leaked, f"{leaked}:\n{text}"  # ... but not which length or which side
+
+
 def test_the_notebook_promise_is_made_where_these_checks_are_used():
     """Notebook 01 promises that a check never shows the answer; the tests above hold it to that."""
     nb = json.loads((ROOT / "notebooks" / "01-derivation.ipynb").read_text(encoding="utf-8"))

@@ -25,7 +25,9 @@ The answers are judged against ``labkit/data/fingerprints.json``: salted hashes 
 and exact A, B matrices at a few parameter points, written by ``python -m tests.make_fingerprints``
 from the instructor's reference.  The file holds numbers only, never an expression.  In a notebook
 a result shows as a green or red box; ``result.require()`` raises :class:`CheckFailed` for a
-failed check, which is how the autograder tests use them.  The grader's verdicts judge at points
+failed check, which is how the autograder tests use them; it also records the verdict, so that
+cells further down a notebook show a task's answer only after its check has passed
+(:func:`shown_after`, :func:`passed_in_notebook`).  The grader's verdicts judge at points
 of their own (``labkit/instructor/fingerprints.json``, see :mod:`labkit.instructor.verdicts`), in
 a process of their own.
 """
@@ -43,7 +45,7 @@ from .derivation import (
 from .findings import Finding
 from .linear_system import check_linear_system, check_state_matrices, check_test_point
 from .load import check_heavier_trailer, check_load_moved
-from .result import CheckFailed, CheckResult
+from .result import CheckFailed, CheckResult, passed_in_notebook, shown_after
 from .stability import check_critical_speed_estimate
 from .testpoint import TestPoint, test_point, test_point_table
 
@@ -53,5 +55,5 @@ __all__ = [
     "check_trailer_acceleration", "check_slip_angles", "check_linear_system",
     "check_state_matrices", "check_test_point", "test_point", "test_point_table",
     "check_critical_speed_estimate", "check_load_moved", "check_heavier_trailer",
-    "check_lqr_gain",
+    "check_lqr_gain", "passed_in_notebook", "shown_after",
 ]

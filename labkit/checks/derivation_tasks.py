@@ -68,9 +68,12 @@ TASK1 = BalanceSpec(
         ("vyc_dot", "Fyr"): "every lateral force on the car enters, positive to the left",
         ("vyc_dot", "Fyhc"): "the hitch force is a lateral force on the car like the axle forces",
         ("vyc_dot", "DeltaM"): "a moment has no place in a force balance",
-        ("Ozc_dot", "Fyf"): "the front axle is l1c ahead of the CoM: check lever arm and sign",
-        ("Ozc_dot", "Fyr"): "the rear axle is l2c behind the CoM: check lever arm and sign",
-        ("Ozc_dot", "Fyhc"): "the hitch is l3c behind the CoM: check lever arm and sign",
+        ("Ozc_dot", "Fyf"): "the moment of the front axle force about the car's CoM: measure its lever arm "
+                            "in the sketch, and mind on which side of the CoM the axle sits",
+        ("Ozc_dot", "Fyr"): "the moment of the rear axle force about the car's CoM: measure its lever arm "
+                            "in the sketch, and mind on which side of the CoM the axle sits",
+        ("Ozc_dot", "Fyhc"): "the moment of the hitch force about the car's CoM: measure its lever arm in "
+                             "the sketch, and mind on which side of the CoM the hitch sits",
         ("Ozc_dot", "DeltaM"): "ΔM turns the car directly, counter-clockwise positive",
         ("Ozc_dot", "Ozc"): "a yaw balance about the CoM holds the moments of the forces and the "
                             "yaw acceleration",
@@ -99,8 +102,11 @@ TASK2 = BalanceSpec(
                             "forward velocity v_x when the frame turns",
         ("vyt_dot", "Fyt"): "every lateral force on the trailer enters, positive to the left",
         ("vyt_dot", "Fyht"): "the hitch force is a lateral force on the trailer like the axle force",
-        ("Ozt_dot", "Fyt"): "the trailer axle is l2t behind the trailer CoM: check lever arm and sign",
-        ("Ozt_dot", "Fyht"): "the hitch is l1t ahead of the trailer CoM: check lever arm and sign",
+        ("Ozt_dot", "Fyt"): "the moment of the trailer axle force about the trailer's CoM: measure its "
+                            "lever arm in the sketch, and mind on which side of the CoM the "
+                            "axle sits",
+        ("Ozt_dot", "Fyht"): "the moment of the hitch force about the trailer's CoM: measure its lever "
+                             "arm in the sketch, and mind on which side of the CoM the hitch sits",
         ("Ozt_dot", "Ozt"): "a yaw balance about the CoM holds the moments of the forces and the "
                             "yaw acceleration",
         ("vyt_dot", "vyt"): "v_yt enters only later, through the slip angle",
@@ -141,7 +147,8 @@ TASK3B = ItemsSpec(
         ("vyt_dot", "vyc_dot"): "start from the lateral velocity of the hitch point",
         ("vyt_dot", "Ozc_dot"): "check the lever arms from the car CoM to the hitch and from the "
                                 "hitch to the trailer CoM, and which yaw rate each turns with",
-        ("vyt_dot", "dGamma_dot"): "the trailer CoM is l1t behind the hitch",
+        ("vyt_dot", "dGamma_dot"): "Γ̈ turns the trailer about the hitch: check the lever arm "
+                                  "that carries it to the trailer's CoM, in the sketch",
         ("vyt_dot", "dGamma"): _FRAME,
         ("vyt_dot", "Gamma"): "Γ = 0 is assumed in 3b",
         ("vyt_dot", "Ozc"): "the answer is wanted in the accelerations v̇_yc, Ω̇_zc, Γ̈ (and the "
@@ -157,9 +164,11 @@ TASK3C = ItemsSpec(
     hints={
         ("alpha_f", "delta_f"): "the front wheels are steered by δf",
         ("alpha_f", "vyc"): "the slip angle is set by how the front axle moves, not the CoM",
-        ("alpha_f", "Ozc"): "the front axle is l1c ahead of the CoM",
+        ("alpha_f", "Ozc"): "the car's yaw rate moves the front axle sideways: check that "
+                             "lever arm in the sketch",
         ("alpha_r", "vyc"): "the slip angle is set by how the rear axle moves, not the CoM",
-        ("alpha_r", "Ozc"): "the rear axle is l2c behind the CoM: mind the sign",
+        ("alpha_r", "Ozc"): "the car's yaw rate moves the rear axle sideways: check that "
+                             "lever arm in the sketch, and which way it moves the axle",
         ("alpha_r", "delta_f"): "the rear wheels are not steered",
         ("alpha_t", "delta_t"): "the trailer wheels are steered by δt",
         ("alpha_t", "Gamma"): "the car's velocity at the hitch, seen in the trailer frame, is "

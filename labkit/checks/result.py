@@ -18,7 +18,12 @@ from typing import Any
 from .._validate import describe
 from ..errors import LabSetupError
 
-__all__ = ["CheckResult", "CheckFailed", "never_raises", "setup_problem"]
+__all__ = ["CheckResult", "CheckFailed", "never_raises", "setup_problem", "passed_in_notebook",
+           "shown_after", "forget_checks"]
+
+#: task title -> whether its check passed the last time a notebook's check cell ran it
+#: (``require()``) in this kernel; read by :func:`passed_in_notebook` and :func:`shown_after`
+_notebook_checks: dict[str, bool] = {}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -47,6 +52,7 @@ class CheckResult:
 
         An autograder test is ``display(checks.check_...(answer).require())``.
         """
+        _notebook_checks[self.task] = self.passed
         if not self.passed:
             raise CheckFailed(self)
         return self
@@ -140,6 +146,56 @@ def setup_problem(task: str, **arguments: Any) -> CheckResult | None:
             return CheckResult(task, False, f"could not be analysed: {name} must be {what}, got "
                                             f"{type(value).__name__} {describe(value, 40)}")
     return None
+
+
+#: short names of tasks whose check titles do not start with them
+_SHORT_TITLES = {"Task 7a": "Task 7 (LQR gain for trailer steering δt)",
+                 "Task 7b": "Task 7 (LQR gain for torque vectoring ΔM)"}
+
+
+def _titles_of(task: str) -> list[str]:
+    full = _SHORT_TITLES.get(task)
+    return [t for t in _notebook_checks
+            if t == full or t == task or t.startswith(task + " (")]
+
+
+def passed_in_notebook(task: str) -> bool:
+    """Whether the check cell of ``task`` (``"Task 6b"``, ``"Task 7a"``) passed the last time it
+    ran in this kernel.
+
+    A notebook's check cells end in ``.require()``, which records the verdict; a cell further
+    down that would print or draw a task's answer asks this first, so the answer appears only
+    once the student's own answer has passed (see :func:`shown_after`).  It is a courtesy of the
+    page, not a grade: the grader judges the handed-in answers on its own.
+
+    Raises
+    ------
+    ValueError
+        If ``task`` is not written like ``"Task 6b"``.
+    """
+    if not isinstance(task, str) or not task.startswith("Task ") or len(task.split()) != 2:
+        raise ValueError(f"passed_in_notebook: task must be written like 'Task 6b' (the task's "
+                         f"number as the notebook gives it), got {describe(task, 40)}")
+    titles = _titles_of(task)
+    return bool(titles) and all(_notebook_checks[t] for t in titles)
+
+
+def shown_after(task: str | None, text: str) -> str:
+    """``text`` once the check of ``task`` has passed in this kernel, else a line saying so.
+
+    For outputs that contain a task's answer (a critical speed, weights on its scale): the
+    student sees it to compare with their own answer, after their check has passed, never
+    before.  ``task`` None: ``text`` is no task's answer and is returned as it is.
+    """
+    if task is None or passed_in_notebook(task):
+        return text
+    return (f"(shown once your answer to {task} has passed its check: run your answer cell "
+            f"and the check cell of {task} first)")
+
+
+def forget_checks() -> None:
+    """Forget which check cells have passed in this kernel (for tests)."""
+    _notebook_checks.clear()
 
 
 def _html(text: str) -> str:

@@ -113,10 +113,10 @@ def check_critical_speed_estimate(v_estimate: Any, model: LinearModel, params: P
     if distance <= NEAR_MISS:
         finding = Finding("v_estimate", "value", term=(
             f"close, but more than {margin} from the first damping ratio below zero"), why=(
-            f"{v:g} m/s is less than {NEAR_MISS:g} m/s from it, and a reading within {margin} "
-            f"passes; {read}, more carefully"))
+            f"the right place on the plot, misread; a reading within {margin} passes; {read}, "
+            "more carefully"))
     else:
         finding = Finding("v_estimate", "value", term=(
-            f"far from the first damping ratio below zero, more than {NEAR_MISS:g} m/s"), why=(
+            "far from the first damping ratio below zero, another place on the plot"), why=(
             f"a reading within {margin} of it passes; {read}"))
     return failed(TASK6A, [finding], details=warning)
