@@ -191,3 +191,37 @@ def test_no_answer_anywhere_before_its_check_has_passed(name, tmp_path):
              for leak in leaks(text, task)]
     assert not found, "\n".join(found)
     shutil.rmtree(tmp_path, ignore_errors=True)
+
+
+# ---------------------------------------------------------------------------------------------
+# the switch the notebooks use: checks.shown_after / checks.passed_in_notebook
+
+
+def test_an_answer_is_shown_only_after_its_check_cell_passed():
+    from labkit import checks
+    from labkit.checks.control import _TITLES
+    from labkit.checks.result import CheckResult, forget_checks
+
+    forget_checks()
+    title = "Task 6b (critical speed with the load moved forward)"
+    hidden = checks.shown_after("Task 6b", "37.16 m/s, divergent")
+    assert "37.16" not in hidden and "Task 6b" in hidden and "check" in hidden
+    CheckResult(title, True, "right").require()
+    assert checks.shown_after("Task 6b", "37.16 m/s, divergent") == "37.16 m/s, divergent"
+    assert not checks.passed_in_notebook("Task 6c")  # another task's check is not this one's
+    with pytest.raises(checks.CheckFailed):  # the answer changed and its check run again
+        CheckResult(title, False, "wrong").require()
+    assert "37.16" not in checks.shown_after("Task 6b", "37.16 m/s, divergent")
+    # the two checks of Task 7 share their number: 7a's pass does not show 7b's answer
+    CheckResult(_TITLES["delta_t"], True, "right").require()
+    assert checks.passed_in_notebook("Task 7a") and not checks.passed_in_notebook("Task 7b")
+    CheckResult(_TITLES["DeltaM"], True, "right").require()
+    assert checks.passed_in_notebook("Task 7b")
+    assert checks.shown_after(None, "no task's answer") == "no task's answer"
+    # a check result that is only looked at (not a check cell's require) shows nothing
+    forget_checks()
+    CheckResult(title, True, "right")
+    assert not checks.passed_in_notebook("Task 6b")
+    with pytest.raises(ValueError, match="written like 'Task 6b'"):
+        checks.passed_in_notebook("6b")
+    forget_checks()
