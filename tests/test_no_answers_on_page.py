@@ -18,6 +18,7 @@ is a PNG, and an animation is only shown once its task has passed.
 
 from __future__ import annotations
 
+import os
 import re
 import shutil
 from pathlib import Path
@@ -173,8 +174,8 @@ def run_unanswered(name: str, folder: Path):
     nb = unanswered(nbformat.read(NOTEBOOKS / name, as_version=4))
     client = NotebookClient(nb, timeout=300, startup_timeout=120, kernel_name="python3",
                             allow_errors=True, resources={"metadata": {"path": str(folder)}})
-    with execute._table1():
-        client.execute()
+    with execute._table1():  # the kernel imports this tree's labkit, wherever it runs
+        client.execute(env={**os.environ, "PYTHONPATH": str(ROOT)})
     return nb
 
 
@@ -185,6 +186,12 @@ def test_no_answer_anywhere_before_its_check_has_passed(name, tmp_path):
     errors = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])
               if o.get("output_type") == "error"]
     assert errors, "the unanswered checks must fail (else nothing was tested)"
+    # the cells that hold an answer back ran without an error and said so
+    holding = [c for c in nb.cells if c.cell_type == "code" and "checks.shown_after" in c.source]
+    assert holding
+    for cell in holding:
+        assert not [o for o in cell.outputs if o.get("output_type") == "error"], cell.source
+        assert any("has passed its check" in t for t in _texts(cell)), cell.source
     found = [f"{name} cell {i + 1}: {leak}"
              for i, cell in enumerate(nb.cells) if cell.cell_type == "code"
              for text in _texts(cell) for task in TASKS[name].values() if task in ANSWERS
