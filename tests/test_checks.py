@@ -109,7 +109,8 @@ def test_car_equations_wrong_hitch_moment_sign():
     wrong = [R.car[0], R.car[1] - 2 * S.l3c * S.Fyhc]
     first = failed(checks.check_car_equations(wrong), "equation 2", "yaw moment balance", "sign slip")
     assert "Fyhc" not in first  # a sign slip is not located to its term the first time
-    failed(checks.check_car_equations(wrong), "sign slip", "Fyhc", "l3c")  # the same again
+    again = failed(checks.check_car_equations(wrong), "sign slip", "Fyhc", "lever arm")  # the same again
+    assert "l3c" not in again and "behind" not in again  # where and what kind, not which arm (issue 26)
 
 
 def test_car_equations_swapped_lever_arms_flag_both_axle_forces():
@@ -146,8 +147,9 @@ def test_trailer_equations():
     assert checks.check_trailer_equations([5 * R.trailer[1], R.trailer[0] - R.trailer[1]]).passed
     failed(checks.check_trailer_equations([R.trailer[0], R.trailer[1] - 2 * S.l2t * S.Fyt]),
            "equation 2", "sign slip")
-    failed(checks.check_trailer_equations([R.trailer[0], R.trailer[1] + 3 * S.l2t * S.Fyt]),
-           "equation 2", "Fyt", "l2t", "do not fit")
+    arm = failed(checks.check_trailer_equations([R.trailer[0], R.trailer[1] + 3 * S.l2t * S.Fyt]),
+                 "equation 2", "Fyt", "lever arm", "do not fit")
+    assert "l2t" not in arm and "behind" not in arm  # the pointer does not name the arm (issue 26)
     failed(checks.check_trailer_equations([R.trailer[0] - S.mt * S.vx * S.Ozt, R.trailer[1]]),
            "equation 1", "frame turns", "a missing term")
     failed(checks.check_trailer_equations([R.trailer[0] + S.Fyhc, R.trailer[1]]), "Fyht")
