@@ -12,7 +12,12 @@ a whitelist: the constructors ``Symbol``, ``Integer``, ``Rational``, ``Float``, 
 ``Pow``, a few elementary functions, ``Eq``, ``Tuple`` and dense matrices, with literal
 arguments only.  Integers have at most :data:`MAX_DIGITS` digits and a numeric power an exponent
 of at most :data:`MAX_POWER`, so no expression can make sympy compute for long while it is
-built.
+built.  Nor while it is judged: before sympy sees it, the size the expression would have once
+expanded is estimated from the tree (:func:`expansion_size`: sums add terms, products multiply
+them, an integer power of a sum counts its multinomial terms, degrees add and multiply alike),
+and an expression that would expand to more than :data:`MAX_TERMS` terms or a degree above
+:data:`MAX_DEGREE` is refused, as is one nested deeper than :data:`MAX_DEPTH` — an answer built
+to be slow, ``(a + b)**640`` for example, is "could not be read", in an instant.
 """
 
 from __future__ import annotations
@@ -23,8 +28,8 @@ import json
 import math
 from typing import Any
 
-__all__ = ["Unreadable", "FileText", "decode", "decode_payload", "parse_srepr",
-           "MAX_PAYLOAD_BYTES", "MAX_DIGITS", "MAX_POWER"]
+__all__ = ["Unreadable", "FileText", "decode", "decode_payload", "parse_srepr", "expansion_size",
+           "MAX_PAYLOAD_BYTES", "MAX_DIGITS", "MAX_POWER", "MAX_TERMS", "MAX_DEGREE", "TOO_BIG"]
 
 MAX_PAYLOAD_BYTES = 4_000_000   # one check cell's hand-in (two model files are ~20 kB)
 MAX_NODES = 200_000             # tagged items of one payload, and nodes of one expression
@@ -32,6 +37,15 @@ MAX_DEPTH = 64                  # nesting of containers, and of an expression
 MAX_DIGITS = 60                 # digits of an integer literal
 MAX_POWER = 64                  # |exponent| of a power whose base is a number
 MAX_TEXT = 2_000_000            # characters of a string, an expression or a file
+#: terms one handed-in expression (all entries of a matrix or list together) may expand to;
+#: the answers of the lab expand to about 60 at most (a sum of 13 parameters cubed, 455 terms,
+#: takes a Task 4 verdict some 8 s)
+MAX_TERMS = 500
+#: total degree one handed-in expression may reach when expanded (symbols count 1, numbers 0);
+#: the answers of the lab have degree 5 at most
+MAX_DEGREE = 24
+#: the start of the reason an expression built to be slow is refused with
+TOO_BIG = "an expression that would be far too large once expanded"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -221,6 +235,13 @@ def parse_srepr(text: str) -> Any:
     except (SyntaxError, ValueError, RecursionError, MemoryError):
         return Unreadable("an expression that could not be read")
     try:
+        terms, degree = expansion_size(tree.body)
+        if terms > MAX_TERMS or degree > MAX_DEGREE:
+            why = " and ".join(w for w, big in ((f"more than {MAX_TERMS} terms", terms > MAX_TERMS),
+                                                (f"a degree above {MAX_DEGREE}", degree > MAX_DEGREE))
+                               if big)
+            return Unreadable(f"{TOO_BIG} ({why}: a power or product of sums such as "
+                              f"(a + b)**640, or nested too deeply); the grader does not expand it")
         return _Builder().build(tree.body, 0)
     except _Bad as exc:
         return Unreadable(str(exc))
@@ -228,6 +249,89 @@ def parse_srepr(text: str) -> Any:
         return Unreadable("an expression nested too deeply")
     except (TypeError, ValueError, ArithmeticError) as exc:  # sympy refusing the arguments
         return Unreadable(f"an expression sympy refuses ({type(exc).__name__})")
+
+
+_ATOMS = ("Symbol", "Integer", "Rational", "Float")
+
+
+def expansion_size(node: ast.AST, depth: int = 0) -> tuple[int, int]:
+    """(terms, degree) an ``srepr`` tree (:func:`ast.parse` of it) would have once expanded.
+
+    An upper bound from the tree alone, capped just above :data:`MAX_TERMS`, computed without
+    building or expanding anything: symbols are one term of degree 1, numbers one of degree 0;
+    a sum adds the terms of its parts (degree: the largest), a product multiplies them (degree:
+    the sum); an integer power ``n`` of ``t`` terms has at most C(t + n - 1, n) terms and ``n``
+    times the degree (negative powers alike); a function, equation, tuple or matrix counts its
+    arguments together.  A tree nested deeper than :data:`MAX_DEPTH` counts as too large.
+    """
+    cap = MAX_TERMS + 1
+    if depth > MAX_DEPTH:
+        return cap, MAX_DEGREE + 1
+    if isinstance(node, ast.Name):
+        return 1, 0
+    if isinstance(node, (ast.List, ast.Tuple)):
+        return _together([expansion_size(e, depth + 1) for e in node.elts])
+    if not (isinstance(node, ast.Call) and isinstance(node.func, ast.Name)):
+        return 1, 0   # not an expression the builder reads: it refuses it, with its own reason
+    name = node.func.id
+    if name in _ATOMS:
+        return 1, (1 if name == "Symbol" else 0)
+    parts = [expansion_size(a, depth + 1) for a in node.args]
+    if name == "Add":
+        return _together(parts)
+    if name == "Mul":
+        terms, degree = 1, 0
+        for t, d in parts:
+            terms, degree = min(terms * t, cap), degree + d
+        return terms, degree
+    if name == "Pow" and len(parts) == 2:
+        (t, d), (te, de) = parts
+        n = _exponent(node.args[1])
+        if n is None:       # a symbolic exponent: nothing to expand, but bounded all the same
+            return min(t + te, cap), d + de
+        whole = math.ceil(abs(n))
+        return _multinomial(t, whole, cap), min(d * whole, MAX_DEGREE + 1) if d else 0
+    terms, degree = _together(parts)   # functions, Eq, Tuple, matrices: their arguments
+    return max(terms, 1), degree
+
+
+def _together(parts: list[tuple[int, int]]) -> tuple[int, int]:
+    return min(sum(t for t, _ in parts), MAX_TERMS + 1), max((d for _, d in parts), default=0)
+
+
+def _exponent(node: ast.AST) -> float | None:
+    """The value of a numeric exponent node (``Integer(n)``, ``Rational(p, q)``, ``Float``),
+    None for anything else."""
+    if not (isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.args):
+        return None
+    values = []
+    for arg in node.args[:2]:
+        inner = arg.operand if isinstance(arg, ast.UnaryOp) and isinstance(arg.op, ast.USub) else arg
+        if not isinstance(inner, ast.Constant) or type(inner.value) not in (int, str):
+            return None
+        try:
+            value = float(inner.value)
+        except (ValueError, OverflowError):
+            return None
+        if not math.isfinite(value):
+            return float(MAX_DEGREE + 1)
+        values.append(-value if inner is not arg else value)
+    if node.func.id == "Rational" and len(values) == 2 and values[1]:
+        return values[0] / values[1]
+    return values[0] if node.func.id in ("Integer", "Float", "Rational") else None
+
+
+def _multinomial(terms: int, n: int, cap: int) -> int:
+    """C(terms + n - 1, n), the monomials of a sum of ``terms`` terms to the power ``n``, capped."""
+    if terms <= 1 or n <= 1:
+        return terms if n else 1
+    k = min(n, terms - 1)
+    count = 1
+    for i in range(1, k + 1):   # C(terms + n - 1, k), exact at every step
+        count = count * (terms + n - 1 - k + i) // i
+        if count >= cap:
+            return cap
+    return count
 
 
 class _Builder:
@@ -240,7 +344,7 @@ class _Builder:
     def build(self, node: ast.AST, depth: int) -> Any:
         sp = self.sp
         self.nodes += 1
-        if self.nodes > MAX_NODES or depth > MAX_DEPTH * 4:
+        if self.nodes > MAX_NODES or depth > MAX_DEPTH:
             raise _Bad("an expression that is too large")
         if isinstance(node, ast.Name) and node.id in _CONSTANTS:
             return getattr(sp, node.id)

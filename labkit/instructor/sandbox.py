@@ -85,6 +85,10 @@ class Limits:
         Processes the sandbox may hold at once, the kernel included: watched by the driver for the
         sandbox as a whole (beyond it the sandbox is stopped), and also RLIMIT_NPROC where the
         grader is not root.
+    judge : float
+        Seconds of the grader's own CPU time that the verdicts on one submission's answers may
+        take together (:func:`labkit.instructor.worker.judge_all`; ``grade --judge-seconds``):
+        the cells left when it is spent score 0.  Not the sandbox's: the grader's process.
     """
 
     cell: int = 60
@@ -95,6 +99,7 @@ class Limits:
     disk: int = 2 ** 30
     output: int = 20 * 2 ** 20
     processes: int = 256
+    judge: float = 120
 
 
 # -- the guard that runs in the kernel process before the kernel itself -------------------------
