@@ -62,6 +62,17 @@ def _megabytes(text: str) -> float:
     return value
 
 
+def _judge_seconds(text: str) -> float:
+    """argparse type of ``--judge-seconds``: a number of seconds from 1 to 86400."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number of seconds") from None
+    if not 1 <= value <= 86400:
+        raise argparse.ArgumentTypeError(f"must be from 1 to 86400 seconds, got {text}")
+    return value
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit status."""
     # look next to this file, not on sys.path: another labkit installed elsewhere must not lend
@@ -87,6 +98,10 @@ def main(argv: list[str] | None = None) -> int:
     gr.add_argument("--max-notebook-mb", type=_megabytes, default=None, metavar="MB",
                     help="the largest notebook graded, in MB (default 20; kept for later runs); a "
                          "larger one is not read and earns 0, listed in the report")
+    gr.add_argument("--judge-seconds", type=_judge_seconds, default=None, metavar="S",
+                    help="CPU seconds the grader's verdicts on one submission may take together "
+                         "(default 120; kept for later runs); the check cells left when they are "
+                         "spent score 0, each saying so")
     rel = sub.add_parser("release", help="write the student release into DIR")
     rel.add_argument("dir")
     rel.add_argument("--force", action="store_true", help="replace a previous release in DIR")
@@ -151,7 +166,8 @@ def main(argv: list[str] | None = None) -> int:
 
             run = grade_course(args.course, args.submissions, regrade=args.regrade,
                                jobs=args.jobs, sandbox=not args.no_sandbox,
-                               max_notebook_mb=args.max_notebook_mb)
+                               max_notebook_mb=args.max_notebook_mb,
+                               judge_seconds=args.judge_seconds)
             print(summary(run))
             if run.failed:   # never a silent loss: these students stay to be graded
                 for student, errors in sorted(run.failed.items()):

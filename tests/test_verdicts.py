@@ -6,6 +6,7 @@ Every verdict is compared with the check called directly in this process on the 
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import warnings
 
@@ -152,3 +153,95 @@ def test_task_6a_is_judged_on_the_course_plot_whatever_speeds_the_kernel_hands_i
             assert judge_payload(payload) == reference_verdict, (v, speeds)
     assert not judge_payload(solutions.hand_in_of(gid, {**given, "v_estimate": 3.0,
                                                         "speeds": [1.0, 50.0]}, tmp_path)).passed
+
+
+# -- issue 25, bounds: the verdicts on one submission share a CPU budget --
+
+def _check_notebook(gids):
+    import nbformat
+
+    nb = nbformat.v4.new_notebook()
+    for gid in gids:
+        cell = nbformat.v4.new_code_cell("check()")
+        cell.metadata["nbgrader"] = {"grade": True, "solution": False, "locked": True,
+                                     "grade_id": gid, "points": 1, "schema_version": 3}
+        nb.cells.append(cell)
+    return nb
+
+
+def _burn(seconds):
+    import time
+
+    end = time.process_time() + seconds
+    while time.process_time() < end:
+        pass
+
+
+def test_once_the_judging_budget_is_spent_the_cells_left_score_0_saying_so(monkeypatch):
+    from types import SimpleNamespace
+
+    from labkit.instructor import verdicts, worker
+    from labkit.instructor.grade_report import record_problems
+
+    gids = ["task1-check", "task2-check", "task3a-check", "task3b-check"]
+    calls = []
+
+    def slow_judge(gid, answers, variant=None):   # each verdict takes 0.4 s of CPU
+        calls.append(gid)
+        _burn(0.4)
+        return verdicts.Verdict(gid, True, "fine")
+
+    monkeypatch.setattr(verdicts, "judge", slow_judge)
+    run = SimpleNamespace(hand_ins={}, repeated=set())
+    got = worker.judge_all([("01.ipynb", _check_notebook(gids))], {"01.ipynb": run}, None, 1.0)
+    assert [got[g].passed for g in gids] == [True, True, False, False]
+    assert calls == gids[:3]    # the fourth was never judged
+    assert "ran out while judging this answer" in got["task3a-check"].message
+    assert "used up by earlier answers" in got["task3b-check"].message
+    assert all(got[g].message.startswith(worker.BUDGET_SPENT) and "1 s" in got[g].message
+               for g in gids[2:])
+    # the report lists them as the student's own doing: the score stands
+    record = {"notebooks": {"01.ipynb": {"cells": [f"cell {i + 1} ({g})" for i, g in enumerate(gids)]}},
+              "verdicts": {g: dataclasses.asdict(v) for g, v in got.items()}}
+    problems = record_problems("ann", ["01.ipynb"], record)
+    assert [(p.kind, p.valid, p.notebook) for p in problems] == [("judging time", True, "01.ipynb")] * 2
+
+
+def test_a_verdicts_own_time_limit_is_not_swallowed_by_the_checks_guard(monkeypatch):
+    """A slow answer inside a check used to end as "could not be analysed (_JudgeTimeout)"."""
+    from types import SimpleNamespace
+
+    from labkit import checks
+    from labkit.checks.result import never_raises
+    from labkit.instructor import worker
+
+    def slow_check(car):
+        _burn(30)
+    monkeypatch.setattr(worker, "JUDGE_SECONDS", 0.3)
+    monkeypatch.setattr(checks, "check_car_equations", never_raises("Task 1")(slow_check))
+    run = SimpleNamespace(hand_ins={"task1-check": {"grade_id": "task1-check",
+                                                    "answers": {"car": {"list": []}}}},
+                          repeated=set())
+    import time
+
+    start = time.process_time()
+    got = worker.judge_all([("01.ipynb", _check_notebook(["task1-check"]))], {"01.ipynb": run},
+                           None, 100.0)
+    assert time.process_time() - start < 5
+    verdict = got["task1-check"]
+    assert not verdict.passed and "could not be judged within 0.3 s" in verdict.message
+
+
+def test_judge_seconds_is_checked_and_kept_for_later_runs(tmp_path):
+    from labkit.instructor import InstructorError, grade
+
+    state = {"graded": {}}
+    (tmp_path / "labkit_grading.json").write_text("{}")
+    assert grade._judge_budget(tmp_path, state, None) is None
+    assert grade._judge_budget(tmp_path, state, 30) == 30.0
+    assert grade._judge_budget(tmp_path, state, None) == 30.0      # kept
+    for bad in (0, -5, True, "30", 10 ** 9):
+        with pytest.raises(InstructorError, match="--judge-seconds must be"):
+            grade._judge_budget(tmp_path, state, bad)
+    with pytest.raises(InstructorError, match="'judge_seconds'.*delete that entry"):
+        grade._judge_budget(tmp_path, {"judge_seconds": "lots"}, None)

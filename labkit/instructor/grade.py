@@ -119,7 +119,8 @@ class GradeRun:
 def grade_course(course: str | Path, submissions: str | Path | None = None, *,
                  progress: TextIO | None = sys.stderr, regrade: bool = False, jobs: int | None = None,
                  sandbox: bool = True, limits: Limits | None = None,
-                 max_notebook_mb: float | None = None) -> GradeRun:
+                 max_notebook_mb: float | None = None,
+                 judge_seconds: float | None = None) -> GradeRun:
     """Grade every new or changed submission of a course folder and write the class report.
 
     Parameters
@@ -146,6 +147,13 @@ def grade_course(course: str | Path, submissions: str | Path | None = None, *,
         runs use it too (default: the last one given, else
         :data:`~labkit.instructor.submissions.MAX_NOTEBOOK_BYTES`).  A larger notebook is not
         read, run or graded, and the report lists it as the student's own doing.
+    judge_seconds : float, optional
+        Seconds of the grader's own CPU time the verdicts on one submission may take together
+        (the hidden tests' logic, run outside the sandbox); kept in the grading state like
+        ``max_notebook_mb`` (default: the last one given, else
+        :data:`~labkit.instructor.worker.JUDGE_BUDGET_SECONDS`).  The check cells left when it
+        is spent score 0, each with a message saying so; the score stands (the student's own
+        answers caused it).  It overrides ``limits.judge``.
 
     Raises
     ------
@@ -166,6 +174,7 @@ def grade_course(course: str | Path, submissions: str | Path | None = None, *,
         regrade = True  # a new gradebook holds no score yet: every student is graded into it
     checks.same_notebooks(root)
     max_bytes = _notebook_limit(root, state, max_notebook_mb)
+    budget = _judge_budget(root, state, judge_seconds)
     from .grade_report import build_report, released_notebooks, write_report  # nbgrader: seconds
     from .gradebook import Course
 
@@ -177,6 +186,8 @@ def grade_course(course: str | Path, submissions: str | Path | None = None, *,
         _write_state(root, state)
     students = _students(root)
     limits = limits or course_limits(root)
+    if budget is not None:
+        limits = dataclasses.replace(limits, judge=budget)
     seed = course_seed(root)
     fingerprint = _course_fingerprint(root, sandbox, limits, max_bytes)
     todo, unchanged = [], []
@@ -319,6 +330,28 @@ def _notebook_limit(root: Path, state: dict, mb: float | None) -> int:
                               "damaged); delete that entry to use the default, or give "
                               "--max-notebook-mb MB")
     return int(mb * 2 ** 20)
+
+
+def _judge_budget(root: Path, state: dict, seconds: float | None) -> float | None:
+    """The judging budget per submission [s of CPU]: ``seconds`` (kept in the state), else the
+    state's, else None (the limits' own, by default JUDGE_BUDGET_SECONDS)."""
+    if seconds is not None:
+        if isinstance(seconds, bool) or not isinstance(seconds, (int, float)) or \
+                not 1 <= seconds <= 86400:
+            raise InstructorError(f"--judge-seconds must be a number of seconds from 1 to 86400, "
+                                  f"got {seconds!r}")
+        if state.get("judge_seconds") != seconds:
+            state["judge_seconds"] = seconds
+            _write_state(root, state)
+    seconds = state.get("judge_seconds")
+    if seconds is None:
+        return None
+    if isinstance(seconds, bool) or not isinstance(seconds, (int, float)) or not 1 <= seconds <= 86400:
+        raise InstructorError(f"the grading state {root / STATE_FILE}: the entry 'judge_seconds' is "
+                              f"{seconds!r}, not a number of seconds from 1 to 86400 (changed by hand "
+                              "or damaged); delete that entry to use the default, or give "
+                              "--judge-seconds S")
+    return float(seconds)
 
 
 def _jobs(jobs: int | None) -> int:

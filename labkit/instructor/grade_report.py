@@ -300,12 +300,21 @@ def record_problems(student: str, names: list[str], record: dict) -> list[Proble
                 out.append(Problem(student, name, ename,
                                    f"{where(i)} raised {ename} itself (not a time limit); the kernel "
                                    "went on"))
+    from .answers import TOO_BIG
+    from .worker import BUDGET_SPENT, JUDGE_SECONDS
+
     for gid, verdict in record.get("verdicts", {}).items():
+        nb = next((n for n, v in record.get("notebooks", {}).items()
+                   if any(gid in c for c in v.get("cells", []))), "?")
+        message = verdict.get("message", "")
         if verdict.get("grader_error"):
-            nb = next((n for n, v in record.get("notebooks", {}).items()
-                       if any(gid in c for c in v.get("cells", []))), "?")
-            out.append(Problem(student, nb, "grader failed",
-                               f"{gid}: {_clean(verdict.get('message', ''))}", False))
+            out.append(Problem(student, nb, "grader failed", f"{gid}: {_clean(message)}", False))
+        elif message.startswith(BUDGET_SPENT) or f"could not be judged within {JUDGE_SECONDS} s" \
+                in message:
+            # the student's own answers took the time: the score stands
+            out.append(Problem(student, nb, "judging time", f"{gid}: {_clean(message)}"))
+        elif TOO_BIG in message:
+            out.append(Problem(student, nb, "answer too large", f"{gid}: {_clean(message)}"))
     return out
 
 
