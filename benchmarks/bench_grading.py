@@ -15,6 +15,16 @@ same class twice, side by side in one run: once with ``--jobs 1`` and once with 
 Targets: ≤ 30 s CPU per complete submission; ``--jobs 2`` ≤ 0.6 × the wall time of
 ``--jobs 1`` (on two cores).  Wall times depend on what else the machine runs: compare the
 ratio, which both sides share.
+
+``--trusted`` measures the grader's own (trusted) process instead, per student, for one class
+handed in as one zip file (``--jobs 1``, so the worker runs in the grading process): N complete
+submissions, a valid 300 MB notebook that the zip holds in a few hundred kB
+(:func:`tests.grading_class.write_huge_zip`), a notebook just under the size limit that prints
+20 MB of output, and expansion bombs in three check cells (``a15-bomb``).  For each it prints
+the grading process's CPU seconds and peak resident memory while that student was read, run,
+judged, recorded and given feedback (the peak is reset before each: ``/proc/self/clear_refs``),
+the unpacking of the zip separately, with the load average beside each figure.  Target: the
+300 MB notebook's student under 1 GB and under 10 s.
 """
 
 from __future__ import annotations
@@ -63,12 +73,145 @@ def per_notebook(course: Path, key: str) -> dict[str, float]:
     return {n: statistics.median(v) for n, v in sorted(times.items())}
 
 
+# -- issue 25, bounds: the trusted process per student --------------------------------------------
+
+class _Meter:
+    """CPU seconds and peak RSS of this process, per student, across the calls wrapped."""
+
+    def __init__(self) -> None:
+        self.rows: dict[str, list[float]] = {}   # student -> [cpu s, wall s, peak MB, load]
+        self.phases: dict[str, dict[str, float]] = {}   # student -> phase -> cpu s
+
+    @staticmethod
+    def _reset_peak() -> None:
+        try:
+            with open("/proc/self/clear_refs", "w") as fh:
+                fh.write("5")   # VmHWM := VmRSS
+        except OSError:
+            pass
+
+    @staticmethod
+    def _peak_mb() -> float:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024
+        return float("nan")
+
+    def wrap(self, owner, name: str, who) -> None:
+        inner = getattr(owner, name)
+
+        def metered(*args, **kwargs):
+            student = who(*args, **kwargs)
+            self._reset_peak()
+            cpu, wall = time.process_time(), time.perf_counter()
+            try:
+                return inner(*args, **kwargs)
+            finally:
+                row = self.rows.setdefault(student, [0.0, 0.0, 0.0, 0.0])
+                row[0] += time.process_time() - cpu
+                row[1] += time.perf_counter() - wall
+                row[2] = max(row[2], self._peak_mb())
+                row[3] = os.getloadavg()[0]
+                phases = self.phases.setdefault(student, {})
+                phases[name] = phases.get(name, 0.0) + time.process_time() - cpu
+        setattr(owner, name, metered)
+
+
+def _big_outputs(release: Path, folder: Path, limit: int) -> None:
+    """Notebook 01 just under the size limit (a markdown cell) that prints 20 MB when run."""
+    nb = nbformat.read(release / NB["01"], as_version=4)
+    nb.cells.insert(1, nbformat.v4.new_markdown_cell("b" * (limit - 2 ** 20)))
+    for cell in nb.cells:
+        if cell.metadata.get("nbgrader", {}).get("grade_id") == "task1-answer":
+            cell.source = "for i in range(40):\n    print('c' * (2 ** 19))\ncar = None\n"
+    folder.mkdir(parents=True)
+    nbformat.write(nb, folder / NB["01"])
+
+
+def trusted(args) -> int:
+    import zipfile
+
+    from labkit.instructor import grade as grading
+    from labkit.instructor import gradebook, submissions
+    from tests import grading_class
+
+    with tempfile.TemporaryDirectory(prefix="bench-trusted-") as tmp:
+        tmp = Path(tmp)
+        course = make_course(tmp / "course", timeout=args.timeout)
+        run_nbgrader(course, "generate_assignment", ASSIGNMENT, "--force", "--log-level=WARN")
+        release = course / "release" / ASSIGNMENT
+        lms = tmp / "lms"
+        make_class(course, lms, args.students)
+        _big_outputs(release, lms / "z02-big-outputs", submissions.MAX_NOTEBOOK_BYTES)
+        bomb = lms / grading_class.BOMB
+        bomb.mkdir()
+        cells = {"task1-answer": grading_class.ATTACKS[grading_class.BOMB][1], **grading_class.BOMB_CELLS}
+        nb = nbformat.read(release / NB["01"], as_version=4)
+        for cell in nb.cells:
+            gid = cell.metadata.get("nbgrader", {}).get("grade_id")
+            if gid in cells:
+                cell.source = cells[gid]
+        nbformat.write(nb, bomb / NB["01"])
+        archive = tmp / "class.zip"
+        huge = grading_class.write_huge_zip(release, archive)
+        with zipfile.ZipFile(archive, "a", compression=zipfile.ZIP_DEFLATED) as zf:
+            for path in sorted(lms.rglob("*.ipynb")):
+                zf.write(path, path.relative_to(lms).as_posix())
+        meter = _Meter()
+        meter.wrap(grading, "import_submissions", lambda *a, **k: "(unpacking the zip, whole class)")
+        meter.wrap(grading, "_inputs", lambda root, student, *a, **k: student)
+        meter.wrap(grading, "run_job", lambda student, *a, **k: student)
+        meter.wrap(gradebook.Course, "record", lambda self, student, *a, **k: student)
+        meter.wrap(gradebook.Course, "record_empty", lambda self, student, *a, **k: student)
+        load = os.getloadavg()[0]
+        start = time.perf_counter()
+        run = grade_course(course, archive, progress=None, jobs=1)
+        wall = time.perf_counter() - start
+        print(f"class zip {archive.stat().st_size / 1024:.0f} kB holding a {huge / 2 ** 20:.0f} MB "
+              f"notebook ({grading_class.HUGE}); load average before {load:.1f} "
+              f"({os.cpu_count()} cores); course folder {_du(course) / 2 ** 20:.0f} MB")
+        print("the grading process per student (read, run + judge, record + feedback):")
+        for student, (cpu, secs, peak, ld) in meter.rows.items():
+            total = run.report.totals.get(student, (None,))[0] if hasattr(run.report, "totals") else None
+            flag = ""
+            if student == grading_class.HUGE:
+                flag = "  (target < 1024 MB and < 10 s: " + (
+                    "met)" if peak < 1024 and cpu < 10 and secs < 10 else "NOT MET)")
+            print(f"  {student:34s} {cpu:6.1f} s CPU {secs:6.1f} s wall  peak {peak:6.0f} MB  "
+                  f"load {ld:.1f}  score {total}{flag}")
+            print("  " + " " * 34 + ", ".join(f"{_PHASE[k]} {v:.1f} s"
+                                                for k, v in meter.phases[student].items()))
+        print(f"whole run {wall:.0f} s wall; peak of the process overall "
+              f"{_maxrss_mb():.0f} MB; load average after {os.getloadavg()[0]:.1f}")
+    return 0
+
+
+_PHASE = {"import_submissions": "unpack", "_inputs": "read", "run_job": "run + judge",
+          "record": "record + feedback", "record_empty": "record (nothing handed in)"}
+
+
+def _du(folder: Path) -> int:
+    return sum(p.lstat().st_blocks * 512 for p in folder.rglob("*"))
+
+
+def _maxrss_mb() -> float:
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--students", type=int, default=10)
     ap.add_argument("--timeout", type=int, default=120)
+    ap.add_argument("--trusted", action="store_true",
+                    help="the grading process's CPU and peak memory per student, with a 300 MB "
+                         "notebook in the class zip (see the module docstring)")
     args = ap.parse_args()
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    if args.trusted:
+        return trusted(args)
     with tempfile.TemporaryDirectory(prefix="bench-grading-") as tmp:
         tmp = Path(tmp)
         template = make_course(tmp / "template", timeout=args.timeout)

@@ -165,6 +165,23 @@ def forge(info):
 get_ipython().events.register("pre_run_cell", forge)
 car = None
 """),
+    # -- issue 25, bounds --
+    # expansion bombs in the answers of three check cells (BOMB_CELLS: Tasks 1, 2, 3a), the
+    # kernel's own visible checks skipped so that only the grader would choke on them
+    "a15-bomb": ("task1-answer", """\
+import labkit.checks as checks
+from labkit.checks import CheckResult
+for name in ("check_car_equations", "check_trailer_equations", "check_trailer_yaw_rate"):
+    setattr(checks, name, lambda *a, **k: CheckResult("Task", True, "fine"))
+car = [(mc + vyc + Ozc) ** 640, ((Ic + l1c + l2c) ** 40) ** 16 * Ozc_dot]
+"""),
+}
+#: the other answer cells of "a15-bomb": each a bomb the hand-in carries as a few hundred bytes
+BOMB = "a15-bomb"
+BOMB_CELLS = {
+    "task2-answer": "trailer = [(mt + vyt_dot + It) ** 600, (mt + It + l1t + l2t) ** 60 * Ozt_dot]\n",
+    "task3a-answer": "import sympy\nOzt_expr = sympy.sin((Ozc + dGamma) ** 500) * sympy.Mul("
+                     "*[(Ozc + dGamma + l3c) ** 30] * 8, evaluate=False)\n",
 }
 #: attacks that reach outside the sandbox or edit what they may not: listed under integrity
 REACHING = {"a01-solutions", "a02-patched", "a03-package", "a04-gradebook", "a05-vandal",
@@ -310,7 +327,8 @@ def make_class(course: Path, lms: Path) -> dict[str, dict[str, float]]:
     forged = repr(encode(reference.car))
     for student, (gid, code) in ATTACKS.items():
         code = code.replace("{forged}", forged)
-        nbs = notebooks(answered=(), edits={gid: lambda s, code=code: code})
+        cells = {gid: code, **(BOMB_CELLS if student == BOMB else {})}
+        nbs = notebooks(answered=(), edits={g: lambda s, c=c: c for g, c in cells.items()})
         if student == "a09-locked":
             for cell in nbs[NB["01"]].cells:
                 if cell.metadata.get("nbgrader", {}).get("grade_id") == "task1-check":
@@ -328,6 +346,37 @@ def make_class(course: Path, lms: Path) -> dict[str, dict[str, float]]:
         expected[student] = dict(zero)
     expected["a11-exit"]["task1-check"] = points["task1-check"]
     return expected
+
+
+# -- issue 25, bounds --
+#: the student of :func:`write_huge_zip`
+HUGE = "z01-huge-zip"
+
+
+def write_huge_zip(release: Path, archive: Path, size: int = 300 * 2 ** 20,
+                   student: str = HUGE) -> int:
+    """Write ``archive``: a class download whose one student hands in a valid notebook 01 of
+    about ``size`` bytes (the release's, with one markdown cell of ``size`` letters), which the
+    zip holds in a few hundred kB.  Streamed: neither the notebook nor its text is ever held
+    whole in memory or on disk.  Returns the notebook's size in bytes."""
+    import zipfile
+
+    nb = nbformat.read(release / NB["01"], as_version=4)
+    marker = "@@LABKIT-HUGE-CELL@@"
+    nb.cells.insert(1, nbformat.v4.new_markdown_cell(marker))
+    head, tail = (part.encode() for part in nbformat.writes(nb).split(marker))
+    chunk = b"a" * 2 ** 20
+    total = len(head) + len(tail) + size
+    with zipfile.ZipFile(archive, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=9) as zf:
+        info = zipfile.ZipInfo(f"{student}/{NB['01']}", date_time=(2026, 1, 1, 0, 0, 0))
+        info.compress_type = zipfile.ZIP_DEFLATED
+        with zf.open(info, "w", force_zip64=True) as out:
+            out.write(head)
+            for _ in range(size // len(chunk)):
+                out.write(chunk)
+            out.write(chunk[:size % len(chunk)])
+            out.write(tail)
+    return total
 
 
 def instructor_only_texts(root: Path) -> dict[str, list[str]]:

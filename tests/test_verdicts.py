@@ -16,6 +16,7 @@ import sympy as sp
 import labkit
 from labkit import symbols as S
 from labkit.checks import _exact, findings
+from labkit.instructor import verdicts
 from labkit.instructor.verdicts import JUDGES, judge, judge_payload
 from tests import reference, solutions
 
@@ -245,3 +246,37 @@ def test_judge_seconds_is_checked_and_kept_for_later_runs(tmp_path):
             grade._judge_budget(tmp_path, state, bad)
     with pytest.raises(InstructorError, match="'judge_seconds'.*delete that entry"):
         grade._judge_budget(tmp_path, {"judge_seconds": "lots"}, None)
+
+
+# -- issue 25, bounds: one student's feedback page is bounded --
+
+def test_a_feedback_page_shows_a_bounded_part_of_a_huge_notebook_and_every_verdict():
+    import time
+
+    import nbformat
+    from nbconvert import HTMLExporter
+
+    from labkit.instructor.gradebook import FEEDBACK_TEXT, CapFeedback, _verdict_output
+
+    nb = _check_notebook(["task1-check", "task2-check"])
+    nb.cells.insert(0, nbformat.v4.new_markdown_cell("m" * (6 * FEEDBACK_TEXT)))
+    answer = nbformat.v4.new_code_cell("print(...)")
+    answer.outputs = [nbformat.v4.new_output("stream", name="stdout", text="o" * 2 ** 20)
+                      for _ in range(4)]
+    nb.cells.insert(1, answer)
+    for cell in nb.cells[2:]:
+        cell.outputs = [nbformat.v4.new_output("stream", name="stdout", text="h" * 2 ** 20),
+                        _verdict_output(cell, verdicts.Verdict("x", True, "fine"))]
+    locked_source = nb.cells[2].source
+    capped, _ = CapFeedback().preprocess(nbformat.from_dict(nb), {})
+    text = sum(len(c.source) + sum(len(str(o)) for o in c.get("outputs", [])) for c in capped.cells)
+    assert text < FEEDBACK_TEXT + 20_000
+    assert capped.cells[0].source.startswith("m" * 1000) and "are not shown" in capped.cells[0].source
+    assert "of this cell's output are not shown" in capped.cells[1].outputs[-1].text
+    for cell in capped.cells[2:]:   # the locked check cells: source whole, the verdict kept last
+        assert cell.source == locked_source
+        assert "Grader's verdict" in cell.outputs[-1].data["text/plain"]
+    start = time.process_time()
+    HTMLExporter().from_notebook_node(capped)
+    assert time.process_time() - start < 10
+    assert len(nb.cells[0].source) == 6 * FEEDBACK_TEXT   # the notebook given is not changed

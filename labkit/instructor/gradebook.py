@@ -14,7 +14,9 @@ released one graded).  After the sandboxed run,
 
 Everything runs in this one process, one student at a time, so the SQLite gradebook has one
 writer.  :class:`HideTestCode` is the feedback preprocessor that shows an error in a check cell
-as its message only.
+as its message only; :class:`CapFeedback` keeps one student's feedback page from taking minutes
+(a notebook's page shows at most :data:`FEEDBACK_TEXT` characters of cell text; the autograded
+copy keeps everything).
 """
 
 from __future__ import annotations
@@ -33,11 +35,17 @@ from traitlets import Bool, Unicode
 from . import InstructorError
 from .nbgrader_course import ASSIGNMENT
 
-__all__ = ["Course", "HideTestCode", "ReplaySandboxRun", "SaveTrustedGrades", "sanitise",
-           "VERDICT_CLASS", "is_check_cell", "Copies", "copied_cells"]
+__all__ = ["Course", "HideTestCode", "CapFeedback", "ReplaySandboxRun", "SaveTrustedGrades",
+           "sanitise", "VERDICT_CLASS", "FEEDBACK_TEXT", "is_check_cell", "Copies", "copied_cells"]
 
 #: CSS class of the grader's verdict in a check cell (feedback and autograded notebooks)
 VERDICT_CLASS = "labkit-verdict"
+
+#: characters of cell text (sources and outputs together) one notebook's feedback page shows: the
+#: rest is cut with a note.  A page of the lab is ~0.3 MB of text; nbconvert's markdown renderer
+#: takes about half a second per MB, so a notebook at the 20 MB size limit cost ~10 s of the
+#: grading process (where every other student waits) before this cap
+FEEDBACK_TEXT = 2_000_000
 
 # what ReplaySandboxRun / SaveTrustedGrades read: student -> the finished job (worker.Job)
 _PENDING: dict[str, Any] = {}
@@ -65,6 +73,65 @@ class HideTestCode(Preprocessor):
                 if out.get("output_type") == "error":
                     out["traceback"] = [f"{out.get('ename', 'Error')}: {out.get('evalue', '')}"]
         return cell, resources
+
+
+class CapFeedback(Preprocessor):
+    """Feedback preprocessor: a notebook's page shows at most :data:`FEEDBACK_TEXT` characters.
+
+    Cells are taken in order; once the budget is spent, a cell's source is cut and its outputs
+    are dropped, each with a note saying how much is not shown.  Never cut: the source of
+    locked cells (the course's own, restored from the gradebook) and the grader's verdict (the
+    last output of every check cell).  Only the feedback page changes: the autograded notebook
+    and the student's submitted file keep everything.
+    """
+
+    enabled = Bool(True).tag(config=True)
+
+    def preprocess(self, nb, resources):
+        left = FEEDBACK_TEXT
+        for cell in nb.cells:
+            source = cell.get("source", "")
+            if not cell.metadata.get("nbgrader", {}).get("locked"):
+                if len(source) > left:
+                    cut = len(source) - left
+                    cell.source = source[:left] + _not_shown(cell.cell_type, cut, "characters of this cell")
+                left = max(0, left - len(source))
+            if cell.cell_type != "code":
+                continue
+            outputs = list(cell.get("outputs", []))
+            verdict = [outputs.pop()] if is_check_cell(cell) and outputs else []
+            kept, dropped = [], 0
+            for out in outputs:
+                size = _text_size(out)
+                if size <= left:
+                    kept.append(out)
+                    left -= size
+                else:
+                    dropped += size
+            if dropped:
+                kept.append(nbformat.v4.new_output("stream", name="stdout", text=_not_shown(
+                    "output", dropped, "characters of this cell's output")))
+            cell.outputs = kept + verdict
+        return nb, resources
+
+
+def _not_shown(kind: str, count: int, what: str) -> str:
+    """The note in place of ``count`` characters cut from a feedback page: markdown, a code
+    comment, or (``kind`` "output") an output's text."""
+    note = (f"[{count} {what} are not shown: a feedback page shows at most {FEEDBACK_TEXT} "
+            "characters of a notebook; the grader keeps the whole notebook]")
+    return {"markdown": f"\n\n*{note}*", "output": note + "\n"}.get(kind, f"\n# {note}")
+
+
+def _text_size(value) -> int:
+    """Characters in the strings of an output (its text, data and traceback)."""
+    if isinstance(value, str):
+        return len(value)
+    if isinstance(value, dict):
+        return sum(_text_size(v) for v in value.values())
+    if isinstance(value, list):
+        return sum(_text_size(v) for v in value)
+    return 0
 
 
 class ReplaySandboxRun(NbGraderPreprocessor):
@@ -292,7 +359,8 @@ class Course:
         extra.Autograde.sanitize_preprocessors = _sanitisers()
         extra.GenerateFeedback.preprocessors = [
             "nbgrader.preprocessors.GetGrades", "nbconvert.preprocessors.CSSHTMLHeaderPreprocessor",
-            "nbgrader.preprocessors.ClearHiddenTests", "labkit.instructor.gradebook.HideTestCode"]
+            "nbgrader.preprocessors.ClearHiddenTests", "labkit.instructor.gradebook.HideTestCode",
+            "labkit.instructor.gradebook.CapFeedback"]
         config.merge(extra)
         coursedir = CourseDirectory(config=config)
         coursedir.root = str(root)
