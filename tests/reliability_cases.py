@@ -757,6 +757,37 @@ def _short_run(env: Env) -> Any:
 SW, HANG, UNCLEAR, EXTRA = "silently wrong", "hang", "unclear", "(added)"
 E6a = checks.check_critical_speed_estimate
 
+# -- issue 25, bounds --
+def _judged(gid: str, answers: dict):
+    """The grader's verdict on ``answers`` handed in by the check cell ``gid`` (as data)."""
+    from labkit.handin import encode
+    from labkit.instructor.verdicts import judge_payload
+
+    return judge_payload({"grade_id": gid, "answers": {k: encode(v) for k, v in answers.items()}})
+
+
+def _refused_as_too_large(name: str):
+    """The verdict fails, names the answer ``name`` and says it would expand far too much."""
+    def right(verdict, env) -> bool:
+        return (not verdict.passed and not verdict.grader_error and f"`{name}`" in verdict.message
+                and "far too large once expanded" in verdict.message)
+    return right
+
+
+def _bomb_product_of_powers() -> list:
+    import sympy
+
+    S = R.S
+    return [sympy.Mul(*[(S.mc + S.vyc + S.Ozc) ** 60] * 10, evaluate=False), R.car[1]]
+
+
+def _bomb_sum_of_parameters() -> list:
+    S = R.S
+    P = [S.mc, S.Ic, S.l1c, S.l2c, S.l3c, S.kf, S.kr, S.mt, S.It, S.l1t, S.l2t, S.kt, S.vx]
+    f = list(R.equations())
+    return [f[0] + sum(P) ** 4 * S.vyc, *f[1:]]
+
+
 CASES: list[Case] = [
     # -- silently wrong -----------------------------------------------------------------------
     Case("6a_speeds_high_to_low", SW, lambda e: E6a(e.crit.vx, e.model, e.params,
@@ -1200,6 +1231,19 @@ CASES: list[Case] = [
          Refusal(TypeError, ("folder must be a folder name", "int 5"))),
     Case("variant_float_shows_value", UNCLEAR, lambda e: V.variant(2.5),
          Refusal(TypeError, ("variant: number must be a whole number", "2.5"))),
+    # -- issue 25, bounds --
+    Case("bomb_power_640_task3a", HANG,
+         lambda e: _judged("task3a-check", {"Ozt_expr": (R.S.Ozc + R.S.dGamma + R.S.vyc) ** 640}),
+         Answer(_refused_as_too_large("Ozt_expr"), "refused by name before sympy expands it")),
+    Case("bomb_product_of_powers_task1", HANG,
+         lambda e: _judged("task1-check", {"car": _bomb_product_of_powers()}),
+         Answer(_refused_as_too_large("car"), "refused by name before sympy expands it")),
+    Case("bomb_sum_of_13_parameters_to_the_4th_task4", HANG,
+         lambda e: _judged("task4-check", {"f": _bomb_sum_of_parameters()}),
+         Answer(_refused_as_too_large("f"), "refused by name before sympy expands it")),
+    Case("honest_task4_within_the_bounds", EXTRA,
+         lambda e: _judged("task4-check", {"f": list(R.equations())}),
+         Answer(lambda v, e: v.passed, "the reference equations still pass")),
 ]
 
 

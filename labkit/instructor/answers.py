@@ -144,7 +144,10 @@ def _decode(tree: Any, budget: list[int], depth: int) -> Any:
     if tag == "array" and isinstance(value, dict):
         return _array(value, budget)
     if tag == "sympy" and isinstance(value, str):
-        return parse_srepr(value)
+        expr = parse_srepr(value)
+        if isinstance(expr, Unreadable) and expr.why.startswith(TOO_BIG):
+            raise _Bad(expr.why)   # the whole answer, even when the bomb is one entry of a list
+        return expr
     if tag == "params" and isinstance(value, dict):
         return _params(value)
     if tag == "file" and isinstance(value, dict) and isinstance(value.get("name"), str):
