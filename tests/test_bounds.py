@@ -58,12 +58,13 @@ def test_a_300_mb_notebook_in_a_small_zip_and_expansion_bombs_cost_the_grader_li
     # the 300 MB notebook was never unpacked, read or copied into the course
     assert sum(p.stat().st_size for p in course.rglob("*") if p.is_file()) < 100 * 2 ** 20
     problems = _rows(course / "grading_not_graded.csv")
-    huge = [r for r in problems if r["student"] == grading_class.HUGE]
-    assert [(r["kind"], r["valid"]) for r in huge] == [(TOO_LARGE, "score valid")]
+    huge = {(r["notebook"], r["kind"], r["valid"]) for r in problems if r["student"] == grading_class.HUGE}
+    assert (grading_class.NB["01"], TOO_LARGE, "score valid") in huge   # (02-05: missing notebooks)
     # the bombs: each answer refused by name, in an instant, the student's own (score valid)
-    bombs = {r["reason"].split(":")[0]: r for r in problems
-             if r["student"] == grading_class.BOMB and r["kind"] == "answer too large"}
-    assert len(bombs) == 3 and all(r["valid"] == "score valid" for r in bombs.values())
+    bombs = [r for r in problems if r["student"] == grading_class.BOMB and r["kind"] == "answer too large"]
+    assert len(bombs) == 1 and bombs[0]["valid"] == "score valid"
+    assert all(f"{gid}: the grader could not read" in bombs[0]["reason"]
+               for gid in ("task1-check", "task2-check", "task3a-check"))
     assert not [r for r in problems if r["valid"] != "score valid"]
     totals = {r["student_id"]: float(r["score"]) for r in _rows(course / "grades.csv")}
     assert totals[grading_class.HUGE] == 0 and totals[grading_class.BOMB] == 0

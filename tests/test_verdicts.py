@@ -205,7 +205,9 @@ def test_once_the_judging_budget_is_spent_the_cells_left_score_0_saying_so(monke
     record = {"notebooks": {"01.ipynb": {"cells": [f"cell {i + 1} ({g})" for i, g in enumerate(gids)]}},
               "verdicts": {g: dataclasses.asdict(v) for g, v in got.items()}}
     problems = record_problems("ann", ["01.ipynb"], record)
-    assert [(p.kind, p.valid, p.notebook) for p in problems] == [("judging time", True, "01.ipynb")] * 2
+    assert [(p.kind, p.valid, p.notebook) for p in problems] == [("judging time", True, "01.ipynb")]
+    assert "task3a-check: not judged" in problems[0].reason and "task3b-check: not judged" in \
+        problems[0].reason
 
 
 def test_a_verdicts_own_time_limit_is_not_swallowed_by_the_checks_guard(monkeypatch):

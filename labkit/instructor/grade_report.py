@@ -303,6 +303,7 @@ def record_problems(student: str, names: list[str], record: dict) -> list[Proble
     from .answers import TOO_BIG
     from .worker import BUDGET_SPENT, JUDGE_SECONDS
 
+    own: dict[tuple[str, str], list[str]] = {}   # (notebook, kind) -> "gid: message", in order
     for gid, verdict in record.get("verdicts", {}).items():
         nb = next((n for n, v in record.get("notebooks", {}).items()
                    if any(gid in c for c in v.get("cells", []))), "?")
@@ -312,9 +313,11 @@ def record_problems(student: str, names: list[str], record: dict) -> list[Proble
         elif message.startswith(BUDGET_SPENT) or f"could not be judged within {JUDGE_SECONDS} s" \
                 in message:
             # the student's own answers took the time: the score stands
-            out.append(Problem(student, nb, "judging time", f"{gid}: {_clean(message)}"))
+            own.setdefault((nb, "judging time"), []).append(f"{gid}: {_clean(message)}")
         elif TOO_BIG in message:
-            out.append(Problem(student, nb, "answer too large", f"{gid}: {_clean(message)}"))
+            own.setdefault((nb, "answer too large"), []).append(f"{gid}: {_clean(message)}")
+    # one line per notebook and kind (the report keeps one), naming every cell
+    out += [Problem(student, nb, kind, "; ".join(lines)) for (nb, kind), lines in own.items()]
     return out
 
 

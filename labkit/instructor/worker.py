@@ -5,8 +5,9 @@ The worker is trusted code: the student's code runs only inside the sandbox's ke
 here, from the hand-ins as data (a check cell that handed in more than once scores 0,
 :data:`REPEATED`), each within :data:`JUDGE_SECONDS`, and all of one submission's together
 within its CPU budget (``Limits.judge``, by default :data:`JUDGE_BUDGET_SECONDS`; the cells left
-when it is spent score 0, :func:`budget_spent`), at the parameters of the submission's own student (its variant in a course with variants, else Table 1; never what the
-notebook declares, :mod:`labkit.instructor.course_variants`).  :func:`run_job` returns a
+when it is spent score 0, :func:`budget_spent`), at the parameters of the submission's own
+student (its variant in a course with variants, else Table 1; never what the notebook declares,
+:mod:`labkit.instructor.course_variants`).  :func:`run_job` returns a
 :class:`Job`, which the grading process records in the gradebook.
 """
 
@@ -104,7 +105,7 @@ def judge_all(nbs: list, runs: dict, chosen, budget: float) -> dict:
     from .gradebook import is_check_cell
     from .verdicts import Verdict, judge
 
-    verdicts, used = {}, 0.0
+    verdicts, used, spent = {}, 0.0, False
     for name, nb in nbs:
         ran = runs[name]
         for cell in nb.cells:
@@ -115,7 +116,7 @@ def judge_all(nbs: list, runs: dict, chosen, budget: float) -> dict:
                 verdicts[gid] = Verdict(gid, False, REPEATED)
                 continue
             left = budget - used
-            if left <= 0:
+            if spent or left <= 0:
                 verdicts[gid] = Verdict(gid, False, budget_spent(budget))
                 continue
             payload = ran.hand_ins.get(gid)
@@ -132,6 +133,7 @@ def judge_all(nbs: list, runs: dict, chosen, budget: float) -> dict:
             except _JudgeTimeout:
                 if limit.fired == signal.SIGPROF and limit.cpu < JUDGE_SECONDS:  # the budget's end
                     verdicts[gid] = Verdict(gid, False, budget_spent(budget, here=True))
+                    spent = True
                 else:
                     verdicts[gid] = Verdict(gid, False, f"the answer could not be judged within "
                                                         f"{JUDGE_SECONDS} s (an expression far too "
