@@ -6,6 +6,7 @@ Every verdict is compared with the check called directly in this process on the 
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import warnings
 
@@ -15,6 +16,7 @@ import sympy as sp
 import labkit
 from labkit import symbols as S
 from labkit.checks import _exact, findings
+from labkit.instructor import verdicts
 from labkit.instructor.verdicts import JUDGES, judge, judge_payload
 from tests import reference, solutions
 
@@ -180,3 +182,131 @@ def test_speeds_other_than_the_course_plot_are_noted_and_the_course_plot_is_not(
     del plain["answers"]["speeds"]
     assert context_notes(*decode_payload(plain)) == []          # nothing declared: nothing noted
     assert context_notes("task1-check", {"speeds": [1.0]}) == []  # only the cell's own context
+
+
+# -- issue 25, bounds: the verdicts on one submission share a CPU budget --
+
+def _check_notebook(gids):
+    import nbformat
+
+    nb = nbformat.v4.new_notebook()
+    for gid in gids:
+        cell = nbformat.v4.new_code_cell("check()")
+        cell.metadata["nbgrader"] = {"grade": True, "solution": False, "locked": True,
+                                     "grade_id": gid, "points": 1, "schema_version": 3}
+        nb.cells.append(cell)
+    return nb
+
+
+def _burn(seconds):
+    import time
+
+    end = time.process_time() + seconds
+    while time.process_time() < end:
+        pass
+
+
+def test_once_the_judging_budget_is_spent_the_cells_left_score_0_saying_so(monkeypatch):
+    from types import SimpleNamespace
+
+    from labkit.instructor import verdicts, worker
+    from labkit.instructor.grade_report import record_problems
+
+    gids = ["task1-check", "task2-check", "task3a-check", "task3b-check"]
+    calls = []
+
+    def slow_judge(gid, answers, variant=None):   # each verdict takes 0.4 s of CPU
+        calls.append(gid)
+        _burn(0.4)
+        return verdicts.Verdict(gid, True, "fine")
+
+    monkeypatch.setattr(verdicts, "judge", slow_judge)
+    run = SimpleNamespace(hand_ins={}, repeated=set())
+    got = worker.judge_all([("01.ipynb", _check_notebook(gids))], {"01.ipynb": run}, None, 1.0)
+    assert [got[g].passed for g in gids] == [True, True, False, False]
+    assert calls == gids[:3]    # the fourth was never judged
+    assert "ran out while judging this answer" in got["task3a-check"].message
+    assert "used up by earlier answers" in got["task3b-check"].message
+    assert all(got[g].message.startswith(worker.BUDGET_SPENT) and "1 s" in got[g].message
+               for g in gids[2:])
+    # the report lists them as the student's own doing: the score stands
+    record = {"notebooks": {"01.ipynb": {"cells": [f"cell {i + 1} ({g})" for i, g in enumerate(gids)]}},
+              "verdicts": {g: dataclasses.asdict(v) for g, v in got.items()}}
+    problems = record_problems("ann", ["01.ipynb"], record)
+    assert [(p.kind, p.valid, p.notebook) for p in problems] == [("judging time", True, "01.ipynb")]
+    assert "task3a-check: not judged" in problems[0].reason and "task3b-check: not judged" in \
+        problems[0].reason
+
+
+def test_a_verdicts_own_time_limit_is_not_swallowed_by_the_checks_guard(monkeypatch):
+    """A slow answer inside a check used to end as "could not be analysed (_JudgeTimeout)"."""
+    from types import SimpleNamespace
+
+    from labkit import checks
+    from labkit.checks.result import never_raises
+    from labkit.instructor import worker
+
+    def slow_check(car):
+        _burn(30)
+    monkeypatch.setattr(worker, "JUDGE_SECONDS", 0.3)
+    monkeypatch.setattr(checks, "check_car_equations", never_raises("Task 1")(slow_check))
+    run = SimpleNamespace(hand_ins={"task1-check": {"grade_id": "task1-check",
+                                                    "answers": {"car": {"list": []}}}},
+                          repeated=set())
+    import time
+
+    start = time.process_time()
+    got = worker.judge_all([("01.ipynb", _check_notebook(["task1-check"]))], {"01.ipynb": run},
+                           None, 100.0)
+    assert time.process_time() - start < 5
+    verdict = got["task1-check"]
+    assert not verdict.passed and "could not be judged within 0.3 s" in verdict.message
+
+
+def test_judge_seconds_is_checked_and_kept_for_later_runs(tmp_path):
+    from labkit.instructor import InstructorError, grade
+
+    state = {"graded": {}}
+    (tmp_path / "labkit_grading.json").write_text("{}")
+    assert grade._judge_budget(tmp_path, state, None) is None
+    assert grade._judge_budget(tmp_path, state, 30) == 30.0
+    assert grade._judge_budget(tmp_path, state, None) == 30.0      # kept
+    for bad in (0, -5, True, "30", 10 ** 9):
+        with pytest.raises(InstructorError, match="--judge-seconds must be"):
+            grade._judge_budget(tmp_path, state, bad)
+    with pytest.raises(InstructorError, match="'judge_seconds'.*delete that entry"):
+        grade._judge_budget(tmp_path, {"judge_seconds": "lots"}, None)
+
+
+# -- issue 25, bounds: one student's feedback page is bounded --
+
+def test_a_feedback_page_shows_a_bounded_part_of_a_huge_notebook_and_every_verdict():
+    import time
+
+    import nbformat
+    from nbconvert import HTMLExporter
+
+    from labkit.instructor.gradebook import FEEDBACK_TEXT, CapFeedback, _verdict_output
+
+    nb = _check_notebook(["task1-check", "task2-check"])
+    nb.cells.insert(0, nbformat.v4.new_markdown_cell("m" * (6 * FEEDBACK_TEXT)))
+    answer = nbformat.v4.new_code_cell("print(...)")
+    answer.outputs = [nbformat.v4.new_output("stream", name="stdout", text="o" * 2 ** 20)
+                      for _ in range(4)]
+    nb.cells.insert(1, answer)
+    for cell in nb.cells[2:]:
+        cell.outputs = [nbformat.v4.new_output("stream", name="stdout", text="h" * 2 ** 20),
+                        _verdict_output(cell, verdicts.Verdict("x", True, "fine"))]
+    locked_source = nb.cells[2].source
+    capped, _ = CapFeedback().preprocess(nbformat.from_dict(nb), {})
+    text = sum(len(c.source) + sum(len(str(o)) for o in c.get("outputs", [])) for c in capped.cells)
+    assert text < FEEDBACK_TEXT + 20_000
+    assert capped.cells[0].source.startswith("m" * 1000) and "are not shown" in capped.cells[0].source
+    assert "of this cell's output are not shown" in capped.cells[1].outputs[-1].text
+    for cell in capped.cells[2:]:   # the locked check cells: source whole, the verdict kept last
+        assert cell.source == locked_source
+        assert "Grader's verdict" in cell.outputs[-1].data["text/plain"]
+    start = time.process_time()
+    HTMLExporter().from_notebook_node(capped)
+    assert time.process_time() - start < 10
+    assert len(nb.cells[0].source) == 6 * FEEDBACK_TEXT   # the notebook given is not changed

@@ -127,7 +127,7 @@ def grade_course(course: str | Path, submissions: str | Path | None = None, *,
                  progress: TextIO | None = sys.stderr, regrade: bool = False, jobs: int | None = None,
                  sandbox: bool = True, limits: Limits | None = None,
                  max_notebook_mb: float | None = None, roster: str | Path | None = None,
-                 duedate: str | None = None) -> GradeRun:
+                 duedate: str | None = None, judge_seconds: float | None = None) -> GradeRun:
     """Grade every new or changed submission of a course folder and write the class report.
 
     Parameters
@@ -165,6 +165,13 @@ def grade_course(course: str | Path, submissions: str | Path | None = None, *,
         it; kept for later runs.  Set as nbgrader's assignment due date (per-student extensions
         from the roster's ``Extension`` column), so nbgrader's late penalty applies; each
         submission's time is its ``timestamp.txt``.
+    judge_seconds : float, optional
+        Seconds of the grader's own CPU time the verdicts on one submission may take together
+        (the grader's logic, run outside the sandbox); kept in the grading state like
+        ``max_notebook_mb`` (default: the last one given, else
+        :data:`~labkit.instructor.worker.JUDGE_BUDGET_SECONDS`).  The check cells left when it
+        is spent score 0, each with a message saying so; the score stands (the student's own
+        answers caused it).  It overrides ``limits.judge``.
 
     Raises
     ------
@@ -187,6 +194,7 @@ def grade_course(course: str | Path, submissions: str | Path | None = None, *,
     max_bytes = _notebook_limit(root, state, max_notebook_mb)
     class_list = checks.roster(root, roster)
     due, due_changed = _duedate(root, state, duedate)
+    budget = _judge_budget(root, state, judge_seconds)
     from .grade_report import build_report, released_notebooks, write_report  # nbgrader: seconds
     from .gradebook import Course
 
@@ -206,6 +214,8 @@ def grade_course(course: str | Path, submissions: str | Path | None = None, *,
     deadlines = {s: (matched[s].deadline(due) if s in matched and due is not None else due)
                  for s in students}   # extensions only count with a due date
     limits = limits or course_limits(root)
+    if budget is not None:
+        limits = dataclasses.replace(limits, judge=budget)
     seed = course_seed(root)
     fingerprint = _course_fingerprint(root, sandbox, limits, max_bytes)
     todo, unchanged = [], []
@@ -391,6 +401,28 @@ def _duedate(root: Path, state: dict, given: str | None):
             _write_state(root, state)
     kept = state.get("duedate")
     return (None if kept is None else parse_duedate(kept, f"the grading state {root / STATE_FILE}")), changed
+
+
+def _judge_budget(root: Path, state: dict, seconds: float | None) -> float | None:
+    """The judging budget per submission [s of CPU]: ``seconds`` (kept in the state), else the
+    state's, else None (the limits' own, by default JUDGE_BUDGET_SECONDS)."""
+    if seconds is not None:
+        if isinstance(seconds, bool) or not isinstance(seconds, (int, float)) or \
+                not 1 <= seconds <= 86400:
+            raise InstructorError(f"--judge-seconds must be a number of seconds from 1 to 86400, "
+                                  f"got {seconds!r}")
+        if state.get("judge_seconds") != seconds:
+            state["judge_seconds"] = seconds
+            _write_state(root, state)
+    seconds = state.get("judge_seconds")
+    if seconds is None:
+        return None
+    if isinstance(seconds, bool) or not isinstance(seconds, (int, float)) or not 1 <= seconds <= 86400:
+        raise InstructorError(f"the grading state {root / STATE_FILE}: the entry 'judge_seconds' is "
+                              f"{seconds!r}, not a number of seconds from 1 to 86400 (changed by hand "
+                              "or damaged); delete that entry to use the default, or give "
+                              "--judge-seconds S")
+    return float(seconds)
 
 
 def _jobs(jobs: int | None) -> int:
