@@ -71,7 +71,7 @@ def run_job(student: str, notebooks: list[tuple[str, str]], package: str, limits
     nbs = [(name, nbformat.reads(text, as_version=4)) for name, text in notebooks]
     result = run_submission(nbs, Path(package), limits, sandboxed=sandboxed, hide=[Path(h) for h in hide],
                             env=env)
-    verdicts = judge_all(nbs, result.notebooks, chosen, limits.judge)
+    verdicts = judge_all(nbs, result.notebooks, chosen, (limits or Limits()).judge)
     for name, ran in result.notebooks.items():  # what a hand-in declares beside its answers
         for gid, payload in ran.hand_ins.items():
             try:
