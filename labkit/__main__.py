@@ -16,11 +16,14 @@ commands:
   explore [--fresh] [-- JUPYTER-LAB-ARGS]
                           copy the notebooks into explore/ (git-ignored) and start JupyterLab there
   course DIR [--variants SEED]
-                          set up an nbgrader course folder for generate_assignment / autograde
+                          set up an nbgrader course folder, graded with `python -m labkit grade`
+                          (never `nbgrader autograde` on students' work: it runs their code with
+                          your rights)
   grade COURSE [--submissions DIR|ZIP] [--jobs N] [--regrade] [--no-sandbox]
-        [--max-notebook-mb MB]
+        [--max-notebook-mb MB] [--pass-mark POINTS]
                           grade new or changed submissions, each in a sandbox; feedback,
-                          grades.csv, class report (exit 1 when a student could not be
+                          grades.csv, class report with a summary of the totals, nbgrader's
+                          warnings in COURSE/labkit_grading.log (exit 1 when a student could not be
                           recorded: that student is graded by the next run)
   variants (--seed SEED | --course COURSE) [ID ...] [--ids FILE] [-o CSV]
                           each student's variant with its expected answers, as CSV
@@ -62,6 +65,19 @@ def _megabytes(text: str) -> float:
     return value
 
 
+def _points(text: str) -> float:
+    """argparse type of ``--pass-mark``: a number of points, 0 or more."""
+    import math
+
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number of points") from None
+    if not math.isfinite(value) or value < 0:
+        raise argparse.ArgumentTypeError(f"must be a number of points, 0 or more, got {text}")
+    return value
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit status."""
     # look next to this file, not on sys.path: another labkit installed elsewhere must not lend
@@ -87,6 +103,9 @@ def main(argv: list[str] | None = None) -> int:
     gr.add_argument("--max-notebook-mb", type=_megabytes, default=None, metavar="MB",
                     help="the largest notebook graded, in MB (default 20; kept for later runs); a "
                          "larger one is not read and earns 0, listed in the report")
+    gr.add_argument("--pass-mark", type=_points, default=None, metavar="POINTS",
+                    help="totals at or above this count as passed in the class summary (default: "
+                         "half the points; kept for later runs)")
     rel = sub.add_parser("release", help="write the student release into DIR")
     rel.add_argument("dir")
     rel.add_argument("--force", action="store_true", help="replace a previous release in DIR")
@@ -104,7 +123,7 @@ def main(argv: list[str] | None = None) -> int:
     xp.add_argument("--no-lab", action="store_true", help="only make the copies")
     xp.add_argument("lab_args", nargs="*", metavar="JUPYTER-LAB-ARGS",
                     help="after --: passed on to jupyter lab (--allow-root is added as root)")
-    co = sub.add_parser("course", help="set up an nbgrader course folder in DIR")
+    co = sub.add_parser("course", help="set up an nbgrader course folder in DIR (graded with `grade`)")
     co.add_argument("dir")
     co.add_argument("--timeout", type=_seconds, default=60,
                     help="seconds a cell may run when autograding (default 60)")
@@ -151,7 +170,7 @@ def main(argv: list[str] | None = None) -> int:
 
             run = grade_course(args.course, args.submissions, regrade=args.regrade,
                                jobs=args.jobs, sandbox=not args.no_sandbox,
-                               max_notebook_mb=args.max_notebook_mb)
+                               max_notebook_mb=args.max_notebook_mb, pass_mark=args.pass_mark)
             print(summary(run))
             if run.failed:   # never a silent loss: these students stay to be graded
                 for student, errors in sorted(run.failed.items()):

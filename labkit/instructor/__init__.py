@@ -9,8 +9,9 @@ The commands of ``python -m labkit`` (:mod:`labkit.__main__`):
 * :func:`labkit.instructor.explore.explore` — ``python -m labkit explore``: JupyterLab on copies
   of the notebooks in ``explore/``, so exploring never changes the committed sources.
 * :func:`labkit.instructor.nbgrader_course.make_course` — ``python -m labkit course DIR``: an
-  nbgrader course folder with the notebooks as an assignment, ready for
-  ``nbgrader generate_assignment`` and ``nbgrader autograde``.
+  nbgrader course folder with the notebooks as an assignment, graded with ``python -m labkit
+  grade COURSE`` (never ``nbgrader autograde`` on students' work: it runs their code with the
+  instructor's rights).
 * :func:`labkit.instructor.grade.grade_course` — ``python -m labkit grade COURSE``: the course
   folder checked before anything runs (:mod:`~labkit.instructor.course_checks`), the
   submissions brought in (:mod:`~labkit.instructor.submissions`), each run in a sandbox

@@ -119,7 +119,7 @@ class GradeRun:
 def grade_course(course: str | Path, submissions: str | Path | None = None, *,
                  progress: TextIO | None = sys.stderr, regrade: bool = False, jobs: int | None = None,
                  sandbox: bool = True, limits: Limits | None = None,
-                 max_notebook_mb: float | None = None) -> GradeRun:
+                 max_notebook_mb: float | None = None, pass_mark: float | None = None) -> GradeRun:
     """Grade every new or changed submission of a course folder and write the class report.
 
     Parameters
@@ -146,6 +146,9 @@ def grade_course(course: str | Path, submissions: str | Path | None = None, *,
         runs use it too (default: the last one given, else
         :data:`~labkit.instructor.submissions.MAX_NOTEBOOK_BYTES`).  A larger notebook is not
         read, run or graded, and the report lists it as the student's own doing.
+    pass_mark : float, optional
+        Points at or above which the class summary counts a total as passed; kept in the grading
+        state like ``max_notebook_mb`` (default: the last one given, else half the points).
 
     Raises
     ------
@@ -166,10 +169,18 @@ def grade_course(course: str | Path, submissions: str | Path | None = None, *,
         regrade = True  # a new gradebook holds no score yet: every student is graded into it
     checks.same_notebooks(root)
     max_bytes = _notebook_limit(root, state, max_notebook_mb)
+    from .class_summary import check_pass_mark, pass_mark_setting
     from .grade_report import build_report, released_notebooks, write_report  # nbgrader: seconds
     from .gradebook import Course
+    from .grading_log import nbgrader_to_log
+    from .progress import Progress
 
-    generated = _ensure_release(root, state)
+    mark, changed = pass_mark_setting(state, pass_mark, root / STATE_FILE)
+    with nbgrader_to_log(root):
+        generated = _ensure_release(root, state)
+        check_pass_mark(root, mark)
+    if changed:
+        _write_state(root, state)
     names = [p.name for p in released_notebooks(root / "release" / ASSIGNMENT)]
     imported = {}
     if submissions is not None:
@@ -185,10 +196,10 @@ def grade_course(course: str | Path, submissions: str | Path | None = None, *,
         entry = state["graded"].get(student, {})
         done = entry.get("hash") == digest and (root / RECORDS / f"{student}.json").is_file()
         (unchanged if done and not regrade else todo).append((student, digest))
-    bar = _Progress(progress, len(students))
-    for i, (student, _) in enumerate(unchanged):
-        bar.step(i + 1, student, "unchanged")
+    bar = Progress(progress, len(students), len(unchanged), jobs)
     graded, failed, seconds, cpu = [], {}, {}, {}
+    log = nbgrader_to_log(root)   # nbgrader's and SQLAlchemy's warnings: the course's log file
+    log.__enter__()
     if todo:
         # a student being graded is not done until recorded again: a run that stops (or fails
         # to record) before that leaves the student to be graded, even under --regrade
@@ -201,36 +212,32 @@ def grade_course(course: str | Path, submissions: str | Path | None = None, *,
             inputs = {s: _inputs(root, s, names, unprepared, max_bytes) for s, _ in todo}
             digests = dict(todo)
             work = [(s, nbs) for s, nbs in inputs.items() if nbs]
-            done_count = len(unchanged)
             for student in [s for s, nbs in inputs.items() if not nbs]:
                 errors = _recorded(root, student, lambda s=student: recorder.record_empty(s) or [])
-                done_count += 1
                 if _finish(root, state, student, digests[student], None, errors,
                            unprepared.get(student, [])):
                     graded.append(student)
-                    bar.step(done_count, student, "no notebook handed in")
+                    bar.done(student, "no notebook handed in (0 points)")
                 else:
                     failed[student] = errors
-                    bar.step(done_count, student, "NOT RECORDED: " + errors[0])
-            for job in _run_jobs(work, package, limits, sandbox, jobs, root, bar, done_count, seed):
+                    bar.done(student, "NOT RECORDED: " + errors[0])
+            for job in _run_jobs(work, package, limits, sandbox, jobs, root, bar, seed):
                 errors = _recorded(root, job.student, lambda j=job: recorder.record(j.student, j))
                 seconds[job.student], cpu[job.student] = job.wall, job.cpu
-                done_count += 1
                 # an autograde failure the student's own notebook caused: noted, the score stands
                 own = recorder.own.pop(job.student, [])
                 if _finish(root, state, job.student, digests[job.student], job, errors,
                            unprepared.get(job.student, []) + own):
                     graded.append(job.student)
-                    bar.step(done_count, job.student,
-                             f"graded in {job.wall:.0f} s ({job.cpu:.0f} s CPU)")
+                    bar.done(job.student, f"graded in {job.wall:.0f} s ({job.cpu:.0f} s CPU)")
                 else:
                     failed[job.student] = errors
-                    bar.step(done_count, job.student, "NOT RECORDED: " + errors[0])
+                    bar.done(job.student, "NOT RECORDED: " + errors[0])
     bar.close()
     try:
         run_nbgrader(root, "export")
         records = {s: _read_record(root, s) for s in students}
-        report = build_report(root, students, records, folders(state), refused(state), max_bytes)
+        report = build_report(root, students, records, folders(state), refused(state), max_bytes, mark)
         write_report(root, report)
         table = root / "grading_variants.csv"
         if seed is not None:
@@ -246,6 +253,8 @@ def grade_course(course: str | Path, submissions: str | Path | None = None, *,
                 if failed else "")
         raise InstructorError(f"the grades and the class report could not be written: {text}{left}"
                               f" ({len(graded)} submission(s) were graded and recorded)") from None
+    finally:
+        log.__exit__(None, None, None)
     return GradeRun(root, generated, tuple(graded), tuple(s for s, _ in unchanged), failed, imported,
                     report, seconds, cpu, sandbox, jobs, max_bytes)
 
@@ -392,20 +401,27 @@ def _inputs(root: Path, student: str, names: list[str], unprepared: dict,
     return out
 
 
-def _run_jobs(work, package: Path, limits: Limits, sandbox: bool, jobs: int, root: Path, bar, done: int,
+def _run_jobs(work, package: Path, limits: Limits, sandbox: bool, jobs: int, root: Path, bar,
               seed: str | None = None):
-    """Run the submissions in ``jobs`` worker processes; yield each :class:`Job` as it finishes."""
+    """Run the submissions in ``jobs`` worker processes; yield each :class:`Job` as it finishes
+    (``bar``: :class:`~labkit.instructor.progress.Progress`, told who runs)."""
     hide = [str(root)]
     if jobs == 1 or len(work) == 1:
         for student, nbs in work:
-            bar.step(done, student, "running in the sandbox" if sandbox else "running (no sandbox)")
+            bar.started(student)
             yield run_job(student, nbs, str(package), limits, sandbox, hide, seed)
         return
     context = multiprocessing.get_context("spawn")
     with concurrent.futures.ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
         futures = {pool.submit(run_job, s, nbs, str(package), limits, sandbox, hide, seed): s
                    for s, nbs in work}
+        waiting = [s for s, _ in work]   # the pool starts them in this order
+        for student in waiting[:jobs]:
+            bar.started(student)
+        del waiting[:jobs]
         for future in concurrent.futures.as_completed(futures):
+            if waiting:
+                bar.started(waiting.pop(0))
             yield future.result()
 
 
@@ -491,8 +507,13 @@ def summary(run: GradeRun) -> str:
         lines.append(f"NOT RECORDED ({len(run.failed)} student(s); they stay to be graded, and the "
                      "next run grades them again):")
         lines += [f"  {s}: {'; '.join(e)}" for s, e in sorted(run.failed.items())]
+    from .grade_report import NOT_ATTEMPTED
+    from .grading_log import LOG_FILE
+    from .report_page import summary_lines
+
     setup = [p for p in report.problems if not p.valid]
-    own = [p for p in report.problems if p.valid]
+    own = [p for p in report.problems if p.valid and p.kind != NOT_ATTEMPTED]
+    blank = [p for p in report.problems if p.kind == NOT_ATTEMPTED]
     bad = sorted({p.student for p in setup})
     lines.append(f"course set-up problems ({len(bad)} student(s); these scores mean nothing, fix the "
                  "set-up and grade again):" if bad else "no course set-up problem")
@@ -500,6 +521,10 @@ def summary(run: GradeRun) -> str:
     if own:
         lines.append("stopped by the student's own code (scores valid):")
         lines += [f"  {p.student}, {p.notebook} ({p.kind}): {p.reason}" for p in own]
+    if blank:
+        lines.append(f"not attempted (handed in as released, {len(blank)} notebook(s)):")
+        lines += [f"  {s}: {', '.join(p.notebook for p in blank if p.student == s)}"
+                  for s in sorted({p.student for p in blank})]
     lines += [f"sandbox bounded by {b}" for b in report.bounds]
     flagged = sorted({i.student for i in report.integrity})
     if flagged:
@@ -511,13 +536,15 @@ def summary(run: GradeRun) -> str:
         lines += [f"  {c.task}: {', '.join(c.students)} ({c.similarity:.0%} alike, {c.compared})"
                   for c in report.copies]
     root = run.course
+    lines += [f"class: {t}" for t in summary_lines(report)]
     if (root / "grading_variants.csv").is_file():
         lines.append(f"variants: {root / 'grading_variants.csv'} (each student's parameters and "
                      "expected answers)")
     lines += [f"grades:   {root / 'grades.csv'}",
               f"report:   {root / 'grading_report.html'} (and .md; tables grading_*.csv, "
-              "figure grading_scores.png)",
-              f"feedback: {root / 'feedback'}/<student>/{ASSIGNMENT}/*.html"]
+              "figures grading_scores.png and grading_totals.png)",
+              f"feedback: {root / 'feedback'}/<student>/{ASSIGNMENT}/*.html",
+              f"log:      {root / LOG_FILE} (nbgrader's own warnings)"]
     return "\n".join(lines)
 
 
@@ -632,25 +659,3 @@ def _write_atomic(path: Path, text: str) -> None:
         pass
     finally:
         os.close(dfd)
-
-
-class _Progress:
-    """A one-line text progress bar over students (a line per step when not a terminal)."""
-
-    def __init__(self, stream: TextIO | None, total: int, width: int = 24):
-        self.stream, self.total, self.width = stream, max(total, 1), width
-        self.tty = bool(stream and getattr(stream, "isatty", lambda: False)())
-
-    def step(self, done: int, student: str, what: str) -> None:
-        if self.stream is None:
-            return
-        filled = round(self.width * done / self.total)
-        line = f"grading [{'#' * filled}{'.' * (self.width - filled)}] {done}/{self.total} {student}: {what}"
-        self.stream.write(("\r\x1b[2K" + line) if self.tty else line + "\n")
-        self.stream.flush()
-
-    def close(self) -> None:
-        if self.stream is not None and self.tty:
-            self.stream.write("\n")
-            self.stream.flush()
-

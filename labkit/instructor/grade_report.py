@@ -21,6 +21,9 @@ Written next to ``grades.csv``:
   under integrity;
 * ``grading_students.csv`` — each student's folder, total and status;
 * ``grading_scores.png`` — the per-task score distribution;
+* ``grading_totals.png`` and ``grading_totals.csv`` — the class at a glance
+  (:mod:`~labkit.instructor.class_summary`): the histogram of totals, mean, median, the share at
+  or above the pass mark (``grade --pass-mark``), who handed in nothing;
 * ``grading_report.md`` and ``grading_report.html`` — all of it on one page.
 """
 
@@ -36,6 +39,7 @@ from pathlib import Path
 
 import nbformat
 
+from .class_summary import ClassSummary, class_summary, gradebook_totals, plot_totals, summary_rows, untouched
 from .copies import Copy, course_copies
 from .nbgrader_course import ASSIGNMENT
 from .report_page import html_page, markdown_page, number_text, student_rows
@@ -46,6 +50,8 @@ __all__ = ["ClassReport", "Problem", "Integrity", "Task", "build_report", "recor
            "copy_rows"]
 
 TOP_FAILURES = 5  # messages listed per task
+NOT_ATTEMPTED = "not attempted"   # a notebook handed in as released (no answer cell changed)
+MISSING = "missing notebook"
 _SETUP_PREFIX = "labkit setup problem"
 _LABEL = re.compile(r"#\s*Check of (.+?)\s*\(\d+(?:\.\d+)? points?\)")
 
@@ -104,6 +110,7 @@ class ClassReport:
     not_imported: tuple[Refused, ...] = ()                   # folders under DIR not imported, why
     copies: tuple[Copy, ...] = ()                            # possible copies, per answer cell
     bounds: tuple[str, ...] = ()    # how the sandboxes as a whole were bounded (sandbox.bounds)
+    summary: ClassSummary | None = None   # the class at a glance (class_summary)
 
     def not_graded(self, student: str, notebook: str) -> bool:
         """True when a set-up problem makes this notebook's scores meaningless."""
@@ -156,12 +163,16 @@ def tasks_of(release: Path) -> list[Task]:
 
 
 def build_report(root: Path, students: list[str], records: dict, folders: dict | None = None,
-                 refused: list[Refused] | tuple = (), max_bytes: int = MAX_NOTEBOOK_BYTES) -> ClassReport:
+                 refused: list[Refused] | tuple = (), max_bytes: int = MAX_NOTEBOOK_BYTES,
+                 pass_mark: float | None = None) -> ClassReport:
     """The class report from the gradebook and the driver's records (student -> record or None).
 
     ``refused``: what the import from ``--submissions`` did not import; links and odd files are
     listed under integrity, a notebook over the size limit as the student's problem (a valid
     score), the rest as not imported.  A submitted notebook over ``max_bytes`` is not parsed.
+    A notebook handed in as released is listed as not attempted (its failed checks say so), and
+    the class summary (``pass_mark`` in points, None: half the points) names the students whose
+    every notebook is missing or not attempted.
     """
     release = root / "release" / ASSIGNMENT
     tasks = tasks_of(release)
@@ -188,8 +199,7 @@ def build_report(root: Path, students: list[str], records: dict, folders: dict |
             if name in large:
                 continue   # listed above; never parsed
             if not submitted.is_file():
-                problems.append(Problem(student, name, "missing notebook",
-                                        f"{name} is not in the submission"))
+                problems.append(Problem(student, name, MISSING, f"{name} is not in the submission"))
                 continue
             size = submitted.stat().st_size
             if size > max_bytes:
@@ -203,6 +213,9 @@ def build_report(root: Path, students: list[str], records: dict, folders: dict |
                 problems.append(Problem(student, name, "unreadable notebook",
                                         f"{name} is not a readable notebook ({type(exc).__name__})"))
                 continue
+            if untouched(released[name], sub_nb):
+                problems.append(Problem(student, name, NOT_ATTEMPTED,
+                                        f"{name} was handed in as released (no answer cell changed)"))
             for gid, what in locked_cell_changes(released[name], sub_nb):
                 changed.append((student, name, gid, what))
                 integrity.append(Integrity(student, name, gid, "locked cell", what))
@@ -210,10 +223,13 @@ def build_report(root: Path, students: list[str], records: dict, folders: dict |
                           for gid, what in _claimed_cells(released[name], sub_nb)]
             integrity += [Integrity(student, name, gid, "copied cell", what)
                           for gid, what in copied_cell_notes(released[name], sub_nb)]
+        blank = {p.notebook for p in problems if p.student == student and p.kind == NOT_ATTEMPTED}
         for gid, verdict in record.get("verdicts", {}).items():
             task = by_id.get(gid)
             if task and (scores[student].get(gid) or 0) < task.points and not verdict.get("passed"):
-                for msg in _check_lines(verdict.get("message", "")) or ["failed without a message"]:
+                lines = ([NOT_ATTEMPTED] if task.notebook in blank
+                         else _check_lines(verdict.get("message", "")))
+                for msg in lines or ["failed without a message"]:
                     failures[gid][_clean(msg)].append(student)
     folders = dict(folders or {})
     for r in refused:
@@ -224,13 +240,18 @@ def build_report(root: Path, students: list[str], records: dict, folders: dict |
     copies = tuple(course_copies(root, list(students), names, ASSIGNMENT))
     integrity += copy_integrity(copies, folders)
     problems = _dedupe(problems)
+    empty = [s for s in students
+             if all(any(p.student == s and p.notebook == n and p.kind in (MISSING, NOT_ATTEMPTED)
+                        for p in problems) for n in names)]
+    graded_totals, top = gradebook_totals(root, students)
+    summary = class_summary(graded_totals, top, pass_mark, empty, students)
     ordered = {gid: sorted(((m, s) for m, s in msgs.items()), key=lambda kv: (-len(kv[1]), kv[0]))
                for gid, msgs in failures.items()}
     return ClassReport(tuple(tasks), tuple(students), scores, totals, tuple(problems), ordered,
                        tuple(changed), tuple(integrity), folders, tuple(unsandboxed),
                        tuple(r for r in refused if not r.integrity
                              and not (r.kind == TOO_LARGE and r.student in students and r.notebook)),
-                       copies, tuple(bounds))
+                       copies, tuple(bounds), summary)
 
 
 def copy_integrity(copies, folders: dict) -> list[Integrity]:
@@ -428,7 +449,7 @@ def write_report(root: Path, report: ClassReport) -> dict[str, Path]:
     rows = report.task_rows()
     paths = {n: root / f"grading_{n}" for n in
              ("tasks.csv", "failures.csv", "not_graded.csv", "integrity.csv", "copies.csv", "students.csv",
-              "scores.png", "report.md", "report.html")}
+              "scores.png", "totals.png", "totals.csv", "report.md", "report.html")}
     _csv(paths["tasks.csv"], rows, list(rows[0]) if rows else ["task"])
     fails = [{"task": t.label, "cell": t.grade_id, "rank": r + 1, "students": len(s),
               "message": m, "who": " ".join(s)}
@@ -449,6 +470,9 @@ def write_report(root: Path, report: ClassReport) -> dict[str, Path]:
     _csv(paths["students.csv"], student_rows(report),
          ["student", "folder", "score", "max_score", "status", "integrity"])
     plot_scores(report, rows).savefig(paths["scores.png"], dpi=100, metadata={"Software": None})
+    if report.summary is not None:
+        _csv(paths["totals.csv"], summary_rows(report.summary), ["what", "value"])
+        plot_totals(report.summary).savefig(paths["totals.png"], dpi=100, metadata={"Software": None})
     paths["report.md"].write_text(markdown_page(report, rows, fails), encoding="utf-8")
     paths["report.html"].write_text(html_page(report, rows, fails), encoding="utf-8")
     return paths

@@ -68,7 +68,15 @@ class HideTestCode(Preprocessor):
 
 
 class ReplaySandboxRun(NbGraderPreprocessor):
-    """``Execute`` replaced: the outputs of the sandboxed run, and the verdict per check cell."""
+    """``Execute`` replaced: the outputs of the sandboxed run, and the verdict per check cell.
+
+    In a notebook handed in as released (:func:`~labkit.instructor.class_summary.untouched`), a
+    failed check's verdict says "not attempted" rather than the check's message (which would
+    blame, say, a file an earlier notebook did not save).
+    """
+
+    release = Unicode("", help="the assignment's release folder (to tell an untouched notebook)").tag(
+        config=True)
 
     def preprocess(self, nb, resources):
         info = resources["nbgrader"]
@@ -77,6 +85,7 @@ class ReplaySandboxRun(NbGraderPreprocessor):
         if ran is None:
             raise InstructorError(f"{info['notebook']}.ipynb was not run in the sandbox")
         executed = ran.notebook
+        blank = _untouched(self.release, info["notebook"], nb)
         if [c.source for c in nb.cells] != [c.source for c in executed.cells]:
             raise InstructorError(f"{info['notebook']}.ipynb: the notebook nbgrader sanitised "
                                   "differs from the one that ran in the sandbox")
@@ -86,7 +95,7 @@ class ReplaySandboxRun(NbGraderPreprocessor):
                 cell.execution_count = done.get("execution_count")
                 if is_check_cell(cell):
                     cell.outputs.append(_verdict_output(cell, job.verdicts.get(
-                        cell.metadata["nbgrader"]["grade_id"])))
+                        cell.metadata["nbgrader"]["grade_id"]), blank))
         return nb, resources
 
 
@@ -128,12 +137,31 @@ def _hand_in_output(out) -> bool:
     return isinstance(out.get("data"), dict) and MIME in out["data"]
 
 
-def _verdict_output(cell, verdict) -> nbformat.NotebookNode:
+def _untouched(release: str, notebook: str, nb) -> bool:
+    """True when ``nb`` is the released ``notebook`` with no answer cell changed."""
+    from .class_summary import untouched
+
+    path = Path(release) / f"{notebook}.ipynb" if release else None
+    if path is None or not path.is_file():
+        return False
+    try:
+        return untouched(nbformat.read(path, as_version=4), nb)
+    except Exception:  # noqa: BLE001 - an unreadable release: the checks' own messages
+        return False
+
+
+NOT_ATTEMPTED_TEXT = ("not attempted: this notebook was handed in as it was released (no answer "
+                      "cell changed), so there was nothing to check")
+
+
+def _verdict_output(cell, verdict, blank: bool = False) -> nbformat.NotebookNode:
     points = float(cell.metadata["nbgrader"].get("points", 0))
     if verdict is None:
         passed, message = False, "no verdict (the cell did not hand in an answer)"
     else:
         passed, message = verdict.passed, verdict.message
+    if blank and not passed:
+        message = NOT_ATTEMPTED_TEXT
     got = points if passed else 0.0
     mark = "\N{CHECK MARK}" if passed else "\N{BALLOT X}"
     colour = "#1a7f37" if passed else "#b3261e"
@@ -259,6 +287,7 @@ def _config(root: Path):
     extra = Config()
     extra.OverwriteCells.add_missing_cells = True  # a deleted check cell is put back and judged
     extra.KeepReleasedCopy.release = str(root / "release" / ASSIGNMENT)  # which copy is the cell
+    extra.ReplaySandboxRun.release = str(root / "release" / ASSIGNMENT)  # an untouched notebook
     config.merge(extra)
     return config
 
@@ -292,7 +321,8 @@ class Course:
         extra.Autograde.sanitize_preprocessors = _sanitisers()
         extra.GenerateFeedback.preprocessors = [
             "nbgrader.preprocessors.GetGrades", "nbconvert.preprocessors.CSSHTMLHeaderPreprocessor",
-            "nbgrader.preprocessors.ClearHiddenTests", "labkit.instructor.gradebook.HideTestCode"]
+            "nbgrader.preprocessors.ClearHiddenTests", "labkit.instructor.gradebook.HideTestCode",
+            "labkit.instructor.offline_math.OfflineMath"]   # formulas as MathML: reads offline
         config.merge(extra)
         coursedir = CourseDirectory(config=config)
         coursedir.root = str(root)
@@ -318,6 +348,9 @@ class Course:
             result = self.api.generate_feedback(ASSIGNMENT, student, force=True)
             if not result.get("success"):
                 return ["nbgrader's generate_feedback failed: " + _last_line(result)]
+            from .offline_math import drop_mathjax
+
+            drop_mathjax(self.root / "feedback" / student / ASSIGNMENT)   # nothing from a CDN
             return []
         finally:
             _PENDING.pop(student, None)

@@ -16,7 +16,27 @@ from .nbgrader_course import ASSIGNMENT
 if TYPE_CHECKING:
     from .grade_report import ClassReport
 
-__all__ = ["student_status", "student_rows", "markdown_page", "html_page", "number_text"]
+__all__ = ["student_status", "student_rows", "markdown_page", "html_page", "number_text", "summary_lines"]
+
+_NOT_ATTEMPTED = "not attempted"   # grade_report.NOT_ATTEMPTED (not imported: it imports this module)
+
+
+def summary_lines(report: ClassReport) -> list[str]:
+    """The class summary in words: graded, mean, median, pass mark and share, who handed in nothing."""
+    s = report.summary
+    if s is None:
+        return []
+    if not s.graded:
+        out = ["No student has a total in the gradebook yet."]
+    else:
+        out = [f"{s.graded} student(s) graded; totals out of {s.max_score:g} points: mean {s.mean:.2f}, "
+               f"median {s.median:g}; {len(s.passed)} of {s.graded} ({s.share_passed:.0%}) at or above "
+               f"the pass mark of {s.pass_mark:g} points."]
+    out.append(f"Handed in nothing (every notebook missing or not attempted): {', '.join(s.nothing)}."
+               if s.nothing else "Every student handed in some work.")
+    if s.ungraded:
+        out.append(f"No total in the gradebook: {', '.join(s.ungraded)}.")
+    return out
 
 
 def student_status(report: ClassReport, student: str) -> str:
@@ -70,6 +90,9 @@ def markdown_page(report: ClassReport, rows: list[dict], fails: list[dict]) -> s
     if report.unsandboxed:
         lines += [_SANDBOX_NOTE.format(who=", ".join(report.unsandboxed)), ""]
     lines += [_BOUNDS_NOTE.format(how=b) for b in report.bounds] + ([""] if report.bounds else [])
+    if report.summary is not None:
+        lines += ["## Class summary", ""] + [f"{t}  " for t in summary_lines(report)]
+        lines += ["", "![class totals](grading_totals.png)", "", "(the numbers: grading_totals.csv)", ""]
     lines += ["## Per task", "", "| " + " | ".join(h for _, h in _COLUMNS) + " |",
               "|" + "---|" * len(_COLUMNS)]
     lines += ["| " + " | ".join(esc(r[k]) for k, _ in _COLUMNS) + " |" for r in rows]
@@ -82,7 +105,10 @@ def markdown_page(report: ClassReport, rows: list[dict], fails: list[dict]) -> s
               for p in report.problems if not p.valid] or ["none"]
     lines += ["", "## Stopped by the student's own code (scores valid)", ""]
     lines += [f"- {who(p.student)}, {p.notebook} ({p.kind}): {esc(p.reason)}"
-              for p in report.problems if p.valid] or ["none"]
+              for p in report.problems if p.valid and p.kind != _NOT_ATTEMPTED] or ["none"]
+    lines += ["", "## Not attempted (handed in as released; graded as they are)", ""]
+    lines += [f"- {who(p.student)}, {p.notebook}" for p in report.problems
+              if p.kind == _NOT_ATTEMPTED] or ["none"]
     if report.not_imported:
         lines += ["", "## Not imported from --submissions", ""]
         lines += [f"- {esc(r.path)} ({r.kind}): {esc(r.reason)}" for r in report.not_imported]
@@ -131,7 +157,12 @@ def html_page(report: ClassReport, rows: list[dict], fails: list[dict]) -> str:
                     f"{r['max_score']}</td><td>{e(r['status'])}</td><td>{e(r['integrity'])}</td></tr>"
                     for r in student_rows(report))
     setup = items(p for p in report.problems if not p.valid)
-    own = items(p for p in report.problems if p.valid)
+    own = items(p for p in report.problems if p.valid and p.kind != _NOT_ATTEMPTED)
+    blank = "".join(f"<li>{who(p.student)}, {e(p.notebook)}</li>" for p in report.problems
+                    if p.kind == _NOT_ATTEMPTED) or "<li>none</li>"
+    glance = ("<h2>Class summary</h2>" + "".join(f"<p>{e(t)}</p>" for t in summary_lines(report))
+              + "<p><img src='grading_totals.png' alt='histogram of the class totals'></p>"
+              "<p>(the numbers: grading_totals.csv)</p>") if report.summary is not None else ""
     skipped = "".join(f"<li>{e(r.path)} ({e(r.kind)}): {e(r.reason)}</li>" for r in report.not_imported)
     skipped = f"<h2>Not imported from --submissions</h2><ul>{skipped}</ul>" if skipped else ""
     integrity = "".join(f"<li>{who(i.student)}, {e(i.notebook)}, {e(i.cell)}: <b>{e(i.kind)}</b>: "
@@ -147,12 +178,14 @@ def html_page(report: ClassReport, rows: list[dict], fails: list[dict]) -> str:
             "<style>body{font-family:sans-serif;max-width:60em;margin:auto}table{border-collapse:collapse}"
             "td,th{border:1px solid #ccc;padding:0.2em 0.5em;text-align:left}</style></head><body>"
             f"<h1>Grading report: {ASSIGNMENT}</h1><p>{e(_INTRO.format(n=len(report.students)))}</p>{warning}"
+            f"{glance}"
             f"<h2>Per task</h2><table><tr>{head}</tr>{body}</table>"
             "<p><img src='grading_scores.png' alt='scores per task'></p><h2>Students</h2><table><tr>"
             "<th>student</th><th>folder</th><th>score</th><th>status</th><th>integrity</th></tr>"
             f"{table}</table>"
             f"<h2>Course set-up problems (scores meaningless)</h2><ul>{setup}</ul>"
-            f"<h2>Stopped by the student's own code (scores valid)</h2><ul>{own}</ul>{skipped}"
+            f"<h2>Stopped by the student's own code (scores valid)</h2><ul>{own}</ul>"
+            f"<h2>Not attempted (handed in as released; graded as they are)</h2><ul>{blank}</ul>{skipped}"
             f"<h2>Most common failures</h2>{''.join(blocks)}"
             f"<h2>Possible copies</h2><p>{e(_COPIES_NOTE.format(n=MIN_TOKENS))}</p><ul>{copies}</ul>"
             f"<h2>Integrity</h2><p>What the sandbox refused or the grader noticed; none of it changes a "
