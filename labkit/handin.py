@@ -18,7 +18,8 @@ Outside the sandbox (the instructor's own notebooks, or ``nbgrader autograde`` r
 the instructor tools are installed) :func:`hand_in` also judges the answer right away with the
 grader's verdict (:mod:`labkit.instructor.verdicts`), at the kernel's own variant, and raises
 ``AssertionError`` when it fails, as nbgrader expects of a hidden test.  That path runs in the
-student's kernel and is only as trustworthy as that kernel.
+student's kernel and is only as trustworthy as that kernel: students' work is graded with
+``python -m labkit grade COURSE``, never with ``nbgrader autograde``.
 """
 
 from __future__ import annotations

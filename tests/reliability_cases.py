@@ -754,6 +754,23 @@ def _short_run(env: Env) -> Any:
     return labkit.simulate(env.params, 20.0, 0.5)
 
 
+# -- issue 27, class summary --
+def _state_top(key: str, value) -> Callable[[Env, Path], Any]:
+    """A top-level entry of the grading state changed by hand."""
+    def prepare(env: Env, root: Path):
+        import json
+
+        path = root / "labkit_grading.json"
+        state = json.loads(path.read_text(encoding="utf-8"))
+        state[key] = value
+        path.write_text(json.dumps(state), encoding="utf-8")
+    return prepare
+
+
+def _nothing(env: Env, root: Path) -> None:
+    return None
+
+
 SW, HANG, UNCLEAR, EXTRA = "silently wrong", "hang", "unclear", "(added)"
 E6a = checks.check_critical_speed_estimate
 
@@ -1200,6 +1217,15 @@ CASES: list[Case] = [
          Refusal(TypeError, ("folder must be a folder name", "int 5"))),
     Case("variant_float_shows_value", UNCLEAR, lambda e: V.variant(2.5),
          Refusal(TypeError, ("variant: number must be a whole number", "2.5"))),
+    # -- issue 27, class summary --
+    Case("grade_pass_mark_above_the_points", EXTRA, _grade(_nothing, pass_mark=1000),
+         Refusal(InstructorError, ("--pass-mark 1000", "above the assignment's", "points",
+                                   "default: half the points"))),
+    Case("grade_pass_mark_negative", EXTRA, _grade(_nothing, pass_mark=-2),
+         Refusal(InstructorError, ("--pass-mark must be a number of points, 0 or more", "-2"))),
+    Case("grade_state_pass_mark_text", EXTRA, _grade(_state_top("pass_mark", "half")),
+         Refusal(InstructorError, ("labkit_grading.json", "'pass_mark'", "'half'", "delete that entry",
+                                   "--pass-mark POINTS"))),
 ]
 
 

@@ -179,6 +179,12 @@ def test_markdown_formulas_become_mathml_and_code_stays_code():
     assert "<msub><mi>a</mi><mi>b</mi></msub>" in out
 
 
+def test_a_formula_ending_in_a_space_is_a_formula_as_in_jupyter():
+    out = convert_markdown('each expression meaning "$0 = $ expression", costs \\$5')
+    assert out.count(f"class='{MATH_CLASS}'") == 1 and "<mn>0</mn><mo>&#x0003D;</mo>" in out
+    assert "\\$5" in out
+
+
 def test_a_formula_latex2mathml_cannot_read_is_shown_as_its_source():
     out = to_mathml(r"\frac{1}{", display=False)
     assert "<code>" in out and "$" not in out and "frac" in out

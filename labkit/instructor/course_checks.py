@@ -35,7 +35,8 @@ GRADEBOOK = "gradebook.db"
 _WRITTEN = ("release", "submitted", "autograded", "feedback", "labkit_grading")
 #: files in the course folder that grading replaces or updates
 _FILES = (GRADEBOOK, "labkit_grading.json", "grades.csv", "grading_report.html", "grading_report.md",
-          "grading_scores.png", "grading_variants.csv")
+          "grading_scores.png", "grading_variants.csv", "grading_totals.png", "grading_totals.csv",
+          "labkit_grading.log")
 #: tables of nbgrader's gradebook that grading reads and writes
 _TABLES = ("assignment", "notebook", "student", "submitted_assignment", "submitted_notebook",
            "base_cell", "grade_cells", "solution_cells", "source_cell", "grade")

@@ -30,14 +30,15 @@ MATH_CLASS = "labkit-math"
 
 _log = logging.getLogger("traitlets")
 
-# code first (kept as is), then the math delimiters; a $ preceded by a backslash is a dollar sign
+# code first (kept as is), then the math delimiters as Jupyter reads them (``$0 = $`` is a formula
+# too); a $ preceded by a backslash is a dollar sign
 _PIECES = re.compile(
     r"(?P<fence>^(?P<tick>```+|~~~+)[^\n]*\n.*?(?:^(?P=tick)[ \t]*$|\Z))"
     r"|(?P<code>(?P<bt>`+).+?(?P=bt))"
     r"|\$\$(?P<dd>.+?)\$\$"
     r"|\\\[(?P<bb>.+?)\\\]"
     r"|\\\((?P<pp>.+?)\\\)"
-    r"|(?<![\\$])\$(?P<d>[^\s$](?:[^$\n]|\\\$)*?)(?<![\s\\])\$(?!\d)",
+    r"|(?<![\\$])\$(?P<d>(?:[^$\n\\]|\\.)+?)\$",
     re.S | re.M)
 
 # characters markdown would act on inside the inline HTML, written as character references
