@@ -48,6 +48,8 @@ def test_a_notebook_is_untouched_until_an_answer_cell_changes():
     answered = nbformat.from_dict(released)
     answered.cells[2].source = "x = 1"
     assert not untouched(released, answered)
+    plain = _nb(nbformat.v4.new_markdown_cell("# Notes only"))
+    assert not untouched(plain, nbformat.from_dict(plain))   # nothing to attempt
 
 
 def test_the_summary_counts_what_the_totals_say():

@@ -89,8 +89,9 @@ def default_pass_mark(max_score: float) -> float:
 def untouched(released, submitted) -> bool:
     """True when every answer cell (nbgrader ``solution``) of ``submitted`` is as in ``released``.
 
-    Cells are matched by grade id; a notebook without answer cells counts as untouched only when
-    nothing else was added either.  Whitespace at either end of a cell does not count.
+    Cells are matched by grade id (an answer cell deleted counts as unchanged); a release
+    without answer cells has nothing to attempt, so it is never untouched.  Whitespace at either
+    end of a cell does not count.
     """
     def answers(nb):
         out = {}
@@ -102,8 +103,7 @@ def untouched(released, submitted) -> bool:
 
     mine, given = answers(submitted), answers(released)
     if not given:
-        return [c.get("source", "").strip() for c in submitted.cells] == \
-            [c.get("source", "").strip() for c in released.cells]
+        return False
     return all(mine.get(gid, src) == src for gid, src in given.items())
 
 

@@ -39,7 +39,7 @@ from pathlib import Path
 
 import nbformat
 
-from .class_summary import ClassSummary, class_summary, gradebook_totals, plot_totals, summary_rows, untouched
+from .class_summary import ClassSummary, class_summary, plot_totals, summary_rows, untouched
 from .copies import Copy, course_copies
 from .nbgrader_course import ASSIGNMENT
 from .report_page import html_page, markdown_page, number_text, student_rows
@@ -243,7 +243,9 @@ def build_report(root: Path, students: list[str], records: dict, folders: dict |
     empty = [s for s in students
              if all(any(p.student == s and p.notebook == n and p.kind in (MISSING, NOT_ATTEMPTED)
                         for p in problems) for n in names)]
-    graded_totals, top = gradebook_totals(root, students)
+    # the gradebook's totals (read above through nbgrader's API) and its points per submission
+    graded_totals = {s: float(t) for s, (t, _) in totals.items() if t is not None}
+    top = next((float(m) for _, m in totals.values() if m is not None), sum(t.points for t in tasks))
     summary = class_summary(graded_totals, top, pass_mark, empty, students)
     ordered = {gid: sorted(((m, s) for m, s in msgs.items()), key=lambda kv: (-len(kv[1]), kv[0]))
                for gid, msgs in failures.items()}
