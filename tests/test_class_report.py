@@ -92,8 +92,10 @@ def test_the_totals_table_and_figure_hold_the_gradebooks_numbers(tiny):
     assert (course / "grading_totals.png").stat().st_size > 10_000
     # the figure is drawn from these numbers: the same bars, and the lines at mean/median/pass mark
     fig = plot_totals(class_summary(totals, top, 1.0, ("blank01", "nothing")))
-    assert sorted(round(b.get_height()) for b in fig.axes[0].patches if b.get_height()) == \
-        sorted(n for n in bins.values() if n)
+    below, above = fig.axes[0].containers
+    assert [round(a.get_height() + b.get_height()) for a, b in zip(below, above, strict=True)] == \
+        list(bins.values())
+    assert sum(round(b.get_height()) for b in above) == 1   # full01, at or above the mark of 1
     report = (course / "grading_report.md").read_text(encoding="utf-8")
     assert f"mean {statistics.fmean(totals.values()):.2f}" in report
     assert "1 of 3 (33%) at or above the pass mark of 1 points" in report

@@ -75,9 +75,12 @@ def test_the_figure_draws_the_summary_numbers():
     s = class_summary(totals, 23.0, 12, nothing=("a",))
     fig = plot_totals(s)
     ax = fig.axes[0]
-    bars = [p for p in ax.patches]
-    assert [round(b.get_height()) for b in bars] == list(s.counts)
-    assert [b.get_x() for b in bars] == pytest.approx(list(s.edges[:-1]))
+    below, above = ax.containers   # stacked: below the pass mark, then at or above it
+    heights = [round(a.get_height() + b.get_height()) for a, b in zip(below, above, strict=True)]
+    assert heights == list(s.counts)
+    assert [round(b.get_height()) for b in above] == list(s.passed_counts)
+    assert sum(s.passed_counts) == len(s.passed)
+    assert [b.get_x() for b in below] == pytest.approx(list(s.edges[:-1]))
     lines = {ln.get_label(): ln.get_xdata()[0] for ln in ax.get_lines()}
     assert lines == {"pass mark 12": 12, "mean 10.7": pytest.approx(s.mean), "median 11.5": 11.5}
     assert "2 of 5 (40%) at or above the pass mark" in ax.get_title()

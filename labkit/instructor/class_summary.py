@@ -49,7 +49,8 @@ class ClassSummary:
         Students the gradebook holds no total for.
     edges : tuple of float
         The histogram's bin edges, from 0 to ``max_score``; ``counts`` the students per bin (a
-        bin holds its lower edge; the last also its upper one).
+        bin holds its lower edge; the last also its upper one), ``passed_counts`` of them those at
+        or above the pass mark.
     """
 
     totals: dict
@@ -59,6 +60,7 @@ class ClassSummary:
     ungraded: tuple[str, ...] = ()
     edges: tuple[float, ...] = ()
     counts: tuple[int, ...] = ()
+    passed_counts: tuple[int, ...] = ()
 
     @property
     def graded(self) -> int:
@@ -134,12 +136,14 @@ def class_summary(totals: dict, max_score: float, pass_mark: float | None = None
     top = max(float(max_score), max(totals.values(), default=0.0))
     edges = _edges(top)
     counts = [0] * (len(edges) - 1)
+    passed = [0] * (len(edges) - 1)
     for t in totals.values():
         i = next((k for k in range(len(counts)) if t < edges[k + 1]), len(counts) - 1)
         counts[i] += 1
+        passed[i] += t >= mark - 1e-9
     ungraded = tuple(s for s in (students or ()) if s not in totals)
     return ClassSummary(dict(totals), float(max_score), mark, tuple(nothing), ungraded, tuple(edges),
-                        tuple(counts))
+                        tuple(counts), tuple(passed))
 
 
 def _edges(top: float) -> list[float]:
@@ -181,9 +185,11 @@ def plot_totals(s: ClassSummary):
     fig = Figure(figsize=(8, 4.6), layout="constrained")
     ax = fig.add_subplot()
     widths = [b - a for a, b in pairwise(s.edges)]
-    colours = ["#2e7d32" if lo >= s.pass_mark - 1e-9 else "#c62828" for lo in s.edges[:-1]]
-    bars = ax.bar(s.edges[:-1], s.counts, width=widths, align="edge", color=colours,
-                  edgecolor="white", label="students per range of totals")
+    below = [n - p for n, p in zip(s.counts, s.passed_counts, strict=True)]
+    ax.bar(s.edges[:-1], below, width=widths, align="edge", color="#c62828", edgecolor="white",
+           label="students below the pass mark")
+    bars = ax.bar(s.edges[:-1], s.passed_counts, bottom=below, width=widths, align="edge",
+                  color="#2e7d32", edgecolor="white", label="students at or above it")
     ax.bar_label(bars, labels=[str(n) if n else "" for n in s.counts], fontsize=9)
     lines = [(s.pass_mark, "black", "-", f"pass mark {s.pass_mark:g}")]
     if s.mean is not None:
