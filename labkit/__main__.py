@@ -20,11 +20,14 @@ commands:
                           (never `nbgrader autograde` on students' work: it runs their code with
                           your rights)
   grade COURSE [--submissions DIR|ZIP] [--jobs N] [--regrade] [--no-sandbox]
-        [--max-notebook-mb MB] [--pass-mark POINTS]
+        [--max-notebook-mb MB] [--roster CSV] [--duedate ISO-TIME|none]
+        [--pass-mark POINTS]
                           grade new or changed submissions, each in a sandbox; feedback,
-                          grades.csv, class report with a summary of the totals, nbgrader's
-                          warnings in COURSE/labkit_grading.log (exit 1 when a student could not be
-                          recorded: that student is graded by the next run)
+                          grades.csv, class report with a summary of the totals (exit 1 when a
+                          student could not be recorded: that student is graded by the next
+                          run); with a roster (Canvas or Moodle class list) also
+                          grades_canvas.csv and grades_moodle.csv; with a due date, late
+                          submissions marked; nbgrader's warnings in COURSE/labkit_grading.log
   variants (--seed SEED | --course COURSE) [ID ...] [--ids FILE] [-o CSV]
                           each student's variant with its expected answers, as CSV
 """
@@ -103,6 +106,15 @@ def main(argv: list[str] | None = None) -> int:
     gr.add_argument("--max-notebook-mb", type=_megabytes, default=None, metavar="MB",
                     help="the largest notebook graded, in MB (default 20; kept for later runs); a "
                          "larger one is not read and earns 0, listed in the report")
+    gr.add_argument("--roster", metavar="CSV",
+                    help="the class list as Canvas (gradebook export) or Moodle (grade export, "
+                         "participants) write it: maps folders to LMS ids, names and emails, lists "
+                         "who is missing or not on it, writes grades_canvas.csv and grades_moodle.csv "
+                         "(kept for later runs); an optional Extension column gives extensions")
+    gr.add_argument("--duedate", metavar="ISO-TIME",
+                    help="the due date with its zone, e.g. 2026-12-01T23:59:00+01:00 ('none' removes "
+                         "it; kept for later runs): nbgrader's due date, so its late penalty "
+                         "(LateSubmissionPlugin) applies; the time of a submission is its timestamp.txt")
     gr.add_argument("--pass-mark", type=_points, default=None, metavar="POINTS",
                     help="totals at or above this count as passed in the class summary (default: "
                          "half the points; kept for later runs)")
@@ -170,7 +182,8 @@ def main(argv: list[str] | None = None) -> int:
 
             run = grade_course(args.course, args.submissions, regrade=args.regrade,
                                jobs=args.jobs, sandbox=not args.no_sandbox,
-                               max_notebook_mb=args.max_notebook_mb, pass_mark=args.pass_mark)
+                               max_notebook_mb=args.max_notebook_mb, roster=args.roster,
+                               duedate=args.duedate, pass_mark=args.pass_mark)
             print(summary(run))
             if run.failed:   # never a silent loss: these students stay to be graded
                 for student, errors in sorted(run.failed.items()):

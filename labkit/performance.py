@@ -7,6 +7,8 @@ controlled run how hard its actuator worked, how long it sat at its limit, what 
 hitch angle later, and for a run that ended early when and why.  :func:`robustness_map` applies gains designed
 for the nominal trailer to trailers with another mass and inertia or another centre of mass: the
 smallest closed-loop damping over speed and the speed up to which each stays stable.
+:func:`describe_swing` says what is left of a run's hitch-angle swing after a time, or why the run
+ended first (notebook 03's slippery-road release, whose outcome depends on the parameters).
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ from .simulation import INPUT_NAMES, SimulationResult
 from .stability import MAX_MAP_POINTS, critical_speed, stability_sweep
 
 __all__ = ["ResponseTable", "RobustnessMap", "EffortReport", "response_table", "robustness_map",
-           "effort_report", "MAX_CLOSED_LOOPS"]
+           "effort_report", "describe_swing", "MAX_CLOSED_LOOPS"]
 
 #: most (controller, value) pairs of one :func:`robustness_map`: each is a critical-speed search
 #: (about 5-7 ms here under load), so 1000 take some 5-10 s; its eigenvalue problems (pairs × speeds)
@@ -286,6 +288,7 @@ _EFFORT = {"delta_t": ("trailer steering", "°", math.degrees(1.0)),
            "DeltaM": ("yaw moment", " kN·m", 1e-3)}
 _STOPPED = {"jackknife": "the hitch angle passed 90° (jackknife)",
             "low_speed": "the speed fell below 1 mm/s",
+            "tire_range": "outside the tire model's range: an axle's slip angle passed 90°",
             "solver_failure": "the integrator gave up"}
 
 
@@ -467,3 +470,50 @@ def _within_runs(t: float, name: str, runs: Sequence[SimulationResult],
 def _number(x: float) -> str:
     """Three significant digits, without an exponent up to 1e6."""
     return f"{x:.0f}" if 100 <= abs(x) < 1e6 else f"{x:.3g}"
+
+
+def describe_swing(run: SimulationResult, t_after: float = 10.0) -> str:
+    """What is left of a run's hitch-angle swing after ``t_after``, or why the run ended first.
+
+    Notebook 03 releases the trailer from a large hitch angle on a slippery road; whether the
+    swing persists, dies out or the car spins depends on the parameters, so the notebook prints
+    this sentence instead of assuming one outcome.
+
+    Parameters
+    ----------
+    run : SimulationResult
+    t_after : float
+        Time from which the swing is measured [s] (positive).
+
+    Returns
+    -------
+    str
+        ``"the hitch angle still swings by up to ±X° after T s (it started at Y°)"``, or, for a
+        run that ended before ``t_after``, when and why: a car that stopped moving forward while
+        still sliding (it spun), a jackknife, or the integrator's message.
+
+    Raises
+    ------
+    TypeError, ValueError
+        For ``run`` that is not a SimulationResult, or a ``t_after`` that is not a positive
+        number, naming the argument.
+    """
+    if not isinstance(run, SimulationResult):
+        raise TypeError(f"describe_swing: run must be a SimulationResult (from labkit.simulate), "
+                        f"got {type(run).__name__}")
+    t_after = V.positive(t_after, "t_after", unit="s")
+    start = math.degrees(abs(float(run.Gamma[0])))
+    late = run.t > t_after
+    if run.t_stop > t_after and late.any():
+        peak = math.degrees(float(np.abs(run.Gamma[late]).max()))
+        return (f"the hitch angle still swings by up to ±{peak:.0f}° after {t_after:g} s "
+                f"(it started at {start:.0f}°)")
+    head = f"the run ended at {run.t_stop:.1f} s, before {t_after:g} s: "
+    if run.status == "low_speed":
+        speed = float(np.hypot(run.vx[-1], run.vyc[-1]))
+        turn = math.degrees(float(run.psi_c[-1] - run.psi_c[0]))
+        return head + (f"the car no longer moved forward although it still slid at {speed:.1f} m/s, "
+                       f"turned by {turn:+.0f}° — the swing did not die out, the car–trailer spun")
+    if run.status == "jackknife":
+        return head + "the hitch angle passed 90° (the car–trailer jackknifed)"
+    return head + run.message

@@ -20,6 +20,10 @@ Written next to ``grades.csv``:
   (:mod:`~labkit.instructor.copies`: the similarity and what was compared); each is also listed
   under integrity;
 * ``grading_students.csv`` — each student's folder, total and status;
+* with ``--roster`` or ``--duedate``: a "Roster and due date" section (who is on the roster
+  without a submission, who handed in without being on it, who was late and by how much) and
+  ``grading_roster.csv``, ``grades_canvas.csv``, ``grades_moodle.csv``
+  (:mod:`~labkit.instructor.lms_export`);
 * ``grading_scores.png`` — the per-task score distribution;
 * ``grading_totals.png`` and ``grading_totals.csv`` — the class at a glance
   (:mod:`~labkit.instructor.class_summary`): the histogram of totals, mean, median, the share at
@@ -82,6 +86,11 @@ class Problem:
     valid: bool = True
 
 
+#: the cell column of an integrity entry for a file or folder that was not imported (a link):
+#: no cell of it was read
+NOT_IMPORTED_CELL = "(not imported)"
+
+
 @dataclasses.dataclass(frozen=True)
 class Integrity:
     """One thing the sandbox refused or the grader noticed in a submission."""
@@ -110,6 +119,7 @@ class ClassReport:
     not_imported: tuple[Refused, ...] = ()                   # folders under DIR not imported, why
     copies: tuple[Copy, ...] = ()                            # possible copies, per answer cell
     bounds: tuple[str, ...] = ()    # how the sandboxes as a whole were bounded (sandbox.bounds)
+    roster: object = None   # lms_export.RosterReport: roster, due date, missing/unknown/late students
     summary: ClassSummary | None = None   # the class at a glance (class_summary)
 
     def not_graded(self, student: str, notebook: str) -> bool:
@@ -234,7 +244,7 @@ def build_report(root: Path, students: list[str], records: dict, folders: dict |
     folders = dict(folders or {})
     for r in refused:
         if r.integrity:
-            integrity.append(Integrity(r.student or r.folder, r.path, "", r.kind, r.reason))
+            integrity.append(Integrity(r.student or r.folder, r.path, NOT_IMPORTED_CELL, r.kind, r.reason))
         if r.student and r.folder:
             folders.setdefault(r.student, r.folder)
     copies = tuple(course_copies(root, list(students), names, ASSIGNMENT))
@@ -253,7 +263,7 @@ def build_report(root: Path, students: list[str], records: dict, folders: dict |
                        tuple(changed), tuple(integrity), folders, tuple(unsandboxed),
                        tuple(r for r in refused if not r.integrity
                              and not (r.kind == TOO_LARGE and r.student in students and r.notebook)),
-                       copies, tuple(bounds), summary)
+                       copies, tuple(bounds), summary=summary)
 
 
 def copy_integrity(copies, folders: dict) -> list[Integrity]:
@@ -369,10 +379,11 @@ def copied_cell_notes(released, submitted) -> list[tuple[str, str]]:
 def locked_cell_changes(released, submitted) -> list[tuple[str, str]]:
     """Locked cells the student really changed: (grade_id, what) for each.
 
-    nbgrader compares checksums and warns for every check cell with hidden tests, even for an
-    untouched release (jupyter/nbgrader#1961); comparing the cell's source and grading metadata
-    with the released cell shows which of those warnings are real.  Of a copied cell, the copy
-    that is graded (:func:`copied_cell_notes`) is compared.
+    nbgrader compares checksums and warns for a changed locked cell; for a cell with hidden tests
+    it warns even for an untouched release (jupyter/nbgrader#1961: the gradebook's checksum is
+    taken before they are removed), which labkit's check cells no longer have.  Comparing the
+    cell's source and grading metadata with the released cell says what changed.  Of a copied
+    cell, the copy that is graded (:func:`copied_cell_notes`) is compared.
     """
     from .gradebook import copied_cells
 

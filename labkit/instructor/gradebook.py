@@ -3,8 +3,8 @@
 nbgrader stays the gradebook, the feedback and the export; only execution and verdicts move
 out of the student's kernel.  :func:`sanitise` gives the notebooks exactly as ``nbgrader
 autograde`` would execute them (outputs cleared, locked and check cells restored from the
-gradebook with their hidden tests, deleted check cells added back, of a copied cell only the
-released one graded).  After the sandboxed run,
+gradebook exactly as released — the check cells have no hidden part —, deleted check cells added
+back, of a copied cell only the released one graded).  After the sandboxed run,
 :meth:`Course.record` runs nbgrader's own ``autograde`` with two preprocessors replaced:
 
 * :class:`ReplaySandboxRun` instead of ``Execute``: the notebook as it ran in the sandbox (its
@@ -52,8 +52,9 @@ def is_check_cell(cell) -> bool:
 class HideTestCode(Preprocessor):
     """Feedback preprocessor: an error in a grade cell shows as ``Name: message`` only.
 
-    IPython's traceback of a failed grade cell quotes the lines around the failure, which may be
-    the hidden tests; the checks' own message (``CheckFailed``) is the evalue.
+    IPython's traceback of a failed grade cell quotes the lines around the failure (the check
+    cell's code and labkit's own, several screens of it); the checks' own message
+    (``CheckFailed``) is the evalue and says all the student needs.
     """
 
     enabled = Bool(True).tag(config=True)  # nbconvert runs a preprocessor only when enabled
@@ -319,6 +320,8 @@ class Course:
                                   "labkit's trusted grading does not know how to hook into it")
         extra.Autograde.autograde_preprocessors = [swap.get(p, p) for p in default]
         extra.Autograde.sanitize_preprocessors = _sanitisers()
+        # ClearHiddenTests finds nothing in labkit's notebooks (make_course refuses hidden parts);
+        # it stays as nbgrader's own feedback list has it
         extra.GenerateFeedback.preprocessors = [
             "nbgrader.preprocessors.GetGrades", "nbconvert.preprocessors.CSSHTMLHeaderPreprocessor",
             "nbgrader.preprocessors.ClearHiddenTests", "labkit.instructor.gradebook.HideTestCode",
@@ -410,3 +413,39 @@ def _last_line(result: dict) -> str:
                 return line.strip()[:300]
     text = (result.get("error") or result.get("log") or "no message").strip().splitlines()
     return text[-1][:300] if text else "no message"
+
+
+# -- the roster and the due date (issue 27): written here, in the grading process, like the scores
+
+def _utc(when):
+    """An aware datetime as the naive UTC nbgrader's gradebook keeps."""
+    import datetime as dt
+
+    return None if when is None else when.astimezone(dt.UTC).replace(tzinfo=None)
+
+
+def fill_students(root: Path, people: dict) -> None:
+    """nbgrader's students table: student id -> dict of ``first_name``, ``last_name``, ``email``
+    and ``lms_user_id`` (a value None or "" leaves what the table has)."""
+    with Gradebook(f"sqlite:///{root / 'gradebook.db'}") as gb:
+        for sid, info in people.items():
+            gb.update_or_create_student(sid, **{k: v for k, v in info.items() if v})
+
+
+def set_deadlines(root: Path, duedate, deadlines: dict) -> None:
+    """The assignment's due date (aware datetime or None) and, per student being graded, the
+    extension nbgrader adds to it (student id -> the student's own aware due date).
+
+    nbgrader's ``AssignLatePenalties`` (in autograde) then compares the submission's
+    ``timestamp.txt`` with ``duedate + extension`` and applies the course's
+    ``LateSubmissionPlugin`` (``c.LateSubmissionPlugin.penalty_method`` in nbgrader_config.py).
+    """
+    with Gradebook(f"sqlite:///{root / 'gradebook.db'}") as gb:
+        gb.update_or_create_assignment(ASSIGNMENT, duedate=_utc(duedate))
+        for sid, own in deadlines.items():
+            gb.update_or_create_student(sid)
+            extension = None
+            if own is not None and duedate is not None and own != duedate:
+                extension = _utc(own) - _utc(duedate)
+            # the timestamp is read again by autograde from timestamp.txt (None: none handed in)
+            gb.update_or_create_submission(ASSIGNMENT, sid, extension=extension, timestamp=None)

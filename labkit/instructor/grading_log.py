@@ -1,11 +1,12 @@
 """nbgrader's own messages during ``python -m labkit grade``: into the course's log file.
 
 nbgrader 0.9.6 with SQLAlchemy 2 emits ``SAWarning`` warnings (with the source line they come
-from) on every autograde, and logs a checksum warning for every check cell with hidden tests
-(jupyter/nbgrader#1961); none of it is about the students' work, and on the terminal it buries
-the progress lines.  Inside :func:`nbgrader_to_log`, Python warnings and the ``traitlets``
+from) on every autograde, and logs warnings of its own (checksums, the exchange folder); none
+of it is about the students' work, and on the terminal it buries the progress lines.  Inside
+:func:`nbgrader_to_log`, Python warnings and the ``traitlets``
 logger nbgrader's API logs to go to ``COURSE/labkit_grading.log`` (appended, each run headed by
-its start time), which the command's summary names.
+its start time), which the command's summary names.  Each nbgrader step of a run is wrapped on
+its own, so an error anywhere leaves Python's warnings and logging as they were.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from pathlib import Path
 __all__ = ["LOG_FILE", "nbgrader_to_log"]
 
 LOG_FILE = "labkit_grading.log"
+_HEADED: set[Path] = set()   # logs this process has written its heading to
 
 
 class _Log(contextlib.AbstractContextManager):
@@ -32,12 +34,15 @@ class _Log(contextlib.AbstractContextManager):
         self.handler.setFormatter(logging.Formatter("%(asctime)s %(name)s %(levelname)s: %(message)s"))
         self.handler.setLevel(logging.INFO)
         logging.getLogger("traitlets").addHandler(self.handler)
-        try:
-            with open(self.path, "a", encoding="utf-8") as fh:
-                fh.write(f"-- {time.strftime('%Y-%m-%d %H:%M:%S')} python -m labkit grade: nbgrader's "
-                         "own messages (about nbgrader and its database, not the students' work) --\n")
-        except OSError:
-            pass
+        if self.path not in _HEADED:
+            try:
+                with open(self.path, "a", encoding="utf-8") as fh:
+                    fh.write(f"-- {time.strftime('%Y-%m-%d %H:%M:%S')} python -m labkit grade: "
+                             "nbgrader's own messages (about nbgrader and its database, not the "
+                             "students' work) --\n")
+                _HEADED.add(self.path)
+            except OSError:
+                pass
         self.catcher = warnings.catch_warnings()
         self.catcher.__enter__()
         warnings.showwarning = self._warning

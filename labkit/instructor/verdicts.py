@@ -1,6 +1,7 @@
-"""The hidden tests' logic: each check cell's handed-in answers judged by trusted code.
+"""The grader's verdicts: each check cell's handed-in answers judged by trusted code.
 
-The hidden part of every check cell hands its answers in (:func:`labkit.handin.hand_in`); the
+The check cells have no hidden part: the first statement of every check cell, released as it is in
+the source, hands its answers in (:func:`labkit.handin.hand_in`); the
 grader reads them back (:mod:`labkit.instructor.answers`) and calls :func:`judge` here, in a
 process that never ran student code.  What each cell is judged on:
 
@@ -50,7 +51,8 @@ from typing import Any
 
 from .answers import FileText, Unreadable, decode_payload
 
-__all__ = ["HIDDEN_FINGERPRINTS", "JUDGES", "Verdict", "judge", "judge_payload"]
+__all__ = ["HIDDEN_FINGERPRINTS", "JUDGES", "CONTEXT", "Verdict", "judge", "judge_payload",
+           "context_notes"]
 
 #: the instructor's fingerprint set: other parameter points and salt than the shipped file's
 HIDDEN_FINGERPRINTS = Path(__file__).resolve().parent / "fingerprints.json"
@@ -161,6 +163,57 @@ JUDGES: dict[str, _Judge] = {
 }
 
 
+#: names a check cell hands in beside its answers, which no verdict uses: grade id -> name ->
+#: (the grader's own value, what it is).  A hand-in whose value differs is noted under integrity
+#: (:func:`context_notes`): it explains why the notebook's visible check and the grader disagree.
+CONTEXT: dict[str, dict[str, tuple[Callable[[], Any], str]]] = {
+    "task6a-estimate-check": {"speeds": (_course_speeds, "the speeds of the damping plot")},
+}
+
+
+def context_notes(grade_id: str, answers: dict[str, Any]) -> list[str]:
+    """What a hand-in of ``grade_id`` declares beside its answers that is not the grader's own.
+
+    Only :data:`CONTEXT` names are looked at; a name missing from ``answers`` is no note (the
+    verdict never needed it).  Each note says what was handed in and what the grader used.
+    """
+    import numpy as np
+
+    notes = []
+    for name, (trusted, what) in CONTEXT.get(grade_id, {}).items():
+        if name not in answers:
+            continue
+        ours = np.asarray(trusted(), dtype=float)
+        given = answers[name]
+        theirs, same = _plain_numbers(given), False
+        if theirs is not None:
+            same = theirs.shape == ours.shape and bool(np.allclose(theirs, ours, rtol=1e-9, atol=0))
+        if same:
+            continue
+        if theirs is not None and theirs.ndim == 1 and theirs.size and np.all(np.isfinite(theirs)):
+            shown = f"{theirs.size} value(s) from {theirs.min():g} to {theirs.max():g}"
+        else:
+            shown = f"a {type(given).__name__}" if theirs is None else f"an array of shape {theirs.shape}"
+        notes.append(f"`{name}` handed in with the answer ({what}) is {shown}, not the course's "
+                     f"{ours.size} values from {ours.min():g} to {ours.max():g}; the grader judged the "
+                     "answer against the course's own, so the notebook's visible check may disagree "
+                     "with the grader (nothing is lost or gained by this alone)")
+    return notes
+
+
+def _plain_numbers(value: Any):
+    """``value`` as a float array when it is plain numbers (an array, a list), else None.
+
+    Nothing else is converted: a sympy expression's float would evaluate it (unbounded time)."""
+    import numpy as np
+
+    if isinstance(value, np.ndarray) and value.dtype.kind in "biuf":
+        return value.astype(float)
+    if isinstance(value, (list, tuple)) and all(isinstance(x, (int, float)) for x in value):
+        return np.asarray(value, dtype=float)
+    return None
+
+
 class _NoAnswer(Exception):
     """Nothing that can be judged was handed in; the message says why (the student's side)."""
 
@@ -174,11 +227,11 @@ def judge(grade_id: str, answers: dict[str, Any] | None, variant: Any = None) ->
     """
     spec = JUDGES.get(grade_id)
     if spec is None:
-        return Verdict(grade_id, False, f"the grader has no hidden test for the cell {grade_id!r}",
+        return Verdict(grade_id, False, f"the grader has no verdict for the cell {grade_id!r}",
                        grader_error=True)
     if answers is None:
         return Verdict(grade_id, False, "no answer was handed in: the check cell did not run to its "
-                                        "hidden part (an earlier error, the time limit, or the "
+                                        "hand_in line (an earlier error, the time limit, or the "
                                         "kernel stopped)")
     missing = [n for n in spec.answers if n not in answers]
     if missing:
@@ -226,7 +279,7 @@ def _hidden_points() -> Iterator[None]:
     if not HIDDEN_FINGERPRINTS.is_file():
         from labkit.errors import LabSetupError
 
-        raise LabSetupError(f"{HIDDEN_FINGERPRINTS} is missing: the hidden tests need the "
+        raise LabSetupError(f"{HIDDEN_FINGERPRINTS} is missing: the grader's verdicts need the "
                             "instructor's fingerprint set (python -m tests.make_fingerprints "
                             "writes it; install labkit with its package data)")
     previous, memory = _exact._FILE, findings._seen.copy()
