@@ -39,7 +39,8 @@ _WRITTEN = ("release", "submitted", "autograded", "feedback", "labkit_grading")
 #: files in the course folder that grading replaces or updates
 _FILES = (GRADEBOOK, "labkit_grading.json", "grades.csv", "grading_report.html", "grading_report.md",
           "grading_scores.png", "grading_variants.csv", "grades_canvas.csv", "grades_moodle.csv",
-          "grading_roster.csv", "labkit_roster.csv")
+          "grading_roster.csv", "labkit_roster.csv", "grading_totals.png", "grading_totals.csv",
+          "labkit_grading.log")
 #: tables of nbgrader's gradebook that grading reads and writes
 _TABLES = ("assignment", "notebook", "student", "submitted_assignment", "submitted_notebook",
            "base_cell", "grade_cells", "solution_cells", "source_cell", "grade")
