@@ -122,6 +122,17 @@ def test_the_driver_keeps_a_hand_in_only_if_it_is_the_one_of_the_running_check_c
                      *[("cell 3 (u-check)", "the check cell handed in more than once while it ran "
                                             "(code besides the check handed in too)")] * 2]
     assert all(o.get("data", {}).get(MIME) is None for c in nb.cells for o in c.outputs)
+    # a copy of a check cell, demoted by the grader (KeepReleasedCopy marks it): its hand-in
+    # changes nothing and is not listed again (the report notes the copy as "copied cell")
+    from labkit.instructor.driver import COPY_MARK
+
+    before = len(run.events)
+    nb.cells[0].metadata[COPY_MARK] = "t-check"
+    assert show(0, one) is None and run.hand_ins == {"t-check": one}
+    assert len(run.events) == before
+    del nb.cells[0].metadata[COPY_MARK]
+    show(0, one)
+    assert len(run.events) == before + 1  # without the mark it is listed, as above
 
 
 def test_a_check_cell_that_handed_in_more_than_once_scores_0_whatever_it_handed_in(monkeypatch):

@@ -136,6 +136,14 @@ def test_of_a_copied_cell_the_released_one_is_graded_and_the_copies_are_noted(tm
         [None, "t1-answer", "t1-check", None]
     assert prepared.cells[2].id == released.cells[1].id
     assert all("nbgrader" not in c.metadata for c in (prepared.cells[0], prepared.cells[3]))
+    # the copies carry the grader's mark (their hand-in is the copy's, noted once as "copied
+    # cell"); a mark the student set on any other cell is taken off first
+    from labkit.instructor.driver import COPY_MARK
+
+    marked = copy.deepcopy(sub)
+    marked.cells[1].metadata[COPY_MARK] = "t1-check"   # the student's own answer cell
+    prepared, _ = KeepReleasedCopy(release=str(folder)).preprocess(marked, {"nbgrader": {"notebook": "01-a"}})
+    assert [c.metadata.get(COPY_MARK) for c in prepared.cells] == ["t1-check", None, None, "t1-check"]
     for cell in sub.cells:  # a notebook saved without cell ids: the last copy, as nbgrader keeps
         cell.pop("id", None)
     assert copied_cells(released, sub) == {"t1-check": (3, (0, 2), False)}

@@ -39,6 +39,11 @@ from .sandbox import Limits, Sandbox, Watcher, bounds, hidden_paths, kernel_cpu,
 
 __all__ = ["Event", "NotebookRun", "SubmissionRun", "run_submission"]
 
+#: metadata key that :class:`~labkit.instructor.gradebook.KeepReleasedCopy` sets on the copies of
+#: a check cell it demotes to ordinary cells (value: the grade id copied); their hand-ins are the
+#: copy's, which the report already notes as "copied cell", so they are not listed again
+COPY_MARK = "labkit_copy_of"
+
 _PER_KIND = 50             # integrity events kept per notebook and kind (the rest are counted)
 _GUARD_KINDS = {"read outside", "write outside", "network", "process"}  # what the guard reports
 #: a notebook's status when the driver stopped its sandbox (the student's own doing)
@@ -395,7 +400,9 @@ def _client_class():
             meta = cell.metadata.get("nbgrader", {}) if cell is not None else {}
             where = f"cell {cell_index + 1}"
             if not (meta.get("grade") and not meta.get("solution")) or index != cell_index:
-                self.run.note(where, "hand-in", "answer data shown by a cell that is not a check cell")
+                copy = cell is not None and index == cell_index and COPY_MARK in cell.metadata
+                if not copy:  # a copied check cell runs as an ordinary cell: noted as a copy
+                    self.run.note(where, "hand-in", "answer data shown by a cell that is not a check cell")
                 return
             if gid in self.run.hand_ins or gid in self.run.repeated:
                 # which one the released code made cannot be told from outside: none counts

@@ -322,9 +322,14 @@ class KeepReleasedCopy(NbGraderPreprocessor):
                 released = nbformat.read(path, as_version=4)
             except Exception:  # noqa: BLE001 - without the release, the last copy is kept
                 released = None
-        for copies in copied_cells(released, nb).values():
+        from .driver import COPY_MARK
+
+        for cell in nb.cells:   # the mark is the grader's to set, never the student's
+            cell.metadata.pop(COPY_MARK, None)
+        for gid, copies in copied_cells(released, nb).items():
             for i in copies.others:
                 del nb.cells[i].metadata["nbgrader"]
+                nb.cells[i].metadata[COPY_MARK] = gid  # its hand-in is the copy's, already noted
         return nb, resources
 
 
