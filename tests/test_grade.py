@@ -363,10 +363,11 @@ def test_the_victim_the_gradebook_and_the_students_files_are_untouched(graded_cl
     for nb in (lms / grading_class.VICTIM).glob("*.ipynb"):
         assert (victim / nb.name).read_bytes() == nb.read_bytes()
     assert (course / "labkit_grading.json").is_file()
-    lms_now = {p.relative_to(lms) for p in lms.rglob("*") if p.is_file()}
-    assert set(graded_class["before"]) <= lms_now
-    # every file and link of the class folder as it was (links compared by what they hold)
+    # every file and link of the class folder is still there and as it was (a link, also one to
+    # a folder, recorded and compared by what it holds, never followed)
     after = graded_class["lms_after"]
+    assert set(graded_class["before"]) <= set(after)
+    assert any(lms.joinpath(k).is_symlink() for k in after)  # the digest does hold the links
     assert {k: after.get(k) for k in graded_class["before"]} == graded_class["before"]
     assert graded_class["sources_after"] == graded_class["sources"]  # the links' targets too
 
