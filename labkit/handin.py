@@ -102,15 +102,24 @@ def hand_in(grade_id: str, *, saved: str | None = None, **answers: Any) -> None:
 
         display({MIME: payload}, raw=True)
         return
-    try:
-        from .instructor.verdicts import judge_payload
-    except ImportError:  # a student release: nothing to judge with, and nobody collects it
+    if not _own_instructor_tools():  # a student release: nothing to judge with, nobody collects it
         return
+    from .instructor.verdicts import judge_payload
     from .variants import current
 
     verdict = judge_payload(payload, current())
     if not verdict.passed:
         raise AssertionError(verdict.message)
+
+
+def _own_instructor_tools() -> bool:
+    """True when this labkit package has its own ``labkit/instructor`` folder.
+
+    A student release has none; an editable install of the sources in the same environment can
+    still make ``import labkit.instructor`` find the sources' folder for a release's labkit, and
+    a release must never judge with another tree's instructor tools.
+    """
+    return (Path(__file__).resolve().parent / "instructor" / "__init__.py").is_file()
 
 
 def declared_variant() -> dict:
