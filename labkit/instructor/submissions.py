@@ -504,21 +504,10 @@ def _import_open(base: int, root: Path, names: list[str], state: dict, shown: st
                                             notebook=name))
                 except _Unsafe as exc:
                     refusals.append(_changed(by_path[match].parts, student, str(exc)))
-            target = dest / name
             if data is None:
                 _withdraw(dest, mine, [name])
                 continue
-            if target.exists():
-                current = _sha(target)
-                if current == hashlib.sha256(data).hexdigest():
-                    mine.setdefault(name, current)
-                    continue
-                if mine.get(name) != current:
-                    raise InstructorError(
-                        f"{target} differs from {shown}/{_rel(by_path[match].parts)} and was not "
-                        "copied there by labkit grade; it is not overwritten: move one of them away")
-            target.write_bytes(data)
-            mine[name] = hashlib.sha256(data).hexdigest()
+            _place(dest, name, data, mine, f"{shown}/{_rel(by_path[match].parts)}")
         _import_stamp(base, student, files, dest, mine, refusals, shown)
     state["refused"] = [dataclasses.asdict(r) for r in refusals]
     return notes
@@ -554,21 +543,28 @@ def _import_stamp(base: int, student: _Student, files: list[_File], dest: Path, 
             refusals.append(Refused(where, student.sid, student.name, "submission time refused",
                                     f"{where} was not used, the submission has no time: {exc}"))
             data = None
-    target = dest / TIMESTAMP
     if data is None:
         _withdraw(dest, mine, [TIMESTAMP])
         return
+    _place(dest, TIMESTAMP, data, mine, f"{shown}/{_rel(stamp.parts)}")
+
+
+def _place(dest: Path, name: str, data: bytes, mine: dict, source: str) -> None:
+    """Write ``data`` to ``dest/name`` and record its digest in ``mine`` (the files labkit grade
+    copied there).  A file already there with the same bytes is kept; one with other bytes is
+    overwritten only when labkit grade wrote it, otherwise it is the instructor's: refused."""
+    target = dest / name
+    digest = hashlib.sha256(data).hexdigest()
     if target.exists():
         current = _sha(target)
-        if current == hashlib.sha256(data).hexdigest():
-            mine.setdefault(TIMESTAMP, current)
+        if current == digest:
+            mine.setdefault(name, current)
             return
-        if mine.get(TIMESTAMP) != current:
-            raise InstructorError(f"{target} differs from {shown}/{_rel(stamp.parts)} and was not "
-                                  "copied there by labkit grade; it is not overwritten: move one of "
-                                  "them away")
+        if mine.get(name) != current:
+            raise InstructorError(f"{target} differs from {source} and was not copied there by "
+                                  "labkit grade; it is not overwritten: move one of them away")
     target.write_bytes(data)
-    mine[TIMESTAMP] = hashlib.sha256(data).hexdigest()
+    mine[name] = digest
 
 
 def _withdraw(dest: Path, mine: dict, names: list[str]) -> None:
