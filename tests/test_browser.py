@@ -600,6 +600,15 @@ def _notebook(lab_runs, tree_name, nb_name) -> NotebookRun:
     return run
 
 
+def _shown(lab_runs, tree: str, name: str):
+    """The browser's run of notebook ``name`` in ``tree``, its committed source, and the index
+    of the first cell past what the run shows (the untouched release stops at its first answer)."""
+    run = _notebook(lab_runs, tree, name)
+    committed = _committed(ROOT / "notebooks" / name)
+    first = _first_answer(committed)
+    return run, committed, len(committed.cells) if tree == "instructor" or first is None else first
+
+
 _CASES = [pytest.param(t, p.name, id=f"{t}-{p.stem}") for t in TREES for p in NOTEBOOKS]
 
 
@@ -634,10 +643,7 @@ def test_run_all_shows_no_error(lab_runs, tree, name):
 @browser
 @pytest.mark.parametrize(("tree", "name"), _CASES)
 def test_every_figure_and_widget_renders(lab_runs, tree, name):
-    run = _notebook(lab_runs, tree, name)
-    committed = _committed(ROOT / "notebooks" / name)
-    first = _first_answer(committed)
-    last = len(committed.cells) if tree == "instructor" or first is None else first
+    run, committed, last = _shown(lab_runs, tree, name)
     by_index = {c["index"]: c for c in run.cells}
     figures = {i: n for i, n in _figure_cells(committed).items() if i < last}
     players = [i for i in _player_cells(committed) if i < last]
@@ -673,10 +679,7 @@ def test_every_figure_and_widget_renders(lab_runs, tree, name):
 @pytest.mark.parametrize(("tree", "name"), _CASES)
 def test_a_real_click_on_play_starts_each_animation(lab_runs, tree, name):
     """A mouse click (not a JavaScript call) at the centre of each player's ▶ advances its frame."""
-    run = _notebook(lab_runs, tree, name)
-    committed = _committed(ROOT / "notebooks" / name)
-    first = _first_answer(committed)
-    last = len(committed.cells) if tree == "instructor" or first is None else first
+    run, committed, last = _shown(lab_runs, tree, name)
     players = [i for i in _player_cells(committed) if i < last]
     assert len(run.clicks) == len(players), (players, run.clicks)
     for click in run.clicks:
