@@ -18,7 +18,7 @@ import numpy as np
 
 import labkit
 from labkit import checks
-from labkit.checks import _exact, findings
+from labkit.checks import check_context
 from labkit.instructor.verdicts import HIDDEN_FINGERPRINTS
 from tests import reference
 
@@ -106,17 +106,11 @@ def expected_points(given: dict[str, dict[str, Any]], points: dict[str, float],
                                                               "DeltaM"),
     }
     out = {}
-    previous = _exact._FILE
-    _exact.use_fingerprints(HIDDEN_FINGERPRINTS)
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            for gid, value in given.items():
-                findings.forget()
+    with check_context(fingerprints=HIDDEN_FINGERPRINTS), warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for gid, value in given.items():
+            with check_context(memory="fresh"):
                 out[gid] = points[gid] if value is not None and calls[gid](value).passed else 0.0
-    finally:
-        _exact.use_fingerprints(previous)
-        findings.forget()
     return out
 
 

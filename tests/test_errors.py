@@ -40,19 +40,14 @@ def test_a_missing_data_file_is_a_setup_problem():
 def test_a_missing_fingerprint_file_stops_a_check_as_a_setup_problem(tmp_path):
     """A check must not turn a broken installation into a failed answer (a silent 0 when grading)."""
     from labkit import checks
-    from labkit.checks import _exact
 
     from . import reference as R
 
     assert checks.check_trailer_yaw_rate(R.Ozt).passed  # the shipped file works
-    _exact.use_fingerprints(tmp_path / "fingerprints.json")  # a file that is not there
-    try:
+    with checks.check_context(fingerprints=tmp_path / "fingerprints.json"):  # a file not there
         with pytest.raises(LabSetupError, match="fingerprint file"):
             checks.check_trailer_yaw_rate(R.Ozt)
         (tmp_path / "fingerprints.json").write_text('{"format": "something else"}')
-        _exact.use_fingerprints(tmp_path / "fingerprints.json")
         with pytest.raises(LabSetupError, match="not a labkit fingerprint file"):
             checks.check_trailer_yaw_rate(R.Ozt)
-    finally:
-        _exact.use_fingerprints(None)
     assert checks.check_trailer_yaw_rate(R.Ozt).passed

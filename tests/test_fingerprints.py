@@ -13,7 +13,7 @@ from labkit import checks
 from labkit import symbols as S
 from labkit.checks._exact import CODE_NAME, fingerprints
 from labkit.checks.equation_terms import _MISTAKES as MISTAKES
-from labkit.instructor.verdicts import HIDDEN_FINGERPRINTS, _hidden_points
+from labkit.instructor.verdicts import HIDDEN_FINGERPRINTS, hidden_points
 
 from . import make_fingerprints
 from . import reference as R
@@ -21,7 +21,7 @@ from . import reference as R
 
 def regrade(check: str, *args) -> None:
     """A check at the instructor's points, as the grader's verdict runs it; AssertionError if failed."""
-    with _hidden_points():
+    with hidden_points():
         result = getattr(checks, check)(*args)
     if not result.passed:
         raise AssertionError(str(result))

@@ -15,7 +15,7 @@ import sympy as sp
 
 import labkit
 from labkit import symbols as S
-from labkit.checks import _exact, findings
+from labkit.checks import _exact, context
 from labkit.instructor import verdicts
 from labkit.instructor.verdicts import JUDGES, judge, judge_payload
 from tests import reference, solutions
@@ -110,12 +110,13 @@ def test_a_missing_or_damaged_model_file_is_the_students_not_the_graders(right, 
 def test_judging_leaves_the_kernels_visible_checks_as_they_were(tmp_path):
     from labkit import checks
 
-    before_file = _exact._FILE
+    before = context.current()
     wrong = S.Ozc - S.dGamma
     checks.check_trailer_yaw_rate(wrong)  # the student's first attempt, remembered for level 2
-    memory = findings._seen.copy()
+    memory = before.memory.copy()
     judge("task3a-check", {"Ozt_expr": wrong})
-    assert _exact._FILE == before_file and findings._seen == memory
+    after = context.current()
+    assert after is before and after.fingerprints is None and after.memory == memory
 
 
 def test_answers_are_judged_at_the_variant_given_never_at_another(tmp_path):

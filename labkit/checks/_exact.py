@@ -23,11 +23,12 @@ from .._validate import read_text_file
 from ..errors import LabSetupError, require_data_file
 from ..linear_model import as_expression as _as_expression
 from ..linear_model import linear_terms as _linear_terms
+from .context import current
 from .findings import unknown_name
 
 __all__ = [
     "AnswerError", "FINGERPRINT_FORMAT", "POINT_SYMBOLS", "CODE_NAME", "SYMBOL",
-    "as_expression", "rationalize", "split_linear", "evaluate", "fingerprints", "use_fingerprints",
+    "as_expression", "rationalize", "split_linear", "evaluate", "fingerprints",
     "point_values",
     "value_hash", "canonical_rows", "same_spelling", "code_text",
 ]
@@ -140,34 +141,45 @@ def evaluate(coefficient: sp.Expr, point: Mapping[sp.Symbol, sp.Rational]) -> Fr
 # fingerprint data
 
 
-#: None: the fingerprint file shipped in ``labkit/data``; else the path of another one (the
-#: instructor's set for the grader's verdicts, see :func:`use_fingerprints`)
-_FILE: Path | None = None
 _MAX_FINGERPRINT_BYTES = 16 * 1024 * 1024   # the files are ~50 kB
 
 
-def use_fingerprints(path: str | Path | None) -> None:
-    """Judge answers against the fingerprint file at ``path`` from now on (None: the shipped one).
+def fingerprints() -> dict[str, Any]:
+    """The fingerprint data of the current check context (:mod:`labkit.checks.context`).
 
-    The grader's verdicts (:mod:`labkit.instructor.verdicts`) use this to judge at parameter
-    points that are not in the student release, and switch back afterwards.
+    The shipped file unless a :func:`~labkit.checks.context.check_context` block names another
+    (the instructor's set, for the grader's verdicts).  Each file is read once while it stays the
+    same on disk.
     """
-    global _FILE
-    _FILE = None if path is None else Path(path)
-    fingerprints.cache_clear()
+    path = current().fingerprints
+    if path is None:
+        return _shipped()
+    try:
+        st = path.stat()
+    except OSError:
+        return _read(path)   # read_text_file says what is wrong with it
+    return _read_cached(path, st.st_mtime_ns, st.st_size)
 
 
 @functools.lru_cache(maxsize=1)
-def fingerprints() -> dict[str, Any]:
-    """The fingerprint data in use (read once): see :func:`use_fingerprints`."""
-    if _FILE is None:
-        where = "labkit/data/fingerprints.json"
-        text = require_data_file("fingerprints.json").read_text(encoding="utf-8")
-    else:
-        where = str(_FILE)
-        text = read_text_file(_FILE, what="fingerprint file", max_bytes=_MAX_FINGERPRINT_BYTES,
-                              error=LabSetupError, missing="the fingerprint file is missing; "
-                              "regenerate it with python -m tests.make_fingerprints")
+def _shipped() -> dict[str, Any]:
+    text = require_data_file("fingerprints.json").read_text(encoding="utf-8")
+    return _parsed(text, "labkit/data/fingerprints.json")
+
+
+@functools.lru_cache(maxsize=4)
+def _read_cached(path: Path, mtime_ns: int, size: int) -> dict[str, Any]:
+    return _read(path)
+
+
+def _read(path: Path) -> dict[str, Any]:
+    text = read_text_file(path, what="fingerprint file", max_bytes=_MAX_FINGERPRINT_BYTES,
+                          error=LabSetupError, missing="the fingerprint file is missing; "
+                          "regenerate it with python -m tests.make_fingerprints")
+    return _parsed(text, str(path))
+
+
+def _parsed(text: str, where: str) -> dict[str, Any]:
     data = json.loads(text)
     if data.get("format") != FINGERPRINT_FORMAT:
         raise LabSetupError(f"{where} is not a labkit fingerprint file")

@@ -33,7 +33,8 @@ The rule, enforced by how :meth:`Finding.text` is built and tested for every tas
    none of the terms gets no list of them.
 
 The second level is a convenience of the visible check only: :func:`level` remembers findings in
-the running kernel, but whether a check *passes* never depends on it, and the grader's verdicts
+the memory of the current check context (:mod:`labkit.checks.context`; in a notebook, the running
+kernel's), but whether a check *passes* never depends on it, and the grader's verdicts
 (:mod:`labkit.instructor.verdicts`) start each judgement from an empty memory.
 
 Using it in a check::
@@ -50,9 +51,9 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import difflib
-from collections import Counter
 from collections.abc import Iterable, Iterator, Sequence
 
+from .context import check_context, current
 from .result import CheckResult
 
 __all__ = ["KINDS", "MECHANICAL", "AGAIN", "Finding", "failed", "passed", "level", "forget",
@@ -90,8 +91,6 @@ KINDS: dict[str, str] = {
 MECHANICAL = frozenset({"sign", "factor", "convention", "extra"})
 #: the last line of a first-level result whose findings say more on the second level
 AGAIN = "run this check again on the same answer and it points closer to the slip"
-
-_seen: Counter = Counter()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -138,27 +137,24 @@ class Finding:
 
 
 def level(task: str, finding: Finding) -> int:
-    """1 the first time ``finding`` is made for ``task`` in this kernel, 2 afterwards."""
+    """1 the first time ``finding`` is made for ``task`` in the current memory, 2 afterwards."""
     key = (task, finding)
-    _seen[key] += 1
-    return 1 if _seen[key] == 1 else 2
+    seen = current().memory
+    seen[key] += 1
+    return 1 if seen[key] == 1 else 2
 
 
 def forget() -> None:
-    """Forget every finding made so far (all messages start again at level 1)."""
-    _seen.clear()
+    """Forget every finding made so far in the current memory (messages start again at level 1)."""
+    current().memory.clear()
 
 
 @contextlib.contextmanager
 def unseen() -> Iterator[None]:
     """Checks run inside this block leave the levels as they were (a verdict asked internally,
     such as the Task 4 verdict behind a wrong-model note, is not a student's second try)."""
-    saved = Counter(_seen)
-    try:
+    with check_context(memory="copy"):
         yield
-    finally:
-        _seen.clear()
-        _seen.update(saved)
 
 
 def failed(task: str, findings: Sequence[Finding], message: str | None = None,

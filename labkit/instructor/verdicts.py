@@ -52,7 +52,7 @@ from typing import Any
 from .answers import FileText, Unreadable, decode_payload
 
 __all__ = ["HIDDEN_FINGERPRINTS", "JUDGES", "CONTEXT", "Verdict", "judge", "judge_payload",
-           "context_notes"]
+           "context_notes", "hidden_points"]
 
 #: the instructor's fingerprint set: other parameter points and salt than the shipped file's
 HIDDEN_FINGERPRINTS = Path(__file__).resolve().parent / "fingerprints.json"
@@ -246,7 +246,7 @@ def judge(grade_id: str, answers: dict[str, Any] | None, variant: Any = None) ->
     try:
         if variant is None:
             variant = variants.variant(0)
-        with _hidden_points():
+        with hidden_points():
             args, kwargs = spec.args(answers, variant)
             result = getattr(checks, spec.check)(*args, **kwargs)
     except _NoAnswer as exc:
@@ -267,14 +267,15 @@ def judge_payload(raw: Any, variant: Any = None) -> Verdict:
 
 
 @contextlib.contextmanager
-def _hidden_points() -> Iterator[None]:
-    """Judge at the instructor's points, from a fresh findings memory; put both back after.
+def hidden_points() -> Iterator[None]:
+    """Judge at the instructor's points, from a fresh findings memory, warnings silenced.
 
-    In the grader's own process this only isolates one verdict from the next; when
+    A :func:`labkit.checks.check_context` block: the context before is back when it ends.  In the
+    grader's own process this only isolates one verdict from the next; when
     :func:`labkit.handin.hand_in` judges inside an instructor's kernel it also leaves the
     notebook's visible checks (shipped points, the student's second-level memory) as they were.
     """
-    from labkit.checks import _exact, findings
+    from labkit.checks import check_context
 
     if not HIDDEN_FINGERPRINTS.is_file():
         from labkit.errors import LabSetupError
@@ -282,14 +283,6 @@ def _hidden_points() -> Iterator[None]:
         raise LabSetupError(f"{HIDDEN_FINGERPRINTS} is missing: the grader's verdicts need the "
                             "instructor's fingerprint set (python -m tests.make_fingerprints "
                             "writes it; install labkit with its package data)")
-    previous, memory = _exact._FILE, findings._seen.copy()
-    _exact.use_fingerprints(HIDDEN_FINGERPRINTS)
-    findings.forget()
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            yield
-    finally:
-        _exact.use_fingerprints(previous)
-        findings.forget()
-        findings._seen.update(memory)
+    with check_context(fingerprints=HIDDEN_FINGERPRINTS, memory="fresh"), warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        yield
