@@ -18,7 +18,7 @@ import numpy as np
 
 import labkit
 from labkit import checks
-from labkit.checks import check_context
+from labkit.checks import checking
 from labkit.instructor.verdicts import HIDDEN_FINGERPRINTS
 from tests import reference
 
@@ -106,10 +106,10 @@ def expected_points(given: dict[str, dict[str, Any]], points: dict[str, float],
                                                               "DeltaM"),
     }
     out = {}
-    with check_context(fingerprints=HIDDEN_FINGERPRINTS), warnings.catch_warnings():
+    with checking(fingerprints=HIDDEN_FINGERPRINTS), warnings.catch_warnings():
         warnings.simplefilter("ignore")
         for gid, value in given.items():
-            with check_context(memory="fresh"):
+            with checking(memory="fresh"):
                 out[gid] = points[gid] if value is not None and calls[gid](value).passed else 0.0
     return out
 

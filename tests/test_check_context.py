@@ -26,7 +26,7 @@ def test_the_block_switches_the_fingerprints_and_puts_them_back_even_on_an_error
     shipped = fingerprints()["salt"]
     assert _salt(HIDDEN_FINGERPRINTS) != shipped
     with pytest.raises(RuntimeError, match="inside"):
-        with checks.check_context(fingerprints=HIDDEN_FINGERPRINTS) as ctx:
+        with checks.checking(fingerprints=HIDDEN_FINGERPRINTS) as ctx:
             assert ctx is context.current() and ctx.fingerprints == HIDDEN_FINGERPRINTS
             assert fingerprints()["salt"] == _salt(HIDDEN_FINGERPRINTS)
             raise RuntimeError("inside")
@@ -37,9 +37,9 @@ def _counts(memory: str) -> tuple[int, int, int]:
     """Times one finding is remembered: inside a block (entered after one attempt) after a second
     attempt there, and after the block; with the level of that second attempt."""
     finding = findings.Finding("Ω_zt", "sign")
-    with checks.check_context(memory="fresh"):          # the test's own, empty kernel memory
+    with checks.checking(memory="fresh"):          # the test's own, empty kernel memory
         findings.level("t", finding)
-        with checks.check_context(memory=memory):
+        with checks.checking(memory=memory):
             level = findings.level("t", finding)
             inside = context.current().memory[("t", finding)]
         return inside, context.current().memory[("t", finding)], level
@@ -52,7 +52,7 @@ def test_the_memory_is_shared_copied_or_fresh(memory, inside, after, level):
 
 
 def test_a_verdict_inside_a_kernel_leaves_its_memory_and_points():
-    with checks.check_context(memory="fresh") as kernel:
+    with checks.checking(memory="fresh") as kernel:
         assert not checks.check_trailer_yaw_rate(WRONG).passed
         remembered = dict(kernel.memory)
         assert remembered                                # the student's attempt is remembered
@@ -72,7 +72,7 @@ def test_two_judgements_at_once_in_one_process_each_see_their_own_context():
 
     def judge(name, path):
         out = seen.setdefault(name, [])
-        with checks.check_context(fingerprints=path, memory="fresh"):
+        with checks.checking(fingerprints=path, memory="fresh"):
             for _ in range(3):
                 barrier.wait()                      # both are inside their blocks now
                 out.append(fingerprints()["salt"])
@@ -93,10 +93,10 @@ def test_two_judgements_at_once_in_one_process_each_see_their_own_context():
 
 
 def test_a_wrong_argument_is_named():
-    with pytest.raises(TypeError, match=r"check_context\(fingerprints=...\).*int"):
-        with checks.check_context(fingerprints=3):
+    with pytest.raises(TypeError, match=r"checking\(fingerprints=...\).*int"):
+        with checks.checking(fingerprints=3):
             pass
     with pytest.raises(ValueError, match=r"memory='new'.*'keep', 'fresh' or 'copy'"):
-        with checks.check_context(memory="new"):
+        with checks.checking(memory="new"):
             pass
     assert context.current() is context.KERNEL

@@ -44,7 +44,7 @@ def test_a_missing_fingerprint_file_stops_a_check_as_a_setup_problem(tmp_path):
     from . import reference as R
 
     assert checks.check_trailer_yaw_rate(R.Ozt).passed  # the shipped file works
-    with checks.check_context(fingerprints=tmp_path / "fingerprints.json"):  # a file not there
+    with checks.checking(fingerprints=tmp_path / "fingerprints.json"):  # a file not there
         with pytest.raises(LabSetupError, match="fingerprint file"):
             checks.check_trailer_yaw_rate(R.Ozt)
         (tmp_path / "fingerprints.json").write_text('{"format": "something else"}')

@@ -32,12 +32,13 @@ of their own (``labkit/instructor/fingerprints.json``, see :mod:`labkit.instruct
 a process of their own.
 
 Which fingerprint file the checks use and what they remember of earlier findings is one explicit
-:class:`CheckContext`, changed only by the block :func:`check_context` (:mod:`labkit.checks.context`).
+:class:`CheckContext`, changed only by the block :func:`checking`
+(:mod:`labkit.checks.context`).
 """
 
 from __future__ import annotations
 
-from .context import CheckContext, check_context
+from .context import CheckContext, checking
 from .control import check_lqr_gain
 from .derivation import (
     check_car_equations,
@@ -59,5 +60,5 @@ __all__ = [
     "check_trailer_acceleration", "check_slip_angles", "check_linear_system",
     "check_state_matrices", "check_test_point", "test_point", "test_point_table",
     "check_critical_speed_estimate", "check_load_moved", "check_heavier_trailer",
-    "check_lqr_gain", "passed_in_notebook", "shown_after", "CheckContext", "check_context",
+    "check_lqr_gain", "passed_in_notebook", "shown_after", "CheckContext", "checking",
 ]

@@ -147,7 +147,7 @@ _MAX_FINGERPRINT_BYTES = 16 * 1024 * 1024   # the files are ~50 kB
 def fingerprints() -> dict[str, Any]:
     """The fingerprint data of the current check context (:mod:`labkit.checks.context`).
 
-    The shipped file unless a :func:`~labkit.checks.context.check_context` block names another
+    The shipped file unless a :func:`~labkit.checks.context.checking` block names another
     (the instructor's set, for the grader's verdicts).  Each file is read once while it stays the
     same on disk.
     """

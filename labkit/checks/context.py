@@ -8,7 +8,7 @@ Every check reads two things besides the answer it is given:
   the second time (:func:`labkit.checks.findings.level`).
 
 Both live in one :class:`CheckContext`, held in a :class:`contextvars.ContextVar`.  It is changed
-only by :func:`check_context`, which restores the previous context when its block ends, so a
+only by :func:`checking`, which restores the previous context when its block ends, so a
 verdict judged inside an instructor's kernel leaves the notebook's visible checks as they were,
 and two judgements running at once in one process (two threads, two asyncio tasks) each see
 their own fingerprints and memory.
@@ -27,7 +27,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Literal
 
-__all__ = ["CheckContext", "KERNEL", "check_context", "current"]
+__all__ = ["CheckContext", "KERNEL", "checking", "current"]
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -61,7 +61,7 @@ def current() -> CheckContext:
 
 
 @contextlib.contextmanager
-def check_context(fingerprints: str | Path | None | object = _KEEP,
+def checking(fingerprints: str | Path | None | object = _KEEP,
                   memory: Literal["keep", "fresh", "copy"] = "keep") -> Iterator[CheckContext]:
     """Run the checks inside the block with other fingerprints and/or another findings memory.
 
@@ -83,7 +83,7 @@ def check_context(fingerprints: str | Path | None | object = _KEEP,
     elif fingerprints is None or isinstance(fingerprints, str | Path):
         path = None if fingerprints is None else Path(fingerprints)
     else:
-        raise TypeError(f"check_context(fingerprints=...): expected a path or None, got "
+        raise TypeError(f"checking(fingerprints=...): expected a path or None, got "
                         f"{type(fingerprints).__name__}")
     if memory == "keep":
         seen = now.memory
@@ -92,7 +92,7 @@ def check_context(fingerprints: str | Path | None | object = _KEEP,
     elif memory == "copy":
         seen = Counter(now.memory)
     else:
-        raise ValueError(f"check_context(memory={memory!r}): expected 'keep', 'fresh' or 'copy'")
+        raise ValueError(f"checking(memory={memory!r}): expected 'keep', 'fresh' or 'copy'")
     token = _CURRENT.set(CheckContext(path, seen))
     try:
         yield _CURRENT.get()

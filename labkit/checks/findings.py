@@ -53,7 +53,7 @@ import dataclasses
 import difflib
 from collections.abc import Iterable, Iterator, Sequence
 
-from .context import check_context, current
+from .context import checking, current
 from .result import CheckResult
 
 __all__ = ["KINDS", "MECHANICAL", "AGAIN", "Finding", "failed", "passed", "level", "forget",
@@ -153,7 +153,7 @@ def forget() -> None:
 def unseen() -> Iterator[None]:
     """Checks run inside this block leave the levels as they were (a verdict asked internally,
     such as the Task 4 verdict behind a wrong-model note, is not a student's second try)."""
-    with check_context(memory="copy"):
+    with checking(memory="copy"):
         yield
 
 

@@ -270,12 +270,12 @@ def judge_payload(raw: Any, variant: Any = None) -> Verdict:
 def hidden_points() -> Iterator[None]:
     """Judge at the instructor's points, from a fresh findings memory, warnings silenced.
 
-    A :func:`labkit.checks.check_context` block: the context before is back when it ends.  In the
+    A :func:`labkit.checks.checking` block: the context before is back when it ends.  In the
     grader's own process this only isolates one verdict from the next; when
     :func:`labkit.handin.hand_in` judges inside an instructor's kernel it also leaves the
     notebook's visible checks (shipped points, the student's second-level memory) as they were.
     """
-    from labkit.checks import check_context
+    from labkit.checks import checking
 
     if not HIDDEN_FINGERPRINTS.is_file():
         from labkit.errors import LabSetupError
@@ -283,6 +283,6 @@ def hidden_points() -> Iterator[None]:
         raise LabSetupError(f"{HIDDEN_FINGERPRINTS} is missing: the grader's verdicts need the "
                             "instructor's fingerprint set (python -m tests.make_fingerprints "
                             "writes it; install labkit with its package data)")
-    with check_context(fingerprints=HIDDEN_FINGERPRINTS, memory="fresh"), warnings.catch_warnings():
+    with checking(fingerprints=HIDDEN_FINGERPRINTS, memory="fresh"), warnings.catch_warnings():
         warnings.simplefilter("ignore")
         yield
