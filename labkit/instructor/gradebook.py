@@ -12,15 +12,17 @@ back, of a copied cell only the released one graded).  After the sandboxed run,
 * :class:`SaveTrustedGrades` instead of ``SaveAutoGrades``: each check cell's score is the
   verdict's (full points or none), never what the cell's outputs suggest.
 
-Everything runs in this one process, one student at a time, so the SQLite gradebook has one
-writer.  :class:`HideTestCode` is the feedback preprocessor that shows an error in a check cell
-as its message only; :class:`CapFeedback` keeps one student's feedback page from taking minutes
-(a notebook's page shows at most :data:`FEEDBACK_TEXT` characters of cell text; the autograded
-copy keeps everything).
+Both find the finished job in nbgrader's own ``resources`` (under :data:`JOB`), put there by the
+``Autograde`` that :meth:`Course.record` starts for that one student. Everything runs in this one
+process, one student at a time, so the SQLite gradebook has one writer. :class:`HideTestCode` is
+the feedback preprocessor that shows an error in a check cell as its message only;
+:class:`CapFeedback` keeps one student's feedback page from taking minutes (a notebook's page shows
+at most :data:`FEEDBACK_TEXT` characters of cell text; the autograded copy keeps everything).
 """
 
 from __future__ import annotations
 
+import functools
 import html
 import logging
 from pathlib import Path
@@ -36,7 +38,8 @@ from . import InstructorError
 from .nbgrader_course import ASSIGNMENT
 
 __all__ = ["Course", "HideTestCode", "CapFeedback", "ReplaySandboxRun", "SaveTrustedGrades",
-           "sanitise", "VERDICT_CLASS", "FEEDBACK_TEXT", "is_check_cell", "Copies", "copied_cells"]
+           "sanitise", "VERDICT_CLASS", "FEEDBACK_TEXT", "is_check_cell", "Copies", "copied_cells",
+           "JOB", "JobHandle", "job_of"]
 
 #: CSS class of the grader's verdict in a check cell (feedback and autograded notebooks)
 VERDICT_CLASS = "labkit-verdict"
@@ -47,8 +50,35 @@ VERDICT_CLASS = "labkit-verdict"
 #: grading process (where every other student waits) before this cap
 FEEDBACK_TEXT = 2_000_000
 
-# what ReplaySandboxRun / SaveTrustedGrades read: student -> the finished job (worker.Job)
-_PENDING: dict[str, Any] = {}
+#: the key of nbgrader's ``resources`` that holds the finished job (:class:`JobHandle`) that
+#: ReplaySandboxRun and SaveTrustedGrades read
+JOB = "labkit_job"
+
+
+class JobHandle:
+    """One student's finished job (a ``worker.Job``) as it rides in nbgrader's ``resources``.
+
+    nbconvert deep-copies the resources before its preprocessors run; the handle is passed on as it
+    is (the job, with every notebook that ran, is read, never changed, by the preprocessors).
+    """
+
+    def __init__(self, student: str, job: Any):
+        self.student = student
+        self.job = job
+
+    def __deepcopy__(self, memo) -> JobHandle:
+        return self
+
+
+def job_of(resources: dict, student: str) -> Any:
+    """The finished job of ``student`` in nbgrader's ``resources``; InstructorError if not there."""
+    handle = resources.get(JOB)
+    if not isinstance(handle, JobHandle) or handle.student != student:
+        raise InstructorError(f"nbgrader's resources hold no finished sandbox run of {student!r}: "
+                              "labkit's ReplaySandboxRun and SaveTrustedGrades work only inside "
+                              "labkit's grader (python -m labkit.instructor grade COURSE), never "
+                              "in a plain nbgrader autograde")
+    return handle.job
 
 
 def is_check_cell(cell) -> bool:
@@ -148,7 +178,7 @@ class ReplaySandboxRun(NbGraderPreprocessor):
 
     def preprocess(self, nb, resources):
         info = resources["nbgrader"]
-        job = _PENDING[info["student"]]
+        job = job_of(resources, info["student"])
         ran = job.runs.get(f"{info['notebook']}.ipynb")
         if ran is None:
             raise InstructorError(f"{info['notebook']}.ipynb was not run in the sandbox")
@@ -182,7 +212,7 @@ class SaveTrustedGrades(SaveAutoGrades):
         gid = cell.metadata["nbgrader"]["grade_id"]
         self.seen.add(gid)
         grade = self.gradebook.find_grade(gid, self.notebook_id, self.assignment_id, self.student_id)
-        verdict = _PENDING[self.student_id].verdicts.get(gid)
+        verdict = job_of(resources, self.student_id).verdicts.get(gid)
         grade.auto_score = float(grade.max_score) if verdict is not None and verdict.passed else 0.0
         grade.needs_manual_grade = grade.manual_score is not None
         self.gradebook.db.commit()
@@ -365,6 +395,23 @@ def _config(root: Path):
     return config
 
 
+@functools.cache
+def _trusted_autograde() -> type:
+    """nbgrader's ``Autograde`` that puts :attr:`job` (a :class:`JobHandle`) into the resources of
+    every notebook it converts, under :data:`JOB`."""
+    from nbgrader.converters import Autograde
+
+    class TrustedAutograde(Autograde):
+        job: JobHandle | None = None
+
+        def init_single_notebook_resources(self, notebook_filename: str) -> dict[str, Any]:
+            resources = super().init_single_notebook_resources(notebook_filename)
+            resources[JOB] = self.job
+            return resources
+
+    return TrustedAutograde
+
+
 class Course:
     """nbgrader's API on one course folder, in this process (the gradebook's only writer)."""
 
@@ -412,24 +459,32 @@ class Course:
         one that is not a valid notebook, one nbgrader runs out of memory or recursion on) is
         the student's: it is noted in :attr:`own` and [] returned (the score stands).
         """
-        _PENDING[student] = job
-        try:
-            result = self.api.autograde(ASSIGNMENT, student, force=True, create=True)
-            if not result.get("success"):
-                own = self._students_own(student, result)
-                if own:
-                    self.own[student] = own
-                    return []
-                return ["nbgrader's autograde failed: " + _last_line(result)]
-            result = self.api.generate_feedback(ASSIGNMENT, student, force=True)
-            if not result.get("success"):
-                return ["nbgrader's generate_feedback failed: " + _last_line(result)]
-            from .offline_math import drop_mathjax
+        result = self._autograde(student, job)
+        if not result.get("success"):
+            own = self._students_own(student, result)
+            if own:
+                self.own[student] = own
+                return []
+            return ["nbgrader's autograde failed: " + _last_line(result)]
+        result = self.api.generate_feedback(ASSIGNMENT, student, force=True)
+        if not result.get("success"):
+            return ["nbgrader's generate_feedback failed: " + _last_line(result)]
+        from .offline_math import drop_mathjax
 
-            drop_mathjax(self.root / "feedback" / student / ASSIGNMENT)   # nothing from a CDN
-            return []
-        finally:
-            _PENDING.pop(student, None)
+        drop_mathjax(self.root / "feedback" / student / ASSIGNMENT)   # nothing from a CDN
+        return []
+
+    def _autograde(self, student: str, job) -> dict:
+        """nbgrader's ``autograde`` of ``student`` (forced, the student created if new), as
+        ``NbGraderAPI.autograde`` runs it, with ``job`` handed to the preprocessors in resources."""
+        from nbgrader.utils import capture_log, temp_attrs
+
+        with temp_attrs(self.api.coursedir, assignment_id=ASSIGNMENT, student_id=student):
+            app = _trusted_autograde()(coursedir=self.api.coursedir, parent=self.api)
+            app.job = JobHandle(student, job)
+            app.force = True
+            app.create_student = True
+            return capture_log(app)
 
     def _students_own(self, student: str, result: dict) -> list:
         """[[notebook, why, kind]] when the student's own notebook explains an autograde failure."""
