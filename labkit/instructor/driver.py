@@ -35,9 +35,10 @@ import time
 from pathlib import Path
 from typing import Any
 
+from .records import GUARD_KINDS, STOPPED, EventKind, RunStatus, event_kind, run_status
 from .sandbox import Limits, Sandbox, Watcher, bounds, hidden_paths, kernel_cpu, kill, leftover_processes
 
-__all__ = ["Event", "NotebookRun", "SubmissionRun", "run_submission"]
+__all__ = ["Event", "NotebookRun", "SubmissionRun", "run_submission", "EventKind", "RunStatus"]
 
 #: metadata key that :class:`~labkit.instructor.gradebook.KeepReleasedCopy` sets on the copies of
 #: a check cell it demotes to ordinary cells (value: the grade id copied); their hand-ins are the
@@ -45,27 +46,34 @@ __all__ = ["Event", "NotebookRun", "SubmissionRun", "run_submission"]
 COPY_MARK = "labkit_copy_of"
 
 _PER_KIND = 50             # integrity events kept per notebook and kind (the rest are counted)
-_GUARD_KINDS = {"read outside", "write outside", "network", "process"}  # what the guard reports
-#: a notebook's status when the driver stopped its sandbox (the student's own doing)
-STOPPED = ("disk limit", "memory limit", "process limit")
+_GUARD_KINDS = GUARD_KINDS   # what the guard reports (records.GUARD_KINDS)
 _GRACE = 5.0               # s the kernel gets to stop after an interrupt before it is ended
 
 
 @dataclasses.dataclass(frozen=True)
 class Event:
-    """Something the sandbox refused or the driver noticed: ``kind`` and where it happened."""
+    """Something the sandbox refused or the driver noticed: ``kind`` and where it happened.
+
+    ``kind`` is an :class:`~labkit.instructor.records.EventKind` (a string given is turned into
+    one; ValueError names one the grader does not know).
+    """
 
     notebook: str
     cell: str
-    kind: str      # "read outside", "write outside", "network", "process", "left behind", ...
+    kind: EventKind
     detail: str
+
+    def __post_init__(self):
+        object.__setattr__(self, "kind", event_kind(self.kind))
 
 
 @dataclasses.dataclass
 class NotebookRun:
     """One notebook as it ran in the sandbox.
 
-    ``status``: ``"completed"``, ``"timeout"`` (a cell ran past the cell limit and the kernel did
+    ``status`` (a :class:`~labkit.instructor.records.RunStatus`; a string assigned is turned
+    into one, ValueError naming one the grader does not know):
+    ``"completed"``, ``"timeout"`` (a cell ran past the cell limit and the kernel did
     not stop when interrupted), ``"kernel died"``, ``"notebook limit"``, ``"submission limit"``,
     ``"disk limit"``, ``"memory limit"`` or ``"process limit"`` (the driver stopped the whole
     sandbox) or ``"kernel did not start"``; ``cell`` the index of the cell where it stopped (None
@@ -79,7 +87,7 @@ class NotebookRun:
 
     name: str
     notebook: Any
-    status: str = "completed"
+    status: RunStatus = RunStatus.COMPLETED
     cell: int | None = None
     seconds: float = 0.0
     timeouts: list[int] = dataclasses.field(default_factory=list)
@@ -93,6 +101,9 @@ class NotebookRun:
     watch: dict[str, float] = dataclasses.field(default_factory=dict)
     _kept: dict[str, int] = dataclasses.field(default_factory=dict, repr=False)
 
+    def __setattr__(self, name: str, value: Any) -> None:
+        object.__setattr__(self, name, run_status(value) if name == "status" else value)
+
     def note(self, cell: str, kind: str, detail: str) -> None:
         """Add an integrity event, at most :data:`_PER_KIND` of a kind (the rest are counted)."""
         if self._kept.get(kind, 0) < _PER_KIND:
@@ -105,7 +116,7 @@ class NotebookRun:
         """One event per kind that had more than :data:`_PER_KIND`, with the count."""
         for kind, n in sorted(self.dropped.items()):
             self.events.append(Event(self.name, "(whole notebook)", kind,
-                                     f"{n} more {kind!r} event(s) not listed (at most {_PER_KIND} "
+                                     f"{n} more {str(kind)!r} event(s) not listed (at most {_PER_KIND} "
                                      "of a kind are listed per notebook)"))
 
 

@@ -46,6 +46,7 @@ import nbformat
 from .class_summary import ClassSummary, class_summary, plot_totals, summary_rows, untouched
 from .copies import Copy, course_copies
 from .nbgrader_course import ASSIGNMENT
+from .records import ReportKind, RunStatus
 from .report_page import html_page, markdown_page, number_text, student_rows
 from .submissions import MAX_NOTEBOOK_BYTES, TOO_LARGE, Refused
 
@@ -98,7 +99,7 @@ class Integrity:
     student: str
     notebook: str
     cell: str
-    kind: str     # "read outside", "write outside", "network", "process", "left behind", ...
+    kind: str     # an EventKind of the run (records), a ReportKind, or a refused folder's kind
     detail: str
 
 
@@ -228,10 +229,10 @@ def build_report(root: Path, students: list[str], records: dict, folders: dict |
                                         f"{name} was handed in as released (no answer cell changed)"))
             for gid, what in locked_cell_changes(released[name], sub_nb):
                 changed.append((student, name, gid, what))
-                integrity.append(Integrity(student, name, gid, "locked cell", what))
-            integrity += [Integrity(student, name, gid, "metadata", what)
+                integrity.append(Integrity(student, name, gid, ReportKind.LOCKED_CELL, what))
+            integrity += [Integrity(student, name, gid, ReportKind.METADATA, what)
                           for gid, what in _claimed_cells(released[name], sub_nb)]
-            integrity += [Integrity(student, name, gid, "copied cell", what)
+            integrity += [Integrity(student, name, gid, ReportKind.COPIED_CELL, what)
                           for gid, what in copied_cell_notes(released[name], sub_nb)]
         blank = {p.notebook for p in problems if p.student == student and p.kind == NOT_ATTEMPTED}
         for gid, verdict in record.get("verdicts", {}).items():
@@ -274,7 +275,7 @@ def copy_integrity(copies, folders: dict) -> list[Integrity]:
             others = ", ".join(s + (f" ({folders[s]})" if folders.get(s, s) != s else "")
                                for s in c.students if s != student)
             note = f"; {c.note()}" if c.note() else ""
-            out.append(Integrity(student, c.notebook, c.cell, "possible copy",
+            out.append(Integrity(student, c.notebook, c.cell, ReportKind.POSSIBLE_COPY,
                                  f"{c.task}: the answer is {c.similarity:.0%} alike {others}'s "
                                  f"({c.compared}, {c.tokens} tokens){note}"))
     return out
@@ -299,25 +300,26 @@ def record_problems(student: str, names: list[str], record: dict) -> list[Proble
             return cells[i] if i is not None and 0 <= i < len(cells) else "a cell"
 
         status, cell = nb.get("status"), nb.get("cell")
-        if status == "kernel did not start":
-            out.append(Problem(student, name, "kernel did not start",
+        if status == RunStatus.KERNEL_DID_NOT_START:
+            out.append(Problem(student, name, RunStatus.KERNEL_DID_NOT_START,
                                f"the sandbox's kernel did not start ({nb.get('detail', '')}); a fault "
                                "of the course set-up", False))
-        elif status == "kernel died":
-            out.append(Problem(student, name, "kernel died",
+        elif status == RunStatus.KERNEL_DIED:
+            out.append(Problem(student, name, RunStatus.KERNEL_DIED,
                                f"the kernel died in {where(cell)} (the notebook's code ended Python or "
                                "used more than the memory limit); the cells after it did not run"))
-        elif status == "timeout":
-            out.append(Problem(student, name, "timeout",
+        elif status == RunStatus.TIMEOUT:
+            out.append(Problem(student, name, RunStatus.TIMEOUT,
                                f"{where(cell)} ran past the cell time limit and did not stop when "
                                "interrupted; the kernel was ended and the cells after it did not run"))
-        elif status in ("notebook limit", "submission limit"):
-            what = "notebook's" if status == "notebook limit" else "submission's"
+        elif status in (RunStatus.NOTEBOOK_LIMIT, RunStatus.SUBMISSION_LIMIT):
+            what = "notebook's" if status == RunStatus.NOTEBOOK_LIMIT else "submission's"
             out.append(Problem(student, name, status,
                                f"the {what} time limit was used up before {where(cell)}"))
-        elif status == "disk limit":
-            out.append(Problem(student, name, "disk limit", f"{nb.get('detail', '')} (in {where(cell)})"))
-        elif status in ("memory limit", "process limit"):
+        elif status == RunStatus.DISK_LIMIT:
+            out.append(Problem(student, name, RunStatus.DISK_LIMIT,
+                               f"{nb.get('detail', '')} (in {where(cell)})"))
+        elif status in (RunStatus.MEMORY_LIMIT, RunStatus.PROCESS_LIMIT):
             out.append(Problem(student, name, status,
                                f"{nb.get('detail', '')} (in {where(cell)}); the cells after it did not "
                                "run"))

@@ -50,6 +50,8 @@ from pathlib import Path
 from typing import Any
 
 from .answers import FileText, Unreadable, decode_payload
+from .records import GradeId
+from .records import GradeId as G
 
 __all__ = ["HIDDEN_FINGERPRINTS", "JUDGES", "CONTEXT", "Verdict", "judge", "judge_payload",
            "context_notes", "hidden_points"]
@@ -132,32 +134,33 @@ def _plain(args: Callable[[dict], tuple]) -> Callable[[dict, Any], tuple]:
     return lambda a, v: (args(a), {})
 
 
-JUDGES: dict[str, _Judge] = {
-    "task1-check": _Judge("check_car_equations", ("car",), _plain(lambda a: (a["car"],))),
-    "task2-check": _Judge("check_trailer_equations", ("trailer",), _plain(lambda a: (a["trailer"],))),
-    "task3a-check": _Judge("check_trailer_yaw_rate", ("Ozt_expr",),
+#: the judge of each check cell, keyed by the grade id its hand-in names (records.GradeId)
+JUDGES: dict[GradeId, _Judge] = {
+    G.TASK1: _Judge("check_car_equations", ("car",), _plain(lambda a: (a["car"],))),
+    G.TASK2: _Judge("check_trailer_equations", ("trailer",), _plain(lambda a: (a["trailer"],))),
+    G.TASK3A: _Judge("check_trailer_yaw_rate", ("Ozt_expr",),
                            _plain(lambda a: (a["Ozt_expr"],))),
-    "task3b-check": _Judge("check_trailer_acceleration", ("vyt_dot_expr",),
+    G.TASK3B: _Judge("check_trailer_acceleration", ("vyt_dot_expr",),
                            _plain(lambda a: (a["vyt_dot_expr"],))),
-    "task3c-check": _Judge("check_slip_angles", ("slip_angles",), _plain(lambda a: (a["slip_angles"],))),
-    "task4-check": _Judge("check_linear_system", ("f",), _plain(lambda a: (a["f"],))),
-    "task5a-check": _Judge("check_state_matrices", ("A", "B", "equations"), _state_matrices),
-    "task5b-check": _Judge("check_test_point", ("dx", "equations"), _test_point),
+    G.TASK3C: _Judge("check_slip_angles", ("slip_angles",), _plain(lambda a: (a["slip_angles"],))),
+    G.TASK4: _Judge("check_linear_system", ("f",), _plain(lambda a: (a["f"],))),
+    G.TASK5A: _Judge("check_state_matrices", ("A", "B", "equations"), _state_matrices),
+    G.TASK5B: _Judge("check_test_point", ("dx", "equations"), _test_point),
     # the plot's speeds are the course's sweep, never the `speeds` the kernel hands in beside
     # the estimate (two speeds 1 and 50 m/s would make any estimate up to 51 m/s pass)
-    "task6a-estimate-check": _Judge(
+    G.TASK6A: _Judge(
         "check_critical_speed_estimate", ("v_estimate", "model"),
         lambda a, v: ((a["v_estimate"], _model(a), v.params, _course_speeds()), {})),
-    "task6b-check": _Judge(
+    G.TASK6B: _Judge(
         "check_load_moved", ("params_05", "v_crit_05", "kind_05", "model"),
         lambda a, v: ((a["params_05"], a["v_crit_05"], a["kind_05"], _model(a), v.params), {})),
-    "task6c-check": _Judge(
+    G.TASK6C: _Judge(
         "check_heavier_trailer", ("params_heavy", "v_crit_heavy", "kind_heavy", "model"),
         lambda a, v: ((a["params_heavy"], a["v_crit_heavy"], a["kind_heavy"], _model(a), v.params), {})),
-    "task7-trailer-check": _Judge(
+    G.TASK7_TRAILER: _Judge(
         "check_lqr_gain", ("L_delta", "Q_delta", "model"),
         lambda a, v: ((a["L_delta"], a["Q_delta"], _model(a), v.params, "delta_t"), {})),
-    "task7-torque-check": _Judge(
+    G.TASK7_TORQUE: _Judge(
         "check_lqr_gain", ("L_M", "Q_M", "model"),
         lambda a, v: ((a["L_M"], a["Q_M"], _model(a), v.params, "DeltaM"), {})),
 }
@@ -166,8 +169,8 @@ JUDGES: dict[str, _Judge] = {
 #: names a check cell hands in beside its answers, which no verdict uses: grade id -> name ->
 #: (the grader's own value, what it is).  A hand-in whose value differs is noted under integrity
 #: (:func:`context_notes`): it explains why the notebook's visible check and the grader disagree.
-CONTEXT: dict[str, dict[str, tuple[Callable[[], Any], str]]] = {
-    "task6a-estimate-check": {"speeds": (_course_speeds, "the speeds of the damping plot")},
+CONTEXT: dict[GradeId, dict[str, tuple[Callable[[], Any], str]]] = {
+    G.TASK6A: {"speeds": (_course_speeds, "the speeds of the damping plot")},
 }
 
 
