@@ -15,6 +15,7 @@ change of convention or of parameters) is reported with that mistake
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -35,10 +36,9 @@ from ._exact import (
 )
 from .equation_terms import ExactAB, explain, row_fits, rows_at_points
 from .factors import can_vanish, vanishing_factor
-from .findings import Finding, failed, passed, summary
+from .findings import Finding, failed, passed, summary, unseen
 from .result import CheckResult, never_raises
 from .testpoint import STATE_LABELS, TestPoint, dx_slip, session_variant, test_point, test_point_table
-from .wrong_model import wrong_model_note
 
 __all__ = ["check_linear_system", "check_state_matrices", "check_test_point", "test_point",
            "test_point_table", "TestPoint"]
@@ -366,3 +366,29 @@ def _table1_values() -> dict[sp.Symbol, sp.Rational]:
 
 def _join(names: Sequence[str]) -> str:
     return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
+
+
+# -- the Task 4 verdict on a model, for the checks that judge with it (see .wrong_model) --
+
+def wrong_model_note(model: Any, what: str = "these results are") -> tuple[str, ...]:
+    """``()`` when ``model`` passes the Task 4 check, else a one-line note for a result's details.
+
+    Parameters
+    ----------
+    model : LinearModel or sequence of four expressions
+        The student's model (or the equations it was built from).
+    what : str
+        What the note is about, with its verb: ``"this critical speed is"``.
+    """
+    equations = getattr(model, "equations", model)
+    if passes_task4(tuple(equations)):
+        return ()
+    return (f"note: this model does not pass the Task 4 check of notebook 01, so {what} of a "
+            "wrong model; correct the equations there and run notebooks 01 and 02 again",)
+
+
+@functools.lru_cache(maxsize=8)
+def passes_task4(equations: tuple) -> bool:
+    """The Task 4 verdict on a model's equations, computed once per model."""
+    with unseen():
+        return check_linear_system(list(equations)).passed
