@@ -5,8 +5,6 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-import pytest
-
 import labkit
 
 ROOT = Path(labkit.__file__).resolve().parent
@@ -129,18 +127,6 @@ def test_the_graph_sees_imports_inside_functions_and_relative_ones():
     assert cycles(toy) == [["a", "b", "c", "a"]]
 
 
-#: the cycles still there (checks/linear_system <-> checks/wrong_model is gone: the Task 4 verdict
-#: on a model moved beside the Task 4 check); strict: the test fails once these are gone too
-REMAINING = [
-    "instructor: release -> course_variants / nbgrader_course; course_variants -> driver -> sandbox "
-    "-> release (sandbox.py imports release.write_package); course_variants -> submissions -> "
-    "nbgrader_course -> course_variants",
-    "instructor: grade_report -> report_page -> grade_report (report_page imports ClassReport for "
-    "its annotations; ClassReport.task_rows uses report_page.number_text)",
-]
-
-
-@pytest.mark.xfail(strict=True, reason="cycles left to break: " + "; ".join(REMAINING))
 def test_labkit_has_no_import_cycle():
     found = cycles(import_graph())
     assert found == [], "import cycles in labkit/:\n" + "\n".join(" -> ".join(c) for c in found)

@@ -85,8 +85,8 @@ def test_the_records_module_needs_nothing_outside_the_standard_library():
                  if isinstance(n, ast.ImportFrom) and n.level == 0 and n.module}
     assert imported <= set(sys.stdlib_module_names), imported - set(sys.stdlib_module_names)
     assert not any(isinstance(n, ast.ImportFrom) and n.level for n in ast.walk(tree))
-    code = ("import importlib.util as u; s = u.spec_from_file_location('r', "   # loaded alone
-            f"{str(records.__file__)!r}); m = u.module_from_spec(s); s.loader.exec_module(m); "
-            "print(sorted(m.GradeId)[0])")
+    code = ("import importlib.util as u, sys; s = u.spec_from_file_location('r', "   # loaded alone
+            f"{str(records.__file__)!r}); m = sys.modules['r'] = u.module_from_spec(s); "
+            "s.loader.exec_module(m); print(sorted(m.GradeId)[0], 'labkit' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "task1-check"
+    assert out.stdout.split() == ["task1-check", "False"]

@@ -33,7 +33,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-__all__ = ["project_root", "source_notebooks", "InstructorError", "check_timeout", "outside_project"]
+__all__ = ["project_root", "source_notebooks", "InstructorError", "check_timeout", "outside_project",
+           "ASSIGNMENT"]
+
+#: the nbgrader assignment of the course (its folders are ``source/ASSIGNMENT``, ``release/...``)
+ASSIGNMENT = "car_trailer"
 
 
 class InstructorError(RuntimeError):

@@ -244,7 +244,7 @@ def declaration_events(runs: dict, student: str, chosen) -> list:
     ``runs``: notebook name -> :class:`labkit.instructor.driver.NotebookRun`; ``chosen`` the
     variant of the folder's student ``student``, on which the notebook is graded.
     """
-    from .driver import Event
+    from .records import Event
 
     out = []
     for name, run in runs.items():

@@ -35,7 +35,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from .records import GUARD_KINDS, STOPPED, EventKind, RunStatus, event_kind, run_status
+from .records import GUARD_KINDS, STOPPED, Event, EventKind, RunStatus, run_status
 from .sandbox import Limits, Sandbox, Watcher, bounds, hidden_paths, kernel_cpu, kill, leftover_processes
 
 __all__ = ["Event", "NotebookRun", "SubmissionRun", "run_submission", "EventKind", "RunStatus"]
@@ -48,23 +48,6 @@ COPY_MARK = "labkit_copy_of"
 _PER_KIND = 50             # integrity events kept per notebook and kind (the rest are counted)
 _GUARD_KINDS = GUARD_KINDS   # what the guard reports (records.GUARD_KINDS)
 _GRACE = 5.0               # s the kernel gets to stop after an interrupt before it is ended
-
-
-@dataclasses.dataclass(frozen=True)
-class Event:
-    """Something the sandbox refused or the driver noticed: ``kind`` and where it happened.
-
-    ``kind`` is an :class:`~labkit.instructor.records.EventKind` (a string given is turned into
-    one; ValueError names one the grader does not know).
-    """
-
-    notebook: str
-    cell: str
-    kind: EventKind
-    detail: str
-
-    def __post_init__(self):
-        object.__setattr__(self, "kind", event_kind(self.kind))
 
 
 @dataclasses.dataclass

@@ -32,7 +32,7 @@ import re
 from pathlib import Path
 
 from .nbgrader_course import ASSIGNMENT
-from .report_page import number_text
+from .report_record import number_text
 from .roster import CANVAS, Member, Roster
 
 __all__ = ["Standing", "RosterReport", "standings", "write_lms_files", "CANVAS_FILE", "MOODLE_FILE",

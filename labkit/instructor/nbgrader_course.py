@@ -27,12 +27,11 @@ import sys
 from pathlib import Path
 
 from ..saved_work import EQUATIONS_FILE, MODEL_FILE
-from . import InstructorError, check_timeout, outside_project, source_notebooks
+from . import ASSIGNMENT, InstructorError, check_timeout, outside_project, source_notebooks
 
 __all__ = ["ASSIGNMENT", "COURSE_ID", "make_course", "run_nbgrader", "hidden_test_cells",
            "HIDDEN_MARKERS"]
 
-ASSIGNMENT = "car_trailer"
 COURSE_ID = "labkit"
 #: nbgrader's default delimiters of a hidden-test region (``ClearHiddenTests``)
 HIDDEN_MARKERS = ("BEGIN HIDDEN TESTS", "END HIDDEN TESTS")

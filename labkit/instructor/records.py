@@ -12,9 +12,10 @@ know, naming it.
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 
-__all__ = ["RunStatus", "STOPPED", "EventKind", "GUARD_KINDS", "ReportKind", "GradeId",
+__all__ = ["RunStatus", "STOPPED", "EventKind", "GUARD_KINDS", "ReportKind", "GradeId", "Event",
            "run_status", "event_kind"]
 
 
@@ -115,3 +116,20 @@ def run_status(value: object) -> RunStatus:
 def event_kind(value: object) -> EventKind:
     """``value`` as an :class:`EventKind`; ValueError naming it if it is none."""
     return _named(EventKind, value, "the integrity event kind")
+
+
+@dataclasses.dataclass(frozen=True)
+class Event:
+    """Something the sandbox refused or the driver noticed: ``kind`` and where it happened.
+
+    ``kind`` is an :class:`EventKind` (a string given is turned into
+    one; ValueError names one the grader does not know).
+    """
+
+    notebook: str
+    cell: str
+    kind: EventKind
+    detail: str
+
+    def __post_init__(self):
+        object.__setattr__(self, "kind", event_kind(self.kind))

@@ -12,13 +12,14 @@ from typing import TYPE_CHECKING
 
 from .copies import MIN_TOKENS
 from .nbgrader_course import ASSIGNMENT
+from .report_record import NOT_ATTEMPTED as _NOT_ATTEMPTED
+from .report_record import number_text
 
 if TYPE_CHECKING:
-    from .grade_report import ClassReport
+    from .report_record import ClassReport
 
 __all__ = ["student_status", "student_rows", "markdown_page", "html_page", "number_text", "summary_lines"]
 
-_NOT_ATTEMPTED = "not attempted"   # grade_report.NOT_ATTEMPTED (not imported: it imports this module)
 
 
 def summary_lines(report: ClassReport) -> list[str]:
@@ -199,9 +200,4 @@ def html_page(report: ClassReport, rows: list[dict], fails: list[dict]) -> str:
             f"<h2>Possible copies</h2><p>{e(_COPIES_NOTE.format(n=MIN_TOKENS))}</p><ul>{copies}</ul>"
             f"<h2>Integrity</h2><p>What the sandbox refused or the grader noticed; none of it changes a "
             f"score.</p><ul>{integrity}</ul></body></html>\n")
-
-
-def number_text(x) -> str:
-    """A number as the tables show it (``2``, ``1.5``); anything else as its text."""
-    return f"{x:g}" if isinstance(x, (int, float)) else str(x)
 

@@ -63,8 +63,7 @@ from contextlib import contextmanager
 from pathlib import Path, PurePosixPath
 
 from ..variants import student_key
-from . import InstructorError
-from .nbgrader_course import ASSIGNMENT
+from . import ASSIGNMENT, InstructorError
 
 __all__ = ["import_submissions", "student_id", "folders", "refused", "Refused", "MAX_ZIP_BYTES",
            "MAX_ZIP_FILES", "MAX_DEPTH", "MAX_NOTEBOOK_BYTES", "TOO_LARGE", "too_large_reason"]
