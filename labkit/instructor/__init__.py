@@ -33,10 +33,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-__all__ = ["project_root", "source_notebooks", "InstructorError", "check_timeout", "outside_project",
-           "ASSIGNMENT"]
+__all__ = ["project_root", "source_notebooks", "InstructorError", "check_timeout", "outside_project"]
 
-#: the nbgrader assignment of the course (its folders are ``source/ASSIGNMENT``, ``release/...``)
+#: the nbgrader assignment of the course (its folders are ``source/ASSIGNMENT``, ``release/...``);
+#: here so that the modules that name it need not import one another (nbgrader_course re-exports it)
 ASSIGNMENT = "car_trailer"
 
 
