@@ -35,6 +35,10 @@ from pathlib import Path
 
 __all__ = ["project_root", "source_notebooks", "InstructorError", "check_timeout", "outside_project"]
 
+#: the nbgrader assignment of the course (its folders are ``source/ASSIGNMENT``, ``release/...``);
+#: here so that the modules that name it need not import one another (nbgrader_course re-exports it)
+ASSIGNMENT = "car_trailer"
+
 
 class InstructorError(RuntimeError):
     """An instructor command cannot do what was asked; the message says why."""

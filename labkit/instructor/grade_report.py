@@ -37,16 +37,25 @@ import csv
 import dataclasses
 import io
 import re
-import statistics
-from collections import Counter, defaultdict
+from collections import defaultdict
 from pathlib import Path
 
 import nbformat
 
-from .class_summary import ClassSummary, class_summary, plot_totals, summary_rows, untouched
-from .copies import Copy, course_copies
+from .class_summary import class_summary, plot_totals, summary_rows, untouched
+from .copies import course_copies
 from .nbgrader_course import ASSIGNMENT
-from .report_page import html_page, markdown_page, number_text, student_rows
+from .records import ReportKind, RunStatus
+from .report_page import html_page, markdown_page, student_rows
+from .report_record import (
+    MISSING,
+    NOT_ATTEMPTED,
+    NOT_IMPORTED_CELL,
+    ClassReport,
+    Integrity,
+    Problem,
+    Task,
+)
 from .submissions import MAX_NOTEBOOK_BYTES, TOO_LARGE, Refused
 
 __all__ = ["ClassReport", "Problem", "Integrity", "Task", "build_report", "record_problems",
@@ -54,100 +63,8 @@ __all__ = ["ClassReport", "Problem", "Integrity", "Task", "build_report", "recor
            "copy_rows"]
 
 TOP_FAILURES = 5  # messages listed per task
-NOT_ATTEMPTED = "not attempted"   # a notebook handed in as released (no answer cell changed)
-MISSING = "missing notebook"
 _SETUP_PREFIX = "labkit setup problem"
 _LABEL = re.compile(r"#\s*Check of (.+?)\s*\(\d+(?:\.\d+)? points?\)")
-
-
-@dataclasses.dataclass(frozen=True)
-class Task:
-    """One autograded cell with points: ``label`` from its ``# Check of …`` comment."""
-
-    notebook: str
-    grade_id: str
-    label: str
-    points: float
-
-
-@dataclasses.dataclass(frozen=True)
-class Problem:
-    """Something that stopped a student's notebook, and whether the score still stands.
-
-    ``valid`` True: the student's own doing (a timeout, a crash, a missing notebook), graded as
-    it is.  False: a fault of the course set-up (the kernel could not start, labkit or the grader
-    failed), so the score means nothing until the set-up is fixed and the class graded again.
-    """
-
-    student: str
-    notebook: str
-    kind: str
-    reason: str
-    valid: bool = True
-
-
-#: the cell column of an integrity entry for a file or folder that was not imported (a link):
-#: no cell of it was read
-NOT_IMPORTED_CELL = "(not imported)"
-
-
-@dataclasses.dataclass(frozen=True)
-class Integrity:
-    """One thing the sandbox refused or the grader noticed in a submission."""
-
-    student: str
-    notebook: str
-    cell: str
-    kind: str     # "read outside", "write outside", "network", "process", "left behind", ...
-    detail: str
-
-
-@dataclasses.dataclass(frozen=True)
-class ClassReport:
-    """The class picture: tasks, scores, problems, failure messages, integrity."""
-
-    tasks: tuple[Task, ...]
-    students: tuple[str, ...]
-    scores: dict        # student -> {grade_id: score or None}
-    totals: dict        # student -> (score, max_score) from the gradebook
-    problems: tuple[Problem, ...]
-    failures: dict      # grade_id -> [(message, [students])], most common first
-    changed: tuple[tuple[str, str, str, str], ...]  # (student, notebook, grade_id, what)
-    integrity: tuple[Integrity, ...] = ()
-    folders: dict = dataclasses.field(default_factory=dict)   # student -> submission folder name
-    unsandboxed: tuple[str, ...] = ()                        # students graded with --no-sandbox
-    not_imported: tuple[Refused, ...] = ()                   # folders under DIR not imported, why
-    copies: tuple[Copy, ...] = ()                            # possible copies, per answer cell
-    bounds: tuple[str, ...] = ()    # how the sandboxes as a whole were bounded (sandbox.bounds)
-    roster: object = None   # lms_export.RosterReport: roster, due date, missing/unknown/late students
-    summary: ClassSummary | None = None   # the class at a glance (class_summary)
-
-    def not_graded(self, student: str, notebook: str) -> bool:
-        """True when a set-up problem makes this notebook's scores meaningless."""
-        return any(p.student == student and p.notebook == notebook and not p.valid
-                   for p in self.problems)
-
-    def folder(self, student: str) -> str:
-        return self.folders.get(student, student)
-
-    def task_rows(self) -> list[dict]:
-        """One dict per task: the per-task table."""
-        rows = []
-        for t in self.tasks:
-            got = [self.scores[s].get(t.grade_id) for s in self.students
-                   if not self.not_graded(s, t.notebook)]
-            got = [g if g is not None else 0.0 for g in got]
-            dist = Counter(got)
-            rows.append({
-                "task": t.label, "notebook": t.notebook, "cell": t.grade_id, "points": number_text(t.points),
-                "graded": len(got), "full": sum(g >= t.points for g in got),
-                "partial": sum(0 < g < t.points for g in got), "zero": sum(g == 0 for g in got),
-                "not_graded": len(self.students) - len(got),
-                "mean": f"{statistics.fmean(got):.2f}" if got else "",
-                "median": number_text(statistics.median(got)) if got else "",
-                "distribution": ", ".join(f"{number_text(v)} pt: {n}" for v, n in sorted(dist.items())),
-            })
-        return rows
 
 
 def released_notebooks(release: Path) -> list[Path]:
@@ -228,10 +145,10 @@ def build_report(root: Path, students: list[str], records: dict, folders: dict |
                                         f"{name} was handed in as released (no answer cell changed)"))
             for gid, what in locked_cell_changes(released[name], sub_nb):
                 changed.append((student, name, gid, what))
-                integrity.append(Integrity(student, name, gid, "locked cell", what))
-            integrity += [Integrity(student, name, gid, "metadata", what)
+                integrity.append(Integrity(student, name, gid, ReportKind.LOCKED_CELL, what))
+            integrity += [Integrity(student, name, gid, ReportKind.METADATA, what)
                           for gid, what in _claimed_cells(released[name], sub_nb)]
-            integrity += [Integrity(student, name, gid, "copied cell", what)
+            integrity += [Integrity(student, name, gid, ReportKind.COPIED_CELL, what)
                           for gid, what in copied_cell_notes(released[name], sub_nb)]
         blank = {p.notebook for p in problems if p.student == student and p.kind == NOT_ATTEMPTED}
         for gid, verdict in record.get("verdicts", {}).items():
@@ -274,7 +191,7 @@ def copy_integrity(copies, folders: dict) -> list[Integrity]:
             others = ", ".join(s + (f" ({folders[s]})" if folders.get(s, s) != s else "")
                                for s in c.students if s != student)
             note = f"; {c.note()}" if c.note() else ""
-            out.append(Integrity(student, c.notebook, c.cell, "possible copy",
+            out.append(Integrity(student, c.notebook, c.cell, ReportKind.POSSIBLE_COPY,
                                  f"{c.task}: the answer is {c.similarity:.0%} alike {others}'s "
                                  f"({c.compared}, {c.tokens} tokens){note}"))
     return out
@@ -299,25 +216,26 @@ def record_problems(student: str, names: list[str], record: dict) -> list[Proble
             return cells[i] if i is not None and 0 <= i < len(cells) else "a cell"
 
         status, cell = nb.get("status"), nb.get("cell")
-        if status == "kernel did not start":
-            out.append(Problem(student, name, "kernel did not start",
+        if status == RunStatus.KERNEL_DID_NOT_START:
+            out.append(Problem(student, name, RunStatus.KERNEL_DID_NOT_START,
                                f"the sandbox's kernel did not start ({nb.get('detail', '')}); a fault "
                                "of the course set-up", False))
-        elif status == "kernel died":
-            out.append(Problem(student, name, "kernel died",
+        elif status == RunStatus.KERNEL_DIED:
+            out.append(Problem(student, name, RunStatus.KERNEL_DIED,
                                f"the kernel died in {where(cell)} (the notebook's code ended Python or "
                                "used more than the memory limit); the cells after it did not run"))
-        elif status == "timeout":
-            out.append(Problem(student, name, "timeout",
+        elif status == RunStatus.TIMEOUT:
+            out.append(Problem(student, name, RunStatus.TIMEOUT,
                                f"{where(cell)} ran past the cell time limit and did not stop when "
                                "interrupted; the kernel was ended and the cells after it did not run"))
-        elif status in ("notebook limit", "submission limit"):
-            what = "notebook's" if status == "notebook limit" else "submission's"
+        elif status in (RunStatus.NOTEBOOK_LIMIT, RunStatus.SUBMISSION_LIMIT):
+            what = "notebook's" if status == RunStatus.NOTEBOOK_LIMIT else "submission's"
             out.append(Problem(student, name, status,
                                f"the {what} time limit was used up before {where(cell)}"))
-        elif status == "disk limit":
-            out.append(Problem(student, name, "disk limit", f"{nb.get('detail', '')} (in {where(cell)})"))
-        elif status in ("memory limit", "process limit"):
+        elif status == RunStatus.DISK_LIMIT:
+            out.append(Problem(student, name, RunStatus.DISK_LIMIT,
+                               f"{nb.get('detail', '')} (in {where(cell)})"))
+        elif status in (RunStatus.MEMORY_LIMIT, RunStatus.PROCESS_LIMIT):
             out.append(Problem(student, name, status,
                                f"{nb.get('detail', '')} (in {where(cell)}); the cells after it did not "
                                "run"))
