@@ -16,7 +16,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Polygon, Rectangle
 from matplotlib.transforms import Bbox
 
-__all__ = ["place_legend", "legend_covers", "data_points"]
+__all__ = ["place_legend", "legend_covers", "data_points", "covers_points"]
 
 #: tried in this order: corners first (they hide least), then the sides
 LOCATIONS = ("lower left", "lower right", "upper right", "upper left", "center left", "center right",
@@ -62,16 +62,28 @@ def legend_covers(box: Bbox, ax: Any) -> bool:
     return _covers(box.padded(_PAD_PX), data_points(ax))
 
 
-def data_points(ax: Any) -> np.ndarray:
+def covers_points(box: Bbox, points: np.ndarray) -> bool:
+    """Does the box (display coordinates [px]) cover any of ``points`` (from :func:`data_points`)?"""
+    return _covers(box.padded(_PAD_PX), points)
+
+
+def data_points(ax: Any, keep: Any = None) -> np.ndarray:
     """Display coordinates [px] of everything a legend must not cover, shape (n, 2).
 
     Markers of every line, points every 2 px along every drawn line segment, the offsets of
     scatter plots, the outline of every bar and of every polygon (the top view's bodies), and
-    the corners and centre of each text inside the axes.
+    the corners and centre of each text inside the axes.  ``keep``, a function of an artist,
+    limits them to the artists it is true for (a panel keeps the points of its static artists
+    and recomputes only those of the moving ones).
     """
     points = []
+    if keep is None:
+        def keep(artist: Any) -> bool:
+            return True
     trans_data = ax.transData
     for line in ax.get_lines():
+        if not keep(line):
+            continue
         if not line.get_visible() or line.get_transform() != trans_data:
             continue  # axhline/axvline are drawn in blended coordinates: references, not data
         xy = np.column_stack([np.asarray(line.get_xdata(), float), np.asarray(line.get_ydata(), float)])
@@ -83,27 +95,30 @@ def data_points(ax: Any) -> np.ndarray:
         if line.get_linestyle() not in ("None", "none", "", " "):
             points.append(_along(px))
     for coll in ax.collections:  # scatter plots (a shaded region is no data point)
+        if not keep(coll):
+            continue
         if isinstance(coll, PathCollection) and coll.get_visible() and len(coll.get_offsets()):
             px = coll.get_offset_transform().transform(coll.get_offsets())
             points.append(px[np.all(np.isfinite(px), axis=1)])
-    for patch in ax.patches:  # bars: their outline, every 2 px, and their centre
+    patches = [patch for patch in ax.patches if keep(patch)]
+    for patch in patches:  # bars: their outline, every 2 px, and their centre
         if isinstance(patch, Rectangle) and patch.get_visible() and patch.get_transform() == trans_data:
             b = patch.get_window_extent()
             if b.width > 0 and b.height > 0:
                 corners = np.array([[b.x0, b.y0], [b.x1, b.y0], [b.x1, b.y1], [b.x0, b.y1], [b.x0, b.y0]])
                 points += [_along(corners), np.array([[0.5 * (b.x0 + b.x1), 0.5 * (b.y0 + b.y1)]])]
-    for patch in ax.patches:  # outlines (the top view's car and trailer): every 2 px along them
+    for patch in patches:  # outlines (the top view's car and trailer): every 2 px along them
         if isinstance(patch, Polygon) and patch.get_visible() and patch.get_transform() == trans_data:
             xy = np.asarray(patch.get_xy(), float)
             if len(xy):
                 points.append(_along(trans_data.transform(np.vstack([xy, xy[:1]]))))
-    axes_box = ax.get_window_extent()
-    for text in ax.texts:
-        if text.get_visible() and text.get_text():
-            b = text.get_window_extent()
-            if b.overlaps(axes_box):
-                points.append(np.array([[b.x0, b.y0], [b.x1, b.y0], [b.x0, b.y1], [b.x1, b.y1],
-                                        [0.5 * (b.x0 + b.x1), 0.5 * (b.y0 + b.y1)]]))
+    texts = [text for text in ax.texts if keep(text) and text.get_visible() and text.get_text()]
+    axes_box = ax.get_window_extent() if texts else None
+    for text in texts:
+        b = text.get_window_extent()
+        if b.overlaps(axes_box):
+            points.append(np.array([[b.x0, b.y0], [b.x1, b.y0], [b.x0, b.y1], [b.x1, b.y1],
+                                    [0.5 * (b.x0 + b.x1), 0.5 * (b.y0 + b.y1)]]))
     return np.vstack(points) if points else np.zeros((0, 2))
 
 
@@ -119,7 +134,9 @@ def _along(px: np.ndarray) -> np.ndarray:
     if not len(a):
         return np.zeros((0, 2))
     n = np.maximum(1, np.ceil(np.hypot(*(b - a).T) / _SAMPLE_PX)).astype(int)
-    steps = np.concatenate([np.arange(k) / k for k in n])
+    # j / k for j = 0 … k - 1 of each segment (k = n[i]), without a Python loop over segments
+    k = np.repeat(n, n)
+    steps = (np.arange(k.size) - np.repeat(np.cumsum(n) - n, n)) / k
     start = np.repeat(a, n, axis=0)
     return np.vstack([start + steps[:, None] * (np.repeat(b, n, axis=0) - start), b[-1:]])
 

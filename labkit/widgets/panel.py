@@ -62,6 +62,7 @@ from __future__ import annotations
 
 import asyncio
 import base64
+import contextlib
 import html
 import io
 import math
@@ -75,7 +76,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from .. import _validate as V
-from ..plots.legend import legend_covers, place_legend
+from ..plots.legend import covers_points, data_points, place_legend
 
 __all__ = ["Panel", "FloatSlider", "FloatLogSlider", "DPI", "settled", "freeze_layout",
            "DPI_RANGE", "PIXEL_RATIO_RANGE", "DELAY_RANGE", "MAX_RENDER_DPI", "MAX_PANEL_SPEEDS",
@@ -222,6 +223,27 @@ _STYLE = ("<style>.labkit-panel.labkit-updating .labkit-figure {opacity: 0.55; "
           "transition: opacity 0.1s}</style>")
 
 
+_BLAS: list = []   # [threadpoolctl controller, or None without threadpoolctl], made once
+
+
+def _one_blas_thread() -> Any:
+    """A context in which BLAS and LAPACK run on one thread (a no-op without threadpoolctl).
+
+    A panel's matrices are 4 × 4 to 9 × 9: a second BLAS thread only costs there, and on a busy
+    machine a lot (a Riccati solve took 40 ms instead of 4 ms at a load of 8 on 2 cores, the
+    kernel waiting for OpenBLAS's worker threads).  The libraries' own setting is restored after.
+    """
+    if not _BLAS:
+        try:
+            from threadpoolctl import ThreadpoolController
+            _BLAS.append(ThreadpoolController())
+        except Exception:   # not installed, or it cannot read the libraries: leave BLAS as it is
+            _BLAS.append(None)
+    if _BLAS[0] is None:
+        return contextlib.nullcontext()
+    return _BLAS[0].limit(limits=1, user_api="blas")
+
+
 class Panel:
     """Base of the labkit panels: sliders → core → artists moved in place → PNG.
 
@@ -291,6 +313,7 @@ class Panel:
         self._dpi, self._delay = dpi * pixel_ratio, delay
         self._pixel_ratio = pixel_ratio
         self._legend_axes = list(legends)
+        self._legend_static: dict = {}   # axes -> (key, legend box, points of its static artists)
         self._canvas = FigureCanvasAgg(figure)
         layers = list(dynamic)
         if layers and not isinstance(layers[0], (list, tuple)):
@@ -414,7 +437,8 @@ class Panel:
     def _flush(self) -> None:
         changed, self._pending = frozenset(self._pending), set()
         try:
-            self._update(changed)
+            with _one_blas_thread():
+                self._update(changed)
             self._clear_legends()
             self._render()
         except Exception as exc:  # shown in the panel and kept: never lost in widget state
@@ -461,13 +485,26 @@ class Panel:
         self.renders += 1
 
     def _clear_legends(self) -> None:
-        """Move a legend that would now hide data of its axes (see ``legends``)."""
+        """Move a legend that would now hide data of its axes (see ``legends``).
+
+        Only the moving artists (those of ``dynamic``) are looked at anew on each update: the
+        legend's box and the points of the static artists are kept while the legend, the axes'
+        place and their limits stay the same.
+        """
+        moving = {id(artist) for layer in self._layers for artist in layer}
         for ax in self._legend_axes:
             legend = ax.get_legend()
             if legend is None:
                 continue
-            box = legend.get_window_extent()
-            if legend_covers(box, ax):
+            key = (legend, tuple(ax.viewLim.bounds), tuple(ax.bbox.bounds))
+            kept = self._legend_static.get(ax)
+            if kept is None or kept[0] != key:
+                box = legend.get_window_extent()
+                kept = (key, box, data_points(ax, keep=lambda a: id(a) not in moving))
+                self._legend_static[ax] = kept
+            _, box, static = kept
+            if covers_points(box, static) or \
+                    covers_points(box, data_points(ax, keep=lambda a: id(a) in moving)):
                 kw = {"fontsize": legend.prop.get_size_in_points(), "ncol": legend._ncols}
                 place_legend(ax, **kw)
                 self._redraw_background()
