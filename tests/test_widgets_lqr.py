@@ -292,3 +292,93 @@ def test_limits_given_are_the_limits_drawn(model, params):
     panel = LQRTuner(model, params, "delta_t", limits={"delta_t": np.float64(0.05)}, **FAST)
     assert panel.errors == [] and panel._limits == {"delta_t": 0.05}
     assert np.abs(panel.run.delta_t).max() <= 0.05 * (1 + 1e-9)
+
+
+# -- issue 28: a faster update must still draw what the core says, for every slider ----------
+
+
+@pytest.mark.parametrize("key, factor", [("q1", 100.0), ("q2", 100.0), ("q3", 0.01), ("q4", 100.0),
+                                         ("R", 10.0), ("vx", None)])
+def test_each_slider_moves_every_artist_to_the_cores_numbers(model, params, key, factor):
+    """One move of one slider: every moving artist (both damping curves, the critical and
+    design-speed marks, the hitch angle, the effort and its limit lines) holds what labkit's core
+    computes, directly, for the sliders' new values, and the picture changed."""
+    for actuator in ("delta_t", "DeltaM"):
+        panel = LQRTuner(model, params, actuator, **FAST)
+        first = panel.png()
+        slider = panel.sliders[key]
+        slider.value = 40.0 if factor is None else slider.value * factor
+        v = panel.values
+        assert v[key] != (30.0 if factor is None else v[key] / factor)   # the slider moved
+        d = lqr.design(model, params, v["vx"], actuator, _q(panel), v["R"])
+        np.testing.assert_array_equal(panel.design.L, d.L)
+        fixed = lqr.closed_loop_sweep(model, params, FAST["speeds"], d)
+        sched = lqr.closed_loop_sweep(model, params, FAST["scheduled_speeds"], d, scheduled=True)
+        np.testing.assert_array_equal(panel._fixed_line.get_xdata(), FAST["speeds"])
+        np.testing.assert_array_equal(panel._fixed_line.get_ydata(), fixed.min_damping)
+        np.testing.assert_allclose(panel._sched_line.get_ydata(), sched.min_damping, rtol=1e-12)
+        assert panel._design_line.get_xdata()[0] == v["vx"]
+        crit = np.nan if fixed.critical is None else fixed.critical.vx
+        np.testing.assert_array_equal(panel._crit_line.get_xdata(), [crit, crit])
+        run_speed = labkit.critical_speed(model, params, v_max=50.0).vx + 3.0
+        run = labkit.simulate(params, run_speed, FAST["t_end"], delta_f=labkit.course_sine_steer,
+                              feedback=d, limits=LQRTuner.DEFAULT_LIMITS, dt=0.02, rtol=1e-6)
+        np.testing.assert_array_equal(panel._gamma_line.get_xdata(), run.t)
+        np.testing.assert_array_equal(panel._gamma_line.get_ydata(), np.degrees(run.Gamma))
+        factor_u = np.degrees(1.0) if actuator == "delta_t" else 1e-3
+        effort = getattr(run, actuator) * factor_u
+        scale = lqr_tuner._nice_ceiling(1.15 * np.abs(effort).max())
+        np.testing.assert_allclose(panel._effort_line.get_ydata(), effort / scale, rtol=1e-12)
+        level = LQRTuner.DEFAULT_LIMITS[actuator] * factor_u / scale
+        assert [line.get_ydata()[0] for line in panel._limit_lines] == pytest.approx([level, -level])
+        assert panel.png() != first and panel.errors == []
+
+
+def test_the_legend_check_still_sees_a_static_artist_and_a_moved_one(model, params, monkeypatch):
+    """The panel keeps the points of the static artists between updates: a static line put
+    under the legend (with the legend made anew) and a moving line put there both move it."""
+    from labkit.widgets import panel as engine
+
+    moved = []
+    real = engine.place_legend
+    monkeypatch.setattr(engine, "place_legend", lambda ax, **kw: moved.append(ax) or real(ax, **kw))
+    panel = LQRTuner(model, params, "delta_t", **FAST)
+    ax = panel._legend_axes_lqr[1]          # the hitch angle's axes
+    del moved[:]                            # (the first update may have placed it already)
+    panel._clear_legends()
+    assert moved == []                      # nothing under it: it stays
+    # a moving artist under the legend: the hitch-angle line, pushed into its box
+    legend = ax.get_legend()
+    x0, y0 = ax.transData.inverted().transform(legend.get_window_extent().get_points().mean(axis=0))
+    panel._gamma_line.set_data([x0, x0 + 1e-3], [y0, y0])
+    panel._clear_legends()
+    assert moved == [ax] and ax.get_legend() is not legend
+    # a static artist under the (new) legend: noticed once the kept points are for another legend
+    legend = ax.get_legend()
+    x0, y0 = ax.transData.inverted().transform(legend.get_window_extent().get_points().mean(axis=0))
+    panel._gamma_line.set_data([], [])
+    ax.plot([x0, x0 + 1e-3], [y0, y0], color="k")
+    ax.legend(loc=legend._loc, fontsize=8)  # same place, a new legend object
+    panel._clear_legends()
+    assert moved == [ax, ax]
+
+
+def test_an_update_leaves_the_blas_threads_as_they_were(tuner):
+    threadpoolctl = pytest.importorskip("threadpoolctl")
+    before = [lib["num_threads"] for lib in threadpoolctl.threadpool_info() if lib["user_api"] == "blas"]
+    seen = []
+    real = lqr.design
+
+    def design(*a, **k):
+        seen.append([lib["num_threads"] for lib in threadpoolctl.threadpool_info()
+                     if lib["user_api"] == "blas"])
+        return real(*a, **k)
+
+    lqr_tuner.lqr.design, saved = design, real
+    try:
+        tuner.sliders["q1"].value = tuner.sliders["q1"].value * 10
+    finally:
+        lqr_tuner.lqr.design = saved
+    assert seen and all(n == 1 for n in seen[0])           # one thread inside the update
+    assert [lib["num_threads"] for lib in threadpoolctl.threadpool_info()
+            if lib["user_api"] == "blas"] == before
