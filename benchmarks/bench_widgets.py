@@ -14,7 +14,8 @@ CPU time.
 Targets: every LQRTuner slider ≤ 30 ms per update (median, wall clock) at a load average ≤ 2;
 on a busier machine, its ratio to the slowest TrailerExplorer slider of the same run ≤ 1.0
 (TrailerExplorer is the panel students already find instant).  The load average is printed at
-the start and the end.
+the start and the end, and the ratio of the slowest LQRTuner slider to the slowest
+TrailerExplorer slider (medians, wall clock and CPU) at the end.
 """
 
 from __future__ import annotations
@@ -137,6 +138,9 @@ def main() -> None:
           + f"); ratio to TrailerExplorer {worst_ratio:.2f} wall, {worst_cpu_ratio:.2f} CPU (target <= "
           f"{RATIO_TARGET:.1f}: {'ok' if worst_ratio <= RATIO_TARGET else 'MISSED'} wall, "
           f"{'ok' if worst_cpu_ratio <= RATIO_TARGET else 'MISSED'} CPU)")
+    from labkit.widgets import panel as engine  # how the updates ran BLAS (see _one_blas_thread)
+    print("BLAS inside the updates: " + ("one thread (threadpoolctl)" if engine._BLAS and engine._BLAS[0]
+                                          else "as the libraries are set (threadpoolctl not installed)"))
     png = panels["LQRTuner DeltaM"].png()
     figure = panels["LQRTuner DeltaM"].figure
     print(f"LQRTuner PNG {len(png) / 1e3:.0f} kB, {figure.get_figwidth() * figure.dpi:.0f} x "

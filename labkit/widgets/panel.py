@@ -485,7 +485,7 @@ class Panel:
 
         Only the moving artists (those of ``dynamic``) are looked at anew on each update: the
         legend's box and the points of the static artists are kept while the legend, the axes'
-        place and their limits stay the same.
+        place and their limits stay the same, until :meth:`_redraw_background`.
         """
         moving = {id(artist) for layer in self._layers for artist in layer}
         for ax in self._legend_axes:
@@ -512,6 +512,7 @@ class Panel:
     def _redraw_background(self) -> None:
         """For subclasses: call when a static part changed (axis limits, labels)."""
         self._background = None
+        self._legend_static.clear()   # the static artists' points kept for the legend check
 
     def _note(self, text: str) -> None:
         self.notices.append(text)
