@@ -382,3 +382,22 @@ def test_an_update_leaves_the_blas_threads_as_they_were(tuner):
     assert seen and all(n == 1 for n in seen[0])           # one thread inside the update
     assert [lib["num_threads"] for lib in threadpoolctl.threadpool_info()
             if lib["user_api"] == "blas"] == before
+
+
+def test_the_panel_png_holds_exactly_the_rendered_pixels(tuner):
+    """The panel writes its PNG itself (zlib, no row filter): decoded, it is the canvas's RGB."""
+    import io
+
+    import PIL.Image
+
+    from labkit.widgets.panel import png_bytes
+
+    tuner.sliders["q3"].value = tuner.sliders["q3"].value * 10
+    picture = PIL.Image.open(io.BytesIO(tuner.png()))
+    assert picture.mode == "RGB" and picture.size == tuner._canvas.get_width_height()
+    np.testing.assert_array_equal(np.asarray(picture),
+                                  np.asarray(tuner._canvas.buffer_rgba())[..., :3])
+    rng = np.random.default_rng(28)       # odd sizes and every byte value, alpha dropped
+    rgba = rng.integers(0, 256, size=(7, 13, 4), dtype=np.uint8)
+    decoded = np.asarray(PIL.Image.open(io.BytesIO(png_bytes(rgba))))
+    np.testing.assert_array_equal(decoded, rgba[..., :3])
