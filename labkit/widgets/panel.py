@@ -62,20 +62,22 @@ from __future__ import annotations
 
 import asyncio
 import base64
+import contextlib
 import html
-import io
 import math
+import struct
+import zlib
 from collections.abc import Mapping
 from typing import Any
 
 import ipywidgets as widgets
-import PIL.Image
+import numpy as np
 import traitlets
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from .. import _validate as V
-from ..plots.legend import legend_covers, place_legend
+from ..plots.legend import covers_points, data_points, place_legend
 
 __all__ = ["Panel", "FloatSlider", "FloatLogSlider", "DPI", "settled", "freeze_layout",
            "DPI_RANGE", "PIXEL_RATIO_RANGE", "DELAY_RANGE", "MAX_RENDER_DPI", "MAX_PANEL_SPEEDS",
@@ -222,6 +224,27 @@ _STYLE = ("<style>.labkit-panel.labkit-updating .labkit-figure {opacity: 0.55; "
           "transition: opacity 0.1s}</style>")
 
 
+_BLAS: list = []   # [threadpoolctl controller, or None without threadpoolctl], made once
+
+
+def _one_blas_thread() -> Any:
+    """A context in which BLAS and LAPACK run on one thread (a no-op without threadpoolctl).
+
+    A panel's matrices are 4 × 4 to 9 × 9: a second BLAS thread only costs there, and on a busy
+    machine a lot (a Riccati solve took 40 ms instead of 4 ms at a load of 8 on 2 cores, the
+    kernel waiting for OpenBLAS's worker threads).  The libraries' own setting is restored after.
+    """
+    if not _BLAS:
+        try:
+            from threadpoolctl import ThreadpoolController
+            _BLAS.append(ThreadpoolController())
+        except Exception:   # not installed, or it cannot read the libraries: leave BLAS as it is
+            _BLAS.append(None)
+    if _BLAS[0] is None:
+        return contextlib.nullcontext()
+    return _BLAS[0].limit(limits=1, user_api="blas")
+
+
 class Panel:
     """Base of the labkit panels: sliders → core → artists moved in place → PNG.
 
@@ -291,6 +314,7 @@ class Panel:
         self._dpi, self._delay = dpi * pixel_ratio, delay
         self._pixel_ratio = pixel_ratio
         self._legend_axes = list(legends)
+        self._legend_static: dict = {}   # axes -> (key, legend box, points of its static artists)
         self._canvas = FigureCanvasAgg(figure)
         layers = list(dynamic)
         if layers and not isinstance(layers[0], (list, tuple)):
@@ -414,7 +438,8 @@ class Panel:
     def _flush(self) -> None:
         changed, self._pending = frozenset(self._pending), set()
         try:
-            self._update(changed)
+            with _one_blas_thread():
+                self._update(changed)
             self._clear_legends()
             self._render()
         except Exception as exc:  # shown in the panel and kept: never lost in widget state
@@ -452,22 +477,30 @@ class Panel:
             if k < len(self._layers) - 1:
                 self._cache[k] = canvas.copy_from_bbox(self.figure.bbox)
         self._lowest = len(self._layers)
-        width, height = canvas.get_width_height()
-        picture = PIL.Image.frombuffer("RGBA", (width, height), canvas.buffer_rgba(), "raw",
-                                       "RGBA", 0, 1).convert("RGB")
-        buf = io.BytesIO()
-        picture.save(buf, format="png", compress_level=1)  # fast; the PNG stays small
-        self._image.value = buf.getvalue()
+        self._image.value = png_bytes(canvas.buffer_rgba())
         self.renders += 1
 
     def _clear_legends(self) -> None:
-        """Move a legend that would now hide data of its axes (see ``legends``)."""
+        """Move a legend that would now hide data of its axes (see ``legends``).
+
+        Only the moving artists (those of ``dynamic``) are looked at anew on each update: the
+        legend's box and the points of the static artists are kept while the legend, the axes'
+        place and their limits stay the same, until :meth:`_redraw_background`.
+        """
+        moving = {id(artist) for layer in self._layers for artist in layer}
         for ax in self._legend_axes:
             legend = ax.get_legend()
             if legend is None:
                 continue
-            box = legend.get_window_extent()
-            if legend_covers(box, ax):
+            key = (legend, tuple(ax.viewLim.bounds), tuple(ax.bbox.bounds))
+            kept = self._legend_static.get(ax)
+            if kept is None or kept[0] != key:
+                box = legend.get_window_extent()
+                kept = (key, box, data_points(ax, keep=lambda a: id(a) not in moving))
+                self._legend_static[ax] = kept
+            _, box, static = kept
+            if covers_points(box, static) or \
+                    covers_points(box, data_points(ax, keep=lambda a: id(a) in moving)):
                 kw = {"fontsize": legend.prop.get_size_in_points(), "ncol": legend._ncols}
                 place_legend(ax, **kw)
                 self._redraw_background()
@@ -479,11 +512,32 @@ class Panel:
     def _redraw_background(self) -> None:
         """For subclasses: call when a static part changed (axis limits, labels)."""
         self._background = None
+        self._legend_static.clear()   # the static artists' points kept for the legend check
 
     def _note(self, text: str) -> None:
         self.notices.append(text)
         self._noted.append(text)  # shown with the update it belongs to, all of them
         self._notice_box.value = "<br>".join(html.escape(t) for t in self._noted)
+
+
+def _chunk(tag: bytes, data: bytes) -> bytes:
+    return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", zlib.crc32(tag + data))
+
+
+def png_bytes(rgba: Any) -> bytes:
+    """An RGB PNG of an (height, width, 4) array of 8-bit RGBA pixels; the alpha is dropped.
+
+    A panel's picture is opaque.  Written here rather than with PIL, whose encoder tries five row
+    filters per row: rows without a filter, deflated at level 1, make a PNG of about the same
+    size in half the time (~5 ms instead of ~8 ms for a 960 × 326 panel), on every slider move.
+    """
+    pixels = np.asarray(rgba)
+    height, width = pixels.shape[:2]
+    rows = np.zeros((height, 1 + 3 * width), np.uint8)   # each row: filter type 0, then RGB
+    rows[:, 1:].reshape(height, width, 3)[...] = pixels[..., :3]
+    header = struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)   # 8 bits, RGB
+    return (b"\x89PNG\r\n\x1a\n" + _chunk(b"IHDR", header)
+            + _chunk(b"IDAT", zlib.compress(rows, 1)) + _chunk(b"IEND", b""))
 
 
 def settled(name: str, doc: str) -> property:
