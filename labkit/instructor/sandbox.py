@@ -144,7 +144,16 @@ def _labkit_guard():
                                       "detail": str(detail)[:300]}) + "\n").encode())
         except Exception:
             pass
+    # the fast path of a read: an absolute path already in normal form (no "." or ".." part, no
+    # "//") that lies in a folder that may be read and is not the private /tmp is one the full
+    # check below lets through without a report; anything else takes the full check
+    fast = tuple(r + "/" for r in reads if r != "/tmp" and not inside(r, ("/tmp",))) + \
+        tuple(r + "/" for r in bound)
+    fast_exact = frozenset(r for r in reads if r != "/tmp")
     def access(event, path, write):
+        if not write and type(path) is str and path[:1] == "/" and "/." not in path and \
+                "//" not in path and (path.startswith(fast) or path in fast_exact):
+            return
         p = where(path)
         if p is None:
             return
@@ -170,7 +179,11 @@ def _labkit_guard():
            "socket.gethostbyaddr", "socket.bind", "urllib.Request"}
     PROC = {"subprocess.Popen", "os.system", "os.exec", "os.posix_spawn", "os.spawn", "os.fork",
             "os.forkpty", "pty.spawn", "os.startfile"}
+    WATCHED = frozenset({"open", "sqlite3.connect", "os.rename", "os.replace", "os.kill", *READS,
+                         *WRITES, *COPIES, *NET, *PROC})
     def hook(event, args):
+        if event not in WATCHED:  # most events (builtins.id, object.__getattr__, ...): nothing to see
+            return
         try:
             if event == "open":
                 mode = args[1] if len(args) > 1 else None
@@ -213,11 +226,20 @@ def prepare_package(dest: Path) -> Path:
     Made from the labkit running this grader, exactly as :func:`make_release` ships it: without
     ``labkit/instructor`` (the verdicts' data, instructor fingerprints) and with the simulation
     core stripped of comments.
+
+    The package is compiled to bytecode here, once per class (``__pycache__`` beside each
+    module, for the Python that runs the kernels): the sandbox binds it read-only and its kernels
+    never write bytecode, so without this every kernel would compile labkit from source again.
     """
+    import compileall
+
     from .release import write_package
 
     dest.mkdir(parents=True, exist_ok=True)
     write_package(dest, Path(__file__).resolve().parent.parent)
+    if not compileall.compile_dir(dest / "labkit", quiet=1, workers=1):
+        raise InstructorError(f"the sandbox's copy of labkit in {dest} could not be compiled to "
+                              "bytecode (a syntax error in the package?); fix the package and grade again")
     return dest
 
 
@@ -608,17 +630,33 @@ def _parent(pid: int) -> int | None:
 
 
 def _seed_home(home: Path) -> None:
-    """Give the private HOME matplotlib's font cache (else every kernel rebuilds it, slowly)."""
+    """Give the private HOME matplotlib's font cache (else the submission's first kernel builds
+    it again, about 0.5 s of CPU)."""
+    try:
+        target = home / ".config" / "matplotlib"
+        target.mkdir(parents=True, exist_ok=True)
+        for f in _font_caches():
+            shutil.copy2(f, target / f.name)
+    except OSError:
+        pass
+
+
+@functools.cache
+def _font_caches() -> tuple[Path, ...]:
+    """The grader's matplotlib font cache files, built once here when there are none yet (a
+    fresh account), so that no sandbox has to build its own."""
     try:
         import matplotlib
 
         cache = Path(matplotlib.get_cachedir())
-        target = home / ".config" / "matplotlib"
-        target.mkdir(parents=True, exist_ok=True)
-        for f in cache.glob("fontlist-*.json"):
-            shutil.copy2(f, target / f.name)
+        found = tuple(cache.glob("fontlist-*.json"))
+        if not found:
+            import matplotlib.font_manager  # noqa: F401 - builds and writes the cache
+
+            found = tuple(cache.glob("fontlist-*.json"))
+        return found
     except (ImportError, OSError):
-        pass
+        return ()
 
 
 def probe(package: Path | None = None, *, timeout: float = 60, hide: list[Path] = ()) -> None:
