@@ -28,8 +28,11 @@ write outside the sandbox's own folders, to use the network, and to start or sig
 The sandbox refuses the attempt either way (there is nothing outside to read, nothing writable,
 no network); the reports only say what was tried.  They come from inside the student's process,
 so a determined student can silence them after the first one — what cannot be silenced is the
-refusal itself.  Processes still alive when a notebook ends are found from ``/proc`` by the
-driver (:func:`leftover_processes`), then killed with the sandbox.
+refusal itself.  The hook returns at once for the events it does not watch and for reads of
+paths in normal form inside the folders a kernel may read (most of an import's events), so it
+costs an import almost nothing; every other attempt takes the full check.  Processes still
+alive when a notebook ends are found from ``/proc`` by the driver (:func:`leftover_processes`),
+then killed with the sandbox.
 """
 
 from __future__ import annotations
