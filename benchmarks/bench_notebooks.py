@@ -1,6 +1,7 @@
 """Benchmark of the notebooks and of every check.
 
 Run from the project root:  python benchmarks/bench_notebooks.py [--repeats N] [--no-checks]
+[--cells [SECONDS]]
 
 * Notebooks: 01 to 05, each executed from a fresh kernel (kernel start included), in order (each
   reads the files the one before wrote), without writing it back, as ``python -m labkit execute``
@@ -47,16 +48,23 @@ def median_time(fn, repeats: int) -> float:
     return statistics.median(times)
 
 
-def notebook_times(repeats: int) -> dict[str, list[float]]:
+def notebook_times(repeats: int, cells: float | None = None) -> dict[str, list[float]]:
+    """Seconds per notebook per run; with ``cells``, also print every step (kernel start, each
+    code cell) that took at least ``cells`` seconds."""
     runs: dict[str, list[float]] = {}
     for _ in range(repeats):
         for path in source_notebooks():
             load = os.getloadavg()[0]
+            steps: list = []
             t0 = time.perf_counter()
-            execute_notebook(path, write=False)
+            execute_notebook(path, write=False, cell_times=steps)
             runs.setdefault(path.name, []).append(time.perf_counter() - t0)
             print(f"  {path.name:<28}{runs[path.name][-1]:6.1f} s   (load average {load:.1f} before)",
                   flush=True)
+            if cells is not None:
+                for label, seconds in steps:
+                    if seconds >= cells:
+                        print(f"      {label:<24}{seconds:6.2f} s")
     return runs
 
 
@@ -95,13 +103,16 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=1, help="runs of 01-05 (default 1)")
     parser.add_argument("--no-checks", action="store_true", help="notebooks only")
+    parser.add_argument("--cells", type=float, nargs="?", const=0.2, default=None, metavar="SECONDS",
+                        help="also print the kernel start and every cell taking at least SECONDS "
+                             "(default 0.2)")
     args = parser.parse_args()
 
     print(f"Notebooks (fresh kernel each, in order; load average {os.getloadavg()[0]:.1f} "
           f"on {os.cpu_count()} cores, OPENBLAS_NUM_THREADS="
           f"{os.environ.get('OPENBLAS_NUM_THREADS', 'unset')})")
     start_load = os.getloadavg()[0]
-    runs = notebook_times(args.repeats)
+    runs = notebook_times(args.repeats, args.cells)
     nb = {name: statistics.median(t) for name, t in runs.items()}
     print(f"medians of {args.repeats} run(s):")
     for name, t in nb.items():

@@ -37,8 +37,13 @@ STAMP_KEY = "labkit"
 DEFAULT_TIMEOUT = 120
 
 
-def execute_notebook(path: str | Path, *, timeout: int = DEFAULT_TIMEOUT, write: bool = True):
+def execute_notebook(path: str | Path, *, timeout: int = DEFAULT_TIMEOUT, write: bool = True,
+                     cell_times: list | None = None):
     """Execute one notebook from a fresh kernel in its own folder; return it (``nbformat``).
+
+    ``cell_times``, if given a list, receives ``(label, seconds)`` pairs: ``"kernel start"`` (from
+    the call until the first cell is sent) and then one ``"cell N"`` (1-based among all cells) per
+    code cell, from sending it to its reply.
 
     Raises
     ------
@@ -53,14 +58,23 @@ def execute_notebook(path: str | Path, *, timeout: int = DEFAULT_TIMEOUT, write:
     path = Path(path).resolve()
     nb = _read_notebook(path)
     running: list[int] = []   # the index of the cell sent to the kernel last
+    sent = [time.perf_counter()]  # when the call started, then when each cell was sent
 
     def started(cell, cell_index, **_):
         running.append(cell_index)
+        if cell_times is not None:
+            if len(sent) == 1:
+                cell_times.append(("kernel start", time.perf_counter() - sent[0]))
+            sent.append(time.perf_counter())
+
+    def finished(cell, cell_index, **_):
+        if cell_times is not None:
+            cell_times.append((f"cell {cell_index + 1}", time.perf_counter() - sent[-1]))
 
     client = NotebookClient(
         nb, timeout=timeout, startup_timeout=120, kernel_name="python3", allow_errors=False,
         record_timing=False, resources={"metadata": {"path": str(path.parent)}},
-        on_cell_execute=started,
+        on_cell_execute=started, on_cell_executed=finished,
     )
     try:
         with _table1():
