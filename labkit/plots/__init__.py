@@ -25,6 +25,9 @@ __all__ = sorted(_LAZY)
 
 def __getattr__(name: str) -> Any:
     if name in _LAZY:
+        from ._figure import draw_inline_once
+
+        draw_inline_once()  # notebook figures drawn once (figures made with plt.subplots too)
         value = getattr(importlib.import_module(f"labkit.plots.{_LAZY[name]}"), name)
         globals()[name] = value
         return value
