@@ -7,10 +7,18 @@ model (:func:`save_student_model`), which the later notebooks (03 onwards) load 
 the project and in a student release).  They are written with :meth:`labkit.LinearModel.save` and read with
 :meth:`labkit.LinearModel.load`, so reading never runs code from the file, and a damaged or
 crafted file gives a clear :class:`StudentModelFileError`.
+
+Each file also carries, once its equations have passed the Task 4 check on saving, a note of that
+verdict (key ``task4_check``: the checksum of the equations it is for and the labkit version that
+judged them), so the notebooks that load the file do not judge the same equations again.  The note
+only spares a warning's work: a file without it, with one for other equations or another labkit
+version, or with a failed verdict, is judged again on loading; nothing graded ever reads it (the
+grader judges the answers handed in, never this note).
 """
 
 from __future__ import annotations
 
+import json
 import os
 import warnings
 from pathlib import Path
@@ -31,6 +39,8 @@ EQUATIONS_FILE = "car_trailer_equations.json"
 #: written by the last cell of notebook 02 (the student's linear model)
 MODEL_FILE = "car_trailer_model.json"
 
+#: key of the Task 4 verdict note in a saved file (see the module docstring)
+VERDICT_KEY = "task4_check"
 _NOTEBOOK_01 = "01-derivation"
 _NOTEBOOK_02 = "02-linear-check"
 
@@ -94,10 +104,11 @@ def save_equations(f: Any, folder: str | Path | None = None) -> Path:
         raise CheckFailed(CheckResult(f"{TASK4}, saving for notebook 02", False,
                                       f"nothing saved: {exc}")) from None
     path = model.save(equations_path(folder))
-    _warn_if_wrong(model, f"saved to {path.name}, but these equations do",
-                   "notebooks 02 and 03 will work with this wrong model, and every result there "
-                   "(A, B, dx, the critical speed) is that of the wrong model; correct Task 4 "
-                   "above and run this cell again")
+    if _warn_if_wrong(model, f"saved to {path.name}, but these equations do",
+                      "notebooks 02 and 03 will work with this wrong model, and every result there "
+                      "(A, B, dx, the critical speed) is that of the wrong model; correct Task 4 "
+                      "above and run this cell again"):
+        _note_passed(path)
     return path
 
 
@@ -117,7 +128,7 @@ def load_equations(folder: str | Path | None = None, *, warn: bool = True) -> li
     """
     path = equations_path(folder)
     model = _load(path, _NOTEBOOK_01, "its last cell saves your four equations of Task 4")
-    if warn:
+    if warn and not _noted_pass(path):
         _warn_if_wrong(model, "the equations that notebook 01 saved do",
                        "everything computed from them here is of a wrong model; correct Task 4 in "
                        "notebook 01 and run it again")
@@ -129,9 +140,10 @@ def save_student_model(model: LinearModel, folder: str | Path | None = None) -> 
     if not isinstance(model, LinearModel):
         raise TypeError(f"expected a labkit.LinearModel, got {type(model).__name__}")
     path = model.save(model_path(folder))
-    _warn_if_wrong(model, f"saved to {path.name}, but this model does",
-                   "the later notebooks will analyse this wrong model; correct Task 4 in notebook "
-                   "01 and run notebooks 01 and 02 again")
+    if _warn_if_wrong(model, f"saved to {path.name}, but this model does",
+                      "the later notebooks will analyse this wrong model; correct Task 4 in "
+                      "notebook 01 and run notebooks 01 and 02 again"):
+        _note_passed(path)
     return path
 
 
@@ -147,8 +159,9 @@ def load_student_model(folder: str | Path | None = None, *, warn: bool = True) -
     StudentModelFileError
         If the file is damaged, was edited, or is not a labkit model file.
     """
-    model = _load(model_path(folder), _NOTEBOOK_02, "its last cell saves your model")
-    if warn:
+    path = model_path(folder)
+    model = _load(path, _NOTEBOOK_02, "its last cell saves your model")
+    if warn and not _noted_pass(path):
         _warn_if_wrong(model, "the model that notebook 02 saved does",
                        "every result in this notebook is of a wrong model; correct Task 4 in "
                        "notebook 01 and run notebooks 01 and 02 again")
@@ -168,11 +181,42 @@ def _load(path: Path, notebook: str, what: str) -> LinearModel:
                                     "write a fresh file)") from None
 
 
-def _warn_if_wrong(model: LinearModel, subject: str, consequence: str) -> None:
-    """Warn (:class:`FailedCheckWarning`) when ``model`` does not pass the Task 4 check."""
+def _warn_if_wrong(model: LinearModel, subject: str, consequence: str) -> bool:
+    """Warn (:class:`FailedCheckWarning`) when ``model`` does not pass the Task 4 check; return
+    whether it passed."""
     from .checks.linear_system import check_linear_system
 
     verdict = check_linear_system(list(model.equations))
     if not verdict.passed:
         warnings.warn(f"{subject} not pass the Task 4 check ({verdict.message}): "
                       f"{consequence}", FailedCheckWarning, stacklevel=3)
+    return verdict.passed
+
+
+def _note_passed(path: Path) -> None:
+    """Add to the file just saved the note that its equations passed the Task 4 check."""
+    from . import __version__
+
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+        doc[VERDICT_KEY] = {"passed": True, "equations_sha256": doc["sha256"], "labkit": __version__}
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text(json.dumps(doc, indent=1), encoding="utf-8")
+        tmp.replace(path)
+    except (OSError, ValueError, KeyError, TypeError):
+        pass  # the note only spares work: without it the file is judged again on loading
+
+
+def _noted_pass(path: Path) -> bool:
+    """Does the file (just loaded, so its checksum holds) note a passed Task 4 check for exactly
+    its equations, by this labkit version?"""
+    from . import __version__
+
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+        note = doc.get(VERDICT_KEY)
+        return (isinstance(note, dict) and note.get("passed") is True
+                and note.get("labkit") == __version__
+                and isinstance(doc.get("sha256"), str) and note.get("equations_sha256") == doc["sha256"])
+    except (OSError, ValueError, AttributeError):
+        return False

@@ -150,3 +150,53 @@ def test_a_right_model_travels_on_without_a_warning(tmp_path):
         saved_work.save_student_model(R.model(), tmp_path)
         saved_work.load_equations(tmp_path)
         saved_work.load_student_model(tmp_path)
+
+
+def _counting_verdicts(monkeypatch):
+    """Count the Task 4 verdicts that saved_work asks for."""
+    from labkit.checks import linear_system
+
+    calls = []
+    judge = linear_system.check_linear_system
+
+    def counted(f):
+        calls.append(1)
+        return judge(f)
+
+    monkeypatch.setattr(linear_system, "check_linear_system", counted)
+    return calls
+
+
+def test_a_passed_file_is_not_judged_again_on_loading(tmp_path, monkeypatch):
+    calls = _counting_verdicts(monkeypatch)
+    for save, load in ((saved_work.save_equations, saved_work.load_equations),
+                       (saved_work.save_student_model, saved_work.load_student_model)):
+        path = save(R.equations() if save is saved_work.save_equations else R.model(), tmp_path)
+        note = json.loads(path.read_text())[saved_work.VERDICT_KEY]
+        assert note["passed"] is True and note["equations_sha256"] == json.loads(path.read_text())["sha256"]
+        calls.clear()
+        load(tmp_path)
+        assert calls == []  # the verdict of the save is the note's: not computed again
+
+
+@pytest.mark.parametrize("tamper", [
+    lambda note: note.update(equations_sha256="0" * 64),  # a note for other equations
+    lambda note: note.update(labkit="0.0.0"),  # judged by another labkit version
+    lambda note: note.update(passed="yes"),
+])
+def test_a_note_that_does_not_fit_is_judged_again(tmp_path, monkeypatch, tamper):
+    path = saved_work.save_student_model(R.model(), tmp_path)
+    doc = json.loads(path.read_text())
+    tamper(doc[saved_work.VERDICT_KEY])
+    path.write_text(json.dumps(doc))
+    calls = _counting_verdicts(monkeypatch)
+    saved_work.load_student_model(tmp_path)
+    assert calls == [1]
+
+
+def test_a_wrong_model_gets_no_note(tmp_path):
+    from labkit.saved_work import FailedCheckWarning
+
+    with pytest.warns(FailedCheckWarning):
+        path = saved_work.save_equations(_without_factor_two(), tmp_path)
+    assert saved_work.VERDICT_KEY not in json.loads(path.read_text())
