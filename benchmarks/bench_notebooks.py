@@ -25,6 +25,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+# the kernels import this tree's labkit too (an editable install elsewhere would win otherwise: a
+# benchmark run in a copy or a worktree would time another tree's code)
+os.environ["PYTHONPATH"] = os.pathsep.join([str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])])
 
 import numpy as np  # noqa: E402
 from sympy.core.cache import clear_cache  # noqa: E402
