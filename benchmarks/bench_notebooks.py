@@ -1,13 +1,15 @@
 """Benchmark of the notebooks and of every check.
 
 Run from the project root:  python benchmarks/bench_notebooks.py [--repeats N] [--no-checks]
-[--cells [SECONDS]]
+[--cells [SECONDS]] [--against TREE]
 
 * Notebooks: 01 to 05, each executed from a fresh kernel (kernel start included), in order (each
   reads the files the one before wrote), without writing it back, as ``python -m labkit execute``
   runs them; the figure is the median over the repeats, the load average is printed before each
   notebook.  Targets: 01–05 together ≤ 40 s at a load average ≤ 2 (the load is
   printed, on a busier machine the times scale with it); 01 and 02 together ≤ 20 s; 04 ≤ 30 s.
+* ``--against TREE``: the notebooks of another copy of the project (a worktree of main) and of
+  this tree alternately, each kernel importing its own tree's labkit; both times and their ratio.
 * Checks: wall time of one call on a right answer and on a wrong one (the wrong one is the
   slower path: it also tests every recognised mistake); median of 5 calls, each with sympy's
   cache cleared first, so every call does all its sympy work as a first call would.  Target:
@@ -71,6 +73,40 @@ def notebook_times(repeats: int, cells: float | None = None) -> dict[str, list[f
     return runs
 
 
+def compare_trees(other: Path, repeats: int) -> None:
+    """Each notebook of ``other`` (another copy of the project, e.g. a worktree of main) and of this
+    tree, alternately from fresh kernels each importing its own tree's labkit; print both times,
+    their ratio and the load."""
+    mine, theirs = ROOT, other.resolve()
+    names = [p.name for p in source_notebooks()]
+    if not (theirs / "notebooks").is_dir():
+        sys.exit(f"--against {other}: no notebooks/ folder there (give the root of a labkit tree)")
+    times: dict[tuple[Path, str], list[float]] = {}
+    saved = os.environ["PYTHONPATH"]
+    try:
+        for _ in range(repeats):
+            for name in names:
+                for tree in (theirs, mine):
+                    os.environ["PYTHONPATH"] = os.pathsep.join([str(tree), *saved.split(os.pathsep)[1:]])
+                    load = os.getloadavg()[0]
+                    t0 = time.perf_counter()
+                    execute_notebook(tree / "notebooks" / name, write=False)
+                    times.setdefault((tree, name), []).append(time.perf_counter() - t0)
+                    print(f"  {name:<24}{'this tree' if tree == mine else 'other':<10}"
+                          f"{times[tree, name][-1]:6.1f} s   (load average {load:.1f} before)", flush=True)
+    finally:
+        os.environ["PYTHONPATH"] = saved
+    print(f"medians of {repeats} run(s): other ({theirs}) / this tree ({mine})")
+    total = {tree: 0.0 for tree in (theirs, mine)}
+    for name in names:
+        a, b = (statistics.median(times[tree, name]) for tree in (theirs, mine))
+        total[theirs] += a
+        total[mine] += b
+        print(f"  {name:<24}{a:6.1f} s {b:6.1f} s   this/other {b / a:5.2f}")
+    print(f"  {'01-05 together':<24}{total[theirs]:6.1f} s {total[mine]:6.1f} s   this/other "
+          f"{total[mine] / total[theirs]:5.2f}   (load average at the end {os.getloadavg()[0]:.1f})")
+
+
 def check_calls() -> dict[str, tuple]:
     """name -> (check, right answer args, wrong answer args)."""
     f = R.equations()
@@ -109,7 +145,13 @@ def main() -> None:
     parser.add_argument("--cells", type=float, nargs="?", const=0.2, default=None, metavar="SECONDS",
                         help="also print the kernel start and every cell taking at least SECONDS "
                              "(default 0.2)")
+    parser.add_argument("--against", type=Path, metavar="TREE",
+                        help="time the notebooks of another copy of the project side by side with "
+                             "this tree's (e.g. a worktree of main) and print the ratios; nothing else")
     args = parser.parse_args()
+    if args.against is not None:
+        compare_trees(args.against, args.repeats)
+        return
 
     print(f"Notebooks (fresh kernel each, in order; load average {os.getloadavg()[0]:.1f} "
           f"on {os.cpu_count()} cores, OPENBLAS_NUM_THREADS="
