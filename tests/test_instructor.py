@@ -71,6 +71,19 @@ def test_execute_writes_outputs_without_timing_metadata(tmp_path):
     assert cell.outputs[0]["text"] == "42\n" and "execution" not in cell.metadata
 
 
+def test_execute_reports_the_kernel_start_and_each_code_cell(tmp_path):
+    cells = [nbformat.v4.new_code_cell("import time"), nbformat.v4.new_markdown_cell("text"),
+             nbformat.v4.new_code_cell("time.sleep(0.3)")]
+    nb = nbformat.v4.new_notebook(cells=cells)
+    nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
+    path = tmp_path / "timed.ipynb"
+    nbformat.write(nb, path)
+    steps = []
+    execute_notebook(path, timeout=60, write=False, cell_times=steps)
+    assert [label for label, _ in steps] == ["kernel start", "cell 1", "cell 3"]
+    assert steps[2][1] >= 0.3 and all(seconds >= 0 for _, seconds in steps)
+
+
 def test_execute_stamps_its_outputs_and_a_later_save_breaks_the_stamp(tmp_path):
     """What tests/test_notebooks.py relies on: the stamp matches the written file and nothing
     saved over it: another output, another execution count, saved widget state."""
