@@ -19,8 +19,8 @@ commands:
                           set up an nbgrader course folder, graded with `python -m labkit grade`
                           (never `nbgrader autograde` on students' work: it runs their code with
                           your rights)
-  grade COURSE [--submissions DIR|ZIP] [--jobs N] [--regrade] [--no-sandbox]
-        [--max-notebook-mb MB] [--roster CSV] [--duedate ISO-TIME|none]
+  grade COURSE [--submissions DIR|ZIP] [--jobs N | --scheduler ADDRESS] [--regrade]
+        [--no-sandbox] [--max-notebook-mb MB] [--roster CSV] [--duedate ISO-TIME|none]
         [--pass-mark POINTS]
                           grade new or changed submissions, each in a sandbox; feedback,
                           grades.csv, class report with a summary of the totals (exit 1 when a
@@ -28,6 +28,9 @@ commands:
                           run); with a roster (Canvas or Moodle class list) also
                           grades_canvas.csv and grades_moodle.csv; with a due date, late
                           submissions marked; nbgrader's warnings in COURSE/labkit_grading.log
+                          with --scheduler, each submission runs on a Dask cluster's workers
+                          (each checked for a working sandbox first); everything is still
+                          written here
   variants (--seed SEED | --course COURSE) [ID ...] [--ids FILE] [-o CSV]
                           each student's variant with its expected answers, as CSV
 """
@@ -111,6 +114,12 @@ def main(argv: list[str] | None = None) -> int:
     gr.add_argument("--regrade", action="store_true", help="grade every student again")
     gr.add_argument("--jobs", type=_jobs, default=None,
                     help="submissions run at once (default: the number of cores)")
+    gr.add_argument("--scheduler", metavar="ADDRESS",
+                    help="run each submission's sandbox and judging on the workers of this Dask "
+                         "scheduler (tcp://HOST:8786, or a scheduler file), e.g. a dask-jobqueue "
+                         "SLURMCluster's scheduler_address; the gradebook, state and reports are "
+                         "still written here, every worker's sandbox is checked first (needs the "
+                         "instructor extra's dask and distributed); not with --jobs above 1")
     gr.add_argument("--no-sandbox", action="store_true",
                     help="run the submissions without the bubblewrap sandbox: for trusted code only "
                          "(the report says so)")
@@ -199,7 +208,7 @@ def main(argv: list[str] | None = None) -> int:
                                jobs=args.jobs, sandbox=not args.no_sandbox,
                                max_notebook_mb=args.max_notebook_mb, roster=args.roster,
                                duedate=args.duedate, judge_seconds=args.judge_seconds,
-                               pass_mark=args.pass_mark)
+                               pass_mark=args.pass_mark, scheduler=args.scheduler)
             print(summary(run))
             if run.failed:   # never a silent loss: these students stay to be graded
                 for student, errors in sorted(run.failed.items()):

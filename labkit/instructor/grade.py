@@ -121,6 +121,7 @@ class GradeRun:
     jobs: int = 1
     max_notebook_bytes: int = MAX_NOTEBOOK_BYTES
     lms_files: tuple = ()       # grades_canvas.csv, grades_moodle.csv, grading_roster.csv written
+    scheduler: str | None = None   # the Dask scheduler the submissions were run on (None: here)
 
 
 def grade_course(course: str | Path, submissions: str | Path | None = None, *,
@@ -128,7 +129,8 @@ def grade_course(course: str | Path, submissions: str | Path | None = None, *,
                  sandbox: bool = True, limits: Limits | None = None,
                  max_notebook_mb: float | None = None, roster: str | Path | None = None,
                  duedate: str | None = None, judge_seconds: float | None = None,
-                 pass_mark: float | None = None) -> GradeRun:
+                 pass_mark: float | None = None, scheduler: str | None = None,
+                 scheduler_timeout: float | None = None) -> GradeRun:
     """Grade every new or changed submission of a course folder and write the class report.
 
     Parameters
@@ -176,6 +178,15 @@ def grade_course(course: str | Path, submissions: str | Path | None = None, *,
     pass_mark : float, optional
         Points at or above which the class summary counts a total as passed; kept in the grading
         state like ``max_notebook_mb`` (default: the last one given, else half the points).
+    scheduler : str, optional
+        A Dask scheduler's address (``tcp://HOST:8786``) or scheduler file: each submission's
+        sandbox run and judging goes to that cluster's workers (:mod:`~labkit.instructor.cluster`),
+        after every worker's sandbox, labkit and libraries were checked; everything is still
+        recorded and written here, with the same resume rules.  Not with ``jobs`` above 1 (the
+        workers' threads say how many run at once).
+    scheduler_timeout : float, optional
+        Seconds to wait for the scheduler and its first worker (default
+        :data:`~labkit.instructor.cluster.CONNECT_SECONDS`).
 
     Raises
     ------
@@ -187,6 +198,11 @@ def grade_course(course: str | Path, submissions: str | Path | None = None, *,
         that cannot be made (:class:`labkit.instructor.sandbox.SandboxUnavailable`, naming
         what is missing).
     """
+    if scheduler is not None and jobs is not None and jobs != 1:
+        raise InstructorError(f"--scheduler and --jobs {jobs} cannot go together: with --scheduler "
+                              "the cluster's workers run the submissions (as many at once as they "
+                              "have threads); drop --jobs, or drop --scheduler to grade on this "
+                              "machine")
     jobs = _jobs(jobs)
     root = _check_course(course)
     # everything that can be seen before nbgrader or a sandbox runs is refused here
@@ -201,9 +217,7 @@ def grade_course(course: str | Path, submissions: str | Path | None = None, *,
     budget = _judge_budget(root, state, judge_seconds)
     from .class_summary import check_pass_mark, pass_mark_setting
     from .grade_report import build_report, released_notebooks, write_report  # nbgrader: seconds
-    from .gradebook import Course
     from .grading_log import nbgrader_to_log
-    from .progress import Progress
 
     pass_points, changed = pass_mark_setting(state, pass_mark, root / STATE_FILE)
     with nbgrader_to_log(root):   # nbgrader's and SQLAlchemy's warnings: the course's log file
@@ -240,52 +254,19 @@ def grade_course(course: str | Path, submissions: str | Path | None = None, *,
         entry = state["graded"].get(student, {})
         done = entry.get("hash") == digest and (root / RECORDS / f"{student}.json").is_file()
         (unchanged if done and not regrade else todo).append((student, digest))
-    from .gradebook import fill_students, set_deadlines
+    cluster = None
+    if scheduler is not None and todo:   # before anything is written: an unreachable one stops here
+        from .cluster import CONNECT_SECONDS, Cluster
 
-    with nbgrader_to_log(root):
-        if class_list is not None:   # nbgrader's students table: names, emails, LMS ids
-            _, _, missing = class_list.match(students)
-            people = {sid: m for sid, m in matched.items()} | {m.sid: m for m in missing}
-            fill_students(root, {sid: {"first_name": m.first, "last_name": m.last, "email": m.email,
-                                       "lms_user_id": m.lms_user_id} for sid, m in people.items()})
-        if due is not None or due_changed:
-            set_deadlines(root, due, {s: deadlines[s] for s, _ in todo})
-    bar = Progress(progress, len(students), len(unchanged), jobs)
-    graded, failed, seconds, cpu = [], {}, {}, {}
-    if todo:
-        # a student being graded is not done until recorded again: a run that stops (or fails
-        # to record) before that leaves the student to be graded, even under --regrade
-        if any(state["graded"].pop(s, None) is not None for s, _ in todo):
-            _write_state(root, state)
-        with tempfile.TemporaryDirectory(prefix="labkit-grade-") as tmp:
-            package = _package(Path(tmp), root, sandbox)
-            recorder = Course(root, max_bytes)
-            unprepared: dict[str, list] = {}
-            inputs = {s: _inputs(root, s, names, unprepared, max_bytes) for s, _ in todo}
-            digests = dict(todo)
-            work = [(s, nbs) for s, nbs in inputs.items() if nbs]
-            for student in [s for s, nbs in inputs.items() if not nbs]:
-                errors = _recorded(root, student, lambda s=student: recorder.record_empty(s) or [])
-                if _finish(root, state, student, digests[student], None, errors,
-                           unprepared.get(student, [])):
-                    graded.append(student)
-                    bar.done(student, "no notebook handed in (0 points)")
-                else:
-                    failed[student] = errors
-                    bar.done(student, "NOT RECORDED: " + errors[0])
-            for job in _run_jobs(work, package, limits, sandbox, jobs, root, bar, seed):
-                errors = _recorded(root, job.student, lambda j=job: recorder.record(j.student, j))
-                seconds[job.student], cpu[job.student] = job.wall, job.cpu
-                # an autograde failure the student's own notebook caused: noted, the score stands
-                own = recorder.own.pop(job.student, [])
-                if _finish(root, state, job.student, digests[job.student], job, errors,
-                           unprepared.get(job.student, []) + own):
-                    graded.append(job.student)
-                    bar.done(job.student, f"graded in {job.wall:.0f} s ({job.cpu:.0f} s CPU)")
-                else:
-                    failed[job.student] = errors
-                    bar.done(job.student, "NOT RECORDED: " + errors[0])
-    bar.close()
+        cluster = Cluster(scheduler, CONNECT_SECONDS if scheduler_timeout is None else scheduler_timeout)
+        jobs = cluster.threads
+    try:
+        graded, failed, seconds, cpu = _grade_todo(
+            root, state, students, unchanged, todo, class_list, matched, due, due_changed, deadlines,
+            names, max_bytes, limits, sandbox, seed, progress, jobs, cluster)
+    finally:
+        if cluster is not None:
+            cluster.close()
     try:
         run_nbgrader(root, "export")
         records = {s: _read_record(root, s) for s in students}
@@ -318,7 +299,72 @@ def grade_course(course: str | Path, submissions: str | Path | None = None, *,
         raise InstructorError(f"the grades and the class report could not be written: {text}{left}"
                               f" ({len(graded)} submission(s) were graded and recorded)") from None
     return GradeRun(root, generated, tuple(graded), tuple(s for s, _ in unchanged), failed, imported,
-                    report, seconds, cpu, sandbox, jobs, max_bytes, lms_files)
+                    report, seconds, cpu, sandbox, jobs, max_bytes, lms_files, scheduler)
+
+
+def _grade_todo(root, state, students, unchanged, todo, class_list, matched, due, due_changed,
+                deadlines, names, max_bytes, limits, sandbox, seed, progress, jobs, cluster):
+    """Steps 3 and 4 for the students in ``todo``: run, judge, record (``cluster``: on Dask)."""
+    from .gradebook import Course, fill_students, set_deadlines
+    from .grading_log import nbgrader_to_log
+    from .progress import Progress
+
+    with nbgrader_to_log(root):
+        if class_list is not None:   # nbgrader's students table: names, emails, LMS ids
+            _, _, missing = class_list.match(students)
+            people = {sid: m for sid, m in matched.items()} | {m.sid: m for m in missing}
+            fill_students(root, {sid: {"first_name": m.first, "last_name": m.last, "email": m.email,
+                                       "lms_user_id": m.lms_user_id} for sid, m in people.items()})
+        if due is not None or due_changed:
+            set_deadlines(root, due, {s: deadlines[s] for s, _ in todo})
+    bar = Progress(progress, len(students), len(unchanged), jobs)
+    graded, failed, seconds, cpu = [], {}, {}, {}
+    if todo:
+        # a student being graded is not done until recorded again: a run that stops (or fails
+        # to record) before that leaves the student to be graded, even under --regrade
+        if any(state["graded"].pop(s, None) is not None for s, _ in todo):
+            _write_state(root, state)
+        with tempfile.TemporaryDirectory(prefix="labkit-grade-") as tmp:
+            package = _package(Path(tmp), root, sandbox and cluster is None)
+            if cluster is not None:   # every worker checked, the package sent, before any task
+                cluster.check(package, sandbox)
+            recorder = Course(root, max_bytes)
+            unprepared: dict[str, list] = {}
+            inputs = {s: _inputs(root, s, names, unprepared, max_bytes) for s, _ in todo}
+            digests = dict(todo)
+            work = [(s, nbs) for s, nbs in inputs.items() if nbs]
+            for student in [s for s, nbs in inputs.items() if not nbs]:
+                errors = _recorded(root, student, lambda s=student: recorder.record_empty(s) or [])
+                if _finish(root, state, student, digests[student], None, errors,
+                           unprepared.get(student, [])):
+                    graded.append(student)
+                    bar.done(student, "no notebook handed in (0 points)")
+                else:
+                    failed[student] = errors
+                    bar.done(student, "NOT RECORDED: " + errors[0])
+            runs = (_run_jobs(work, package, limits, sandbox, jobs, root, bar, seed) if cluster is None
+                    else cluster.run(work, limits, sandbox, [str(root)], bar, seed))
+            for job in runs:
+                if not isinstance(job, Job):   # a cluster task that failed: not the student's doing
+                    errors = [job.reason]
+                    _finish(root, state, job.student, digests[job.student], None, errors,
+                            unprepared.get(job.student, []))
+                    failed[job.student] = errors
+                    bar.done(job.student, "NOT RECORDED: " + errors[0])
+                    continue
+                errors = _recorded(root, job.student, lambda j=job: recorder.record(j.student, j))
+                seconds[job.student], cpu[job.student] = job.wall, job.cpu
+                # an autograde failure the student's own notebook caused: noted, the score stands
+                own = recorder.own.pop(job.student, [])
+                if _finish(root, state, job.student, digests[job.student], job, errors,
+                           unprepared.get(job.student, []) + own):
+                    graded.append(job.student)
+                    bar.done(job.student, f"graded in {job.wall:.0f} s ({job.cpu:.0f} s CPU)")
+                else:
+                    failed[job.student] = errors
+                    bar.done(job.student, "NOT RECORDED: " + errors[0])
+    bar.close()
+    return graded, failed, seconds, cpu
 
 
 #: what nbgrader, SQLite and Python say when a disk or a quota is full
@@ -605,6 +651,8 @@ def summary(run: GradeRun) -> str:
     if not run.sandboxed:
         lines.append("WITHOUT A SANDBOX (--no-sandbox): the submissions' code could read and change "
                      "anything this account can; use this for trusted code only")
+    if run.scheduler is not None and run.graded:
+        lines.append(f"run on the Dask cluster at {run.scheduler} ({run.jobs} at once); recorded here")
     for student, notes in sorted(run.imported.items()):
         lines += [f"  {student}: {n}" for n in notes]
     if report.not_imported:
