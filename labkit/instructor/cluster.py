@@ -224,8 +224,13 @@ class Cluster:
         self.address, self.timeout = str(address), float(timeout)
         where = ({"scheduler_file": self.address} if Path(self.address).is_file()
                  else {"address": self.address})
+        self.client = Client.__new__(Client)   # kept: a failed start is closed here, quietly
         try:
-            self.client = Client(**where, timeout=self.timeout, set_as_default=False)
+            try:
+                self.client.__init__(**where, timeout=self.timeout, set_as_default=False)
+            except BaseException:
+                self._abandon()
+                raise
         except (OSError, TimeoutError) as exc:
             raise InstructorError(f"--scheduler {self.address}: no Dask scheduler answered within "
                                   f"{self.timeout:g} s ({_short(exc)}): {_REACH}") from None
@@ -313,7 +318,7 @@ class Cluster:
         for student in waiting[:at_once]:
             bar.started(student)
         del waiting[:at_once]
-        for future in as_completed(futures):
+        for future in as_completed(list(futures), loop=self.client.loop):
             student = futures.pop(future)
             if waiting:
                 bar.started(waiting.pop(0))
@@ -327,6 +332,14 @@ class Cluster:
             else:
                 yield job
             future.release()
+
+    def _abandon(self) -> None:
+        """Close a client whose start failed, without Dask's warnings at exit."""
+        try:
+            self.client.close(timeout=1)
+        except Exception:  # noqa: BLE001, S110 - nothing to close, or a loop that is gone
+            pass
+        self.client.status = "closed"
 
     def close(self) -> None:
         try:
