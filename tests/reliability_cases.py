@@ -843,6 +843,40 @@ def _bomb_sum_of_parameters() -> list:
     return [f[0] + sum(P) ** 4 * S.vyc, *f[1:]]
 
 
+# -- issue 28, grading on a Dask cluster --
+def _scheduler_unreachable(env: Env) -> Any:
+    from labkit.instructor.cluster import Cluster
+
+    return Cluster("tcp://127.0.0.1:9", timeout=1)   # port 9 (discard): nothing listens
+
+
+def _scheduler_with_jobs(env: Env) -> Any:
+    from labkit.instructor.grade import grade_course
+
+    return grade_course(env.folder / "no-course", scheduler="tcp://127.0.0.1:9", jobs=2, progress=None)
+
+
+def _worker_without_sandbox(env: Env) -> Any:
+    """A one-worker LocalCluster (in this forked process) whose bwrap is missing."""
+    from distributed import LocalCluster
+
+    from labkit.instructor import sandbox
+    from labkit.instructor.cluster import Cluster
+
+    def probe(*args, **kwargs):
+        raise sandbox.SandboxUnavailable("the sandbox tool bubblewrap (command bwrap) is not installed")
+
+    sandbox.probe = probe   # in the forked child only
+    package = sandbox.prepare_package(env.folder / "cluster-package")
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, protocol="tcp://",
+                      dashboard_address=":0", host="127.0.0.1") as local:
+        cluster = Cluster(local.scheduler_address, timeout=30)
+        try:
+            return cluster.check(package, True)
+        finally:
+            cluster.close()
+
+
 CASES: list[Case] = [
     # -- silently wrong -----------------------------------------------------------------------
     Case("6a_speeds_high_to_low", SW, lambda e: E6a(e.crit.vx, e.model, e.params,
@@ -1334,6 +1368,15 @@ CASES: list[Case] = [
     Case("grade_state_pass_mark_text", EXTRA, _grade(_state_top("pass_mark", "half")),
          Refusal(InstructorError, ("labkit_grading.json", "'pass_mark'", "'half'", "delete that entry",
                                    "--pass-mark POINTS"))),
+    # -- issue 28, grading on a Dask cluster --
+    Case("grade_scheduler_unreachable", UNCLEAR, _scheduler_unreachable,
+         Refusal(InstructorError, ("--scheduler tcp://127.0.0.1:9", "no Dask scheduler answered within 1 s",
+                                   "firewall", "tcp://HOST:8786"))),
+    Case("grade_scheduler_with_jobs", EXTRA, _scheduler_with_jobs,
+         Refusal(InstructorError, ("--scheduler and --jobs 2 cannot go together", "drop --jobs"))),
+    Case("grade_scheduler_worker_without_sandbox", UNCLEAR, _worker_without_sandbox,
+         Refusal(InstructorError, ("1 of 1 worker(s) cannot grade", "nothing was sent", "tcp://127.0.0.1:",
+                                   "cannot run a sandbox", "bubblewrap", "every worker needs bubblewrap"))),
 ]
 
 
