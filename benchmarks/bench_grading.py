@@ -10,7 +10,12 @@ same class twice, side by side in one run: once with ``--jobs 1`` and once with 
 * CPU seconds per complete submission (the kernel in the sandbox plus the worker's judging, from
   the grader's own accounting) and their median per notebook;
 * wall seconds per submission, and the wall time of the whole class for each ``--jobs``;
-* the ratio of the two wall times, and the load average before and after.
+* the ratio of the two wall times, and the load average before and after;
+* the same class once more through ``--scheduler`` on a local Dask cluster of two worker
+  processes (``distributed.LocalCluster``), its wall time beside the other two, and whether its
+  grades (every cell's score in the gradebook) and files (reports, tables, feedback, records;
+  timings and the course folder's path masked, as in ``tests/test_cluster.py``) equal the
+  ``--jobs 2`` run's.  ``--no-dask`` leaves this leg out.
 
 Targets: ≤ 30 s CPU per complete submission; ``--jobs 2`` ≤ 0.6 × the wall time of
 ``--jobs 1`` (on two cores).  Wall times depend on what else the machine runs: compare the
@@ -205,6 +210,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--students", type=int, default=10)
     ap.add_argument("--timeout", type=int, default=120)
+    ap.add_argument("--no-dask", action="store_true",
+                    help="leave out the leg through --scheduler on a local Dask cluster")
     ap.add_argument("--trusted", action="store_true",
                     help="the grading process's CPU and peak memory per student, with a 300 MB "
                          "notebook in the class zip (see the module docstring)")
@@ -226,6 +233,7 @@ def main() -> int:
             run = grade_course(course, tmp / "lms", progress=None, jobs=jobs)
             results[jobs] = (time.perf_counter() - start, run, per_notebook(course, "seconds"),
                             per_notebook(course, "cpu"))
+        dask = None if args.no_dask else _dask_leg(template, tmp, tmp / "course-jobs2")
         load_after = os.getloadavg()
     wall1, run1, nb1, cpu1 = results[1]
     wall2, run2, _, _ = results[2]
@@ -243,7 +251,33 @@ def main() -> int:
           f"ratio {wall2 / wall1:.2f} (target <= 0.60)")
     print(f"scores: --jobs 1 {sorted({t for t, _ in run1.report.totals.values()})}, "
           f"--jobs 2 {sorted({t for t, _ in run2.report.totals.values()})}")
+    if dask is not None:
+        wall3, same_grades, differ = dask
+        print(f"--scheduler (local Dask cluster, 2 worker processes): {wall3:.0f} s, ratio to "
+              f"--jobs 2 {wall3 / wall2:.2f}; same grades as --jobs 2: {same_grades}; same files: "
+              f"{not differ}" + (f" (differ: {', '.join(differ[:5])})" if differ else ""))
     return 0
+
+
+def _dask_leg(template: Path, tmp: Path, reference: Path):
+    """(wall seconds, same scores, files that differ) of the class graded through --scheduler on
+    a LocalCluster of two worker processes, against ``reference`` (the --jobs 2 course)."""
+    from distributed import LocalCluster
+
+    from tests.test_cluster import _masked, _scores, _written
+
+    course = tmp / "course-dask"
+    shutil.copytree(template, course)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
+                      host="127.0.0.1") as cluster:
+        start = time.perf_counter()
+        grade_course(course, tmp / "lms", progress=None, scheduler=cluster.scheduler_address)
+        wall = time.perf_counter() - start
+    mine, theirs = _written(course), _written(reference)
+    differ = sorted(set(mine) ^ set(theirs)) + [
+        n for n in sorted(set(mine) & set(theirs))
+        if _masked(mine[n].decode(), course) != _masked(theirs[n].decode(), reference)]
+    return wall, _scores(course) == _scores(reference), differ
 
 
 if __name__ == "__main__":
