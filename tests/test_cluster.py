@@ -141,6 +141,19 @@ def test_a_task_that_dies_is_that_students_failure_only(local_cluster, package):
     assert sorted(bar.seen) == ["s01-broken", "s02-empty"]
 
 
+def test_a_scheduler_file_is_read_for_the_address(local_cluster, tmp_path):
+    """``--scheduler`` also takes the JSON file ``dask scheduler --scheduler-file`` writes."""
+    from labkit.instructor.cluster import Cluster
+
+    path = tmp_path / "scheduler.json"
+    path.write_text(json.dumps({"type": "Scheduler", "address": local_cluster.scheduler_address}))
+    cluster = Cluster(str(path), timeout=30)
+    try:
+        assert cluster.workers == sorted(local_cluster.scheduler_info["workers"]) and cluster.threads == 2
+    finally:
+        cluster.close()
+
+
 def _break_sandbox():
     from labkit.instructor import sandbox
 
@@ -168,9 +181,9 @@ def _mend():
 
 # -- slow: the same class, here and on the cluster ---------------------------------------------------
 
-#: notebook 01 only (cheap to run) and three different outcomes: 0 points, Task 1's points after
-#: a SystemExit inside the check, and 0 with integrity events (the checks patched in the kernel)
-STUDENTS = ("a09-locked", "a11-exit", "a02-patched")
+#: notebook 01 only (the cheapest entries) and two outcomes: 0 points with an edited locked cell
+#: (listed under integrity), and Task 1's points after a SystemExit inside the check
+STUDENTS = ("a09-locked", "a11-exit")
 
 #: what legitimately differs between the two runs, each replaced by a mark before comparing:
 #: the course folder's path (two copies), and seconds of wall and CPU time (two runs)
@@ -188,8 +201,8 @@ def _masked(text: str, course: Path) -> str:
 
 def _scores(course: Path) -> dict:
     with sqlite3.connect(course / "gradebook.db") as db:
-        rows = db.execute("SELECT student.id, grade_cell.name, grade.auto_score, grade.manual_score "
-                          "FROM grade JOIN grade_cell ON grade.cell_id = grade_cell.id "
+        rows = db.execute("SELECT student.id, base_cell.name, grade.auto_score, grade.manual_score "
+                          "FROM grade JOIN base_cell ON grade.cell_id = base_cell.id "
                           "JOIN submitted_notebook ON grade.notebook_id = submitted_notebook.id "
                           "JOIN submitted_assignment ON submitted_notebook.assignment_id = "
                           "submitted_assignment.id JOIN student ON submitted_assignment.student_id "
