@@ -185,11 +185,10 @@ def _mend():
 #: (listed under integrity), and Task 1's points after a SystemExit inside the check
 STUDENTS = ("a09-locked", "a11-exit")
 
-#: what legitimately differs between the two runs, each replaced by a mark before comparing:
-#: the course folder's path (two copies), and seconds of wall and CPU time (two runs)
-_TIMES = [(re.compile(r'"(seconds|cpu|wall)": [0-9.]+'), r'"\1": T'),
-          (re.compile(r"\b\d+(\.\d+)? s( CPU)?\b"), "T s"),
-          (re.compile(r"(seconds|cpu|wall|time)[^,\n]*?,[0-9.]+"), r"\1,T")]
+#: what legitimately differs between the two runs, replaced by a mark before comparing: the
+#: seconds of wall and CPU time in the per-student records (two runs on a busy machine; measured:
+#: nothing else differed), and the course folder's path (two copies) wherever a file names it
+_TIMES = [(re.compile(r'"(seconds|cpu|wall)": [0-9.]+'), r'"\1": T')]
 
 
 def _masked(text: str, course: Path) -> str:
@@ -251,6 +250,8 @@ def test_a_class_graded_on_a_local_dask_cluster_equals_the_local_run(tmp_path, l
     for name in mine:
         a, b = _masked(mine[name].decode(), here), _masked(theirs[name].decode(), there)
         assert a == b, f"{name} differs between the local run and the cluster's"
+    timed = {n for n in mine if mine[n] != theirs[n]}
+    assert timed <= {f"labkit_grading/{s}.json" for s in expected}, timed   # only the timed records
     records = {p.name: json.loads(p.read_text()) for p in (there / "labkit_grading").glob("*.json")}
     assert all(r["sandboxed"] for r in records.values())   # the cluster's runs were sandboxed
     # resume: nothing changed, nothing sent (an unreachable scheduler is never even asked)
