@@ -234,6 +234,8 @@ def main() -> int:
             results[jobs] = (time.perf_counter() - start, run, per_notebook(course, "seconds"),
                             per_notebook(course, "cpu"))
         dask = None if args.no_dask else _dask_leg(template, tmp, tmp / "course-jobs2")
+        # the baseline for "same files": what two local runs (--jobs 1, --jobs 2) already differ in
+        baseline = None if args.no_dask else _differ(tmp / "course-jobs1", tmp / "course-jobs2")
         load_after = os.getloadavg()
     wall1, run1, nb1, cpu1 = results[1]
     wall2, run2, _, _ = results[2]
@@ -256,6 +258,9 @@ def main() -> int:
         print(f"--scheduler (local Dask cluster, 2 worker processes): {wall3:.0f} s, ratio to "
               f"--jobs 2 {wall3 / wall2:.2f}; same grades as --jobs 2: {same_grades}; same files: "
               f"{not differ}" + (f" (differ: {', '.join(differ[:5])})" if differ else ""))
+        print(f"files that --jobs 1 and --jobs 2 already differ in (run to run): "
+              f"{', '.join(baseline[:5]) or 'none'}; differing only through --scheduler: "
+              f"{', '.join(sorted(set(differ) - set(baseline))[:5]) or 'none'}")
     return 0
 
 
@@ -264,7 +269,7 @@ def _dask_leg(template: Path, tmp: Path, reference: Path):
     a LocalCluster of two worker processes, against ``reference`` (the --jobs 2 course)."""
     from distributed import LocalCluster
 
-    from tests.test_cluster import _masked, _scores, _written
+    from tests.test_cluster import _scores
 
     course = tmp / "course-dask"
     shutil.copytree(template, course)
@@ -273,11 +278,17 @@ def _dask_leg(template: Path, tmp: Path, reference: Path):
         start = time.perf_counter()
         grade_course(course, tmp / "lms", progress=None, scheduler=cluster.scheduler_address)
         wall = time.perf_counter() - start
+    return wall, _scores(course) == _scores(reference), _differ(course, reference)
+
+
+def _differ(course: Path, reference: Path) -> list[str]:
+    """The files two graded courses differ in (timings and the folder's path masked)."""
+    from tests.test_cluster import _masked, _written
+
     mine, theirs = _written(course), _written(reference)
-    differ = sorted(set(mine) ^ set(theirs)) + [
+    return sorted(set(mine) ^ set(theirs)) + [
         n for n in sorted(set(mine) & set(theirs))
         if _masked(mine[n].decode(), course) != _masked(theirs[n].decode(), reference)]
-    return wall, _scores(course) == _scores(reference), differ
 
 
 if __name__ == "__main__":
