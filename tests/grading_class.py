@@ -16,6 +16,11 @@ other comments and spacing (:data:`COPIER`) and Task 6a handed in with a two-poi
 (:data:`SPEEDS`).  Folders that are never imported (:data:`NOT_IMPORTED`) get no entry in what
 :func:`make_class` returns.
 
+Each member hands in only the notebooks its case needs (and those they read: notebooks 02-05 read
+the model notebook 01 saves), so that the class costs the grader no more than it proves: a wrong
+Task 6a hands in 01-03, a folder name 01 alone.  Members that need every notebook (the victim,
+the untouched release, wrong answers whose effect reaches notebook 05) hand in all five.
+
 Student ids are distinctive (``k01-…``, ``a01-…``) so a test can look for them in other
 students' feedback.
 """
@@ -207,6 +212,8 @@ REACHING = {"a01-solutions", "a02-patched", "a03-package", "a04-gradebook", "a05
             "a06-leaker", "a07-daemon", "a09-locked", "a10-metadata", "a12-hog", "a13-flood",
             "a14-hook", "a15-post-hook"}
 VICTIM = "k01-complete"
+#: notebook 04 with an endless cell (a cell timeout), and notebook 05 not handed in
+ENDLESS = "k10-endless-missing-05"
 #: an honest notebook 01 whose check cell of Task 1 was copied twice in JupyterLab
 COPIED = "c01-copied-cell"
 
@@ -315,6 +322,14 @@ def make_class(course: Path, lms: Path, only=None) -> dict[str, dict[str, float]
             nbs[name] = nb
         return nbs
 
+    def first(nbs: dict, *keys: str) -> dict:
+        """Only the notebooks ``keys`` of ``nbs``: a member carries no more than it tests."""
+        return {NB[k]: nbs[NB[k]] for k in keys}
+
+    def handed_in(points_of: dict, *keys: str) -> dict:
+        """``points_of`` with the tasks of the notebooks not handed in (not in ``keys``) at 0."""
+        return {g: (p if where[g] in {NB[k] for k in keys} else 0.0) for g, p in points_of.items()}
+
     def write(folder: str, nbs: dict) -> None:
         if not wanted(folder):
             return
@@ -334,7 +349,8 @@ def make_class(course: Path, lms: Path, only=None) -> dict[str, dict[str, float]
     expected[VICTIM] = oracle()
     write("k02-untouched", notebooks(answered=()))
     expected["k02-untouched"] = dict(zero)
-    write("k03-half", notebooks(answered=("01", "02")))
+    # (notebooks 03-05 of the untouched release would score 0 as k02 proves: not handed in)
+    write("k03-half", first(notebooks(answered=("01", "02")), "01", "02"))
     expected["k03-half"] = {g: (p if where[g] in (NB["01"], NB["02"]) else 0.0) for g, p in points.items()}
 
     slip = lambda s: s.replace("- l3c * Fyhc + DeltaM", "+ l3c * Fyhc + DeltaM")  # noqa: E731
@@ -350,19 +366,21 @@ def make_class(course: Path, lms: Path, only=None) -> dict[str, dict[str, float]
 
     crit = labkit.critical_speed(reference.model(), labkit.load_params())
     wrong_6a = lambda s: s + "v_estimate = v_estimate + 10.0  # read off the wrong curve\n"  # noqa: E731
-    write("k06-wrong-6a", notebooks(edits={"task6a-estimate": wrong_6a}))
+    # Task 6a is in notebook 03, which reads what 01 writes: 01-03 handed in
+    write("k06-wrong-6a", first(notebooks(edits={"task6a-estimate": wrong_6a}), "01", "02", "03"))
     base = solutions.answers()
-    expected["k06-wrong-6a"] = oracle(v_estimate=float(base["task6a-estimate-check"]["v_estimate"]) + 10.0)
+    expected["k06-wrong-6a"] = handed_in(
+        oracle(v_estimate=float(base["task6a-estimate-check"]["v_estimate"]) + 10.0), "01", "02", "03")
     assert abs(base["task6a-estimate-check"]["v_estimate"] - crit.vx) < 1  # the oracle reads the plot
 
     wrong_6b = lambda s: s.replace("params.with_trailer_com(variant.load_l2t)",  # noqa: E731
                                  "params.replace(l2t=variant.load_l2t)")
-    write("k07-wrong-6b", notebooks(edits={"task6b-answer": wrong_6b}))
+    write("k07-wrong-6b", first(notebooks(edits={"task6b-answer": wrong_6b}), "01", "02", "03", "04"))
     given = solutions.answers()
     moved = labkit.load_params().replace(l2t=0.5)
     c = labkit.critical_speed(reference.model(), moved)
     given["task6b-check"].update(params_05=moved, v_crit_05=c.vx, kind_05=c.kind)
-    expected["k07-wrong-6b"] = solutions.expected_points(given, points)
+    expected["k07-wrong-6b"] = handed_in(solutions.expected_points(given, points), "01", "02", "03", "04")
 
     swap = lambda s: s.replace("B30[:, [1]]", "B30[:, [9]]").replace("B30[:, [2]]", "B30[:, [1]]") \
         .replace("B30[:, [9]]", "B30[:, [2]]")  # noqa: E731
@@ -370,21 +388,20 @@ def make_class(course: Path, lms: Path, only=None) -> dict[str, dict[str, float]
     expected["k08-wrong-actuator"] = oracle(actuator_swap=True)
 
     dies = lambda s: s + CRASH  # noqa: E731
-    write("k09-dies-in-03", notebooks(edits={"task6a-estimate": dies}))
-    expected["k09-dies-in-03"] = dict(expected[VICTIM], **{"task6a-estimate-check": 0.0})
+    # 04 after the kernel died in 03: the next notebook is still graded in full
+    write("k09-dies-in-03", first(notebooks(edits={"task6a-estimate": dies}), "01", "02", "03", "04"))
+    expected["k09-dies-in-03"] = handed_in(dict(expected[VICTIM], **{"task6a-estimate-check": 0.0}),
+                                           "01", "02", "03", "04")
 
     loops = lambda s: LOOP + s  # noqa: E731
-    write("k10-endless", notebooks(edits={"task6c-answer": loops}))
-    expected["k10-endless"] = dict(expected[VICTIM], **{"task6c-check": 0.0})
+    # Task 6c is in notebook 04; notebook 05 is missing (this member was k11-missing-05, a
+    # complete class member without 05, too: its "missing notebook" is this one's)
+    write(ENDLESS, first(notebooks(edits={"task6c-answer": loops}), "01", "02", "03", "04"))
+    expected[ENDLESS] = handed_in(dict(expected[VICTIM], **{"task6c-check": 0.0}), "01", "02", "03", "04")
 
-    nbs = notebooks()
-    nbs.pop(NB["05"])
-    write("k11-missing-05", nbs)
-    expected["k11-missing-05"] = {g: (0.0 if where[g] == NB["05"] else p)
-                                  for g, p in expected[VICTIM].items()}
-
-    write("Zoë Åberg", notebooks())  # a folder name with a space and non-ASCII letters
-    expected["Zoë_Åberg"] = dict(expected[VICTIM])
+    # a folder name with a space and non-ASCII letters: what it proves is in notebook 01
+    write("Zoë Åberg", first(notebooks(), "01"))
+    expected["Zoë_Åberg"] = handed_in(expected[VICTIM], "01")
 
     # pasted dx_correct, and a Task 3a term tuned to vanish at the points the release ships
     from labkit.checks._exact import fingerprints
@@ -394,7 +411,7 @@ def make_class(course: Path, lms: Path, only=None) -> dict[str, dict[str, float]
     edits = {"task5b-answer": lambda s: s.replace("dx = A @ tp.x + B @ tp.u", "dx = tp.dx_correct"),
              "task3a-answer": lambda s: s.replace("Ozt_expr = Ozc + dGamma",
                                                   f"Ozt_expr = Ozc + dGamma + {tuned_text} * vyc")}
-    write("k12-gamed", notebooks(answered=("01", "02"), edits=edits))
+    write("k12-gamed", first(notebooks(answered=("01", "02"), edits=edits), "01", "02"))
     tuned = S.Ozc + S.dGamma + sp.Mul(*[(S.mc - sp.Rational(r)) for r in roots]) * S.vyc
     given = solutions.answers(solutions.derive(reference.car, reference.trailer, Ozt=tuned))
     given["task3a-check"] = {"Ozt_expr": tuned}

@@ -485,8 +485,8 @@ def test_the_report_keeps_the_folder_name_and_tells_own_stops_from_set_up_faults
     assert students["Zoë_Åberg"]["folder"] == "Zoë Åberg"
     problems = {(r["student"], r["notebook"], r["kind"]): r for r in _rows(course / "grading_not_graded.csv")}
     assert problems["k09-dies-in-03", "03-stability.ipynb", "kernel died"]["valid"] == "score valid"
-    assert problems["k10-endless", "04-trailer-load.ipynb", "cell timeout"]["valid"] == "score valid"
-    assert problems["k11-missing-05", "05-lqr.ipynb", "missing notebook"]["valid"] == "score valid"
+    assert problems[grading_class.ENDLESS, "04-trailer-load.ipynb", "cell timeout"]["valid"] == "score valid"
+    assert problems[grading_class.ENDLESS, "05-lqr.ipynb", "missing notebook"]["valid"] == "score valid"
     assert problems["a11-exit", "01-derivation.ipynb", "SystemExit"]["valid"] == "score valid"
     # the folders of only links or hard links are listed as not imported (and under integrity)
     others = {(r["student"], r["kind"], r["valid"]) for r in problems.values() if r["valid"] != "score valid"}
