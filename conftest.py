@@ -29,23 +29,36 @@ import pytest  # noqa: E402
 #: under nbval too, and 01 writes notebooks/car_trailer_equations.json, which nbval's 02 reads
 _NOTEBOOK_GROUP = {"tests/test_environment.py"}
 #: the longest work units start first, longest first, so that the two workers finish at about
-#: the same time (seconds of one serial run on the shared 2-core machine at a load of 4-6:
-#: test_grade about 800 with its graded class, test_browser 350, test_install 300, the notebooks
-#: 250 with test_environment, test_student_walk 200, test_release 100, everything else under 60)
-_LONGEST_FIRST = ("tests/test_grade.py", "tests/test_browser.py", "tests/test_blas_kernels.py",
-                  "tests/test_install.py",
-                  "notebooks", "tests/test_student_walk.py", "tests/test_release.py")
+#: the same time (seconds in the last fresh-clone CI run, two workers on 2 cores: test_grade 901
+#: for its graded class and 66 for its resume test, test_browser 207, test_course_variants 199,
+#: the three OpenBLAS kernel runs of test_blas_kernels 154, 143 and 137, test_install 162,
+#: test_full_disk 76, the notebooks 59 with test_environment; everything else under 60)
+_LONGEST_FIRST = ("tests/test_grade.py", "tests/test_browser.py", "tests/test_course_variants.py",
+                  "tests/test_blas_kernels.py", "tests/test_install.py",
+                  "notebooks", "tests/test_student_walk.py", "tests/test_release.py",
+                  "tests/test_full_disk.py")
+#: files whose tests are each a work unit of their own: test_blas_kernels runs one child pytest
+#: per OpenBLAS kernel family, 1-3 minutes each; as one unit they would run one after another
+_ONE_UNIT_PER_TEST = {"tests/test_blas_kernels.py"}
 
 
 def _group(item: pytest.Item) -> str:
     path = item.nodeid.split("::")[0]
     if path.endswith(".ipynb") or path in _NOTEBOOK_GROUP:
         return "notebooks"
+    if path in _ONE_UNIT_PER_TEST:
+        return item.nodeid
     return path
 
 
+def _rank(item: pytest.Item, rank: dict[str, int]) -> int:
+    group = _group(item)
+    return rank.get(group if group == "notebooks" else item.nodeid.split("::")[0], len(rank))
+
+
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """One xdist work unit per test file and one for all the notebooks (``--dist loadgroup``):
+    """One xdist work unit per test file (per test for :data:`_ONE_UNIT_PER_TEST`) and one for all
+    the notebooks (``--dist loadgroup``):
     nbval runs the notebooks in order in one worker, since 02 reads what 01 writes and 03–05 what
     02 writes.  An xdist worker also puts the
     longest units first (its order is the scheduler's queue; without xdist the order stays as
@@ -58,7 +71,7 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
             item.add_marker(pytest.mark.slow)
     if hasattr(config, "workerinput"):
         rank = {name: k for k, name in enumerate(_LONGEST_FIRST)}
-        items.sort(key=lambda item: rank.get(_group(item), len(rank)))   # stable: order kept
+        items.sort(key=lambda item: _rank(item, rank))   # stable: order kept
 
 
 _NOTEBOOK_SECONDS: dict[str, float] = {}

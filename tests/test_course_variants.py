@@ -217,7 +217,7 @@ def _plan(points: dict):
 def graded_variants(tmp_path_factory):
     """A course with variants, four students, graded once by ``python -m labkit grade``.
 
-    alice and bob hand in complete right work; carol her own work with bob's numbers pasted over
+    alice hands in complete right work, bob right work in notebooks 01 and 02; carol her own work with bob's numbers pasted over
     her answers of 6a, 6b, 6c and 7; dave notebooks 01 and 02, whose first cell declares alice's
     id (``labkit.my_variant("alice")``).
     """
@@ -262,7 +262,9 @@ def graded_variants(tmp_path_factory):
 
     everything = list(grading_class.NB.values())
     submit("alice", everything)
-    submit("bob", everything)
+    # bob: notebooks 01 and 02 on his own variant (full marks there); alice proves 03-05 on a
+    # variant and carol that 03-05 use her own (bob's numbers lose exactly their points)
+    submit("bob", everything[:2])
     submit("carol", everything, _copy_edits(own["bob"]))
     declare = 'labkit.my_variant("alice")'
     submit("dave", everything[:2], first_cell=lambda s: s.replace("labkit.my_variant()", declare))
@@ -270,6 +272,8 @@ def graded_variants(tmp_path_factory):
     proc = subprocess.run([sys.executable, "-m", "labkit", "grade", str(course), "--submissions",
                            str(lms), "--jobs", "2"], capture_output=True, text=True, timeout=3600)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-5000:]
+    first_two = {t.grade_id for t in tasks_of(release) if t.notebook in everything[:2]}
+    expected["bob"] = {g: (p if g in first_two else 0.0) for g, p in expected["bob"].items()}
     return {"course": course, "seed": seed, "chosen": chosen, "expected": expected, "points": points,
             "on_alice": on_alice, "proc": proc}
 
@@ -295,7 +299,11 @@ def test_two_students_with_their_own_variants_and_right_work_get_full_marks(grad
     scores = _scores(g["course"])
     full = sum(g["points"].values())
     for student in ("alice", "bob"):
-        assert scores[student] == g["expected"][student] and sum(scores[student].values()) == full == 23
+        handed_in = {gid for gid, p in g["expected"][student].items() if p}
+        assert scores[student] == g["expected"][student]
+        assert all(scores[student][gid] == g["points"][gid] for gid in handed_in)   # full marks
+    assert sum(scores["alice"].values()) == full == 23
+    assert {"task1-check", "task5b-check"} <= {gid for gid, p in scores["bob"].items() if p}
         record = json.loads((g["course"] / "labkit_grading" / f"{student}.json").read_text())
         assert record["variant"] == g["chosen"][student].number
         assert all(nb["status"] == "completed" and nb["errors"] == [] for nb in record["notebooks"].values())
