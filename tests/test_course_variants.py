@@ -217,9 +217,9 @@ def _plan(points: dict):
 def graded_variants(tmp_path_factory):
     """A course with variants, four students, graded once by ``python -m labkit grade``.
 
-    alice hands in complete right work, bob right work in notebooks 01 and 02; carol her own work with bob's numbers pasted over
-    her answers of 6a, 6b, 6c and 7; dave notebooks 01 and 02, whose first cell declares alice's
-    id (``labkit.my_variant("alice")``).
+    alice hands in complete right work, bob right work in notebooks 01 and 02; carol her own work
+    with bob's numbers pasted over her answers of 6a, 6b, 6c and 7; dave notebooks 01 and 02,
+    whose first cell declares alice's id (``labkit.my_variant("alice")``).
     """
     import os
     import shutil
@@ -302,11 +302,11 @@ def test_two_students_with_their_own_variants_and_right_work_get_full_marks(grad
         handed_in = {gid for gid, p in g["expected"][student].items() if p}
         assert scores[student] == g["expected"][student]
         assert all(scores[student][gid] == g["points"][gid] for gid in handed_in)   # full marks
-    assert sum(scores["alice"].values()) == full == 23
-    assert {"task1-check", "task5b-check"} <= {gid for gid, p in scores["bob"].items() if p}
         record = json.loads((g["course"] / "labkit_grading" / f"{student}.json").read_text())
         assert record["variant"] == g["chosen"][student].number
         assert all(nb["status"] == "completed" and nb["errors"] == [] for nb in record["notebooks"].values())
+    assert sum(scores["alice"].values()) == full == 23
+    assert {"task1-check", "task5b-check"} <= {gid for gid, p in scores["bob"].items() if p}
     assert g["chosen"]["alice"].number != g["chosen"]["bob"].number
 
 
