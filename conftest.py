@@ -40,13 +40,18 @@ _LONGEST_FIRST = ("tests/test_grade.py", "tests/test_browser.py", "tests/test_co
 #: files whose tests are each a work unit of their own: test_blas_kernels runs one child pytest
 #: per OpenBLAS kernel family, 1-3 minutes each; as one unit they would run one after another
 _ONE_UNIT_PER_TEST = {"tests/test_blas_kernels.py"}
+#: single tests that are a work unit of their own, so that the other worker can take them while
+#: their file's long unit runs: test_grade's resume test does not use the graded class (a
+#: session fixture, which must stay in one worker: both workers would grade the class otherwise)
+_OWN_UNIT = {"tests/test_grade.py::"
+             "test_a_run_killed_halfway_leaves_a_consistent_gradebook_and_the_next_run_resumes"}
 
 
 def _group(item: pytest.Item) -> str:
     path = item.nodeid.split("::")[0]
     if path.endswith(".ipynb") or path in _NOTEBOOK_GROUP:
         return "notebooks"
-    if path in _ONE_UNIT_PER_TEST:
+    if path in _ONE_UNIT_PER_TEST or item.nodeid in _OWN_UNIT:
         return item.nodeid
     return path
 

@@ -40,6 +40,7 @@ def _fill(disk: Path, leave: int) -> Path:
     return filler
 
 
+@pytest.mark.slow   # three grading runs end to end: 40-80 s
 @pytest.mark.skipif(os.geteuid() != 0, reason="mounting a tmpfs (a small disk to fill) needs root")
 def test_a_full_disk_fails_loudly_and_the_next_plain_run_finishes_the_student(tmp_path):
     disk = tmp_path / "disk"
