@@ -48,8 +48,9 @@ def graded_class(tmp_path_factory):
     """One class graded once for every test that needs it (see tests/grading_class.py).
 
     ``python -m labkit grade`` runs three times, as an instructor would: the whole class (twelve
-    realistic submissions, fifteen attacks, a copied check cell and the edges of issue 25:
-    links, hard links, a copied classmate, the two-point plot of Task 6a; ``--jobs 2``), then
+    realistic submissions, sixteen attacks, a copied check cell and the edges of issue 25:
+    links, hard links, a copied classmate, the two-point plot of Task 6a; ``--jobs 2``; each
+    member with only the notebooks its case needs: 68 notebooks, 87 before), then
     again after a control submission (the untouched release) arrives, graded after the attacks,
     and once more with nothing changed.
     """
