@@ -210,6 +210,7 @@ def test_course_on_a_file_and_execute_of_a_non_notebook(tmp_path, capsys):
 # grade's up-front checks refuse nothing of a good course (their refusals: tests/reliability_cases.py)
 
 
+@pytest.mark.slow   # grades a course end to end (about 400 s in the quick run at a load of 10-16)
 def test_grade_accepts_a_course_with_edited_text_and_points_and_regrades_into_a_new_gradebook(tmp_path):
     """A course whose source notebooks an instructor edited (a sentence, a cell's points) passes
     every check, also the one made before a release is regenerated into a gradebook that has
