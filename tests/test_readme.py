@@ -383,6 +383,9 @@ def _tilde(word: str, home: str) -> str:
     return home + word[1:] if word == "~" or word.startswith("~/") else word
 
 
+# slow: the blocks make a release, a course and grade in a copy of the project (one to ten minutes
+# each on a busy machine); the quick run (-m "not slow") leaves them to the full run
+@pytest.mark.slow
 @pytest.mark.parametrize("block", SHELL + RELEASE_SHELL, ids=[b.id for b in SHELL + RELEASE_SHELL])
 def test_the_shell_blocks_run_or_are_checked(block, request, tmp_path):
     folder = request.getfixturevalue("release" if block.in_release else "project")
