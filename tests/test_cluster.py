@@ -188,7 +188,10 @@ STUDENTS = ("a09-locked", "a11-exit")
 #: what legitimately differs between the two runs, replaced by a mark before comparing: the
 #: seconds of wall and CPU time in the per-student records (two runs on a busy machine; measured:
 #: nothing else differed), and the course folder's path (two copies) wherever a file names it
-_TIMES = [(re.compile(r'"(seconds|cpu|wall)": [0-9.]+'), r'"\1": T')]
+_TIMES = [(re.compile(r'"(seconds|cpu|wall)": [0-9.]+'), r'"\1": T'),
+          # ipywidgets names each widget model by a random uuid4 (notebooks 04 and 05's panels):
+          # the one output of a graded notebook that differs from run to run by design
+          (re.compile(r'(model_id\\?"?: ?\\?")[0-9a-f]{32}'), r"\1MODEL")]
 
 
 def _masked(text: str, course: Path) -> str:

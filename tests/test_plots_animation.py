@@ -183,3 +183,26 @@ def test_presses_on_the_player_stay_with_the_player(params):
     for event in ("mousedown", "pointerdown"):
         assert f'"{event}"' in keep
     assert "stopPropagation()" in keep and "preventDefault" not in keep  # the click itself goes on
+
+
+def test_the_player_id_comes_from_the_frames_and_the_count_not_chance(params, monkeypatch):
+    """A notebook run twice from a fresh kernel gives the same player HTML (graded copies and
+    feedback of two runs compare equal); two players on one page never share an id."""
+    import itertools
+    import re
+
+    from labkit.plots import animation
+
+    def player_ids(run, fps):
+        html = lp.animate_top_view(run, fps=fps).to_jshtml()
+        return set(re.findall(r'id="_anim_img([0-9a-f]+)"', html))
+
+    short, longer = simulate(params, 20.0, 0.6), simulate(params, 20.0, 1.0)
+    monkeypatch.setattr(animation, "_SHOWN", itertools.count())
+    first = [player_ids(short, 5), player_ids(short, 5), player_ids(longer, 5)]
+    monkeypatch.setattr(animation, "_SHOWN", itertools.count())  # a fresh kernel
+    again = [player_ids(short, 5), player_ids(short, 5), player_ids(longer, 5)]
+    assert first == again
+    ids = [i for (i,) in first]
+    assert len(set(ids)) == 3  # the same run shown twice, and another run: three ids
+    assert ids[0][:20] == ids[1][:20] != ids[2][:20]  # the frames' part

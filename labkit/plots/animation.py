@@ -14,8 +14,9 @@ rendering through matplotlib would cost as much as the rest of the frame).
 from __future__ import annotations
 
 import base64
+import hashlib
 import io
-import uuid
+import itertools
 
 import numpy as np
 import PIL.Image
@@ -278,7 +279,7 @@ class TopViewAnimation:
                  for n, frame in enumerate(self.frames_png())]
         modes = {f"{m}_checked": "checked" if m == default_mode else ""
                  for m in ("once", "loop", "reflect")}
-        anim_id = uuid.uuid4().hex
+        anim_id = _player_id(lines)
         return player.JS_INCLUDE + player.STYLE_INCLUDE + player.DISPLAY_TEMPLATE.format(
             id=anim_id, Nframes=len(lines), fill_frames="\n" + "".join(lines),
             interval=int(round(1000.0 / self.fps)), **modes) + _KEEP_CLICKS.replace("{id}", anim_id)
@@ -296,6 +297,19 @@ class TopViewAnimation:
 #: mouse is released, and the press and the release then land on different elements: no click,
 #: the ▶ does nothing (measured in notebook 04 in JupyterLab 4.6; calling play_animation()
 #: worked).  Presses on the player stay with the player: the buttons get their clicks.
+_SHOWN = itertools.count()  # players made in this process: two showings of one run differ
+
+
+def _player_id(frames: list[str]) -> str:
+    """The HTML id of a player of ``frames``: from its frames and how many players this process
+    made before it, so that a notebook run again gives the same page (the graded copies of two
+    runs compare equal) while the players on one JupyterLab page (every open notebook shares
+    it) stay apart: two players of different runs differ in their frames, two of one run here in
+    their count."""
+    digest = hashlib.sha256("".join(frames).encode("ascii")).hexdigest()[:20]
+    return f"{digest}{next(_SHOWN)}"
+
+
 _KEEP_CLICKS = """
 <script language="javascript">
   (function() {
