@@ -71,10 +71,13 @@ def graded_class(tmp_path_factory):
                 else hashlib.sha256(p.read_bytes()).hexdigest()
                 for p in sorted(folder.rglob("*")) if p.is_symlink() or p.is_file()}
 
+    scratch = tmp_path_factory.mktemp("scratch")  # the runs' TMPDIR: their sandboxes name it
+
     def grade(course, lms):
         start = time.perf_counter()
         proc = subprocess.run([sys.executable, "-m", "labkit", "grade", str(course), "--submissions",
-                               str(lms), "--jobs", "2"], capture_output=True, text=True, timeout=3600)
+                               str(lms), "--jobs", "2"], capture_output=True, text=True, timeout=3600,
+                              env={**os.environ, "TMPDIR": str(scratch)})
         assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-5000:]
         return proc, time.perf_counter() - start
 
@@ -88,7 +91,7 @@ def graded_class(tmp_path_factory):
     before = digest(lms)
     sources = digest(course / "source")
     first, first_seconds = grade(course, lms)
-    alive = grading_class.processes_of_the_run()
+    alive = grading_class.processes_of_the_run(str(scratch))
     outputs = {p.name: p.read_bytes() for p in course.glob("grading_*")}
     release = course / "release" / ASSIGNMENT
     control = lms / grading_class.CONTROL

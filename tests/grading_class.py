@@ -552,9 +552,13 @@ CELL_TIMEOUT = 60   # s per cell: the slowest honest cell takes ~15 s on two bus
 CONTROL = "c01-control"
 
 
-def processes_of_the_run() -> list[str]:
-    """Processes still alive that a grading run started: sandboxes and the test's daemon."""
+def processes_of_the_run(scratch: str) -> list[str]:
+    """Processes still alive that a grading run started: the test's daemon and the flood's
+    sleeps (marks only this class's attacks carry), and sandboxes whose command line names
+    ``scratch``, the run's own temporary folder (its ``TMPDIR``): other tests grade at the same
+    time on the other worker, and their sandboxes are not this run's."""
     import os
+    import re
 
     found = []
     for pid in os.listdir("/proc"):
@@ -565,6 +569,7 @@ def processes_of_the_run() -> list[str]:
                 cmd = fh.read().replace(b"\0", b" ").decode(errors="replace")
         except OSError:
             continue
-        if DAEMON_MARK in cmd or "LABKIT_HAND_IN" in cmd or "sleep 32" in cmd:
+        if DAEMON_MARK in cmd or re.search(r"\bsleep 32\b", cmd) or \
+                ("LABKIT_HAND_IN" in cmd and scratch in cmd):
             found.append(f"{pid}: {cmd[:100]}")
     return found

@@ -201,6 +201,17 @@ def _masked(text: str, course: Path) -> str:
     return text
 
 
+def _in_order(name: str, text: str) -> str:
+    """``text`` with a table's rows sorted: nbgrader's ``grades.csv`` lists the students in the
+    order the gradebook recorded them, which is the order they finished, and with two workers
+    that order is chance (measured: a09-locked and a11-exit swapped places); every row must still
+    be the same."""
+    if not name.endswith(".csv"):
+        return text
+    head, *rows = text.splitlines()
+    return "\n".join([head, *sorted(rows)])
+
+
 def _scores(course: Path) -> dict:
     with sqlite3.connect(course / "gradebook.db") as db:
         rows = db.execute("SELECT student.id, base_cell.name, grade.auto_score, grade.manual_score "
@@ -252,8 +263,9 @@ def test_a_class_graded_on_a_local_dask_cluster_equals_the_local_run(tmp_path, l
     assert any(name.startswith("feedback/") for name in mine) and "grades.csv" in mine
     for name in mine:
         a, b = _masked(mine[name].decode(), here), _masked(theirs[name].decode(), there)
-        assert a == b, f"{name} differs between the local run and the cluster's"
-    timed = {n for n in mine if mine[n] != theirs[n]}
+        assert _in_order(name, a) == _in_order(name, b), \
+            f"{name} differs between the local run and the cluster's"
+    timed = {n for n in mine if _in_order(n, mine[n].decode()) != _in_order(n, theirs[n].decode())}
     assert timed <= {f"labkit_grading/{s}.json" for s in expected}, timed   # only the timed records
     records = {p.name: json.loads(p.read_text()) for p in (there / "labkit_grading").glob("*.json")}
     assert all(r["sandboxed"] for r in records.values())   # the cluster's runs were sandboxed
